@@ -1,0 +1,14 @@
+"""mmnn: model-based control of macro-mini manipulators."""
+
+from ._version import __version__
+from .errors import MmnnError
+from .model import MacroMiniModel, MacroModel, MiniModel, planar_macro_mini
+
+__all__ = [
+    "MacroMiniModel",
+    "MacroModel",
+    "MiniModel",
+    "MmnnError",
+    "__version__",
+    "planar_macro_mini",
+]

@@ -1,0 +1,119 @@
+r"""The macro's own controller: a closed box that reads only its encoders.
+
+These controllers stand for an industrial robot's controller, which the
+user cannot change. Each receives the macro's own model
+(:class:`mmnn.MacroModel`, no knowledge of the mini it carries) and, at run
+time, only the macro's joint readings.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._validation import as_matrix, positive_vector
+from ..errors import InvalidParameter
+from ..model import MacroModel
+from .references import ConstantReference, Reference
+
+
+class MacroComputedTorqueController:
+    r"""Inertia-scaled PD on the macro's own model (eq. 6).
+
+    .. math::
+
+        \tau_1 = \tilde M(\theta_1)\left(\ddot\theta_{1r}
+            + k_{d1}(\dot\theta_{1r} - \dot\theta_1)
+            + k_{p1}(\theta_{1r} - \theta_1)\right) + \tilde g(\theta_1)
+
+    For the paper's 1-link macro, :math:`\tilde M = \tilde m_{11} = m_1 l_1^2/3`
+    and :math:`\tilde g = 0` (gravity out of the plane).
+
+    Args:
+        model: the macro's own model.
+        kp: stiffness per joint [1/s^2].
+        kd: damping per joint [1/s].
+        reference: joint reference; a constant set-point by default.
+        inertia: fixed inertia matrix :math:`\tilde M` [kg m^2]; by default
+            the macro's own mass matrix at the current reading.
+    """
+
+    def __init__(
+        self,
+        model: MacroModel,
+        kp,
+        kd,
+        reference: Reference | None = None,
+        inertia=None,
+    ):
+        n = model.nv
+        self.model = model
+        self.kp = positive_vector(kp, n, "macro kp")
+        self.kd = positive_vector(kd, n, "macro kd")
+        self.reference = reference or ConstantReference(np.zeros(n))
+        if self.reference.size != n:
+            raise InvalidParameter(
+                "macro reference", self.reference.size, f"needs {n} joint(s)"
+            )
+        self.inertia = (
+            None if inertia is None else as_matrix(inertia, (n, n), "macro inertia")
+        )
+
+    def compute_torque(
+        self, t: float, q_macro: np.ndarray, v_macro: np.ndarray
+    ) -> np.ndarray:
+        """Macro joint torque (eq. 6) from the macro's readings [N m]."""
+        q_r, v_r, a_r = self.reference.evaluate(t)
+        accel = a_r + self.kd * (v_r - v_macro) + self.kp * (q_r - q_macro)
+        mass = (
+            self.inertia
+            if self.inertia is not None
+            else self.model.mass_matrix_unchecked(q_macro)
+        )
+        tau = mass @ accel
+        if self.model.gravity_free:
+            return tau
+        return tau + self.model.gravity_unchecked(q_macro)
+
+    def reset(self) -> None:
+        """No internal state."""
+
+
+class MacroPDGravityController:
+    r"""Joint-space PD with gravity compensation from the macro's own model.
+
+    .. math:: \tau = K_p(q_r - q) + K_d(\dot q_r - \dot q) + \tilde g(q)
+
+    The gravity term ignores the mini's mass, as an industrial controller
+    tuned for the bare arm would.
+
+    Args:
+        model: the macro's own model.
+        kp: stiffness per joint [N m/rad].
+        kd: damping per joint [N m s/rad].
+        reference: joint reference; a constant set-point by default.
+    """
+
+    def __init__(self, model: MacroModel, kp, kd, reference: Reference | None = None):
+        n = model.nv
+        self.model = model
+        self.kp = positive_vector(kp, n, "macro kp")
+        self.kd = positive_vector(kd, n, "macro kd")
+        self.reference = reference or ConstantReference(np.zeros(n))
+        if self.reference.size != n:
+            raise InvalidParameter(
+                "macro reference", self.reference.size, f"needs {n} joint(s)"
+            )
+
+    def compute_torque(
+        self, t: float, q_macro: np.ndarray, v_macro: np.ndarray
+    ) -> np.ndarray:
+        """Macro joint torque from the macro's readings [N m]."""
+        q_r, v_r, _ = self.reference.evaluate(t)
+        return (
+            self.kp * (q_r - q_macro)
+            + self.kd * (v_r - v_macro)
+            + self.model.gravity_unchecked(q_macro)
+        )
+
+    def reset(self) -> None:
+        """No internal state."""

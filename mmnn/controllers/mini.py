@@ -1,0 +1,194 @@
+r"""The mini's task-space computed-torque controller (eqs. 7 and 17).
+
+The controller holds only :class:`mmnn.MiniModel` — the mini's own model
+placed on the flange — and reads only a :class:`mmnn.sensors.Measurement`.
+A decoupler (none, the adaptive RBF network, or the model-based oracle)
+adds the task-space correction NN of eq. (17).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .._validation import as_vector, non_negative, positive, positive_vector
+from ..errors import InvalidParameter, SingularJacobian
+from ..model import MiniModel
+from ..sensors import Measurement
+from ._linalg import condition_number, solve_square
+from .decoupler import Decoupler, NoDecoupler
+from .references import Reference
+
+
+class MiniTaskSpaceController:
+    r"""Task-space computed torque on the mini's own model (eq. 17).
+
+    .. math::
+
+        \tau_{mini} = \tilde M_{22} J^{-1}\left(\ddot x_r + K_d(\dot x_r - \dot x)
+            + K_p(x_r - x) - \dot J\dot\theta + NN\right) + \tilde C
+
+    With ``NN = 0`` this is eq. (7). Without coupling, the task error
+    :math:`e = x_r - x` obeys :math:`\ddot e + K_d\dot e + K_p e = 0`
+    (eqs. 11-12). The filtered error :math:`e_v = \dot e + \lambda e`
+    (eqs. 13-14) drives the decoupler's adaptation.
+
+    For a redundant mini (more joints than task axes) :math:`J^{-1}` is the
+    (damped) least-squares inverse and a null-space term pulls the joints
+    towards a posture. Near a singularity the inverse is damped
+    (:math:`J^T(JJ^T + \mu^2 I)^{-1}`, :math:`\mu` growing as the smallest
+    singular value falls below ``damping_threshold``); the last condition
+    number is kept in :attr:`condition_number`.
+
+    Args:
+        model: the mini's knowledge.
+        kp: task stiffness per axis [1/s^2].
+        kd: task damping per axis [1/s].
+        lam: filtered-error bandwidth lambda per axis [1/s].
+        reference: task reference (position [m], velocity, acceleration).
+        decoupler: the NN term of eq. (17); none by default.
+        condition_limit: largest admissible condition number of J when no
+            damping is used; beyond it :class:`SingularJacobian` is raised.
+        damping: largest damping factor mu [m/rad]; 0 disables damping.
+        damping_threshold: smallest singular value below which damping
+            starts [m/rad].
+        posture: mini joint posture for the null-space term [rad]
+            (redundant minis only); defaults to zeros.
+        posture_kp: null-space stiffness [1/s^2].
+        posture_kd: null-space damping [1/s].
+    """
+
+    def __init__(
+        self,
+        model: MiniModel,
+        kp,
+        kd,
+        lam,
+        reference: Reference,
+        decoupler: Decoupler | None = None,
+        condition_limit: float = 1e6,
+        damping: float = 0.0,
+        damping_threshold: float = 1e-2,
+        posture=None,
+        posture_kp: float = 25.0,
+        posture_kd: float = 10.0,
+    ):
+        m = model.task_dim
+        self.model = model
+        self.kp = positive_vector(kp, m, "mini kp")
+        self.kd = positive_vector(kd, m, "mini kd")
+        self.lam = positive_vector(lam, m, "mini lam")
+        if reference.size != m:
+            raise InvalidParameter(
+                "mini reference", reference.size, f"needs {m} task coordinate(s)"
+            )
+        self.reference = reference
+        self.decoupler = decoupler if decoupler is not None else NoDecoupler(m)
+        self.condition_limit = positive(condition_limit, "condition_limit")
+        self.damping = non_negative(damping, "damping")
+        self.damping_threshold = positive(damping_threshold, "damping_threshold")
+        n = model.nv
+        self.posture = (
+            np.zeros(n) if posture is None else as_vector(posture, n, "posture")
+        )
+        self.posture_kp = non_negative(posture_kp, "posture_kp")
+        self.posture_kd = non_negative(posture_kd, "posture_kd")
+        self._square = m == n and self.damping == 0.0
+        self.reset()
+
+    def reset(self) -> None:
+        """Clear the logged quantities and reset the decoupler."""
+        m = self.model.task_dim
+        self.error = np.zeros(m)
+        self.error_rate = np.zeros(m)
+        self.filtered_error = np.zeros(m)
+        self.correction = np.zeros(m)
+        self.condition_number = 1.0
+        self.decoupler.reset()
+
+    def compute_torque(self, measurement: Measurement) -> np.ndarray:
+        """Mini joint torque (eq. 17) from one step's readings [N m].
+
+        Raises:
+            SingularJacobian: undamped and the Jacobian's condition number
+                exceeds ``condition_limit``.
+        """
+        meas = measurement
+        terms = self.model.evaluate(meas.q_macro, meas.q_mini, meas.v_mini)
+        x_r, xd_r, xdd_r = self.reference.evaluate(meas.t)
+        error = x_r - meas.x
+        error_rate = xd_r - meas.xd
+        filtered = error_rate + self.lam * error  # e_v, eqs. (13)-(14)
+        correction = self.decoupler.compute_correction(meas, x_r, filtered)
+        task_accel = (
+            xdd_r
+            + self.kd * error_rate
+            + self.kp * error
+            - terms.jacobian_dot_times_v
+            + correction
+        )
+        joint_accel = self._invert(terms.jacobian, task_accel, meas)
+        self.error = error
+        self.error_rate = error_rate
+        self.filtered_error = filtered
+        self.correction = correction
+        return terms.mass_matrix @ joint_accel + terms.nonlinear_effects
+
+    def _invert(
+        self, jac: np.ndarray, task_accel: np.ndarray, meas: Measurement
+    ) -> np.ndarray:
+        if self._square:
+            accel, cond = solve_square(jac, task_accel)
+            self.condition_number = cond
+            if not cond <= self.condition_limit:
+                raise SingularJacobian(cond, meas.q, self.condition_limit)
+            return accel
+        self.condition_number = condition_number(jac)
+        return self._damped_least_squares(jac, task_accel, meas)
+
+    def _damped_least_squares(
+        self, jac: np.ndarray, task_accel: np.ndarray, meas: Measurement
+    ) -> np.ndarray:
+        m, n = jac.shape
+        sigma_min = float(np.linalg.svd(jac, compute_uv=False)[-1])
+        mu2 = 0.0
+        if self.damping > 0.0 and sigma_min < self.damping_threshold:
+            ratio = sigma_min / self.damping_threshold
+            mu2 = (1.0 - ratio * ratio) * self.damping * self.damping
+        elif not self.condition_number <= self.condition_limit:
+            raise SingularJacobian(self.condition_number, meas.q, self.condition_limit)
+        gram = jac @ jac.T + mu2 * np.eye(m)
+        pinv = jac.T @ np.linalg.inv(gram)  # (n, m)
+        accel = pinv @ task_accel
+        if n > m:
+            posture_accel = (
+                self.posture_kp * (self.posture - meas.q_mini)
+                - self.posture_kd * meas.v_mini
+            )
+            accel += posture_accel - pinv @ (jac @ posture_accel)
+        return accel
+
+
+def assumption3_rate(kp: float, kd: float, lam: float) -> float:
+    r"""Decay rate Q of Assumption 3 for one task axis [1/s].
+
+    Without coupling, :math:`\dot e_v = -(k_d - \lambda)e_v + ((k_d-\lambda)
+    \lambda - k_p)e`. Assumption 3 (:math:`\dot V \le -Q e_v^2` for all
+    states) holds exactly when the second term vanishes,
+    :math:`\lambda^2 - k_d\lambda + k_p = 0`, and then :math:`Q = k_d - \lambda`.
+    For :math:`k_p = 400`, :math:`k_d = 40`, :math:`\lambda = 20`: Q = 20.
+
+    Raises:
+        InvalidParameter: lambda is not a root of :math:`\lambda^2 - k_d\lambda
+            + k_p`, so no Q exists.
+    """
+    residual = lam * lam - kd * lam + kp
+    if not math.isclose(residual, 0.0, abs_tol=1e-9 * max(kp, 1.0)):
+        raise InvalidParameter(
+            "lam",
+            lam,
+            f"Assumption 3 needs lam^2 - kd lam + kp = 0 (got {residual:.4g}); "
+            f"roots are {np.roots([1.0, -kd, kp])}",
+        )
+    return kd - lam

@@ -1,0 +1,77 @@
+r"""Digital Butterworth low-pass filters (bilinear transform), in numpy.
+
+The analog prototype of order N has poles
+:math:`p_k = \omega_c e^{i\pi(2k + N - 1)/(2N)}`, :math:`k = 1..N`, with the
+cut-off pre-warped, :math:`\omega_c = 2 f_s \tan(\pi f_c / f_s)`, so that the
+digital filter's -3 dB point is exactly :math:`f_c`. The bilinear transform
+:math:`z = (2f_s + s)/(2f_s - s)` maps each pole; all zeros go to
+:math:`z = -1`. The result is returned as second-order sections, each with
+unit gain at DC.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .._validation import positive
+from ..errors import InvalidParameter
+
+
+def butterworth_lowpass_sos(
+    order: int, cutoff: float, sample_rate: float
+) -> np.ndarray:
+    """Second-order sections of a digital Butterworth low-pass filter.
+
+    Args:
+        order: filter order N >= 1.
+        cutoff: -3 dB frequency f_c [Hz], below the Nyquist frequency.
+        sample_rate: f_s [Hz].
+
+    Returns:
+        ``(n_sections, 6)`` array of rows ``[b0, b1, b2, 1, a1, a2]``, the
+        layout of ``scipy.signal.sosfilt``.
+    """
+    if int(order) != order or order < 1:
+        raise InvalidParameter("order", order, "must be an integer >= 1")
+    fs = positive(sample_rate, "sample_rate")
+    fc = positive(cutoff, "cutoff")
+    if fc >= fs / 2.0:
+        raise InvalidParameter("cutoff", fc, f"must be below Nyquist ({fs / 2} Hz)")
+    n = int(order)
+    warped = 2.0 * fs * math.tan(math.pi * fc / fs)
+    poles = [
+        warped * complex(math.cos(theta), math.sin(theta))
+        for theta in (math.pi * (2 * k + n - 1) / (2 * n) for k in range(1, n + 1))
+    ]
+    z_poles = [(2.0 * fs + p) / (2.0 * fs - p) for p in poles]
+    sections = []
+    upper = [z for z in z_poles if z.imag > 1e-14]
+    real = [z.real for z in z_poles if abs(z.imag) <= 1e-14]
+    for z in upper:
+        a1, a2 = -2.0 * z.real, abs(z) ** 2
+        gain = (1.0 + a1 + a2) / 4.0
+        sections.append([gain, 2.0 * gain, gain, 1.0, a1, a2])
+    for z in real:
+        gain = (1.0 - z) / 2.0
+        sections.append([gain, gain, 0.0, 1.0, -z, 0.0])
+    return np.array(sections)
+
+
+def sosfilt(sos: np.ndarray, signal: np.ndarray) -> np.ndarray:
+    """Filter a 1-D signal through second-order sections (zero initial state).
+
+    Direct form II transposed, section after section.
+    """
+    y = np.asarray(signal, dtype=float).copy()
+    for b0, b1, b2, _, a1, a2 in np.asarray(sos, dtype=float):
+        s1 = s2 = 0.0
+        out = np.empty_like(y)
+        for i, x in enumerate(y.tolist()):
+            yi = b0 * x + s1
+            s1 = b1 * x - a1 * yi + s2
+            s2 = b2 * x - a2 * yi
+            out[i] = yi
+        y = out
+    return y

@@ -1,0 +1,79 @@
+"""Filtered random disturbance torque (the paper's experiment B)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from .._validation import positive
+from .base import Disturbance
+from .filters import butterworth_lowpass_sos, sosfilt
+
+
+class FilteredNoiseDisturbance(Disturbance):
+    """Band-limited random torque, scaled to a given RMS, seeded.
+
+    Zero-mean Gaussian white noise is sampled at ``sample_rate``, passed
+    through a Butterworth low-pass of ``order`` at ``cutoff`` (after a
+    ``warmup`` discarded to remove the filter's start transient), and each
+    joint's sequence is scaled so that its RMS over ``duration`` is exactly
+    ``rms``. Between samples the torque is held (zero-order hold).
+
+    Experiment B: 1 kHz, 2nd order, 5 Hz, RMS 14.1 N m (the RMS of A).
+
+    Args:
+        nv: torque vector size.
+        joints: state indices it acts on (independent noise per joint).
+        rms: target RMS per joint [N m] (scalar broadcasts).
+        duration: length of the sequence [s]; later times hold the last sample.
+        seed: seed of the noise generator (recorded with results).
+        cutoff: low-pass cut-off [Hz].
+        order: Butterworth order.
+        sample_rate: noise sample rate [Hz].
+        warmup: filter settling time discarded before t = 0 [s].
+    """
+
+    def __init__(
+        self,
+        nv: int,
+        joints: Sequence[int],
+        rms,
+        duration: float,
+        seed: int,
+        cutoff: float = 5.0,
+        order: int = 2,
+        sample_rate: float = 1000.0,
+        warmup: float = 2.0,
+    ):
+        super().__init__(nv, joints)
+        self.rms = self._per_joint(rms, "rms")
+        for r in self.rms:
+            positive(r, "rms")
+        self.duration = positive(duration, "duration")
+        self.seed = int(seed)
+        self.cutoff = positive(cutoff, "cutoff")
+        self.order = int(order)
+        self.sample_rate = positive(sample_rate, "sample_rate")
+        self.warmup = float(warmup)
+        n = max(math.ceil(self.duration * self.sample_rate - 1e-9), 1)
+        n_warm = math.ceil(self.warmup * self.sample_rate)
+        sos = butterworth_lowpass_sos(self.order, self.cutoff, self.sample_rate)
+        rng = np.random.default_rng(self.seed)
+        white = rng.standard_normal((self.joints.size, n_warm + n))
+        samples = np.empty((n, self.joints.size))
+        for k in range(self.joints.size):
+            filtered = sosfilt(sos, white[k])[n_warm:]
+            samples[:, k] = filtered * (self.rms[k] / np.sqrt(np.mean(filtered**2)))
+        self.samples = samples  # (n, len(joints)) [N m]
+
+    def signal(self, t: float) -> np.ndarray:
+        """Held sample at ``t`` [N m]."""
+        return self.signals(np.array([t]))[0]
+
+    def signals(self, times: np.ndarray) -> np.ndarray:
+        """Held samples at many times, (len(times), len(joints)) [N m]."""
+        index = np.floor(np.asarray(times, dtype=float) * self.sample_rate + 1e-9)
+        index = np.clip(index.astype(int), 0, self.samples.shape[0] - 1)
+        return self.samples[index]

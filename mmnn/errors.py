@@ -1,0 +1,152 @@
+"""Exceptions raised by mmnn.
+
+Every error mmnn raises on purpose derives from :class:`MmnnError`. The
+subclasses keep the offending data as attributes and build a message that
+names the problem, so that a user never has to read a traceback from deep
+inside Pinocchio or numpy.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+
+import numpy as np
+
+
+class MmnnError(Exception):
+    """Base class of every error raised by mmnn."""
+
+
+class InvalidParameter(MmnnError, ValueError):
+    """A parameter has a wrong value (sign, range, type).
+
+    Attributes:
+        name: parameter name.
+        value: offending value.
+    """
+
+    def __init__(self, name: str, value: object, requirement: str):
+        self.name = name
+        self.value = value
+        self.requirement = requirement
+        super().__init__(f"{name} = {value!r} is invalid: {requirement}")
+
+
+class ShapeMismatch(MmnnError, ValueError):
+    """An array has a wrong shape.
+
+    Attributes:
+        name: array name.
+        expected: expected shape.
+        actual: shape received.
+    """
+
+    def __init__(self, name: str, expected: tuple[int, ...], actual: tuple[int, ...]):
+        self.name = name
+        self.expected = tuple(expected)
+        self.actual = tuple(actual)
+        super().__init__(f"{name} has shape {self.actual}, expected {self.expected}")
+
+
+class NonFiniteValue(MmnnError, ValueError):
+    """An input array holds NaN or infinity."""
+
+    def __init__(self, name: str, value: np.ndarray):
+        self.name = name
+        self.value = np.array(value, copy=True)
+        super().__init__(f"{name} holds non-finite values: {self.value}")
+
+
+class ModelLoadError(MmnnError):
+    """A robot description could not be found or parsed.
+
+    Attributes:
+        source: path or name that was asked for.
+    """
+
+    def __init__(self, source: object, reason: str):
+        self.source = source
+        self.reason = reason
+        super().__init__(f"cannot load robot description {source!s}: {reason}")
+
+
+class _NotFound(MmnnError, KeyError):
+    """A name is not among those that exist; lists them."""
+
+    kind = "name"
+
+    def __init__(self, name: str, available: Iterable[str], context: str = ""):
+        self.name = name
+        self.available = sorted(set(available))
+        where = f" in {context}" if context else ""
+        listing = ", ".join(self.available) if self.available else "(none)"
+        super().__init__(f"unknown {self.kind} {name!r}{where}; available: {listing}")
+
+    def __str__(self) -> str:  # KeyError would quote the whole message
+        return str(self.args[0])
+
+
+class JointNotFound(_NotFound):
+    """A joint name is not in the model."""
+
+    kind = "joint"
+
+
+class FrameNotFound(_NotFound):
+    """A frame name is not in the model."""
+
+    kind = "frame"
+
+
+class RobotNotFound(_NotFound):
+    """A robot name is not known to the robot library."""
+
+    kind = "robot"
+
+
+class ScenarioError(MmnnError):
+    """A scenario file is missing, malformed, or holds invalid settings."""
+
+
+class SingularJacobian(MmnnError):
+    """The mini's task Jacobian is (numerically) singular.
+
+    Attributes:
+        condition_number: 2-norm condition number of the Jacobian.
+        q: joint configuration where it happened [rad].
+    """
+
+    def __init__(self, condition_number: float, q: Sequence[float], limit: float):
+        self.condition_number = float(condition_number)
+        self.q = np.array(q, dtype=float)
+        self.limit = float(limit)
+        super().__init__(
+            f"mini task Jacobian is singular: condition number "
+            f"{self.condition_number:.3g} exceeds {self.limit:.3g} at q = "
+            f"{np.array2string(self.q, precision=4)}"
+        )
+
+
+class SimulationDiverged(MmnnError):
+    """A simulation left its valid region; the partial log is kept.
+
+    Attributes:
+        t: simulated time where the run stopped [s].
+        q: joint positions at that time [rad].
+        v: joint velocities at that time [rad/s].
+        reason: what was detected.
+        log: the run's log up to (and including) the last valid step, or
+            None when not available.
+    """
+
+    def __init__(self, t: float, q: np.ndarray, v: np.ndarray, reason: str, log=None):
+        self.t = float(t)
+        self.q = np.array(q, dtype=float)
+        self.v = np.array(v, dtype=float)
+        self.reason = reason
+        self.log = log
+        super().__init__(
+            f"simulation diverged at t = {self.t:.4f} s: {reason}; "
+            f"q = {np.array2string(self.q, precision=4)}, "
+            f"v = {np.array2string(self.v, precision=4)}"
+        )

@@ -1,0 +1,298 @@
+"""Build the objects of one experiment from its :class:`Scenario`."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..controllers import (
+    ConstantReference,
+    CosineBlendReference,
+    MacroComputedTorqueController,
+    MacroPDGravityController,
+    MiniTaskSpaceController,
+    NoDecoupler,
+    OracleDecoupler,
+)
+from ..disturbances import (
+    Disturbance,
+    FilteredNoiseDisturbance,
+    NoDisturbance,
+    SinusoidalDisturbance,
+    StepDisturbance,
+    SumDisturbance,
+)
+from ..errors import MmnnError, ScenarioError
+from ..model import MacroMiniModel
+from ..networks.inputs import NetworkInputs, available_inputs
+from ..networks.settings import build_rbf_decoupler, expand_inputs, expand_ranges
+from ..sensors import IdealSensor, Measurement
+from ..simulation import INTEGRATORS, SimulationLog, Simulator
+from .scenario import DECOUPLERS, DisturbanceSettings, Scenario
+
+
+@dataclass
+class Experiment:
+    """A scenario made concrete: the model, the simulator, the start state.
+
+    Attributes:
+        scenario: the settings it was built from.
+        model: the full model (plant).
+        simulator: ready to run.
+        q0: initial joint positions [rad].
+        v0: initial joint velocities [rad/s].
+    """
+
+    scenario: Scenario
+    model: MacroMiniModel
+    simulator: Simulator
+    q0: np.ndarray
+    v0: np.ndarray
+
+    def run(self, progress=None) -> SimulationLog:
+        """Run the scenario; the log's metadata records the seed and settings."""
+        meta = {
+            "scenario": self.scenario.name,
+            "decoupler": self.scenario.decoupler.type,
+            "seed": self.scenario.seed,
+        }
+        return self.simulator.run(
+            self.q0, self.v0, self.scenario.duration, progress=progress, meta=meta
+        )
+
+
+def with_decoupler(scenario: Scenario, decoupler: str) -> Scenario:
+    """The same scenario with another decoupler type (none, rbf, oracle)."""
+    if decoupler not in DECOUPLERS:
+        raise ScenarioError(
+            f"decoupler {decoupler!r} is not one of {', '.join(DECOUPLERS)}"
+        )
+    return dataclasses.replace(
+        scenario, decoupler=dataclasses.replace(scenario.decoupler, type=decoupler)
+    )
+
+
+def build_model(scenario: Scenario) -> MacroMiniModel:
+    """Load the scenario's arm."""
+    settings = scenario.model
+    return MacroMiniModel.from_urdf(
+        _relative(settings.urdf, scenario),
+        macro_joints=settings.macro_joints,
+        mini_joints=settings.mini_joints,
+        end_effector=settings.end_effector,
+        task=settings.task,
+        locked_joints=settings.locked_joints or None,
+    )
+
+
+def build_experiment(
+    scenario: Scenario, model: MacroMiniModel | None = None
+) -> Experiment:
+    """Build the model, controllers, decoupler, disturbance and simulator.
+
+    Args:
+        scenario: the settings.
+        model: reuse an already loaded model of the same arm.
+
+    Raises:
+        MmnnError: any inconsistency, with a message naming it.
+    """
+    model = model or build_model(scenario)
+    q0 = _vector(scenario.initial.q, model.nq, "[initial] q")
+    v0 = (
+        np.zeros(model.nv)
+        if scenario.initial.v is None
+        else _vector(scenario.initial.v, model.nv, "[initial] v")
+    )
+    dt = scenario.dt
+    macro = _macro_controller(scenario, model, q0)
+    x_r = model.task_position(q0)  # the reference: the end-point at q0, held
+    mini_settings = scenario.mini_controller
+    decoupler = _decoupler(scenario, model)
+    mini = MiniTaskSpaceController(
+        model.mini_knowledge(),
+        kp=mini_settings.kp,
+        kd=mini_settings.kd,
+        lam=mini_settings.lam,
+        reference=ConstantReference(x_r),
+        decoupler=decoupler,
+        condition_limit=mini_settings.condition_limit,
+        damping=mini_settings.damping,
+        damping_threshold=mini_settings.damping_threshold,
+        posture=mini_settings.posture
+        if mini_settings.posture is not None
+        else q0[model.n_macro :],
+        posture_kp=mini_settings.posture_kp,
+        posture_kd=mini_settings.posture_kd,
+    )
+    if scenario.integrator not in INTEGRATORS:
+        raise ScenarioError(
+            f"integrator: {scenario.integrator!r} is not one of "
+            f"{', '.join(INTEGRATORS)}"
+        )
+    if scenario.sensor.type != "ideal":
+        raise ScenarioError(f"[sensor] type: {scenario.sensor.type!r} is not 'ideal'")
+    simulator = Simulator(
+        model,
+        macro,
+        mini,
+        dt,
+        disturbance=build_disturbance(scenario, model),
+        sensor=IdealSensor(model.n_macro),
+        integrator=INTEGRATORS[scenario.integrator](),
+        error_bound=scenario.error_bound,
+    )
+    return Experiment(scenario, model, simulator, q0, v0)
+
+
+def _macro_controller(scenario: Scenario, model: MacroMiniModel, q0: np.ndarray):
+    settings = scenario.macro_controller
+    n = model.n_macro
+    ref = settings.reference
+    start = q0[:n] if ref.q is None else _vector(ref.q, n, "macro reference q")
+    if ref.type == "constant":
+        reference = ConstantReference(start)
+    elif ref.type == "cosine_blend":
+        if ref.goal is None:
+            raise ScenarioError(
+                "[macro_controller.reference] goal: required for cosine_blend"
+            )
+        goal = _vector(ref.goal, n, "macro reference goal")
+        reference = CosineBlendReference(start, goal, ref.duration, ref.t_start)
+    else:
+        raise ScenarioError(
+            f"[macro_controller.reference] type: {ref.type!r} is not constant or "
+            "cosine_blend"
+        )
+    own = model.macro_knowledge()
+    if settings.type == "computed_torque":
+        inertia = None if settings.inertia is None else np.eye(n) * settings.inertia
+        return MacroComputedTorqueController(
+            own, settings.kp, settings.kd, reference, inertia=inertia
+        )
+    if settings.type == "pd_gravity":
+        return MacroPDGravityController(own, settings.kp, settings.kd, reference)
+    raise ScenarioError(
+        f"[macro_controller] type: {settings.type!r} is not computed_torque or "
+        "pd_gravity"
+    )
+
+
+def _decoupler(scenario: Scenario, model: MacroMiniModel):
+    settings = scenario.decoupler
+    if settings.type == "none":
+        return NoDecoupler(model.task_dim)
+    if settings.type == "oracle":
+        return OracleDecoupler(model, scenario.dt)
+    trajectory = None
+    if settings.centers == "trajectory":
+        if settings.trajectory is None:
+            raise ScenarioError(
+                "[decoupler] trajectory: centers = 'trajectory' needs the path of a "
+                "timeseries.npz to take the centres from"
+            )
+        trajectory = recorded_inputs(
+            SimulationLog.load(_relative(settings.trajectory, scenario)),
+            model,
+            settings,
+        )
+    return build_rbf_decoupler(
+        settings,
+        model.macro_joints,
+        model.mini_joints,
+        model.task_dim,
+        scenario.dt,
+        trajectory_inputs=trajectory,
+    )
+
+
+def recorded_inputs(log: SimulationLog, model: MacroMiniModel, settings) -> np.ndarray:
+    """Raw network inputs a recorded run visited, (steps, d).
+
+    Raises:
+        MmnnError: the log is of another arm.
+    """
+    if tuple(log.joint_names) != tuple(model.joint_names):
+        raise MmnnError(
+            f"recorded run is of joints {list(log.joint_names)}, the model has "
+            f"{list(model.joint_names)}"
+        )
+    names = expand_inputs(
+        settings.inputs, model.macro_joints, model.mini_joints, model.task_dim
+    )
+    ranges = expand_ranges(
+        settings.ranges, model.macro_joints, model.mini_joints, model.task_dim
+    )
+    inputs = NetworkInputs(
+        names,
+        available_inputs(model.macro_joints, model.mini_joints, model.task_dim),
+        ranges,
+    )
+    rows = []
+    for k in range(log.steps):
+        meas = Measurement.from_arrays(
+            log.t[k],
+            log.q_meas[k],
+            log.v_meas[k],
+            log.x_meas[k],
+            log.xd_meas[k],
+            model.n_macro,
+        )
+        rows.append(inputs.raw(meas, log.x_ref[k]))
+    return np.array(rows)
+
+
+def build_disturbance(scenario: Scenario, model: MacroMiniModel) -> Disturbance:
+    """The sum of the scenario's ``[[disturbance]]`` entries."""
+    parts = [_one_disturbance(d, scenario, model) for d in scenario.disturbance]
+    if not parts:
+        return NoDisturbance(model.nv)
+    return parts[0] if len(parts) == 1 else SumDisturbance(parts)
+
+
+def _one_disturbance(
+    settings: DisturbanceSettings, scenario: Scenario, model: MacroMiniModel
+) -> Disturbance:
+    names = settings.joints or model.macro_joints
+    joints = [model.joint_index(name) for name in names]
+    nv = model.nv
+    if settings.type == "sinusoid":
+        return SinusoidalDisturbance(
+            nv, joints, settings.amplitude, settings.frequency, settings.phase
+        )
+    if settings.type == "filtered_noise":
+        return FilteredNoiseDisturbance(
+            nv,
+            joints,
+            settings.rms,
+            scenario.duration,
+            seed=scenario.seed + settings.seed_offset,
+            cutoff=settings.cutoff,
+            order=settings.order,
+            sample_rate=settings.sample_rate,
+            warmup=settings.warmup,
+        )
+    if settings.type == "step":
+        return StepDisturbance(nv, joints, settings.amplitude, settings.t_start)
+    raise ScenarioError(
+        f"[[disturbance]] type: {settings.type!r} is not sinusoid, filtered_noise "
+        "or step"
+    )
+
+
+def _vector(values, size: int, name: str) -> np.ndarray:
+    array = np.asarray(values, dtype=float)
+    if array.shape != (size,):
+        raise ScenarioError(f"{name}: needs {size} value(s), got {len(values)}")
+    return array
+
+
+def _relative(path: str, scenario: Scenario) -> str:
+    """Resolve a path relative to the scenario file, if it exists there."""
+    if scenario.source is None:
+        return path
+    candidate = Path(scenario.source).parent / path
+    return str(candidate) if candidate.exists() else path

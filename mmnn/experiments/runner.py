@@ -1,0 +1,207 @@
+"""Run a scenario, analyse it, and write its results to a directory.
+
+``DIR/metrics.json`` holds the figures of merit (true end-point error),
+the reduction factor against the no-decoupler twin, the Lyapunov check and
+the settings used; ``DIR/timeseries.npz`` holds every logged signal. When a
+run diverges, what was computed so far is written as
+``DIR/timeseries_partial.npz`` before the error propagates.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .._version import __version__
+from ..analysis import coupling_series, lyapunov_check
+from ..errors import MmnnError, SimulationDiverged
+from ..networks import AdaptiveDecoupler
+from ..sensors import Measurement
+from ..simulation import SimulationLog
+from .build import Experiment, build_experiment, build_model, with_decoupler
+from .config import to_table
+from .metrics import compute_metrics, reduction_factor
+from .scenario import Scenario
+
+
+@dataclass
+class RunResult:
+    """One run and what was computed from it.
+
+    Attributes:
+        scenario: settings of the run.
+        log: the time series.
+        metrics: figures of merit (see :func:`compute_metrics`).
+        coupling: true coupling residual per step, (steps, m) [m/s^2].
+        activations: network activations per step (adaptive runs only).
+        lyapunov: per-axis bound checks (adaptive runs only).
+        baseline: the same scenario without decoupler, if it was run.
+    """
+
+    scenario: Scenario
+    log: SimulationLog
+    metrics: dict
+    coupling: np.ndarray | None = None
+    activations: np.ndarray | None = None
+    lyapunov: list = field(default_factory=list)
+    baseline: RunResult | None = None
+
+    @property
+    def reduction(self) -> float | None:
+        """RMS(none) / RMS(this run), when the baseline was run."""
+        if self.baseline is None:
+            return None
+        return reduction_factor(
+            self.baseline.metrics["rms_error_m"], self.metrics["rms_error_m"]
+        )
+
+
+def run_scenario(
+    scenario: Scenario,
+    progress=None,
+    baseline: bool = True,
+    out_dir: str | Path | None = None,
+    model=None,
+) -> RunResult:
+    """Run a scenario (and its no-decoupler twin), analyse, optionally write.
+
+    Args:
+        scenario: what to run.
+        progress: a factory ``progress(label) -> callback(step, n_steps)``,
+            or None for silence.
+        baseline: also run the scenario with ``decoupler = none`` (skipped
+            when the scenario itself has none).
+        out_dir: write ``metrics.json`` and ``timeseries.npz`` here.
+        model: reuse a loaded model of the same arm.
+
+    Raises:
+        SimulationDiverged: a run diverged; its partial log is written to
+            ``out_dir`` first.
+    """
+    model = model or build_model(scenario)
+    experiment = build_experiment(scenario, model)
+    result = _run_one(experiment, progress, out_dir)
+    if baseline and scenario.decoupler.type != "none":
+        twin = build_experiment(with_decoupler(scenario, "none"), model)
+        result.baseline = _run_one(twin, progress, None)
+    if out_dir is not None:
+        write_run(result, out_dir)
+    return result
+
+
+def _run_one(experiment: Experiment, progress, out_dir) -> RunResult:
+    scenario = experiment.scenario
+    label = f"{scenario.name} [{scenario.decoupler.type}]"
+    callback = progress(label) if progress is not None else None
+    try:
+        log = experiment.run(progress=callback)
+    except SimulationDiverged as err:
+        if out_dir is not None and err.log is not None:
+            path = Path(out_dir) / "timeseries_partial.npz"
+            err.log.save(path)
+            err.args = (f"{err.args[0]} (partial log written to {path})",)
+        raise
+    metrics = compute_metrics(log, scenario.metrics_window)
+    metrics["decoupler"] = scenario.decoupler.type
+    model = experiment.model
+    coupling = coupling_series(model, log)
+    result = RunResult(scenario, log, metrics, coupling=coupling)
+    decoupler = experiment.simulator.mini_controller.decoupler
+    if isinstance(decoupler, AdaptiveDecoupler):
+        result.activations = recorded_activations(log, decoupler, model.n_macro)
+        mini = scenario.mini_controller
+        try:
+            result.lyapunov = lyapunov_check(
+                log,
+                coupling,
+                mini.kp,
+                mini.kd,
+                mini.lam,
+                decoupler.law.sigma,
+                decoupler.law.gain,
+                scenario.metrics_window,
+                activations=result.activations,
+            )
+        except MmnnError as err:  # e.g. gains outside Assumption 3
+            metrics["lyapunov_error"] = str(err)
+    return result
+
+
+def recorded_activations(
+    log: SimulationLog, decoupler: AdaptiveDecoupler, n_macro: int
+) -> np.ndarray:
+    """The network's activations at every logged step, (steps, n_units)."""
+    out = np.empty((log.steps, decoupler.network.n_units))
+    for k in range(log.steps):
+        meas = Measurement.from_arrays(
+            log.t[k],
+            log.q_meas[k],
+            log.v_meas[k],
+            log.x_meas[k],
+            log.xd_meas[k],
+            n_macro,
+        )
+        out[k] = decoupler.network.compute_activations(
+            decoupler.inputs(meas, log.x_ref[k])
+        )
+    return out
+
+
+def result_summary(result: RunResult) -> dict:
+    """The content of ``metrics.json``."""
+    out = dict(result.metrics)
+    out["scenario"] = result.scenario.name
+    out["mmnn_version"] = __version__
+    if result.baseline is not None:
+        out["baseline_rms_error_m"] = result.baseline.metrics["rms_error_m"]
+        out["baseline_max_error_m"] = result.baseline.metrics["max_error_m"]
+        out["baseline_macro_amplitude_rad"] = result.baseline.metrics[
+            "macro_amplitude_rad"
+        ]
+        out["reduction_factor"] = result.reduction
+    if result.lyapunov:
+        out["lyapunov"] = [check.to_dict() for check in result.lyapunov]
+    if result.coupling is not None:
+        mask = result.log.window(*result.scenario.metrics_window)
+        out["coupling_rms_m_s2"] = float(
+            np.sqrt(np.mean(np.sum(result.coupling[mask] ** 2, axis=1)))
+        )
+    out["notes"] = dict(result.scenario.notes)
+    settings = to_table(dataclasses.replace(result.scenario, source=None))
+    settings.pop("source", None)
+    out["settings"] = settings
+    return _json_safe(out)
+
+
+def write_run(result: RunResult, out_dir: str | Path) -> dict[str, Path]:
+    """Write ``metrics.json`` and ``timeseries.npz`` (and the baseline's)."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {"metrics": out / "metrics.json", "timeseries": out / "timeseries.npz"}
+    paths["metrics"].write_text(json.dumps(result_summary(result), indent=2) + "\n")
+    result.log.save(paths["timeseries"], _extras(result))
+    if result.baseline is not None:
+        paths["baseline"] = out / "baseline_timeseries.npz"
+        result.baseline.log.save(paths["baseline"], _extras(result.baseline))
+    return paths
+
+
+def _extras(result: RunResult) -> dict[str, np.ndarray]:
+    return {} if result.coupling is None else {"coupling": result.coupling}
+
+
+def _json_safe(value):
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_safe(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return str(value)
+    if isinstance(value, np.generic):
+        return _json_safe(value.item())
+    return value

@@ -1,0 +1,259 @@
+"""Scenario files: everything one experiment needs, in TOML.
+
+A scenario names the arm, the controllers and their gains, the decoupler,
+the disturbance, the sensors and the run length. Shipped scenarios live in
+``mmnn/scenarios/``; ``mmnn run NAME`` finds them by name. See
+``docs/scenarios.md`` for every key.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..errors import ScenarioError
+from ..networks.settings import RBFSettings
+from ..resources import resolve_scenario
+from .config import from_table, read_toml
+
+DECOUPLERS = ("none", "rbf", "oracle")
+
+
+@dataclass(frozen=True)
+class ModelSettings:
+    """``[model]``: the arm.
+
+    Attributes:
+        urdf: URDF path or shipped name.
+        macro_joints: macro joint names.
+        mini_joints: mini joint names.
+        end_effector: task frame.
+        task: ``"xy"`` or ``"xyz"``.
+        locked_joints: other movable joints held at positions [rad].
+    """
+
+    urdf: str = "planar_macro_mini.urdf"
+    macro_joints: tuple[str, ...] = ("macro_joint",)
+    mini_joints: tuple[str, ...] = ("mini_joint_1", "mini_joint_2")
+    end_effector: str = "end_effector"
+    task: str = "xy"
+    locked_joints: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class InitialSettings:
+    """``[initial]``: initial state.
+
+    Attributes:
+        q: joint positions [rad].
+        v: joint velocities [rad/s]; zeros by default.
+    """
+
+    q: tuple[float, ...]
+    v: tuple[float, ...] | None = None
+
+
+@dataclass(frozen=True)
+class JointReferenceSettings:
+    """``[macro_controller.reference]``: what the macro is told to do.
+
+    Attributes:
+        type: ``"constant"`` (hold ``q``) or ``"cosine_blend"`` (move from
+            ``q`` to ``goal`` in ``duration`` seconds from ``t_start``).
+        q: set-point or start [rad]; the initial macro angles by default.
+        goal: end of the move [rad].
+        duration: move time [s].
+        t_start: move start [s].
+    """
+
+    type: str = "constant"
+    q: tuple[float, ...] | None = None
+    goal: tuple[float, ...] | None = None
+    duration: float = 1.0
+    t_start: float = 0.0
+
+
+@dataclass(frozen=True)
+class MacroControllerSettings:
+    """``[macro_controller]``: the macro's closed controller.
+
+    Attributes:
+        type: ``"computed_torque"`` (eq. 6 on the macro's own model) or
+            ``"pd_gravity"`` (PD plus own-model gravity).
+        kp: stiffness, per joint or one for all ([1/s^2] for eq. 6,
+            [N m/rad] for pd_gravity).
+        kd: damping ([1/s] for eq. 6, [N m s/rad] for pd_gravity).
+        inertia: fixed inertia for eq. 6 [kg m^2]; by default the macro's
+            own mass matrix (:math:`m_1 l_1^2/3` for the paper's macro).
+        reference: the macro's joint reference.
+    """
+
+    type: str = "computed_torque"
+    kp: float | tuple[float, ...] = 100.0
+    kd: float | tuple[float, ...] = 20.0
+    inertia: float | None = None
+    reference: JointReferenceSettings = field(default_factory=JointReferenceSettings)
+
+
+@dataclass(frozen=True)
+class MiniControllerSettings:
+    """``[mini_controller]``: the mini's task-space law (eqs. 7, 17).
+
+    Attributes:
+        kp: task stiffness [1/s^2].
+        kd: task damping [1/s].
+        lam: filtered-error bandwidth lambda [1/s].
+        condition_limit: largest admissible Jacobian condition number.
+        damping: damped-least-squares factor [m/rad] (0: none).
+        damping_threshold: smallest singular value where damping starts.
+        posture: null-space posture of a redundant mini [rad].
+        posture_kp: null-space stiffness [1/s^2].
+        posture_kd: null-space damping [1/s].
+    """
+
+    kp: float | tuple[float, ...] = 400.0
+    kd: float | tuple[float, ...] = 40.0
+    lam: float | tuple[float, ...] = 20.0
+    condition_limit: float = 1.0e6
+    damping: float = 0.0
+    damping_threshold: float = 1.0e-2
+    posture: tuple[float, ...] | None = None
+    posture_kp: float = 25.0
+    posture_kd: float = 10.0
+
+
+@dataclass(frozen=True)
+class DecouplerSettings(RBFSettings):
+    """``[decoupler]``: the NN term of eq. (17).
+
+    Attributes:
+        type: ``"none"``, ``"rbf"`` (adaptive network; the other keys are
+            :class:`~mmnn.networks.settings.RBFSettings`) or ``"oracle"``
+            (cancels the true coupling with the full model).
+    """
+
+    type: str = "rbf"
+
+
+@dataclass(frozen=True)
+class DisturbanceSettings:
+    """One ``[[disturbance]]`` entry; several entries add up.
+
+    Attributes:
+        type: ``"sinusoid"``, ``"filtered_noise"`` or ``"step"``.
+        joints: joints it acts on; all macro joints by default.
+        amplitude: sinusoid or step amplitude [N m].
+        frequency: sinusoid frequency [Hz].
+        phase: sinusoid phase [rad].
+        rms: filtered noise RMS [N m].
+        cutoff: filtered noise low-pass cut-off [Hz].
+        order: filtered noise Butterworth order.
+        sample_rate: filtered noise sample rate [Hz].
+        warmup: filtered noise settling time discarded [s].
+        t_start: step time [s].
+        seed_offset: the noise seed is the scenario seed plus this.
+    """
+
+    type: str
+    joints: tuple[str, ...] = ()
+    amplitude: float | tuple[float, ...] = 0.0
+    frequency: float = 1.0
+    phase: float | tuple[float, ...] = 0.0
+    rms: float | tuple[float, ...] = 0.0
+    cutoff: float = 5.0
+    order: int = 2
+    sample_rate: float = 1000.0
+    warmup: float = 2.0
+    t_start: float = 0.0
+    seed_offset: int = 0
+
+
+@dataclass(frozen=True)
+class SensorSettings:
+    """``[sensor]``: what the controllers read.
+
+    Attributes:
+        type: ``"ideal"``.
+    """
+
+    type: str = "ideal"
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A complete experiment.
+
+    Attributes:
+        name: short identifier.
+        description: one paragraph for humans.
+        duration: simulated time [s].
+        dt: control and integration step [s].
+        integrator: ``"rk4"`` or ``"semi_implicit_euler"``.
+        seed: seed of every random source (recorded with the results).
+        metrics_window: ``[start, stop]`` of the metrics window [s].
+        error_bound: true task error that stops a run as diverged [m].
+        model: the arm.
+        initial: initial state.
+        macro_controller: the macro's closed controller.
+        mini_controller: the mini's controller.
+        decoupler: the NN term.
+        disturbance: the disturbance terms (TOML ``[[disturbance]]``).
+        sensor: the sensor model.
+        notes: free-form facts about the scenario, copied to the results.
+        source: file the scenario was read from.
+    """
+
+    name: str
+    initial: InitialSettings
+    description: str = ""
+    duration: float = 20.0
+    dt: float = 0.001
+    integrator: str = "rk4"
+    seed: int = 0
+    metrics_window: tuple[float, float] = (10.0, 20.0)
+    error_bound: float = 0.5
+    model: ModelSettings = field(default_factory=ModelSettings)
+    macro_controller: MacroControllerSettings = field(
+        default_factory=MacroControllerSettings
+    )
+    mini_controller: MiniControllerSettings = field(
+        default_factory=MiniControllerSettings
+    )
+    decoupler: DecouplerSettings = field(default_factory=DecouplerSettings)
+    disturbance: tuple[DisturbanceSettings, ...] = ()
+    sensor: SensorSettings = field(default_factory=SensorSettings)
+    notes: dict = field(default_factory=dict)
+    source: str | None = None
+
+    def __post_init__(self):
+        if self.decoupler.type not in DECOUPLERS:
+            raise ScenarioError(
+                f"[decoupler] type: {self.decoupler.type!r} is not one of "
+                f"{', '.join(DECOUPLERS)}"
+            )
+        start, stop = self.metrics_window
+        if not 0.0 <= start < stop:
+            raise ScenarioError(
+                f"metrics_window: {list(self.metrics_window)} needs 0 <= start < stop"
+            )
+        if stop > self.duration + 1e-9:
+            raise ScenarioError(
+                f"metrics_window: stop {stop} s is past the duration {self.duration} s"
+            )
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """Read a scenario file (a path, or the name of a shipped scenario).
+
+    Raises:
+        ScenarioError: missing file, bad TOML, unknown key, wrong type.
+    """
+    path = resolve_scenario(name_or_path)
+    table = read_toml(path)
+    table["source"] = str(path)
+    return scenario_from_table(table, str(path))
+
+
+def scenario_from_table(table: dict, where: str = "scenario") -> Scenario:
+    """Build a :class:`Scenario` from a parsed TOML table."""
+    return from_table(Scenario, table, f"{where}:")

@@ -1,0 +1,56 @@
+"""Build Pinocchio models from URDF files, with errors wrapped into mmnn's."""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pinocchio as pin
+
+from ..errors import ModelLoadError
+from ..resources import resolve_urdf
+
+
+def load_urdf_model(urdf: str | Path) -> tuple[pin.Model, Path]:
+    """Parse a URDF into a fixed-base Pinocchio model.
+
+    Args:
+        urdf: path to a URDF file, or the name of one shipped in ``urdf/``.
+
+    Returns:
+        The model and the resolved path of the file.
+
+    Raises:
+        ModelLoadError: the file is missing, is not well-formed XML, or is not
+            a URDF Pinocchio can read.
+    """
+    path = resolve_urdf(urdf)
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as err:
+        raise ModelLoadError(path, f"malformed XML ({err})") from err
+    if root.tag != "robot":
+        raise ModelLoadError(path, f"root element is <{root.tag}>, expected <robot>")
+    try:
+        model = pin.buildModelFromUrdf(str(path))
+    except (RuntimeError, ValueError) as err:
+        raise ModelLoadError(path, f"Pinocchio could not parse it ({err})") from err
+    return model, path
+
+
+def load_urdf_string(xml: str, name: str = "<string>") -> pin.Model:
+    """Parse URDF text into a fixed-base Pinocchio model.
+
+    Raises:
+        ModelLoadError: the text is not a URDF Pinocchio can read.
+    """
+    try:
+        root = ET.fromstring(xml)
+    except ET.ParseError as err:
+        raise ModelLoadError(name, f"malformed XML ({err})") from err
+    if root.tag != "robot":
+        raise ModelLoadError(name, f"root element is <{root.tag}>, expected <robot>")
+    try:
+        return pin.buildModelFromXML(xml)
+    except (RuntimeError, ValueError) as err:
+        raise ModelLoadError(name, f"Pinocchio could not parse it ({err})") from err

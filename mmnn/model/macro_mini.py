@@ -1,0 +1,437 @@
+r"""The full macro-mini model: the plant's physics, on Pinocchio.
+
+This module and its siblings in :mod:`mmnn.model` are the only code in mmnn
+that calls Pinocchio. Everything else receives numbers.
+
+The full model (eq. 1) is what the simulator integrates and what the oracle
+and the tests may use. Controllers never see it: the macro controller gets
+:meth:`MacroMiniModel.macro_knowledge`, the mini controller
+:meth:`MacroMiniModel.mini_knowledge`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+import pinocchio as pin
+
+from .._validation import as_vector
+from ..errors import FrameNotFound, InvalidParameter, JointNotFound
+from . import _submodels
+from .loading import load_urdf_model
+from .macro import MacroModel
+from .mini import MiniModel
+
+#: Task-space axes by name: world x, y, z rows of the linear Jacobian.
+TASKS: dict[str, tuple[int, ...]] = {"xy": (0, 1), "xyz": (0, 1, 2)}
+
+
+class CouplingResidual(NamedTuple):
+    r"""Task-space coupling the mini's model does not contain [m/s^2].
+
+    Attributes:
+        dynamic: the missing terms of eq. (5) in the mini rows,
+            :math:`M_{21}\ddot\theta_1 + \Delta C`, mapped to task space by
+            :math:`J M_{22}^{-1}` (the right-hand side of eq. 20).
+        kinematic: the end-point acceleration due to the macro's own motion,
+            :math:`-J_1\ddot\theta_1 - (\dot J\dot\theta - \dot J\dot\theta|_
+            {\dot\theta_1=0})`, which eq. (24) leaves implicit.
+        total: ``dynamic + kinematic``; with the mini controller (eq. 17)
+            the end-point obeys :math:`\ddot x = a_{des} + NN - total`.
+    """
+
+    dynamic: np.ndarray
+    kinematic: np.ndarray
+    total: np.ndarray
+
+
+class MacroMiniModel:
+    """A macro arm carrying a mini arm, loaded into Pinocchio.
+
+    Joints are split into macro joints (first in the chain) and mini joints
+    (the subtree carried by the last macro joint, the *flange*). The task is
+    the world-frame position of the ``end_effector`` frame, restricted to
+    the axes of ``task`` (``"xy"`` for the planar arm, ``"xyz"`` in 3-D).
+
+    Attributes:
+        nq: configuration size.
+        nv: velocity size (equal to ``nq``: 1-DOF joints only).
+        n_macro: number of macro joints (indices ``0 .. n_macro-1``).
+        n_mini: number of mini joints (indices ``n_macro .. nv-1``).
+        task_dim: task dimension m.
+        joint_names: all joint names in state order.
+        macro_joints: macro joint names.
+        mini_joints: mini joint names.
+        end_effector: task frame name.
+        task: task name (``"xy"`` or ``"xyz"``).
+        urdf_path: file the model was read from, if any.
+        lower_limits: joint lower limits [rad].
+        upper_limits: joint upper limits [rad].
+    """
+
+    def __init__(
+        self,
+        model: pin.Model,
+        macro_joints: Sequence[str],
+        mini_joints: Sequence[str],
+        end_effector: str = "end_effector",
+        task: str = "xy",
+        urdf_path: str | Path | None = None,
+    ):
+        self._model = model
+        self._data = model.createData()
+        self.urdf_path = Path(urdf_path) if urdf_path is not None else None
+        self.task = task
+        if task not in TASKS:
+            raise InvalidParameter("task", task, f"must be one of {', '.join(TASKS)}")
+        # every task is a prefix of (x, y, z): slicing [:m] selects its rows
+        self.task_dim = len(TASKS[task])
+        macro_ids, mini_ids = self._check_joints(list(macro_joints), list(mini_joints))
+        self.n_macro = len(macro_ids)
+        self.n_mini = len(mini_ids)
+        self.nq = model.nq
+        self.nv = model.nv
+        self.joint_names = tuple(model.names[1:])
+        self.macro_joints = tuple(model.names[j] for j in macro_ids)
+        self.mini_joints = tuple(model.names[j] for j in mini_ids)
+        self.end_effector = end_effector
+        self._ee = self._check_end_effector(end_effector, mini_ids)
+        if self.task_dim > self.n_mini:
+            raise InvalidParameter(
+                "task",
+                task,
+                f"task dimension {self.task_dim} exceeds the mini's "
+                f"{self.n_mini} joint(s); the mini cannot hold that task alone",
+            )
+        self._macro_ids = macro_ids
+        self._mini_ids = mini_ids
+        self.lower_limits = np.array(model.lowerPositionLimit, dtype=float)
+        self.upper_limits = np.array(model.upperPositionLimit, dtype=float)
+        self._macro_knowledge: MacroModel | None = None
+        self._mini_knowledge: MiniModel | None = None
+        self._zeros = np.zeros(self.nv)
+
+    # -- construction --------------------------------------------------------
+
+    @classmethod
+    def from_urdf(
+        cls,
+        path: str | Path,
+        macro_joints: Sequence[str],
+        mini_joints: Sequence[str],
+        end_effector: str = "end_effector",
+        task: str = "xy",
+        locked_joints: Mapping[str, float] | None = None,
+    ) -> MacroMiniModel:
+        """Load a macro-mini arm from a URDF.
+
+        Args:
+            path: URDF file, or the name of one shipped in ``urdf/``.
+            macro_joints: names of the macro's joints.
+            mini_joints: names of the mini's joints.
+            end_effector: name of the task frame (on the mini).
+            task: ``"xy"`` (planar) or ``"xyz"``.
+            locked_joints: other movable joints, held at the given
+                positions [rad] (e.g. a gripper's fingers).
+
+        Raises:
+            ModelLoadError: the URDF is missing or malformed.
+            JointNotFound: a joint name is not in the URDF.
+            FrameNotFound: ``end_effector`` is not a frame of the URDF.
+            InvalidParameter: the joint split is inconsistent.
+        """
+        model, resolved = load_urdf_model(path)
+        if locked_joints:
+            model = lock_joints(model, locked_joints)
+        return cls(model, macro_joints, mini_joints, end_effector, task, resolved)
+
+    def _check_joints(
+        self, macro: list[str], mini: list[str]
+    ) -> tuple[list[int], list[int]]:
+        model = self._model
+        names = list(model.names[1:])
+        if not macro:
+            raise InvalidParameter("macro_joints", macro, "list at least one joint")
+        if not mini:
+            raise InvalidParameter("mini_joints", mini, "list at least one joint")
+        for name in macro + mini:
+            if name not in names:
+                raise JointNotFound(name, names, "the model")
+        for name in set(macro + mini):
+            if (macro + mini).count(name) > 1:
+                raise InvalidParameter(
+                    "joints", name, "listed more than once in macro_joints/mini_joints"
+                )
+        unassigned = [n for n in names if n not in macro and n not in mini]
+        if unassigned:
+            raise InvalidParameter(
+                "joints",
+                unassigned,
+                "these movable joints are neither macro nor mini joints; "
+                "list them or lock them (locked_joints={name: position})",
+            )
+        for name in names:
+            jid = model.getJointId(name)
+            if model.nqs[jid] != 1 or model.nvs[jid] != 1:
+                raise InvalidParameter(
+                    f"joint {name!r}",
+                    model.joints[jid].shortname(),
+                    "only 1-DOF joints with nq = nv = 1 are supported "
+                    "(use 'revolute' with limits, not 'continuous')",
+                )
+        macro_ids = sorted(model.getJointId(n) for n in macro)
+        mini_ids = sorted(model.getJointId(n) for n in mini)
+        if [model.idx_vs[j] for j in macro_ids] != list(range(len(macro_ids))):
+            raise InvalidParameter(
+                "macro_joints", macro, "macro joints must come first in the chain"
+            )
+        # The macro is a chain from the base; the mini hangs off its last joint.
+        for position, jid in enumerate(macro_ids):
+            if _submodels.ancestors(model, jid) != macro_ids[:position][::-1]:
+                raise InvalidParameter(
+                    "macro_joints", macro, "macro joints must form a serial chain"
+                )
+        flange = macro_ids[-1]
+        for jid in mini_ids:
+            if flange not in _submodels.ancestors(model, jid):
+                raise InvalidParameter(
+                    "mini_joints",
+                    model.names[jid],
+                    f"is not carried by the last macro joint {model.names[flange]!r}",
+                )
+            if model.parents[jid] not in mini_ids and model.parents[jid] != flange:
+                raise InvalidParameter(
+                    "mini_joints", model.names[jid], "parent is neither mini nor flange"
+                )
+        return macro_ids, mini_ids
+
+    def _check_end_effector(self, name: str, mini_ids: list[int]) -> int:
+        frames = [frame.name for frame in self._model.frames]
+        if name not in frames:
+            raise FrameNotFound(name, frames, "the model")
+        fid = self._model.getFrameId(name)
+        if self._model.frames[fid].parentJoint not in mini_ids:
+            raise InvalidParameter(
+                "end_effector", name, "the task frame must be carried by the mini"
+            )
+        return fid
+
+    # -- knowledge boundaries ------------------------------------------------
+
+    def macro_knowledge(self) -> MacroModel:
+        """What the macro's (closed) controller knows: its own links only."""
+        if self._macro_knowledge is None:
+            own = _submodels.macro_own_model(
+                self._model, self._macro_ids, self._mini_ids
+            )
+            self._macro_knowledge = MacroModel(own)
+        return self._macro_knowledge
+
+    def mini_knowledge(self) -> MiniModel:
+        """What the mini controller knows: its own model, placed on the flange."""
+        if self._mini_knowledge is None:
+            mounted = _submodels.mini_on_massless_mount(self._model, self._macro_ids)
+            self._mini_knowledge = MiniModel(
+                mounted, self.n_macro, self.end_effector, self.task_dim
+            )
+        return self._mini_knowledge
+
+    # -- state helpers -------------------------------------------------------
+
+    def split(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Split a joint vector into its macro and mini parts."""
+        x = as_vector(x, self.nv, "joint vector")
+        return x[: self.n_macro].copy(), x[self.n_macro :].copy()
+
+    def joint_index(self, name: str) -> int:
+        """State index of a joint.
+
+        Raises:
+            JointNotFound: no joint of that name.
+        """
+        if name not in self.joint_names:
+            raise JointNotFound(name, self.joint_names, "the model")
+        return self.joint_names.index(name)
+
+    @property
+    def gravity(self) -> np.ndarray:
+        """World gravity vector [m/s^2]."""
+        return np.array(self._model.gravity.linear)
+
+    @property
+    def frame_names(self) -> tuple[str, ...]:
+        """Names of every frame of the model."""
+        return tuple(frame.name for frame in self._model.frames)
+
+    # -- full-model dynamics (checked) ----------------------------------------
+
+    def mass_matrix(self, q) -> np.ndarray:
+        """Joint-space inertia matrix M(q) of eq. (1), by CRBA, (nv, nv)."""
+        q = self._q(q)
+        mass = pin.crba(self._model, self._data, q)
+        return np.triu(mass) + np.triu(mass, 1).T
+
+    def nonlinear_effects(self, q, v) -> np.ndarray:
+        """C(q, v) of eq. (1) plus gravity torque, (nv,) [N m]."""
+        return pin.nonLinearEffects(
+            self._model, self._data, self._q(q), self._v(v)
+        ).copy()
+
+    def forward_dynamics(self, q, v, tau) -> np.ndarray:
+        """Joint accelerations by ABA, (nv,) [rad/s^2]."""
+        tau = as_vector(tau, self.nv, "tau")
+        return self.forward_dynamics_unchecked(self._q(q), self._v(v), tau)
+
+    def forward_dynamics_unchecked(
+        self, q: np.ndarray, v: np.ndarray, tau: np.ndarray
+    ) -> np.ndarray:
+        """:meth:`forward_dynamics` without input checks (integrator path)."""
+        return pin.aba(self._model, self._data, q, v, tau)
+
+    def task_position(self, q) -> np.ndarray:
+        """World-frame end-point position on the task axes, (m,) [m]."""
+        q = self._q(q)
+        pin.framesForwardKinematics(self._model, self._data, q)
+        return self._data.oMf[self._ee].translation[: self.task_dim].copy()
+
+    def task_state_unchecked(
+        self, q: np.ndarray, v: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """End-point position [m] and velocity [m/s] on the task axes."""
+        model, data = self._model, self._data
+        pin.forwardKinematics(model, data, q, v)
+        placement = pin.updateFramePlacement(model, data, self._ee)
+        velocity = pin.getFrameVelocity(model, data, self._ee, pin.LOCAL_WORLD_ALIGNED)
+        return placement.translation[: self.task_dim], velocity.linear[: self.task_dim]
+
+    def task_state(self, q, v) -> tuple[np.ndarray, np.ndarray]:
+        """End-point position (m,) [m] and velocity (m,) [m/s], world frame."""
+        return self.task_state_unchecked(self._q(q), self._v(v))
+
+    def task_jacobian(self, q) -> np.ndarray:
+        """World-aligned task Jacobian, (m, nv) [m/rad]."""
+        q = self._q(q)
+        jac = pin.computeFrameJacobian(
+            self._model, self._data, q, self._ee, pin.LOCAL_WORLD_ALIGNED
+        )
+        return jac[: self.task_dim].copy()
+
+    def task_jacobian_dot_times_v(self, q, v) -> np.ndarray:
+        r""":math:`\dot J v` of the end-point, world axes, (m,) [m/s^2]."""
+        q, v = self._q(q), self._v(v)
+        pin.forwardKinematics(self._model, self._data, q, v, self._zeros)
+        acc = pin.getFrameClassicalAcceleration(
+            self._model, self._data, self._ee, pin.LOCAL_WORLD_ALIGNED
+        )
+        return acc.linear[: self.task_dim].copy()
+
+    def frame_placement(self, q, frame: str) -> tuple[np.ndarray, np.ndarray]:
+        """World rotation (3, 3) and position (3,) [m] of a frame.
+
+        Raises:
+            FrameNotFound: no frame of that name.
+        """
+        if frame not in self.frame_names:
+            raise FrameNotFound(frame, self.frame_names, "the model")
+        q = self._q(q)
+        pin.framesForwardKinematics(self._model, self._data, q)
+        placement = self._data.oMf[self._model.getFrameId(frame)]
+        return placement.rotation.copy(), placement.translation.copy()
+
+    # -- the coupling (for the oracle and the tests) ---------------------------
+
+    def coupling_residual(self, q, v, a_macro) -> CouplingResidual:
+        r"""The task-space coupling the mini's model misses (eqs. 5, 20).
+
+        With the mini controller (eq. 17) applied, the end-point obeys
+        :math:`\ddot x = a_{des} + NN - r`, where
+        :math:`a_{des} = \ddot x_r + K_d\dot e + K_p e` and
+
+        .. math::
+
+            r = J_2 M_{22}^{-1}\left(M_{21}\ddot\theta_1 + \Delta C\right)
+                - J_1\ddot\theta_1
+                - \left(\dot J\dot\theta - \dot J\dot\theta|_{\dot\theta_1=0}\right),
+
+        with :math:`\Delta C = C_2(\theta,\dot\theta) - \tilde C_2` the
+        nonlinear effects the mini's model (macro still) lacks. The first term
+        is eq. (20)'s right-hand side mapped to task space.
+
+        Args:
+            q: joint positions, (nv,) [rad].
+            v: joint velocities, (nv,) [rad/s].
+            a_macro: macro joint accelerations, (n_macro,) [rad/s^2].
+
+        Returns:
+            The :class:`CouplingResidual` terms, each (m,) [m/s^2].
+        """
+        q, v = self._q(q), self._v(v)
+        a_macro = as_vector(a_macro, self.n_macro, "a_macro")
+        return self.coupling_residual_unchecked(q, v, a_macro)
+
+    def coupling_residual_unchecked(
+        self, q: np.ndarray, v: np.ndarray, a_macro: np.ndarray
+    ) -> CouplingResidual:
+        """:meth:`coupling_residual` without input checks."""
+        model, data, nm, m, ee = (
+            self._model,
+            self._data,
+            self.n_macro,
+            self.task_dim,
+            self._ee,
+        )
+        world = pin.LOCAL_WORLD_ALIGNED
+        v_still = v.copy()
+        v_still[:nm] = 0.0
+        mass = pin.crba(model, data, q)
+        mass = np.triu(mass) + np.triu(mass, 1).T
+        delta_c = (
+            pin.nonLinearEffects(model, data, q, v)[nm:]
+            - pin.nonLinearEffects(model, data, q, v_still)[nm:]
+        )
+        pin.forwardKinematics(model, data, q, v_still, self._zeros)
+        jdv_still = pin.getFrameClassicalAcceleration(model, data, ee, world).linear[:m]
+        pin.forwardKinematics(model, data, q, v, self._zeros)
+        jdv = pin.getFrameClassicalAcceleration(model, data, ee, world).linear[:m]
+        jac = pin.computeFrameJacobian(model, data, q, ee, world)[:m]
+        j_macro, j_mini = jac[:, :nm], jac[:, nm:]
+        joint_terms = mass[nm:, :nm] @ a_macro + delta_c
+        dynamic = j_mini @ np.linalg.solve(mass[nm:, nm:], joint_terms)
+        kinematic = -(j_macro @ a_macro) - (jdv - jdv_still)
+        return CouplingResidual(dynamic, kinematic, dynamic + kinematic)
+
+    # -- helpers --------------------------------------------------------------
+
+    def _q(self, q) -> np.ndarray:
+        return as_vector(q, self.nq, "q")
+
+    def _v(self, v) -> np.ndarray:
+        return as_vector(v, self.nv, "v")
+
+    def __repr__(self) -> str:
+        return (
+            f"MacroMiniModel(macro={list(self.macro_joints)}, "
+            f"mini={list(self.mini_joints)}, end_effector={self.end_effector!r}, "
+            f"task={self.task!r})"
+        )
+
+
+def lock_joints(model: pin.Model, positions: Mapping[str, float]) -> pin.Model:
+    """Reduced model with the named joints fixed at the given positions [rad].
+
+    Raises:
+        JointNotFound: a name is not a joint of ``model``.
+    """
+    names = list(model.names[1:])
+    q_ref = pin.neutral(model)
+    ids = []
+    for name, value in positions.items():
+        if name not in names:
+            raise JointNotFound(name, names, "the model (locked_joints)")
+        jid = model.getJointId(name)
+        q_ref[model.idx_qs[jid]] = float(value)
+        ids.append(jid)
+    return pin.buildReducedModel(model, ids, q_ref)

@@ -1,0 +1,145 @@
+r"""The mini controller's knowledge: its own model, placed on the flange.
+
+The mini knows itself as a fixed-base arm, and where its base is: the flange
+pose, from the macro's joint readings and the macro's *kinematics* (what the
+macro's real-time interface reports as its tool pose). It knows no macro
+inertia. With the macro held still, this gives every term of eq. (3) and of
+the mini controller (eq. 7):
+
+- the mini's inertia block :math:`[m_{22}\ m_{23};\ m_{32}\ m_{33}]`,
+- :math:`\tilde C` — the mini's nonlinear effects with the macro still,
+  including gravity as seen in the flange frame,
+- the world-frame task Jacobian of the mini joints at the measured macro
+  configuration, and :math:`\dot J\dot\theta` with zero macro velocity.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+import pinocchio as pin
+
+from .._validation import as_vector
+
+
+class MiniTerms(NamedTuple):
+    r"""The terms of eq. (7) at one instant, all in world axes.
+
+    Attributes:
+        mass_matrix: mini inertia block, (n_mini, n_mini) [kg m^2].
+        nonlinear_effects: :math:`\tilde C`, (n_mini,) [N m].
+        jacobian: task Jacobian of the mini joints, (m, n_mini) [m/rad].
+        jacobian_dot_times_v: :math:`\dot J \dot\theta` with the macro
+            still, (m,) [m/s^2].
+        position: task position from the mini's own kinematics, (m,) [m].
+    """
+
+    mass_matrix: np.ndarray
+    nonlinear_effects: np.ndarray
+    jacobian: np.ndarray
+    jacobian_dot_times_v: np.ndarray
+    position: np.ndarray
+
+
+class MiniModel:
+    """Everything the mini controller is allowed to compute.
+
+    Built by :meth:`mmnn.MacroMiniModel.mini_knowledge`. It holds one
+    Pinocchio model: the mini's links with their inertias, mounted on the
+    macro's kinematic chain with every macro inertia set to zero. Evaluated
+    at the measured macro angles with zero macro velocity, that is the mini
+    as a fixed-base arm placed at the measured flange pose.
+
+    Attributes:
+        nv: number of mini joints.
+        n_macro: number of macro joints (for the encoder readings).
+        task_dim: task dimension m.
+        joint_names: mini joint names, in order.
+    """
+
+    def __init__(
+        self, mounted: pin.Model, n_macro: int, end_effector: str, task_dim: int
+    ):
+        self._model = mounted
+        self._data = mounted.createData()
+        self._ee = mounted.getFrameId(end_effector)
+        self.n_macro = int(n_macro)
+        self.nv = mounted.nv - self.n_macro
+        self.task_dim = int(task_dim)
+        self.joint_names = tuple(mounted.names[1 + self.n_macro :])
+        self._q = np.zeros(mounted.nq)
+        self._v = np.zeros(mounted.nv)  # macro part stays zero: macro held still
+        self._a = np.zeros(mounted.nv)
+
+    # -- fast path -----------------------------------------------------------
+
+    def evaluate(
+        self, q_macro: np.ndarray, q_mini: np.ndarray, v_mini: np.ndarray
+    ) -> MiniTerms:
+        """All terms of eq. (7) for one control step, without input checks.
+
+        Args:
+            q_macro: macro joint readings, (n_macro,) [rad].
+            q_mini: mini joint positions, (n_mini,) [rad].
+            v_mini: mini joint velocities, (n_mini,) [rad/s].
+
+        Returns:
+            The :class:`MiniTerms` at this instant, in world axes.
+        """
+        model, data, ee, nm, m = (
+            self._model,
+            self._data,
+            self._ee,
+            self.n_macro,
+            self.task_dim,
+        )
+        q, v = self._q, self._v
+        q[:nm] = q_macro
+        q[nm:] = q_mini
+        v[nm:] = v_mini
+        mass = pin.crba(model, data, q)[nm:, nm:]
+        nle = pin.nonLinearEffects(model, data, q, v)[nm:]
+        pin.forwardKinematics(model, data, q, v, self._a)
+        pos = pin.updateFramePlacement(model, data, ee).translation[:m]
+        acc = pin.getFrameClassicalAcceleration(
+            model, data, ee, pin.LOCAL_WORLD_ALIGNED
+        ).linear[:m]
+        jac = pin.computeFrameJacobian(model, data, q, ee, pin.LOCAL_WORLD_ALIGNED)
+        return MiniTerms(mass, nle, jac[:m, nm:], acc, pos)
+
+    # -- checked, one quantity each ----------------------------------------
+
+    def mass_matrix(self, q_mini) -> np.ndarray:
+        """Mini inertia block (eq. 3), (n_mini, n_mini) [kg m^2].
+
+        It does not depend on the macro's configuration.
+        """
+        q_mini = as_vector(q_mini, self.nv, "q_mini")
+        return self.evaluate(
+            np.zeros(self.n_macro), q_mini, np.zeros(self.nv)
+        ).mass_matrix
+
+    def nonlinear_effects(self, q_macro, q_mini, v_mini) -> np.ndarray:
+        r""":math:`\tilde C` of eq. (3): macro still, gravity in flange axes [N m]."""
+        return self._checked(q_macro, q_mini, v_mini).nonlinear_effects
+
+    def task_jacobian(self, q_macro, q_mini) -> np.ndarray:
+        """World-frame task Jacobian of the mini joints, (m, n_mini) [m/rad]."""
+        return self._checked(q_macro, q_mini, np.zeros(self.nv)).jacobian
+
+    def task_jacobian_dot_times_v(self, q_macro, q_mini, v_mini) -> np.ndarray:
+        r""":math:`\dot J\dot\theta` with zero macro velocity, (m,) [m/s^2]."""
+        return self._checked(q_macro, q_mini, v_mini).jacobian_dot_times_v
+
+    def task_position(self, q_macro, q_mini) -> np.ndarray:
+        """End-point position from the mini's kinematics, (m,) [m]."""
+        return self._checked(q_macro, q_mini, np.zeros(self.nv)).position
+
+    def _checked(self, q_macro, q_mini, v_mini) -> MiniTerms:
+        terms = self.evaluate(
+            as_vector(q_macro, self.n_macro, "q_macro"),
+            as_vector(q_mini, self.nv, "q_mini"),
+            as_vector(v_mini, self.nv, "v_mini"),
+        )
+        return MiniTerms(*(np.array(term) for term in terms))

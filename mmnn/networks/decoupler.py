@@ -1,0 +1,84 @@
+r"""The adaptive RBF decoupler: NN of eq. (17), learned online.
+
+At each control step the decoupler reads the selected, normalised inputs,
+computes the activations :math:`\phi` (eqs. 18-19), adapts the weights with
+the filtered error :math:`e_v` (eqs. 29-30), and returns
+:math:`NN = w^T\phi`.
+
+Order of update and use (``order``):
+
+- ``"update_then_use"``: :math:`w_{k+1} = w_k + \Delta(\phi_k, e_{v,k})`,
+  then :math:`NN_k = w_{k+1}^T\phi_k`. The output already contains this
+  step's adaptation, a direct feedback of :math:`e_{v,k}` with gain
+  :math:`\Gamma\,dt\,\phi^T\phi`.
+- ``"use_then_update"``: :math:`NN_k = w_k^T\phi_k`, then update; the
+  adaptation acts one step late.
+
+The one-step delay is what limits the admissible adaptation gain: in the
+paper's 1 kHz loop, use-then-update tolerates about 200 times less
+:math:`\Gamma` than update-then-use before the loop oscillates.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._validation import one_of
+from ..sensors import Measurement
+from .adaptation import SigmaModificationLaw
+from .inputs import NetworkInputs
+from .rbf import RBFNetwork
+
+ORDERS = ("update_then_use", "use_then_update")
+
+
+class AdaptiveDecoupler:
+    """RBF network with online sigma-modification adaptation.
+
+    Args:
+        network: the RBF layer (holds the weights).
+        law: the adaptation law.
+        inputs: input selection and normalisation.
+        order: ``"update_then_use"`` or ``"use_then_update"``.
+
+    Attributes:
+        activations: last activations phi, (n_units,).
+    """
+
+    def __init__(
+        self,
+        network: RBFNetwork,
+        law: SigmaModificationLaw,
+        inputs: NetworkInputs,
+        order: str = "update_then_use",
+    ):
+        self.network = network
+        self.law = law
+        self.inputs = inputs
+        self.order = one_of(order, ORDERS, "order")
+        self._update_first = order == "update_then_use"
+        self.task_dim = network.n_outputs
+        self.activations = np.zeros(network.n_units)
+
+    @property
+    def weights(self) -> np.ndarray:
+        """Output weights, (n_units, m)."""
+        return self.network.weights
+
+    def compute_correction(
+        self, measurement: Measurement, x_r: np.ndarray, filtered_error: np.ndarray
+    ) -> np.ndarray:
+        """NN of eq. (17) for this step, adapting the weights (eqs. 29-30)."""
+        phi = self.network.compute_activations(self.inputs(measurement, x_r))
+        self.activations = phi
+        if self._update_first:
+            self.law.update(self.network.weights, phi, filtered_error)
+            return self.network.compute_output(phi)
+        output = self.network.compute_output(phi)
+        self.law.update(self.network.weights, phi, filtered_error)
+        return output
+
+    def reset(self) -> None:
+        """Zero the weights."""
+        self.network.reset()
+        self.activations = np.zeros(self.network.n_units)

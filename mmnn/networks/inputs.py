@@ -1,0 +1,109 @@
+r"""Network inputs: which signals the RBF network sees, and their scaling.
+
+The paper's network reads ten signals (Section IV-A):
+:math:`\theta_1, \theta_2, \theta_3, \dot\theta_1, \dot\theta_2, \dot\theta_3,
+x, y, x_r, y_r`. In general mmnn offers every joint position ``q[name]`` and
+velocity ``v[name]`` (macro joints read through the robot's real-time
+interface, mini joints from its own encoders), the measured task position
+``x``, ``y`` (, ``z``) and the reference ``x_r``, ``y_r`` (, ``z_r``). Any
+subset may be selected.
+
+Normalisation: each selected input :math:`u_i` with declared range
+:math:`[l_i, h_i]` is mapped to
+
+.. math:: z_i = \frac{u_i - (h_i + l_i)/2}{(h_i - l_i)/2},
+
+so the declared range becomes :math:`[-1, 1]`, where the RBF centres live.
+Values outside the range are not clipped: Gaussian units simply fade.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+from ..errors import InvalidParameter
+from ..sensors import Measurement
+
+_AXES = ("x", "y", "z")
+
+
+def available_inputs(
+    macro_joints: Sequence[str], mini_joints: Sequence[str], task_dim: int
+) -> tuple[str, ...]:
+    """Names of every signal a network may read, in raw-vector order."""
+    joints = list(macro_joints) + list(mini_joints)
+    axes = _AXES[:task_dim]
+    return tuple(
+        [f"q[{j}]" for j in joints]
+        + [f"v[{j}]" for j in joints]
+        + list(axes)
+        + [f"{a}_r" for a in axes]
+    )
+
+
+def paper_inputs(
+    macro_joints: Sequence[str], mini_joints: Sequence[str]
+) -> tuple[str, ...]:
+    """The paper's ten inputs for a 1+2 planar arm (all of :func:`available_inputs`)."""
+    return available_inputs(macro_joints, mini_joints, 2)
+
+
+class NetworkInputs:
+    """Picks the selected signals from a measurement and normalises them.
+
+    Args:
+        names: selected input names (see :func:`available_inputs`).
+        available: every name, in raw-vector order.
+        ranges: declared range ``(low, high)`` per selected name.
+    """
+
+    def __init__(
+        self,
+        names: Sequence[str],
+        available: Sequence[str],
+        ranges: Mapping[str, Sequence[float]],
+    ):
+        available = list(available)
+        if not names:
+            raise InvalidParameter("network inputs", list(names), "select at least one")
+        for name in names:
+            if name not in available:
+                raise InvalidParameter(
+                    "network input", name, f"not one of {', '.join(available)}"
+                )
+        self.names = tuple(names)
+        self.size = len(self.names)
+        self._index = np.array([available.index(n) for n in self.names])
+        lower, upper = [], []
+        for name in self.names:
+            if name not in ranges:
+                raise InvalidParameter(
+                    "network input ranges", name, "no range declared for this input"
+                )
+            low, high = (float(b) for b in ranges[name])
+            if not (np.isfinite(low) and np.isfinite(high) and high > low):
+                raise InvalidParameter(
+                    f"range of {name}", (low, high), "needs finite low < high"
+                )
+            lower.append(low)
+            upper.append(high)
+        self.lower = np.array(lower)
+        self.upper = np.array(upper)
+        self._mid = 0.5 * (self.upper + self.lower)
+        self._inv_half = 2.0 / (self.upper - self.lower)
+
+    def raw(self, measurement: Measurement, x_r: np.ndarray) -> np.ndarray:
+        """Selected signals in their own units, (d,)."""
+        m = measurement
+        every = np.concatenate((m.q_macro, m.q_mini, m.v_macro, m.v_mini, m.x, x_r))
+        return every[self._index]
+
+    def normalize(self, raw: np.ndarray) -> np.ndarray:
+        """Map raw values to the normalised box (declared range -> [-1, 1])."""
+        return (raw - self._mid) * self._inv_half
+
+    def __call__(self, measurement: Measurement, x_r: np.ndarray) -> np.ndarray:
+        """Normalised inputs for one step, (d,)."""
+        return self.normalize(self.raw(measurement, x_r))

@@ -1,0 +1,72 @@
+r"""Radial-basis-function network with fixed centres (eqs. 18-19).
+
+One hidden layer of Gaussian units with fixed centres :math:`c_j` and widths
+:math:`s_j` in the normalised input space, and adaptive output weights:
+
+.. math::
+
+    \phi_j(z) = \exp\left(-\frac{\lVert z - c_j\rVert^2}{2 s_j^2}\right),
+    \qquad NN_k = w_k^T \phi \quad (k = x, y[, z]).
+
+The paper gives each task axis its own network (:math:`\phi_x, \phi_y`). With
+the same inputs, centres and widths these activations coincide, so mmnn
+computes :math:`\phi` once and keeps one weight column per axis: ``weights``
+is ``(n_units, m)``, column k is :math:`w_k`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._validation import as_matrix
+from ..errors import InvalidParameter
+
+
+class RBFNetwork:
+    """Gaussian RBF layer with one output per task axis.
+
+    Args:
+        centers: unit centres in normalised input space, (n_units, d).
+        widths: Gaussian widths s_j, scalar or (n_units,) (normalised units).
+        n_outputs: number of outputs m (task axes).
+        bias: add a constant unit (activation 1) to the layer.
+
+    Attributes:
+        weights: output weights w, (n_units [+1], m); zero at start.
+    """
+
+    def __init__(self, centers, widths, n_outputs: int, bias: bool = False):
+        centers = np.asarray(centers, dtype=float)
+        if centers.ndim != 2 or centers.shape[0] < 1:
+            raise InvalidParameter("centers", centers.shape, "need (n_units, d)")
+        self.centers = as_matrix(centers, centers.shape, "centers")
+        widths = np.broadcast_to(np.asarray(widths, dtype=float), (centers.shape[0],))
+        if not np.all(np.isfinite(widths)) or np.any(widths <= 0.0):
+            raise InvalidParameter("widths", widths, "every width must be > 0")
+        if int(n_outputs) < 1:
+            raise InvalidParameter("n_outputs", n_outputs, "must be >= 1")
+        self.widths = widths.copy()
+        self.n_outputs = int(n_outputs)
+        self.bias = bool(bias)
+        self.input_dim = centers.shape[1]
+        self.n_units = centers.shape[0] + (1 if self.bias else 0)
+        self._neg_inv_2s2 = -0.5 / (self.widths * self.widths)
+        self._ones = np.ones(self.input_dim)
+        self.weights = np.zeros((self.n_units, self.n_outputs))
+
+    def compute_activations(self, z: np.ndarray) -> np.ndarray:
+        r"""Activations :math:`\phi(z)`, (n_units,), each in (0, 1]."""
+        diff = self.centers - z
+        diff *= diff
+        phi = np.exp((diff @ self._ones) * self._neg_inv_2s2)
+        if self.bias:
+            phi = np.append(phi, 1.0)
+        return phi
+
+    def compute_output(self, activations: np.ndarray) -> np.ndarray:
+        r"""Network output :math:`w^T\phi` (eqs. 18-19), (m,)."""
+        return activations @ self.weights
+
+    def reset(self) -> None:
+        """Zero the output weights."""
+        self.weights[:] = 0.0

@@ -1,0 +1,180 @@
+"""The adaptive RBF decoupler's settings, and the factory that builds it.
+
+:class:`RBFSettings` holds the package's default network settings; every
+scenario starts from these and overrides what it declares.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import InvalidParameter
+from .adaptation import SigmaModificationLaw
+from .centers import (
+    grid_centers,
+    grid_width,
+    halton_centers,
+    nearest_neighbour_width,
+    trajectory_centers,
+)
+from .decoupler import AdaptiveDecoupler
+from .inputs import NetworkInputs, available_inputs
+from .rbf import RBFNetwork
+
+CENTER_PLACEMENTS = ("grid", "halton", "trajectory")
+
+
+@dataclass(frozen=True)
+class RBFSettings:
+    """Settings of the adaptive RBF decoupler (eqs. 17-19, 29-30).
+
+    Attributes:
+        inputs: selected inputs; names from
+            :func:`~mmnn.networks.available_inputs`, or groups ``q[macro]``,
+            ``v[macro]``, ``q[mini]``, ``v[mini]``, ``x`` (all task axes),
+            ``x_r`` (all reference axes). Default: the macro's joint angles
+            and velocities, the coupling's main drivers.
+        ranges: declared range ``[low, high]`` per input (or per group),
+            mapped to [-1, 1] by the normalisation. Every input needs one.
+        centers: ``"grid"``, ``"halton"`` or ``"trajectory"``.
+        grid: points per input for the grid (default 3 each).
+        n_units: number of units for halton and trajectory placement.
+        width: Gaussian width in normalised units; by default the grid
+            spacing, or the mean nearest-neighbour distance of the centres.
+        bias: add a constant unit.
+        adaptation_gain: Gamma [1/s^2 per unit activation^2].
+        sigma: leakage of eqs. (29)-(30) [s/m].
+        integration: ``"exact"`` (zero-order-hold exact, cannot blow up) or
+            ``"euler"`` (explicit Euler).
+        order: ``"update_then_use"`` or ``"use_then_update"``.
+        trajectory: for ``centers = "trajectory"``: a ``timeseries.npz``
+            from an earlier run whose measured inputs are clustered.
+        trajectory_seed: seed of that clustering.
+    """
+
+    inputs: tuple[str, ...] = ("q[macro]", "v[macro]")
+    ranges: dict[str, tuple[float, float]] = field(default_factory=dict)
+    centers: str = "grid"
+    grid: tuple[int, ...] = ()
+    n_units: int = 25
+    width: float | None = None
+    bias: bool = False
+    adaptation_gain: float = 1.0e4
+    sigma: float = 0.0
+    integration: str = "exact"
+    order: str = "update_then_use"
+    trajectory: str | None = None
+    trajectory_seed: int = 0
+
+
+def expand_inputs(
+    names: Sequence[str],
+    macro_joints: Sequence[str],
+    mini_joints: Sequence[str],
+    task_dim: int,
+) -> list[str]:
+    """Expand group names (``q[macro]``, ``x``, ...) into single inputs."""
+    axes = ("x", "y", "z")[:task_dim]
+    groups = {
+        "q[macro]": [f"q[{j}]" for j in macro_joints],
+        "v[macro]": [f"v[{j}]" for j in macro_joints],
+        "q[mini]": [f"q[{j}]" for j in mini_joints],
+        "v[mini]": [f"v[{j}]" for j in mini_joints],
+        "x": list(axes),
+        "x_r": [f"{a}_r" for a in axes],
+    }
+    out: list[str] = []
+    for name in names:
+        for single in groups.get(name, [name]):
+            if single not in out:
+                out.append(single)
+    return out
+
+
+def expand_ranges(
+    ranges: Mapping[str, Sequence[float]],
+    macro_joints: Sequence[str],
+    mini_joints: Sequence[str],
+    task_dim: int,
+) -> dict[str, tuple[float, float]]:
+    """Ranges per single input; a group's range applies to each member.
+
+    An entry for a single input overrides its group's entry.
+    """
+    groups: dict[str, tuple[float, float]] = {}
+    singles: dict[str, tuple[float, float]] = {}
+    for name, bounds in ranges.items():
+        if len(bounds) != 2:
+            raise InvalidParameter(
+                f"range of {name}", list(bounds), "needs [low, high]"
+            )
+        members = expand_inputs([name], macro_joints, mini_joints, task_dim)
+        target = singles if members == [name] else groups
+        for member in members:
+            target[member] = (float(bounds[0]), float(bounds[1]))
+    return {**groups, **singles}
+
+
+def build_rbf_decoupler(
+    settings: RBFSettings,
+    macro_joints: Sequence[str],
+    mini_joints: Sequence[str],
+    task_dim: int,
+    dt: float,
+    trajectory_inputs: np.ndarray | None = None,
+) -> AdaptiveDecoupler:
+    """Build the adaptive decoupler described by ``settings``.
+
+    Args:
+        settings: network settings.
+        macro_joints: macro joint names.
+        mini_joints: mini joint names.
+        task_dim: task dimension m.
+        dt: control period [s].
+        trajectory_inputs: raw inputs visited by a recorded run, (T, d), for
+            ``centers = "trajectory"``.
+
+    Raises:
+        InvalidParameter: inconsistent settings (unknown input, missing range,
+            wrong grid size, ...).
+    """
+    available = available_inputs(macro_joints, mini_joints, task_dim)
+    names = expand_inputs(settings.inputs, macro_joints, mini_joints, task_dim)
+    ranges = expand_ranges(settings.ranges, macro_joints, mini_joints, task_dim)
+    inputs = NetworkInputs(names, available, ranges)
+    d = inputs.size
+    if settings.centers == "grid":
+        counts = settings.grid or (3,) * d
+        if len(counts) != d:
+            raise InvalidParameter(
+                "grid", list(counts), f"needs one count per input ({d}: {names})"
+            )
+        centers = grid_centers(counts)
+        width = settings.width or grid_width(counts)
+    elif settings.centers == "halton":
+        centers = halton_centers(settings.n_units, d)
+        width = settings.width or nearest_neighbour_width(centers)
+    elif settings.centers == "trajectory":
+        if trajectory_inputs is None:
+            raise InvalidParameter(
+                "centers", "trajectory", "needs recorded inputs (set 'trajectory')"
+            )
+        samples = inputs.normalize(np.asarray(trajectory_inputs, dtype=float))
+        centers = trajectory_centers(
+            samples, settings.n_units, settings.trajectory_seed
+        )
+        width = settings.width or nearest_neighbour_width(centers)
+    else:
+        raise InvalidParameter(
+            "centers",
+            settings.centers,
+            f"must be one of {', '.join(CENTER_PLACEMENTS)}",
+        )
+    network = RBFNetwork(centers, width, task_dim, bias=settings.bias)
+    law = SigmaModificationLaw(
+        settings.adaptation_gain, settings.sigma, dt, task_dim, settings.integration
+    )
+    return AdaptiveDecoupler(network, law, inputs, settings.order)

@@ -1,0 +1,180 @@
+"""The record of a run: one row per control step, saved as ``.npz``."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import MmnnError
+
+#: Per-step arrays: name -> (column count key, unit, meaning).
+COLUMNS: dict[str, tuple[str, str, str]] = {
+    "t": ("", "s", "time at the start of the step"),
+    "q": ("nv", "rad", "true joint positions"),
+    "v": ("nv", "rad/s", "true joint velocities"),
+    "a": ("nv", "rad/s^2", "joint accelerations at the start of the step"),
+    "x": ("m", "m", "true end-point position (task axes)"),
+    "xd": ("m", "m/s", "true end-point velocity"),
+    "x_ref": ("m", "m", "task reference"),
+    "q_meas": ("nv", "rad", "joint positions as measured"),
+    "v_meas": ("nv", "rad/s", "joint velocities as measured"),
+    "x_meas": ("m", "m", "end-point position as measured"),
+    "xd_meas": ("m", "m/s", "end-point velocity as measured"),
+    "tau": ("nv", "N m", "controller torques (macro and mini)"),
+    "tau_dist": ("nv", "N m", "disturbance torque"),
+    "correction": ("m", "m/s^2", "decoupler output NN (eq. 17)"),
+    "filtered_error": ("m", "m/s", "filtered error e_v from the measurements"),
+    "weights_norm": ("m", "1", "norm of each axis' weight vector"),
+    "condition": ("", "1", "condition number of the mini task Jacobian"),
+}
+
+
+@dataclass
+class SimulationLog:
+    """Arrays of a run, row k for the step starting at ``t[k]``.
+
+    Attributes:
+        dt: control period [s].
+        joint_names: joint names, state order.
+        n_macro: number of macro joints.
+        task_axes: task axis names (``"x"``, ``"y"``, ...).
+        steps: number of rows filled.
+        q_final: state after the last step [rad].
+        v_final: velocity after the last step [rad/s].
+        meta: free-form metadata (seed, scenario, ...), JSON-serialisable.
+        arrays: the per-step columns of :data:`COLUMNS`, each with
+            ``steps`` rows; also readable as attributes (``log.q``).
+        weights: decoupler weights sampled every few steps,
+            (n_samples, n_units, m), or None.
+        weights_t: times of those samples [s].
+        extra: further per-step arrays stored with the log (e.g. the true
+            coupling ``extra["coupling"]``).
+    """
+
+    dt: float
+    joint_names: tuple[str, ...]
+    n_macro: int
+    task_axes: tuple[str, ...]
+    arrays: dict[str, np.ndarray]
+    steps: int = 0
+    q_final: np.ndarray | None = None
+    v_final: np.ndarray | None = None
+    meta: dict = field(default_factory=dict)
+    weights: np.ndarray | None = None
+    weights_t: np.ndarray | None = None
+    extra: dict = field(default_factory=dict)
+
+    def __getattr__(self, name: str) -> np.ndarray:
+        arrays = self.__dict__.get("arrays")
+        if arrays is not None and name in arrays:
+            return arrays[name]
+        raise AttributeError(name)
+
+    @property
+    def duration(self) -> float:
+        """Simulated time covered [s]."""
+        return self.steps * self.dt
+
+    @property
+    def error(self) -> np.ndarray:
+        """True task error e = x_r - x, (steps, m) [m]."""
+        return self.x_ref - self.x
+
+    @property
+    def error_norm(self) -> np.ndarray:
+        """Euclidean norm of the true task error, (steps,) [m]."""
+        return np.linalg.norm(self.error, axis=1)
+
+    def window(self, start: float, stop: float) -> np.ndarray:
+        """Boolean mask of rows with ``start <= t < stop`` (small tolerance)."""
+        t = self.t
+        eps = 1e-9 * max(self.dt, 1.0)
+        return (t >= start - eps) & (t < stop - eps)
+
+    def truncated(self, steps: int) -> SimulationLog:
+        """A copy holding only the first ``steps`` rows."""
+        steps = min(int(steps), self.steps)
+        arrays = {k: a[:steps].copy() for k, a in self.arrays.items()}
+        log = SimulationLog(
+            self.dt, self.joint_names, self.n_macro, self.task_axes, arrays, steps
+        )
+        log.meta = dict(self.meta)
+        if self.weights is not None and self.weights_t is not None:
+            keep = self.weights_t < steps * self.dt - 1e-12  # NaN rows drop out
+            log.weights = self.weights[keep].copy()
+            log.weights_t = self.weights_t[keep].copy()
+        return log
+
+    # -- persistence -----------------------------------------------------------
+
+    def save(
+        self, path: str | Path, extra: dict[str, np.ndarray] | None = None
+    ) -> Path:
+        """Write the log to a compressed ``.npz`` (metadata as JSON inside).
+
+        Args:
+            path: output file.
+            extra: more per-step arrays to store beside the log's own (e.g.
+                the true coupling); read back into :attr:`extra`.
+        """
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        header = {
+            "dt": self.dt,
+            "joint_names": list(self.joint_names),
+            "n_macro": self.n_macro,
+            "task_axes": list(self.task_axes),
+            "steps": self.steps,
+            "meta": self.meta,
+            "units": {name: unit for name, (_, unit, _) in COLUMNS.items()},
+        }
+        payload = {name: getattr(self, name) for name in self.arrays}
+        if self.q_final is not None:
+            payload["q_final"] = self.q_final
+            payload["v_final"] = self.v_final
+        if self.weights is not None:
+            payload["weights"] = self.weights
+            payload["weights_t"] = self.weights_t
+        for name, array in (extra or {}).items():
+            payload[f"extra_{name}"] = np.asarray(array)
+        np.savez_compressed(path, header=json.dumps(header), **payload)
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> SimulationLog:
+        """Read a log written by :meth:`save`.
+
+        Raises:
+            MmnnError: the file is missing or not an mmnn log.
+        """
+        path = Path(path)
+        try:
+            data = np.load(path, allow_pickle=False)
+            header = json.loads(str(data["header"]))
+        except (OSError, KeyError, ValueError) as err:
+            raise MmnnError(f"{path} is not an mmnn time-series file: {err}") from err
+        arrays = {name: data[name] for name in COLUMNS if name in data}
+        log = cls(
+            float(header["dt"]),
+            tuple(header["joint_names"]),
+            int(header["n_macro"]),
+            tuple(header["task_axes"]),
+            arrays,
+            int(header["steps"]),
+        )
+        log.meta = header.get("meta", {})
+        if "q_final" in data:
+            log.q_final = data["q_final"]
+            log.v_final = data["v_final"]
+        if "weights" in data:
+            log.weights = data["weights"]
+            log.weights_t = data["weights_t"]
+        log.extra = {
+            name[len("extra_") :]: data[name]
+            for name in data.files
+            if name.startswith("extra_")
+        }
+        return log

@@ -1,0 +1,284 @@
+"""Closed-loop simulation: sensors -> controllers -> plant, at a fixed step.
+
+Each control step (period ``dt``):
+
+1. the sensor reports a :class:`~mmnn.sensors.Measurement` of the true state;
+2. the macro's closed controller computes its torque from the macro's
+   readings; the mini's controller computes its torque from the full
+   measurement;
+3. the disturbance is sampled at the start of the step;
+4. the plant (Pinocchio ABA) is integrated over the step with all torques
+   held (zero-order hold).
+
+The run stops with :class:`~mmnn.errors.SimulationDiverged` — carrying the
+time, the state and the log up to the last valid step — when the state turns
+non-finite, the true task error exceeds ``error_bound``, or a controller
+fails (e.g. a singular mini Jacobian).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from .._validation import as_vector, positive
+from ..controllers.mini import MiniTaskSpaceController
+from ..disturbances import Disturbance, NoDisturbance
+from ..errors import MmnnError, SimulationDiverged
+from ..model import MacroMiniModel
+from ..sensors import IdealSensor
+from .integrators import RK4Integrator
+from .log import COLUMNS, SimulationLog
+
+Progress = Callable[[int, int], None]
+
+
+class Simulator:
+    """Fixed-step closed-loop simulator of a macro-mini arm.
+
+    Args:
+        model: the full model (the plant).
+        macro_controller: the macro's closed controller
+            (``compute_torque(t, q_macro, v_macro)``).
+        mini_controller: the mini's controller.
+        dt: control and integration step [s].
+        disturbance: external torque; none by default.
+        sensor: sensor model; ideal by default.
+        integrator: plant integrator; RK4 by default.
+        error_bound: true task error norm beyond which the run is declared
+            diverged [m].
+        check_every: check the error bound every this many steps (a
+            non-finite state is caught at every step).
+    """
+
+    def __init__(
+        self,
+        model: MacroMiniModel,
+        macro_controller,
+        mini_controller: MiniTaskSpaceController,
+        dt: float,
+        disturbance: Disturbance | None = None,
+        sensor=None,
+        integrator=None,
+        error_bound: float = 0.5,
+        check_every: int = 10,
+    ):
+        self.model = model
+        self.macro_controller = macro_controller
+        self.mini_controller = mini_controller
+        self.dt = positive(dt, "dt")
+        self.disturbance = disturbance or NoDisturbance(model.nv)
+        self.sensor = sensor or IdealSensor(model.n_macro)
+        self.integrator = integrator or RK4Integrator()
+        self.error_bound = positive(error_bound, "error_bound")
+        self.check_every = max(int(check_every), 1)
+
+    def run(
+        self,
+        q0,
+        v0,
+        duration: float,
+        progress: Progress | None = None,
+        meta: dict | None = None,
+    ) -> SimulationLog:
+        """Simulate from (q0, v0) for ``duration`` seconds.
+
+        Args:
+            q0: initial joint positions, (nv,) [rad].
+            v0: initial joint velocities, (nv,) [rad/s].
+            duration: simulated time [s].
+            progress: called as ``progress(step, n_steps)`` about every 1 %.
+            meta: metadata stored in the log (seed, scenario name, ...).
+
+        Returns:
+            The complete :class:`SimulationLog`.
+
+        Raises:
+            SimulationDiverged: see the module docstring; ``err.log`` holds
+                the rows computed so far.
+        """
+        model = self.model
+        q = as_vector(q0, model.nq, "q0").copy()
+        v = as_vector(v0, model.nv, "v0").copy()
+        n_steps = round(positive(duration, "duration") / self.dt)
+        if n_steps < 1:
+            raise SimulationDiverged(0.0, q, v, "duration shorter than one step")
+        for part in (self.sensor, self.macro_controller, self.mini_controller):
+            part.reset()
+        self.disturbance.reset()
+
+        mini = self.mini_controller
+        weights = getattr(mini.decoupler, "weights", None)
+        recorder = _Recorder(model, n_steps, self.dt, weights, meta)
+        tau_dist = self.disturbance.sample(np.arange(n_steps) * self.dt)  # held
+        dt = self.dt
+        accel = model.forward_dynamics_unchecked
+        task_state = model.task_state_unchecked
+        measure = self.sensor.measure
+        macro_torque = self.macro_controller.compute_torque
+        mini_torque = mini.compute_torque
+        step = self.integrator.step
+        reference = mini.reference.evaluate
+        bound2 = self.error_bound**2
+        check_every = self.check_every
+        record = recorder.record
+        every = max(n_steps // 100, 1)
+        wall_start = time.perf_counter()
+
+        for k in range(n_steps):
+            t = k * dt
+            x, xd = task_state(q, v)
+            x_r = reference(t)[0]
+            if k % check_every == 0:
+                e = x_r - x
+                if not float(e @ e) <= bound2:
+                    raise recorder.diverged(
+                        k,
+                        t,
+                        q,
+                        v,
+                        f"true task error {math.sqrt(float(e @ e)):.4g} m exceeds "
+                        f"the bound {self.error_bound} m",
+                        tau_dist,
+                    )
+            meas = measure(t, q, v, x, xd)
+            try:
+                tau = np.concatenate(
+                    (macro_torque(t, meas.q_macro, meas.v_macro), mini_torque(meas))
+                )
+            except MmnnError as err:
+                raise recorder.diverged(k, t, q, v, str(err), tau_dist) from err
+            q_next, v_next, a = step(accel, q, v, tau + tau_dist[k], dt)
+            record(k, t, q, v, a, x, xd, x_r, meas, tau, mini)
+            if not math.isfinite(float(q_next @ q_next + v_next @ v_next)):
+                raise recorder.diverged(
+                    k + 1, t + dt, q_next, v_next, "state became non-finite", tau_dist
+                )
+            q, v = q_next, v_next
+            if progress is not None and (k + 1) % every == 0:
+                progress(k + 1, n_steps)
+
+        log = recorder.build(n_steps, tau_dist)
+        log.q_final, log.v_final = q, v
+        log.meta["wall_time_s"] = time.perf_counter() - wall_start
+        return log
+
+
+class _Recorder:
+    """Writes each step into preallocated arrays; builds the log at the end.
+
+    Copying a row into a preallocated array is cheaper, in the loop, than
+    keeping every step's small arrays alive in lists (allocator churn).
+    """
+
+    def __init__(self, model: MacroMiniModel, n_steps: int, dt: float, weights, meta):
+        self.model = model
+        self.dt = dt
+        self.weights = weights
+        self.meta = dict(meta or {})
+        nv, m = model.nv, model.task_dim
+        cols = {"nv": nv, "m": m}
+        self.arrays = {
+            name: np.full((n_steps, cols[key]) if key else n_steps, np.nan)
+            for name, (key, _, _) in COLUMNS.items()
+        }
+        # small networks: every step; large ones: every 10th step
+        self.stride = 1 if weights is None or weights.size <= 256 else 10
+        if weights is not None:
+            n_samples = (n_steps + self.stride - 1) // self.stride
+            self.weight_rows = np.full((n_samples, *weights.shape), np.nan)
+        a = self.arrays
+        self._cols = (
+            a["t"],
+            a["q"],
+            a["v"],
+            a["a"],
+            a["x"],
+            a["xd"],
+            a["x_ref"],
+            a["q_meas"],
+            a["v_meas"],
+            a["x_meas"],
+            a["xd_meas"],
+            a["tau"],
+            a["correction"],
+            a["filtered_error"],
+            a["condition"],
+        )
+
+    def record(self, k, t, q, v, a, x, xd, x_r, meas, tau, mini) -> None:
+        (
+            c_t,
+            c_q,
+            c_v,
+            c_a,
+            c_x,
+            c_xd,
+            c_xr,
+            c_qm,
+            c_vm,
+            c_xm,
+            c_xdm,
+            c_tau,
+            c_nn,
+            c_ev,
+            c_cond,
+        ) = self._cols
+        c_t[k] = t
+        c_q[k] = q
+        c_v[k] = v
+        c_a[k] = a
+        c_x[k] = x
+        c_xd[k] = xd
+        c_xr[k] = x_r
+        c_qm[k] = meas.q
+        c_vm[k] = meas.v
+        c_xm[k] = meas.x
+        c_xdm[k] = meas.xd
+        c_tau[k] = tau
+        c_nn[k] = mini.correction
+        c_ev[k] = mini.filtered_error
+        c_cond[k] = mini.condition_number
+        if self.weights is not None and k % self.stride == 0:
+            self.weight_rows[k // self.stride] = self.weights
+
+    def build(self, steps: int, tau_dist: np.ndarray) -> SimulationLog:
+        model, m = self.model, self.model.task_dim
+        arrays = {name: col[:steps].copy() for name, col in self.arrays.items()}
+        arrays["tau_dist"] = tau_dist[:steps].copy()
+        log = SimulationLog(
+            self.dt,
+            model.joint_names,
+            model.n_macro,
+            ("x", "y", "z")[:m],
+            arrays,
+            steps,
+        )
+        log.meta = dict(self.meta)
+        if self.weights is None:
+            arrays["weights_norm"] = np.zeros((steps, m))
+            return log
+        n_samples = (steps + self.stride - 1) // self.stride
+        log.weights = self.weight_rows[:n_samples].copy()
+        log.weights_t = np.arange(n_samples) * self.stride * self.dt
+        norms = np.sqrt(np.einsum("kij,kij->kj", log.weights, log.weights))
+        # each row holds the norm of the latest sample (every step for small nets)
+        arrays["weights_norm"] = norms[np.arange(steps) // self.stride]
+        return log
+
+    def diverged(
+        self,
+        k: int,
+        t: float,
+        q: np.ndarray,
+        v: np.ndarray,
+        reason: str,
+        tau_dist: np.ndarray,
+    ) -> SimulationDiverged:
+        partial = self.build(k, tau_dist)
+        partial.q_final, partial.v_final = np.array(q), np.array(v)
+        partial.meta["diverged"] = {"t": t, "reason": reason}
+        return SimulationDiverged(t, q, v, reason, log=partial)
