@@ -8,6 +8,7 @@ names the table and key, e.g. ``[decoupler] adaptation_gian: unknown key``.
 from __future__ import annotations
 
 import dataclasses
+import math
 import sys
 import types
 import typing
@@ -149,3 +150,16 @@ def to_table(settings) -> dict:
     if isinstance(settings, Mapping):
         return {k: to_table(v) for k, v in settings.items()}
     return settings
+
+
+def json_safe(value):
+    """Make ``value`` JSON-serialisable: numpy scalars to Python, inf/nan to strings."""
+    if isinstance(value, Mapping):
+        return {k: json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_safe(v) for v in value]
+    if hasattr(value, "item") and not isinstance(value, (str, bytes)):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return str(value)
+    return value

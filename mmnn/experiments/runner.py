@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -24,7 +23,7 @@ from ..networks import AdaptiveDecoupler
 from ..sensors import Measurement
 from ..simulation import SimulationLog
 from .build import Experiment, build_experiment, build_model, with_decoupler
-from .config import to_table
+from .config import json_safe, to_table
 from .metrics import compute_metrics, reduction_factor
 from .scenario import Scenario
 
@@ -175,7 +174,7 @@ def result_summary(result: RunResult) -> dict:
     settings = to_table(dataclasses.replace(result.scenario, source=None))
     settings.pop("source", None)
     out["settings"] = settings
-    return _json_safe(out)
+    return json_safe(out)
 
 
 def write_run(result: RunResult, out_dir: str | Path) -> dict[str, Path]:
@@ -193,15 +192,3 @@ def write_run(result: RunResult, out_dir: str | Path) -> dict[str, Path]:
 
 def _extras(result: RunResult) -> dict[str, np.ndarray]:
     return {} if result.coupling is None else {"coupling": result.coupling}
-
-
-def _json_safe(value):
-    if isinstance(value, dict):
-        return {k: _json_safe(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_json_safe(v) for v in value]
-    if isinstance(value, float) and not math.isfinite(value):
-        return str(value)
-    if isinstance(value, np.generic):
-        return _json_safe(value.item())
-    return value

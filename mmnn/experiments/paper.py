@@ -1,0 +1,164 @@
+"""The paper's two experiments, each with every decoupler, and their summary.
+
+``mmnn paper`` runs experiments A (sinusoidal disturbance) and B (random
+disturbance) with no decoupler, the adaptive RBF network and the
+model-based oracle, and reports each case's true end-point error and its
+reduction factor RMS(none) / RMS(case).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .._version import __version__
+from .build import build_model, with_decoupler
+from .config import json_safe
+from .runner import RunResult, run_scenario, write_run
+from .scenario import Scenario, load_scenario
+
+PAPER_SCENARIOS = ("paper_a", "paper_b")
+PAPER_CASES = ("none", "rbf", "oracle")
+
+
+@dataclass
+class PaperResults:
+    """Every run of the reproduction.
+
+    Attributes:
+        scenarios: scenario settings by name.
+        runs: ``runs[scenario][case]``.
+    """
+
+    scenarios: dict[str, Scenario] = field(default_factory=dict)
+    runs: dict[str, dict[str, RunResult]] = field(default_factory=dict)
+
+
+def run_paper(
+    progress=None,
+    duration: float | None = None,
+    scenarios=PAPER_SCENARIOS,
+    cases=PAPER_CASES,
+) -> PaperResults:
+    """Run every scenario with every decoupler.
+
+    Args:
+        progress: progress factory (see :func:`run_scenario`).
+        duration: override the scenarios' duration [s] (the metrics window
+            is scaled with it); for quick looks, not for the reported numbers.
+        scenarios: scenario names or paths.
+        cases: decoupler types.
+    """
+    results = PaperResults()
+    for name in scenarios:
+        scenario = load_scenario(name)
+        if duration is not None:
+            scenario = _shortened(scenario, duration)
+        results.scenarios[scenario.name] = scenario
+        model = build_model(scenario)
+        results.runs[scenario.name] = {
+            case: run_scenario(
+                with_decoupler(scenario, case), progress, baseline=False, model=model
+            )
+            for case in cases
+        }
+    return results
+
+
+def _shortened(scenario: Scenario, duration: float) -> Scenario:
+    scale = duration / scenario.duration
+    start, stop = scenario.metrics_window
+    return dataclasses.replace(
+        scenario, duration=duration, metrics_window=(start * scale, stop * scale)
+    )
+
+
+def paper_summary(results: PaperResults) -> dict:
+    """Per scenario and case: RMS and max error, reduction factor, seed."""
+    summary = {"mmnn_version": __version__, "scenarios": {}}
+    for name, runs in results.runs.items():
+        scenario = results.scenarios[name]
+        base = runs["none"].metrics["rms_error_m"] if "none" in runs else math.nan
+        cases = {}
+        for case, run in runs.items():
+            rms = run.metrics["rms_error_m"]
+            cases[case] = {
+                "rms_error_m": rms,
+                "max_error_m": run.metrics["max_error_m"],
+                "reduction_factor": base / rms if rms > 0 else math.inf,
+                "macro_amplitude_rad": run.metrics["macro_amplitude_rad"],
+                "weights_norm_max": run.metrics["weights_norm_max"],
+                "lyapunov_inside": [
+                    {
+                        "axis": c.axis,
+                        "eq38": c.inside_38,
+                        "eq40": c.inside_40,
+                        "eq41": c.inside_41,
+                    }
+                    for c in run.lyapunov
+                ],
+            }
+        summary["scenarios"][name] = {
+            "description": scenario.description,
+            "seed": scenario.seed,
+            "duration_s": scenario.duration,
+            "window_s": list(scenario.metrics_window),
+            "decoupler": _decoupler_brief(scenario),
+            "cases": cases,
+        }
+    return summary
+
+
+def _decoupler_brief(scenario: Scenario) -> dict:
+    d = scenario.decoupler
+    return {
+        "inputs": list(d.inputs),
+        "centers": d.centers,
+        "grid": list(d.grid),
+        "adaptation_gain": d.adaptation_gain,
+        "sigma": d.sigma,
+        "integration": d.integration,
+        "order": d.order,
+    }
+
+
+def paper_summary_markdown(summary: dict) -> str:
+    """The reproduction table as Markdown."""
+    lines = [
+        "| experiment | decoupler | RMS error [mm] | max error [mm] | RMS(none)/RMS |",
+        "|---|---|---:|---:|---:|",
+    ]
+    for name, block in summary["scenarios"].items():
+        for case, row in block["cases"].items():
+            lines.append(
+                f"| {name} | {case} | {row['rms_error_m'] * 1e3:.4f} | "
+                f"{row['max_error_m'] * 1e3:.4f} | {row['reduction_factor']:.1f} |"
+            )
+    seeds = ", ".join(f"{n}: {b['seed']}" for n, b in summary["scenarios"].items())
+    windows = ", ".join(
+        f"{n}: {b['window_s'][0]:g}-{b['window_s'][1]:g} s"
+        for n, b in summary["scenarios"].items()
+    )
+    lines += [
+        "",
+        f"True end-point error over the metrics window ({windows}); seeds: {seeds}.",
+        f"mmnn {summary['mmnn_version']}.",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def write_paper(results: PaperResults, out_dir: str | Path) -> dict[str, Path]:
+    """Write every run's files and ``summary.json`` / ``summary.md``."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    for name, runs in results.runs.items():
+        for case, run in runs.items():
+            write_run(run, out / name / case)
+    summary = paper_summary(results)
+    paths = {"summary_json": out / "summary.json", "summary_md": out / "summary.md"}
+    paths["summary_json"].write_text(json.dumps(json_safe(summary), indent=2) + "\n")
+    paths["summary_md"].write_text(paper_summary_markdown(summary))
+    return paths
