@@ -81,7 +81,8 @@ def cmd_run(args) -> int:
     m = result.metrics
     print(f"{scenario.name} [{scenario.decoupler.type}]  seed {m['seed']}")
     print(
-        f"  RMS error {m['rms_error_m'] * 1e3:.4f} mm, max {m['max_error_m'] * 1e3:.4f} mm "
+        f"  RMS error {m['rms_error_m'] * 1e3:.4f} mm, "
+        f"max {m['max_error_m'] * 1e3:.4f} mm "
         f"over {m['window_s'][0]:g}-{m['window_s'][1]:g} s; macro amplitude "
         f"{m['macro_amplitude_rad']:.4g} rad"
     )
@@ -95,7 +96,8 @@ def cmd_run(args) -> int:
         print(
             f"  Lyapunov ({check.axis}): |e_v| max {check.max_filtered_error:.3g} "
             f"<= bound (38) {check.bound_38:.3g}: {check.inside_38}; |e| max "
-            f"{check.max_error:.3g} <= bound (41) {check.bound_41:.3g}: {check.inside_41}"
+            f"{check.max_error:.3g} <= bound (41) {check.bound_41:.3g}: "
+            f"{check.inside_41}"
         )
     print(f"  {m['steps']} steps in {m['wall_time_s']:.2f} s; results in {out}/")
     return 0
