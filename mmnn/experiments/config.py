@@ -61,7 +61,7 @@ def from_table(cls, table: Mapping | None, where: str):
     values = {}
     for name, field in known.items():
         if name in table:
-            values[name] = _coerce(table[name], hints[name], f"{where} {name}")
+            values[name] = coerce(table[name], hints[name], f"{where} {name}")
         elif (
             field.default is dataclasses.MISSING
             and field.default_factory is dataclasses.MISSING
@@ -75,7 +75,8 @@ def from_table(cls, table: Mapping | None, where: str):
         raise ScenarioError(f"{where}: {err}") from err
 
 
-def _coerce(value, hint, where: str):
+def coerce(value, hint, where: str):
+    """Check ``value`` against type ``hint`` (as read from TOML) and convert it."""
     origin = typing.get_origin(hint)
     args = typing.get_args(hint)
     if hint is typing.Any:
@@ -88,7 +89,7 @@ def _coerce(value, hint, where: str):
                     return None
                 continue
             try:
-                return _coerce(value, option, where)
+                return coerce(value, option, where)
             except ScenarioError as err:
                 errors.append(str(err))
         raise ScenarioError(f"{where}: {value!r} matches none of the accepted types")
@@ -97,14 +98,14 @@ def _coerce(value, hint, where: str):
             raise ScenarioError(f"{where}: expected a list, got {value!r}")
         if len(args) == 2 and args[1] is Ellipsis:
             return tuple(
-                _coerce(v, args[0], f"{where}[{i}]") for i, v in enumerate(value)
+                coerce(v, args[0], f"{where}[{i}]") for i, v in enumerate(value)
             )
         if len(args) != len(value):
             raise ScenarioError(
                 f"{where}: expected {len(args)} entries, got {len(value)}"
             )
         return tuple(
-            _coerce(v, a, f"{where}[{i}]")
+            coerce(v, a, f"{where}[{i}]")
             for i, (v, a) in enumerate(zip(value, args, strict=True))
         )
     if origin in (dict, Mapping) or hint is dict:
@@ -112,7 +113,7 @@ def _coerce(value, hint, where: str):
             raise ScenarioError(f"{where}: expected a table, got {value!r}")
         if args:
             return {
-                str(k): _coerce(v, args[1], f"{where}.{k}") for k, v in value.items()
+                str(k): coerce(v, args[1], f"{where}.{k}") for k, v in value.items()
             }
         return dict(value)
     if hint is float:

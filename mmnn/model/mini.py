@@ -32,14 +32,12 @@ class MiniTerms(NamedTuple):
         jacobian: task Jacobian of the mini joints, (m, n_mini) [m/rad].
         jacobian_dot_times_v: :math:`\dot J \dot\theta` with the macro
             still, (m,) [m/s^2].
-        position: task position from the mini's own kinematics, (m,) [m].
     """
 
     mass_matrix: np.ndarray
     nonlinear_effects: np.ndarray
     jacobian: np.ndarray
     jacobian_dot_times_v: np.ndarray
-    position: np.ndarray
 
 
 class MiniModel:
@@ -101,12 +99,11 @@ class MiniModel:
         mass = pin.crba(model, data, q)[nm:, nm:]
         nle = pin.nonLinearEffects(model, data, q, v)[nm:]
         pin.forwardKinematics(model, data, q, v, self._a)
-        pos = pin.updateFramePlacement(model, data, ee).translation[:m]
         acc = pin.getFrameClassicalAcceleration(
             model, data, ee, pin.LOCAL_WORLD_ALIGNED
         ).linear[:m]
         jac = pin.computeFrameJacobian(model, data, q, ee, pin.LOCAL_WORLD_ALIGNED)
-        return MiniTerms(mass, nle, jac[:m, nm:], acc, pos)
+        return MiniTerms(mass, nle, jac[:m, nm:], acc)
 
     # -- checked, one quantity each ----------------------------------------
 
@@ -134,7 +131,11 @@ class MiniModel:
 
     def task_position(self, q_macro, q_mini) -> np.ndarray:
         """End-point position from the mini's kinematics, (m,) [m]."""
-        return self._checked(q_macro, q_mini, np.zeros(self.nv)).position
+        q_macro = as_vector(q_macro, self.n_macro, "q_macro")
+        q_mini = as_vector(q_mini, self.nv, "q_mini")
+        q = np.concatenate([q_macro, q_mini])
+        pin.framesForwardKinematics(self._model, self._data, q)
+        return self._data.oMf[self._ee].translation[: self.task_dim].copy()
 
     def _checked(self, q_macro, q_mini, v_mini) -> MiniTerms:
         terms = self.evaluate(

@@ -14,9 +14,11 @@ Order of update and use (``order``):
 - ``"use_then_update"``: :math:`NN_k = w_k^T\phi_k`, then update; the
   adaptation acts one step late.
 
-The one-step delay is what limits the admissible adaptation gain: in the
-paper's 1 kHz loop, use-then-update tolerates about 200 times less
-:math:`\Gamma` than update-then-use before the loop oscillates.
+The one-step delay is what limits the admissible adaptation gain: on the
+paper's arm at 1 kHz with the default 3x3 grid (sigma = 0), the loop stays
+stable up to :math:`\Gamma \approx 8.2\cdot10^3` with use-then-update and
+up to :math:`\Gamma \approx 1.19\cdot10^6` with update-then-use, about 145
+times more (``examples/admissible_gain.py``).
 """
 
 from __future__ import annotations

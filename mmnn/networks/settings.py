@@ -45,11 +45,17 @@ class RBFSettings:
         width: Gaussian width in normalised units; by default the grid
             spacing, or the mean nearest-neighbour distance of the centres.
         bias: add a constant unit.
-        adaptation_gain: Gamma [1/s^2 per unit activation^2].
-        sigma: leakage of eqs. (29)-(30) [s/m].
-        integration: ``"exact"`` (zero-order-hold exact, cannot blow up) or
-            ``"euler"`` (explicit Euler).
-        order: ``"update_then_use"`` or ``"use_then_update"``.
+        adaptation_gain: Gamma [1/s^2 per unit activation^2]. Default 1e4:
+            about 120 times below the admissible limit of the update-then-use
+            loop on the paper's arm (1.19e6), and enough for the paper's
+            targets (``docs/results.md``).
+        sigma: leakage of eqs. (29)-(30) [s/m]. Default 0.1: bounds the
+            weights (eq. 40 is finite) without measurable loss; at 10 the
+            leakage undoes the learning.
+        integration: ``"exact"`` (zero-order-hold exact, cannot blow up;
+            default) or ``"euler"`` (explicit Euler).
+        order: ``"update_then_use"`` (default: no one-step delay in the
+            adaptation loop) or ``"use_then_update"``.
         trajectory: for ``centers = "trajectory"``: a ``timeseries.npz``
             from an earlier run whose measured inputs are clustered.
         trajectory_seed: seed of that clustering.
@@ -63,7 +69,7 @@ class RBFSettings:
     width: float | None = None
     bias: bool = False
     adaptation_gain: float = 1.0e4
-    sigma: float = 0.0
+    sigma: float = 0.1
     integration: str = "exact"
     order: str = "update_then_use"
     trajectory: str | None = None

@@ -12,7 +12,13 @@ class IdealSensor:
 
     Args:
         n_macro: number of macro joints (the first entries of the state).
+
+    Attributes:
+        exact: True: the readings are the true state (the simulator does
+            not log them twice).
     """
+
+    exact = True
 
     def __init__(self, n_macro: int):
         self.n_macro = int(n_macro)

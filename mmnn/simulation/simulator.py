@@ -112,7 +112,9 @@ class Simulator:
 
         mini = self.mini_controller
         weights = getattr(mini.decoupler, "weights", None)
-        recorder = _Recorder(model, n_steps, self.dt, weights, meta)
+        recorder = _Recorder(
+            model, n_steps, self.dt, weights, meta, getattr(self.sensor, "exact", False)
+        )
         tau_dist = self.disturbance.sample(np.arange(n_steps) * self.dt)  # held
         dt = self.dt
         accel = model.forward_dynamics_unchecked
@@ -124,42 +126,53 @@ class Simulator:
         reference = mini.reference.evaluate
         bound2 = self.error_bound**2
         check_every = self.check_every
+        nm = model.n_macro
+        tau = np.zeros(model.nv)  # controller torques, macro then mini
         record = recorder.record
         every = max(n_steps // 100, 1)
         wall_start = time.perf_counter()
 
-        for k in range(n_steps):
-            t = k * dt
-            x, xd = task_state(q, v)
-            x_r = reference(t)[0]
-            if k % check_every == 0:
-                e = x_r - x
-                if not float(e @ e) <= bound2:
+        # Overflow on the way to divergence is caught below as a non-finite
+        # state and reported as SimulationDiverged, not as numpy warnings.
+        with np.errstate(over="ignore", invalid="ignore"):
+            for k in range(n_steps):
+                t = k * dt
+                x, xd = task_state(q, v)
+                x_r = reference(t)[0]
+                if k % check_every == 0:
+                    e = x_r - x
+                    if not float(e @ e) <= bound2:
+                        raise recorder.diverged(
+                            k,
+                            t,
+                            q,
+                            v,
+                            f"true task error {math.sqrt(float(e @ e)):.4g} m exceeds "
+                            f"the bound {self.error_bound} m",
+                            tau_dist,
+                        )
+                meas = measure(t, q, v, x, xd)
+                try:
+                    tau[:nm] = macro_torque(t, meas.q_macro, meas.v_macro)
+                    tau[nm:] = mini_torque(meas)
+                except MmnnError as err:
+                    raise recorder.diverged(k, t, q, v, str(err), tau_dist) from err
+                q_next, v_next, a = step(accel, q, v, tau + tau_dist[k], dt)
+                record(k, q, v, a, x, xd, x_r, meas, tau, mini)
+                # A non-finite q propagates into v within one step, so v alone
+                # is checked every step.
+                if not math.isfinite(float(v_next @ v_next)):
                     raise recorder.diverged(
-                        k,
-                        t,
-                        q,
-                        v,
-                        f"true task error {math.sqrt(float(e @ e)):.4g} m exceeds "
-                        f"the bound {self.error_bound} m",
+                        k + 1,
+                        t + dt,
+                        q_next,
+                        v_next,
+                        "state became non-finite",
                         tau_dist,
                     )
-            meas = measure(t, q, v, x, xd)
-            try:
-                tau = np.concatenate(
-                    (macro_torque(t, meas.q_macro, meas.v_macro), mini_torque(meas))
-                )
-            except MmnnError as err:
-                raise recorder.diverged(k, t, q, v, str(err), tau_dist) from err
-            q_next, v_next, a = step(accel, q, v, tau + tau_dist[k], dt)
-            record(k, t, q, v, a, x, xd, x_r, meas, tau, mini)
-            if not math.isfinite(float(q_next @ q_next + v_next @ v_next)):
-                raise recorder.diverged(
-                    k + 1, t + dt, q_next, v_next, "state became non-finite", tau_dist
-                )
-            q, v = q_next, v_next
-            if progress is not None and (k + 1) % every == 0:
-                progress(k + 1, n_steps)
+                q, v = q_next, v_next
+                if progress is not None and (k + 1) % every == 0:
+                    progress(k + 1, n_steps)
 
         log = recorder.build(n_steps, tau_dist)
         log.q_final, log.v_final = q, v
@@ -174,8 +187,17 @@ class _Recorder:
     keeping every step's small arrays alive in lists (allocator churn).
     """
 
-    def __init__(self, model: MacroMiniModel, n_steps: int, dt: float, weights, meta):
+    def __init__(
+        self,
+        model: MacroMiniModel,
+        n_steps: int,
+        dt: float,
+        weights,
+        meta,
+        exact_sensor: bool,
+    ):
         self.model = model
+        self.exact_sensor = exact_sensor
         self.dt = dt
         self.weights = weights
         self.meta = dict(meta or {})
@@ -191,64 +213,46 @@ class _Recorder:
             n_samples = (n_steps + self.stride - 1) // self.stride
             self.weight_rows = np.full((n_samples, *weights.shape), np.nan)
         a = self.arrays
-        self._cols = (
-            a["t"],
-            a["q"],
-            a["v"],
-            a["a"],
-            a["x"],
-            a["xd"],
-            a["x_ref"],
-            a["q_meas"],
-            a["v_meas"],
-            a["x_meas"],
-            a["xd_meas"],
-            a["tau"],
-            a["correction"],
-            a["filtered_error"],
-            a["condition"],
-        )
+        self._state = (a["q"], a["v"], a["a"], a["x"], a["xd"], a["x_ref"], a["tau"])
+        self._mini = (a["correction"], a["filtered_error"], a["condition"])
+        self._meas = (a["q_meas"], a["v_meas"], a["x_meas"], a["xd_meas"])
 
-    def record(self, k, t, q, v, a, x, xd, x_r, meas, tau, mini) -> None:
-        (
-            c_t,
-            c_q,
-            c_v,
-            c_a,
-            c_x,
-            c_xd,
-            c_xr,
-            c_qm,
-            c_vm,
-            c_xm,
-            c_xdm,
-            c_tau,
-            c_nn,
-            c_ev,
-            c_cond,
-        ) = self._cols
-        c_t[k] = t
+    def record(self, k, q, v, a, x, xd, x_r, meas, tau, mini) -> None:
+        """Store step ``k``'s rows (an exact sensor's readings are not copied)."""
+        c_q, c_v, c_a, c_x, c_xd, c_xr, c_tau = self._state
         c_q[k] = q
         c_v[k] = v
         c_a[k] = a
         c_x[k] = x
         c_xd[k] = xd
         c_xr[k] = x_r
-        c_qm[k] = meas.q
-        c_vm[k] = meas.v
-        c_xm[k] = meas.x
-        c_xdm[k] = meas.xd
         c_tau[k] = tau
+        c_nn, c_ev, c_cond = self._mini
         c_nn[k] = mini.correction
         c_ev[k] = mini.filtered_error
         c_cond[k] = mini.condition_number
+        if not self.exact_sensor:
+            c_qm, c_vm, c_xm, c_xdm = self._meas
+            c_qm[k] = meas.q
+            c_vm[k] = meas.v
+            c_xm[k] = meas.x
+            c_xdm[k] = meas.xd
         if self.weights is not None and k % self.stride == 0:
             self.weight_rows[k // self.stride] = self.weights
 
     def build(self, steps: int, tau_dist: np.ndarray) -> SimulationLog:
         model, m = self.model, self.model.task_dim
         arrays = {name: col[:steps].copy() for name, col in self.arrays.items()}
+        arrays["t"] = np.arange(steps) * self.dt
         arrays["tau_dist"] = tau_dist[:steps].copy()
+        if self.exact_sensor:  # the readings are the true state
+            for meas, true in (
+                ("q_meas", "q"),
+                ("v_meas", "v"),
+                ("x_meas", "x"),
+                ("xd_meas", "xd"),
+            ):
+                arrays[meas] = arrays[true].copy()
         log = SimulationLog(
             self.dt,
             model.joint_names,
