@@ -47,12 +47,8 @@ def main() -> None:
     scenario = dataclasses.replace(scenario, duration=6.0, metrics_window=(3.0, 6.0))
     late = limit(scenario, "use_then_update", 1e3, 1e5)
     early = limit(scenario, "update_then_use", 1e5, 1e8)
-    print(
-        f"use_then_update: stable up to Gamma ~ {late[0]:.4g} (unstable at {late[1]:.4g})"
-    )
-    print(
-        f"update_then_use: stable up to Gamma ~ {early[0]:.4g} (unstable at {early[1]:.4g})"
-    )
+    for order, (low, high) in (("use_then_update", late), ("update_then_use", early)):
+        print(f"{order}: stable up to Gamma ~ {low:.4g} (unstable at {high:.4g})")
     print(f"ratio: {early[0] / late[0]:.0f}")
 
 
