@@ -89,7 +89,8 @@ def cmd_run(args) -> int:
     if result.baseline is not None:
         b = result.baseline.metrics
         print(
-            f"  without decoupler: RMS {b['rms_error_m'] * 1e3:.4f} mm  ->  "
+            f"  without decoupler: RMS {b['rms_error_m'] * 1e3:.4f} mm, flange "
+            f"{b['flange_peak_to_peak_m'] * 1e3:.2f} mm peak to peak  ->  "
             f"RMS(none)/RMS({scenario.decoupler.type}) = {result.reduction:.1f}"
         )
     for check in result.lyapunov:

@@ -6,7 +6,7 @@ from typing import Protocol
 
 import numpy as np
 
-from .._validation import as_vector, positive
+from .._validation import as_vector, finite, positive
 
 
 class Reference(Protocol):
@@ -60,7 +60,7 @@ class CosineBlendReference:
         self._p0 = as_vector(start, self.size, "start")
         self._dp = as_vector(goal, self.size, "goal") - self._p0
         self._T = positive(duration, "duration")
-        self._t0 = float(t_start)
+        self._t0 = finite(t_start, "t_start")
 
     def evaluate(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Position, velocity and acceleration of the blend at time ``t`` [s]."""

@@ -7,7 +7,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .._validation import as_vector
+from .._validation import as_vector, finite
 from ..errors import InvalidParameter
 
 
@@ -73,7 +73,7 @@ class Disturbance(ABC):
 
     def _per_joint(self, value, name: str) -> np.ndarray:
         if np.ndim(value) == 0:
-            return np.full(self.joints.size, float(value))
+            return np.full(self.joints.size, finite(value, name))
         return as_vector(value, self.joints.size, name)
 
 

@@ -7,7 +7,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .._validation import positive
+from .._validation import non_negative, positive
+from ..errors import InvalidParameter
 from .base import Disturbance
 from .filters import butterworth_lowpass_sos, sosfilt
 
@@ -54,9 +55,11 @@ class FilteredNoiseDisturbance(Disturbance):
         self.duration = positive(duration, "duration")
         self.seed = int(seed)
         self.cutoff = positive(cutoff, "cutoff")
+        if isinstance(order, bool) or int(order) != order or order < 1:
+            raise InvalidParameter("order", order, "must be an integer >= 1")
         self.order = int(order)
         self.sample_rate = positive(sample_rate, "sample_rate")
-        self.warmup = float(warmup)
+        self.warmup = non_negative(warmup, "warmup")
         n = max(math.ceil(self.duration * self.sample_rate - 1e-9), 1)
         n_warm = math.ceil(self.warmup * self.sample_rate)
         sos = butterworth_lowpass_sos(self.order, self.cutoff, self.sample_rate)

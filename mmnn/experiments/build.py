@@ -27,8 +27,9 @@ from ..disturbances import (
 )
 from ..errors import MmnnError, ScenarioError
 from ..model import MacroMiniModel
+from ..model.compose import Placement, assemble
 from ..networks.inputs import NetworkInputs, available_inputs
-from ..networks.settings import build_rbf_decoupler, expand_inputs, expand_ranges
+from ..networks.settings import build_rbf_decoupler, expand_inputs, resolve_ranges
 from ..sensors import IdealSensor, Measurement
 from ..simulation import INTEGRATORS, SimulationLog, Simulator
 from .scenario import DECOUPLERS, DisturbanceSettings, Scenario
@@ -76,13 +77,24 @@ def with_decoupler(scenario: Scenario, decoupler: str) -> Scenario:
 
 
 def build_model(scenario: Scenario) -> MacroMiniModel:
-    """Load the scenario's arm."""
+    """Load the scenario's arm (from one URDF, or composed)."""
     settings = scenario.model
+    if settings.macro is not None:
+        if settings.mini is None or settings.attach_frame is None:
+            raise ScenarioError("[model] macro: needs 'mini' and 'attach_frame' too")
+        return assemble(
+            _relative(settings.macro, scenario),
+            _relative(settings.mini, scenario),
+            settings.attach_frame,
+            Placement(settings.placement.xyz, settings.placement.rpy),
+            end_effector=settings.end_effector,
+            task=settings.task,
+        )
     return MacroMiniModel.from_urdf(
         _relative(settings.urdf, scenario),
         macro_joints=settings.macro_joints,
         mini_joints=settings.mini_joints,
-        end_effector=settings.end_effector,
+        end_effector=settings.end_effector or "end_effector",
         task=settings.task,
         locked_joints=settings.locked_joints or None,
     )
@@ -111,7 +123,7 @@ def build_experiment(
     macro = _macro_controller(scenario, model, q0)
     x_r = model.task_position(q0)  # the reference: the end-point at q0, held
     mini_settings = scenario.mini_controller
-    decoupler = _decoupler(scenario, model)
+    decoupler = _decoupler(scenario, model, q0, v0, x_r)
     mini = MiniTaskSpaceController(
         model.mini_knowledge(),
         kp=mini_settings.kp,
@@ -181,12 +193,13 @@ def _macro_controller(scenario: Scenario, model: MacroMiniModel, q0: np.ndarray)
     )
 
 
-def _decoupler(scenario: Scenario, model: MacroMiniModel):
+def _decoupler(scenario: Scenario, model: MacroMiniModel, q0, v0, x_r):
     settings = scenario.decoupler
     if settings.type == "none":
         return NoDecoupler(model.task_dim)
     if settings.type == "oracle":
         return OracleDecoupler(model, scenario.dt)
+    initial = _initial_inputs(model, q0, v0, x_r)
     trajectory = None
     if settings.centers == "trajectory":
         if settings.trajectory is None:
@@ -198,6 +211,7 @@ def _decoupler(scenario: Scenario, model: MacroMiniModel):
             SimulationLog.load(_relative(settings.trajectory, scenario)),
             model,
             settings,
+            initial,
         )
     return build_rbf_decoupler(
         settings,
@@ -206,10 +220,21 @@ def _decoupler(scenario: Scenario, model: MacroMiniModel):
         model.task_dim,
         scenario.dt,
         trajectory_inputs=trajectory,
+        initial_inputs=initial,
     )
 
 
-def recorded_inputs(log: SimulationLog, model: MacroMiniModel, settings) -> np.ndarray:
+def _initial_inputs(model: MacroMiniModel, q0, v0, x_r) -> dict[str, float]:
+    """Every network input's value at the start of the run."""
+    x0, _ = model.task_state(q0, v0)
+    names = available_inputs(model.macro_joints, model.mini_joints, model.task_dim)
+    values = np.concatenate((q0, v0, x0, x_r))
+    return dict(zip(names, values.tolist(), strict=True))
+
+
+def recorded_inputs(
+    log: SimulationLog, model: MacroMiniModel, settings, initial_inputs=None
+) -> np.ndarray:
     """Raw network inputs a recorded run visited, (steps, d).
 
     Raises:
@@ -223,8 +248,8 @@ def recorded_inputs(log: SimulationLog, model: MacroMiniModel, settings) -> np.n
     names = expand_inputs(
         settings.inputs, model.macro_joints, model.mini_joints, model.task_dim
     )
-    ranges = expand_ranges(
-        settings.ranges, model.macro_joints, model.mini_joints, model.task_dim
+    ranges = resolve_ranges(
+        settings, model.macro_joints, model.mini_joints, model.task_dim, initial_inputs
     )
     inputs = NetworkInputs(
         names,
@@ -295,4 +320,4 @@ def _relative(path: str, scenario: Scenario) -> str:
     if scenario.source is None:
         return path
     candidate = Path(scenario.source).parent / path
-    return str(candidate) if candidate.exists() else path
+    return str(candidate) if candidate.is_file() else path

@@ -108,6 +108,7 @@ def _run_one(experiment: Experiment, progress, out_dir) -> RunResult:
     metrics = compute_metrics(log, scenario.metrics_window)
     metrics["decoupler"] = scenario.decoupler.type
     model = experiment.model
+    metrics.update(flange_motion(model, log, scenario.metrics_window))
     coupling = coupling_series(model, log)
     result = RunResult(scenario, log, metrics, coupling=coupling)
     decoupler = experiment.simulator.mini_controller.decoupler
@@ -129,6 +130,17 @@ def _run_one(experiment: Experiment, progress, out_dir) -> RunResult:
         except MmnnError as err:  # e.g. gains outside Assumption 3
             metrics["lyapunov_error"] = str(err)
     return result
+
+
+def flange_motion(model, log: SimulationLog, window) -> dict:
+    """Peak-to-peak motion of the flange over the window [m], per world axis."""
+    mask = log.window(*window)
+    flange = np.array([model.flange_position(q) for q in log.q[mask]])
+    span = flange.max(axis=0) - flange.min(axis=0)
+    return {
+        "flange_peak_to_peak_m": float(span.max()),
+        "flange_peak_to_peak_axis_m": span.tolist(),
+    }
 
 
 def recorded_activations(
@@ -161,6 +173,9 @@ def result_summary(result: RunResult) -> dict:
         out["baseline_max_error_m"] = result.baseline.metrics["max_error_m"]
         out["baseline_macro_amplitude_rad"] = result.baseline.metrics[
             "macro_amplitude_rad"
+        ]
+        out["baseline_flange_peak_to_peak_m"] = result.baseline.metrics[
+            "flange_peak_to_peak_m"
         ]
         out["reduction_factor"] = result.reduction
     if result.lyapunov:

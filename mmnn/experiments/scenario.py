@@ -20,24 +20,49 @@ DECOUPLERS = ("none", "rbf", "oracle")
 
 
 @dataclass(frozen=True)
-class ModelSettings:
-    """``[model]``: the arm.
+class PlacementSettings:
+    """``[model.placement]``: pose of the mini's root in the attach frame.
 
     Attributes:
-        urdf: URDF path or shipped name.
+        xyz: translation [m].
+        rpy: roll, pitch, yaw [rad].
+    """
+
+    xyz: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class ModelSettings:
+    """``[model]``: the arm, from one URDF or composed from a macro and a mini.
+
+    With ``macro`` set, the arm is composed by :func:`mmnn.assemble` and the
+    joint roles come from the composition (``urdf``, ``macro_joints`` and
+    ``mini_joints`` are then not used).
+
+    Attributes:
+        urdf: URDF path or shipped name of the whole arm.
         macro_joints: macro joint names.
         mini_joints: mini joint names.
-        end_effector: task frame.
+        end_effector: task frame (with ``macro``: by default the mini's leaf).
         task: ``"xy"`` or ``"xyz"``.
         locked_joints: other movable joints held at positions [rad].
+        macro: macro URDF path or ``example-robot-data`` name.
+        mini: mini URDF path or shipped name.
+        attach_frame: macro link carrying the mini.
+        placement: pose of the mini's root in the attach frame.
     """
 
     urdf: str = "planar_macro_mini.urdf"
     macro_joints: tuple[str, ...] = ("macro_joint",)
     mini_joints: tuple[str, ...] = ("mini_joint_1", "mini_joint_2")
-    end_effector: str = "end_effector"
+    end_effector: str | None = None
     task: str = "xy"
     locked_joints: dict[str, float] = field(default_factory=dict)
+    macro: str | None = None
+    mini: str | None = None
+    attach_frame: str | None = None
+    placement: PlacementSettings = field(default_factory=PlacementSettings)
 
 
 @dataclass(frozen=True)

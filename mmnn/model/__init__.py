@@ -1,5 +1,12 @@
 """Model layer: the only part of mmnn that calls Pinocchio."""
 
+from .compose import (
+    Composition,
+    Placement,
+    append_with_pinocchio,
+    assemble,
+    compose_urdf,
+)
 from .macro import MacroModel
 from .macro_mini import TASKS, CouplingResidual, MacroMiniModel, lock_joints
 from .mini import MiniModel, MiniTerms
@@ -7,11 +14,16 @@ from .planar import planar_macro_mini
 
 __all__ = [
     "TASKS",
+    "Composition",
     "CouplingResidual",
     "MacroMiniModel",
     "MacroModel",
     "MiniModel",
     "MiniTerms",
+    "Placement",
+    "append_with_pinocchio",
+    "assemble",
+    "compose_urdf",
     "lock_joints",
     "planar_macro_mini",
 ]

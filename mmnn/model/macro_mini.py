@@ -328,6 +328,19 @@ class MacroMiniModel:
         )
         return acc.linear[: self.task_dim].copy()
 
+    def flange_position(self, q) -> np.ndarray:
+        """World position of the flange: where the mini's first joint sits [m].
+
+        That is the frame of the mini's first joint, carried by the macro; it
+        moves only with the macro joints.
+        """
+        q = self._q(q)
+        pin.forwardKinematics(self._model, self._data, q)
+        first = self._mini_ids[0]
+        parent = self._model.parents[first]
+        placement = self._data.oMi[parent] * self._model.jointPlacements[first]
+        return placement.translation.copy()
+
     def frame_placement(self, q, frame: str) -> tuple[np.ndarray, np.ndarray]:
         """World rotation (3, 3) and position (3,) [m] of a frame.
 

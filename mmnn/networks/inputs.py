@@ -82,7 +82,13 @@ class NetworkInputs:
                 raise InvalidParameter(
                     "network input ranges", name, "no range declared for this input"
                 )
-            low, high = (float(b) for b in ranges[name])
+            bounds = ranges[name]
+            try:
+                low, high = (float(b) for b in bounds)
+            except (TypeError, ValueError) as err:
+                raise InvalidParameter(
+                    f"range of {name}", bounds, "needs two numbers [low, high]"
+                ) from err
             if not (np.isfinite(low) and np.isfinite(high) and high > low):
                 raise InvalidParameter(
                     f"range of {name}", (low, high), "needs finite low < high"

@@ -40,7 +40,15 @@ class RBFNetwork:
         if centers.ndim != 2 or centers.shape[0] < 1:
             raise InvalidParameter("centers", centers.shape, "need (n_units, d)")
         self.centers = as_matrix(centers, centers.shape, "centers")
-        widths = np.broadcast_to(np.asarray(widths, dtype=float), (centers.shape[0],))
+        widths = np.asarray(widths, dtype=float)
+        if widths.ndim == 0:
+            widths = np.full(centers.shape[0], float(widths))
+        elif widths.shape != (centers.shape[0],):
+            raise InvalidParameter(
+                "widths",
+                widths.shape,
+                f"needs a scalar or one per unit ({centers.shape[0]})",
+            )
         if not np.all(np.isfinite(widths)) or np.any(widths <= 0.0):
             raise InvalidParameter("widths", widths, "every width must be > 0")
         if int(n_outputs) < 1:

@@ -24,7 +24,10 @@ from .decoupler import AdaptiveDecoupler
 from .inputs import NetworkInputs, available_inputs
 from .rbf import RBFNetwork
 
-CENTER_PLACEMENTS = ("grid", "halton", "trajectory")
+CENTER_PLACEMENTS = ("auto", "grid", "halton", "trajectory")
+
+#: ``centers = "auto"`` uses a grid up to this many units, else Halton.
+AUTO_GRID_MAX_UNITS = 81
 
 
 @dataclass(frozen=True)
@@ -38,8 +41,12 @@ class RBFSettings:
             ``x_r`` (all reference axes). Default: the macro's joint angles
             and velocities, the coupling's main drivers.
         ranges: declared range ``[low, high]`` per input (or per group),
-            mapped to [-1, 1] by the normalisation. Every input needs one.
-        centers: ``"grid"``, ``"halton"`` or ``"trajectory"``.
+            mapped to [-1, 1] by the normalisation.
+        spans: half-widths around each input's initial value, an alternative
+            to ``ranges`` (e.g. ``{"q[macro]" = 0.05}`` for every macro joint
+            around its start angle). Every input needs a range or a span.
+        centers: ``"auto"`` (a 3-per-input grid while that stays within 81
+            units, else Halton), ``"grid"``, ``"halton"`` or ``"trajectory"``.
         grid: points per input for the grid (default 3 each).
         n_units: number of units for halton and trajectory placement.
         width: Gaussian width in normalised units; by default the grid
@@ -63,7 +70,8 @@ class RBFSettings:
 
     inputs: tuple[str, ...] = ("q[macro]", "v[macro]")
     ranges: dict[str, tuple[float, float]] = field(default_factory=dict)
-    centers: str = "grid"
+    spans: dict[str, float] = field(default_factory=dict)
+    centers: str = "auto"
     grid: tuple[int, ...] = ()
     n_units: int = 25
     width: float | None = None
@@ -124,6 +132,33 @@ def expand_ranges(
     return {**groups, **singles}
 
 
+def resolve_ranges(
+    settings: RBFSettings,
+    macro_joints: Sequence[str],
+    mini_joints: Sequence[str],
+    task_dim: int,
+    initial_inputs: Mapping[str, float] | None = None,
+) -> dict[str, tuple[float, float]]:
+    """Ranges per single input from ``ranges`` and ``spans``.
+
+    A span gives ``(initial - span, initial + span)`` with the input's value
+    at the start of the run; explicit ranges win over spans.
+    """
+    out: dict[str, tuple[float, float]] = {}
+    for name, half in settings.spans.items():
+        for single in expand_inputs([name], macro_joints, mini_joints, task_dim):
+            if initial_inputs is None or single not in initial_inputs:
+                raise InvalidParameter(
+                    f"span of {single}", half, "needs the input's initial value"
+                )
+            if not half > 0:
+                raise InvalidParameter(f"span of {single}", half, "must be > 0")
+            mid = float(initial_inputs[single])
+            out[single] = (mid - float(half), mid + float(half))
+    out.update(expand_ranges(settings.ranges, macro_joints, mini_joints, task_dim))
+    return out
+
+
 def build_rbf_decoupler(
     settings: RBFSettings,
     macro_joints: Sequence[str],
@@ -131,6 +166,7 @@ def build_rbf_decoupler(
     task_dim: int,
     dt: float,
     trajectory_inputs: np.ndarray | None = None,
+    initial_inputs: Mapping[str, float] | None = None,
 ) -> AdaptiveDecoupler:
     """Build the adaptive decoupler described by ``settings``.
 
@@ -142,6 +178,7 @@ def build_rbf_decoupler(
         dt: control period [s].
         trajectory_inputs: raw inputs visited by a recorded run, (T, d), for
             ``centers = "trajectory"``.
+        initial_inputs: every input's value at the start, for ``spans``.
 
     Raises:
         InvalidParameter: inconsistent settings (unknown input, missing range,
@@ -149,10 +186,16 @@ def build_rbf_decoupler(
     """
     available = available_inputs(macro_joints, mini_joints, task_dim)
     names = expand_inputs(settings.inputs, macro_joints, mini_joints, task_dim)
-    ranges = expand_ranges(settings.ranges, macro_joints, mini_joints, task_dim)
+    ranges = resolve_ranges(
+        settings, macro_joints, mini_joints, task_dim, initial_inputs
+    )
     inputs = NetworkInputs(names, available, ranges)
     d = inputs.size
-    if settings.centers == "grid":
+    placement = settings.centers
+    if placement == "auto":
+        counts = settings.grid or (3,) * d
+        placement = "grid" if int(np.prod(counts)) <= AUTO_GRID_MAX_UNITS else "halton"
+    if placement == "grid":
         counts = settings.grid or (3,) * d
         if len(counts) != d:
             raise InvalidParameter(
@@ -160,10 +203,10 @@ def build_rbf_decoupler(
             )
         centers = grid_centers(counts)
         width = settings.width or grid_width(counts)
-    elif settings.centers == "halton":
+    elif placement == "halton":
         centers = halton_centers(settings.n_units, d)
         width = settings.width or nearest_neighbour_width(centers)
-    elif settings.centers == "trajectory":
+    elif placement == "trajectory":
         if trajectory_inputs is None:
             raise InvalidParameter(
                 "centers", "trajectory", "needs recorded inputs (set 'trajectory')"

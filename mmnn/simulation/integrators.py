@@ -86,10 +86,13 @@ class RK4Integrator:
 
 
 class SemiImplicitEulerIntegrator:
-    r"""Symplectic (semi-implicit) Euler: one dynamics evaluation per step.
+    r"""Semi-implicit Euler: one dynamics evaluation per step.
 
     :math:`v^+ = v + dt\,a(q, v),\ q^+ = q + dt\,v^+`. First-order
-    accurate; the cheap option for long parameter sweeps.
+    accurate; the cheap option for long parameter sweeps. It is not
+    symplectic here (the state is (q, v) and the inertia depends on q), so
+    the energy of a free arm drifts slowly (about 6e-3 relative in 20 s at
+    1 kHz on the paper's arm).
     """
 
     name = "semi_implicit_euler"

@@ -163,12 +163,7 @@ class Simulator:
                 # is checked every step.
                 if not math.isfinite(float(v_next @ v_next)):
                     raise recorder.diverged(
-                        k + 1,
-                        t + dt,
-                        q_next,
-                        v_next,
-                        "state became non-finite",
-                        tau_dist,
+                        k + 1, t + dt, q_next, v_next, _blow_up(v_next), tau_dist
                     )
                 q, v = q_next, v_next
                 if progress is not None and (k + 1) % every == 0:
@@ -178,6 +173,12 @@ class Simulator:
         log.q_final, log.v_final = q, v
         log.meta["wall_time_s"] = time.perf_counter() - wall_start
         return log
+
+
+def _blow_up(v: np.ndarray) -> str:
+    if np.all(np.isfinite(v)):
+        return f"joint velocities blew up (max |v| = {np.max(np.abs(v)):.3g} rad/s)"
+    return "state became non-finite"
 
 
 class _Recorder:

@@ -1,0 +1,346 @@
+"""Controllers (:mod:`mmnn.controllers`): eq. (6), eq. (7)/(17), the oracle.
+
+The controllers' algebra is checked against quantities computed
+independently from the full model (which the controllers never see), at
+seeded random states. Agreement is to 1e-10 relative: one 2x2 solve with a
+condition number below ~1e2 (states keep |sin q3| >= 0.29) and a CRBA/RNEA
+evaluation, each accurate to ~1e-14.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from mmnn.controllers import (
+    ConstantReference,
+    CosineBlendReference,
+    MacroComputedTorqueController,
+    MacroPDGravityController,
+    MiniTaskSpaceController,
+    NoDecoupler,
+    OracleDecoupler,
+    assumption3_rate,
+)
+from mmnn.errors import InvalidParameter, SingularJacobian
+from mmnn.model.planar import PLANAR_LENGTHS
+from mmnn.sensors import Measurement
+
+KP, KD, LAM = 400.0, 40.0, 20.0  # mini gains [1/s^2], [1/s], [1/s]
+M11_OWN = 20.0 / 3.0  # macro's own inertia m1 l1^2 / 3 [kg m^2]
+
+
+def random_states(seed: int, n: int = 40):
+    """Seeded states with |sin q3| >= 0.29 (mini well away from singular)."""
+    rng = np.random.default_rng(seed)
+    q = rng.uniform(-np.pi, np.pi, size=(n, 3))
+    q[:, 2] = rng.choice([-1.0, 1.0], size=n) * rng.uniform(0.3, 2.8, size=n)
+    v = rng.normal(0.0, 2.0, size=(n, 3))
+    return q, v, rng
+
+
+def measure(model, q, v, t=0.0) -> Measurement:
+    """Ideal readings of the state (q, v)."""
+    x, xd = model.task_state(q, v)
+    return Measurement.from_arrays(t, q.copy(), v.copy(), x.copy(), xd.copy(), 1)
+
+
+def mini_controller(model, reference, decoupler=None, **kwargs):
+    return MiniTaskSpaceController(
+        model.mini_knowledge(), KP, KD, LAM, reference, decoupler=decoupler, **kwargs
+    )
+
+
+# -- the macro's closed controller (eq. 6) ----------------------------------------
+
+
+def test_macro_computed_torque_is_eq_6(model):
+    """tau1 = m11~ (a_r + kd (v_r - v) + kp (q_r - q)), by hand, mid-move.
+
+    m11~ = 20/3 kg m^2 (own link only); no gravity term for the planar
+    macro. The reference is a cosine blend so that v_r and a_r are non-zero.
+    """
+    reference = CosineBlendReference([0.0], [0.4], duration=2.0, t_start=0.5)
+    controller = MacroComputedTorqueController(
+        model.macro_knowledge(), kp=100.0, kd=20.0, reference=reference
+    )
+    rng = np.random.default_rng(21)
+    for t in (0.0, 0.7, 1.3, 2.4, 3.0):
+        q, v = rng.normal(0.0, 0.2, size=1), rng.normal(0.0, 1.0, size=1)
+        q_r, v_r, a_r = reference.evaluate(t)
+        expected = M11_OWN * (a_r + 20.0 * (v_r - v) + 100.0 * (q_r - q))
+        np.testing.assert_allclose(
+            controller.compute_torque(t, q, v), expected, rtol=1e-14, atol=1e-12
+        )
+
+
+def test_macro_computed_torque_uses_a_fixed_inertia_when_given(model):
+    """With inertia = 9 kg m^2 the torque is 9 (kp (q_r - q) - kd v)."""
+    controller = MacroComputedTorqueController(
+        model.macro_knowledge(), 100.0, 20.0, ConstantReference([0.1]), inertia=[[9.0]]
+    )
+    tau = controller.compute_torque(0.0, np.array([0.05]), np.array([-0.3]))
+    np.testing.assert_allclose(tau, 9.0 * (100.0 * 0.05 + 20.0 * 0.3), rtol=1e-14)
+
+
+def test_macro_pd_gravity_is_pd_plus_zero_gravity(model):
+    """PD + own gravity: kp (q_r - q) + kd (v_r - v) for the planar macro."""
+    controller = MacroPDGravityController(
+        model.macro_knowledge(), 500.0, 50.0, ConstantReference([0.2])
+    )
+    tau = controller.compute_torque(1.0, np.array([0.1]), np.array([0.4]))
+    np.testing.assert_allclose(tau, 500.0 * 0.1 - 50.0 * 0.4, rtol=1e-14)
+
+
+# -- the mini's task-space law (eqs. 7, 9-12, 17) ----------------------------------
+
+
+class _Reference:
+    """A task reference with given position, velocity, acceleration."""
+
+    size = 2
+
+    def __init__(self, x_r, xd_r, xdd_r):
+        self.values = (np.asarray(x_r), np.asarray(xd_r), np.asarray(xdd_r))
+
+    def evaluate(self, t):
+        return self.values
+
+
+def test_mini_law_gives_the_commanded_task_acceleration_on_its_own_model(model):
+    """Eq. (7) with NoDecoupler: J2 qdd + Jdot v = a_des (eqs. 9-10).
+
+    qdd = M22^-1 (tau - C~) is the mini's response on its own model, eq.
+    (3) (macro still); M22, C~, J2 and Jdot v are taken from the *full*
+    model with v_macro = 0, independently of the controller's MiniModel.
+    """
+    q, v, rng = random_states(22)
+    for qi, vi in zip(q, v, strict=True):
+        x = model.task_position(qi)
+        x_r = x + rng.normal(0.0, 0.01, size=2)
+        xd_r, xdd_r = rng.normal(0.0, 0.1, size=2), rng.normal(0.0, 1.0, size=2)
+        controller = mini_controller(
+            model, _Reference(x_r, xd_r, xdd_r), NoDecoupler(2)
+        )
+        meas = measure(model, qi, vi)
+        tau = controller.compute_torque(meas)
+        still = np.concatenate(([0.0], vi[1:]))
+        m22 = model.mass_matrix(qi)[1:, 1:]
+        c_tilde = model.nonlinear_effects(qi, still)[1:]
+        qdd = np.linalg.solve(m22, tau - c_tilde)
+        achieved = model.task_jacobian(qi)[
+            :, 1:
+        ] @ qdd + model.task_jacobian_dot_times_v(qi, still)
+        a_des = xdd_r + KD * (xd_r - meas.xd) + KP * (x_r - meas.x)
+        assert np.linalg.norm(achieved - a_des) <= 1e-10 * np.linalg.norm(a_des)
+
+
+def test_mini_controller_records_the_filtered_error(model):
+    """The controller keeps e = x_r - x, its rate, and e_v = rate + lam e (eq. 13)."""
+    q, v, rng = random_states(23, n=5)
+    for qi, vi in zip(q, v, strict=True):
+        x_r = model.task_position(qi) + rng.normal(0.0, 0.01, size=2)
+        xd_r = rng.normal(0.0, 0.1, size=2)
+        controller = mini_controller(model, _Reference(x_r, xd_r, np.zeros(2)))
+        meas = measure(model, qi, vi)
+        controller.compute_torque(meas)
+        np.testing.assert_array_equal(controller.error, x_r - meas.x)
+        np.testing.assert_array_equal(controller.error_rate, xd_r - meas.xd)
+        np.testing.assert_allclose(
+            controller.filtered_error,
+            (xd_r - meas.xd) + LAM * (x_r - meas.x),
+            rtol=1e-15,
+            atol=1e-15,
+        )
+
+
+def test_decoupler_output_enters_the_task_acceleration(model, q0):
+    """A constant NN adds exactly NN to the achieved task acceleration (eq. 17)."""
+
+    class Constant:
+        task_dim = 2
+
+        def compute_correction(self, measurement, x_r, filtered_error):
+            return np.array([0.5, -0.25])
+
+        def reset(self):
+            pass
+
+    v = np.array([0.0, 0.3, -0.2])
+    reference = ConstantReference(model.task_position(q0) + np.array([0.01, 0.0]))
+    meas = measure(model, q0, v)
+    plain = mini_controller(model, reference).compute_torque(meas)
+    shifted = mini_controller(model, reference, Constant()).compute_torque(meas)
+    m22 = model.mass_matrix(q0)[1:, 1:]
+    j2 = model.task_jacobian(q0)[:, 1:]
+    delta = j2 @ np.linalg.solve(m22, shifted - plain)
+    np.testing.assert_allclose(delta, [0.5, -0.25], rtol=1e-10)
+
+
+def test_stretched_mini_is_singular(model):
+    """At q_mini = (0.6, 0.0) det J2 = l2 l3 sin q3 = 0 (to rounding)."""
+    _, l2, l3 = PLANAR_LENGTHS
+    assert l2 * l3 * math.sin(0.0) == 0.0
+    j2 = model.task_jacobian([0.3, 0.6, 0.0])[:, 1:]
+    assert abs(np.linalg.det(j2)) <= 10 * np.finfo(float).eps * (l2 + l3) ** 2
+    # and the formula holds where it is not zero: det J2 = l2 l3 sin q3
+    j2 = model.task_jacobian([0.3, 0.6, -1.2])[:, 1:]
+    assert np.linalg.det(j2) == pytest.approx(l2 * l3 * math.sin(-1.2), rel=1e-12)
+
+
+def test_singular_jacobian_raises_with_the_condition_number(model):
+    """At the stretched mini the controller raises SingularJacobian.
+
+    The error carries the condition number (> the 1e6 limit) and the
+    configuration, and the message names both.
+    """
+    q = np.array([0.3, 0.6, 0.0])
+    controller = mini_controller(model, ConstantReference(model.task_position(q)))
+    with pytest.raises(SingularJacobian) as info:
+        controller.compute_torque(measure(model, q, np.zeros(3)))
+    err = info.value
+    assert err.condition_number > 1e6
+    assert err.limit == 1e6
+    np.testing.assert_array_equal(err.q, q)
+    assert "condition number" in str(err)
+    assert "exceeds 1e+06" in str(err)
+
+
+@pytest.mark.parametrize(
+    ("q3", "singular"), [(1e-8, True), (1e-7, True), (1e-3, False), (-1.2, False)]
+)
+def test_singular_jacobian_is_raised_exactly_past_the_condition_limit(
+    model, q3, singular
+):
+    """SingularJacobian is raised iff cond(J2) > condition_limit (1e6).
+
+    cond(J2) ~ |J2|_F^2 / |det J2| ~ 0.3 / (0.06 |q3|): about 5e8 at 1e-8,
+    5e7 at 1e-7, 5e3 at 1e-3. The controller's condition number equals
+    numpy's 2-norm condition number to 1e-8 relative (the closed-form 2x2
+    singular values lose ~eps cond).
+    """
+    q = np.array([0.0, 0.6, q3])
+    j2 = model.task_jacobian(q)[:, 1:]
+    expected = np.linalg.cond(j2, 2)
+    assert bool(expected > 1e6) is singular
+    controller = mini_controller(model, ConstantReference(model.task_position(q)))
+    meas = measure(model, q, np.zeros(3))
+    if singular:
+        with pytest.raises(SingularJacobian) as info:
+            controller.compute_torque(meas)
+        assert info.value.condition_number == pytest.approx(expected, rel=1e-6)
+    else:
+        controller.compute_torque(meas)
+        assert controller.condition_number == pytest.approx(expected, rel=1e-8)
+
+
+def test_assumption3_rate_of_the_paper_gains():
+    """The paper's gains 400, 40, 20: lam^2 - kd lam + kp = 0 and Q = kd - lam = 20."""
+    assert assumption3_rate(400.0, 40.0, 20.0) == 20.0
+
+
+def test_assumption3_rate_rejects_lambda_off_the_root():
+    """A lambda off the root, 10 (100 - 400 + 400 != 0), raises InvalidParameter."""
+    with pytest.raises(InvalidParameter) as info:
+        assumption3_rate(400.0, 40.0, 10.0)
+    assert info.value.name == "lam"
+    assert "lam^2 - kd lam + kp = 0" in str(info.value)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "name"),
+    [
+        ({"kp": 0.0}, "mini kp"),
+        ({"kp": -400.0}, "mini kp"),
+        ({"kd": 0.0}, "mini kd"),
+        ({"kd": [40.0, -1.0]}, "mini kd"),
+        ({"lam": 0.0}, "mini lam"),
+        ({"condition_limit": 0.0}, "condition_limit"),
+        ({"damping": -0.1}, "damping"),
+    ],
+)
+def test_invalid_mini_gains_raise_invalid_parameter(model, q0, kwargs, name):
+    """Gains <= 0 (or negative damping) raise InvalidParameter naming the gain."""
+    gains = {"kp": KP, "kd": KD, "lam": LAM}
+    extra = {k: v for k, v in kwargs.items() if k not in gains}
+    gains.update({k: v for k, v in kwargs.items() if k in gains})
+    with pytest.raises(InvalidParameter) as info:
+        MiniTaskSpaceController(
+            model.mini_knowledge(),
+            reference=ConstantReference(model.task_position(q0)),
+            **gains,
+            **extra,
+        )
+    assert info.value.name == name
+
+
+@pytest.mark.parametrize(
+    "cls", [MacroComputedTorqueController, MacroPDGravityController]
+)
+@pytest.mark.parametrize(("kp", "kd"), [(0.0, 20.0), (100.0, -20.0)])
+def test_invalid_macro_gains_raise_invalid_parameter(model, cls, kp, kd):
+    """Macro gains <= 0 raise InvalidParameter."""
+    with pytest.raises(InvalidParameter, match="must be finite and > 0"):
+        cls(model.macro_knowledge(), kp, kd)
+
+
+# -- the oracle decoupler ------------------------------------------------------------
+
+
+def test_oracle_returns_the_coupling_with_backward_difference_acceleration(model):
+    """The oracle's NN is coupling_residual at a_macro = (v1[k] - v1[k-1]) / dt.
+
+    At its first call (no previous velocity) the acceleration estimate is 0.
+    """
+    dt = 1e-3
+    oracle = OracleDecoupler(model, dt)
+    q, v, _ = random_states(24, n=6)
+    previous = None
+    for qi, vi in zip(q, v, strict=True):
+        meas = measure(model, qi, vi)
+        nn = oracle.compute_correction(meas, meas.x, np.zeros(2))
+        a_macro = [0.0] if previous is None else (vi[:1] - previous) / dt
+        np.testing.assert_allclose(
+            nn, model.coupling_residual(qi, vi, a_macro).total, rtol=1e-14, atol=1e-14
+        )
+        previous = vi[:1].copy()
+    oracle.reset()
+    meas = measure(model, q[0], v[0])
+    np.testing.assert_allclose(
+        oracle.compute_correction(meas, meas.x, np.zeros(2)),
+        model.coupling_residual(q[0], v[0], [0.0]).total,
+        rtol=1e-14,
+        atol=1e-14,
+    )
+
+
+# -- references -----------------------------------------------------------------------
+
+
+def test_cosine_blend_derivatives_match_central_differences():
+    """Velocity and acceleration of the blend are d/dt of its position.
+
+    Central differences with h = 1e-6 s: truncation h^2/6 |p'''| ~ 1e-12 *
+    (pi/T)^3 |dp| and rounding eps |p| / h ~ 2e-10 (position), eps |v| / h
+    (velocity); tolerances 1e-8 and 1e-7.
+    """
+    reference = CosineBlendReference([0.0, 1.0], [0.5, -1.0], duration=1.5, t_start=0.2)
+    h = 1e-6
+    for t in np.linspace(0.25, 1.65, 15):
+        _, v, a = reference.evaluate(t)
+        (p_plus, v_plus, _), (p_minus, v_minus, _) = (
+            reference.evaluate(t + h),
+            reference.evaluate(t - h),
+        )
+        np.testing.assert_allclose(v, (p_plus - p_minus) / (2 * h), rtol=0, atol=1e-8)
+        np.testing.assert_allclose(a, (v_plus - v_minus) / (2 * h), rtol=0, atol=1e-7)
+    np.testing.assert_array_equal(reference.evaluate(0.0)[0], [0.0, 1.0])
+    np.testing.assert_allclose(reference.evaluate(2.0)[0], [0.5, -1.0], rtol=1e-15)
+
+
+def test_cosine_blend_rejects_a_non_finite_start_time():
+    """t_start = NaN is invalid and raises InvalidParameter at construction."""
+    with pytest.raises(InvalidParameter, match="t_start"):
+        CosineBlendReference([0.0], [1.0], duration=1.0, t_start=float("nan"))

@@ -1,0 +1,409 @@
+"""The adaptive RBF decoupler (:mod:`mmnn.networks`): eqs. (18)-(19), (29)-(30).
+
+Known values (phi(centre) = 1, zero weights give zero output, zero error
+freezes the weights), the adaptation law against the analytic solution of
+its zero-order-hold ODE, the stability of its two discretisations, and the
+order of update and use.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from mmnn.errors import InvalidParameter, MmnnError
+from mmnn.networks import (
+    AdaptiveDecoupler,
+    NetworkInputs,
+    RBFNetwork,
+    SigmaModificationLaw,
+    available_inputs,
+    grid_centers,
+    grid_width,
+    halton_centers,
+    nearest_neighbour_width,
+    paper_inputs,
+    trajectory_centers,
+)
+from mmnn.networks.settings import RBFSettings, build_rbf_decoupler
+from mmnn.sensors import Measurement
+
+MACRO = ["macro_joint"]
+MINI = ["mini_joint_1", "mini_joint_2"]
+DT = 1e-3  # [s]
+
+
+def seeded(seed: int) -> np.random.Generator:
+    return np.random.default_rng(seed)
+
+
+# -- the RBF layer (eqs. 18-19) ------------------------------------------------------
+
+
+def test_activation_at_a_centre_is_one():
+    """phi_j(c_j) = exp(0) = 1 exactly, for every unit and any width."""
+    rng = seeded(31)
+    centers = halton_centers(12, 3)
+    network = RBFNetwork(centers, rng.uniform(0.1, 2.0, size=12), n_outputs=2)
+    for j, center in enumerate(centers):
+        assert network.compute_activations(center.copy())[j] == 1.0
+
+
+def test_activation_is_the_gaussian_of_the_distance_and_decreases():
+    """Along a ray from a centre, phi = exp(-s^2 / 2 w^2), strictly decreasing.
+
+    The closed form to 1e-14 relative (one exp of a short sum).
+    """
+    rng = seeded(32)
+    center = rng.uniform(-1.0, 1.0, size=4)
+    direction = rng.normal(size=4)
+    direction /= np.linalg.norm(direction)
+    width = 0.4
+    network = RBFNetwork(center[None, :], width, n_outputs=1)
+    distances = np.linspace(0.0, 2.0, 41)
+    phi = np.array(
+        [network.compute_activations(center + s * direction)[0] for s in distances]
+    )
+    np.testing.assert_allclose(
+        phi, np.exp(-(distances**2) / (2 * width**2)), rtol=1e-14
+    )
+    assert np.all(np.diff(phi) < 0.0)
+    assert np.all((phi > 0.0) & (phi <= 1.0))
+
+
+def test_zero_weights_give_zero_output():
+    """A fresh (or reset) network outputs exactly zero for any input."""
+    rng = seeded(33)
+    network = RBFNetwork(grid_centers([3, 3]), 1.0, n_outputs=2, bias=True)
+    for z in rng.uniform(-2.0, 2.0, size=(20, 2)):
+        np.testing.assert_array_equal(
+            network.compute_output(network.compute_activations(z)), [0.0, 0.0]
+        )
+    network.weights[:] = 1.0
+    network.reset()
+    np.testing.assert_array_equal(network.weights, 0.0)
+
+
+def test_output_is_w_transpose_phi_per_axis():
+    """NN_k = sum_j w_jk phi_j (eqs. 18-19), against an explicit loop."""
+    rng = seeded(34)
+    network = RBFNetwork(halton_centers(7, 2), 0.5, n_outputs=2)
+    network.weights[:] = rng.normal(size=network.weights.shape)
+    z = rng.uniform(-1.0, 1.0, size=2)
+    phi = network.compute_activations(z)
+    for k in range(2):
+        expected = math.fsum(network.weights[j, k] * phi[j] for j in range(7))
+        assert network.compute_output(phi)[k] == pytest.approx(expected, rel=1e-14)
+
+
+def test_bias_unit_has_activation_one():
+    """With bias = True the last activation is the constant 1."""
+    network = RBFNetwork(grid_centers([2, 2]), 1.0, n_outputs=2, bias=True)
+    assert network.n_units == 5 and network.weights.shape == (5, 2)
+    assert network.compute_activations(np.array([5.0, -5.0]))[-1] == 1.0
+
+
+# -- the adaptation law (eqs. 29-30) ------------------------------------------------
+
+
+@pytest.mark.parametrize("integration", ["exact", "euler"])
+def test_zero_filtered_error_freezes_the_weights(integration):
+    """e_v = 0: both terms of eq. (29) vanish, the weights do not change at all."""
+    rng = seeded(35)
+    weights = rng.normal(size=(6, 2))
+    before = weights.copy()
+    law = SigmaModificationLaw(1e4, 0.5, DT, 2, integration)
+    law.update(weights, rng.uniform(0.0, 1.0, size=6), np.zeros(2))
+    np.testing.assert_array_equal(weights, before)
+
+
+def test_weight_change_is_gamma_phi_e_v_dt_without_leakage():
+    """Without leakage one step adds dt Gamma phi e_v: a tiny Gamma barely moves w.
+
+    The increment is linear in Gamma (1e-12 relative): Gamma = 1e-9 moves
+    the weights by 1e-9 dt phi e_v, Gamma = 1e4 by 1e4 dt phi e_v.
+    """
+    rng = seeded(36)
+    phi = rng.uniform(0.0, 1.0, size=5)
+    e_v = np.array([0.3, -0.7])
+    for gain in (1e-9, 1.0, 1e4):
+        for integration in ("exact", "euler"):
+            weights = np.zeros((5, 2))
+            SigmaModificationLaw(gain, 0.0, DT, 2, integration).update(
+                weights, phi, e_v
+            )
+            np.testing.assert_allclose(
+                weights, DT * gain * np.outer(phi, e_v), rtol=1e-12, atol=0
+            )
+
+
+def test_zero_adaptation_gain_is_rejected():
+    """Gamma must be > 0 (eqs. 29-30 state Gamma > 0): Gamma = 0 raises."""
+    with pytest.raises(InvalidParameter, match="adaptation_gain"):
+        SigmaModificationLaw(0.0, 0.1, DT, 2)
+
+
+def test_exact_integration_is_the_analytic_solution_of_the_held_ode():
+    """'exact' = solution of w' = a - b w over dt with a, b held (ZOH).
+
+    a = Gamma phi e_v, b = sigma Gamma |e_v|. Compared with the closed form
+    w(dt) = a/b + (w0 - a/b) exp(-b dt) to 1e-12 relative, and with scipy's
+    RK45 at rtol 1e-12 (agreement 1e-9), for b dt from 1e-3 to 50.
+    """
+    rng = seeded(37)
+    phi = rng.uniform(0.0, 1.0, size=4)
+    for b_dt in (1e-3, 0.5, 3.0, 50.0):
+        gain = np.array([2e3, 5e3])
+        e_v = np.array([0.4, -0.9])
+        sigma = b_dt / (DT * gain[0] * abs(e_v[0]))  # axis 0 has b dt = b_dt
+        w0 = rng.normal(size=(4, 2))
+        weights = w0.copy()
+        SigmaModificationLaw(gain, sigma, DT, 2, "exact").update(weights, phi, e_v)
+        for k in range(2):
+            a = gain[k] * phi * e_v[k]
+            b = sigma * gain[k] * abs(e_v[k])
+            closed = a / b + (w0[:, k] - a / b) * math.exp(-b * DT)
+            np.testing.assert_allclose(weights[:, k], closed, rtol=1e-12, atol=1e-14)
+            ode = solve_ivp(
+                lambda t, w, a=a, b=b: a - b * w,
+                (0.0, DT),
+                w0[:, k],
+                method="RK45",
+                rtol=1e-12,
+                atol=1e-14,
+            )
+            np.testing.assert_allclose(
+                weights[:, k], ode.y[:, -1], rtol=1e-9, atol=1e-12
+            )
+
+
+def test_euler_leakage_diverges_past_b_dt_2_while_exact_decays():
+    """With zero drive (phi = 0) and b dt = 2.5, Euler grows as 1.5^n.
+
+    Euler's factor is 1 - b dt = -1.5: |w_n| = 1.5^n |w_0| (1e-12 relative);
+    the exact law decays as exp(-2.5 n). Below the limit (b dt = 0.5) Euler
+    decays too, as 0.5^n.
+    """
+    gain, e_v, n = 1e3, np.array([0.5, 0.5]), 40
+    w0 = seeded(38).normal(size=(3, 2))
+    for b_dt, euler_factor in ((2.5, 1.5), (0.5, 0.5)):
+        sigma = b_dt / (DT * gain * 0.5)
+        euler, exact = w0.copy(), w0.copy()
+        euler_law = SigmaModificationLaw(gain, sigma, DT, 2, "euler")
+        exact_law = SigmaModificationLaw(gain, sigma, DT, 2, "exact")
+        for _ in range(n):
+            euler_law.update(euler, np.zeros(3), e_v)
+            exact_law.update(exact, np.zeros(3), e_v)
+        np.testing.assert_allclose(
+            np.linalg.norm(euler), euler_factor**n * np.linalg.norm(w0), rtol=1e-12
+        )
+        np.testing.assert_allclose(
+            np.linalg.norm(exact), math.exp(-b_dt * n) * np.linalg.norm(w0), rtol=1e-12
+        )
+    assert 1.5**n > 1e7  # the Euler weights did blow up
+
+
+def test_positive_error_and_activation_increase_the_weights():
+    """e_v > 0, phi > 0: w' = +Gamma phi e_v > 0, the stabilising sign (eq. 34).
+
+    With e = x_r - x, a positive NN raises the commanded acceleration and so
+    reduces e_v; the weights must grow when e_v > 0 and shrink when < 0.
+    """
+    phi = np.array([0.2, 0.9, 0.5])
+    law = SigmaModificationLaw(1e4, 0.0, DT, 2)
+    weights = np.zeros((3, 2))
+    law.update(weights, phi, np.array([0.1, -0.1]))
+    assert np.all(weights[:, 0] > 0.0)
+    assert np.all(weights[:, 1] < 0.0)
+
+
+def _decoupler(order: str) -> AdaptiveDecoupler:
+    names = ["q[macro_joint]", "v[macro_joint]"]
+    inputs = NetworkInputs(
+        names,
+        available_inputs(MACRO, MINI, 2),
+        {"q[macro_joint]": (-0.05, 0.05), "v[macro_joint]": (-0.3, 0.3)},
+    )
+    network = RBFNetwork(grid_centers([3, 3]), grid_width([3, 3]), 2)
+    law = SigmaModificationLaw(1e4, 0.1, DT, 2)
+    return AdaptiveDecoupler(network, law, inputs, order)
+
+
+def _measurement(q, v) -> Measurement:
+    q, v = np.asarray(q, float), np.asarray(v, float)
+    return Measurement.from_arrays(0.0, q, v, np.array([1.2, 0.1]), np.zeros(2), 1)
+
+
+@pytest.mark.parametrize("order", ["update_then_use", "use_then_update"])
+def test_update_and_use_order(order):
+    """update_then_use returns w_new^T phi; use_then_update returns w_old^T phi.
+
+    Two steps from zero weights at different inputs; the returned NN is
+    compared with the weights held before and after each call.
+    """
+    decoupler = _decoupler(order)
+    e_v = np.array([0.02, -0.01])
+    for q1, v1 in ((0.01, 0.1), (-0.02, 0.05)):
+        meas = _measurement([q1, 0.6, -1.2], [v1, 0.0, 0.0])
+        w_old = decoupler.weights.copy()
+        nn = decoupler.compute_correction(meas, np.zeros(2), e_v)
+        w_new = decoupler.weights.copy()
+        phi = decoupler.activations
+        assert not np.array_equal(w_old, w_new)
+        used = w_new if order == "update_then_use" else w_old
+        np.testing.assert_allclose(nn, phi @ used, rtol=1e-14, atol=1e-300)
+    decoupler.reset()
+    np.testing.assert_array_equal(decoupler.weights, 0.0)
+
+
+def test_invalid_order_is_rejected():
+    """An unknown order raises InvalidParameter listing the valid ones."""
+    base = _decoupler("update_then_use")
+    with pytest.raises(InvalidParameter, match="update_then_use, use_then_update"):
+        AdaptiveDecoupler(base.network, base.law, base.inputs, order="simultaneous")
+
+
+# -- centres ------------------------------------------------------------------------
+
+
+def test_grid_centers_shape_and_extremes():
+    """A (4, 3, 1) grid has 12 points; axes span [-1, 1], a 1-point axis sits at 0."""
+    centers = grid_centers([4, 3, 1])
+    assert centers.shape == (12, 3)
+    np.testing.assert_array_equal(centers.min(axis=0), [-1.0, -1.0, 0.0])
+    np.testing.assert_array_equal(centers.max(axis=0), [1.0, 1.0, 0.0])
+    assert len({tuple(c) for c in centers}) == 12
+    np.testing.assert_allclose(np.unique(centers[:, 0]), [-1, -1 / 3, 1 / 3, 1])
+    assert grid_width([4, 3, 1]) == pytest.approx(2.0 / 3.0)  # the finest spacing
+
+
+def test_grid_nearest_neighbour_width_is_the_spacing():
+    """On a 5x5 grid every centre's nearest neighbour is one spacing (0.5) away."""
+    assert nearest_neighbour_width(grid_centers([5, 5])) == pytest.approx(
+        0.5, rel=1e-14
+    )
+
+
+def test_halton_centers_are_the_radical_inverses_in_the_box():
+    """Halton points lie in [-1, 1] and are 2 g_b(i) - 1 for the radical inverse g_b.
+
+    g_2(1..4) = 1/2, 1/4, 3/4, 1/8 and g_3(1..4) = 1/3, 2/3, 1/9, 4/9 by
+    the definition (digits of i in base b mirrored about the point).
+    """
+    points = halton_centers(200, 5)
+    assert points.shape == (200, 5)
+    assert np.all((points >= -1.0) & (points <= 1.0))
+    np.testing.assert_allclose(
+        points[:4, 0], 2 * np.array([1 / 2, 1 / 4, 3 / 4, 1 / 8]) - 1
+    )
+    np.testing.assert_allclose(
+        points[:4, 1], 2 * np.array([1 / 3, 2 / 3, 1 / 9, 4 / 9]) - 1
+    )
+    assert len({tuple(p) for p in points}) == 200
+
+
+def test_trajectory_centers_are_deterministic_and_find_the_clusters():
+    """k-means centres: same seed, same centres; three blobs give their means.
+
+    Blobs of 200 points, std 0.02, at three corners; each found centre is
+    within 0.01 of a blob's sample mean (the means differ by ~1.4, so k-means
+    cannot mix them; 0.01 ~ 7 standard errors of a blob mean).
+    """
+    rng = seeded(39)
+    means = np.array([[-0.5, -0.5], [0.5, -0.5], [0.0, 0.5]])
+    samples = np.concatenate([m + 0.02 * rng.normal(size=(200, 2)) for m in means])
+    first = trajectory_centers(samples, 3, seed=5)
+    np.testing.assert_array_equal(first, trajectory_centers(samples, 3, seed=5))
+    blob_means = samples.reshape(3, 200, 2).mean(axis=1)
+    for center in first:
+        assert np.min(np.linalg.norm(blob_means - center, axis=1)) < 0.01
+
+
+# -- inputs ---------------------------------------------------------------------------
+
+
+def test_normalisation_maps_the_declared_range_to_unit_box():
+    """Each input's [low, high] maps to [-1, 1] and its midpoint to 0."""
+    names = ["q[macro_joint]", "v[mini_joint_2]", "y_r"]
+    ranges = {names[0]: (-0.05, 0.05), names[1]: (-2.0, 6.0), names[2]: (0.5, 1.5)}
+    inputs = NetworkInputs(names, available_inputs(MACRO, MINI, 2), ranges)
+    lows = np.array([r[0] for r in ranges.values()])
+    highs = np.array([r[1] for r in ranges.values()])
+    np.testing.assert_allclose(inputs.normalize(lows), -1.0, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(inputs.normalize(highs), 1.0, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(inputs.normalize((lows + highs) / 2), 0.0, atol=1e-15)
+
+
+def test_inputs_pick_the_named_signals_from_a_measurement():
+    """raw() returns exactly the selected readings, in the selected order."""
+    names = ["y_r", "v[macro_joint]", "q[mini_joint_2]", "x"]
+    inputs = NetworkInputs(
+        names, available_inputs(MACRO, MINI, 2), {n: (-1.0, 1.0) for n in names}
+    )
+    q, v = np.array([0.1, 0.2, 0.3]), np.array([-1.0, -2.0, -3.0])
+    meas = Measurement.from_arrays(0.0, q, v, np.array([1.1, 1.2]), np.zeros(2), 1)
+    np.testing.assert_array_equal(
+        inputs.raw(meas, np.array([2.1, 2.2])), [2.2, -1.0, 0.3, 1.1]
+    )
+
+
+def test_paper_inputs_are_the_ten_signals_of_section_iv():
+    """theta1..3, their rates, x, y, x_r, y_r."""
+    assert paper_inputs(MACRO, MINI) == (
+        "q[macro_joint]",
+        "q[mini_joint_1]",
+        "q[mini_joint_2]",
+        "v[macro_joint]",
+        "v[mini_joint_1]",
+        "v[mini_joint_2]",
+        "x",
+        "y",
+        "x_r",
+        "y_r",
+    )
+
+
+def test_unknown_input_name_raises_invalid_parameter():
+    """A name that is not an available signal is rejected, listing the valid ones."""
+    with pytest.raises(InvalidParameter) as info:
+        NetworkInputs(["q[elbow]"], available_inputs(MACRO, MINI, 2), {})
+    assert info.value.value == "q[elbow]"
+    assert "q[macro_joint]" in str(info.value)
+
+
+def test_missing_range_raises_invalid_parameter():
+    """A selected input without a declared range is rejected by name."""
+    with pytest.raises(InvalidParameter, match="no range declared") as info:
+        NetworkInputs(["x"], available_inputs(MACRO, MINI, 2), {"y": (0.0, 1.0)})
+    assert info.value.value == "x"
+
+
+def test_empty_or_inverted_range_raises_invalid_parameter():
+    """A range with low >= high cannot be normalised."""
+    with pytest.raises(InvalidParameter, match="low < high"):
+        NetworkInputs(["x"], available_inputs(MACRO, MINI, 2), {"x": (1.0, 1.0)})
+
+
+def test_settings_factory_expands_groups_into_a_grid_network():
+    """Groups q[macro], v[macro] expand; the default grid: 3 x 3 = 9 units, width 1."""
+    settings = RBFSettings(ranges={"q[macro]": (-0.1, 0.1), "v[macro]": (-1.0, 1.0)})
+    decoupler = build_rbf_decoupler(settings, MACRO, MINI, 2, DT)
+    assert decoupler.inputs.names == ("q[macro_joint]", "v[macro_joint]")
+    assert decoupler.network.n_units == 9
+    np.testing.assert_array_equal(decoupler.network.widths, 1.0)
+    np.testing.assert_array_equal(decoupler.law.gain, [1e4, 1e4])
+
+
+def test_range_with_three_bounds_raises_invalid_parameter():
+    """A range must be (low, high); anything else is rejected by name."""
+    with pytest.raises(InvalidParameter, match="range of x"):
+        NetworkInputs(["x"], available_inputs(MACRO, MINI, 2), {"x": (0.0, 1.0, 2.0)})
+
+
+def test_widths_of_the_wrong_length_raise_an_mmnn_error():
+    """Three widths for two centres is a shape error reported by mmnn."""
+    with pytest.raises(MmnnError, match="widths"):
+        RBFNetwork(np.zeros((2, 2)), [1.0, 2.0, 3.0], n_outputs=2)

@@ -1,0 +1,382 @@
+"""Integrators, the closed-loop simulator and its log (:mod:`mmnn.simulation`).
+
+The centrepiece is the locked-macro test: with no coupling the mini's task
+error must obey eqs. (11)-(12), e'' + K_d e' + K_p e = 0, and the simulated
+error is compared with the analytic solution of that linear system, both
+in its sampled (zero-order-hold) form and in continuous time.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from mmnn.controllers import (
+    ConstantReference,
+    MacroComputedTorqueController,
+    MiniTaskSpaceController,
+)
+from mmnn.disturbances import SinusoidalDisturbance, StepDisturbance
+from mmnn.errors import SimulationDiverged, SingularJacobian
+from mmnn.simulation import (
+    RK4Integrator,
+    SemiImplicitEulerIntegrator,
+    SimulationLog,
+    Simulator,
+)
+
+EPS = np.finfo(float).eps
+DT = 1e-3  # control and integration step [s]
+KP, KD, LAM = 400.0, 40.0, 20.0  # [1/s^2], [1/s], [1/s]: (s + 20)^2
+OMEGA = 20.0  # closed-loop double pole [1/s]
+
+
+def kinetic_energy(model, q, v) -> float:
+    """0.5 v^T M(q) v [J]."""
+    return 0.5 * float(v @ model.mass_matrix(q) @ v)
+
+
+def free_motion_energy_error(model, integrator, dt, q0, v0, duration=2.0) -> float:
+    """Largest |E(t) / E(0) - 1| of the unactuated arm over ``duration``."""
+    q, v = q0.copy(), v0.copy()
+    e0 = kinetic_energy(model, q, v)
+    worst = 0.0
+    zero = np.zeros(model.nv)
+    for _ in range(round(duration / dt)):
+        q, v, _ = integrator.step(model.forward_dynamics_unchecked, q, v, zero, dt)
+        worst = max(worst, abs(kinetic_energy(model, q, v) / e0 - 1.0))
+    return worst
+
+
+# -- integrators -----------------------------------------------------------------------
+
+
+def test_rk4_step_is_the_textbook_runge_kutta_step(model):
+    """RK4Integrator.step equals the classical RK4 on y = (q, v), y' = (v, a).
+
+    The package substitutes the position stages; the two forms differ only
+    by rounding: a handful of additions of terms of size <= |y| in each,
+    at most ~4 eps |y| apart; tolerance 8 eps |y|. The returned a_start is
+    a(q, v) bit for bit.
+    """
+    rng = np.random.default_rng(51)
+    accel = model.forward_dynamics_unchecked
+    for _ in range(100):
+        q = rng.uniform(-np.pi, np.pi, 3)
+        v = rng.normal(0.0, 2.0, 3)
+        tau = rng.normal(0.0, 10.0, 3)
+        q_next, v_next, a_start = RK4Integrator().step(accel, q, v, tau, DT)
+        k1q, k1v = v, accel(q, v, tau)
+        k2q, k2v = v + DT / 2 * k1v, accel(q + DT / 2 * k1q, v + DT / 2 * k1v, tau)
+        k3q, k3v = v + DT / 2 * k2v, accel(q + DT / 2 * k2q, v + DT / 2 * k2v, tau)
+        k4q, k4v = v + DT * k3v, accel(q + DT * k3q, v + DT * k3v, tau)
+        q_ref = q + DT / 6 * (k1q + 2 * k2q + 2 * k3q + k4q)
+        v_ref = v + DT / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+        np.testing.assert_allclose(
+            q_next, q_ref, rtol=0, atol=8 * EPS * np.abs(q_ref).max()
+        )
+        np.testing.assert_allclose(
+            v_next, v_ref, rtol=0, atol=8 * EPS * np.abs(v_ref).max()
+        )
+        np.testing.assert_array_equal(a_start, k1v)
+
+
+def test_semi_implicit_euler_step_is_v_then_q():
+    """v+ = v + dt a(q, v), q+ = q + dt v+ (on a linear oscillator a = -4 q)."""
+    q, v = np.array([0.3, -0.1]), np.array([1.0, 2.0])
+    q_next, v_next, a = SemiImplicitEulerIntegrator().step(
+        lambda q, v, tau: -4.0 * q + tau, q, v, np.zeros(2), 0.01
+    )
+    np.testing.assert_array_equal(a, -4.0 * q)
+    np.testing.assert_allclose(v_next, v + 0.01 * (-4.0 * q), rtol=1e-15)
+    np.testing.assert_allclose(q_next, q + 0.01 * v_next, rtol=1e-15)
+
+
+def test_rk4_conserves_kinetic_energy_to_fourth_order(model, q0):
+    """Unactuated, gravity-free (planar) arm: 0.5 v^T M v is conserved.
+
+    Over 2 s from v0 = (1, -2, 3) rad/s (joint rates reach w ~ 10 rad/s) the
+    RK4 energy error is O(dt^4). Sharp check: halving dt from 2e-3 to 1e-3
+    divides it by 2^4 = 16 (accepted 12-20: the asymptotic regime). Crude
+    check: at dt = 1e-3 it is below the a-priori size of RK4's global error,
+    T w^5 dt^4 / 5! = 2 * 1e5 * 1e-12 / 120 ~ 1.7e-9.
+    """
+    v0 = np.array([1.0, -2.0, 3.0])
+    coarse = free_motion_energy_error(model, RK4Integrator(), 2e-3, q0, v0)
+    fine = free_motion_energy_error(model, RK4Integrator(), 1e-3, q0, v0)
+    assert fine < 1.7e-9
+    assert 12.0 < coarse / fine < 20.0
+
+
+def test_semi_implicit_euler_energy_error_is_first_order(model, q0):
+    """Semi-implicit Euler keeps the energy to O(dt): halving dt halves the error.
+
+    Sharp check: the error ratio between dt = 1e-3 and 5e-4 is 2 (accepted
+    1.8-2.2). Crude check: at dt = 1e-3 it is below the a-priori size of a
+    first-order global error, T w^2 dt = 2 * 100 * 1e-3 = 0.2 (w ~ 10 rad/s).
+    The error stays bounded over the test, but in these velocity
+    coordinates, with a configuration-dependent M, the scheme is not
+    symplectic, so no bound independent of T is claimed.
+    """
+    v0 = np.array([1.0, -2.0, 3.0])
+    coarse = free_motion_energy_error(
+        model, SemiImplicitEulerIntegrator(), 1e-3, q0, v0
+    )
+    fine = free_motion_energy_error(model, SemiImplicitEulerIntegrator(), 5e-4, q0, v0)
+    assert coarse < 0.2
+    assert 1.8 < coarse / fine < 2.2
+
+
+# -- the simulator's loop --------------------------------------------------------------
+
+
+def build_simulator(model, q0, x_r=None, **kwargs) -> Simulator:
+    """The paper's loop: eq. (6) on the macro, eq. (7) on the mini, 1 kHz."""
+    plant = kwargs.pop("plant", model)
+    reference = ConstantReference(model.task_position(q0) if x_r is None else x_r)
+    mini = MiniTaskSpaceController(model.mini_knowledge(), KP, KD, LAM, reference)
+    macro = MacroComputedTorqueController(model.macro_knowledge(), 100.0, 20.0)
+    return Simulator(plant, macro, mini, DT, **kwargs)
+
+
+def test_log_rows_are_consistent_with_the_plant(model, q0):
+    """Each logged a[k] is ABA at row k, and row k+1 is the RK4 step of row k.
+
+    A 0.2 s run under the 1 Hz, 20 N m disturbance; the log is replayed
+    with the model and the integrator outside the simulator (bit-identical
+    arithmetic, compared to 1e-14 relative).
+    """
+    dist = SinusoidalDisturbance(3, [0], 20.0, 1.0)
+    log = build_simulator(model, q0, disturbance=dist).run(q0, np.zeros(3), 0.2)
+    assert log.steps == 200
+    np.testing.assert_allclose(log.t, np.arange(200) * DT, rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(log.tau_dist, dist.sample(log.t))
+    integrator = RK4Integrator()
+    for k in range(log.steps):
+        tau = log.tau[k] + log.tau_dist[k]
+        a = model.forward_dynamics(log.q[k], log.v[k], tau)
+        np.testing.assert_allclose(log.a[k], a, rtol=1e-14, atol=1e-14)
+        q_next, v_next, _ = integrator.step(
+            model.forward_dynamics_unchecked, log.q[k], log.v[k], tau, DT
+        )
+        expected_q = log.q[k + 1] if k + 1 < log.steps else log.q_final
+        expected_v = log.v[k + 1] if k + 1 < log.steps else log.v_final
+        np.testing.assert_allclose(q_next, expected_q, rtol=1e-14, atol=1e-15)
+        np.testing.assert_allclose(v_next, expected_v, rtol=1e-14, atol=1e-15)
+        x, xd = model.task_state(log.q[k], log.v[k])
+        np.testing.assert_array_equal(log.x[k], x)
+        np.testing.assert_array_equal(log.xd[k], xd)
+    # ideal sensor: what the controllers read is the true state
+    np.testing.assert_array_equal(log.q_meas, log.q)
+    np.testing.assert_array_equal(log.x_meas, log.x)
+
+
+def test_log_save_and_load_round_trip(model, q0, tmp_path):
+    """SimulationLog.save then load returns the same arrays and header."""
+    log = build_simulator(model, q0).run(q0, np.zeros(3), 0.05, meta={"seed": 4})
+    path = log.save(tmp_path / "run.npz", extra={"coupling": np.ones((log.steps, 2))})
+    back = SimulationLog.load(path)
+    assert (back.dt, back.joint_names, back.n_macro, back.task_axes, back.steps) == (
+        log.dt,
+        log.joint_names,
+        log.n_macro,
+        log.task_axes,
+        log.steps,
+    )
+    assert back.arrays.keys() == log.arrays.keys()
+    for name, array in log.arrays.items():
+        np.testing.assert_array_equal(back.arrays[name], array, err_msg=name)
+    np.testing.assert_array_equal(back.q_final, log.q_final)
+    np.testing.assert_array_equal(back.extra["coupling"], np.ones((log.steps, 2)))
+    assert back.meta == log.meta
+
+
+# -- the locked macro: eqs. (11)-(12) ------------------------------------------------
+
+
+class LockedMacroPlant:
+    """The full arm with its macro joint braked: a1 = 0 exactly (test-only).
+
+    A locked joint adds the constraint a1 = 0; its reaction torque absorbs
+    whatever the macro controller and the mini's motion apply, and the mini
+    rows of eq. (1) become M22 a2 + C2(q, v) = tau2 with v1 = 0 throughout,
+    i.e. exactly the mini's own model, eq. (3). Everything else is the full
+    model's. (A stiff macro controller would not be exact: its torque is held
+    over each step while the reaction needed to hold the macro changes.)
+    """
+
+    def __init__(self, model):
+        self._model = model
+
+    def __getattr__(self, name):
+        return getattr(self._model, name)
+
+    def forward_dynamics_unchecked(self, q, v, tau):
+        """Accelerations with a1 = 0 and the mini rows of eq. (1) [rad/s^2]."""
+        nm = self._model.n_macro
+        mass = self._model.mass_matrix(q)
+        nle = self._model.nonlinear_effects(q, v)
+        a = np.zeros(self._model.nv)
+        a[nm:] = np.linalg.solve(mass[nm:, nm:], tau[nm:] - nle[nm:])
+        return a
+
+
+#: Initial task error e0 = x_r - x(0) [m]; the arm starts at rest (e0' = 0).
+E0 = np.array([0.01, -0.005])
+LOCKED_DURATION = 0.5  # [s]: 10 closed-loop time constants
+
+
+@pytest.fixture(scope="module")
+def locked_run(model):
+    """A 0.5 s run of eq. (7) on the locked-macro plant, from e0, at rest."""
+    q0 = np.array([0.0, 0.6, -1.2])
+    x_r = model.task_position(q0) + E0
+    simulator = build_simulator(model, q0, x_r=x_r, plant=LockedMacroPlant(model))
+    return simulator.run(q0, np.zeros(3), LOCKED_DURATION)
+
+
+def sampled_solution(steps: int) -> np.ndarray:
+    """Exact solution of eqs. (11)-(12) under zero-order hold, (steps, 2).
+
+    The controller samples (e, e') at t_k and the commanded task
+    acceleration e'' = -K_p e_k - K_d e'_k is held for one step: the double
+    integrator's exact update over dt.
+    """
+    out = np.empty((steps, 2))
+    for axis in range(2):
+        e, e_dot = E0[axis], 0.0
+        for k in range(steps):
+            out[k, axis] = e
+            e_ddot = -KP * e - KD * e_dot
+            e, e_dot = e + DT * e_dot + 0.5 * DT**2 * e_ddot, e_dot + DT * e_ddot
+    return out
+
+
+def test_locked_macro_stays_still(locked_run):
+    """The lock holds: the macro angle and rate are exactly zero throughout."""
+    np.testing.assert_array_equal(locked_run.q[:, 0], 0.0)
+    np.testing.assert_array_equal(locked_run.v[:, 0], 0.0)
+
+
+def test_locked_macro_error_is_the_sampled_solution_of_eqs_11_12(locked_run):
+    """With the macro locked, e(t_k) is the ZOH solution of e'' + 40 e' + 400 e = 0.
+
+    What remains is the change of the task acceleration *within* a step at
+    fixed torque, from the configuration dependence of J, M22 and C~ (all
+    O(1) per rad): relative to the held acceleration it is about dt |q'|,
+    so the mismatch is bounded by dt max|q'| |e0| ~ 1e-3 * 0.5 * |e0|.
+    Both tolerance and mismatch scale with |e0|^2 (the nonlinearity).
+    """
+    expected = sampled_solution(locked_run.steps)
+    bound = DT * np.abs(locked_run.v).max() * np.abs(E0).max()
+    assert bound < 1e-5  # [m]: the motion stays small, the estimate applies
+    np.testing.assert_allclose(locked_run.error, expected, rtol=0, atol=bound)
+
+
+def test_locked_macro_error_follows_continuous_eqs_11_12_up_to_half_a_step(locked_run):
+    """e(t) = (e0 + (e0' + 20 e0) t) exp(-20 t) up to the ZOH's half-step lag.
+
+    Holding the sampled command over dt delays it by dt/2 on average, which
+    to first order perturbs the solution by
+    delta(t) = -(dt/2) w^3 e0 exp(-w t) (t^2 - w t^3 / 6)  (w = 20 1/s),
+    the response of (s + w)^2 to the forcing (dt/2)(K_d e'' + K_p e').
+    Checked: |e - e_cont| <= 1.1 max|delta| (~0.4 % of |e0|, the O(dt)
+    error of ZOH), and after removing delta the rest is second order,
+    below (w dt)^2 |e0| = 4e-4 |e0|.
+    """
+    t = locked_run.t
+    shape = (1.0 + OMEGA * t) * np.exp(-OMEGA * t)  # e0' = 0: the arm starts at rest
+    continuous = np.outer(shape, E0)
+    lag = -(DT / 2) * OMEGA**3 * np.exp(-OMEGA * t) * (t**2 - OMEGA * t**3 / 6)
+    delta = np.outer(lag, E0)
+    e0 = np.abs(E0).max()
+    deviation = np.abs(locked_run.error - continuous).max()
+    assert deviation <= 1.1 * np.abs(delta).max()
+    assert deviation < 5e-3 * e0
+    np.testing.assert_allclose(
+        locked_run.error - continuous, delta, rtol=0, atol=(OMEGA * DT) ** 2 * e0
+    )
+    # the error has decayed as (1 + w T) exp(-w T) ~ 5e-4 predicts
+    assert np.abs(locked_run.error[-1]).max() < 1e-3 * e0
+
+
+# -- divergence ------------------------------------------------------------
+
+
+def test_error_bound_divergence_keeps_time_state_and_partial_log(model, q0):
+    """A 1e6 N m step on the macro stops the run with SimulationDiverged.
+
+    The error names the time; t = steps * dt of the partial log; every
+    logged row is finite and within the 0.5 m bound (checked every step
+    here), the reported state is the integrator's continuation of the last
+    row, and its end-point error exceeds the bound.
+    """
+    simulator = build_simulator(
+        model, q0, disturbance=StepDisturbance(3, [0], 1e6, t_start=0.1), check_every=1
+    )
+    with pytest.raises(SimulationDiverged) as info:
+        simulator.run(q0, np.zeros(3), 1.0)
+    err, log = info.value, info.value.log
+    assert f"t = {err.t:.4f} s" in str(err)
+    assert "exceeds the bound 0.5 m" in str(err)
+    assert 0 < log.steps < 1000
+    assert err.t == pytest.approx(log.steps * DT, abs=1e-12)
+    assert log.meta["diverged"]["t"] == err.t
+    for name in ("q", "v", "a", "x", "tau"):
+        assert np.all(np.isfinite(log.arrays[name])), name
+    assert np.all(log.error_norm <= 0.5)
+    tau = log.tau[-1] + log.tau_dist[-1]
+    q_next, v_next, _ = RK4Integrator().step(
+        model.forward_dynamics_unchecked, log.q[-1], log.v[-1], tau, DT
+    )
+    np.testing.assert_allclose(err.q, q_next, rtol=1e-14)
+    np.testing.assert_allclose(err.v, v_next, rtol=1e-14)
+    assert np.linalg.norm(log.x_ref[-1] - model.task_position(err.q)) > 0.5
+
+
+def test_runaway_state_divergence_keeps_a_finite_partial_log(model, q0):
+    """With the default check every 10 steps, the blow-up is caught as non-finite.
+
+    The message names the time; the partial log ends before it and is finite.
+    """
+    simulator = build_simulator(
+        model, q0, disturbance=StepDisturbance(3, [0], 1e6, t_start=0.1)
+    )
+    with np.errstate(over="ignore", invalid="ignore"):
+        with pytest.raises(SimulationDiverged) as info:
+            simulator.run(q0, np.zeros(3), 1.0)
+    err, log = info.value, info.value.log
+    assert f"at t = {err.t:.4f} s" in str(err)
+    assert 0 < log.steps < 1000
+    assert err.t == pytest.approx(log.steps * DT, abs=1e-12)
+    assert np.all(np.isfinite(log.q)) and np.all(np.isfinite(log.v))
+    assert log.t[-1] < err.t
+
+
+def test_controller_failure_becomes_divergence_with_its_cause(model):
+    """A singular mini Jacobian at t = 0 stops the run; the cause is kept."""
+    q_stretched = np.array([0.0, 0.6, 0.0])
+    simulator = build_simulator(model, q_stretched)
+    with pytest.raises(SimulationDiverged) as info:
+        simulator.run(q_stretched, np.zeros(3), 0.1)
+    err = info.value
+    assert isinstance(err.__cause__, SingularJacobian)
+    assert err.t == 0.0 and err.log.steps == 0
+    assert "condition number" in str(err)
+    np.testing.assert_array_equal(err.q, q_stretched)
+
+
+def test_duration_shorter_than_a_step_is_rejected(model, q0):
+    """A run must hold at least one step."""
+    with pytest.raises(SimulationDiverged, match="shorter than one step"):
+        build_simulator(model, q0).run(q0, np.zeros(3), 0.4 * DT)
+
+
+def test_log_window_selects_half_open_intervals(model, q0):
+    """window(a, b) keeps a <= t < b."""
+    log = build_simulator(model, q0).run(q0, np.zeros(3), 0.01)
+    mask = log.window(0.002, 0.005)
+    np.testing.assert_allclose(log.t[mask], [0.002, 0.003, 0.004], rtol=1e-12)
+    assert math.isclose(log.duration, 0.01)
