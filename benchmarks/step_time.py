@@ -67,9 +67,7 @@ def main(argv=None) -> None:
             decoupler=dataclasses.replace(scenario.decoupler, type=args.decoupler),
         )
     experiment = build_experiment(scenario)
-    plant = pin.buildModelFromUrdf(str(experiment.model.urdf_path))
-    if plant.nv != experiment.model.nv:  # composed or reduced arm: use the same model
-        plant = experiment.model._model
+    plant = experiment.model.pinocchio_model  # the same model the scenario integrates
     dt = scenario.dt
     # warm-up: imports, caches, first-call overheads
     bare_rk4_aba(plant, experiment.q0, 200, dt)

@@ -14,6 +14,7 @@ import math
 import numpy as np
 import pytest
 
+import mmnn
 from mmnn.controllers import (
     ConstantReference,
     CosineBlendReference,
@@ -344,3 +345,91 @@ def test_cosine_blend_rejects_a_non_finite_start_time():
     """t_start = NaN is invalid and raises InvalidParameter at construction."""
     with pytest.raises(InvalidParameter, match="t_start"):
         CosineBlendReference([0.0], [1.0], duration=1.0, t_start=float("nan"))
+
+
+# -- a redundant mini: the 3-DOF spatial mini on a planar (x, y) task ----------
+
+
+@pytest.fixture(scope="module")
+def redundant_arm(tmp_path_factory):
+    """The planar macro carrying the 3-DOF spatial mini, task (x, y): n_mini > m."""
+    return mmnn.assemble(
+        "macro_planar_1dof.urdf",
+        "mini_spatial_3dof.urdf",
+        "macro_link",
+        mmnn.Placement(xyz=(1.0, 0.0, 0.0)),
+        task="xy",
+        out_path=tmp_path_factory.mktemp("redundant") / "arm.urdf",
+    )
+
+
+def _mini_accel(arm, controller, q, v):
+    """Torque from the controller, then the mini's accelerations by its own model."""
+    x, xd = arm.task_state(q, v)
+    meas = Measurement.from_arrays(0.0, q, v, x, xd, arm.n_macro)
+    tau = controller.compute_torque(meas)
+    terms = arm.mini_knowledge().evaluate(meas.q_macro, meas.q_mini, meas.v_mini)
+    accel = np.linalg.solve(terms.mass_matrix, tau - terms.nonlinear_effects)
+    return accel, terms, x, xd
+
+
+def test_redundant_mini_tracks_the_task_and_uses_the_null_space(redundant_arm):
+    """J qdd + Jdot v = a_des exactly; the posture term changes qdd only in ker J."""
+    arm = redundant_arm
+    q = np.array([0.2, 0.3, 0.6, -1.2])
+    v = np.array([0.0, 0.1, -0.2, 0.3])  # macro still: the mini's model is then exact
+    x_r = arm.task_position(q) + np.array([0.002, -0.001])
+    results = []
+    for posture_kp in (0.0, 50.0):
+        controller = MiniTaskSpaceController(
+            arm.mini_knowledge(),
+            400.0,
+            40.0,
+            20.0,
+            ConstantReference(x_r),
+            posture=np.zeros(3),
+            posture_kp=posture_kp,
+            posture_kd=5.0,
+        )
+        accel, terms, x, xd = _mini_accel(arm, controller, q, v)
+        a_des = 40.0 * (0.0 - xd) + 400.0 * (x_r - x)
+        np.testing.assert_allclose(
+            terms.jacobian @ accel + terms.jacobian_dot_times_v,
+            a_des,
+            rtol=0,
+            atol=1e-10,
+        )
+        results.append((accel, terms.jacobian))
+    (a0, jac), (a1, _) = results
+    assert np.linalg.norm(a1 - a0) > 1e-3  # the posture term acts...
+    np.testing.assert_allclose(jac @ (a1 - a0), 0.0, atol=1e-10)  # ...in the null space
+
+
+def test_damping_near_a_singularity_keeps_the_controller_finite(redundant_arm):
+    """Folded-straight mini: undamped -> SingularJacobian; damped -> finite torque."""
+    arm = redundant_arm
+    q = np.array([0.0, 0.0, 0.0, 0.0])  # pitch_2 = 0 and the arm in the plane
+    v = np.zeros(4)
+    x_r = arm.task_position(q)
+    x, xd = arm.task_state(q, v)
+    meas = Measurement.from_arrays(0.0, q, v, x, xd, arm.n_macro)
+    knowledge = arm.mini_knowledge()
+    undamped = MiniTaskSpaceController(
+        knowledge, 400.0, 40.0, 20.0, ConstantReference(x_r)
+    )
+    cond = np.linalg.cond(knowledge.task_jacobian(q[:1], q[1:]))
+    if cond > undamped.condition_limit:
+        with pytest.raises(SingularJacobian):
+            undamped.compute_torque(meas)
+    damped = MiniTaskSpaceController(
+        knowledge,
+        400.0,
+        40.0,
+        20.0,
+        ConstantReference(x_r),
+        damping=0.05,
+        damping_threshold=0.05,
+    )
+    tau = damped.compute_torque(meas)
+    assert np.all(np.isfinite(tau))
+    assert damped.condition_number == pytest.approx(cond, rel=1e-6)

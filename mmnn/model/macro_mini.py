@@ -257,6 +257,11 @@ class MacroMiniModel:
         return self.joint_names.index(name)
 
     @property
+    def pinocchio_model(self) -> pin.Model:
+        """The underlying Pinocchio model (shared, not a copy: do not modify)."""
+        return self._model
+
+    @property
     def gravity(self) -> np.ndarray:
         """World gravity vector [m/s^2]."""
         return np.array(self._model.gravity.linear)
