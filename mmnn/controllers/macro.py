@@ -54,9 +54,12 @@ class MacroComputedTorqueController:
             raise InvalidParameter(
                 "macro reference", self.reference.size, f"needs {n} joint(s)"
             )
-        self.inertia = (
-            None if inertia is None else as_matrix(inertia, (n, n), "macro inertia")
-        )
+        if inertia is not None:
+            self.inertia = as_matrix(inertia, (n, n), "macro inertia")
+        elif model.constant_inertia:
+            self.inertia = model.mass_matrix(np.zeros(n))
+        else:
+            self.inertia = None  # evaluated at every reading
 
     def compute_torque(
         self, t: float, q_macro: np.ndarray, v_macro: np.ndarray

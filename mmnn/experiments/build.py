@@ -28,7 +28,7 @@ from ..disturbances import (
 from ..errors import MmnnError, ScenarioError
 from ..model import MacroMiniModel
 from ..model.compose import Placement, assemble
-from ..networks.inputs import NetworkInputs, available_inputs
+from ..networks.inputs import NetworkInputs, available_inputs, input_values
 from ..networks.settings import build_rbf_decoupler, expand_inputs, resolve_ranges
 from ..sensors import IdealSensor, Measurement
 from ..simulation import INTEGRATORS, SimulationLog, Simulator
@@ -227,9 +227,7 @@ def _decoupler(scenario: Scenario, model: MacroMiniModel, q0, v0, x_r):
 def _initial_inputs(model: MacroMiniModel, q0, v0, x_r) -> dict[str, float]:
     """Every network input's value at the start of the run."""
     x0, _ = model.task_state(q0, v0)
-    names = available_inputs(model.macro_joints, model.mini_joints, model.task_dim)
-    values = np.concatenate((q0, v0, x0, x_r))
-    return dict(zip(names, values.tolist(), strict=True))
+    return input_values(model.macro_joints, model.mini_joints, q0, v0, x0, x_r)
 
 
 def recorded_inputs(

@@ -25,6 +25,9 @@ class MacroModel:
             configuration (every joint revolute about the gravity axis, like
             the paper's planar macro); the control loop then skips the
             gravity term, which is identically zero.
+        constant_inertia: True for a single-joint macro, whose inertia about
+            its own axis does not depend on its angle; the control loop then
+            evaluates it once.
     """
 
     def __init__(self, model: pin.Model):
@@ -33,6 +36,7 @@ class MacroModel:
         self.nv = model.nv
         self.joint_names = tuple(model.names[1:])
         self.gravity_free = _gravity_free(model)
+        self.constant_inertia = model.nv == 1
 
     def mass_matrix(self, q_macro) -> np.ndarray:
         r""":math:`\tilde M` of the macro's own links, (n, n) [kg m^2].

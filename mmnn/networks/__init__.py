@@ -9,8 +9,9 @@ from .centers import (
     trajectory_centers,
 )
 from .decoupler import ORDERS, AdaptiveDecoupler
-from .inputs import NetworkInputs, available_inputs, paper_inputs
+from .inputs import NetworkInputs, available_inputs, input_values, paper_inputs
 from .rbf import RBFNetwork
+from .settings import RBFSettings, build_rbf_decoupler
 
 __all__ = [
     "INTEGRATIONS",
@@ -18,11 +19,14 @@ __all__ = [
     "AdaptiveDecoupler",
     "NetworkInputs",
     "RBFNetwork",
+    "RBFSettings",
     "SigmaModificationLaw",
     "available_inputs",
+    "build_rbf_decoupler",
     "grid_centers",
     "grid_width",
     "halton_centers",
+    "input_values",
     "nearest_neighbour_width",
     "paper_inputs",
     "trajectory_centers",

@@ -43,6 +43,20 @@ def available_inputs(
     )
 
 
+def input_values(
+    macro_joints: Sequence[str],
+    mini_joints: Sequence[str],
+    q: np.ndarray,
+    v: np.ndarray,
+    x: np.ndarray,
+    x_r: np.ndarray,
+) -> dict[str, float]:
+    """Every input's value for one state, by name (e.g. the start, for spans)."""
+    names = available_inputs(macro_joints, mini_joints, len(x))
+    values = np.concatenate((q, v, x, x_r)).tolist()
+    return dict(zip(names, values, strict=True))
+
+
 def paper_inputs(
     macro_joints: Sequence[str], mini_joints: Sequence[str]
 ) -> tuple[str, ...]:
@@ -75,7 +89,11 @@ class NetworkInputs:
                 )
         self.names = tuple(names)
         self.size = len(self.names)
-        self._index = np.array([available.index(n) for n in self.names])
+        index = [available.index(n) for n in self.names]
+        # raw-vector order is q, v, x, x_r: read only the prefix that is needed
+        self._n_joints = sum(1 for n in available if n.startswith("q["))
+        self._joints_only = max(index) < 2 * self._n_joints
+        self._index = np.array(index)
         lower, upper = [], []
         for name in self.names:
             if name not in ranges:
@@ -103,8 +121,9 @@ class NetworkInputs:
     def raw(self, measurement: Measurement, x_r: np.ndarray) -> np.ndarray:
         """Selected signals in their own units, (d,)."""
         m = measurement
-        every = np.concatenate((m.q_macro, m.q_mini, m.v_macro, m.v_mini, m.x, x_r))
-        return every[self._index]
+        if self._joints_only:
+            return np.concatenate((m.q, m.v))[self._index]
+        return np.concatenate((m.q, m.v, m.x, x_r))[self._index]
 
     def normalize(self, raw: np.ndarray) -> np.ndarray:
         """Map raw values to the normalised box (declared range -> [-1, 1])."""

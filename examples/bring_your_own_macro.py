@@ -1,0 +1,88 @@
+"""Attach the spatial mini to a macro of your choice, entirely from Python.
+
+Composes the arm with :func:`mmnn.assemble`, builds the macro's closed
+controller, the mini's controller with the adaptive RBF decoupler and a
+disturbance by hand (no scenario file), runs 10 s with and without the
+network, and prints the RMS error of each.
+
+    python examples/bring_your_own_macro.py [--macro ur5] [--attach tool0]
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+import mmnn
+from mmnn.controllers import (
+    ConstantReference,
+    MacroPDGravityController,
+    MiniTaskSpaceController,
+    NoDecoupler,
+)
+from mmnn.disturbances import SinusoidalDisturbance
+from mmnn.experiments import compute_metrics
+from mmnn.networks import RBFSettings, build_rbf_decoupler, input_values
+from mmnn.simulation import Simulator
+
+
+def main() -> None:
+    """Compose, control, shake, compare."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--macro", default="ur5", help="URDF path or robot name")
+    parser.add_argument("--attach", default="tool0", help="macro link for the mini")
+    args = parser.parse_args()
+
+    arm = mmnn.assemble(args.macro, "mini_spatial_3dof.urdf", args.attach)
+    print(arm)
+    n = arm.n_macro
+    q0 = np.zeros(arm.nq)
+    q0[:n] = np.clip(0.3 * np.ones(n), arm.lower_limits[:n], arm.upper_limits[:n])
+    q0[n:] = (0.0, 0.6, -1.2)  # a bent, well-conditioned mini posture
+    x_ref = arm.task_position(q0)
+
+    own = arm.macro_knowledge()  # the macro's own links only
+    inertia = np.diag(own.mass_matrix(q0[:n]))
+    omega = 2 * np.pi * 8.0  # a stiff joint loop: ~8 Hz, damping ratio 0.7
+    kp, kd = inertia * omega**2, 2 * 0.7 * inertia * omega
+
+    joints = [arm.joint_index(j) for j in arm.macro_joints[1:3]]
+    shake = SinusoidalDisturbance(arm.nv, joints, amplitude=20.0, frequency=1.0)
+    for label, with_network in (("no decoupler", False), ("adaptive RBF", True)):
+        decoupler = NoDecoupler(arm.task_dim)
+        if with_network:
+            settings = RBFSettings(spans={"q[macro]": 0.1, "v[macro]": 0.5})
+            v0 = np.zeros(arm.nv)
+            initial = input_values(
+                arm.macro_joints, arm.mini_joints, q0, v0, x_ref, x_ref
+            )
+            decoupler = build_rbf_decoupler(
+                settings,
+                arm.macro_joints,
+                arm.mini_joints,
+                arm.task_dim,
+                1e-3,
+                initial_inputs=initial,
+            )
+        sim = Simulator(
+            arm,
+            MacroPDGravityController(own, kp, kd, ConstantReference(q0[:n])),
+            MiniTaskSpaceController(
+                arm.mini_knowledge(),
+                400.0,
+                40.0,
+                20.0,
+                ConstantReference(x_ref),
+                decoupler,
+            ),
+            dt=1e-3,
+            disturbance=shake,
+        )
+        log = sim.run(q0, np.zeros(arm.nv), 10.0)
+        metrics = compute_metrics(log, (5.0, 10.0))
+        print(f"  {label:13s}: RMS error {metrics['rms_error_m'] * 1e3:.5f} mm")
+
+
+if __name__ == "__main__":
+    main()
