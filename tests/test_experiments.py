@@ -184,8 +184,9 @@ def test_malformed_scenario_raises_scenario_error_naming_the_key(
 
 def test_missing_scenario_lists_the_shipped_ones(tmp_path):
     """An unknown name raises ScenarioError listing paper_a and paper_b."""
-    with pytest.raises(ScenarioError, match="paper_a, paper_b"):
+    with pytest.raises(ScenarioError, match="paper_z") as err:
         load_scenario("paper_z")
+    assert "paper_a" in str(err.value) and "paper_b" in str(err.value)
 
 
 def test_unknown_decoupler_swap_raises_scenario_error():

@@ -1,6 +1,7 @@
 """Controllers: the macro's closed box, the mini's task-space law, decouplers."""
 
 from .decoupler import Decoupler, NoDecoupler
+from .floor import SensorLimitedFloorController
 from .macro import MacroComputedTorqueController, MacroPDGravityController
 from .mini import MiniTaskSpaceController, assumption3_rate
 from .oracle import OracleDecoupler
@@ -16,5 +17,6 @@ __all__ = [
     "NoDecoupler",
     "OracleDecoupler",
     "Reference",
+    "SensorLimitedFloorController",
     "assumption3_rate",
 ]

@@ -1,7 +1,7 @@
 """Disturbance torques applied to the plant's joints."""
 
+from ..filters import butterworth_lowpass_sos, sosfilt
 from .base import Disturbance, NoDisturbance, SumDisturbance
-from .filters import butterworth_lowpass_sos, sosfilt
 from .noise import FilteredNoiseDisturbance
 from .sinusoid import SinusoidalDisturbance
 from .step import StepDisturbance

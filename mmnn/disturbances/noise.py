@@ -9,8 +9,8 @@ import numpy as np
 
 from .._validation import non_negative, positive
 from ..errors import InvalidParameter
+from ..filters import butterworth_lowpass_sos, sosfilt
 from .base import Disturbance
-from .filters import butterworth_lowpass_sos, sosfilt
 
 
 class FilteredNoiseDisturbance(Disturbance):

@@ -16,6 +16,7 @@ from ..controllers import (
     MiniTaskSpaceController,
     NoDecoupler,
     OracleDecoupler,
+    SensorLimitedFloorController,
 )
 from ..disturbances import (
     Disturbance,
@@ -29,10 +30,22 @@ from ..errors import MmnnError, ScenarioError
 from ..model import MacroMiniModel
 from ..model.compose import Placement, assemble
 from ..networks.inputs import NetworkInputs, available_inputs, input_values
-from ..networks.settings import build_rbf_decoupler, expand_inputs, resolve_ranges
-from ..sensors import IdealSensor, Measurement
+from ..networks.settings import (
+    build_prediction_error_decoupler,
+    build_rbf_decoupler,
+    expand_inputs,
+    resolve_ranges,
+)
+from ..sensors import (
+    EndPointSensor,
+    IdealSensor,
+    JointEncoders,
+    LowPassDifferentiator,
+    Measurement,
+    SensorSuite,
+)
 from ..simulation import INTEGRATORS, SimulationLog, Simulator
-from .scenario import DECOUPLERS, DisturbanceSettings, Scenario
+from .scenario import DECOUPLERS, DisturbanceSettings, Scenario, SensorSettings
 
 
 @dataclass
@@ -124,8 +137,14 @@ def build_experiment(
     x_r = model.task_position(q0)  # the reference: the end-point at q0, held
     mini_settings = scenario.mini_controller
     decoupler = _decoupler(scenario, model, q0, v0, x_r)
-    mini = MiniTaskSpaceController(
-        model.mini_knowledge(),
+    mini_class = MiniTaskSpaceController
+    extra = {}
+    if scenario.decoupler.type == "floor":
+        mini_class = SensorLimitedFloorController
+        extra = {"plant": model}
+    mini = mini_class(
+        **extra,
+        model=model.mini_knowledge(),
         kp=mini_settings.kp,
         kd=mini_settings.kd,
         lam=mini_settings.lam,
@@ -145,19 +164,58 @@ def build_experiment(
             f"integrator: {scenario.integrator!r} is not one of "
             f"{', '.join(INTEGRATORS)}"
         )
-    if scenario.sensor.type != "ideal":
-        raise ScenarioError(f"[sensor] type: {scenario.sensor.type!r} is not 'ideal'")
     simulator = Simulator(
         model,
         macro,
         mini,
         dt,
         disturbance=build_disturbance(scenario, model),
-        sensor=IdealSensor(model.n_macro),
+        sensor=build_sensor(scenario, model),
         integrator=INTEGRATORS[scenario.integrator](),
         error_bound=scenario.error_bound,
     )
     return Experiment(scenario, model, simulator, q0, v0)
+
+
+def build_sensor(scenario: Scenario, model: MacroMiniModel):
+    """The scenario's sensors: ideal, or a :class:`SensorSuite`."""
+    s = scenario.sensor
+    if s == SensorSettings():
+        return IdealSensor(model.n_macro)
+    dt = scenario.dt
+    period = 1
+    if s.sample_rate is not None:
+        ratio = 1.0 / (s.sample_rate * dt)
+        period = round(ratio)
+        if period < 1 or abs(ratio - period) > 1e-6:
+            raise ScenarioError(
+                f"[sensor] sample_rate: {s.sample_rate} Hz is not the control rate "
+                f"divided by a whole number ({1.0 / dt:g} Hz / n)"
+            )
+    end_point = EndPointSensor(
+        model.task_dim,
+        noise_std=s.noise_std,
+        latency=s.latency_steps,
+        sample_period=period,
+        seed=scenario.seed + s.seed_offset,
+    )
+    if s.velocity == "exact":
+        if s.noise_std or s.latency_steps or period != 1:
+            raise ScenarioError(
+                "[sensor] velocity: 'exact' needs an ideal end-point sensor; use "
+                "'low_pass_differentiator' with noise, latency or a slower rate"
+            )
+        estimator = None
+    elif s.velocity == "low_pass_differentiator":
+        estimator = LowPassDifferentiator(
+            model.task_dim, s.velocity_cutoff, dt, s.velocity_damping
+        )
+    else:
+        raise ScenarioError(
+            f"[sensor] velocity: {s.velocity!r} is not exact or low_pass_differentiator"
+        )
+    encoders = JointEncoders(s.encoder_resolution, s.encoder_velocity_cutoff, dt)
+    return SensorSuite(model.n_macro, dt, end_point, encoders, estimator)
 
 
 def _macro_controller(scenario: Scenario, model: MacroMiniModel, q0: np.ndarray):
@@ -199,6 +257,8 @@ def _decoupler(scenario: Scenario, model: MacroMiniModel, q0, v0, x_r):
         return NoDecoupler(model.task_dim)
     if settings.type == "oracle":
         return OracleDecoupler(model, scenario.dt)
+    if settings.type == "floor":  # the floor controller cancels by itself
+        return NoDecoupler(model.task_dim)
     initial = _initial_inputs(model, q0, v0, x_r)
     trajectory = None
     if settings.centers == "trajectory":
@@ -212,6 +272,21 @@ def _decoupler(scenario: Scenario, model: MacroMiniModel, q0, v0, x_r):
             model,
             settings,
             initial,
+        )
+    if settings.type == "prediction_error":
+        mini = scenario.mini_controller
+        return build_prediction_error_decoupler(
+            settings,
+            model.macro_joints,
+            model.mini_joints,
+            model.task_dim,
+            scenario.dt,
+            mini.kp,
+            mini.kd,
+            mini.lam,
+            latency=scenario.sensor.latency_steps,
+            trajectory_inputs=trajectory,
+            initial_inputs=initial,
         )
     return build_rbf_decoupler(
         settings,
@@ -253,6 +328,7 @@ def recorded_inputs(
         names,
         available_inputs(model.macro_joints, model.mini_joints, model.task_dim),
         ranges,
+        log.dt,
     )
     rows = []
     for k in range(log.steps):

@@ -148,6 +148,7 @@ def recorded_activations(
 ) -> np.ndarray:
     """The network's activations at every logged step, (steps, n_units)."""
     out = np.empty((log.steps, decoupler.network.n_units))
+    decoupler.inputs.reset()
     for k in range(log.steps):
         meas = Measurement.from_arrays(
             log.t[k],

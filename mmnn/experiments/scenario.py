@@ -12,11 +12,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import ScenarioError
-from ..networks.settings import RBFSettings
+from ..networks.settings import PredictionErrorSettings
 from ..resources import resolve_scenario
 from .config import from_table, read_toml
 
-DECOUPLERS = ("none", "rbf", "oracle")
+DECOUPLERS = ("none", "rbf", "prediction_error", "oracle", "floor")
 
 
 @dataclass(frozen=True)
@@ -148,13 +148,22 @@ class MiniControllerSettings:
 
 
 @dataclass(frozen=True)
-class DecouplerSettings(RBFSettings):
+class DecouplerSettings(PredictionErrorSettings):
     """``[decoupler]``: the NN term of eq. (17).
 
     Attributes:
-        type: ``"none"``, ``"rbf"`` (adaptive network; the other keys are
-            :class:`~mmnn.networks.settings.RBFSettings`) or ``"oracle"``
-            (cancels the true coupling with the full model).
+        type: ``"none"``, ``"rbf"`` (the paper's adaptive network, eqs.
+            18-19 and 29-30; keys of
+            :class:`~mmnn.networks.settings.RBFSettings`),
+            ``"prediction_error"`` (mmnn's default decoupler: the RBF units
+            modulated by the macro's accelerations, learned by least squares
+            on the reconstructed coupling; keys of
+            :class:`~mmnn.networks.settings.PredictionErrorSettings`),
+            ``"oracle"``
+            (cancels the true coupling with the full model, causally, from
+            the measurements) or ``"floor"`` (the sensor-limited floor:
+            exact, non-causal cancellation with the true state and the true
+            disturbance, the feedback still on the measurements).
     """
 
     type: str = "rbf"
@@ -195,13 +204,34 @@ class DisturbanceSettings:
 
 @dataclass(frozen=True)
 class SensorSettings:
-    """``[sensor]``: what the controllers read.
+    """``[sensor]``: what the controllers read. All defaults: ideal sensors.
 
     Attributes:
-        type: ``"ideal"``.
+        noise_std: end-point noise standard deviation per axis [m].
+        latency_steps: end-point delivery delay [control steps].
+        sample_rate: end-point sample rate [Hz]; the control rate by default;
+            readings are held between samples.
+        velocity: ``"exact"`` (the true end-point velocity; ideal sensor
+            only) or ``"low_pass_differentiator"`` (estimated from the
+            position readings, see :mod:`mmnn.sensors.velocity`).
+        velocity_cutoff: estimator cut-off [Hz].
+        velocity_damping: estimator damping ratio.
+        encoder_resolution: joint position quantum [rad].
+        encoder_velocity_cutoff: if set, joint velocities are differenced
+            from the quantised positions and low-passed at this cut-off [Hz];
+            otherwise the drives' velocity is taken as exact.
+        seed_offset: the noise seed is the scenario seed plus this.
     """
 
-    type: str = "ideal"
+    noise_std: float = 0.0
+    latency_steps: int = 0
+    sample_rate: float | None = None
+    velocity: str = "exact"
+    velocity_cutoff: float = 30.0
+    velocity_damping: float = 0.7071067811865476
+    encoder_resolution: float = 0.0
+    encoder_velocity_cutoff: float | None = None
+    seed_offset: int = 1000
 
 
 @dataclass(frozen=True)
@@ -270,13 +300,40 @@ class Scenario:
 def load_scenario(name_or_path: str | Path) -> Scenario:
     """Read a scenario file (a path, or the name of a shipped scenario).
 
+    A file may start from another with ``extends = "NAME_OR_PATH"``: the
+    base's tables are merged key by key with this file's (this file wins;
+    arrays and ``[[disturbance]]`` lists are replaced as a whole).
+
     Raises:
-        ScenarioError: missing file, bad TOML, unknown key, wrong type.
+        ScenarioError: missing file, bad TOML, unknown key, wrong type, or
+            a cycle of ``extends``.
     """
     path = resolve_scenario(name_or_path)
-    table = read_toml(path)
+    table = _read_with_bases(path, ())
     table["source"] = str(path)
     return scenario_from_table(table, str(path))
+
+
+def _read_with_bases(path: Path, seen: tuple[Path, ...]) -> dict:
+    if path in seen:
+        raise ScenarioError(f"extends: cycle through {' -> '.join(map(str, seen))}")
+    table = read_toml(path)
+    base_name = table.pop("extends", None)
+    if base_name is None:
+        return table
+    candidate = path.parent / str(base_name)
+    base_path = candidate if candidate.is_file() else resolve_scenario(base_name)
+    return _merge(_read_with_bases(base_path, (*seen, path)), table)
+
+
+def _merge(base: dict, override: dict) -> dict:
+    out = dict(base)
+    for key, value in override.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = _merge(out[key], value)
+        else:
+            out[key] = value
+    return out
 
 
 def scenario_from_table(table: dict, where: str = "scenario") -> Scenario:

@@ -10,18 +10,30 @@ from .centers import (
 )
 from .decoupler import ORDERS, AdaptiveDecoupler
 from .inputs import NetworkInputs, available_inputs, input_values, paper_inputs
+from .prediction_error import ModulatedRegressor, PredictionErrorDecoupler
 from .rbf import RBFNetwork
-from .settings import RBFSettings, build_rbf_decoupler
+from .rls import RecursiveLeastSquares
+from .settings import (
+    PredictionErrorSettings,
+    RBFSettings,
+    build_prediction_error_decoupler,
+    build_rbf_decoupler,
+)
 
 __all__ = [
     "INTEGRATIONS",
     "ORDERS",
     "AdaptiveDecoupler",
+    "ModulatedRegressor",
     "NetworkInputs",
+    "PredictionErrorDecoupler",
+    "PredictionErrorSettings",
     "RBFNetwork",
     "RBFSettings",
+    "RecursiveLeastSquares",
     "SigmaModificationLaw",
     "available_inputs",
+    "build_prediction_error_decoupler",
     "build_rbf_decoupler",
     "grid_centers",
     "grid_width",

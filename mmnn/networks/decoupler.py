@@ -81,6 +81,7 @@ class AdaptiveDecoupler:
         return output
 
     def reset(self) -> None:
-        """Zero the weights."""
+        """Zero the weights and the inputs' memory."""
         self.network.reset()
+        self.inputs.reset()
         self.activations = np.zeros(self.network.n_units)

@@ -23,6 +23,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
+from .._validation import positive
 from ..errors import InvalidParameter
 from ..sensors import Measurement
 
@@ -32,12 +33,19 @@ _AXES = ("x", "y", "z")
 def available_inputs(
     macro_joints: Sequence[str], mini_joints: Sequence[str], task_dim: int
 ) -> tuple[str, ...]:
-    """Names of every signal a network may read, in raw-vector order."""
+    """Names of every signal a network may read, in raw-vector order.
+
+    ``q[j]``, ``v[j]``: joint readings; ``a[j]``: joint acceleration, the
+    backward difference of the velocity readings (encoders are fast and
+    precise); ``x``, ``y``, ``z``: the measured end-point; ``x_r``, ...: the
+    reference.
+    """
     joints = list(macro_joints) + list(mini_joints)
     axes = _AXES[:task_dim]
     return tuple(
         [f"q[{j}]" for j in joints]
         + [f"v[{j}]" for j in joints]
+        + [f"a[{j}]" for j in joints]
         + list(axes)
         + [f"{a}_r" for a in axes]
     )
@@ -53,15 +61,23 @@ def input_values(
 ) -> dict[str, float]:
     """Every input's value for one state, by name (e.g. the start, for spans)."""
     names = available_inputs(macro_joints, mini_joints, len(x))
-    values = np.concatenate((q, v, x, x_r)).tolist()
+    a = np.zeros_like(v)  # the value an acceleration input starts from
+    values = np.concatenate((q, v, a, x, x_r)).tolist()
     return dict(zip(names, values, strict=True))
 
 
 def paper_inputs(
     macro_joints: Sequence[str], mini_joints: Sequence[str]
 ) -> tuple[str, ...]:
-    """The paper's ten inputs for a 1+2 planar arm (all of :func:`available_inputs`)."""
-    return available_inputs(macro_joints, mini_joints, 2)
+    """The paper's ten inputs for a 1+2 planar arm (Section IV-A).
+
+    theta_1..3, their velocities, x, y, x_r, y_r.
+    """
+    return tuple(
+        name
+        for name in available_inputs(macro_joints, mini_joints, 2)
+        if not name.startswith("a[")
+    )
 
 
 class NetworkInputs:
@@ -71,6 +87,7 @@ class NetworkInputs:
         names: selected input names (see :func:`available_inputs`).
         available: every name, in raw-vector order.
         ranges: declared range ``(low, high)`` per selected name.
+        dt: control period [s]; needed for acceleration inputs ``a[...]``.
     """
 
     def __init__(
@@ -78,6 +95,7 @@ class NetworkInputs:
         names: Sequence[str],
         available: Sequence[str],
         ranges: Mapping[str, Sequence[float]],
+        dt: float | None = None,
     ):
         available = list(available)
         if not names:
@@ -89,10 +107,18 @@ class NetworkInputs:
                 )
         self.names = tuple(names)
         self.size = len(self.names)
-        index = [available.index(n) for n in self.names]
-        # raw-vector order is q, v, x, x_r: read only the prefix that is needed
-        self._n_joints = sum(1 for n in available if n.startswith("q["))
-        self._joints_only = max(index) < 2 * self._n_joints
+        n = sum(1 for name in available if name.startswith("q["))
+        index = [available.index(name) for name in self.names]
+        # raw order is q, v, a, x, x_r; read only the groups that are needed
+        self._with_accel = any(2 * n <= i < 3 * n for i in index)
+        self._with_task = any(i >= 3 * n for i in index)
+        if self._with_accel:
+            if dt is None:
+                raise InvalidParameter("dt", dt, "acceleration inputs need the period")
+            self._inv_dt = 1.0 / positive(dt, "dt")
+        if self._with_task and not self._with_accel:
+            # no acceleration block in the raw vector: shift the task indices
+            index = [i - n if i >= 3 * n else i for i in index]
         self._index = np.array(index)
         lower, upper = [], []
         for name in self.names:
@@ -117,13 +143,28 @@ class NetworkInputs:
         self.upper = np.array(upper)
         self._mid = 0.5 * (self.upper + self.lower)
         self._inv_half = 2.0 / (self.upper - self.lower)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the previous velocity reading (acceleration inputs)."""
+        self._v_prev: np.ndarray | None = None
 
     def raw(self, measurement: Measurement, x_r: np.ndarray) -> np.ndarray:
-        """Selected signals in their own units, (d,)."""
+        """Selected signals in their own units, (d,).
+
+        With acceleration inputs this must be called once per control step.
+        """
         m = measurement
-        if self._joints_only:
-            return np.concatenate((m.q, m.v))[self._index]
-        return np.concatenate((m.q, m.v, m.x, x_r))[self._index]
+        parts = [m.q, m.v]
+        if self._with_accel:
+            prev = self._v_prev
+            parts.append(
+                np.zeros_like(m.v) if prev is None else (m.v - prev) * self._inv_dt
+            )
+            self._v_prev = m.v
+        if self._with_task:
+            parts += [m.x, x_r]
+        return np.concatenate(parts)[self._index]
 
     def normalize(self, raw: np.ndarray) -> np.ndarray:
         """Map raw values to the normalised box (declared range -> [-1, 1])."""

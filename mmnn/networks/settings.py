@@ -22,6 +22,7 @@ from .centers import (
 )
 from .decoupler import AdaptiveDecoupler
 from .inputs import NetworkInputs, available_inputs
+from .prediction_error import ModulatedRegressor, PredictionErrorDecoupler
 from .rbf import RBFNetwork
 
 CENTER_PLACEMENTS = ("auto", "grid", "halton", "trajectory")
@@ -97,6 +98,8 @@ def expand_inputs(
         "v[macro]": [f"v[{j}]" for j in macro_joints],
         "q[mini]": [f"q[{j}]" for j in mini_joints],
         "v[mini]": [f"v[{j}]" for j in mini_joints],
+        "a[macro]": [f"a[{j}]" for j in macro_joints],
+        "a[mini]": [f"a[{j}]" for j in mini_joints],
         "x": list(axes),
         "x_r": [f"{a}_r" for a in axes],
     }
@@ -159,7 +162,7 @@ def resolve_ranges(
     return out
 
 
-def build_rbf_decoupler(
+def build_network(
     settings: RBFSettings,
     macro_joints: Sequence[str],
     mini_joints: Sequence[str],
@@ -167,8 +170,8 @@ def build_rbf_decoupler(
     dt: float,
     trajectory_inputs: np.ndarray | None = None,
     initial_inputs: Mapping[str, float] | None = None,
-) -> AdaptiveDecoupler:
-    """Build the adaptive decoupler described by ``settings``.
+) -> tuple[RBFNetwork, NetworkInputs]:
+    """The RBF layer and its inputs described by ``settings``.
 
     Args:
         settings: network settings.
@@ -189,7 +192,7 @@ def build_rbf_decoupler(
     ranges = resolve_ranges(
         settings, macro_joints, mini_joints, task_dim, initial_inputs
     )
-    inputs = NetworkInputs(names, available, ranges)
+    inputs = NetworkInputs(names, available, ranges, dt)
     d = inputs.size
     placement = settings.centers
     if placement == "auto":
@@ -222,8 +225,112 @@ def build_rbf_decoupler(
             settings.centers,
             f"must be one of {', '.join(CENTER_PLACEMENTS)}",
         )
-    network = RBFNetwork(centers, width, task_dim, bias=settings.bias)
+    return RBFNetwork(centers, width, task_dim, bias=settings.bias), inputs
+
+
+def build_rbf_decoupler(
+    settings: RBFSettings,
+    macro_joints: Sequence[str],
+    mini_joints: Sequence[str],
+    task_dim: int,
+    dt: float,
+    trajectory_inputs: np.ndarray | None = None,
+    initial_inputs: Mapping[str, float] | None = None,
+) -> AdaptiveDecoupler:
+    """The paper's adaptive decoupler (eqs. 17-19, 29-30) from ``settings``.
+
+    Arguments as :func:`build_network`.
+    """
+    network, inputs = build_network(
+        settings,
+        macro_joints,
+        mini_joints,
+        task_dim,
+        dt,
+        trajectory_inputs,
+        initial_inputs,
+    )
     law = SigmaModificationLaw(
         settings.adaptation_gain, settings.sigma, dt, task_dim, settings.integration
     )
     return AdaptiveDecoupler(network, law, inputs, settings.order)
+
+
+@dataclass(frozen=True)
+class PredictionErrorSettings(RBFSettings):
+    """Settings of mmnn's default decoupler (see :mod:`.prediction_error`).
+
+    The RBF keys (inputs, ranges, spans, centres, widths) are those of
+    :class:`RBFSettings`; the adaptation keys of the paper's law are not used.
+
+    Attributes:
+        modulators: signals multiplying the RBF units; default the macro's
+            joint accelerations. Scaled by their declared range or span if
+            one is given, else used in their own units.
+        filter_cutoff: cut-off of the prediction-error filter F [Hz].
+        memory: forgetting time of the least squares [s].
+        initial_covariance: initial covariance p0 of the least squares.
+    """
+
+    modulators: tuple[str, ...] = ("a[macro]",)
+    filter_cutoff: float = 2.0
+    memory: float = 5.0
+    initial_covariance: float = 10.0
+
+
+def build_prediction_error_decoupler(
+    settings: PredictionErrorSettings,
+    macro_joints: Sequence[str],
+    mini_joints: Sequence[str],
+    task_dim: int,
+    dt: float,
+    kp,
+    kd,
+    lam,
+    latency: int = 0,
+    trajectory_inputs: np.ndarray | None = None,
+    initial_inputs: Mapping[str, float] | None = None,
+) -> PredictionErrorDecoupler:
+    """The default decoupler (prediction error, RLS) from the mini's own gains.
+
+    Args:
+        settings: decoupler settings.
+        macro_joints: macro joint names.
+        mini_joints: mini joint names.
+        task_dim: task dimension m.
+        dt: control period [s].
+        kp: the mini's task stiffness [1/s^2].
+        kd: the mini's task damping [1/s].
+        lam: the mini's lambda [1/s].
+        latency: the end-point sensor's latency [control steps].
+        trajectory_inputs: as :func:`build_network`.
+        initial_inputs: as :func:`build_network`.
+    """
+    network, inputs = build_network(
+        settings,
+        macro_joints,
+        mini_joints,
+        task_dim,
+        dt,
+        trajectory_inputs,
+        initial_inputs,
+    )
+    names = expand_inputs(settings.modulators, macro_joints, mini_joints, task_dim)
+    declared = resolve_ranges(
+        settings, macro_joints, mini_joints, task_dim, initial_inputs
+    )
+    ranges = {name: declared.get(name, (-1.0, 1.0)) for name in names}
+    modulators = NetworkInputs(
+        names, available_inputs(macro_joints, mini_joints, task_dim), ranges, dt
+    )
+    return PredictionErrorDecoupler(
+        ModulatedRegressor(network, inputs, modulators),
+        kp,
+        kd,
+        lam,
+        dt,
+        latency=latency,
+        filter_cutoff=settings.filter_cutoff,
+        memory=settings.memory,
+        initial_covariance=settings.initial_covariance,
+    )

@@ -128,6 +128,7 @@ class Simulator:
         check_every = self.check_every
         nm = model.n_macro
         tau = np.zeros(model.nv)  # controller torques, macro then mini
+        privileged = getattr(mini, "privileged", False)
         record = recorder.record
         every = max(n_steps // 100, 1)
         wall_start = time.perf_counter()
@@ -154,6 +155,9 @@ class Simulator:
                 meas = measure(t, q, v, x, xd)
                 try:
                     tau[:nm] = macro_torque(t, meas.q_macro, meas.v_macro)
+                    if privileged:  # the sensor-limited floor's exact knowledge
+                        tau[nm:] = 0.0
+                        mini.observe_plant(q, v, tau + tau_dist[k])
                     tau[nm:] = mini_torque(meas)
                 except MmnnError as err:
                     raise recorder.diverged(k, t, q, v, str(err), tau_dist) from err

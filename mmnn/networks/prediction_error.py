@@ -1,0 +1,193 @@
+r"""The default decoupler: an acceleration-modulated RBF network, learned by RLS.
+
+It is trained on the prediction error that the mini's own error dynamics
+reveal.
+
+Why not the paper's law under real sensors. Eq. (29) adapts on the measured
+filtered error :math:`e_v`; the end-point sensor's latency and the velocity
+estimate's lag sit inside that adaptation loop, so only a small gain is
+stable, and the coupling of a randomly shaken macro — driven by the macro's
+acceleration — is not even a function of the paper's inputs.
+
+What this decoupler does instead, with only what the mini may know:
+
+1. **Regressor.** RBF units on the macro's joint readings (as the paper's),
+   each also multiplied by the macro's joint accelerations (backward
+   differences of the encoder velocities — fast and precise, no sensor
+   latency):
+
+   .. math:: \psi = [\,\phi(z);\ \phi(z)\otimes a\,],\qquad NN = W^T\psi.
+
+   The coupling is, to first order, affine in the macro's acceleration with
+   configuration-dependent coefficients (eq. 5: :math:`M_{21}\ddot\theta_1`),
+   which :math:`\psi` represents; the output is feedforward, so the error
+   feedback loop is not sped up at all.
+
+2. **Prediction error.** With the mini's own gains the error obeys
+   :math:`\ddot e + K_d\dot e + K_p e = r - NN` exactly, i.e.
+   :math:`r - NN = \frac{s^2 + K_d s + K_p}{s + \lambda}\,e_v`. Filtering both
+   sides with :math:`F(s) = 1/(\tau s + 1)` gives a proper filter that
+   reconstructs the coupling the network missed from the measured
+   :math:`e_v`:
+
+   .. math:: \varepsilon = F\,\frac{s^2 + K_d s + K_p}{s+\lambda}\, e_v
+             \approx F[r - NN](t - L),
+
+   delayed by the sensor latency L. So :math:`y = \varepsilon + F[NN](t-L)
+   \approx W^{*T} F[\psi](t - L)` is a plain linear regression.
+
+3. **Learning.** Recursive least squares on that regression (lag-aware: the
+   regressor is filtered by the same F and delayed by the same L as the
+   measurement), with forgetting and a bounded covariance. Convergence no
+   longer depends on how fast the feedback loop may be; noise is averaged
+   over the RLS memory.
+
+The paper's scheme (:class:`~mmnn.networks.AdaptiveDecoupler`) stays
+available as ``type = "rbf"``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+import numpy as np
+
+from .._validation import non_negative, positive, positive_vector
+from ..filters import StreamingFilter, bilinear
+from ..sensors import Measurement
+from .inputs import NetworkInputs
+from .rbf import RBFNetwork
+from .rls import RecursiveLeastSquares
+
+
+class ModulatedRegressor:
+    r"""RBF activations, alone and multiplied by modulating signals.
+
+    :math:`\psi = [\phi;\ \phi\, m_1;\ \dots;\ \phi\, m_k]`, size
+    ``n_units * (1 + k)``.
+
+    Args:
+        network: the RBF layer (its weights are not used).
+        inputs: inputs of the RBF units.
+        modulators: the modulating signals (e.g. ``a[macro_joint]``),
+            normalised by their declared ranges.
+    """
+
+    def __init__(
+        self, network: RBFNetwork, inputs: NetworkInputs, modulators: NetworkInputs
+    ):
+        self.network = network
+        self.inputs = inputs
+        self.modulators = modulators
+        self.size = network.n_units * (1 + modulators.size)
+
+    def reset(self) -> None:
+        """Reset the inputs' memory (acceleration estimates)."""
+        self.inputs.reset()
+        self.modulators.reset()
+
+    def __call__(self, measurement: Measurement, x_r: np.ndarray) -> np.ndarray:
+        """Regressor psi for one step, (size,)."""
+        phi = self.network.compute_activations(self.inputs(measurement, x_r))
+        gains = self.modulators(measurement, x_r)
+        return np.concatenate((phi, np.outer(gains, phi).ravel()))
+
+
+class PredictionErrorDecoupler:
+    """Feedforward decoupler learned by RLS on the reconstructed coupling.
+
+    Args:
+        regressor: the (modulated) RBF regressor.
+        kp: the mini's task stiffness per axis [1/s^2].
+        kd: the mini's task damping per axis [1/s].
+        lam: the mini's lambda per axis [1/s].
+        dt: control period [s].
+        latency: end-point sensor latency [control steps].
+        filter_cutoff: cut-off of F [Hz].
+        memory: RLS forgetting time [s].
+        initial_covariance: RLS p0.
+
+    Attributes:
+        rls: the learner (its ``weights`` are W).
+    """
+
+    def __init__(
+        self,
+        regressor: ModulatedRegressor,
+        kp,
+        kd,
+        lam,
+        dt: float,
+        latency: int = 0,
+        filter_cutoff: float = 2.0,
+        memory: float = 5.0,
+        initial_covariance: float = 10.0,
+    ):
+        m = regressor.network.n_outputs
+        self.task_dim = m
+        self.regressor = regressor
+        self.dt = positive(dt, "dt")
+        self.latency = int(non_negative(latency, "latency"))
+        self.filter_cutoff = positive(filter_cutoff, "filter_cutoff")
+        kp, kd, lam = (
+            positive_vector(g, m, name)
+            for g, name in ((kp, "kp"), (kd, "kd"), (lam, "lam"))
+        )
+        tau = 1.0 / (2.0 * math.pi * self.filter_cutoff)
+        # eps = F (s^2 + kd s + kp) / (s + lam) e_v, one biquad per axis
+        self._error_filters = [
+            StreamingFilter(
+                *bilinear(
+                    [1.0, kd[k], kp[k]], np.polymul([tau, 1.0], [1.0, lam[k]]), dt
+                ),
+                1,
+            )
+            for k in range(m)
+        ]
+        b, a = bilinear([1.0], [tau, 1.0], dt)
+        self._psi_filter = StreamingFilter(b, a, regressor.size)
+        self._nn_filter = StreamingFilter(b, a, m)
+        self.rls = RecursiveLeastSquares(
+            regressor.size, m, dt, memory, initial_covariance
+        )
+        self.reset()
+
+    @property
+    def weights(self) -> np.ndarray:
+        """W, (n_features, m)."""
+        return self.rls.weights
+
+    def reset(self) -> None:
+        """Zero the weights and every filter; empty the delay line."""
+        self.rls.reset()
+        self.regressor.reset()
+        for f in self._error_filters:
+            f.reset()
+        self._psi_filter.reset()
+        self._nn_filter.reset()
+        self._delayed: deque[tuple[np.ndarray, np.ndarray]] = deque(
+            maxlen=self.latency + 1
+        )
+        self.activations = np.zeros(self.regressor.size)
+
+    def compute_correction(
+        self, measurement: Measurement, x_r: np.ndarray, filtered_error: np.ndarray
+    ) -> np.ndarray:
+        """NN for this step; learns from the error the sensor reports now."""
+        psi = self.regressor(measurement, x_r)
+        self.activations = psi
+        eps = np.array(
+            [
+                f.step(e)[0]
+                for f, e in zip(
+                    self._error_filters, filtered_error.reshape(-1, 1), strict=True
+                )
+            ]
+        )
+        if len(self._delayed) == self.latency + 1:
+            psi_f, nn_f = self._delayed[0]
+            self.rls.update(psi_f, eps + nn_f)
+        output = psi @ self.rls.weights
+        self._delayed.append((self._psi_filter.step(psi), self._nn_filter.step(output)))
+        return output
