@@ -1,9 +1,12 @@
-"""The paper's two experiments, each with every decoupler, and their summary.
+"""The paper's two experiments, under three sensor sets, with every decoupler.
 
 ``mmnn paper`` runs experiments A (sinusoidal disturbance) and B (random
-disturbance) with no decoupler, the adaptive RBF network and the
-model-based oracle, and reports each case's true end-point error and its
-reduction factor RMS(none) / RMS(case).
+disturbance) with ideal sensors (the paper's setting), a realistic end-point
+sensor (10 um, 2 ms, 1 kHz) and a poor one (50 um, 5 ms, 250 Hz), each with
+no decoupler, the paper's adaptive RBF network, mmnn's default
+(prediction-error) decoupler, the model-based oracle and the sensor-limited
+floor, and reports each case's true end-point error and its reduction factor
+RMS(none) / RMS(case).
 """
 
 from __future__ import annotations
@@ -20,8 +23,24 @@ from .config import json_safe
 from .runner import RunResult, run_scenario, write_run
 from .scenario import Scenario, load_scenario
 
-PAPER_SCENARIOS = ("paper_a", "paper_b")
-PAPER_CASES = ("none", "rbf", "oracle")
+PAPER_SCENARIOS = (
+    "paper_a",
+    "paper_b",
+    "paper_a_realistic",
+    "paper_b_realistic",
+    "paper_a_stress",
+    "paper_b_stress",
+)
+PAPER_CASES = ("none", "rbf", "prediction_error", "oracle", "floor")
+
+#: How each case is named in the summary.
+CASE_LABELS = {
+    "none": "none",
+    "rbf": "paper's RBF (eqs. 17-19, 29-30)",
+    "prediction_error": "mmnn default (prediction error)",
+    "oracle": "oracle (full model, causal)",
+    "floor": "sensor-limited floor (non-causal)",
+}
 
 
 @dataclass
@@ -126,28 +145,52 @@ def _decoupler_brief(scenario: Scenario) -> dict:
 
 
 def paper_summary_markdown(summary: dict) -> str:
-    """The reproduction table as Markdown."""
-    lines = [
-        "| experiment | decoupler | RMS error [mm] | max error [mm] | RMS(none)/RMS |",
-        "|---|---|---:|---:|---:|",
-    ]
-    for name, block in summary["scenarios"].items():
-        for case, row in block["cases"].items():
+    """The reproduction tables as Markdown: one per experiment, sensors side by side."""
+    blocks = summary["scenarios"]
+    groups: dict[str, list[str]] = {}
+    for name in blocks:
+        groups.setdefault(name.split("_")[1], []).append(name)
+    lines = []
+    for experiment, names in groups.items():
+        header = " | ".join(_sensor_label(n) for n in names)
+        lines += [
+            f"**Experiment {experiment.upper()}** — RMS true error [um] "
+            "(RMS(none)/RMS)",
+            "",
+            f"| decoupler | {header} |",
+            "|---|" + "---:|" * len(names),
+        ]
+        cases = list(dict.fromkeys(c for n in names for c in blocks[n]["cases"]))
+        for case in cases:
+            cells = []
+            for name in names:
+                row = blocks[name]["cases"].get(case)
+                if row is None:
+                    cells.append("")
+                    continue
+                rms, factor = row["rms_error_m"] * 1e6, row["reduction_factor"]
+                cells.append(f"{rms:.3g} ({factor:.1f})")
             lines.append(
-                f"| {name} | {case} | {row['rms_error_m'] * 1e3:.4f} | "
-                f"{row['max_error_m'] * 1e3:.4f} | {row['reduction_factor']:.1f} |"
+                f"| {CASE_LABELS.get(case, case)} | " + " | ".join(cells) + " |"
             )
-    seeds = ", ".join(f"{n}: {b['seed']}" for n, b in summary["scenarios"].items())
-    windows = ", ".join(
-        f"{n}: {b['window_s'][0]:g}-{b['window_s'][1]:g} s"
-        for n, b in summary["scenarios"].items()
+        lines.append("")
+    seeds = ", ".join(f"{n}: {b['seed']}" for n, b in blocks.items())
+    windows = sorted(
+        {f"{b['window_s'][0]:g}-{b['window_s'][1]:g} s" for b in blocks.values()}
     )
     lines += [
-        "",
-        f"True end-point error over the metrics window ({windows}); seeds: {seeds}.",
-        f"mmnn {summary['mmnn_version']}.",
+        f"True end-point error over the metrics window ({', '.join(windows)}); "
+        f"seeds: {seeds}. mmnn {summary['mmnn_version']}.",
     ]
     return "\n".join(lines) + "\n"
+
+
+def _sensor_label(name: str) -> str:
+    if name.endswith("_realistic"):
+        return "realistic sensor (10 um, 2 ms, 1 kHz)"
+    if name.endswith("_stress"):
+        return "stress sensor (50 um, 5 ms, 250 Hz)"
+    return "ideal sensors"
 
 
 def write_paper(results: PaperResults, out_dir: str | Path) -> dict[str, Path]:

@@ -9,7 +9,12 @@ from . import plots
 _TITLES = {
     "paper_a": ("sinusoidal", "Figs. 4-5: macro under a 1 Hz sinusoidal disturbance"),
     "paper_b": ("random", "Figs. 6-7: macro under a random disturbance"),
+    "paper_a_realistic": ("sinusoidal, realistic sensor", "A, 10 um / 2 ms / 1 kHz"),
+    "paper_b_realistic": ("random, realistic sensor", "B, 10 um / 2 ms / 1 kHz"),
+    "paper_a_stress": ("sinusoidal, stress sensor", "A, 50 um / 5 ms / 250 Hz"),
+    "paper_b_stress": ("random, stress sensor", "B, 50 um / 5 ms / 250 Hz"),
 }
+_FIGURE_NUMBERS = {"paper_a": 4, "paper_b": 6}
 
 
 def paper_figures(results, out_dir: str | Path) -> dict[str, Path]:
@@ -25,18 +30,19 @@ def paper_figures(results, out_dir: str | Path) -> dict[str, Path]:
     """
     out = Path(out_dir) / "figures"
     paths: dict[str, Path] = {}
-    number = 4
     for name, runs in results.runs.items():
         kind, title = _TITLES.get(name, (name, name))
-        pair = {case: runs[case].log for case in ("none", "rbf") if case in runs}
-        for axis, label in enumerate(("x", "y")):
-            paths[f"fig{number}"] = plots.plot_axis_vs_time(
-                pair,
-                axis,
-                out / f"fig{number}_{label}_{kind}.png",
-                f"end-point {label}, {kind} disturbance, with and without the network",
-            )
-            number += 1
+        if name in _FIGURE_NUMBERS:  # the paper's own experiments: Figs. 4-7
+            pair = {case: runs[case].log for case in ("none", "rbf") if case in runs}
+            for axis, label in enumerate(("x", "y")):
+                number = _FIGURE_NUMBERS[name] + axis
+                paths[f"fig{number}"] = plots.plot_axis_vs_time(
+                    pair,
+                    axis,
+                    out / f"fig{number}_{label}_{kind}.png",
+                    f"end-point {label}, {kind} disturbance, with and without the "
+                    "network",
+                )
         logs = {case: run.log for case, run in runs.items()}
         window = results.scenarios[name].metrics_window
         paths[f"error_{name}"] = plots.plot_error_norm(
