@@ -1,0 +1,177 @@
+"""The default decoupler (RLS, regressor, prediction-error filter) and the floor."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+import scipy.signal
+
+from mmnn.analysis import coupling_series
+from mmnn.experiments import build_experiment, load_scenario, with_decoupler
+from mmnn.experiments.metrics import compute_metrics
+from mmnn.filters import StreamingFilter, bilinear
+from mmnn.networks import (
+    NetworkInputs,
+    PredictionErrorSettings,
+    RBFNetwork,
+    RecursiveLeastSquares,
+    available_inputs,
+)
+from mmnn.networks.prediction_error import ModulatedRegressor
+from mmnn.sensors import Measurement
+
+
+def test_rls_recovers_weights_of_noiseless_data():
+    """Exact linear data y = W*^T psi: RLS finds W* to 1e-8 in 200 samples.
+
+    The prior P0 = p0 I acts as a ridge of 1/p0; with p0 = 1e8 its bias is
+    ~1e-8 / N relative, far below the tolerance.
+    """
+    rng = np.random.default_rng(0)
+    w_star = rng.normal(size=(6, 2))
+    rls = RecursiveLeastSquares(6, 2, dt=1e-3, memory=5.0, initial_covariance=1e8)
+    for _ in range(200):
+        psi = rng.normal(size=6)
+        rls.update(psi, psi @ w_star)
+    np.testing.assert_allclose(rls.weights, w_star, atol=1e-8)
+
+
+def test_rls_trace_is_capped_without_excitation():
+    """With a regressor stuck in one direction, forgetting cannot blow P up.
+
+    The cap scales all of P, so the excited direction learns more slowly
+    too; it still converges (to 1e-4 after 50 memories here).
+    """
+    rls = RecursiveLeastSquares(4, 1, dt=1e-3, memory=0.1, initial_covariance=10.0)
+    psi = np.array([1.0, 0.0, 0.0, 0.0])
+    for _ in range(5000):
+        rls.update(psi, np.array([2.0]))
+        assert np.trace(rls.covariance) <= rls.trace_max * (1 + 1e-9)
+    assert rls.weights[0, 0] == pytest.approx(2.0, rel=1e-4)
+
+
+def test_rls_forgets_old_data():
+    """After a jump of the true weight, the estimate follows within a few memories."""
+    rls = RecursiveLeastSquares(1, 1, dt=1e-3, memory=0.05)
+    psi = np.ones(1)
+    for _ in range(500):
+        rls.update(psi, np.array([1.0]))
+    for _ in range(500):  # 10 memories
+        rls.update(psi, np.array([3.0]))
+    assert rls.weights[0, 0] == pytest.approx(3.0, abs=1e-3)
+
+
+def test_bilinear_matches_scipy():
+    """mmnn.filters.bilinear equals scipy.signal.bilinear for the filters used."""
+    for num, den in (([1.0], [0.08, 1.0]), ([1.0, 40.0, 400.0], [0.08, 2.6, 20.0])):
+        b, a = bilinear(num, den, 1e-3)
+        b_ref, a_ref = scipy.signal.bilinear(num, den, fs=1000.0)
+        np.testing.assert_allclose(b, b_ref, rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(a, a_ref, rtol=1e-12, atol=1e-14)
+
+
+def test_streaming_filter_matches_lfilter():
+    """Sample-by-sample filtering equals scipy.signal.lfilter (two channels)."""
+    b, a = bilinear([1.0, 40.0, 400.0], [0.08, 2.6, 20.0], 1e-3)
+    x = np.random.default_rng(1).normal(size=(400, 2))
+    f = StreamingFilter(b, a, 2)
+    y = np.array([f.step(row) for row in x])
+    np.testing.assert_allclose(y, scipy.signal.lfilter(b, a, x, axis=0), atol=1e-12)
+
+
+def _measurement(q_macro: float, v_macro: float) -> Measurement:
+    q = np.array([q_macro, 0.6, -1.2])
+    v = np.array([v_macro, 0.0, 0.0])
+    return Measurement.from_arrays(0.0, q, v, np.zeros(2), np.zeros(2), 1)
+
+
+def test_modulated_regressor_is_phi_then_phi_times_acceleration():
+    """The regressor is [phi, phi * a], a the backward difference of v_macro."""
+    available = available_inputs(["macro_joint"], ["mini_joint_1", "mini_joint_2"], 2)
+    dt = 1e-3
+    gate = NetworkInputs(
+        ["q[macro_joint]", "v[macro_joint]"],
+        available,
+        {"q[macro_joint]": (-0.05, 0.05), "v[macro_joint]": (-0.3, 0.3)},
+        dt,
+    )
+    accel = NetworkInputs(
+        ["a[macro_joint]"], available, {"a[macro_joint]": (-1, 1)}, dt
+    )
+    net = RBFNetwork(np.array([[0.0, 0.0], [1.0, 0.0]]), 1.0, 2)
+    reg = ModulatedRegressor(net, gate, accel)
+    assert reg.size == 4
+    reg(_measurement(0.0, 0.10), np.zeros(2))
+    psi = reg(_measurement(0.0, 0.12), np.zeros(2))
+    phi = net.compute_activations(np.array([0.0, 0.12 / 0.3]))
+    np.testing.assert_allclose(psi[:2], phi, rtol=1e-12)
+    np.testing.assert_allclose(psi[2:], phi * (0.02 / dt), rtol=1e-9)
+
+
+def test_prediction_error_filter_reconstructs_the_coupling():
+    """The filtered e_v, F (s^2 + kd s + kp)/(s + lam) e_v, equals F[r - NN].
+
+    Experiment A, ideal sensors, no decoupler (NN = 0), so the target is the
+    true coupling r from the log, filtered by F. The identity is exact in
+    continuous time; at 1 kHz the bilinear filters err by O((w dt)^2) on the
+    ~1 Hz content (1e-5) and the held torque by O(w dt) on the step-to-step
+    variation of r; 0.2 % of the RMS bounds both (measured 0.04 %).
+    """
+    scenario = dataclasses.replace(
+        with_decoupler(load_scenario("paper_a"), "none"),
+        duration=3.0,
+        metrics_window=(1.0, 3.0),
+    )
+    experiment = build_experiment(scenario)
+    log = experiment.run()
+    r = coupling_series(experiment.model, log)
+    tau = 1.0 / (2 * math.pi * PredictionErrorSettings().filter_cutoff)
+    b, a = bilinear([1.0, 40.0, 400.0], np.polymul([tau, 1.0], [1.0, 20.0]), log.dt)
+    eps = scipy.signal.lfilter(b, a, log.filtered_error, axis=0)
+    bf, af = bilinear([1.0], [tau, 1.0], log.dt)
+    target = scipy.signal.lfilter(bf, af, r - log.correction, axis=0)
+    mask = log.window(1.0, 3.0)
+    diff = eps[mask] - target[mask]
+    scale = np.sqrt(np.mean(target[mask] ** 2, axis=0))
+    assert np.all(np.sqrt(np.mean(diff**2, axis=0)) <= 0.002 * scale)
+
+
+@pytest.mark.slow
+def test_default_decoupler_reaches_the_floor_on_realistic_a():
+    """Realistic A, 8 s: prediction error within 15 % of the floor's RMS, and >= 100x.
+
+    The floor cancels the coupling exactly (non-causally); being within 15 %
+    of it shows the learned feedforward leaves little of the coupling.
+    """
+    scenario = dataclasses.replace(
+        load_scenario("paper_a_realistic"), duration=8.0, metrics_window=(6.0, 8.0)
+    )
+    rms = {}
+    for case in ("none", "prediction_error", "floor"):
+        log = build_experiment(with_decoupler(scenario, case)).run()
+        rms[case] = compute_metrics(log, scenario.metrics_window)["rms_error_m"]
+    assert rms["none"] / rms["prediction_error"] >= 100.0
+    assert rms["prediction_error"] <= 1.15 * rms["floor"]
+
+
+def test_floor_makes_the_true_end_point_follow_the_measured_command():
+    """At every step start, J a + Jdot v equals a_des from the measurements (1e-9)."""
+    scenario = dataclasses.replace(
+        with_decoupler(load_scenario("paper_b_realistic"), "floor"),
+        duration=0.3,
+        metrics_window=(0.0, 0.3),
+    )
+    experiment = build_experiment(scenario)
+    log = experiment.run()
+    model = experiment.model
+    for k in range(10, log.steps, 37):
+        q, v, a = log.q[k], log.v[k], log.a[k]
+        xdd = model.task_jacobian(q) @ a + model.task_jacobian_dot_times_v(q, v)
+        e = log.x_ref[k] - log.x_meas[k]
+        a_des = 40.0 * (-log.xd_meas[k]) + 400.0 * e
+        np.testing.assert_allclose(
+            xdd, a_des, rtol=0, atol=1e-9 * (1 + np.abs(a_des).max())
+        )
