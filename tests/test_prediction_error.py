@@ -158,20 +158,21 @@ def test_default_decoupler_reaches_the_floor_on_realistic_a():
 
 
 def test_floor_makes_the_true_end_point_follow_the_measured_command():
-    """At every step start, J a + Jdot v equals a_des from the measurements (1e-9)."""
+    """Over each step the true end-point's mean acceleration equals a_des.
+
+    The floor holds, over the step, the torque that gives the true end-point
+    the acceleration a_des the measured feedback asks for, solved at the
+    step's predicted midpoint; the step average then errs by the midpoint
+    rule, (dt^2 / 24) |d^2 r/dt^2| ~ (1e-6 / 24) 0.5 m/s^2 (2 pi 5 Hz)^2 =
+    2e-5 m/s^2 for experiment B's coupling.
+    """
     scenario = dataclasses.replace(
         with_decoupler(load_scenario("paper_b_realistic"), "floor"),
         duration=0.3,
         metrics_window=(0.0, 0.3),
     )
-    experiment = build_experiment(scenario)
-    log = experiment.run()
-    model = experiment.model
-    for k in range(10, log.steps, 37):
-        q, v, a = log.q[k], log.v[k], log.a[k]
-        xdd = model.task_jacobian(q) @ a + model.task_jacobian_dot_times_v(q, v)
-        e = log.x_ref[k] - log.x_meas[k]
-        a_des = 40.0 * (-log.xd_meas[k]) + 400.0 * e
-        np.testing.assert_allclose(
-            xdd, a_des, rtol=0, atol=1e-9 * (1 + np.abs(a_des).max())
-        )
+    log = build_experiment(scenario).run()
+    k = np.arange(10, log.steps - 1)
+    mean_accel = (log.xd[k + 1] - log.xd[k]) / log.dt
+    a_des = 40.0 * (-log.xd_meas[k]) + 400.0 * (log.x_ref[k] - log.x_meas[k])
+    np.testing.assert_allclose(mean_accel, a_des, rtol=0, atol=2e-5)

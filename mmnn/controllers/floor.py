@@ -11,10 +11,14 @@ feedback still uses the measurements:
     a_{des} = \ddot x_r + K_d(\dot x_r - \hat{\dot x}) + K_p(x_r - \hat x),
     \qquad J M^{-1}(S\tau_{mini} + \tau_{other} - h) + \dot J v = a_{des},
 
-solved for :math:`\tau_{mini}` (S selects the mini joints). The true
-end-point then follows exactly the acceleration the measured feedback asks
-for, and what error remains is what the sensors (noise, latency, sample
-rate, velocity estimation) leave: the floor.
+solved for :math:`\tau_{mini}` (S selects the mini joints). The torque is
+held over the control step while the coupling keeps changing, so the
+equation is solved at the step's predicted midpoint (a predictor-corrector
+pass: solve at the start, advance half a step with the resulting
+acceleration, solve again there), which leaves an O(dt^2) residual instead
+of O(dt). The true end-point then follows the acceleration the measured
+feedback asks for, and what error remains is what the sensors (noise,
+latency, sample rate, velocity estimation) leave: the floor.
 """
 
 from __future__ import annotations
@@ -31,7 +35,9 @@ class SensorLimitedFloorController(MiniTaskSpaceController):
 
     Args:
         plant: the full model (privileged).
-        **kwargs: as :class:`MiniTaskSpaceController` (model, gains, reference).
+        *args: as :class:`MiniTaskSpaceController` (model, gains, reference).
+        dt: control period [s], for the midpoint prediction.
+        **kwargs: as :class:`MiniTaskSpaceController`.
 
     Attributes:
         privileged: True; the simulator calls :meth:`observe_plant` before
@@ -40,9 +46,10 @@ class SensorLimitedFloorController(MiniTaskSpaceController):
 
     privileged = True
 
-    def __init__(self, plant: MacroMiniModel, *args, **kwargs):
+    def __init__(self, plant: MacroMiniModel, *args, dt: float = 1e-3, **kwargs):
         super().__init__(*args, **kwargs)
         self.plant = plant
+        self.plant_dt = dt
         self._truth: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     def observe_plant(
@@ -50,6 +57,18 @@ class SensorLimitedFloorController(MiniTaskSpaceController):
     ) -> None:
         """True state (q, v) and every torque except the mini's, (nv,) [N m]."""
         self._truth = (q, v, tau_other)
+
+    def _exact_torque(self, q, v, tau_other, a_des) -> np.ndarray:
+        """Mini torque giving the true end-point acceleration a_des at (q, v)."""
+        plant, nm = self.plant, self.plant.n_macro
+        mass = plant.mass_matrix(q)
+        bias = plant.nonlinear_effects(q, v)
+        jac = plant.task_jacobian(q)
+        jdv = plant.task_jacobian_dot_times_v(q, v)
+        j_minv = np.linalg.solve(mass, jac.T).T  # J M^-1, (m, nv)
+        gain = j_minv[:, nm:]  # J M^-1 S
+        rhs = a_des - jdv - j_minv @ (tau_other - bias)
+        return np.linalg.lstsq(gain, rhs, rcond=None)[0]
 
     def compute_torque(self, measurement: Measurement) -> np.ndarray:
         """Mini torque that makes the true end-point follow a_des exactly."""
@@ -62,14 +81,13 @@ class SensorLimitedFloorController(MiniTaskSpaceController):
         error = x_r - meas.x
         error_rate = xd_r - meas.xd
         a_des = xdd_r + self.kd * error_rate + self.kp * error
-        mass = plant.mass_matrix(q)
-        bias = plant.nonlinear_effects(q, v)
-        jac = plant.task_jacobian(q)
-        jdv = plant.task_jacobian_dot_times_v(q, v)
-        j_minv = np.linalg.solve(mass, jac.T).T  # J M^-1, (m, nv)
-        gain = j_minv[:, nm:]  # J M^-1 S
-        rhs = a_des - jdv - j_minv @ (tau_other - bias)
-        tau = np.linalg.lstsq(gain, rhs, rcond=None)[0]
+        tau = self._exact_torque(q, v, tau_other, a_des)
+        # predictor-corrector: the same command at the step's midpoint
+        full = tau_other.copy()
+        full[nm:] += tau
+        accel = plant.forward_dynamics(q, v, full)
+        half = 0.5 * self.plant_dt
+        tau = self._exact_torque(q + half * v, v + half * accel, tau_other, a_des)
         # what the standard law (eq. 17) would have needed as NN, for the log
         terms = self.model.evaluate(meas.q_macro, meas.q_mini, meas.v_mini)
         accel = np.linalg.solve(terms.mass_matrix, tau - terms.nonlinear_effects)

@@ -141,7 +141,7 @@ def build_experiment(
     extra = {}
     if scenario.decoupler.type == "floor":
         mini_class = SensorLimitedFloorController
-        extra = {"plant": model}
+        extra = {"plant": model, "dt": dt}
     mini = mini_class(
         **extra,
         model=model.mini_knowledge(),
