@@ -125,7 +125,7 @@ def test_minimal_scenario_takes_the_defaults(tmp_path):
     scenario = load_scenario(write(tmp_path, MINIMAL))
     assert scenario.name == "tiny"
     assert scenario.dt == 0.001 and scenario.integrator == "rk4"
-    assert scenario.decoupler.type == "rbf"
+    assert scenario.decoupler.type == "prediction_error"  # mmnn's default
     assert scenario.disturbance == ()
 
 
@@ -156,7 +156,7 @@ def test_minimal_scenario_takes_the_defaults(tmp_path):
         (MINIMAL.replace('name = "tiny"', ""), ["name", "required key is missing"]),
         (
             MINIMAL + "[decoupler]\ntype = 'magic'\n",
-            ["[decoupler] type", "'magic'", "none, rbf, oracle"],
+            ["[decoupler] type", "'magic'", "none, rbf, prediction_error, oracle, floor"],
         ),
         (MINIMAL + "[model\n", ["not valid TOML"]),
     ],

@@ -166,7 +166,7 @@ class DecouplerSettings(PredictionErrorSettings):
             disturbance, the feedback still on the measurements).
     """
 
-    type: str = "rbf"
+    type: str = "prediction_error"
 
 
 @dataclass(frozen=True)
