@@ -156,7 +156,11 @@ def test_minimal_scenario_takes_the_defaults(tmp_path):
         (MINIMAL.replace('name = "tiny"', ""), ["name", "required key is missing"]),
         (
             MINIMAL + "[decoupler]\ntype = 'magic'\n",
-            ["[decoupler] type", "'magic'", "none, rbf, prediction_error, oracle, floor"],
+            [
+                "[decoupler] type",
+                "'magic'",
+                "none, rbf, prediction_error, oracle, floor",
+            ],
         ),
         (MINIMAL + "[model\n", ["not valid TOML"]),
     ],
