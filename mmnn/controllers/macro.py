@@ -16,7 +16,25 @@ from ..model import MacroModel
 from .references import ConstantReference, Reference
 
 
-class MacroComputedTorqueController:
+class _MacroJointController:
+    """Shared set-up: gains per joint and a joint reference of the right size."""
+
+    def __init__(self, model: MacroModel, kp, kd, reference: Reference | None):
+        n = model.nv
+        self.model = model
+        self.kp = positive_vector(kp, n, "macro kp")
+        self.kd = positive_vector(kd, n, "macro kd")
+        self.reference = reference or ConstantReference(np.zeros(n))
+        if self.reference.size != n:
+            raise InvalidParameter(
+                "macro reference", self.reference.size, f"needs {n} joint(s)"
+            )
+
+    def reset(self) -> None:
+        """No internal state."""
+
+
+class MacroComputedTorqueController(_MacroJointController):
     r"""Inertia-scaled PD on the macro's own model (eq. 6).
 
     .. math::
@@ -45,15 +63,8 @@ class MacroComputedTorqueController:
         reference: Reference | None = None,
         inertia=None,
     ):
+        super().__init__(model, kp, kd, reference)
         n = model.nv
-        self.model = model
-        self.kp = positive_vector(kp, n, "macro kp")
-        self.kd = positive_vector(kd, n, "macro kd")
-        self.reference = reference or ConstantReference(np.zeros(n))
-        if self.reference.size != n:
-            raise InvalidParameter(
-                "macro reference", self.reference.size, f"needs {n} joint(s)"
-            )
         if inertia is not None:
             self.inertia = as_matrix(inertia, (n, n), "macro inertia")
         elif model.constant_inertia:
@@ -77,11 +88,8 @@ class MacroComputedTorqueController:
             return tau
         return tau + self.model.gravity_unchecked(q_macro)
 
-    def reset(self) -> None:
-        """No internal state."""
 
-
-class MacroPDGravityController:
+class MacroPDGravityController(_MacroJointController):
     r"""Joint-space PD with gravity compensation from the macro's own model.
 
     .. math:: \tau = K_p(q_r - q) + K_d(\dot q_r - \dot q) + \tilde g(q)
@@ -97,15 +105,7 @@ class MacroPDGravityController:
     """
 
     def __init__(self, model: MacroModel, kp, kd, reference: Reference | None = None):
-        n = model.nv
-        self.model = model
-        self.kp = positive_vector(kp, n, "macro kp")
-        self.kd = positive_vector(kd, n, "macro kd")
-        self.reference = reference or ConstantReference(np.zeros(n))
-        if self.reference.size != n:
-            raise InvalidParameter(
-                "macro reference", self.reference.size, f"needs {n} joint(s)"
-            )
+        super().__init__(model, kp, kd, reference)
 
     def compute_torque(
         self, t: float, q_macro: np.ndarray, v_macro: np.ndarray
@@ -117,6 +117,3 @@ class MacroPDGravityController:
             + self.kd * (v_r - v_macro)
             + self.model.gravity_unchecked(q_macro)
         )
-
-    def reset(self) -> None:
-        """No internal state."""

@@ -41,7 +41,6 @@ from ..sensors import (
     IdealSensor,
     JointEncoders,
     LowPassDifferentiator,
-    Measurement,
     SensorSuite,
 )
 from ..simulation import INTEGRATORS, SimulationLog, Simulator
@@ -330,18 +329,7 @@ def recorded_inputs(
         ranges,
         log.dt,
     )
-    rows = []
-    for k in range(log.steps):
-        meas = Measurement.from_arrays(
-            log.t[k],
-            log.q_meas[k],
-            log.v_meas[k],
-            log.x_meas[k],
-            log.xd_meas[k],
-            model.n_macro,
-        )
-        rows.append(inputs.raw(meas, log.x_ref[k]))
-    return np.array(rows)
+    return np.array([inputs.raw(meas, x_ref) for meas, x_ref in log.measurements()])
 
 
 def build_disturbance(scenario: Scenario, model: MacroMiniModel) -> Disturbance:

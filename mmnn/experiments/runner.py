@@ -20,7 +20,6 @@ from .._version import __version__
 from ..analysis import coupling_series, lyapunov_check
 from ..errors import MmnnError, SimulationDiverged
 from ..networks import AdaptiveDecoupler
-from ..sensors import Measurement
 from ..simulation import SimulationLog
 from .build import Experiment, build_experiment, build_model, with_decoupler
 from .config import json_safe, to_table
@@ -149,18 +148,8 @@ def recorded_activations(
     """The network's activations at every logged step, (steps, n_units)."""
     out = np.empty((log.steps, decoupler.network.n_units))
     decoupler.inputs.reset()
-    for k in range(log.steps):
-        meas = Measurement.from_arrays(
-            log.t[k],
-            log.q_meas[k],
-            log.v_meas[k],
-            log.x_meas[k],
-            log.xd_meas[k],
-            n_macro,
-        )
-        out[k] = decoupler.network.compute_activations(
-            decoupler.inputs(meas, log.x_ref[k])
-        )
+    for k, (meas, x_ref) in enumerate(log.measurements()):
+        out[k] = decoupler.network.compute_activations(decoupler.inputs(meas, x_ref))
     return out
 
 

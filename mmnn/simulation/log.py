@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import MmnnError
+from ..sensors import Measurement
 
 #: Per-step arrays: name -> (column count key, unit, meaning).
 COLUMNS: dict[str, tuple[str, str, str]] = {
@@ -93,6 +95,21 @@ class SimulationLog:
         t = self.t
         eps = 1e-9 * max(self.dt, 1.0)
         return (t >= start - eps) & (t < stop - eps)
+
+    def measurements(self) -> Iterator[tuple[Measurement, np.ndarray]]:
+        """Replay the logged readings: ``(measurement, x_ref)`` per step."""
+        for k in range(self.steps):
+            yield (
+                Measurement.from_arrays(
+                    float(self.t[k]),
+                    self.q_meas[k],
+                    self.v_meas[k],
+                    self.x_meas[k],
+                    self.xd_meas[k],
+                    self.n_macro,
+                ),
+                self.x_ref[k],
+            )
 
     def truncated(self, steps: int) -> SimulationLog:
         """A copy holding only the first ``steps`` rows."""
