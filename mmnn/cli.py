@@ -5,6 +5,8 @@ Sub-commands:
 - ``mmnn run SCENARIO --out DIR``: one scenario (and its no-decoupler twin);
 - ``mmnn paper --out DIR``: the paper's experiments A and B with every
   decoupler, the figures and the summary;
+- ``mmnn view RESULT_DIR --html FILE``: a run as a meshcat animation;
+- ``mmnn sweep-frequency SCENARIO --out DIR``: attenuation vs frequency;
 - ``mmnn scenarios``: the shipped scenarios.
 """
 
@@ -48,7 +50,7 @@ def _progress(args) -> _Progress | None:
 
 def cmd_run(args) -> int:
     """``mmnn run``: run one scenario, write metrics, time series and plots."""
-    from .experiments import load_scenario, run_scenario, with_decoupler
+    from .experiments import build_model, load_scenario, run_scenario, with_decoupler
     from .visualization import plot_run
 
     scenario = load_scenario(args.scenario)
@@ -66,8 +68,13 @@ def cmd_run(args) -> int:
     if changes:
         scenario = dataclasses.replace(scenario, **changes)
     out = Path(args.out)
+    model = build_model(scenario)
     result = run_scenario(
-        scenario, _progress(args), baseline=not args.no_baseline, out_dir=out
+        scenario,
+        _progress(args),
+        baseline=not args.no_baseline,
+        out_dir=out,
+        model=model,
     )
     baseline = result.baseline.log if result.baseline is not None else None
     plot_run(
@@ -101,6 +108,13 @@ def cmd_run(args) -> int:
             f"{check.inside_41}"
         )
     print(f"  {m['steps']} steps in {m['wall_time_s']:.2f} s; results in {out}/")
+    if args.html:
+        from .visualization.meshcat_recorder import record_html
+
+        recording = record_html(
+            model, result.log, args.html, baseline, fps=args.fps, magnify=args.magnify
+        )
+        print(f"  animation: {recording.describe()}")
     return 0
 
 
@@ -118,7 +132,60 @@ def cmd_paper(args) -> int:
     summary = paper_summary(results)
     print(paper_summary_markdown(summary))
     print(f"{len(figures)} figures in {out / 'figures'}/; summary in {out}/summary.md")
+    from .visualization.report import write_paper_report
+
+    report = write_paper_report(results, out, figures, summary)
+    if report.animation is not None:
+        print(f"animation: {report.animation.describe()}")
+    print(f"report: {report.index}")
     print(f"total {time.perf_counter() - start:.1f} s")
+    return 0
+
+
+def cmd_view(args) -> int:
+    """``mmnn view``: a run's results as a self-contained meshcat animation."""
+    from .visualization.meshcat_recorder import record_result_dir
+
+    recording = record_result_dir(
+        args.result_dir,
+        args.html,
+        twin=args.twin,
+        fps=args.fps,
+        magnify=args.magnify,
+        twin_layout=args.layout,
+    )
+    print(f"animation: {recording.describe()}")
+    return 0
+
+
+def cmd_sweep_frequency(args) -> int:
+    """``mmnn sweep-frequency``: attenuation of the sinusoid vs its frequency."""
+    from .experiments import load_scenario
+    from .experiments.frequency import frequency_sweep
+    from .visualization import plot_attenuation
+
+    def progress(done: int, total: int) -> None:
+        print(f"  {done}/{total} runs", file=sys.stderr)
+
+    scenario = load_scenario(args.scenario)
+    sweep = frequency_sweep(
+        scenario,
+        args.frequencies,
+        args.cases,
+        duration=args.duration,
+        workers=args.workers,
+        progress=None if args.no_progress else progress,
+    )
+    out = Path(args.out)
+    paths = sweep.write(out)
+    figure = plot_attenuation(
+        sweep.frequencies,
+        sweep.attenuation,
+        out / "attenuation.png",
+        f"{scenario.name}: disturbance rejection vs frequency",
+    )
+    print(sweep.table())
+    print(f"results in {paths['csv']}, {paths['json']}; plot {figure}")
     return 0
 
 
@@ -153,6 +220,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--no-baseline", action="store_true", help="skip the no-decoupler twin run"
     )
     run.add_argument("--no-progress", action="store_true", help="no progress lines")
+    _add_animation_options(run, required=False)
     run.set_defaults(func=cmd_run)
 
     paper = sub.add_parser("paper", help="reproduce the paper's experiments A and B")
@@ -165,9 +233,61 @@ def build_parser() -> argparse.ArgumentParser:
     paper.add_argument("--no-progress", action="store_true", help="no progress lines")
     paper.set_defaults(func=cmd_paper)
 
+    view = sub.add_parser("view", help="a run's results as a meshcat animation")
+    view.add_argument("result_dir", help="the --out directory of `mmnn run`")
+    view.add_argument(
+        "--twin", help="another run (directory or .npz) to show as the twin"
+    )
+    view.add_argument(
+        "--layout",
+        choices=("side", "ghost"),
+        default="side",
+        help="twin beside the run or over it (default: side)",
+    )
+    _add_animation_options(view, required=True)
+    view.set_defaults(func=cmd_view)
+
+    freq = sub.add_parser(
+        "sweep-frequency", help="attenuation of a sinusoidal disturbance vs frequency"
+    )
+    freq.add_argument("scenario", help="scenario with a sinusoidal disturbance")
+    freq.add_argument("--out", required=True, help="output directory")
+    freq.add_argument(
+        "--frequencies",
+        type=float,
+        nargs="+",
+        help="frequencies [Hz] (default: 12 log-spaced from 0.2 to 10)",
+    )
+    freq.add_argument(
+        "--cases",
+        nargs="+",
+        default=["none", "rbf", "oracle"],
+        help="decoupler types (default: none rbf oracle; none is always run)",
+    )
+    freq.add_argument("--duration", type=float, help="override the duration [s]")
+    freq.add_argument("--workers", type=int, help="processes (default: CPU count)")
+    freq.add_argument("--no-progress", action="store_true", help="no progress lines")
+    freq.set_defaults(func=cmd_sweep_frequency)
+
     scen = sub.add_parser("scenarios", help="list the shipped scenarios")
     scen.set_defaults(func=cmd_scenarios)
     return parser
+
+
+def _add_animation_options(parser: argparse.ArgumentParser, required: bool) -> None:
+    parser.add_argument(
+        "--html",
+        required=required,
+        help="write a self-contained meshcat animation to this .html file",
+    )
+    parser.add_argument(
+        "--fps", type=float, default=30.0, help="animation frame rate (default: 30)"
+    )
+    parser.add_argument(
+        "--magnify",
+        type=float,
+        help="error magnification k of the markers (default: automatic)",
+    )
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,0 +1,340 @@
+r"""Record a run as a meshcat animation in one self-contained HTML file.
+
+The file holds meshcat's viewer (its JavaScript is inlined by
+``Visualizer.static_html()``), the robot's shapes and meshes and the
+animation, so it plays offline in any browser, without a server.
+
+What is drawn:
+
+- the robot, in its URDF colours (meshes with their own materials);
+- its no-decoupler twin, when given: a red copy beside it (``"side"``) or
+  over it, semi-transparent (``"ghost"``);
+- the reference point (white sphere) and a trail of the end-point;
+- the *magnified error*: a marker at :math:`x_r + k\,(x - x_r)`, i.e. the
+  end-point as it would be if its error were ``k`` times larger, with its own
+  trail and a ring of radius :math:`k\,r` around the reference for scale. A
+  1 mm error is invisible at arm scale; the marker makes it visible, and ``k``
+  is written in the page's legend and title.
+
+Frames are sub-sampled to ``fps``. The page understands ``?t=SECONDS``
+(pause and seek) and ``?hide=main/robot,twin/robot`` (hide scene paths)
+and exposes ``window.mmnn`` (``seek(t)``, ``play()``, ``pause()``,
+``setVisible(path, visible)``, ``ready``) for scripted screenshots.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InvalidParameter, MmnnError
+from ..model.geometry import VisualGeometry
+from ..simulation import SimulationLog
+from .meshcat_page import RecordingError, finish_html, legend_html
+from .meshcat_scene import CAMERA_FOV, RunFrames, build_scene, nice_floor, plan_layout
+from .meshcat_server import MeshcatServer
+
+TWIN_LAYOUTS = ("side", "ghost")
+
+__all__ = [
+    "TWIN_LAYOUTS",
+    "Recording",
+    "RecordingError",
+    "nice_floor",
+    "record_html",
+    "record_result_dir",
+    "recording_html",
+    "sample_frames",
+]
+
+
+@dataclass(frozen=True)
+class Recording:
+    """What :func:`record_html` wrote.
+
+    Attributes:
+        path: the HTML file.
+        size_bytes: its size [B].
+        frames: number of animation frames.
+        fps: frame rate [1/s].
+        duration: animated time [s].
+        magnify: the error magnification k [1].
+        ring_error: error that the scale ring's radius stands for [m].
+        twin: True when a twin run is shown.
+    """
+
+    path: Path
+    size_bytes: int
+    frames: int
+    fps: float
+    duration: float
+    magnify: float
+    ring_error: float
+    twin: bool
+
+    @property
+    def size_mb(self) -> float:
+        """File size [MB] (10^6 bytes)."""
+        return self.size_bytes / 1e6
+
+    def describe(self) -> str:
+        """One line for the command line."""
+        return (
+            f"{self.path} ({self.size_mb:.2f} MB, {self.frames} frames at "
+            f"{self.fps:g} fps, error markers x{self.magnify:g})"
+        )
+
+
+def sample_frames(t: np.ndarray, fps: float) -> np.ndarray:
+    """Row indices of a log closest to the frame times ``k / fps``.
+
+    Args:
+        t: the log's times, increasing, (steps,) [s].
+        fps: frame rate [1/s]; at most one frame per row.
+
+    Returns:
+        Increasing unique indices, the first being 0, (frames,).
+
+    Raises:
+        InvalidParameter: ``fps`` is not positive.
+    """
+    t = np.asarray(t, dtype=float)
+    if not (np.isfinite(fps) and fps > 0):
+        raise InvalidParameter("fps", fps, "must be a positive frame rate [1/s]")
+    if t.size == 0:
+        return np.zeros(0, dtype=int)
+    span = float(t[-1] - t[0])
+    wanted = t[0] + np.arange(math.floor(span * fps + 1e-9) + 1) / fps
+    index = np.clip(np.searchsorted(t, wanted), 0, t.size - 1)
+    before = np.clip(index - 1, 0, t.size - 1)
+    closer = np.abs(t[before] - wanted) <= np.abs(t[index] - wanted)
+    return np.unique(np.where(closer, before, index))
+
+
+def _resample(model, geometry, log, index, label) -> RunFrames:
+    q = log.q[index]
+    m = log.x.shape[1]
+    end_point = np.array([model.frame_placement(qk, model.end_effector)[1] for qk in q])
+    reference = end_point.copy()
+    reference[:, :m] = log.x_ref[index]
+    error = np.zeros_like(end_point)
+    error[:, :m] = log.x[index] - log.x_ref[index]
+    return RunFrames(label, geometry.transforms_along(q), end_point, reference, error)
+
+
+def record_html(
+    model,
+    log: SimulationLog,
+    path: str | Path,
+    twin: SimulationLog | None = None,
+    *,
+    fps: float = 30.0,
+    magnify: float | None = None,
+    trail: float | None = 2.0,
+    twin_layout: str = "side",
+    title: str | None = None,
+) -> Recording:
+    """Write ``log`` (and its twin) as a self-contained meshcat HTML page.
+
+    Args:
+        model: the :class:`~mmnn.model.MacroMiniModel` the log was run on.
+        log: the run to show.
+        path: output ``.html`` file.
+        twin: the same scenario without decoupler (or any run on the same
+            arm and time grid), shown in red beside or over ``log``.
+        fps: animation frame rate [1/s]; the log is sub-sampled to it.
+        magnify: error magnification k [1]; by default the largest
+            1-2-5 number that keeps the largest magnified error within 15 %
+            of the scene's size.
+        trail: trail length [s]; None keeps the whole path, 0 draws none.
+        twin_layout: ``"side"`` (twin shifted along +y) or ``"ghost"``
+            (twin over the run, semi-transparent).
+        title: page title; by default the scenario and cases.
+
+    Returns:
+        The :class:`Recording` (path, size, frames, k).
+
+    Raises:
+        InvalidParameter: a bad option, or a twin on another arm or grid.
+        ModelLoadError: the arm's visuals cannot be read.
+        MeshcatServerError: meshcat's server failed.
+        RecordingError: meshcat's HTML was not in the expected form.
+    """
+    page, info = recording_html(
+        model,
+        log,
+        twin,
+        fps=fps,
+        magnify=magnify,
+        trail=trail,
+        twin_layout=twin_layout,
+        title=title,
+    )
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(page, encoding="utf-8")
+    return Recording(path=path, size_bytes=path.stat().st_size, **info)
+
+
+def record_result_dir(
+    result_dir: str | Path,
+    path: str | Path,
+    twin: str | Path | None = None,
+    **options,
+) -> Recording:
+    """Record the run an ``mmnn run --out DIR`` wrote.
+
+    Reads ``DIR/timeseries.npz`` (or ``timeseries_partial.npz`` of a run that
+    diverged), the twin from ``DIR/baseline_timeseries.npz`` when present,
+    and rebuilds the arm from the settings in ``DIR/metrics.json`` (or, when
+    that is missing, from the shipped scenario the log names).
+
+    Args:
+        result_dir: the run's output directory.
+        path: output ``.html`` file.
+        twin: another run to show as the twin: a directory holding
+            ``timeseries.npz`` or an ``.npz`` file (e.g. the ``none`` case
+            of ``mmnn paper``); overrides the baseline.
+        **options: keyword options of :func:`record_html`.
+
+    Raises:
+        MmnnError: no time series in the directory, or no way to know the arm.
+    """
+    from ..experiments import build_model, load_scenario
+    from ..experiments.scenario import scenario_from_table
+
+    folder = Path(result_dir)
+    candidates = [folder / "timeseries.npz", folder / "timeseries_partial.npz"]
+    found = next((c for c in candidates if c.is_file()), None)
+    if found is None:
+        raise MmnnError(
+            f"{folder} holds no timeseries.npz (is it the --out directory of "
+            "`mmnn run`?)"
+        )
+    log = SimulationLog.load(found)
+    if twin is not None:
+        twin_path = Path(twin)
+        if twin_path.is_dir():
+            twin_path = twin_path / "timeseries.npz"
+        twin_log = SimulationLog.load(twin_path)
+    elif (folder / "baseline_timeseries.npz").is_file():
+        twin_log = SimulationLog.load(folder / "baseline_timeseries.npz")
+    else:
+        twin_log = None
+    metrics = folder / "metrics.json"
+    if metrics.is_file():
+        settings = json.loads(metrics.read_text()).get("settings")
+        if settings is None:
+            raise MmnnError(f"{metrics} has no 'settings' to rebuild the arm from")
+        scenario = scenario_from_table(settings, str(metrics))
+    elif "scenario" in log.meta:
+        scenario = load_scenario(log.meta["scenario"])
+    else:
+        raise MmnnError(f"{folder}: no metrics.json and the log names no scenario")
+    return record_html(build_model(scenario), log, path, twin_log, **options)
+
+
+def recording_html(
+    model,
+    log: SimulationLog,
+    twin: SimulationLog | None = None,
+    *,
+    fps: float = 30.0,
+    magnify: float | None = None,
+    trail: float | None = 2.0,
+    twin_layout: str = "side",
+    title: str | None = None,
+) -> tuple[str, dict]:
+    """The page of :func:`record_html` as a string, and its facts.
+
+    Returns:
+        The HTML text and a dict with ``frames``, ``fps``, ``duration``,
+        ``magnify``, ``ring_error`` and ``twin``.
+    """
+    steps = _check(model, log, twin, fps, magnify, trail, twin_layout)
+    index = sample_frames(log.t[:steps], fps)
+    if index.size < 2:
+        raise InvalidParameter(
+            "fps", fps, f"gives {index.size} frame(s) for a {log.duration:g} s run"
+        )
+    geometry = VisualGeometry(model)
+    label = str(log.meta.get("decoupler", "run"))
+    runs = [_resample(model, geometry, log, index, label)]
+    if twin is not None:
+        runs.append(
+            _resample(
+                model, geometry, twin, index, str(twin.meta.get("decoupler", "twin"))
+            )
+        )
+    scene = plan_layout(runs, magnify, twin_layout)
+    scenario = str(log.meta.get("scenario", "mmnn run"))
+    if title is None:
+        cases = " vs ".join(run.label for run in runs)
+        title = f"{scenario} [{cases}], error markers x{scene['magnify']:g}"
+    trail_frames = None if trail is None else round(trail * fps)
+    with MeshcatServer() as server:
+        vis = server.visualizer()
+        clones = build_scene(vis, geometry.shapes, runs, scene, fps, trail_frames)
+        raw = vis.static_html()
+    frames = int(index.size)
+    info = {
+        "frames": frames,
+        "fps": float(fps),
+        "duration": (frames - 1) / fps,
+        "magnify": scene["magnify"],
+        "ring_error": scene["ring_error"],
+        "twin": twin is not None,
+    }
+    legend = legend_html(scenario, runs, scene, trail, twin_layout)
+    page_config = {
+        **info,
+        "title": title,
+        "clones": clones,
+        # camera position relative to the scene's centre, and the twin offset,
+        # world frame [m]: lets a test predict how large the robot appears
+        "camera_m": [float(c) for c in scene["camera"]],
+        "twin_offset_m": [float(c) for c in scene["offset"]],
+        "fov_deg": CAMERA_FOV,
+    }
+    return finish_html(raw, title, legend, page_config), info
+
+
+def _check(model, log, twin, fps, magnify, trail, twin_layout) -> int:
+    if not (np.isfinite(fps) and fps > 0):
+        raise InvalidParameter("fps", fps, "must be a positive frame rate [1/s]")
+    if fps > 1.0 / log.dt + 1e-9:
+        raise InvalidParameter(
+            "fps", fps, f"exceeds the log's rate of {1.0 / log.dt:g} rows per second"
+        )
+    if magnify is not None and not (np.isfinite(magnify) and magnify > 0):
+        raise InvalidParameter("magnify", magnify, "must be a positive factor")
+    if trail is not None and not (np.isfinite(trail) and trail >= 0):
+        raise InvalidParameter("trail", trail, "must be >= 0 [s] or None")
+    if twin_layout not in TWIN_LAYOUTS:
+        raise InvalidParameter(
+            "twin_layout", twin_layout, f"must be one of {', '.join(TWIN_LAYOUTS)}"
+        )
+    if tuple(log.joint_names) != tuple(model.joint_names):
+        raise InvalidParameter(
+            "log",
+            list(log.joint_names),
+            f"joints differ from the model's {list(model.joint_names)}",
+        )
+    if log.steps < 2:
+        raise InvalidParameter("log", log.steps, "needs at least two steps")
+    steps = log.steps
+    if twin is not None:
+        if tuple(twin.joint_names) != tuple(log.joint_names):
+            raise InvalidParameter(
+                "twin", list(twin.joint_names), "is not a run of the same arm"
+            )
+        if not math.isclose(twin.dt, log.dt, rel_tol=1e-9):
+            raise InvalidParameter(
+                "twin", twin.dt, f"has another step than the run's {log.dt:g} s"
+            )
+        steps = min(steps, twin.steps)
+    return steps
