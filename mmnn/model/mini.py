@@ -68,7 +68,11 @@ class MiniModel:
         self.joint_names = tuple(mounted.names[1 + self.n_macro :])
         self._q = np.zeros(mounted.nq)
         self._v = np.zeros(mounted.nv)  # macro part stays zero: macro held still
-        self._a = np.zeros(mounted.nv)
+        # Pinocchio versions differ in whether computeAllTerms fills the lower
+        # triangle of M; find out once
+        probe = mounted.createData()
+        pin.computeAllTerms(mounted, probe, pin.neutral(mounted) + 0.1, self._v)
+        self._full_mass = bool(np.allclose(probe.M, probe.M.T, rtol=0, atol=1e-14))
 
     # -- fast path -----------------------------------------------------------
 
@@ -96,13 +100,17 @@ class MiniModel:
         q[:nm] = q_macro
         q[nm:] = q_mini
         v[nm:] = v_mini
-        mass = pin.crba(model, data, q)[nm:, nm:]
-        nle = pin.nonLinearEffects(model, data, q, v)[nm:]
-        pin.forwardKinematics(model, data, q, v, self._a)
+        # one pass: M (CRBA), nle (RNEA with zero acceleration, which leaves the
+        # bias accelerations in data.a), joint Jacobians and placements
+        pin.computeAllTerms(model, data, q, v)
+        mass = data.M[nm:, nm:]
+        if not self._full_mass:
+            mass = np.triu(mass) + np.triu(mass, 1).T
+        nle = data.nle[nm:]
         acc = pin.getFrameClassicalAcceleration(
             model, data, ee, pin.LOCAL_WORLD_ALIGNED
         ).linear[:m]
-        jac = pin.computeFrameJacobian(model, data, q, ee, pin.LOCAL_WORLD_ALIGNED)
+        jac = pin.getFrameJacobian(model, data, ee, pin.LOCAL_WORLD_ALIGNED)
         return MiniTerms(mass, nle, jac[:m, nm:], acc)
 
     # -- checked, one quantity each ----------------------------------------
