@@ -33,7 +33,7 @@ What this decoupler does instead, with only what the mini may know:
    .. math:: \varepsilon = F\,\frac{s^2 + K_d s + K_p}{s+\lambda}\, e_v
              \approx F[r - NN](t - L),
 
-   delayed by the sensor latency L. So :math:`y = \varepsilon + F[NN](t-L)
+   delayed by the sensor latency L (F's cut-off is 1 Hz by default). So :math:`y = \varepsilon + F[NN](t-L)
    \approx W^{*T} F[\psi](t - L)` is a plain linear regression.
 
 3. **Learning.** Recursive least squares on that regression (lag-aware: the
@@ -120,8 +120,8 @@ class PredictionErrorDecoupler:
         lam,
         dt: float,
         latency: int = 0,
-        filter_cutoff: float = 2.0,
-        memory: float = 5.0,
+        filter_cutoff: float = 1.0,
+        memory: float = 10.0,
         initial_covariance: float = 10.0,
     ):
         m = regressor.network.n_outputs

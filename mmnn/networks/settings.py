@@ -270,11 +270,15 @@ class PredictionErrorSettings(RBFSettings):
         filter_cutoff: cut-off of the prediction-error filter F [Hz].
         memory: forgetting time of the least squares [s].
         initial_covariance: initial covariance p0 of the least squares.
+
+    The defaults were selected on the realistic scenarios with noise seed 1
+    (``examples/select_default_decoupler.py``); results are reported on
+    seed 2.
     """
 
     modulators: tuple[str, ...] = ("a[macro]",)
-    filter_cutoff: float = 2.0
-    memory: float = 5.0
+    filter_cutoff: float = 1.0
+    memory: float = 10.0
     initial_covariance: float = 10.0
 
 
