@@ -20,6 +20,8 @@ from pathlib import Path
 
 from ._version import __version__
 from .errors import MmnnError
+from .experiments.frequency import DEFAULT_CASES
+from .experiments.scenario import DECOUPLERS
 
 
 class _Progress:
@@ -213,7 +215,7 @@ def build_parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="run one scenario")
     run.add_argument("scenario", help="scenario file, or the name of a shipped one")
     run.add_argument("--out", required=True, help="output directory")
-    run.add_argument("--decoupler", choices=("none", "rbf", "oracle"))
+    run.add_argument("--decoupler", choices=DECOUPLERS)
     run.add_argument("--seed", type=int, help="override the scenario's seed")
     run.add_argument("--duration", type=float, help="override the duration [s]")
     run.add_argument(
@@ -261,8 +263,8 @@ def build_parser() -> argparse.ArgumentParser:
     freq.add_argument(
         "--cases",
         nargs="+",
-        default=["none", "rbf", "oracle"],
-        help="decoupler types (default: none rbf oracle; none is always run)",
+        default=list(DEFAULT_CASES),
+        help="decoupler types (default: %(default)s; none is always run)",
     )
     freq.add_argument("--duration", type=float, help="override the duration [s]")
     freq.add_argument("--workers", type=int, help="processes (default: CPU count)")

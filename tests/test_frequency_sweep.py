@@ -44,13 +44,13 @@ def test_default_frequencies_span_0p2_to_10_hz_log_spaced():
 
 
 def test_decouplers_attenuate_the_low_frequency_disturbance(sweep):
-    """RMS(none)/RMS(case) > 20 at 0.5 Hz for the network and the oracle."""
+    """RMS(none)/RMS(case) > 20 at 0.5 Hz for the networks and the oracle."""
     assert sweep.frequencies == (LOW, HIGH)
     assert sweep.window == pytest.approx((1.0, 2.0))
-    assert set(sweep.rms) == {"none", "rbf", "oracle"}
+    assert set(sweep.rms) == {"none", "rbf", "prediction_error", "oracle"}
     attenuation = sweep.attenuation
-    assert set(attenuation) == {"rbf", "oracle"}
-    for case in ("rbf", "oracle"):
+    assert set(attenuation) == {"rbf", "prediction_error", "oracle"}
+    for case in ("rbf", "prediction_error", "oracle"):
         assert attenuation[case][0] > 20.0, attenuation
         assert attenuation[case][1] > 1.0, attenuation  # still helps at 5 Hz
         assert attenuation[case][0] == pytest.approx(

@@ -29,7 +29,7 @@ from .sweep import run_sweep
 DEFAULT_FREQUENCIES: tuple[float, ...] = tuple(
     float(f) for f in np.round(np.geomspace(0.2, 10.0, 12), 4)
 )
-DEFAULT_CASES = ("none", "rbf", "oracle")
+DEFAULT_CASES = ("none", "rbf", "prediction_error", "oracle")
 
 
 @dataclass(frozen=True)

@@ -19,7 +19,7 @@ COLORS = {
     "none": "#d62728",
     "rbf": "#1f77b4",
     "oracle": "#2ca02c",
-    "default": "#9467bd",
+    "prediction_error": "#9467bd",
     "floor": "#7f7f7f",
 }
 _MM = 1e3  # [m] -> [mm]
@@ -62,7 +62,14 @@ def plot_error_norm(
     ax = fig.add_subplot()
     for case, log in logs.items():
         err = np.maximum(log.error_norm, 1e-12)
-        ax.semilogy(log.t, err * _MM, color=_color(case), lw=0.8, label=case)
+        ax.semilogy(
+            log.t,
+            err * _MM,
+            color=_color(case),
+            lw=0.8,
+            label=case,
+            zorder=1 if case == "floor" else 2,  # the floor is the backdrop
+        )
     if window is not None:
         ax.axvspan(*window, color="0.9", zorder=0, label="metrics window")
     ax.set_xlabel("time [s]")
