@@ -407,3 +407,20 @@ def test_widths_of_the_wrong_length_raise_an_mmnn_error():
     """Three widths for two centres is a shape error reported by mmnn."""
     with pytest.raises(MmnnError, match="widths"):
         RBFNetwork(np.zeros((2, 2)), [1.0, 2.0, 3.0], n_outputs=2)
+
+
+def test_raw_activations_equal_normalised_ones():
+    """Folding the normalisation into the layer changes nothing (1e-14)."""
+    centers = grid_centers((3, 3))
+    net = RBFNetwork(centers, 0.8, 2, bias=True)
+    mid, inv_half = np.array([0.1, -0.2]), np.array([20.0, 3.0])
+    net.bind_inputs(mid, inv_half)
+    rng = np.random.default_rng(11)
+    for _ in range(20):
+        raw = mid + rng.uniform(-1.5, 1.5, 2) / inv_half
+        np.testing.assert_allclose(
+            net.compute_activations_raw(raw),
+            net.compute_activations((raw - mid) * inv_half),
+            rtol=1e-13,
+            atol=1e-15,
+        )

@@ -71,11 +71,24 @@ class MacroComputedTorqueController(_MacroJointController):
             self.inertia = model.mass_matrix(np.zeros(n))
         else:
             self.inertia = None  # evaluated at every reading
+        # Holding a set-point with a fixed inertia, eq. (6) is affine in the
+        # readings: tau = M kp (q_r - q) - M kd v. Precomputed, it costs two
+        # matrix-vector products per step.
+        self._hold = None
+        if self.inertia is not None and isinstance(self.reference, ConstantReference):
+            q_r = self.reference.evaluate(0.0)[0]
+            self._hold = (q_r.copy(), self.inertia * self.kp, self.inertia * self.kd)
 
     def compute_torque(
         self, t: float, q_macro: np.ndarray, v_macro: np.ndarray
     ) -> np.ndarray:
         """Macro joint torque (eq. 6) from the macro's readings [N m]."""
+        if self._hold is not None:
+            q_r, stiffness, damping = self._hold
+            tau = stiffness @ (q_r - q_macro) - damping @ v_macro
+            if self.model.gravity_free:
+                return tau
+            return tau + self.model.gravity_unchecked(q_macro)
         q_r, v_r, a_r = self.reference.evaluate(t)
         accel = a_r + self.kd * (v_r - v_macro) + self.kp * (q_r - q_macro)
         mass = (

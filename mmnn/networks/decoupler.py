@@ -61,6 +61,7 @@ class AdaptiveDecoupler:
         self._update_first = order == "update_then_use"
         self.task_dim = network.n_outputs
         self.activations = np.zeros(network.n_units)
+        network.bind_inputs(inputs.mid, inputs.inv_half)
 
     @property
     def weights(self) -> np.ndarray:
@@ -71,7 +72,7 @@ class AdaptiveDecoupler:
         self, measurement: Measurement, x_r: np.ndarray, filtered_error: np.ndarray
     ) -> np.ndarray:
         """NN of eq. (17) for this step, adapting the weights (eqs. 29-30)."""
-        phi = self.network.compute_activations(self.inputs(measurement, x_r))
+        phi = self.network.compute_activations_raw(self.inputs.raw(measurement, x_r))
         self.activations = phi
         if self._update_first:
             self.law.update(self.network.weights, phi, filtered_error)

@@ -88,6 +88,10 @@ class NetworkInputs:
         available: every name, in raw-vector order.
         ranges: declared range ``(low, high)`` per selected name.
         dt: control period [s]; needed for acceleration inputs ``a[...]``.
+
+    Attributes:
+        mid: middle of each declared range.
+        inv_half: inverse half-width of each range (normalisation scale).
     """
 
     def __init__(
@@ -141,8 +145,8 @@ class NetworkInputs:
             upper.append(high)
         self.lower = np.array(lower)
         self.upper = np.array(upper)
-        self._mid = 0.5 * (self.upper + self.lower)
-        self._inv_half = 2.0 / (self.upper - self.lower)
+        self.mid = 0.5 * (self.upper + self.lower)
+        self.inv_half = 2.0 / (self.upper - self.lower)
         self.reset()
 
     def reset(self) -> None:
@@ -168,7 +172,7 @@ class NetworkInputs:
 
     def normalize(self, raw: np.ndarray) -> np.ndarray:
         """Map raw values to the normalised box (declared range -> [-1, 1])."""
-        return (raw - self._mid) * self._inv_half
+        return (raw - self.mid) * self.inv_half
 
     def __call__(self, measurement: Measurement, x_r: np.ndarray) -> np.ndarray:
         """Normalised inputs for one step, (d,)."""

@@ -33,8 +33,9 @@ What this decoupler does instead, with only what the mini may know:
    .. math:: \varepsilon = F\,\frac{s^2 + K_d s + K_p}{s+\lambda}\, e_v
              \approx F[r - NN](t - L),
 
-   delayed by the sensor latency L (F's cut-off is 1 Hz by default). So :math:`y = \varepsilon + F[NN](t-L)
-   \approx W^{*T} F[\psi](t - L)` is a plain linear regression.
+   delayed by the sensor latency L (F's cut-off is 1 Hz by default). So
+   :math:`y = \varepsilon + F[NN](t-L) \approx W^{*T} F[\psi](t - L)` is a
+   plain linear regression.
 
 3. **Learning.** Recursive least squares on that regression (lag-aware: the
    regressor is filtered by the same F and delayed by the same L as the

@@ -71,6 +71,26 @@ class RBFNetwork:
             phi = np.append(phi, 1.0)
         return phi
 
+    def bind_inputs(self, mid: np.ndarray, inv_half: np.ndarray) -> None:
+        r"""Fold an input normalisation :math:`z = (u - mid)\,s` into the layer.
+
+        Afterwards :meth:`compute_activations_raw` takes the raw inputs u:
+        with centres mapped back to raw units, :math:`c^u = mid + c/s`, the
+        squared distance is :math:`\sum_i s_i^2 (c^u_{ji} - u_i)^2`, which
+        saves the normalisation's array operations in the control loop.
+        """
+        self._raw_centers = mid + self.centers / inv_half
+        self._raw_scale2 = inv_half * inv_half
+
+    def compute_activations_raw(self, u: np.ndarray) -> np.ndarray:
+        r"""Activations from raw inputs (see :meth:`bind_inputs`), (n_units,)."""
+        diff = self._raw_centers - u
+        diff *= diff
+        phi = np.exp((diff @ self._raw_scale2) * self._neg_inv_2s2)
+        if self.bias:
+            phi = np.append(phi, 1.0)
+        return phi
+
     def compute_output(self, activations: np.ndarray) -> np.ndarray:
         r"""Network output :math:`w^T\phi` (eqs. 18-19), (m,)."""
         return activations @ self.weights

@@ -185,11 +185,17 @@ def _blow_up(v: np.ndarray) -> str:
     return "state became non-finite"
 
 
-class _Recorder:
-    """Writes each step into preallocated arrays; builds the log at the end.
+#: Per-step columns written together, in this order, by one concatenation.
+_PACKED = ("q", "v", "a", "x", "xd", "x_ref", "tau", "correction", "filtered_error")
+_PACKED_MEAS = ("q_meas", "v_meas", "x_meas", "xd_meas")
 
-    Copying a row into a preallocated array is cheaper, in the loop, than
-    keeping every step's small arrays alive in lists (allocator churn).
+
+class _Recorder:
+    """Writes each step into preallocated tables; builds the log at the end.
+
+    The step's vectors are concatenated and written as one row: one numpy
+    call instead of one per column. (Copying into preallocated memory is also
+    cheaper, in the loop, than keeping every step's small arrays alive.)
     """
 
     def __init__(
@@ -206,48 +212,44 @@ class _Recorder:
         self.dt = dt
         self.weights = weights
         self.meta = dict(meta or {})
-        nv, m = model.nv, model.task_dim
-        cols = {"nv": nv, "m": m}
-        self.arrays = {
-            name: np.full((n_steps, cols[key]) if key else n_steps, np.nan)
-            for name, (key, _, _) in COLUMNS.items()
-        }
+        sizes = {"": 1, "nv": model.nv, "m": model.task_dim}
+        self._slices: dict[str, slice] = {}
+        self._tables: dict[str, np.ndarray] = {}
+        for group, names in (("state", _PACKED), ("meas", _PACKED_MEAS)):
+            start = 0
+            for name in names:
+                width = sizes[COLUMNS[name][0]]
+                self._slices[name] = slice(start, start + width)
+                start += width
+            self._tables[group] = np.full((n_steps, start), np.nan)
+        self._state = self._tables["state"]
+        self._meas = self._tables["meas"]
+        self._condition: list[float] = []
         # small networks: every step; large ones: every 10th step
         self.stride = 1 if weights is None or weights.size <= 256 else 10
         if weights is not None:
             n_samples = (n_steps + self.stride - 1) // self.stride
             self.weight_rows = np.full((n_samples, *weights.shape), np.nan)
-        a = self.arrays
-        self._state = (a["q"], a["v"], a["a"], a["x"], a["xd"], a["x_ref"], a["tau"])
-        self._mini = (a["correction"], a["filtered_error"], a["condition"])
-        self._meas = (a["q_meas"], a["v_meas"], a["x_meas"], a["xd_meas"])
 
     def record(self, k, q, v, a, x, xd, x_r, meas, tau, mini) -> None:
-        """Store step ``k``'s rows (an exact sensor's readings are not copied)."""
-        c_q, c_v, c_a, c_x, c_xd, c_xr, c_tau = self._state
-        c_q[k] = q
-        c_v[k] = v
-        c_a[k] = a
-        c_x[k] = x
-        c_xd[k] = xd
-        c_xr[k] = x_r
-        c_tau[k] = tau
-        c_nn, c_ev, c_cond = self._mini
-        c_nn[k] = mini.correction
-        c_ev[k] = mini.filtered_error
-        c_cond[k] = mini.condition_number
+        """Store step ``k`` (an exact sensor's readings are not copied)."""
+        self._state[k] = np.concatenate(
+            (q, v, a, x, xd, x_r, tau, mini.correction, mini.filtered_error)
+        )
+        self._condition.append(mini.condition_number)
         if not self.exact_sensor:
-            c_qm, c_vm, c_xm, c_xdm = self._meas
-            c_qm[k] = meas.q
-            c_vm[k] = meas.v
-            c_xm[k] = meas.x
-            c_xdm[k] = meas.xd
+            self._meas[k] = np.concatenate((meas.q, meas.v, meas.x, meas.xd))
         if self.weights is not None and k % self.stride == 0:
             self.weight_rows[k // self.stride] = self.weights
 
     def build(self, steps: int, tau_dist: np.ndarray) -> SimulationLog:
         model, m = self.model, self.model.task_dim
-        arrays = {name: col[:steps].copy() for name, col in self.arrays.items()}
+        arrays = {
+            name: self._state[:steps, self._slices[name]].copy() for name in _PACKED
+        }
+        for name in _PACKED_MEAS:
+            arrays[name] = self._meas[:steps, self._slices[name]].copy()
+        arrays["condition"] = np.array(self._condition[:steps], dtype=float)
         arrays["t"] = np.arange(steps) * self.dt
         arrays["tau_dist"] = tau_dist[:steps].copy()
         if self.exact_sensor:  # the readings are the true state
