@@ -14,7 +14,7 @@ import json
 import re
 
 from ..errors import MmnnError
-from .plots import COLORS
+from .plots import case_color
 
 
 class RecordingError(MmnnError):
@@ -105,7 +105,7 @@ def legend_html(scenario, runs, layout, trail, twin_layout) -> str:
     k, ring = layout["magnify"], layout["ring_error"]
 
     def dot(label):
-        color = COLORS.get(label, COLORS["default"])
+        color = case_color(label)
         return f'<span class="dot" style="background:{color}"></span>'
 
     lines = [

@@ -23,7 +23,7 @@ with warnings.catch_warnings():
     import meshcat.geometry as mg
 
 from ..model.geometry import VisualShape
-from .plots import COLORS
+from .plots import case_color
 
 CAMERA_FOV = 75.0  # [deg], meshcat's default camera
 
@@ -126,7 +126,7 @@ def _hex_string(color: str) -> int:
 
 
 def _case_color(label: str) -> int:
-    return _hex_string(COLORS.get(label, COLORS["default"]))
+    return _hex_string(case_color(label))
 
 
 class _MeshFileObject:

@@ -31,7 +31,8 @@ def _save(fig: Figure, path: Path) -> Path:
     return path
 
 
-def _color(case: str) -> str:
+def case_color(case: str) -> str:
+    """The colour of a case (decoupler) in every figure and animation."""
     return COLORS.get(case, "#8c564b")
 
 
@@ -43,7 +44,7 @@ def plot_axis_vs_time(
     ax = fig.add_subplot()
     name = "xyz"[axis]
     for case, log in logs.items():
-        ax.plot(log.t, log.x[:, axis], color=_color(case), lw=1.0, label=case)
+        ax.plot(log.t, log.x[:, axis], color=case_color(case), lw=1.0, label=case)
     first = next(iter(logs.values()))
     ax.plot(first.t, first.x_ref[:, axis], "k--", lw=0.8, label="reference")
     ax.set_xlabel("time [s]")
@@ -65,7 +66,7 @@ def plot_error_norm(
         ax.semilogy(
             log.t,
             err * _MM,
-            color=_color(case),
+            color=case_color(case),
             lw=0.8,
             label=case,
             zorder=1 if case == "floor" else 2,  # the floor is the backdrop
@@ -87,7 +88,7 @@ def plot_macro_angle(logs: Mapping[str, SimulationLog], path: Path, title: str) 
     for case, log in logs.items():
         for j in range(log.n_macro):
             label = case if log.n_macro == 1 else f"{case}: {log.joint_names[j]}"
-            ax.plot(log.t, log.q[:, j], color=_color(case), lw=0.8, label=label)
+            ax.plot(log.t, log.q[:, j], color=case_color(case), lw=0.8, label=label)
     ax.set_xlabel("time [s]")
     ax.set_ylabel("macro angle [rad]")
     ax.set_title(title)
@@ -181,7 +182,7 @@ def plot_attenuation(
     fig = Figure(figsize=(7.0, 4.0), layout="constrained")
     ax = fig.add_subplot()
     for case, values in attenuation.items():
-        ax.loglog(frequencies, values, "o-", color=_color(case), ms=3, label=case)
+        ax.loglog(frequencies, values, "o-", color=case_color(case), ms=3, label=case)
     ax.axhline(1.0, color="k", lw=0.6)
     ax.set_xlabel("disturbance frequency [Hz]")
     ax.set_ylabel("RMS(none) / RMS(case)")
