@@ -29,7 +29,10 @@ bound on the weights, only on :math:`e_v` given the residual.
 
 The ideal weights :math:`w^*` needed for :math:`\bar w = w^* - w` are
 estimated by least squares of the true coupling on the recorded activations
-over the window.
+over the window, taking the smallest-norm solution (truncated SVD, relative
+cut-off 1e-6): the activations along one orbit are nearly collinear, and the
+unregularised fit is dominated by huge cancelling weights no network would
+approach.
 """
 
 from __future__ import annotations
@@ -42,6 +45,9 @@ import numpy as np
 from ..controllers.mini import assumption3_rate
 from ..errors import InvalidParameter
 from ..simulation import SimulationLog
+
+#: Relative singular-value cut-off of the ideal-weight fit.
+IDEAL_WEIGHTS_RCOND = 1e-6
 
 
 @dataclass(frozen=True)
@@ -138,7 +144,12 @@ def lyapunov_check(
     w_star = None
     if activations is not None:
         phi = activations[mask]
-        w_star, *_ = np.linalg.lstsq(phi, coupling[mask], rcond=None)  # (n_units, m)
+        # Along one orbit the activations are nearly collinear, so plain least
+        # squares returns huge cancelling weights; the ideal weights of
+        # Assumption 4 are any that approximate the coupling, and the smallest
+        # such (singular values below 1e-6 of the largest dropped) are the
+        # honest choice for a bound on their norm.
+        w_star, *_ = np.linalg.lstsq(phi, coupling[mask], rcond=IDEAL_WEIGHTS_RCOND)
     checks = []
     for k, axis in enumerate(log.task_axes):
         q_rate = assumption3_rate(float(kp[k]), float(kd[k]), float(lam[k]))
