@@ -338,3 +338,23 @@ def test_diverging_scenario_writes_the_partial_time_series(tmp_path, model):
     np.testing.assert_array_equal(back.q, info.value.log.q)
     assert np.all(np.isfinite(back.q))
     assert back.meta["diverged"]["t"] == pytest.approx(info.value.t)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("name", "duration", "window", "target"),
+    [("paper_a", 6.0, (3.0, 6.0), 100.0), ("paper_b", 8.0, (4.0, 8.0), 15.0)],
+)
+def test_default_network_meets_the_reproduction_targets(name, duration, window, target):
+    """Default network settings: RMS(none)/RMS(rbf) >= 100 on A and >= 15 on B.
+
+    Shortened seeded runs: A is periodic after its 1 s transient, so a 3-6 s
+    window measures what the 10-20 s one does (`mmnn paper` reports 376x);
+    B's noise is seeded, and its 4-8 s window has the same statistics as the
+    full run's (37x). The targets are the issue's, with no margin taken off.
+    """
+    scenario = dataclasses.replace(
+        load_scenario(name), duration=duration, metrics_window=window
+    )
+    assert scenario.decoupler.type == "rbf"
+    assert run_scenario(scenario).reduction >= target
