@@ -64,9 +64,12 @@ class RBFNetwork:
 
     def compute_activations(self, z: np.ndarray) -> np.ndarray:
         r"""Activations :math:`\phi(z)`, (n_units,), each in (0, 1]."""
-        diff = self.centers - z
+        return self._gaussians(self.centers, self._ones, z)
+
+    def _gaussians(self, centers: np.ndarray, scale2: np.ndarray, x: np.ndarray):
+        diff = centers - x
         diff *= diff
-        phi = np.exp((diff @ self._ones) * self._neg_inv_2s2)
+        phi = np.exp((diff @ scale2) * self._neg_inv_2s2)
         if self.bias:
             phi = np.append(phi, 1.0)
         return phi
@@ -84,12 +87,7 @@ class RBFNetwork:
 
     def compute_activations_raw(self, u: np.ndarray) -> np.ndarray:
         r"""Activations from raw inputs (see :meth:`bind_inputs`), (n_units,)."""
-        diff = self._raw_centers - u
-        diff *= diff
-        phi = np.exp((diff @ self._raw_scale2) * self._neg_inv_2s2)
-        if self.bias:
-            phi = np.append(phi, 1.0)
-        return phi
+        return self._gaussians(self._raw_centers, self._raw_scale2, u)
 
     def compute_output(self, activations: np.ndarray) -> np.ndarray:
         r"""Network output :math:`w^T\phi` (eqs. 18-19), (m,)."""
