@@ -19,7 +19,7 @@ from mmnn.controllers import (
     MiniTaskSpaceController,
 )
 from mmnn.disturbances import SinusoidalDisturbance, StepDisturbance
-from mmnn.errors import SimulationDiverged, SingularJacobian
+from mmnn.errors import InvalidParameter, SimulationDiverged, SingularJacobian
 from mmnn.simulation import (
     RK4Integrator,
     SemiImplicitEulerIntegrator,
@@ -370,8 +370,16 @@ def test_controller_failure_becomes_divergence_with_its_cause(model):
 
 def test_duration_shorter_than_a_step_is_rejected(model, q0):
     """A run must hold at least one step."""
-    with pytest.raises(SimulationDiverged, match="shorter than one step"):
+    with pytest.raises(InvalidParameter, match="shorter than one step"):
         build_simulator(model, q0).run(q0, np.zeros(3), 0.4 * DT)
+
+
+@pytest.mark.parametrize("dt", [0.0, -1e-3, float("nan")])
+def test_non_positive_step_is_rejected(model, q0, dt):
+    """The control and integration step must be a positive number of seconds."""
+    simulator = build_simulator(model, q0)
+    with pytest.raises(InvalidParameter, match="dt"):
+        Simulator(model, simulator.macro_controller, simulator.mini_controller, dt)
 
 
 def test_log_window_selects_half_open_intervals(model, q0):

@@ -27,7 +27,7 @@ import numpy as np
 from .._validation import as_vector, positive
 from ..controllers.mini import MiniTaskSpaceController
 from ..disturbances import Disturbance, NoDisturbance
-from ..errors import MmnnError, SimulationDiverged
+from ..errors import InvalidParameter, MmnnError, SimulationDiverged
 from ..model import MacroMiniModel
 from ..sensors import IdealSensor
 from .integrators import RK4Integrator
@@ -105,7 +105,9 @@ class Simulator:
         v = as_vector(v0, model.nv, "v0").copy()
         n_steps = round(positive(duration, "duration") / self.dt)
         if n_steps < 1:
-            raise SimulationDiverged(0.0, q, v, "duration shorter than one step")
+            raise InvalidParameter(
+                "duration", duration, f"shorter than one step ({self.dt} s)"
+            )
         for part in (self.sensor, self.macro_controller, self.mini_controller):
             part.reset()
         self.disturbance.reset()
