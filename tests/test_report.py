@@ -74,7 +74,7 @@ def test_paper_writes_a_page_with_table_figures_and_animation(paper_dir):
     for name, block in summary["scenarios"].items():
         assert f"<h3>{name}</h3>" in page
         for row in block["cases"].values():
-            assert f"{row['rms_error_m'] * 1e3:.4f}" in page
+            assert f"{row['rms_error_m'] * 1e6:.3g}" in page  # [um]
 
 
 def test_index_shows_the_frequency_sweep_when_present(tmp_path):

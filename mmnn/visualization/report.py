@@ -159,8 +159,8 @@ def _summary_html(summary: dict) -> str:
             "</span></p>"
         )
         out.append(
-            "<table><tr><th>decoupler</th><th>RMS error [mm]</th>"
-            "<th>max error [mm]</th><th>RMS(none)/RMS</th>"
+            "<table><tr><th>decoupler</th><th>RMS error [µm]</th>"
+            "<th>max error [µm]</th><th>RMS(none)/RMS</th>"
             "<th>macro amplitude [rad]</th><th>Lyapunov bounds (38, 40, 41)</th></tr>"
         )
         for case, row in block.get("cases", {}).items():
@@ -172,8 +172,8 @@ def _summary_html(summary: dict) -> str:
             )
             out.append(
                 f"<tr><td>{html.escape(label)}</td>"
-                f"<td class='num'>{_number(row['rms_error_m'], 1e3, '.4f')}</td>"
-                f"<td class='num'>{_number(row['max_error_m'], 1e3, '.4f')}</td>"
+                f"<td class='num'>{_number(row['rms_error_m'], 1e6, '.3g')}</td>"
+                f"<td class='num'>{_number(row['max_error_m'], 1e6, '.3g')}</td>"
                 f"<td class='num'>{_number(row['reduction_factor'], 1.0, '.1f')}</td>"
                 f"<td class='num'>{_number(row['macro_amplitude_rad'], 1, '.4g')}</td>"
                 f"<td>{html.escape(lyapunov) or '&ndash;'}</td></tr>"
