@@ -48,9 +48,6 @@ def mini_on_massless_mount(
     return mounted
 
 
-def joint_ids(model: pin.Model, names: Sequence[str]) -> list[int]:
-    """Pinocchio joint indices of ``names`` (all assumed to exist)."""
-    return [model.getJointId(name) for name in names]
 
 
 def ancestors(model: pin.Model, jid: int) -> list[int]:

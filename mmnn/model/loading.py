@@ -36,21 +36,3 @@ def load_urdf_model(urdf: str | Path) -> tuple[pin.Model, Path]:
     except (RuntimeError, ValueError) as err:
         raise ModelLoadError(path, f"Pinocchio could not parse it ({err})") from err
     return model, path
-
-
-def load_urdf_string(xml: str, name: str = "<string>") -> pin.Model:
-    """Parse URDF text into a fixed-base Pinocchio model.
-
-    Raises:
-        ModelLoadError: the text is not a URDF Pinocchio can read.
-    """
-    try:
-        root = ET.fromstring(xml)
-    except ET.ParseError as err:
-        raise ModelLoadError(name, f"malformed XML ({err})") from err
-    if root.tag != "robot":
-        raise ModelLoadError(name, f"root element is <{root.tag}>, expected <robot>")
-    try:
-        return pin.buildModelFromXML(xml)
-    except (RuntimeError, ValueError) as err:
-        raise ModelLoadError(name, f"Pinocchio could not parse it ({err})") from err

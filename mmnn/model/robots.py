@@ -30,13 +30,6 @@ class RobotDescription:
     q_reference: tuple[float, ...] | None = None
 
 
-def example_robot_names() -> list[str]:
-    """Names ``example-robot-data`` knows."""
-    import example_robot_data
-
-    return sorted(example_robot_data.ROBOTS)
-
-
 def resolve_robot(name_or_path: str | Path) -> RobotDescription:
     """Locate a robot by URDF path, shipped URDF name, or library name.
 

@@ -111,20 +111,6 @@ class SimulationLog:
                 self.x_ref[k],
             )
 
-    def truncated(self, steps: int) -> SimulationLog:
-        """A copy holding only the first ``steps`` rows."""
-        steps = min(int(steps), self.steps)
-        arrays = {k: a[:steps].copy() for k, a in self.arrays.items()}
-        log = SimulationLog(
-            self.dt, self.joint_names, self.n_macro, self.task_axes, arrays, steps
-        )
-        log.meta = dict(self.meta)
-        if self.weights is not None and self.weights_t is not None:
-            keep = self.weights_t < steps * self.dt - 1e-12  # NaN rows drop out
-            log.weights = self.weights[keep].copy()
-            log.weights_t = self.weights_t[keep].copy()
-        return log
-
     # -- persistence -----------------------------------------------------------
 
     def save(
