@@ -18,7 +18,8 @@ def condition_number(jac: np.ndarray) -> float:
     Returns ``inf`` for a rank-deficient matrix.
     """
     if jac.shape == (2, 2):
-        return _condition_2x2(*jac.ravel().tolist())
+        (a, b), (c, d) = jac.tolist()
+        return _condition_2x2(a, b, c, d)
     sigma = np.linalg.svd(jac, compute_uv=False)
     return math.inf if sigma[-1] == 0.0 else float(sigma[0] / sigma[-1])
 
@@ -41,7 +42,7 @@ def solve_square(jac: np.ndarray, rhs: np.ndarray) -> tuple[np.ndarray, float]:
     singular 2x2 matrix ``x`` is returned as NaN.
     """
     if jac.shape == (2, 2):
-        a, b, c, d = jac.ravel().tolist()
+        (a, b), (c, d) = jac.tolist()
         cond = _condition_2x2(a, b, c, d)
         det = a * d - b * c
         if det == 0.0:

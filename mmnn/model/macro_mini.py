@@ -11,6 +11,7 @@ and the tests may use. Controllers never see it: the macro controller gets
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import NamedTuple
@@ -295,6 +296,14 @@ class MacroMiniModel:
     ) -> np.ndarray:
         """:meth:`forward_dynamics` without input checks (integrator path)."""
         return pin.aba(self._model, self._data, q, v, tau)
+
+    def forward_dynamics_function(self):
+        """``accel(q, v, tau)`` for integrators: ABA bound to this model's data.
+
+        The same as :meth:`forward_dynamics_unchecked` without the Python
+        method call in between (four calls per RK4 step).
+        """
+        return functools.partial(pin.aba, self._model, self._data)
 
     def task_position(self, q) -> np.ndarray:
         """World-frame end-point position on the task axes, (m,) [m]."""

@@ -119,7 +119,7 @@ class Simulator:
         )
         tau_dist = self.disturbance.sample(np.arange(n_steps) * self.dt)  # held
         dt = self.dt
-        accel = model.forward_dynamics_unchecked
+        accel = model.forward_dynamics_function()
         task_state = model.task_state_unchecked
         measure = self.sensor.measure
         macro_torque = self.macro_controller.compute_torque
