@@ -222,6 +222,10 @@ class LockedMacroPlant:
         a[nm:] = np.linalg.solve(mass[nm:, nm:], tau[nm:] - nle[nm:])
         return a
 
+    def forward_dynamics_function(self):
+        """What the simulator integrates: the braked accelerations."""
+        return self.forward_dynamics_unchecked
+
 
 #: Initial task error e0 = x_r - x(0) [m]; the arm starts at rest (e0' = 0).
 E0 = np.array([0.01, -0.005])
