@@ -16,7 +16,7 @@ from .._validation import as_vector, non_negative, positive, positive_vector
 from ..errors import InvalidParameter, SingularJacobian
 from ..model import MiniModel
 from ..sensors import Measurement
-from ._linalg import condition_number, solve_square
+from ._linalg import solve_square
 from .decoupler import Decoupler, NoDecoupler
 from .references import Reference
 
@@ -144,14 +144,17 @@ class MiniTaskSpaceController:
             if not cond <= self.condition_limit:
                 raise SingularJacobian(cond, meas.q, self.condition_limit)
             return accel
-        self.condition_number = condition_number(jac)
         return self._damped_least_squares(jac, task_accel, meas)
 
     def _damped_least_squares(
         self, jac: np.ndarray, task_accel: np.ndarray, meas: Measurement
     ) -> np.ndarray:
         m, n = jac.shape
-        sigma_min = float(np.linalg.svd(jac, compute_uv=False)[-1])
+        sigma = np.linalg.svd(jac, compute_uv=False)
+        sigma_min = float(sigma[-1])
+        self.condition_number = (
+            float(sigma[0] / sigma_min) if sigma_min > 0.0 else math.inf
+        )
         mu2 = 0.0
         if self.damping > 0.0 and sigma_min < self.damping_threshold:
             ratio = sigma_min / self.damping_threshold

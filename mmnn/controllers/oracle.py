@@ -48,6 +48,4 @@ class OracleDecoupler:
         else:
             a_macro = (meas.v_macro - self._v_macro_prev) / self.dt
         self._v_macro_prev = meas.v_macro
-        q = np.concatenate([meas.q_macro, meas.q_mini])
-        v = np.concatenate([meas.v_macro, meas.v_mini])
-        return self.model.coupling_residual_unchecked(q, v, a_macro).total
+        return self.model.coupling_residual_unchecked(meas.q, meas.v, a_macro).total

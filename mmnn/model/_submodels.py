@@ -48,8 +48,6 @@ def mini_on_massless_mount(
     return mounted
 
 
-
-
 def ancestors(model: pin.Model, jid: int) -> list[int]:
     """Joint indices from ``jid``'s parent up to (excluding) the universe."""
     chain = []
