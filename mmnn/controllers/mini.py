@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 
+from .._jit import kernel
 from .._validation import as_vector, non_negative, positive, positive_vector
 from ..errors import InvalidParameter, SingularJacobian
 from ..model import MiniModel
@@ -95,6 +96,7 @@ class MiniTaskSpaceController:
         self.posture_kp = non_negative(posture_kp, "posture_kp")
         self.posture_kd = non_negative(posture_kd, "posture_kd")
         self._square = m == n and self.damping == 0.0
+        self._gains = np.stack((self.kp, self.kd))  # for square_task_torque
         self.reset()
 
     def reset(self) -> None:
@@ -115,12 +117,34 @@ class MiniTaskSpaceController:
                 exceeds ``condition_limit``.
         """
         meas = measurement
+        m = self.model.task_dim
         terms = self.model.evaluate(meas.q_macro, meas.q_mini, meas.v_mini)
         x_r, xd_r, xdd_r = self.reference.evaluate(meas.t)
-        error = x_r - meas.x
-        error_rate = xd_r - meas.xd
-        filtered = error_rate + self.lam * error  # e_v, eqs. (13)-(14)
+        errors = np.empty((3, m))
+        task_errors(x_r, xd_r, meas.x, meas.xd, self.lam, errors)
+        error, error_rate, filtered = errors
         correction = self.decoupler.compute_correction(meas, x_r, filtered)
+        self.error = error
+        self.error_rate = error_rate
+        self.filtered_error = filtered
+        self.correction = correction
+        if self._square:
+            tau = np.empty(self.model.nv)
+            cond = square_task_torque(
+                terms.mass_matrix,
+                terms.nonlinear_effects,
+                terms.jacobian,
+                terms.jacobian_dot_times_v,
+                xdd_r,
+                self._gains,
+                errors,
+                correction,
+                tau,
+            )
+            self.condition_number = cond
+            if not cond <= self.condition_limit:
+                raise SingularJacobian(cond, meas.q, self.condition_limit)
+            return tau
         task_accel = (
             xdd_r
             + self.kd * error_rate
@@ -128,23 +152,8 @@ class MiniTaskSpaceController:
             - terms.jacobian_dot_times_v
             + correction
         )
-        joint_accel = self._invert(terms.jacobian, task_accel, meas)
-        self.error = error
-        self.error_rate = error_rate
-        self.filtered_error = filtered
-        self.correction = correction
+        joint_accel = self._damped_least_squares(terms.jacobian, task_accel, meas)
         return terms.mass_matrix @ joint_accel + terms.nonlinear_effects
-
-    def _invert(
-        self, jac: np.ndarray, task_accel: np.ndarray, meas: Measurement
-    ) -> np.ndarray:
-        if self._square:
-            accel, cond = solve_square(jac, task_accel)
-            self.condition_number = cond
-            if not cond <= self.condition_limit:
-                raise SingularJacobian(cond, meas.q, self.condition_limit)
-            return accel
-        return self._damped_least_squares(jac, task_accel, meas)
 
     def _damped_least_squares(
         self, jac: np.ndarray, task_accel: np.ndarray, meas: Measurement
@@ -171,6 +180,63 @@ class MiniTaskSpaceController:
             )
             accel += posture_accel - pinv @ (jac @ posture_accel)
         return accel
+
+
+@kernel
+def task_errors(x_r, xd_r, x, xd, lam, errors):  # pragma: no cover - compiled
+    r"""Task errors into the rows of ``errors`` (3, m), in place (eqs. 13-14).
+
+    Rows: :math:`e = x_r - x` [m], :math:`\dot e = \dot x_r - \dot x` [m/s]
+    and the filtered error :math:`e_v = \dot e + \lambda e` [m/s].
+    """
+    for k in range(x.size):
+        e = x_r[k] - x[k]
+        e_dot = xd_r[k] - xd[k]
+        errors[0, k] = e
+        errors[1, k] = e_dot
+        errors[2, k] = e_dot + lam[k] * e
+
+
+@kernel
+def square_task_torque(
+    mass, nle, jac, jdv, xdd_r, gains, errors, correction, tau
+):  # pragma: no cover - compiled
+    r"""Eq. (17) for a square task Jacobian: ``tau`` in place; returns cond(J).
+
+    .. math::
+
+        \ddot x^* = \ddot x_r + K_d\dot e + K_p e - \dot J\dot\theta + NN,
+        \qquad \tau = \tilde M_{22} J^{-1}\ddot x^* + \tilde C
+
+    Args:
+        mass: (n, n) mini inertia block [kg m^2].
+        nle: (n,) :math:`\tilde C` [N m].
+        jac: (n, n) task Jacobian [m/rad].
+        jdv: (n,) :math:`\dot J\dot\theta` [m/s^2].
+        xdd_r: (n,) reference acceleration [m/s^2].
+        gains: (2, n) rows :math:`K_p` [1/s^2] and :math:`K_d` [1/s].
+        errors: (3, n) from :func:`task_errors`.
+        correction: (n,) NN [m/s^2].
+        tau: (n,) output torque [N m]; NaN if J is singular.
+    """
+    n = tau.size
+    task_accel = np.empty(n)
+    for k in range(n):
+        task_accel[k] = (
+            xdd_r[k]
+            + gains[1, k] * errors[1, k]
+            + gains[0, k] * errors[0, k]
+            - jdv[k]
+            + correction[k]
+        )
+    joint_accel = np.empty(n)
+    cond = solve_square(jac, task_accel, joint_accel)
+    for i in range(n):
+        total = 0.0
+        for j in range(n):
+            total += mass[i, j] * joint_accel[j]
+        tau[i] = total + nle[i]
+    return cond
 
 
 def assumption3_rate(kp: float, kd: float, lam: float) -> float:

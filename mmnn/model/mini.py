@@ -73,6 +73,9 @@ class MiniModel:
         probe = mounted.createData()
         pin.computeAllTerms(mounted, probe, pin.neutral(mounted) + 0.1, self._v)
         self._full_mass = bool(np.allclose(probe.M, probe.M.T, rtol=0, atol=1e-14))
+        # views into Pinocchio's data, refreshed in place by computeAllTerms
+        self._mass = self._data.M[self.n_macro :, self.n_macro :]
+        self._nle = self._data.nle[self.n_macro :]
 
     # -- fast path -----------------------------------------------------------
 
@@ -87,7 +90,9 @@ class MiniModel:
             v_mini: mini joint velocities, (n_mini,) [rad/s].
 
         Returns:
-            The :class:`MiniTerms` at this instant, in world axes.
+            The :class:`MiniTerms` at this instant, in world axes. The mass
+            matrix and nonlinear effects are views into this model's
+            workspace, overwritten by the next call; copy them to keep them.
         """
         model, data, ee, nm, m = (
             self._model,
@@ -103,15 +108,14 @@ class MiniModel:
         # one pass: M (CRBA), nle (RNEA with zero acceleration, which leaves the
         # bias accelerations in data.a), joint Jacobians and placements
         pin.computeAllTerms(model, data, q, v)
-        mass = data.M[nm:, nm:]
+        mass = self._mass
         if not self._full_mass:
             mass = np.triu(mass) + np.triu(mass, 1).T
-        nle = data.nle[nm:]
         acc = pin.getFrameClassicalAcceleration(
             model, data, ee, pin.LOCAL_WORLD_ALIGNED
         ).linear[:m]
         jac = pin.getFrameJacobian(model, data, ee, pin.LOCAL_WORLD_ALIGNED)
-        return MiniTerms(mass, nle, jac[:m, nm:], acc)
+        return MiniTerms(mass, self._nle, jac[:m, nm:], acc)
 
     # -- checked, one quantity each ----------------------------------------
 

@@ -25,11 +25,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._jit import kernel
 from .._validation import one_of
 from ..sensors import Measurement
-from .adaptation import SigmaModificationLaw
+from .adaptation import SigmaModificationLaw, sigma_modification_step
 from .inputs import NetworkInputs
-from .rbf import RBFNetwork
+from .rbf import RBFNetwork, gaussians, weighted_sum
 
 ORDERS = ("update_then_use", "use_then_update")
 
@@ -72,13 +73,20 @@ class AdaptiveDecoupler:
         self, measurement: Measurement, x_r: np.ndarray, filtered_error: np.ndarray
     ) -> np.ndarray:
         """NN of eq. (17) for this step, adapting the weights (eqs. 29-30)."""
-        phi = self.network.compute_activations_raw(self.inputs.raw(measurement, x_r))
+        network = self.network
+        phi = np.empty(network.n_units)
+        output = np.empty(self.task_dim)
+        _adapt_and_output(
+            *network.raw_layer,
+            self.inputs.raw(measurement, x_r),
+            network.weights,
+            filtered_error,
+            *self.law.kernel_args,
+            self._update_first,
+            phi,
+            output,
+        )
         self.activations = phi
-        if self._update_first:
-            self.law.update(self.network.weights, phi, filtered_error)
-            return self.network.compute_output(phi)
-        output = self.network.compute_output(phi)
-        self.law.update(self.network.weights, phi, filtered_error)
         return output
 
     def reset(self) -> None:
@@ -86,3 +94,35 @@ class AdaptiveDecoupler:
         self.network.reset()
         self.inputs.reset()
         self.activations = np.zeros(self.network.n_units)
+
+
+@kernel
+def _adapt_and_output(
+    centers,
+    scale2,
+    neg_inv_2s2,
+    u,
+    weights,
+    e_v,
+    gain,
+    sigma,
+    dt,
+    exact,
+    update_first,
+    phi,
+    output,
+):  # pragma: no cover - compiled
+    """One decoupler step: eqs. (18)-(19), (29)-(30), in the chosen order.
+
+    The same as :meth:`RBFNetwork.compute_activations_raw`, then
+    :meth:`SigmaModificationLaw.update` and :meth:`RBFNetwork.compute_output`
+    (or output first), in one compiled call; ``phi`` and ``output`` are
+    filled in place.
+    """
+    gaussians(centers, scale2, neg_inv_2s2, u, phi)
+    if update_first:
+        sigma_modification_step(weights, phi, e_v, gain, sigma, dt, exact)
+        weighted_sum(weights, phi, output)
+    else:
+        weighted_sum(weights, phi, output)
+        sigma_modification_step(weights, phi, e_v, gain, sigma, dt, exact)

@@ -5,9 +5,9 @@ step ``dt`` with ``tau`` constant, and returns the acceleration at the start
 of the step too (the simulator logs it; it is exactly the acceleration the
 controller's torque produced at that instant).
 
-Step coefficients are kept as arrays of the state's size: numpy multiplies
-two small arrays faster than an array by a Python float, and these loops run
-millions of times.
+The stage arithmetic runs in compiled kernels (:mod:`mmnn._jit`) on a
+per-integrator work buffer; the dynamics evaluations between the stages are
+the caller's ``accel`` (Pinocchio's ABA in a simulation).
 """
 
 from __future__ import annotations
@@ -16,30 +16,12 @@ from collections.abc import Callable
 
 import numpy as np
 
+from .._jit import kernel
+
 Acceleration = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
 
-
-class _Coefficients:
-    """Per-(size, dt) constant arrays, rebuilt only when either changes.
-
-    Args:
-        linear: factors f giving arrays f dt.
-        quadratic: factors f giving arrays f dt^2.
-    """
-
-    def __init__(self, linear: tuple[float, ...], quadratic: tuple[float, ...] = ()):
-        self._linear = linear
-        self._quadratic = quadratic
-        self._key: tuple[int, float] | None = None
-        self.arrays: tuple[np.ndarray, ...] = ()
-
-    def get(self, size: int, dt: float) -> tuple[np.ndarray, ...]:
-        if self._key != (size, dt):
-            self._key = (size, dt)
-            self.arrays = tuple(np.full(size, f * dt) for f in self._linear) + tuple(
-                np.full(size, f * dt * dt) for f in self._quadratic
-            )
-        return self.arrays
+# rows of the RK4 work buffer
+_Q, _V, _A1, _A2, _A3, _QS, _VS = range(7)
 
 
 class RK4Integrator:
@@ -56,13 +38,15 @@ class RK4Integrator:
         v^+ = v + \tfrac{dt}{6}(a_1 + 2a_2 + 2a_3 + a_4):
 
     the textbook stages with the position stages substituted, which saves
-    a third of the array operations.
+    a third of the arithmetic.
     """
 
     name = "rk4"
 
     def __init__(self):
-        self._coef = _Coefficients((0.5, 1.0, 1.0 / 6.0), (0.25, 0.5, 1.0 / 6.0))
+        self._work = np.zeros((7, 0))
+        self._stage_q = self._work[_QS]
+        self._stage_v = self._work[_VS]
 
     def step(
         self,
@@ -72,17 +56,60 @@ class RK4Integrator:
         tau: np.ndarray,
         dt: float,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """One RK4 step; returns ``(q_next, v_next, a_start)``."""
-        h, full, sixth, hh, dth, dt2_6 = self._coef.get(v.size, dt)
+        """One RK4 step; returns ``(q_next, v_next, a_start)`` (fresh arrays)."""
+        if self._work.shape[1] != v.size:
+            self._work = np.zeros((7, v.size))
+            self._stage_q = self._work[_QS]
+            self._stage_v = self._work[_VS]
+        work, qs, vs = self._work, self._stage_q, self._stage_v
         a1 = accel(q, v, tau)
-        q2 = q + h * v
-        a2 = accel(q2, v + h * a1, tau)
-        a3 = accel(q2 + hh * a1, v + h * a2, tau)
-        q_dv = q + full * v
-        a4 = accel(q_dv + dth * a2, v + full * a3, tau)
-        a23 = a2 + a3
-        s1 = a1 + a23
-        return q_dv + dt2_6 * s1, v + sixth * (s1 + a23 + a4), a1
+        _rk4_stage_2(work, q, v, a1, dt)
+        _rk4_stage_3(work, accel(qs, vs, tau), dt)
+        _rk4_stage_4(work, accel(qs, vs, tau), dt)
+        q_next, v_next = _rk4_combine(work, accel(qs, vs, tau), dt)
+        return q_next, v_next, a1
+
+
+@kernel
+def _rk4_stage_2(work, q, v, a1, dt):  # pragma: no cover - compiled
+    h = 0.5 * dt
+    for i in range(q.size):
+        work[_Q, i] = q[i]
+        work[_V, i] = v[i]
+        work[_A1, i] = a1[i]
+        work[_QS, i] = q[i] + h * v[i]
+        work[_VS, i] = v[i] + h * a1[i]
+
+
+@kernel
+def _rk4_stage_3(work, a2, dt):  # pragma: no cover - compiled
+    h, hh = 0.5 * dt, 0.25 * dt * dt
+    for i in range(a2.size):
+        work[_A2, i] = a2[i]
+        work[_QS, i] = work[_QS, i] + hh * work[_A1, i]
+        work[_VS, i] = work[_V, i] + h * a2[i]
+
+
+@kernel
+def _rk4_stage_4(work, a3, dt):  # pragma: no cover - compiled
+    dth = 0.5 * dt * dt
+    for i in range(a3.size):
+        work[_A3, i] = a3[i]
+        work[_QS, i] = (work[_Q, i] + dt * work[_V, i]) + dth * work[_A2, i]
+        work[_VS, i] = work[_V, i] + dt * a3[i]
+
+
+@kernel
+def _rk4_combine(work, a4, dt):  # pragma: no cover - compiled
+    sixth = (1.0 / 6.0) * dt
+    dt2_6 = (1.0 / 6.0) * dt * dt
+    out = np.empty((2, a4.size))
+    for i in range(a4.size):
+        a23 = work[_A2, i] + work[_A3, i]
+        s1 = work[_A1, i] + a23
+        out[0, i] = (work[_Q, i] + dt * work[_V, i]) + dt2_6 * s1
+        out[1, i] = work[_V, i] + sixth * ((s1 + a23) + a4[i])
+    return out[0], out[1]
 
 
 class SemiImplicitEulerIntegrator:
@@ -97,9 +124,6 @@ class SemiImplicitEulerIntegrator:
 
     name = "semi_implicit_euler"
 
-    def __init__(self):
-        self._coef = _Coefficients((1.0,))
-
     def step(
         self,
         accel: Acceleration,
@@ -108,11 +132,19 @@ class SemiImplicitEulerIntegrator:
         tau: np.ndarray,
         dt: float,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """One step; returns ``(q_next, v_next, a_start)``."""
-        (full,) = self._coef.get(v.size, dt)
+        """One step; returns ``(q_next, v_next, a_start)`` (fresh arrays)."""
         a = accel(q, v, tau)
-        v_next = v + full * a
-        return q + full * v_next, v_next, a
+        q_next, v_next = _euler_combine(q, v, a, dt)
+        return q_next, v_next, a
+
+
+@kernel
+def _euler_combine(q, v, a, dt):  # pragma: no cover - compiled
+    out = np.empty((2, v.size))
+    for i in range(v.size):
+        out[1, i] = v[i] + dt * a[i]
+        out[0, i] = q[i] + dt * out[1, i]
+    return out[0], out[1]
 
 
 INTEGRATORS = {

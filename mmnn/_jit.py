@@ -1,0 +1,22 @@
+"""Compiled kernels for the control loop's small array arithmetic (numba).
+
+A control step works on vectors of 2 to 9 entries. At that size numpy's
+per-call dispatch costs far more than the arithmetic (about 0.5 us per
+operation, tens of operations per step), so the loop's arithmetic is written
+as a few explicit-loop kernels compiled by numba, each replacing a chain of
+numpy calls. Pinocchio's calls stay as they are: they are already compiled.
+
+Kernels are compiled on first use and cached on disk beside their module.
+They keep IEEE semantics (no ``fastmath``), so each computes the same
+expression, in the same order, as its documented equation. Setting
+``NUMBA_DISABLE_JIT=1`` runs them as plain Python (slow, for debugging).
+"""
+
+from __future__ import annotations
+
+import numba
+
+
+def kernel(func):
+    """Compile ``func`` as a cached, GIL-free numba kernel (lazy, on first call)."""
+    return numba.njit(cache=True, nogil=True)(func)
