@@ -101,10 +101,9 @@ def test_macro_pd_gravity_is_pd_plus_zero_gravity(model):
 class _Reference:
     """A task reference with given position, velocity, acceleration."""
 
-    size = 2
-
     def __init__(self, x_r, xd_r, xdd_r):
         self.values = (np.asarray(x_r), np.asarray(xd_r), np.asarray(xdd_r))
+        self.size = self.values[0].size
 
     def evaluate(self, t):
         return self.values
@@ -433,3 +432,68 @@ def test_damping_near_a_singularity_keeps_the_controller_finite(redundant_arm):
     tau = damped.compute_torque(meas)
     assert np.all(np.isfinite(tau))
     assert damped.condition_number == pytest.approx(cond, rel=1e-6)
+
+
+@pytest.fixture(scope="module")
+def spatial_arm(tmp_path_factory):
+    """The planar macro carrying the 3-DOF spatial mini, task (x, y, z): square 3x3."""
+    return mmnn.assemble(
+        "macro_planar_1dof.urdf",
+        "mini_spatial_3dof.urdf",
+        "macro_link",
+        mmnn.Placement(xyz=(1.0, 0.0, 0.0)),
+        task="xyz",
+        out_path=tmp_path_factory.mktemp("spatial") / "arm.urdf",
+    )
+
+
+def test_square_3x3_mini_law_gives_the_commanded_task_acceleration(spatial_arm):
+    """Eq. (17) through the compiled 3x3 path: J qdd + Jdot v = a_des + NN.
+
+    The elimination solve and the Jacobi condition number are checked
+    against numpy: qdd from the mini's own model, the condition number
+    against numpy.linalg.cond (1e-10 relative: conditions here stay below
+    ~1e3, and both computations are backward stable).
+    """
+    arm = spatial_arm
+    rng = np.random.default_rng(5)
+    checked = 0
+    for _ in range(40):
+        q = np.concatenate(([rng.uniform(-3, 3)], rng.uniform(-2.5, 2.5, 3)))
+        v = rng.normal(0.0, 1.0, 4)
+        x = arm.task_position(q)
+        x_r = x + rng.normal(0.0, 0.01, 3)
+        xd_r, xdd_r = rng.normal(0.0, 0.1, 3), rng.normal(0.0, 1.0, 3)
+        nn = rng.normal(0.0, 0.5, 3)
+        controller = MiniTaskSpaceController(
+            arm.mini_knowledge(),
+            KP,
+            KD,
+            LAM,
+            _Reference(x_r, xd_r, xdd_r),
+            decoupler=_Constant(nn),
+        )
+        terms = arm.mini_knowledge().evaluate(q[:1], q[1:], v[1:])
+        cond = np.linalg.cond(terms.jacobian)
+        if cond > 1e3:
+            continue
+        checked += 1
+        accel, terms, x, xd = _mini_accel(arm, controller, q, v)
+        achieved = terms.jacobian @ accel + terms.jacobian_dot_times_v
+        a_des = xdd_r + KD * (xd_r - xd) + KP * (x_r - x) + nn
+        assert np.linalg.norm(achieved - a_des) <= 1e-10 * np.linalg.norm(a_des)
+        assert controller.condition_number == pytest.approx(cond, rel=1e-10)
+    assert checked >= 20
+
+
+class _Constant:
+    """A decoupler returning a fixed NN."""
+
+    def __init__(self, nn):
+        self.nn = np.asarray(nn, float)
+
+    def compute_correction(self, measurement, x_r, filtered_error):
+        return self.nn.copy()
+
+    def reset(self):
+        pass

@@ -424,3 +424,33 @@ def test_raw_activations_equal_normalised_ones():
             rtol=1e-13,
             atol=1e-15,
         )
+
+
+@pytest.mark.parametrize("order", ["update_then_use", "use_then_update"])
+def test_compiled_step_equals_the_layer_and_law_methods(order):
+    """compute_correction (one compiled call) = activations, law, output methods.
+
+    The same steps replayed through RBFNetwork.compute_activations_raw,
+    SigmaModificationLaw.update and RBFNetwork.compute_output on a copy of
+    the weights; sigma > 0 so the leakage branch is exercised.
+    """
+    decoupler = _decoupler(order)
+    network, law, inputs = decoupler.network, decoupler.law, decoupler.inputs
+    rng = seeded(8)
+    weights = np.zeros_like(decoupler.weights)
+    for _ in range(50):
+        meas = _measurement(
+            [rng.normal(0, 0.02), 0.6, -1.2], [rng.normal(0, 0.2), 0.0, 0.0]
+        )
+        e_v = rng.normal(0.0, 0.05, 2)
+        nn = decoupler.compute_correction(meas, np.zeros(2), e_v)
+        phi = network.compute_activations_raw(inputs.raw(meas, np.zeros(2)))
+        if order == "update_then_use":
+            law.update(weights, phi, e_v)
+            expected = phi @ weights
+        else:
+            expected = phi @ weights
+            law.update(weights, phi, e_v)
+        np.testing.assert_allclose(decoupler.activations, phi, rtol=1e-15)
+        np.testing.assert_allclose(decoupler.weights, weights, rtol=1e-13, atol=1e-300)
+        np.testing.assert_allclose(nn, expected, rtol=1e-13, atol=1e-300)

@@ -89,7 +89,7 @@ class SensorLimitedFloorController(MiniTaskSpaceController):
         half = 0.5 * self.plant_dt
         tau = self._exact_torque(q + half * v, v + half * accel, tau_other, a_des)
         # what the standard law (eq. 17) would have needed as NN, for the log
-        terms = self.model.evaluate(meas.q_macro, meas.q_mini, meas.v_mini)
+        terms = self.model.evaluate_readings(meas.q, meas.v_mini)
         accel = np.linalg.solve(terms.mass_matrix, tau - terms.nonlinear_effects)
         self.correction = terms.jacobian @ accel + terms.jacobian_dot_times_v - a_des
         self.error = error

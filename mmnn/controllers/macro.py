@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._jit import kernel
 from .._validation import as_matrix, positive_vector
 from ..errors import InvalidParameter
 from ..model import MacroModel
@@ -77,18 +78,25 @@ class MacroComputedTorqueController(_MacroJointController):
         self._hold = None
         if self.inertia is not None and isinstance(self.reference, ConstantReference):
             q_r = self.reference.evaluate(0.0)[0]
-            self._hold = (q_r.copy(), self.inertia * self.kp, self.inertia * self.kd)
+            self._hold = (
+                q_r.copy(),
+                np.zeros(n),
+                self.inertia * self.kp,
+                self.inertia * self.kd,
+            )
+            self._no_gravity = np.zeros(n)
 
     def compute_torque(
         self, t: float, q_macro: np.ndarray, v_macro: np.ndarray
     ) -> np.ndarray:
         """Macro joint torque (eq. 6) from the macro's readings [N m]."""
         if self._hold is not None:
-            q_r, stiffness, damping = self._hold
-            tau = stiffness @ (q_r - q_macro) - damping @ v_macro
-            if self.model.gravity_free:
-                return tau
-            return tau + self.model.gravity_unchecked(q_macro)
+            gravity = (
+                self._no_gravity
+                if self.model.gravity_free
+                else self.model.gravity_unchecked(q_macro)
+            )
+            return pd_torque(*self._hold, q_macro, v_macro, gravity)
         q_r, v_r, a_r = self.reference.evaluate(t)
         accel = a_r + self.kd * (v_r - v_macro) + self.kp * (q_r - q_macro)
         mass = (
@@ -119,14 +127,43 @@ class MacroPDGravityController(_MacroJointController):
 
     def __init__(self, model: MacroModel, kp, kd, reference: Reference | None = None):
         super().__init__(model, kp, kd, reference)
+        self._gains = (np.diag(self.kp), np.diag(self.kd))
 
     def compute_torque(
         self, t: float, q_macro: np.ndarray, v_macro: np.ndarray
     ) -> np.ndarray:
         """Macro joint torque from the macro's readings [N m]."""
         q_r, v_r, _ = self.reference.evaluate(t)
-        return (
-            self.kp * (q_r - q_macro)
-            + self.kd * (v_r - v_macro)
-            + self.model.gravity_unchecked(q_macro)
+        return pd_torque(
+            q_r,
+            v_r,
+            *self._gains,
+            q_macro,
+            v_macro,
+            self.model.gravity_unchecked(q_macro),
         )
+
+
+@kernel
+def pd_torque(q_r, v_r, stiffness, damping, q, v, offset):  # pragma: no cover
+    """Joint PD torque ``S (q_r - q) + D (v_r - v) + offset``, a new (n,) array.
+
+    Args:
+        q_r: (n,) reference position [rad].
+        v_r: (n,) reference velocity [rad/s].
+        stiffness: (n, n) S [N m/rad].
+        damping: (n, n) D [N m s/rad].
+        q: (n,) joint readings [rad].
+        v: (n,) joint velocity readings [rad/s].
+        offset: (n,) added torque (gravity compensation, or zeros) [N m].
+    """
+    n = q.size
+    tau = np.empty(n)
+    for i in range(n):
+        total = 0.0
+        for j in range(n):
+            total += stiffness[i, j] * (q_r[j] - q[j])
+        for j in range(n):
+            total += damping[i, j] * (v_r[j] - v[j])
+        tau[i] = total + offset[i]
+    return tau

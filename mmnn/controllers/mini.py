@@ -118,7 +118,7 @@ class MiniTaskSpaceController:
         """
         meas = measurement
         m = self.model.task_dim
-        terms = self.model.evaluate(meas.q_macro, meas.q_mini, meas.v_mini)
+        terms = self.model.evaluate_readings(meas.q, meas.v_mini)
         x_r, xd_r, xdd_r = self.reference.evaluate(meas.t)
         errors = np.empty((3, m))
         task_errors(x_r, xd_r, meas.x, meas.xd, self.lam, errors)

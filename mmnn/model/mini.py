@@ -94,6 +94,19 @@ class MiniModel:
             matrix and nonlinear effects are views into this model's
             workspace, overwritten by the next call; copy them to keep them.
         """
+        q = self._q
+        q[: self.n_macro] = q_macro
+        q[self.n_macro :] = q_mini
+        return self.evaluate_readings(q, v_mini)
+
+    def evaluate_readings(self, q: np.ndarray, v_mini: np.ndarray) -> MiniTerms:
+        """:meth:`evaluate` from the joint readings in one vector.
+
+        Args:
+            q: macro then mini joint readings, (n_macro + n_mini,) [rad]
+                (a measurement's ``q``).
+            v_mini: mini joint velocities, (n_mini,) [rad/s].
+        """
         model, data, ee, nm, m = (
             self._model,
             self._data,
@@ -101,9 +114,7 @@ class MiniModel:
             self.n_macro,
             self.task_dim,
         )
-        q, v = self._q, self._v
-        q[:nm] = q_macro
-        q[nm:] = q_mini
+        v = self._v
         v[nm:] = v_mini
         # one pass: M (CRBA), nle (RNEA with zero acceleration, which leaves the
         # bias accelerations in data.a), joint Jacobians and placements
