@@ -21,6 +21,7 @@ import math
 
 import numpy as np
 
+from ._jit import kernel
 from ._validation import positive
 from .errors import InvalidParameter
 
@@ -135,6 +136,7 @@ class StreamingFilter:
             raise InvalidParameter("a[0]", a[0], "must be 1")
         self.b0, self.b1, self.b2 = b
         self.a1, self.a2 = a[1], a[2]
+        self._coefficients = np.array([b[0], b[1], b[2], a[1], a[2]])
         self.channels = int(channels)
         self.reset()
 
@@ -144,8 +146,27 @@ class StreamingFilter:
         self._s2 = np.zeros(self.channels)
 
     def step(self, x: np.ndarray) -> np.ndarray:
-        """Filter one sample per channel."""
-        y = self.b0 * x + self._s1
-        self._s1 = self.b1 * x - self.a1 * y + self._s2
-        self._s2 = self.b2 * x - self.a2 * y
+        """Filter one sample per channel; returns a new (channels,) array."""
+        y = np.empty(self.channels)
+        _biquad_step(self._coefficients, self._s1, self._s2, x, y)
         return y
+
+
+@kernel
+def _biquad_step(coefficients, s1, s2, x, y):  # pragma: no cover - compiled
+    """One sample of a direct-form-II-transposed biquad per channel, in place.
+
+    ``coefficients`` = (b0, b1, b2, a1, a2); the states s1, s2 are updated.
+    """
+    b0, b1, b2, a1, a2 = (
+        coefficients[0],
+        coefficients[1],
+        coefficients[2],
+        coefficients[3],
+        coefficients[4],
+    )
+    for i in range(x.size):
+        out = b0 * x[i] + s1[i]
+        s1[i] = b1 * x[i] - a1 * out + s2[i]
+        s2[i] = b2 * x[i] - a2 * out
+        y[i] = out

@@ -39,6 +39,33 @@ def test_rls_recovers_weights_of_noiseless_data():
     np.testing.assert_allclose(rls.weights, w_star, atol=1e-8)
 
 
+def test_rls_step_is_the_textbook_update_with_the_trace_cap():
+    """The compiled step against the RLS formulas in numpy, trace cap included.
+
+    g = P psi / (lam + psi^T P psi), W += g (y - W^T psi)^T,
+    P = (P - g (P psi)^T) / lam, scaled to trace_max when its trace exceeds it
+    (the cap binds here: memory 0.05 s, weak excitation in 3 of 5 directions).
+    """
+    rng = np.random.default_rng(3)
+    rls = RecursiveLeastSquares(5, 2, dt=1e-3, memory=0.05, initial_covariance=2.0)
+    p, w, lam = rls.covariance.copy(), rls.weights.copy(), rls.forgetting
+    capped = 0
+    for _ in range(400):
+        psi = np.concatenate((rng.normal(size=2), 1e-3 * rng.normal(size=3)))
+        y = rng.normal(size=2)
+        rls.update(psi, y)
+        p_psi = p @ psi
+        g = p_psi / (lam + psi @ p_psi)
+        w = w + np.outer(g, y - psi @ w)
+        p = (p - np.outer(g, p_psi)) / lam
+        if np.trace(p) > rls.trace_max:
+            p *= rls.trace_max / np.trace(p)
+            capped += 1
+        np.testing.assert_allclose(rls.weights, w, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(rls.covariance, p, rtol=1e-9, atol=1e-12)
+    assert capped > 0
+
+
 def test_rls_trace_is_capped_without_excitation():
     """With a regressor stuck in one direction, forgetting cannot blow P up.
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._jit import kernel
 from .._validation import positive
 
 
@@ -63,17 +64,65 @@ class RecursiveLeastSquares:
         """Zero the weights, restart the covariance at p0 I."""
         self.weights[:] = 0.0
         self.covariance = np.eye(self.n_features) * self.initial_covariance
-        self._trace = self.initial_covariance * self.n_features
+        # trace(P), kept by the update without a pass over P
+        self._trace = np.array([self.initial_covariance * self.n_features])
 
     def update(self, regressor: np.ndarray, target: np.ndarray) -> None:
         """One RLS step with the pair (psi (n,), y (m,))."""
-        p_psi = self.covariance @ regressor
-        gain = p_psi / (self.forgetting + regressor @ p_psi)
-        self.weights += np.outer(gain, target - regressor @ self.weights)
-        self.covariance -= np.outer(gain, p_psi)
-        self.covariance /= self.forgetting
-        # trace(P) without a pass over P: the update changes it by -g.Ppsi
-        self._trace = (self._trace - gain @ p_psi) / self.forgetting
-        if self._trace > self.trace_max:
-            self.covariance *= self.trace_max / self._trace
-            self._trace = self.trace_max
+        _rls_step(
+            self.covariance,
+            self.weights,
+            self._trace,
+            regressor,
+            target,
+            self.forgetting,
+            self.trace_max,
+        )
+
+
+@kernel
+def _rls_step(
+    covariance, weights, trace, psi, y, forgetting, trace_max
+):  # pragma: no cover - compiled
+    r"""One exponentially forgetting RLS step, in place.
+
+    .. math::
+
+        g = \frac{P\psi}{\lambda + \psi^T P\psi},\quad
+        W \mathrel{+}= g\,(y - W^T\psi)^T,\quad
+        P \leftarrow (P - g\,(P\psi)^T)/\lambda,
+
+    then P is scaled down if its trace exceeds ``trace_max``. The trace is
+    carried in ``trace[0]``: the update changes it by :math:`-g^T P\psi`.
+    """
+    n, m = weights.shape
+    p_psi = np.empty(n)
+    for i in range(n):
+        total = 0.0
+        for j in range(n):
+            total += covariance[i, j] * psi[j]
+        p_psi[i] = total
+    denominator = forgetting
+    for i in range(n):
+        denominator += psi[i] * p_psi[i]
+    gain = p_psi / denominator
+    for k in range(m):
+        predicted = 0.0
+        for i in range(n):
+            predicted += psi[i] * weights[i, k]
+        innovation = y[k] - predicted
+        for i in range(n):
+            weights[i, k] += gain[i] * innovation
+    for i in range(n):
+        for j in range(n):
+            covariance[i, j] = (covariance[i, j] - gain[i] * p_psi[j]) / forgetting
+    decrease = 0.0
+    for i in range(n):
+        decrease += gain[i] * p_psi[i]
+    trace[0] = (trace[0] - decrease) / forgetting
+    if trace[0] > trace_max:
+        scale = trace_max / trace[0]
+        for i in range(n):
+            for j in range(n):
+                covariance[i, j] *= scale
+        trace[0] = trace_max
