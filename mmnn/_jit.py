@@ -6,9 +6,13 @@ operation, tens of operations per step), so the loop's arithmetic is written
 as a few explicit-loop kernels compiled by numba, each replacing a chain of
 numpy calls. Pinocchio's calls stay as they are: they are already compiled.
 
-Kernels are compiled on first use and cached on disk beside their module.
-They keep IEEE semantics (no ``fastmath``), so each computes the same
-expression, in the same order, as its documented equation. Setting
+Kernels are compiled on first use (a few seconds, once per install) and
+cached on disk beside their module. They keep IEEE semantics (no
+``fastmath``), so each computes the same expression, in the same order, as
+its documented equation, and they check array bounds (an index past the end
+raises ``IndexError`` instead of reading memory; at these sizes the check
+costs nothing measurable). Callers validate shapes where data enters from
+outside mmnn (a custom decoupler's output, a reference). Setting
 ``NUMBA_DISABLE_JIT=1`` runs them as plain Python (slow, for debugging).
 """
 
@@ -18,5 +22,5 @@ import numba
 
 
 def kernel(func):
-    """Compile ``func`` as a cached, GIL-free numba kernel (lazy, on first call)."""
-    return numba.njit(cache=True, nogil=True)(func)
+    """Compile ``func`` as a cached, bounds-checked numba kernel (on first call)."""
+    return numba.njit(cache=True, nogil=True, boundscheck=True)(func)

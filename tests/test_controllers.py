@@ -497,3 +497,24 @@ class _Constant:
 
     def reset(self):
         pass
+
+
+def test_decoupler_output_of_the_wrong_size_raises_shape_mismatch(model, q0):
+    """A custom decoupler's NN must have one entry per task axis."""
+    from mmnn.errors import ShapeMismatch
+
+    x = model.task_position(q0)
+    controller = mini_controller(
+        model, _Reference(x, np.zeros(2), np.zeros(2)), _Constant(np.zeros(3))
+    )
+    with pytest.raises(ShapeMismatch, match="decoupler correction"):
+        controller.compute_torque(measure(model, q0, np.zeros(3)))
+
+
+def test_reference_returning_the_wrong_shape_is_rejected_when_taken(model, q0):
+    """A custom reference is checked once: its arrays must have its size."""
+    from mmnn.errors import ShapeMismatch
+
+    bad = _Reference(np.zeros(2), np.zeros(3), np.zeros(2))
+    with pytest.raises(ShapeMismatch, match="mini reference velocity"):
+        mini_controller(model, bad)

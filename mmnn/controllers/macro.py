@@ -12,9 +12,8 @@ import numpy as np
 
 from .._jit import kernel
 from .._validation import as_matrix, positive_vector
-from ..errors import InvalidParameter
 from ..model import MacroModel
-from .references import ConstantReference, Reference
+from .references import ConstantReference, Reference, check_reference
 
 
 class _MacroJointController:
@@ -25,11 +24,9 @@ class _MacroJointController:
         self.model = model
         self.kp = positive_vector(kp, n, "macro kp")
         self.kd = positive_vector(kd, n, "macro kd")
-        self.reference = reference or ConstantReference(np.zeros(n))
-        if self.reference.size != n:
-            raise InvalidParameter(
-                "macro reference", self.reference.size, f"needs {n} joint(s)"
-            )
+        self.reference = check_reference(
+            reference or ConstantReference(np.zeros(n)), n, "macro reference"
+        )
 
     def reset(self) -> None:
         """No internal state."""

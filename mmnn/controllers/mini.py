@@ -14,12 +14,12 @@ import numpy as np
 
 from .._jit import kernel
 from .._validation import as_vector, non_negative, positive, positive_vector
-from ..errors import InvalidParameter, SingularJacobian
+from ..errors import InvalidParameter, ShapeMismatch, SingularJacobian
 from ..model import MiniModel
 from ..sensors import Measurement
 from ._linalg import solve_square
 from .decoupler import Decoupler, NoDecoupler
-from .references import Reference
+from .references import Reference, check_reference
 
 
 class MiniTaskSpaceController:
@@ -80,11 +80,7 @@ class MiniTaskSpaceController:
         self.kp = positive_vector(kp, m, "mini kp")
         self.kd = positive_vector(kd, m, "mini kd")
         self.lam = positive_vector(lam, m, "mini lam")
-        if reference.size != m:
-            raise InvalidParameter(
-                "mini reference", reference.size, f"needs {m} task coordinate(s)"
-            )
-        self.reference = reference
+        self.reference = check_reference(reference, m, "mini reference")
         self.decoupler = decoupler if decoupler is not None else NoDecoupler(m)
         self.condition_limit = positive(condition_limit, "condition_limit")
         self.damping = non_negative(damping, "damping")
@@ -122,8 +118,10 @@ class MiniTaskSpaceController:
         x_r, xd_r, xdd_r = self.reference.evaluate(meas.t)
         errors = np.empty((3, m))
         task_errors(x_r, xd_r, meas.x, meas.xd, self.lam, errors)
-        error, error_rate, filtered = errors
+        error, error_rate, filtered = errors[0], errors[1], errors[2]
         correction = self.decoupler.compute_correction(meas, x_r, filtered)
+        if correction.shape != (m,):  # the compiled law below reads m entries
+            raise ShapeMismatch("decoupler correction", (m,), correction.shape)
         self.error = error
         self.error_rate = error_rate
         self.filtered_error = filtered

@@ -7,6 +7,7 @@ from typing import Protocol
 import numpy as np
 
 from .._validation import as_vector, finite, positive
+from ..errors import InvalidParameter, ShapeMismatch
 
 
 class Reference(Protocol):
@@ -16,6 +17,27 @@ class Reference(Protocol):
 
     def evaluate(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Position, velocity and acceleration at time ``t`` [s]."""
+
+
+def check_reference(reference: Reference, size: int, name: str) -> Reference:
+    """Check that ``reference`` has ``size`` coordinates and returns (size,) arrays.
+
+    The control loop's compiled kernels read exactly ``size`` entries, so a
+    custom reference is checked once, at ``t = 0``, when a controller takes it.
+
+    Raises:
+        InvalidParameter: ``reference.size`` differs from ``size``.
+        ShapeMismatch: ``evaluate(0.0)`` returns arrays of another shape.
+    """
+    if reference.size != size:
+        raise InvalidParameter(name, reference.size, f"needs {size} coordinate(s)")
+    for label, value in zip(
+        ("position", "velocity", "acceleration"), reference.evaluate(0.0), strict=True
+    ):
+        shape = np.shape(value)
+        if shape != (size,):
+            raise ShapeMismatch(f"{name} {label}", (size,), shape)
+    return reference
 
 
 class ConstantReference:

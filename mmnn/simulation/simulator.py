@@ -24,10 +24,11 @@ from collections.abc import Callable
 
 import numpy as np
 
+from .._jit import kernel
 from .._validation import as_vector, positive
 from ..controllers.mini import MiniTaskSpaceController
 from ..disturbances import Disturbance, NoDisturbance
-from ..errors import InvalidParameter, MmnnError, SimulationDiverged
+from ..errors import InvalidParameter, MmnnError, ShapeMismatch, SimulationDiverged
 from ..model import MacroMiniModel
 from ..sensors import IdealSensor
 from .integrators import RK4Integrator
@@ -195,8 +196,8 @@ _PACKED_MEAS = ("q_meas", "v_meas", "x_meas", "xd_meas")
 class _Recorder:
     """Writes each step into preallocated tables; builds the log at the end.
 
-    The step's vectors are concatenated and written as one row: one numpy
-    call instead of one per column. (Copying into preallocated memory is also
+    The step's vectors are written as one row by one compiled call instead
+    of one numpy call per column. (Copying into preallocated memory is also
     cheaper, in the loop, than keeping every step's small arrays alive.)
     """
 
@@ -235,9 +236,13 @@ class _Recorder:
 
     def record(self, k, q, v, a, x, xd, x_r, meas, tau, mini) -> None:
         """Store step ``k`` (an exact sensor's readings are not copied)."""
-        self._state[k] = np.concatenate(
-            (q, v, a, x, xd, x_r, tau, mini.correction, mini.filtered_error)
-        )
+        corr, filtered = mini.correction, mini.filtered_error
+        if not _write_row(self._state[k], q, v, a, x, xd, x_r, tau, corr, filtered):
+            raise ShapeMismatch(
+                "mini controller correction and filtered error",
+                (self.model.task_dim, self.model.task_dim),
+                (corr.size, filtered.size),
+            )
         self._condition.append(mini.condition_number)
         if not self.exact_sensor:
             self._meas[k] = np.concatenate((meas.q, meas.v, meas.x, meas.xd))
@@ -245,6 +250,7 @@ class _Recorder:
             self.weight_rows[k // self.stride] = self.weights
 
     def build(self, steps: int, tau_dist: np.ndarray) -> SimulationLog:
+        """The log of the first ``steps`` rows."""
         model, m = self.model, self.model.task_dim
         arrays = {
             name: self._state[:steps, self._slices[name]].copy() for name in _PACKED
@@ -295,3 +301,31 @@ class _Recorder:
         partial.q_final, partial.v_final = np.array(q), np.array(v)
         partial.meta["diverged"] = {"t": t, "reason": reason}
         return SimulationDiverged(t, q, v, reason, log=partial)
+
+
+@kernel
+def _put(row, start, values):  # pragma: no cover - compiled
+    for i in range(values.size):
+        row[start + i] = values[i]
+    return start + values.size
+
+
+@kernel
+def _write_row(row, q, v, a, x, xd, x_r, tau, correction, filtered):  # pragma: no cover
+    """Copy one step's vectors into ``row``, in the order of ``_PACKED``.
+
+    Returns False, writing nothing, if their sizes do not add up to the row's.
+    """
+    total = q.size + v.size + a.size + x.size + xd.size + x_r.size + tau.size
+    if total + correction.size + filtered.size != row.size:
+        return False
+    start = _put(row, 0, q)
+    start = _put(row, start, v)
+    start = _put(row, start, a)
+    start = _put(row, start, x)
+    start = _put(row, start, xd)
+    start = _put(row, start, x_r)
+    start = _put(row, start, tau)
+    start = _put(row, start, correction)
+    _put(row, start, filtered)
+    return True
