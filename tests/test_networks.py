@@ -350,6 +350,26 @@ def test_inputs_pick_the_named_signals_from_a_measurement():
     )
 
 
+def test_acceleration_inputs_are_backward_differences_of_the_velocity_readings():
+    """a[j] is 0 at the first step, then (v_k - v_{k-1}) / dt; reset forgets."""
+    names = ["a[mini_joint_1]", "x_r", "a[macro_joint]"]
+    inputs = NetworkInputs(
+        names, available_inputs(MACRO, MINI, 2), {n: (-1.0, 1.0) for n in names}, DT
+    )
+    x_r = np.array([2.1, 2.2])
+    readings = [np.array([0.5, -1.0, 2.0]), np.array([0.6, -1.5, 2.0])]
+    raw = [
+        inputs.raw(Measurement.from_arrays(0.0, np.zeros(3), v, x_r, x_r, 1), x_r)
+        for v in readings
+    ]
+    np.testing.assert_array_equal(raw[0], [0.0, 2.1, 0.0])
+    diff = (readings[1] - readings[0]) / DT
+    np.testing.assert_allclose(raw[1], [diff[1], 2.1, diff[0]], rtol=1e-15)
+    inputs.reset()
+    meas = Measurement.from_arrays(0.0, np.zeros(3), readings[1], x_r, x_r, 1)
+    np.testing.assert_array_equal(inputs.raw(meas, x_r), [0.0, 2.1, 0.0])
+
+
 def test_paper_inputs_are_the_ten_signals_of_section_iv():
     """theta1..3, their rates, x, y, x_r, y_r."""
     assert paper_inputs(MACRO, MINI) == (

@@ -23,6 +23,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
+from .._jit import kernel
 from .._validation import positive
 from ..errors import InvalidParameter
 from ..sensors import Measurement
@@ -113,17 +114,12 @@ class NetworkInputs:
         self.size = len(self.names)
         n = sum(1 for name in available if name.startswith("q["))
         index = [available.index(name) for name in self.names]
-        # raw order is q, v, a, x, x_r; read only the groups that are needed
+        # raw order is q, v, a, x, x_r; a needs the previous velocity reading
         self._with_accel = any(2 * n <= i < 3 * n for i in index)
-        self._with_task = any(i >= 3 * n for i in index)
-        if self._with_accel:
-            if dt is None:
-                raise InvalidParameter("dt", dt, "acceleration inputs need the period")
-            self._inv_dt = 1.0 / positive(dt, "dt")
-        if self._with_task and not self._with_accel:
-            # no acceleration block in the raw vector: shift the task indices
-            index = [i - n if i >= 3 * n else i for i in index]
-        self._index = np.array(index)
+        if self._with_accel and dt is None:
+            raise InvalidParameter("dt", dt, "acceleration inputs need the period")
+        self._inv_dt = 1.0 / positive(dt, "dt") if self._with_accel else 0.0
+        self._index = np.array(index, dtype=np.int64)
         lower, upper = [], []
         for name in self.names:
             if name not in ranges:
@@ -159,16 +155,21 @@ class NetworkInputs:
         With acceleration inputs this must be called once per control step.
         """
         m = measurement
-        parts = [m.q, m.v]
+        prev = self._v_prev
         if self._with_accel:
-            prev = self._v_prev
-            parts.append(
-                np.zeros_like(m.v) if prev is None else (m.v - prev) * self._inv_dt
-            )
             self._v_prev = m.v
-        if self._with_task:
-            parts += [m.x, x_r]
-        return np.concatenate(parts)[self._index]
+        out = np.empty(self.size)
+        _gather(
+            m.q,
+            m.v,
+            m.v if prev is None else prev,  # zero acceleration at the first step
+            m.x,
+            x_r,
+            self._index,
+            self._inv_dt,
+            out,
+        )
+        return out
 
     def normalize(self, raw: np.ndarray) -> np.ndarray:
         """Map raw values to the normalised box (declared range -> [-1, 1])."""
@@ -177,3 +178,25 @@ class NetworkInputs:
     def __call__(self, measurement: Measurement, x_r: np.ndarray) -> np.ndarray:
         """Normalised inputs for one step, (d,)."""
         return self.normalize(self.raw(measurement, x_r))
+
+
+@kernel
+def _gather(q, v, v_prev, x, x_r, index, inv_dt, out):  # pragma: no cover - compiled
+    """The selected raw inputs into ``out``, by index into (q, v, a, x, x_r).
+
+    ``a = (v - v_prev) / dt`` is the backward difference of the velocity
+    readings.
+    """
+    n, m = q.size, x.size
+    for k in range(index.size):
+        i = index[k]
+        if i < n:
+            out[k] = q[i]
+        elif i < 2 * n:
+            out[k] = v[i - n]
+        elif i < 3 * n:
+            out[k] = (v[i - 2 * n] - v_prev[i - 2 * n]) * inv_dt
+        elif i < 3 * n + m:
+            out[k] = x[i - 3 * n]
+        else:
+            out[k] = x_r[i - 3 * n - m]
