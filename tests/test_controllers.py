@@ -349,17 +349,21 @@ def test_cosine_blend_rejects_a_non_finite_start_time():
 # -- a redundant mini: the 3-DOF spatial mini on a planar (x, y) task ----------
 
 
-@pytest.fixture(scope="module")
-def redundant_arm(tmp_path_factory):
-    """The planar macro carrying the 3-DOF spatial mini, task (x, y): n_mini > m."""
+def _planar_macro_with_spatial_mini(tmp_path_factory, task: str):
     return mmnn.assemble(
         "macro_planar_1dof.urdf",
         "mini_spatial_3dof.urdf",
         "macro_link",
         mmnn.Placement(xyz=(1.0, 0.0, 0.0)),
-        task="xy",
-        out_path=tmp_path_factory.mktemp("redundant") / "arm.urdf",
+        task=task,
+        out_path=tmp_path_factory.mktemp(task) / "arm.urdf",
     )
+
+
+@pytest.fixture(scope="module")
+def redundant_arm(tmp_path_factory):
+    """The planar macro carrying the 3-DOF spatial mini, task (x, y): n_mini > m."""
+    return _planar_macro_with_spatial_mini(tmp_path_factory, "xy")
 
 
 def _mini_accel(arm, controller, q, v):
@@ -437,14 +441,7 @@ def test_damping_near_a_singularity_keeps_the_controller_finite(redundant_arm):
 @pytest.fixture(scope="module")
 def spatial_arm(tmp_path_factory):
     """The planar macro carrying the 3-DOF spatial mini, task (x, y, z): square 3x3."""
-    return mmnn.assemble(
-        "macro_planar_1dof.urdf",
-        "mini_spatial_3dof.urdf",
-        "macro_link",
-        mmnn.Placement(xyz=(1.0, 0.0, 0.0)),
-        task="xyz",
-        out_path=tmp_path_factory.mktemp("spatial") / "arm.urdf",
-    )
+    return _planar_macro_with_spatial_mini(tmp_path_factory, "xyz")
 
 
 def test_square_3x3_mini_law_gives_the_commanded_task_acceleration(spatial_arm):
