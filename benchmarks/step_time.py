@@ -1,18 +1,20 @@
 """Microseconds per simulated step: the paper scenario vs a bare RK4 + ABA loop.
 
-Both are measured in the same process, interleaved, several times; the
-medians and their ratio are printed. The bare loop is the plant alone: a
-textbook RK4 in numpy over Pinocchio's ABA with zero torque, no controllers,
-no logging. The scenario step includes everything a run does: sensors, the
-macro controller, the mini controller with the adaptive RBF decoupler, the
-disturbance, RK4 + ABA and the per-step log.
+Both are measured in the same process, back to back, several times; the
+medians are printed, and the ratio as the median over the back-to-back
+pairs (the machine's speed drifts between repetitions, less within one).
+The bare loop is the plant alone: a textbook RK4 in numpy over Pinocchio's
+ABA with zero torque, no controllers, no logging. The scenario step includes
+everything a run does: sensors, the macro controller, the mini controller
+with the adaptive RBF decoupler, the disturbance, RK4 + ABA and the per-step
+log.
 
 A third figure, the plant alone under mmnn's own integrator (its RK4 stage
 arithmetic is compiled, see ``mmnn._jit``), shows how much of the step is
 the plant and how much the control: full - plant = sensors, controllers,
 network and log.
 
-    python benchmarks/step_time.py [--scenario paper_a] [--steps 2000] [--repeats 7]
+    python benchmarks/step_time.py [--scenario paper_a] [--steps 500] [--repeats 41]
 """
 
 from __future__ import annotations
@@ -73,8 +75,8 @@ def main(argv=None) -> None:
     parser.add_argument(
         "--decoupler", default=None, help="override (none, rbf, oracle)"
     )
-    parser.add_argument("--steps", type=int, default=2000)
-    parser.add_argument("--repeats", type=int, default=7)
+    parser.add_argument("--steps", type=int, default=500)
+    parser.add_argument("--repeats", type=int, default=41)
     args = parser.parse_args(argv)
 
     scenario = load_scenario(args.scenario)
@@ -90,31 +92,43 @@ def main(argv=None) -> None:
     bare_rk4_aba(plant, experiment.q0, 200, dt)
     mmnn_rk4_aba(experiment, 200, dt)
     scenario_steps(experiment, 200)
-    bare, own, full = [], [], []
+    timers = {
+        "bare": lambda: bare_rk4_aba(plant, experiment.q0, args.steps, dt),
+        "plant": lambda: mmnn_rk4_aba(experiment, args.steps, dt),
+        "full": lambda: scenario_steps(experiment, args.steps),
+    }
+    times: dict[str, list[float]] = {name: [] for name in timers}
+    order = list(timers)
     for _ in range(args.repeats):
-        bare.append(bare_rk4_aba(plant, experiment.q0, args.steps, dt) / args.steps)
-        own.append(mmnn_rk4_aba(experiment, args.steps, dt) / args.steps)
-        full.append(scenario_steps(experiment, args.steps) / args.steps)
-    b_med, f_med = statistics.median(bare) * 1e6, statistics.median(full) * 1e6
-    o_med = statistics.median(own) * 1e6
+        for name in order:  # the three back to back, in a rotating order
+            times[name].append(timers[name]() / args.steps * 1e6)
+        order = order[1:] + order[:1]
+    ratios = [f / b for f, b in zip(times["full"], times["bare"], strict=True)]
+    med = {name: statistics.median(values) for name, values in times.items()}
     print(
         f"scenario {scenario.name} (decoupler {scenario.decoupler.type}), "
         f"nv = {experiment.model.nv}, {args.repeats} x {args.steps} steps"
     )
+    labels = {
+        "bare": "bare RK4 + ABA loop",
+        "plant": "plant, mmnn's RK4",
+        "full": "full scenario step",
+    }
+    for name, label in labels.items():
+        values = times[name]
+        print(
+            f"  {label:20s}: {med[name]:7.1f} us/step (median; "
+            f"min {min(values):.1f}, max {max(values):.1f})"
+        )
     print(
-        f"  bare RK4 + ABA loop : {b_med:7.1f} us/step (median; "
-        f"min {min(bare) * 1e6:.1f}, max {max(bare) * 1e6:.1f})"
+        f"  ratio full / bare   : {statistics.median(ratios):7.2f} (median of the "
+        f"{args.repeats} back-to-back pairs; range {min(ratios):.2f}-"
+        f"{max(ratios):.2f}; ratio of the medians {med['full'] / med['bare']:.2f})"
     )
     print(
-        f"  plant, mmnn's RK4   : {o_med:7.1f} us/step (median; "
-        f"min {min(own) * 1e6:.1f}, max {max(own) * 1e6:.1f})"
+        f"  control share       : {med['full'] - med['plant']:7.1f} us/step "
+        "(full - plant)"
     )
-    print(
-        f"  full scenario step  : {f_med:7.1f} us/step (median; "
-        f"min {min(full) * 1e6:.1f}, max {max(full) * 1e6:.1f})"
-    )
-    print(f"  ratio full / bare   : {f_med / b_med:7.2f}")
-    print(f"  control share       : {f_med - o_med:7.1f} us/step (full - plant)")
 
 
 if __name__ == "__main__":
