@@ -7,7 +7,10 @@ as a few explicit-loop kernels compiled by numba, each replacing a chain of
 numpy calls. Pinocchio's calls stay as they are: they are already compiled.
 
 Kernels are compiled on first use (a few seconds, once per install) and
-cached on disk beside their module. They keep IEEE semantics (no
+cached on disk beside their module. numba checks a cached kernel against its
+own source file only, so a kernel calls only kernels of its own module
+(``tests/test_kernels_layout.py`` checks it); the controllers' and the
+network's kernels each live in one ``_kernels.py``. They keep IEEE semantics (no
 ``fastmath``), so each computes the same expression, in the same order, as
 its documented equation, and they check array bounds (an index past the end
 raises ``IndexError`` instead of reading memory; at these sizes the check

@@ -1,4 +1,4 @@
-"""The control loop's small linear algebra (:mod:`mmnn.controllers._linalg`).
+"""The control loop's small linear algebra (:mod:`mmnn.controllers._kernels`).
 
 The compiled solve and condition number against numpy's LAPACK, on seeded
 random square matrices of the sizes a mini's task Jacobian has, including
@@ -15,7 +15,7 @@ import math
 import numpy as np
 import pytest
 
-from mmnn.controllers._linalg import condition_number, singular_values, solve_square
+from mmnn.controllers._kernels import condition_number, singular_values, solve_square
 
 EPS = np.finfo(float).eps
 

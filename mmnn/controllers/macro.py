@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._jit import kernel
 from .._validation import as_matrix, positive_vector
 from ..model import MacroModel
+from ._kernels import pd_torque
 from .references import ConstantReference, Reference, check_reference
 
 
@@ -139,28 +139,3 @@ class MacroPDGravityController(_MacroJointController):
             v_macro,
             self.model.gravity_unchecked(q_macro),
         )
-
-
-@kernel
-def pd_torque(q_r, v_r, stiffness, damping, q, v, offset):  # pragma: no cover
-    """Joint PD torque ``S (q_r - q) + D (v_r - v) + offset``, a new (n,) array.
-
-    Args:
-        q_r: (n,) reference position [rad].
-        v_r: (n,) reference velocity [rad/s].
-        stiffness: (n, n) S [N m/rad].
-        damping: (n, n) D [N m s/rad].
-        q: (n,) joint readings [rad].
-        v: (n,) joint velocity readings [rad/s].
-        offset: (n,) added torque (gravity compensation, or zeros) [N m].
-    """
-    n = q.size
-    tau = np.empty(n)
-    for i in range(n):
-        total = 0.0
-        for j in range(n):
-            total += stiffness[i, j] * (q_r[j] - q[j])
-        for j in range(n):
-            total += damping[i, j] * (v_r[j] - v[j])
-        tau[i] = total + offset[i]
-    return tau

@@ -12,12 +12,11 @@ import math
 
 import numpy as np
 
-from .._jit import kernel
 from .._validation import as_vector, non_negative, positive, positive_vector
 from ..errors import InvalidParameter, ShapeMismatch, SingularJacobian
 from ..model import MiniModel
 from ..sensors import Measurement
-from ._linalg import solve_square
+from ._kernels import square_task_torque, task_errors
 from .decoupler import Decoupler, NoDecoupler
 from .references import Reference, check_reference
 
@@ -178,63 +177,6 @@ class MiniTaskSpaceController:
             )
             accel += posture_accel - pinv @ (jac @ posture_accel)
         return accel
-
-
-@kernel
-def task_errors(x_r, xd_r, x, xd, lam, errors):  # pragma: no cover - compiled
-    r"""Task errors into the rows of ``errors`` (3, m), in place (eqs. 13-14).
-
-    Rows: :math:`e = x_r - x` [m], :math:`\dot e = \dot x_r - \dot x` [m/s]
-    and the filtered error :math:`e_v = \dot e + \lambda e` [m/s].
-    """
-    for k in range(x.size):
-        e = x_r[k] - x[k]
-        e_dot = xd_r[k] - xd[k]
-        errors[0, k] = e
-        errors[1, k] = e_dot
-        errors[2, k] = e_dot + lam[k] * e
-
-
-@kernel
-def square_task_torque(
-    mass, nle, jac, jdv, xdd_r, gains, errors, correction, tau
-):  # pragma: no cover - compiled
-    r"""Eq. (17) for a square task Jacobian: ``tau`` in place; returns cond(J).
-
-    .. math::
-
-        \ddot x^* = \ddot x_r + K_d\dot e + K_p e - \dot J\dot\theta + NN,
-        \qquad \tau = \tilde M_{22} J^{-1}\ddot x^* + \tilde C
-
-    Args:
-        mass: (n, n) mini inertia block [kg m^2].
-        nle: (n,) :math:`\tilde C` [N m].
-        jac: (n, n) task Jacobian [m/rad].
-        jdv: (n,) :math:`\dot J\dot\theta` [m/s^2].
-        xdd_r: (n,) reference acceleration [m/s^2].
-        gains: (2, n) rows :math:`K_p` [1/s^2] and :math:`K_d` [1/s].
-        errors: (3, n) from :func:`task_errors`.
-        correction: (n,) NN [m/s^2].
-        tau: (n,) output torque [N m]; NaN if J is singular.
-    """
-    n = tau.size
-    task_accel = np.empty(n)
-    for k in range(n):
-        task_accel[k] = (
-            xdd_r[k]
-            + gains[1, k] * errors[1, k]
-            + gains[0, k] * errors[0, k]
-            - jdv[k]
-            + correction[k]
-        )
-    joint_accel = np.empty(n)
-    cond = solve_square(jac, task_accel, joint_accel)
-    for i in range(n):
-        total = 0.0
-        for j in range(n):
-            total += mass[i, j] * joint_accel[j]
-        tau[i] = total + nle[i]
-    return cond
 
 
 def assumption3_rate(kp: float, kd: float, lam: float) -> float:

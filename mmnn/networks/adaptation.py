@@ -22,12 +22,10 @@ linear ODE :math:`\dot w = a - b w` with :math:`a = \Gamma\phi e_v` and
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-from .._jit import kernel
 from .._validation import non_negative, one_of, positive, positive_vector
+from ._kernels import sigma_modification_step
 
 INTEGRATIONS = ("exact", "euler")
 
@@ -56,51 +54,14 @@ class SigmaModificationLaw:
         self.sigma = non_negative(sigma, "sigma")
         self.dt = positive(dt, "dt")
         self.integration = one_of(integration, INTEGRATIONS, "integration")
-        self._exact = integration == "exact"
-        #: ``(gain, sigma, dt, exact)`` for :func:`sigma_modification_step`.
-        self.kernel_args = (self.gain, self.sigma, self.dt, self._exact)
+
+    @property
+    def kernel_args(self) -> tuple[np.ndarray, float, float, bool]:
+        """``(gain, sigma, dt, exact)`` for :func:`sigma_modification_step`."""
+        return self.gain, self.sigma, self.dt, self.integration == "exact"
 
     def update(
         self, weights: np.ndarray, activations: np.ndarray, filtered_error: np.ndarray
     ) -> None:
         """Advance ``weights`` (n_units, m) by one step, in place (eqs. 29-30)."""
         sigma_modification_step(weights, activations, filtered_error, *self.kernel_args)
-
-
-@kernel
-def sigma_modification_step(
-    weights, phi, e_v, gain, sigma, dt, exact
-):  # pragma: no cover - compiled
-    """One step of eqs. (29)-(30) on ``weights`` (n, m), in place.
-
-    Args:
-        weights: (n, m) weights, column k for task axis k.
-        phi: (n,) activations, held over the step.
-        e_v: (m,) filtered error, held over the step [m/s].
-        gain: (m,) adaptation gain per axis.
-        sigma: leakage [s/m].
-        dt: step [s].
-        exact: exact solution of the held linear ODE if True, explicit Euler
-            otherwise (see the module docstring).
-    """
-    n, m = weights.shape
-    for k in range(m):
-        leak = sigma * gain[k] * abs(e_v[k])  # b = sigma Gamma |e_v|  [1/s]
-        x = leak * dt
-        if exact:
-            if x > 1e-12:
-                # w+ = e^{-b dt} w + (1 - e^{-b dt}) / b * Gamma phi e_v
-                decay = math.exp(-x)
-                drive = -math.expm1(-x) / leak * gain[k] * e_v[k]
-            else:
-                decay = 1.0
-                drive = dt * gain[k] * e_v[k]
-        else:
-            # w+ = (1 - b dt) w + dt Gamma phi e_v
-            decay = 1.0 - x
-            drive = dt * gain[k] * e_v[k]
-        for j in range(n):
-            w = weights[j, k]
-            if sigma > 0.0:
-                w = w * decay
-            weights[j, k] = w + phi[j] * drive

@@ -25,12 +25,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._jit import kernel
 from .._validation import one_of
 from ..sensors import Measurement
-from .adaptation import SigmaModificationLaw, sigma_modification_step
+from ._kernels import adapt_and_output
+from .adaptation import SigmaModificationLaw
 from .inputs import NetworkInputs
-from .rbf import RBFNetwork, gaussians, weighted_sum
+from .rbf import RBFNetwork
 
 ORDERS = ("update_then_use", "use_then_update")
 
@@ -76,7 +76,7 @@ class AdaptiveDecoupler:
         network = self.network
         phi = np.empty(network.n_units)
         output = np.empty(self.task_dim)
-        _adapt_and_output(
+        adapt_and_output(
             *network.raw_layer,
             self.inputs.raw(measurement, x_r),
             network.weights,
@@ -94,35 +94,3 @@ class AdaptiveDecoupler:
         self.network.reset()
         self.inputs.reset()
         self.activations = np.zeros(self.network.n_units)
-
-
-@kernel
-def _adapt_and_output(
-    centers,
-    scale2,
-    neg_inv_2s2,
-    u,
-    weights,
-    e_v,
-    gain,
-    sigma,
-    dt,
-    exact,
-    update_first,
-    phi,
-    output,
-):  # pragma: no cover - compiled
-    """One decoupler step: eqs. (18)-(19), (29)-(30), in the chosen order.
-
-    The same as :meth:`RBFNetwork.compute_activations_raw`, then
-    :meth:`SigmaModificationLaw.update` and :meth:`RBFNetwork.compute_output`
-    (or output first), in one compiled call; ``phi`` and ``output`` are
-    filled in place.
-    """
-    gaussians(centers, scale2, neg_inv_2s2, u, phi)
-    if update_first:
-        sigma_modification_step(weights, phi, e_v, gain, sigma, dt, exact)
-        weighted_sum(weights, phi, output)
-    else:
-        weighted_sum(weights, phi, output)
-        sigma_modification_step(weights, phi, e_v, gain, sigma, dt, exact)

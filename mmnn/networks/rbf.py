@@ -16,13 +16,11 @@ is ``(n_units, m)``, column k is :math:`w_k`.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-from .._jit import kernel
 from .._validation import as_matrix
 from ..errors import InvalidParameter
+from ._kernels import gaussians, weighted_sum
 
 
 class RBFNetwork:
@@ -87,7 +85,7 @@ class RBFNetwork:
         self.raw_layer = (self._raw_centers, self._raw_scale2, self._neg_inv_2s2)
 
     #: ``(centres, squared scales, -1/(2 s^2))`` in raw units, for the
-    #: :func:`gaussians` kernel; set by :meth:`bind_inputs`.
+    #: :func:`~mmnn.networks._kernels.gaussians` kernel; set by :meth:`bind_inputs`.
     raw_layer: tuple[np.ndarray, np.ndarray, np.ndarray]
 
     def compute_activations_raw(self, u: np.ndarray) -> np.ndarray:
@@ -103,40 +101,3 @@ class RBFNetwork:
     def reset(self) -> None:
         """Zero the output weights."""
         self.weights[:] = 0.0
-
-
-@kernel
-def gaussians(centers, scale2, neg_inv_2s2, x, phi):  # pragma: no cover - compiled
-    r"""Gaussian activations (eqs. 18-19) into ``phi``, in place.
-
-    :math:`\phi_j = \exp(-\sum_i s_i (c_{ji} - x_i)^2 / (2 s_j^2))` for the
-    ``centers.shape[0]`` units; an extra last entry of ``phi`` (the bias
-    unit) is set to 1.
-
-    Args:
-        centers: (n, d) unit centres.
-        scale2: (d,) per-input squared scale (ones in normalised space).
-        neg_inv_2s2: (n,) :math:`-1/(2 s_j^2)`.
-        x: (d,) input.
-        phi: (n,) or (n + 1,) output.
-    """
-    n, d = centers.shape
-    for j in range(n):
-        dist2 = 0.0
-        for i in range(d):
-            diff = centers[j, i] - x[i]
-            dist2 += diff * diff * scale2[i]
-        phi[j] = math.exp(dist2 * neg_inv_2s2[j])
-    if phi.size > n:
-        phi[n] = 1.0
-
-
-@kernel
-def weighted_sum(weights, phi, out):  # pragma: no cover - compiled
-    r"""Network output :math:`NN_k = w_k^T\phi` (eqs. 18-19) into ``out``."""
-    n, m = weights.shape
-    for k in range(m):
-        total = 0.0
-        for j in range(n):
-            total += weights[j, k] * phi[j]
-        out[k] = total

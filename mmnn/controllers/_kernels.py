@@ -1,11 +1,17 @@
-"""Small dense linear algebra for the control loop, as compiled kernels.
+"""Compiled arithmetic of the controllers: eqs. (6), (13)-(14), (17).
 
-The mini's task Jacobian is 2x2 (the paper's arm) or 3x3 (a spatial mini);
-LAPACK's call overhead costs microseconds at that size, so square systems
-are solved here: the 2x2 case in closed form, larger ones by Gaussian
-elimination with partial pivoting, the condition number from singular
-values by one-sided (Hestenes) Jacobi rotations, which keep high relative
-accuracy on the small singular values.
+The controller classes (:mod:`.mini`, :mod:`.macro`) hold the knowledge and
+the checks; the per-step arithmetic on their small vectors runs here. The
+kernels share one module because numba checks a cached kernel against its
+own file only: a kernel calling a kernel of another module would keep
+running the old callee after an edit.
+
+Small dense linear algebra: the mini's task Jacobian is 2x2 (the paper's
+arm) or 3x3 (a spatial mini); LAPACK's call overhead costs microseconds at
+that size, so square systems are solved here: the 2x2 case in closed form,
+larger ones by Gaussian elimination with partial pivoting, the condition
+number from singular values by one-sided (Hestenes) Jacobi rotations, which
+keep high relative accuracy on the small singular values.
 """
 
 from __future__ import annotations
@@ -125,3 +131,85 @@ def solve_square(jac, rhs, out):  # pragma: no cover - compiled
             total -= lu[k, j] * out[j]
         out[k] = total / lu[k, k]
     return cond
+
+
+@kernel
+def task_errors(x_r, xd_r, x, xd, lam, errors):  # pragma: no cover - compiled
+    r"""Task errors into the rows of ``errors`` (3, m), in place (eqs. 13-14).
+
+    Rows: :math:`e = x_r - x` [m], :math:`\dot e = \dot x_r - \dot x` [m/s]
+    and the filtered error :math:`e_v = \dot e + \lambda e` [m/s].
+    """
+    for k in range(x.size):
+        e = x_r[k] - x[k]
+        e_dot = xd_r[k] - xd[k]
+        errors[0, k] = e
+        errors[1, k] = e_dot
+        errors[2, k] = e_dot + lam[k] * e
+
+
+@kernel
+def square_task_torque(
+    mass, nle, jac, jdv, xdd_r, gains, errors, correction, tau
+):  # pragma: no cover - compiled
+    r"""Eq. (17) for a square task Jacobian: ``tau`` in place; returns cond(J).
+
+    .. math::
+
+        \ddot x^* = \ddot x_r + K_d\dot e + K_p e - \dot J\dot\theta + NN,
+        \qquad \tau = \tilde M_{22} J^{-1}\ddot x^* + \tilde C
+
+    Args:
+        mass: (n, n) mini inertia block [kg m^2].
+        nle: (n,) :math:`\tilde C` [N m].
+        jac: (n, n) task Jacobian [m/rad].
+        jdv: (n,) :math:`\dot J\dot\theta` [m/s^2].
+        xdd_r: (n,) reference acceleration [m/s^2].
+        gains: (2, n) rows :math:`K_p` [1/s^2] and :math:`K_d` [1/s].
+        errors: (3, n) from :func:`task_errors`.
+        correction: (n,) NN [m/s^2].
+        tau: (n,) output torque [N m]; NaN if J is singular.
+    """
+    n = tau.size
+    task_accel = np.empty(n)
+    for k in range(n):
+        task_accel[k] = (
+            xdd_r[k]
+            + gains[1, k] * errors[1, k]
+            + gains[0, k] * errors[0, k]
+            - jdv[k]
+            + correction[k]
+        )
+    joint_accel = np.empty(n)
+    cond = solve_square(jac, task_accel, joint_accel)
+    for i in range(n):
+        total = 0.0
+        for j in range(n):
+            total += mass[i, j] * joint_accel[j]
+        tau[i] = total + nle[i]
+    return cond
+
+
+@kernel
+def pd_torque(q_r, v_r, stiffness, damping, q, v, offset):  # pragma: no cover
+    """Joint PD torque ``S (q_r - q) + D (v_r - v) + offset``, a new (n,) array.
+
+    Args:
+        q_r: (n,) reference position [rad].
+        v_r: (n,) reference velocity [rad/s].
+        stiffness: (n, n) S [N m/rad].
+        damping: (n, n) D [N m s/rad].
+        q: (n,) joint readings [rad].
+        v: (n,) joint velocity readings [rad/s].
+        offset: (n,) added torque (gravity compensation, or zeros) [N m].
+    """
+    n = q.size
+    tau = np.empty(n)
+    for i in range(n):
+        total = 0.0
+        for j in range(n):
+            total += stiffness[i, j] * (q_r[j] - q[j])
+        for j in range(n):
+            total += damping[i, j] * (v_r[j] - v[j])
+        tau[i] = total + offset[i]
+    return tau
