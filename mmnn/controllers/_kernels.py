@@ -194,6 +194,9 @@ def square_task_torque(
 def pd_torque(q_r, v_r, stiffness, damping, q, v, offset):  # pragma: no cover
     """Joint PD torque ``S (q_r - q) + D (v_r - v) + offset``, a new (n,) array.
 
+    The macro's joint laws: eq. (6) holding a set-point (S = M kp, D = M kd,
+    v_r = 0) and the PD + gravity controller (S = diag kp, D = diag kd).
+
     Args:
         q_r: (n,) reference position [rad].
         v_r: (n,) reference velocity [rad/s].

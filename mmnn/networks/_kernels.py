@@ -18,9 +18,10 @@ from .._jit import kernel
 def gaussians(centers, scale2, neg_inv_2s2, x, phi):  # pragma: no cover - compiled
     r"""Gaussian activations (eqs. 18-19) into ``phi``, in place.
 
-    :math:`\phi_j = \exp(-\sum_i s_i (c_{ji} - x_i)^2 / (2 s_j^2))` for the
-    ``centers.shape[0]`` units; an extra last entry of ``phi`` (the bias
-    unit) is set to 1.
+    :math:`\phi_j = \exp(-\sum_i \kappa_i (c_{ji} - x_i)^2 / (2 s_j^2))` for
+    the ``centers.shape[0]`` units, :math:`\kappa_i` the squared scale of
+    input i and :math:`s_j` the width of unit j; an extra last entry of
+    ``phi`` (the bias unit) is set to 1.
 
     Args:
         centers: (n, d) unit centres.
