@@ -462,14 +462,7 @@ def test_square_3x3_mini_law_gives_the_commanded_task_acceleration(spatial_arm):
         x_r = x + rng.normal(0.0, 0.01, 3)
         xd_r, xdd_r = rng.normal(0.0, 0.1, 3), rng.normal(0.0, 1.0, 3)
         nn = rng.normal(0.0, 0.5, 3)
-        controller = MiniTaskSpaceController(
-            arm.mini_knowledge(),
-            KP,
-            KD,
-            LAM,
-            _Reference(x_r, xd_r, xdd_r),
-            decoupler=_Constant(nn),
-        )
+        controller = mini_controller(arm, _Reference(x_r, xd_r, xdd_r), _Constant(nn))
         terms = arm.mini_knowledge().evaluate(q[:1], q[1:], v[1:])
         cond = np.linalg.cond(terms.jacobian)
         if cond > 1e3:
