@@ -134,8 +134,6 @@ class StreamingFilter:
         a = np.zeros(3) + np.pad(np.asarray(a, float), (0, 3 - len(a)))
         if not np.isclose(a[0], 1.0):
             raise InvalidParameter("a[0]", a[0], "must be 1")
-        self.b0, self.b1, self.b2 = b
-        self.a1, self.a2 = a[1], a[2]
         self._coefficients = np.array([b[0], b[1], b[2], a[1], a[2]])
         self.channels = int(channels)
         self.reset()

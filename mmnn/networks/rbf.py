@@ -34,6 +34,10 @@ class RBFNetwork:
 
     Attributes:
         weights: output weights w, (n_units [+1], m); zero at start.
+        raw_layer: ``(centres, squared input scales, -1/(2 s^2))`` in raw
+            input units, the arguments of the
+            :func:`~mmnn.networks._kernels.gaussians` kernel; set by
+            :meth:`bind_inputs`.
     """
 
     def __init__(self, centers, widths, n_outputs: int, bias: bool = False):
@@ -60,16 +64,17 @@ class RBFNetwork:
         self.input_dim = centers.shape[1]
         self.n_units = centers.shape[0] + (1 if self.bias else 0)
         self._neg_inv_2s2 = -0.5 / (self.widths * self.widths)
-        self._ones = np.ones(self.input_dim)
+        # (centres, squared input scales, -1/(2 s^2)) for the gaussians kernel
+        self._layer = (self.centers, np.ones(self.input_dim), self._neg_inv_2s2)
         self.weights = np.zeros((self.n_units, self.n_outputs))
 
     def compute_activations(self, z: np.ndarray) -> np.ndarray:
         r"""Activations :math:`\phi(z)`, (n_units,), each in (0, 1]."""
-        return self._gaussians(self.centers, self._ones, z)
+        return self._gaussians(self._layer, z)
 
-    def _gaussians(self, centers: np.ndarray, scale2: np.ndarray, x: np.ndarray):
+    def _gaussians(self, layer: tuple[np.ndarray, ...], x: np.ndarray) -> np.ndarray:
         phi = np.empty(self.n_units)
-        gaussians(centers, scale2, self._neg_inv_2s2, x, phi)
+        gaussians(*layer, x, phi)
         return phi
 
     def bind_inputs(self, mid: np.ndarray, inv_half: np.ndarray) -> None:
@@ -80,17 +85,15 @@ class RBFNetwork:
         squared distance is :math:`\sum_i s_i^2 (c^u_{ji} - u_i)^2`, which
         saves the normalisation's array operations in the control loop.
         """
-        self._raw_centers = mid + self.centers / inv_half
-        self._raw_scale2 = inv_half * inv_half
-        self.raw_layer = (self._raw_centers, self._raw_scale2, self._neg_inv_2s2)
-
-    #: ``(centres, squared scales, -1/(2 s^2))`` in raw units, for the
-    #: :func:`~mmnn.networks._kernels.gaussians` kernel; set by :meth:`bind_inputs`.
-    raw_layer: tuple[np.ndarray, np.ndarray, np.ndarray]
+        self.raw_layer = (
+            mid + self.centers / inv_half,
+            inv_half * inv_half,
+            self._neg_inv_2s2,
+        )
 
     def compute_activations_raw(self, u: np.ndarray) -> np.ndarray:
         r"""Activations from raw inputs (see :meth:`bind_inputs`), (n_units,)."""
-        return self._gaussians(self._raw_centers, self._raw_scale2, u)
+        return self._gaussians(self.raw_layer, u)
 
     def compute_output(self, activations: np.ndarray) -> np.ndarray:
         r"""Network output :math:`w^T\phi` (eqs. 18-19), (m,)."""
