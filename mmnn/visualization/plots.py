@@ -31,6 +31,16 @@ def _save(fig: Figure, path: Path) -> Path:
     return path
 
 
+def _finish(fig: Figure, ax, path: Path, ylabel: str, title: str, which="major"):
+    """Label a time plot, add its legend and grid, and save it."""
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.legend(loc="upper right", fontsize=8)
+    ax.grid(alpha=0.3, which=which)
+    return _save(fig, path)
+
+
 def case_color(case: str) -> str:
     """The colour of a case (decoupler) in every figure and animation."""
     return COLORS.get(case, "#8c564b")
@@ -47,12 +57,7 @@ def plot_axis_vs_time(
         ax.plot(log.t, log.x[:, axis], color=case_color(case), lw=1.0, label=case)
     first = next(iter(logs.values()))
     ax.plot(first.t, first.x_ref[:, axis], "k--", lw=0.8, label="reference")
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel(f"{name} [m]")
-    ax.set_title(title)
-    ax.legend(loc="upper right", fontsize=8)
-    ax.grid(alpha=0.3)
-    return _save(fig, path)
+    return _finish(fig, ax, path, f"{name} [m]", title)
 
 
 def plot_error_norm(
@@ -73,12 +78,7 @@ def plot_error_norm(
         )
     if window is not None:
         ax.axvspan(*window, color="0.9", zorder=0, label="metrics window")
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("|x_r - x| [mm]")
-    ax.set_title(title)
-    ax.legend(loc="upper right", fontsize=8)
-    ax.grid(alpha=0.3, which="both")
-    return _save(fig, path)
+    return _finish(fig, ax, path, "|x_r - x| [mm]", title, which="both")
 
 
 def plot_macro_angle(logs: Mapping[str, SimulationLog], path: Path, title: str) -> Path:
@@ -89,12 +89,7 @@ def plot_macro_angle(logs: Mapping[str, SimulationLog], path: Path, title: str) 
         for j in range(log.n_macro):
             label = case if log.n_macro == 1 else f"{case}: {log.joint_names[j]}"
             ax.plot(log.t, log.q[:, j], color=case_color(case), lw=0.8, label=label)
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("macro angle [rad]")
-    ax.set_title(title)
-    ax.legend(loc="upper right", fontsize=8)
-    ax.grid(alpha=0.3)
-    return _save(fig, path)
+    return _finish(fig, ax, path, "macro angle [rad]", title)
 
 
 def plot_mini_torques(log: SimulationLog, path: Path, title: str) -> Path:
@@ -103,12 +98,7 @@ def plot_mini_torques(log: SimulationLog, path: Path, title: str) -> Path:
     ax = fig.add_subplot()
     for j in range(log.n_macro, len(log.joint_names)):
         ax.plot(log.t, log.tau[:, j], lw=0.8, label=log.joint_names[j])
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("torque [N m]")
-    ax.set_title(title)
-    ax.legend(loc="upper right", fontsize=8)
-    ax.grid(alpha=0.3)
-    return _save(fig, path)
+    return _finish(fig, ax, path, "torque [N m]", title)
 
 
 def plot_network(
