@@ -20,14 +20,13 @@ network and log.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import statistics
 import time
 
 import numpy as np
 import pinocchio as pin
 
-from mmnn.experiments import build_experiment, load_scenario
+from mmnn.experiments import build_experiment, load_scenario, with_decoupler
 from mmnn.simulation import RK4Integrator
 
 
@@ -73,7 +72,7 @@ def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", default="paper_a")
     parser.add_argument(
-        "--decoupler", default=None, help="override (none, rbf, oracle)"
+        "--decoupler", default=None, help="run another registered decoupler"
     )
     parser.add_argument("--steps", type=int, default=500)
     parser.add_argument("--repeats", type=int, default=41)
@@ -81,10 +80,7 @@ def main(argv=None) -> None:
 
     scenario = load_scenario(args.scenario)
     if args.decoupler:
-        scenario = dataclasses.replace(
-            scenario,
-            decoupler=dataclasses.replace(scenario.decoupler, type=args.decoupler),
-        )
+        scenario = with_decoupler(scenario, args.decoupler)
     experiment = build_experiment(scenario)
     plant = experiment.model.pinocchio_model  # the same model the scenario integrates
     dt = scenario.dt
@@ -106,7 +102,7 @@ def main(argv=None) -> None:
     ratios = [f / b for f, b in zip(times["full"], times["bare"], strict=True)]
     med = {name: statistics.median(values) for name, values in times.items()}
     print(
-        f"scenario {scenario.name} (decoupler {scenario.decoupler.type}), "
+        f"scenario {scenario.name} (decoupler {scenario.decoupler.kind}), "
         f"nv = {experiment.model.nv}, {args.repeats} x {args.steps} steps"
     )
     labels = {

@@ -27,8 +27,8 @@ def run_shipped(name: str, default_out: str) -> None:
     base, case = result.baseline.metrics, result.metrics
     print(scenario.description)
     print(
-        f"  without decoupler: RMS error {base['rms_error_m'] * 1e3:.4f} mm, "
-        f"flange {base['flange_peak_to_peak_m'] * 1e3:.1f} mm peak to peak"
+        f"  without decoupler: RMS error {base.rms_error_m * 1e3:.4f} mm, "
+        f"flange {base.flange_peak_to_peak_m * 1e3:.1f} mm peak to peak"
     )
-    print(f"  with the network : RMS error {case['rms_error_m'] * 1e3:.5f} mm")
+    print(f"  with the network : RMS error {case.rms_error_m * 1e3:.5f} mm")
     print(f"  RMS(none)/RMS(rbf) = {result.reduction:.1f}; results in {args.out}/")

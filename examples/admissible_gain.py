@@ -20,9 +20,9 @@ from mmnn.experiments.sweep import patched, run_point
 def stable(scenario, order: str, gain: float) -> bool:
     """Whether the run with this order and gain stays bounded and accurate."""
     point = {
-        "decoupler.adaptation_gain": gain,
-        "decoupler.order": order,
-        "decoupler.sigma": 0.0,
+        "decoupler.rbf.adaptation_gain": gain,
+        "decoupler.rbf.order": order,
+        "decoupler.rbf.sigma": 0.0,
     }
     result = run_point(patched(scenario, point))
     return not result["diverged"] and result["rms_error_m"] < 1e-3

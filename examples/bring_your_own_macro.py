@@ -19,12 +19,11 @@ from mmnn.controllers import (
     ConstantReference,
     MacroPDGravityController,
     MiniTaskSpaceController,
-    NoDecoupler,
 )
+from mmnn.decouplers import build_decoupler
 from mmnn.disturbances import SinusoidalDisturbance
 from mmnn.experiments import compute_metrics
-from mmnn.networks import RBFSettings, build_rbf_decoupler, input_values
-from mmnn.simulation import Simulator
+from mmnn.simulation import ArmPlant, Simulator
 
 
 def main() -> None:
@@ -49,24 +48,20 @@ def main() -> None:
 
     joints = [arm.joint_index(j) for j in arm.macro_joints[1:3]]
     shake = SinusoidalDisturbance(arm.nv, joints, amplitude=20.0, frequency=1.0)
-    for label, with_network in (("no decoupler", False), ("adaptive RBF", True)):
-        decoupler = NoDecoupler(arm.task_dim)
-        if with_network:
-            settings = RBFSettings(spans={"q[macro]": 0.1, "v[macro]": 0.5})
-            v0 = np.zeros(arm.nv)
-            initial = input_values(
-                arm.macro_joints, arm.mini_joints, q0, v0, x_ref, x_ref
-            )
-            decoupler = build_rbf_decoupler(
-                settings,
-                arm.macro_joints,
-                arm.mini_joints,
-                arm.task_dim,
-                1e-3,
-                initial_inputs=initial,
-            )
-        sim = Simulator(
+    for label, kind in (("no decoupler", "none"), ("adaptive RBF", "rbf")):
+        # any registered decoupler, in one call: "none", "rbf", "prediction_error"...
+        decoupler = build_decoupler(
+            kind,
             arm,
+            dt=1e-3,
+            kp=400.0,
+            kd=40.0,
+            lam=20.0,
+            q0=q0,
+            spans={"q[macro]": 0.1, "v[macro]": 0.5},
+        )
+        sim = Simulator(
+            ArmPlant(arm),
             MacroPDGravityController(own, kp, kd, ConstantReference(q0[:n])),
             MiniTaskSpaceController(
                 arm.mini_knowledge(),
@@ -81,7 +76,7 @@ def main() -> None:
         )
         log = sim.run(q0, np.zeros(arm.nv), 10.0)
         metrics = compute_metrics(log, (5.0, 10.0))
-        print(f"  {label:13s}: RMS error {metrics['rms_error_m'] * 1e3:.5f} mm")
+        print(f"  {label:13s}: RMS error {metrics.rms_error_m * 1e3:.5f} mm")
 
 
 if __name__ == "__main__":

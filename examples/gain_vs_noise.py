@@ -93,7 +93,9 @@ def sweep_points() -> list[tuple[str, float | None, dict]]:
     for name, changes in [*CONDITIONS.items(), *MEASURED_ONLY.items()]:
         points.append((name, None, {**changes, "decoupler.type": "none"}))
         for gain in STRESS_GAINS if name in MEASURED_ONLY else GAINS:
-            points.append((name, gain, {**changes, "decoupler.adaptation_gain": gain}))
+            points.append(
+                (name, gain, {**changes, "decoupler.rbf.adaptation_gain": gain})
+            )
     return points
 
 
@@ -160,7 +162,7 @@ def study(experiment: str, workers: int) -> dict:
         low, high = refinement(gains, rms, base)
         if low is not None and high is not None:
             for gain in np.geomspace(low, high, REFINE + 2)[1:-1].round(0):
-                change = {**changes_of(name), "decoupler.adaptation_gain": gain}
+                change = {**changes_of(name), "decoupler.rbf.adaptation_gain": gain}
                 refine.append((name, float(gain), change))
     if refine:
         points += refine

@@ -21,9 +21,9 @@ from mmnn.experiments import load_scenario
 from mmnn.experiments.sweep import run_sweep
 
 GRID = {
-    "decoupler.initial_covariance": (1.0, 10.0, 100.0),
-    "decoupler.filter_cutoff": (1.0, 2.0, 5.0),  # [Hz]
-    "decoupler.memory": (2.0, 5.0, 10.0),  # [s]
+    "decoupler.prediction_error.initial_covariance": (1.0, 10.0, 100.0),
+    "decoupler.prediction_error.filter_cutoff": (1.0, 2.0, 5.0),  # [Hz]
+    "decoupler.prediction_error.memory": (2.0, 5.0, 10.0),  # [s]
 }
 
 

@@ -41,9 +41,9 @@ SENSORS = {"ideal": "", "realistic": "_realistic"}
 #: One Gaussian at the centre of the box with a width dwarfing it: phi = 1.
 SINGLE_UNIT = {
     "decoupler.type": "rbf",
-    "decoupler.centers": "grid",
-    "decoupler.grid": [1, 1],
-    "decoupler.width": 1.0e3,
+    "decoupler.rbf.centers": "grid",
+    "decoupler.rbf.grid": [1, 1],
+    "decoupler.rbf.width": 1.0e3,
 }
 WINDOW = (10.0, 20.0)  # ablation metrics window [s], 20 s runs
 LONG = 60.0  # learning-curve run length [s]
@@ -94,8 +94,9 @@ def predicted(loop: IntegralLoop, coupling, mask, noise_std: float) -> dict:
 def ablation(experiment: str, sensor: str) -> dict:
     """Every case of the ablation for one experiment and sensor (20 s runs)."""
     scenario = scenario_for(experiment, sensor, WINDOW[1], WINDOW)
-    gain = scenario.decoupler.adaptation_gain  # 1e4 ideal, 400 realistic
-    sigma = scenario.decoupler.sigma
+    rbf_settings = scenario.decoupler.settings_of("rbf")
+    gain = rbf_settings.adaptation_gain  # 1e4 ideal, 400 realistic
+    sigma = rbf_settings.sigma
     none = run(scenario, {"decoupler.type": "none"})
     rbf = run(scenario, {"decoupler.type": "rbf"})
     mask = none.log.window(*WINDOW)
@@ -103,18 +104,22 @@ def ablation(experiment: str, sensor: str) -> dict:
     k = effective_gain(gain, phi)
     single_0 = run(
         scenario,
-        {**SINGLE_UNIT, "decoupler.adaptation_gain": k, "decoupler.sigma": 0.0},
+        {**SINGLE_UNIT, "decoupler.rbf.adaptation_gain": k, "decoupler.rbf.sigma": 0.0},
     )
     single_s = run(
         scenario,
-        {**SINGLE_UNIT, "decoupler.adaptation_gain": k, "decoupler.sigma": sigma},
+        {
+            **SINGLE_UNIT,
+            "decoupler.rbf.adaptation_gain": k,
+            "decoupler.rbf.sigma": sigma,
+        },
     )
     default = run(scenario, {"decoupler.type": "prediction_error"})
     loop = IntegralLoop.from_scenario(scenario, k)
     # what any weights of the paper's network could represent, on its own run
     accel = rbf.log.a[mask, : rbf.log.n_macro]  # true macro acceleration
     modulated = np.hstack([phi, phi * accel])
-    base = none.metrics["rms_error_m"]
+    base = none.metrics.rms_error_m
     cases = {
         "none": none.metrics,
         "rbf": rbf.metrics,
@@ -143,9 +148,9 @@ def ablation(experiment: str, sensor: str) -> dict:
     }
     for name, metrics in cases.items():
         out["cases"][name] = {
-            "rms_error_m": metrics["rms_error_m"],
-            "rms_error_axis_m": metrics["rms_error_axis_m"],
-            "reduction": base / metrics["rms_error_m"],
+            "rms_error_m": metrics.rms_error_m,
+            "rms_error_axis_m": metrics.rms_error_axis_m,
+            "reduction": base / metrics.rms_error_m,
         }
     pred = predicted(loop, none.coupling, mask, scenario.sensor.noise_std)
     pred["reduction"] = base / pred["rms_error_m"]
@@ -175,7 +180,11 @@ def learning_curve(experiment: str, sensor: str, k: float) -> dict:
         "rbf": run(scenario, {"decoupler.type": "rbf"}),
         "single_unit": run(
             scenario,
-            {**SINGLE_UNIT, "decoupler.adaptation_gain": k, "decoupler.sigma": 0.0},
+            {
+                **SINGLE_UNIT,
+                "decoupler.rbf.adaptation_gain": k,
+                "decoupler.rbf.sigma": 0.0,
+            },
         ),
         "prediction_error": run(scenario, {"decoupler.type": "prediction_error"}),
     }

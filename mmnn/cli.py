@@ -7,6 +7,7 @@ Sub-commands:
   decoupler, the figures and the summary;
 - ``mmnn view RESULT_DIR --html FILE``: a run as a meshcat animation;
 - ``mmnn sweep-frequency SCENARIO --out DIR``: attenuation vs frequency;
+- ``mmnn compare OLD NEW``: two ``mmnn paper`` directories, case by case;
 - ``mmnn scenarios``: the shipped scenarios.
 """
 
@@ -19,9 +20,9 @@ import time
 from pathlib import Path
 
 from ._version import __version__
+from .decouplers import DECOUPLERS
 from .errors import MmnnError
 from .experiments.frequency import DEFAULT_CASES
-from .experiments.scenario import DECOUPLERS
 
 
 class _Progress:
@@ -84,23 +85,23 @@ def cmd_run(args) -> int:
         out,
         baseline=baseline,
         coupling=result.coupling,
-        case=scenario.decoupler.type,
+        case=scenario.decoupler.kind,
         window=scenario.metrics_window,
     )
     m = result.metrics
-    print(f"{scenario.name} [{scenario.decoupler.type}]  seed {m['seed']}")
+    print(f"{scenario.name} [{scenario.decoupler.kind}]  seed {m.seed}")
     print(
-        f"  RMS error {m['rms_error_m'] * 1e3:.4f} mm, "
-        f"max {m['max_error_m'] * 1e3:.4f} mm "
-        f"over {m['window_s'][0]:g}-{m['window_s'][1]:g} s; macro amplitude "
-        f"{m['macro_amplitude_rad']:.4g} rad"
+        f"  RMS error {m.rms_error_m * 1e3:.4f} mm, "
+        f"max {m.max_error_m * 1e3:.4f} mm "
+        f"over {m.window_s[0]:g}-{m.window_s[1]:g} s; macro amplitude "
+        f"{m.macro_amplitude_rad:.4g} rad"
     )
     if result.baseline is not None:
         b = result.baseline.metrics
         print(
-            f"  without decoupler: RMS {b['rms_error_m'] * 1e3:.4f} mm, flange "
-            f"{b['flange_peak_to_peak_m'] * 1e3:.2f} mm peak to peak  ->  "
-            f"RMS(none)/RMS({scenario.decoupler.type}) = {result.reduction:.1f}"
+            f"  without decoupler: RMS {b.rms_error_m * 1e3:.4f} mm, flange "
+            f"{b.flange_peak_to_peak_m * 1e3:.2f} mm peak to peak  ->  "
+            f"RMS(none)/RMS({scenario.decoupler.kind}) = {result.reduction:.1f}"
         )
     for check in result.lyapunov:
         print(
@@ -109,7 +110,7 @@ def cmd_run(args) -> int:
             f"{check.max_error:.3g} <= bound (41) {check.bound_41:.3g}: "
             f"{check.inside_41}"
         )
-    print(f"  {m['steps']} steps in {m['wall_time_s']:.2f} s; results in {out}/")
+    print(f"  {m.steps} steps in {m.wall_time_s:.2f} s; results in {out}/")
     if args.html:
         from .visualization.meshcat_recorder import record_html
 
@@ -191,6 +192,15 @@ def cmd_sweep_frequency(args) -> int:
     return 0
 
 
+def cmd_compare(args) -> int:
+    """``mmnn compare``: two ``mmnn paper`` directories, case by case."""
+    from .experiments.compare import compare_paper_dirs
+
+    ok, report = compare_paper_dirs(args.old, args.new, args.rtol, args.atol)
+    print(report)
+    return 0 if ok else 1
+
+
 def cmd_scenarios(args) -> int:
     """``mmnn scenarios``: list the shipped scenarios."""
     from .experiments import load_scenario
@@ -270,6 +280,24 @@ def build_parser() -> argparse.ArgumentParser:
     freq.add_argument("--workers", type=int, help="processes (default: CPU count)")
     freq.add_argument("--no-progress", action="store_true", help="no progress lines")
     freq.set_defaults(func=cmd_sweep_frequency)
+
+    comp = sub.add_parser("compare", help="compare two `mmnn paper` output directories")
+    comp.add_argument("old", help="reference output directory")
+    comp.add_argument("new", help="output directory to check")
+    comp.add_argument(
+        "--rtol",
+        type=float,
+        default=1e-9,
+        help="largest relative difference accepted (default: %(default)g)",
+    )
+    comp.add_argument(
+        "--atol",
+        type=float,
+        default=0.0,
+        help="absolute difference accepted on the errors besides, in metres "
+        "(default: %(default)g)",
+    )
+    comp.set_defaults(func=cmd_compare)
 
     scen = sub.add_parser("scenarios", help="list the shipped scenarios")
     scen.set_defaults(func=cmd_scenarios)

@@ -104,6 +104,14 @@ class RobotNotFound(_NotFound):
     kind = "robot"
 
 
+class ConfigurationError(MmnnError):
+    """Pieces of a simulation that do not fit together.
+
+    A missing controller, a privileged reference without its plant,
+    mismatched sizes.
+    """
+
+
 class ScenarioError(MmnnError):
     """A scenario file is missing, malformed, or holds invalid settings."""
 
@@ -132,21 +140,33 @@ class SimulationDiverged(MmnnError):
 
     Attributes:
         t: simulated time where the run stopped [s].
-        q: joint positions at that time [rad].
-        v: joint velocities at that time [rad/s].
+        q: the last finite joint positions [rad].
+        v: the last finite joint velocities [rad/s].
+        state_t: time of that state [s] (``t``, or one step before it when
+            the state at ``t`` is no longer finite).
         reason: what was detected.
         log: the run's log up to (and including) the last valid step, or
             None when not available.
     """
 
-    def __init__(self, t: float, q: np.ndarray, v: np.ndarray, reason: str, log=None):
+    def __init__(
+        self,
+        t: float,
+        q: np.ndarray,
+        v: np.ndarray,
+        reason: str,
+        log=None,
+        state_t: float | None = None,
+    ):
         self.t = float(t)
         self.q = np.array(q, dtype=float)
         self.v = np.array(v, dtype=float)
+        self.state_t = self.t if state_t is None else float(state_t)
         self.reason = reason
         self.log = log
+        where = "" if self.state_t == self.t else f" (at t = {self.state_t:.4f} s)"
         super().__init__(
-            f"simulation diverged at t = {self.t:.4f} s: {reason}; "
-            f"q = {np.array2string(self.q, precision=4)}, "
+            f"simulation diverged at t = {self.t:.4f} s: {reason}; last finite "
+            f"state{where}: q = {np.array2string(self.q, precision=4)}, "
             f"v = {np.array2string(self.v, precision=4)}"
         )

@@ -215,7 +215,7 @@ def test_mini_controller_ignores_the_macro_masses(tmp_path, ur5):
         controller = MiniTaskSpaceController(
             arm.mini_knowledge(), 400.0, 40.0, 20.0, ConstantReference(x_r)
         )
-        torques.append(controller.compute_torque(meas))
+        torques.append(controller.compute_torque(meas).torque)
     np.testing.assert_array_equal(torques[0], torques[1])
 
 
@@ -314,4 +314,4 @@ def test_ur5_decoupler_beats_no_decoupler_by_20(tmp_path):
     )
     result = run_scenario(scenario, baseline=True)
     assert result.reduction >= 20.0
-    assert result.baseline.metrics["flange_peak_to_peak_m"] >= 5e-3
+    assert result.baseline.metrics.flange_peak_to_peak_m >= 5e-3

@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 import mmnn
+from mmnn.baselines import OracleDecoupler
 from mmnn.controllers import (
     ConstantReference,
     CosineBlendReference,
@@ -22,12 +23,12 @@ from mmnn.controllers import (
     MacroPDGravityController,
     MiniTaskSpaceController,
     NoDecoupler,
-    OracleDecoupler,
     assumption3_rate,
 )
-from mmnn.errors import InvalidParameter, SingularJacobian
+from mmnn.errors import ConfigurationError, InvalidParameter, SingularJacobian
 from mmnn.model.planar import PLANAR_LENGTHS
 from mmnn.sensors import Measurement
+from mmnn.simulation import ArmPlant
 
 KP, KD, LAM = 400.0, 40.0, 20.0  # mini gains [1/s^2], [1/s], [1/s]
 M11_OWN = 20.0 / 3.0  # macro's own inertia m1 l1^2 / 3 [kg m^2]
@@ -125,7 +126,7 @@ def test_mini_law_gives_the_commanded_task_acceleration_on_its_own_model(model):
             model, _Reference(x_r, xd_r, xdd_r), NoDecoupler(2)
         )
         meas = measure(model, qi, vi)
-        tau = controller.compute_torque(meas)
+        tau = controller.compute_torque(meas).torque
         still = np.concatenate(([0.0], vi[1:]))
         m22 = model.mass_matrix(qi)[1:, 1:]
         c_tilde = model.nonlinear_effects(qi, still)[1:]
@@ -137,22 +138,47 @@ def test_mini_law_gives_the_commanded_task_acceleration_on_its_own_model(model):
         assert np.linalg.norm(achieved - a_des) <= 1e-10 * np.linalg.norm(a_des)
 
 
-def test_mini_controller_records_the_filtered_error(model):
-    """The controller keeps e = x_r - x, its rate, and e_v = rate + lam e (eq. 13)."""
+class _Spy:
+    """A decoupler that records what the mini's law hands it."""
+
+    task_dim = 2
+    weights = None
+
+    def __init__(self):
+        self.seen = []
+
+    def compute_correction(self, measurement, task):
+        self.seen.append(task)
+        return np.zeros(2)
+
+    def reset(self):
+        pass
+
+
+def test_mini_controller_reports_the_errors_of_eqs_13_14(model):
+    """E = x_r - x, its rate, e_v = rate + lam e (eq. 13) and a_des, as computed.
+
+    The decoupler receives them (TaskErrors); the command returns e_v.
+    """
     q, v, rng = random_states(23, n=5)
     for qi, vi in zip(q, v, strict=True):
         x_r = model.task_position(qi) + rng.normal(0.0, 0.01, size=2)
-        xd_r = rng.normal(0.0, 0.1, size=2)
-        controller = mini_controller(model, _Reference(x_r, xd_r, np.zeros(2)))
+        xd_r, xdd_r = rng.normal(0.0, 0.1, size=2), rng.normal(0.0, 1.0, size=2)
+        spy = _Spy()
+        controller = mini_controller(model, _Reference(x_r, xd_r, xdd_r), spy)
         meas = measure(model, qi, vi)
-        controller.compute_torque(meas)
-        np.testing.assert_array_equal(controller.error, x_r - meas.x)
-        np.testing.assert_array_equal(controller.error_rate, xd_r - meas.xd)
+        command = controller.compute_torque(meas)
+        (task,) = spy.seen
+        np.testing.assert_array_equal(task.error, x_r - meas.x)
+        np.testing.assert_array_equal(task.error_rate, xd_r - meas.xd)
+        expected = (xd_r - meas.xd) + LAM * (x_r - meas.x)
         np.testing.assert_allclose(
-            controller.filtered_error,
-            (xd_r - meas.xd) + LAM * (x_r - meas.x),
-            rtol=1e-15,
-            atol=1e-15,
+            task.filtered_error, expected, rtol=1e-15, atol=1e-15
+        )
+        np.testing.assert_array_equal(command.filtered_error, task.filtered_error)
+        a_des = xdd_r + KD * (xd_r - meas.xd) + KP * (x_r - meas.x)
+        np.testing.assert_allclose(
+            task.desired_acceleration, a_des, rtol=1e-15, atol=1e-13
         )
 
 
@@ -161,8 +187,9 @@ def test_decoupler_output_enters_the_task_acceleration(model, q0):
 
     class Constant:
         task_dim = 2
+        weights = None
 
-        def compute_correction(self, measurement, x_r, filtered_error):
+        def compute_correction(self, measurement, task):
             return np.array([0.5, -0.25])
 
         def reset(self):
@@ -171,8 +198,8 @@ def test_decoupler_output_enters_the_task_acceleration(model, q0):
     v = np.array([0.0, 0.3, -0.2])
     reference = ConstantReference(model.task_position(q0) + np.array([0.01, 0.0]))
     meas = measure(model, q0, v)
-    plain = mini_controller(model, reference).compute_torque(meas)
-    shifted = mini_controller(model, reference, Constant()).compute_torque(meas)
+    plain = mini_controller(model, reference).compute_torque(meas).torque
+    shifted = mini_controller(model, reference, Constant()).compute_torque(meas).torque
     m22 = model.mass_matrix(q0)[1:, 1:]
     j2 = model.task_jacobian(q0)[:, 1:]
     delta = j2 @ np.linalg.solve(m22, shifted - plain)
@@ -232,8 +259,8 @@ def test_singular_jacobian_is_raised_exactly_past_the_condition_limit(
             controller.compute_torque(meas)
         assert info.value.condition_number == pytest.approx(expected, rel=1e-6)
     else:
-        controller.compute_torque(meas)
-        assert controller.condition_number == pytest.approx(expected, rel=1e-8)
+        command = controller.compute_torque(meas)
+        assert command.condition_number == pytest.approx(expected, rel=1e-8)
 
 
 def test_assumption3_rate_of_the_paper_gains():
@@ -295,12 +322,13 @@ def test_oracle_returns_the_coupling_with_backward_difference_acceleration(model
     At its first call (no previous velocity) the acceleration estimate is 0.
     """
     dt = 1e-3
-    oracle = OracleDecoupler(model, dt)
+    oracle = OracleDecoupler(2, dt)
+    oracle.observe_plant(ArmPlant(model), None)
     q, v, _ = random_states(24, n=6)
     previous = None
     for qi, vi in zip(q, v, strict=True):
         meas = measure(model, qi, vi)
-        nn = oracle.compute_correction(meas, meas.x, np.zeros(2))
+        nn = oracle.compute_correction(meas, None)
         a_macro = [0.0] if previous is None else (vi[:1] - previous) / dt
         np.testing.assert_allclose(
             nn, model.coupling_residual(qi, vi, a_macro).total, rtol=1e-14, atol=1e-14
@@ -309,11 +337,18 @@ def test_oracle_returns_the_coupling_with_backward_difference_acceleration(model
     oracle.reset()
     meas = measure(model, q[0], v[0])
     np.testing.assert_allclose(
-        oracle.compute_correction(meas, meas.x, np.zeros(2)),
+        oracle.compute_correction(meas, None),
         model.coupling_residual(q[0], v[0], [0.0]).total,
         rtol=1e-14,
         atol=1e-14,
     )
+
+
+def test_oracle_without_the_plant_is_a_configuration_error(model, q0):
+    """A privileged reference that was not given the plant says so."""
+    oracle = OracleDecoupler(2, 1e-3)
+    with pytest.raises(ConfigurationError, match="observers"):
+        oracle.compute_correction(measure(model, q0, np.zeros(3)), None)
 
 
 # -- references -----------------------------------------------------------------------
@@ -370,10 +405,11 @@ def _mini_accel(arm, controller, q, v):
     """Torque from the controller, then the mini's accelerations by its own model."""
     x, xd = arm.task_state(q, v)
     meas = Measurement.from_arrays(0.0, q, v, x, xd, arm.n_macro)
-    tau = controller.compute_torque(meas)
+    command = controller.compute_torque(meas)
+    tau = command.torque
     terms = arm.mini_knowledge().evaluate(meas.q_macro, meas.q_mini, meas.v_mini)
     accel = np.linalg.solve(terms.mass_matrix, tau - terms.nonlinear_effects)
-    return accel, terms, x, xd
+    return accel, terms, x, xd, command.condition_number
 
 
 def test_redundant_mini_tracks_the_task_and_uses_the_null_space(redundant_arm):
@@ -394,7 +430,7 @@ def test_redundant_mini_tracks_the_task_and_uses_the_null_space(redundant_arm):
             posture_kp=posture_kp,
             posture_kd=5.0,
         )
-        accel, terms, x, xd = _mini_accel(arm, controller, q, v)
+        accel, terms, x, xd, _ = _mini_accel(arm, controller, q, v)
         a_des = 40.0 * (0.0 - xd) + 400.0 * (x_r - x)
         np.testing.assert_allclose(
             terms.jacobian @ accel + terms.jacobian_dot_times_v,
@@ -433,9 +469,9 @@ def test_damping_near_a_singularity_keeps_the_controller_finite(redundant_arm):
         damping=0.05,
         damping_threshold=0.05,
     )
-    tau = damped.compute_torque(meas)
-    assert np.all(np.isfinite(tau))
-    assert damped.condition_number == pytest.approx(cond, rel=1e-6)
+    command = damped.compute_torque(meas)
+    assert np.all(np.isfinite(command.torque))
+    assert command.condition_number == pytest.approx(cond, rel=1e-6)
 
 
 @pytest.fixture(scope="module")
@@ -468,21 +504,24 @@ def test_square_3x3_mini_law_gives_the_commanded_task_acceleration(spatial_arm):
         if cond > 1e3:
             continue
         checked += 1
-        accel, terms, x, xd = _mini_accel(arm, controller, q, v)
+        accel, terms, x, xd, condition = _mini_accel(arm, controller, q, v)
         achieved = terms.jacobian @ accel + terms.jacobian_dot_times_v
         a_des = xdd_r + KD * (xd_r - xd) + KP * (x_r - x) + nn
         assert np.linalg.norm(achieved - a_des) <= 1e-10 * np.linalg.norm(a_des)
-        assert controller.condition_number == pytest.approx(cond, rel=1e-10)
+        assert condition == pytest.approx(cond, rel=1e-10)
     assert checked >= 20
 
 
 class _Constant:
-    """A decoupler returning a fixed NN."""
+    """A decoupler returning a fixed NN (declaring the task's own size)."""
 
-    def __init__(self, nn):
+    weights = None
+
+    def __init__(self, nn, task_dim=None):
         self.nn = np.asarray(nn, float)
+        self.task_dim = self.nn.size if task_dim is None else task_dim
 
-    def compute_correction(self, measurement, x_r, filtered_error):
+    def compute_correction(self, measurement, task):
         return self.nn.copy()
 
     def reset(self):
@@ -495,7 +534,7 @@ def test_decoupler_output_of_the_wrong_size_raises_shape_mismatch(model, q0):
 
     x = model.task_position(q0)
     controller = mini_controller(
-        model, _Reference(x, np.zeros(2), np.zeros(2)), _Constant(np.zeros(3))
+        model, _Reference(x, np.zeros(2), np.zeros(2)), _Constant(np.zeros(3), 2)
     )
     with pytest.raises(ShapeMismatch, match="decoupler correction"):
         controller.compute_torque(measure(model, q0, np.zeros(3)))

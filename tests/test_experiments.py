@@ -16,6 +16,7 @@ import sys
 import numpy as np
 import pytest
 
+from mmnn.decouplers import DEFAULT_DECOUPLER
 from mmnn.disturbances import FilteredNoiseDisturbance, SinusoidalDisturbance
 from mmnn.errors import ScenarioError, SimulationDiverged
 from mmnn.experiments.build import build_disturbance, build_experiment, with_decoupler
@@ -125,7 +126,8 @@ def test_minimal_scenario_takes_the_defaults(tmp_path):
     scenario = load_scenario(write(tmp_path, MINIMAL))
     assert scenario.name == "tiny"
     assert scenario.dt == 0.001 and scenario.integrator == "rk4"
-    assert scenario.decoupler.type == "prediction_error"  # mmnn's default
+    assert scenario.decoupler.type is None  # not given: mmnn's default runs
+    assert scenario.decoupler.kind == DEFAULT_DECOUPLER == "prediction_error"
     assert scenario.disturbance == ()
 
 
@@ -133,8 +135,16 @@ def test_minimal_scenario_takes_the_defaults(tmp_path):
     ("text", "fragments"),
     [
         (
-            MINIMAL + "[decoupler]\nadaptation_gian = 1.0\n",
-            ["decoupler adaptation_gian", "unknown key", "adaptation_gain"],
+            MINIMAL + "[decoupler.rbf]\nadaptation_gian = 1.0\n",
+            ["[decoupler.rbf] adaptation_gian", "unknown key", "adaptation_gain"],
+        ),
+        (
+            MINIMAL + "[decoupler]\nadaptation_gain = 1.0\n",
+            ["decoupler adaptation_gain", "unknown key", "[decoupler.rbf]"],
+        ),
+        (
+            MINIMAL + "[decoupler.prediction_error]\nadaptation_gain = 1.0\n",
+            ["[decoupler.prediction_error] adaptation_gain", "unknown key"],
         ),
         (MINIMAL + "colour = 'red'\n", ["colour", "unknown key"]),
         (
@@ -166,6 +176,8 @@ def test_minimal_scenario_takes_the_defaults(tmp_path):
     ],
     ids=[
         "unknown-key-in-table",
+        "type-key-in-the-shared-table",
+        "key-of-another-type",
         "unknown-top-level-key",
         "wrong-type",
         "bool-for-number",
@@ -220,14 +232,14 @@ def test_decoupler_reduces_the_error_of_experiment_a(run_a):
     """
     result, _ = run_a
     assert result.baseline is not None
-    assert result.baseline.metrics["rms_error_m"] > 0.0
+    assert result.baseline.metrics.rms_error_m > 0.0
     assert result.reduction > 10.0
     assert result.reduction == pytest.approx(
-        result.baseline.metrics["rms_error_m"] / result.metrics["rms_error_m"]
+        result.baseline.metrics.rms_error_m / result.metrics.rms_error_m
     )
     amplitude, base = (
-        result.metrics["macro_amplitude_rad"],
-        result.baseline.metrics["macro_amplitude_rad"],
+        result.metrics.macro_amplitude_rad,
+        result.baseline.metrics.macro_amplitude_rad,
     )
     assert amplitude == pytest.approx(base, rel=0.1)
 
@@ -239,15 +251,15 @@ def test_metrics_are_the_windowed_error_of_the_log(run_a):
     window = (log.t >= 1.0 - 1e-9) & (log.t < 2.0 - 1e-9)
     assert window.sum() == 1000
     norm = np.linalg.norm(log.x_ref[window] - log.x[window], axis=1)
-    assert result.metrics["rms_error_m"] == pytest.approx(
+    assert result.metrics.rms_error_m == pytest.approx(
         np.sqrt(np.mean(norm**2)), rel=1e-12
     )
-    assert result.metrics["max_error_m"] == pytest.approx(norm.max(), rel=1e-12)
+    assert result.metrics.max_error_m == pytest.approx(norm.max(), rel=1e-12)
     macro = log.q[window, 0]
-    assert result.metrics["macro_amplitude_rad"] == pytest.approx(
+    assert result.metrics.macro_amplitude_rad == pytest.approx(
         0.5 * (macro.max() - macro.min()), rel=1e-12
     )
-    assert result.metrics["steps"] == 2000
+    assert result.metrics.steps == 2000
 
 
 def test_logged_coupling_closes_the_loop_identity(run_a, model):
@@ -273,7 +285,7 @@ def test_logged_coupling_closes_the_loop_identity(run_a, model):
 def test_seed_is_recorded_in_the_metrics(run_a):
     """The scenario's seed (7 here, not the file's 1) is in metrics and the log."""
     result, out = run_a
-    assert result.metrics["seed"] == 7
+    assert result.metrics.seed == 7
     assert result.log.meta["seed"] == 7
     assert json.loads((out / "metrics.json").read_text())["seed"] == 7
 
@@ -285,7 +297,7 @@ def test_run_writes_metrics_json_with_the_figures_of_merit(run_a):
     assert METRICS_KEYS <= metrics.keys()
     assert metrics["window_s"] == [1.0, 2.0]
     assert metrics["steps"] == 2000
-    assert metrics["rms_error_m"] == result.metrics["rms_error_m"]
+    assert metrics["rms_error_m"] == result.metrics.rms_error_m
     assert metrics["reduction_factor"] == pytest.approx(result.reduction)
     assert metrics["settings"]["duration"] == 2.0
     assert metrics["wall_time_s"] > 0.0

@@ -43,12 +43,12 @@ K_EFF = 2.9e4
 WINDOW = (3.0, 6.0)  # [s]
 SINGLE_UNIT = {
     "decoupler.type": "rbf",
-    "decoupler.centers": "grid",
-    "decoupler.grid": [1, 1],
-    "decoupler.width": 1.0e3,  # phi = exp(-|z|^2 / 2e6) = 1 - O(1e-6)
-    "decoupler.sigma": 0.0,
-    "decoupler.order": "update_then_use",
-    "decoupler.adaptation_gain": K_EFF,
+    "decoupler.rbf.centers": "grid",
+    "decoupler.rbf.grid": [1, 1],
+    "decoupler.rbf.width": 1.0e3,  # phi = exp(-|z|^2 / 2e6) = 1 - O(1e-6)
+    "decoupler.rbf.sigma": 0.0,
+    "decoupler.rbf.order": "update_then_use",
+    "decoupler.rbf.adaptation_gain": K_EFF,
 }
 #: Largest relative change of the coupling's RMS per axis between the
 #: no-decoupler run and the single-unit run, stated from a first measurement
@@ -145,7 +145,7 @@ def test_prediction_with_latency_and_estimator_against_a_run():
     """
     changes = {
         **SINGLE_UNIT,
-        "decoupler.adaptation_gain": 1000.0,
+        "decoupler.rbf.adaptation_gain": 1000.0,
         "sensor.latency_steps": 2,
         "sensor.sample_rate": 1000.0,
         "sensor.velocity": "low_pass_differentiator",

@@ -169,11 +169,12 @@ class _FixedDecoupler:
     """A decoupler whose NN term is a given vector."""
 
     task_dim = 2
+    weights = None
 
     def __init__(self, nn):
         self.nn = np.asarray(nn)
 
-    def compute_correction(self, measurement, x_r, filtered_error):
+    def compute_correction(self, measurement, task):
         return self.nn
 
     def reset(self):
@@ -195,7 +196,7 @@ def closed_loop_instant(model, q, v, tau_macro, x_r, xd_r, xdd_r, nn):
         decoupler=_FixedDecoupler(nn),
     )
     meas = Measurement.from_arrays(0.0, q.copy(), v.copy(), x.copy(), xd.copy(), 1)
-    tau = np.concatenate(([tau_macro], controller.compute_torque(meas)))
+    tau = np.concatenate(([tau_macro], controller.compute_torque(meas).torque))
     a = model.forward_dynamics(q, v, tau)  # ABA: the plant, eq. (1)
     xdd = model.task_jacobian(q) @ a + model.task_jacobian_dot_times_v(q, v)
     a_des = xdd_r + KD * (xd_r - xd) + KP * (x_r - x)

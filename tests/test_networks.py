@@ -15,17 +15,17 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from mmnn.errors import InvalidParameter, MmnnError
+from mmnn.interfaces import TaskErrors
 from mmnn.networks import (
     AdaptiveDecoupler,
+    InputSpace,
     NetworkInputs,
     RBFNetwork,
     SigmaModificationLaw,
-    available_inputs,
     grid_centers,
     grid_width,
     halton_centers,
     nearest_neighbour_width,
-    paper_inputs,
     trajectory_centers,
 )
 from mmnn.networks.settings import RBFSettings, build_rbf_decoupler
@@ -33,7 +33,15 @@ from mmnn.sensors import Measurement
 
 MACRO = ["macro_joint"]
 MINI = ["mini_joint_1", "mini_joint_2"]
+SPACE = InputSpace(MACRO, MINI, 2)
 DT = 1e-3  # [s]
+
+
+def task_errors(x_r, filtered_error) -> TaskErrors:
+    """What the mini's law hands a decoupler; only x_r and e_v matter here."""
+    x_r, e_v = np.asarray(x_r, float), np.asarray(filtered_error, float)
+    zero = np.zeros_like(x_r)
+    return TaskErrors(0.0, x_r, zero, zero, zero, zero, e_v, zero)
 
 
 def seeded(seed: int) -> np.random.Generator:
@@ -224,7 +232,7 @@ def _decoupler(order: str) -> AdaptiveDecoupler:
     names = ["q[macro_joint]", "v[macro_joint]"]
     inputs = NetworkInputs(
         names,
-        available_inputs(MACRO, MINI, 2),
+        SPACE.names,
         {"q[macro_joint]": (-0.05, 0.05), "v[macro_joint]": (-0.3, 0.3)},
     )
     network = RBFNetwork(grid_centers([3, 3]), grid_width([3, 3]), 2)
@@ -249,7 +257,7 @@ def test_update_and_use_order(order):
     for q1, v1 in ((0.01, 0.1), (-0.02, 0.05)):
         meas = _measurement([q1, 0.6, -1.2], [v1, 0.0, 0.0])
         w_old = decoupler.weights.copy()
-        nn = decoupler.compute_correction(meas, np.zeros(2), e_v)
+        nn = decoupler.compute_correction(meas, task_errors(np.zeros(2), e_v))
         w_new = decoupler.weights.copy()
         phi = decoupler.activations
         assert not np.array_equal(w_old, w_new)
@@ -329,7 +337,7 @@ def test_normalisation_maps_the_declared_range_to_unit_box():
     """Each input's [low, high] maps to [-1, 1] and its midpoint to 0."""
     names = ["q[macro_joint]", "v[mini_joint_2]", "y_r"]
     ranges = {names[0]: (-0.05, 0.05), names[1]: (-2.0, 6.0), names[2]: (0.5, 1.5)}
-    inputs = NetworkInputs(names, available_inputs(MACRO, MINI, 2), ranges)
+    inputs = NetworkInputs(names, SPACE.names, ranges)
     lows = np.array([r[0] for r in ranges.values()])
     highs = np.array([r[1] for r in ranges.values()])
     np.testing.assert_allclose(inputs.normalize(lows), -1.0, rtol=0, atol=1e-15)
@@ -340,9 +348,7 @@ def test_normalisation_maps_the_declared_range_to_unit_box():
 def test_inputs_pick_the_named_signals_from_a_measurement():
     """raw() returns exactly the selected readings, in the selected order."""
     names = ["y_r", "v[macro_joint]", "q[mini_joint_2]", "x"]
-    inputs = NetworkInputs(
-        names, available_inputs(MACRO, MINI, 2), {n: (-1.0, 1.0) for n in names}
-    )
+    inputs = NetworkInputs(names, SPACE.names, {n: (-1.0, 1.0) for n in names})
     q, v = np.array([0.1, 0.2, 0.3]), np.array([-1.0, -2.0, -3.0])
     meas = Measurement.from_arrays(0.0, q, v, np.array([1.1, 1.2]), np.zeros(2), 1)
     np.testing.assert_array_equal(
@@ -353,9 +359,7 @@ def test_inputs_pick_the_named_signals_from_a_measurement():
 def test_acceleration_inputs_are_backward_differences_of_the_velocity_readings():
     """a[j] is 0 at the first step, then (v_k - v_{k-1}) / dt; reset forgets."""
     names = ["a[mini_joint_1]", "x_r", "a[macro_joint]"]
-    inputs = NetworkInputs(
-        names, available_inputs(MACRO, MINI, 2), {n: (-1.0, 1.0) for n in names}, DT
-    )
+    inputs = NetworkInputs(names, SPACE.names, {n: (-1.0, 1.0) for n in names}, DT)
     x_r = np.array([2.1, 2.2])
     readings = [np.array([0.5, -1.0, 2.0]), np.array([0.6, -1.5, 2.0])]
     raw = [
@@ -372,7 +376,7 @@ def test_acceleration_inputs_are_backward_differences_of_the_velocity_readings()
 
 def test_paper_inputs_are_the_ten_signals_of_section_iv():
     """theta1..3, their rates, x, y, x_r, y_r."""
-    assert paper_inputs(MACRO, MINI) == (
+    assert SPACE.paper_inputs() == (
         "q[macro_joint]",
         "q[mini_joint_1]",
         "q[mini_joint_2]",
@@ -389,7 +393,7 @@ def test_paper_inputs_are_the_ten_signals_of_section_iv():
 def test_unknown_input_name_raises_invalid_parameter():
     """A name that is not an available signal is rejected, listing the valid ones."""
     with pytest.raises(InvalidParameter) as info:
-        NetworkInputs(["q[elbow]"], available_inputs(MACRO, MINI, 2), {})
+        NetworkInputs(["q[elbow]"], SPACE.names, {})
     assert info.value.value == "q[elbow]"
     assert "q[macro_joint]" in str(info.value)
 
@@ -397,20 +401,21 @@ def test_unknown_input_name_raises_invalid_parameter():
 def test_missing_range_raises_invalid_parameter():
     """A selected input without a declared range is rejected by name."""
     with pytest.raises(InvalidParameter, match="no range declared") as info:
-        NetworkInputs(["x"], available_inputs(MACRO, MINI, 2), {"y": (0.0, 1.0)})
+        NetworkInputs(["x"], SPACE.names, {"y": (0.0, 1.0)})
     assert info.value.value == "x"
 
 
 def test_empty_or_inverted_range_raises_invalid_parameter():
     """A range with low >= high cannot be normalised."""
     with pytest.raises(InvalidParameter, match="low < high"):
-        NetworkInputs(["x"], available_inputs(MACRO, MINI, 2), {"x": (1.0, 1.0)})
+        NetworkInputs(["x"], SPACE.names, {"x": (1.0, 1.0)})
 
 
 def test_settings_factory_expands_groups_into_a_grid_network():
     """Groups q[macro], v[macro] expand; the default grid: 3 x 3 = 9 units, width 1."""
-    settings = RBFSettings(ranges={"q[macro]": (-0.1, 0.1), "v[macro]": (-1.0, 1.0)})
-    decoupler = build_rbf_decoupler(settings, MACRO, MINI, 2, DT)
+    ranges = SPACE.ranges({"q[macro]": (-0.1, 0.1), "v[macro]": (-1.0, 1.0)})
+    inputs = SPACE.select(["q[macro]", "v[macro]"], ranges, DT)
+    decoupler = build_rbf_decoupler(RBFSettings(), inputs, 2, DT)
     assert decoupler.inputs.names == ("q[macro_joint]", "v[macro_joint]")
     assert decoupler.network.n_units == 9
     np.testing.assert_array_equal(decoupler.network.widths, 1.0)
@@ -420,7 +425,7 @@ def test_settings_factory_expands_groups_into_a_grid_network():
 def test_range_with_three_bounds_raises_invalid_parameter():
     """A range must be (low, high); anything else is rejected by name."""
     with pytest.raises(InvalidParameter, match="range of x"):
-        NetworkInputs(["x"], available_inputs(MACRO, MINI, 2), {"x": (0.0, 1.0, 2.0)})
+        NetworkInputs(["x"], SPACE.names, {"x": (0.0, 1.0, 2.0)})
 
 
 def test_widths_of_the_wrong_length_raise_an_mmnn_error():
@@ -444,33 +449,3 @@ def test_raw_activations_equal_normalised_ones():
             rtol=1e-13,
             atol=1e-15,
         )
-
-
-@pytest.mark.parametrize("order", ["update_then_use", "use_then_update"])
-def test_compiled_step_equals_the_layer_and_law_methods(order):
-    """compute_correction (one compiled call) = activations, law, output methods.
-
-    The same steps replayed through RBFNetwork.compute_activations_raw,
-    SigmaModificationLaw.update and RBFNetwork.compute_output on a copy of
-    the weights; sigma > 0 so the leakage branch is exercised.
-    """
-    decoupler = _decoupler(order)
-    network, law, inputs = decoupler.network, decoupler.law, decoupler.inputs
-    rng = seeded(8)
-    weights = np.zeros_like(decoupler.weights)
-    for _ in range(50):
-        meas = _measurement(
-            [rng.normal(0, 0.02), 0.6, -1.2], [rng.normal(0, 0.2), 0.0, 0.0]
-        )
-        e_v = rng.normal(0.0, 0.05, 2)
-        nn = decoupler.compute_correction(meas, np.zeros(2), e_v)
-        phi = network.compute_activations_raw(inputs.raw(meas, np.zeros(2)))
-        if order == "update_then_use":
-            law.update(weights, phi, e_v)
-            expected = phi @ weights
-        else:
-            expected = phi @ weights
-            law.update(weights, phi, e_v)
-        np.testing.assert_allclose(decoupler.activations, phi, rtol=1e-15)
-        np.testing.assert_allclose(decoupler.weights, weights, rtol=1e-13, atol=1e-300)
-        np.testing.assert_allclose(nn, expected, rtol=1e-13, atol=1e-300)

@@ -14,11 +14,10 @@ from mmnn.experiments import build_experiment, load_scenario, with_decoupler
 from mmnn.experiments.metrics import compute_metrics
 from mmnn.filters import StreamingFilter, bilinear
 from mmnn.networks import (
-    NetworkInputs,
+    InputSpace,
     PredictionErrorSettings,
     RBFNetwork,
     RecursiveLeastSquares,
-    available_inputs,
 )
 from mmnn.networks.prediction_error import ModulatedRegressor
 from mmnn.sensors import Measurement
@@ -117,17 +116,14 @@ def _measurement(q_macro: float, v_macro: float) -> Measurement:
 
 def test_modulated_regressor_is_phi_then_phi_times_acceleration():
     """The regressor is [phi, phi * a], a the backward difference of v_macro."""
-    available = available_inputs(["macro_joint"], ["mini_joint_1", "mini_joint_2"], 2)
+    space = InputSpace(["macro_joint"], ["mini_joint_1", "mini_joint_2"], 2)
     dt = 1e-3
-    gate = NetworkInputs(
+    gate = space.select(
         ["q[macro_joint]", "v[macro_joint]"],
-        available,
         {"q[macro_joint]": (-0.05, 0.05), "v[macro_joint]": (-0.3, 0.3)},
         dt,
     )
-    accel = NetworkInputs(
-        ["a[macro_joint]"], available, {"a[macro_joint]": (-1, 1)}, dt
-    )
+    accel = space.select(["a[macro_joint]"], {"a[macro_joint]": (-1, 1)}, dt)
     net = RBFNetwork(np.array([[0.0, 0.0], [1.0, 0.0]]), 1.0, 2)
     reg = ModulatedRegressor(net, gate, accel)
     assert reg.size == 4
@@ -179,7 +175,7 @@ def test_default_decoupler_reaches_the_floor_on_realistic_a():
     rms = {}
     for case in ("none", "prediction_error", "floor"):
         log = build_experiment(with_decoupler(scenario, case)).run()
-        rms[case] = compute_metrics(log, scenario.metrics_window)["rms_error_m"]
+        rms[case] = compute_metrics(log, scenario.metrics_window).rms_error_m
     assert rms["none"] / rms["prediction_error"] >= 100.0
     assert rms["prediction_error"] <= 1.15 * rms["floor"]
 

@@ -21,6 +21,7 @@ from mmnn.controllers import (
 from mmnn.disturbances import SinusoidalDisturbance, StepDisturbance
 from mmnn.errors import InvalidParameter, SimulationDiverged, SingularJacobian
 from mmnn.simulation import (
+    ArmPlant,
     RK4Integrator,
     SemiImplicitEulerIntegrator,
     SimulationLog,
@@ -134,7 +135,7 @@ def test_semi_implicit_euler_energy_error_is_first_order(model, q0):
 
 def build_simulator(model, q0, x_r=None, **kwargs) -> Simulator:
     """The paper's loop: eq. (6) on the macro, eq. (7) on the mini, 1 kHz."""
-    plant = kwargs.pop("plant", model)
+    plant = ArmPlant(kwargs.pop("plant", model))
     reference = ConstantReference(model.task_position(q0) if x_r is None else x_r)
     mini = MiniTaskSpaceController(model.mini_knowledge(), KP, KD, LAM, reference)
     macro = MacroComputedTorqueController(model.macro_knowledge(), 100.0, 20.0)
@@ -313,12 +314,12 @@ def test_error_bound_divergence_keeps_time_state_and_partial_log(model, q0):
     """A 1e6 N m step on the macro stops the run with SimulationDiverged.
 
     The error names the time; t = steps * dt of the partial log; every
-    logged row is finite and within the 0.5 m bound (checked every step
-    here), the reported state is the integrator's continuation of the last
-    row, and its end-point error exceeds the bound.
+    logged row is finite and within the 0.5 m bound (checked every step),
+    the reported state is the integrator's continuation of the last row,
+    and its end-point error exceeds the bound.
     """
     simulator = build_simulator(
-        model, q0, disturbance=StepDisturbance(3, [0], 1e6, t_start=0.1), check_every=1
+        model, q0, disturbance=StepDisturbance(3, [0], 1e6, t_start=0.1)
     )
     with pytest.raises(SimulationDiverged) as info:
         simulator.run(q0, np.zeros(3), 1.0)
@@ -340,23 +341,27 @@ def test_error_bound_divergence_keeps_time_state_and_partial_log(model, q0):
     assert np.linalg.norm(log.x_ref[-1] - model.task_position(err.q)) > 0.5
 
 
-def test_runaway_state_divergence_keeps_a_finite_partial_log(model, q0):
-    """With the default check every 10 steps, the blow-up is caught as non-finite.
+def test_runaway_state_divergence_reports_the_last_finite_state(model, q0):
+    """A state that turns non-finite within one step is caught at that step.
 
-    The message names the time; the partial log ends before it and is finite.
+    A 1e170 N m step makes v overflow in one step. The error names the time
+    of the step it happened in, reports the last finite state (one step
+    earlier, the last logged row's), never NaN; the partial log is finite.
     """
     simulator = build_simulator(
-        model, q0, disturbance=StepDisturbance(3, [0], 1e6, t_start=0.1)
+        model, q0, disturbance=StepDisturbance(3, [0], 1e170, t_start=0.1)
     )
-    with np.errstate(over="ignore", invalid="ignore"):
-        with pytest.raises(SimulationDiverged) as info:
-            simulator.run(q0, np.zeros(3), 1.0)
+    with pytest.raises(SimulationDiverged) as info:
+        simulator.run(q0, np.zeros(3), 1.0)
     err, log = info.value, info.value.log
     assert f"at t = {err.t:.4f} s" in str(err)
-    assert 0 < log.steps < 1000
+    assert "last finite state" in str(err) and "nan" not in str(err)
+    assert err.t == pytest.approx(0.101, abs=1e-12)
     assert err.t == pytest.approx(log.steps * DT, abs=1e-12)
+    assert err.state_t == pytest.approx(log.t[-1], abs=1e-12)
+    np.testing.assert_array_equal(err.q, log.q[-1])
+    np.testing.assert_array_equal(err.v, log.v[-1])
     assert np.all(np.isfinite(log.q)) and np.all(np.isfinite(log.v))
-    assert log.t[-1] < err.t
 
 
 def test_controller_failure_becomes_divergence_with_its_cause(model):
@@ -383,7 +388,9 @@ def test_non_positive_step_is_rejected(model, q0, dt):
     """The control and integration step must be a positive number of seconds."""
     simulator = build_simulator(model, q0)
     with pytest.raises(InvalidParameter, match="dt"):
-        Simulator(model, simulator.macro_controller, simulator.mini_controller, dt)
+        Simulator(
+            simulator.plant, simulator.macro_controller, simulator.mini_controller, dt
+        )
 
 
 def test_log_window_selects_half_open_intervals(model, q0):

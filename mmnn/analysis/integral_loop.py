@@ -170,7 +170,7 @@ class IntegralLoop:
             **gains,
             gain=gain,
             dt=scenario.dt,
-            order=scenario.decoupler.order,
+            order=scenario.decoupler.settings_of("rbf").order,
             latency=sensor.latency_steps,
             velocity_cutoff=sensor.velocity_cutoff if estimated else None,
             velocity_damping=sensor.velocity_damping,

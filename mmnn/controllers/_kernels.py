@@ -82,10 +82,14 @@ def singular_values(a):  # pragma: no cover - compiled
 
 @kernel
 def condition_number(jac):  # pragma: no cover - compiled
-    """2-norm condition number of a square matrix; ``inf`` if singular."""
+    """2-norm condition number of a (m, n) matrix of full rank; ``inf`` if not.
+
+    The one condition-number routine of the package: 2x2 in closed form,
+    otherwise the ratio of the extreme singular values.
+    """
     if jac.shape[0] == 2 and jac.shape[1] == 2:
         return condition_2x2(jac[0, 0], jac[0, 1], jac[1, 0], jac[1, 1])
-    sigma = singular_values(jac)
+    sigma = singular_values(jac if jac.shape[0] >= jac.shape[1] else jac.T)
     if sigma[-1] == 0.0:
         return math.inf
     return sigma[0] / sigma[-1]
@@ -134,52 +138,68 @@ def solve_square(jac, rhs, out):  # pragma: no cover - compiled
 
 
 @kernel
-def task_errors(x_r, xd_r, x, xd, lam, errors):  # pragma: no cover - compiled
-    r"""Task errors into the rows of ``errors`` (3, m), in place (eqs. 13-14).
+def task_errors(x_r, xd_r, xdd_r, x, xd, gains, errors):  # pragma: no cover
+    r"""Task errors into the rows of ``errors`` (4, m), in place (eqs. 13-14, 17).
 
-    Rows: :math:`e = x_r - x` [m], :math:`\dot e = \dot x_r - \dot x` [m/s]
-    and the filtered error :math:`e_v = \dot e + \lambda e` [m/s].
+    Rows: :math:`e = x_r - x` [m], :math:`\dot e = \dot x_r - \dot x` [m/s],
+    the filtered error :math:`e_v = \dot e + \lambda e` [m/s], and the
+    desired task acceleration :math:`a_{des} = \ddot x_r + K_d\dot e + K_p e`
+    [m/s^2].
+
+    Args:
+        x_r: (m,) reference position [m].
+        xd_r: (m,) reference velocity [m/s].
+        xdd_r: (m,) reference acceleration [m/s^2].
+        x: (m,) measured position [m].
+        xd: (m,) measured velocity [m/s].
+        gains: (3, m) rows :math:`K_p` [1/s^2], :math:`K_d` [1/s],
+            :math:`\lambda` [1/s].
+        errors: (4, m) output.
     """
     for k in range(x.size):
         e = x_r[k] - x[k]
         e_dot = xd_r[k] - xd[k]
         errors[0, k] = e
         errors[1, k] = e_dot
-        errors[2, k] = e_dot + lam[k] * e
+        errors[2, k] = e_dot + gains[2, k] * e
+        errors[3, k] = xdd_r[k] + gains[1, k] * e_dot + gains[0, k] * e
+
+
+@kernel
+def task_acceleration(a_des, jdv, correction, out):  # pragma: no cover - compiled
+    r"""The bracket of eq. (17), :math:`a_{des} - \dot J\dot\theta + NN`, in place.
+
+    Args:
+        a_des: (m,) :math:`a_{des}`, row 3 of :func:`task_errors` [m/s^2].
+        jdv: (m,) :math:`\dot J\dot\theta` [m/s^2].
+        correction: (m,) NN [m/s^2].
+        out: (m,) output [m/s^2].
+    """
+    for k in range(out.size):
+        out[k] = a_des[k] - jdv[k] + correction[k]
 
 
 @kernel
 def square_task_torque(
-    mass, nle, jac, jdv, xdd_r, gains, errors, correction, tau
+    mass, nle, jac, a_des, jdv, correction, tau
 ):  # pragma: no cover - compiled
     r"""Eq. (17) for a square task Jacobian: ``tau`` in place; returns cond(J).
 
-    .. math::
-
-        \ddot x^* = \ddot x_r + K_d\dot e + K_p e - \dot J\dot\theta + NN,
-        \qquad \tau = \tilde M_{22} J^{-1}\ddot x^* + \tilde C
+    .. math:: \tau = \tilde M_{22} J^{-1}(a_{des} - \dot J\dot\theta + NN)
+        + \tilde C
 
     Args:
         mass: (n, n) mini inertia block [kg m^2].
         nle: (n,) :math:`\tilde C` [N m].
         jac: (n, n) task Jacobian [m/rad].
+        a_des: (n,) desired task acceleration [m/s^2].
         jdv: (n,) :math:`\dot J\dot\theta` [m/s^2].
-        xdd_r: (n,) reference acceleration [m/s^2].
-        gains: (2, n) rows :math:`K_p` [1/s^2] and :math:`K_d` [1/s].
-        errors: (3, n) from :func:`task_errors`.
         correction: (n,) NN [m/s^2].
         tau: (n,) output torque [N m]; NaN if J is singular.
     """
     n = tau.size
     task_accel = np.empty(n)
-    for k in range(n):
-        task_accel[k] = (
-            xdd_r[k]
-            + gains[1, k] * errors[1, k]
-            + gains[0, k] * errors[0, k]
-            - jdv[k]
-            + correction[k]
-        )
+    task_acceleration(a_des, jdv, correction, task_accel)
     joint_accel = np.empty(n)
     cond = solve_square(jac, task_accel, joint_accel)
     for i in range(n):
@@ -191,28 +211,35 @@ def square_task_torque(
 
 
 @kernel
-def pd_torque(q_r, v_r, stiffness, damping, q, v, offset):  # pragma: no cover
-    """Joint PD torque ``S (q_r - q) + D (v_r - v) + offset``, a new (n,) array.
+def joint_torque(scale, a_r, kp, kd, q_r, v_r, q, v, offset):  # pragma: no cover
+    r"""Joint-space law :math:`S(\ddot q_r + K_d\dot e + K_p e) + g`, e = q_r - q.
 
-    The macro's joint laws: eq. (6) holding a set-point (S = M kp, D = M kd,
-    v_r = 0) and the PD + gravity controller (S = diag kp, D = diag kd).
+    The macro's closed laws: eq. (6) with :math:`S = \tilde M` (gains in
+    1/s^2, 1/s) and the PD + gravity controller with :math:`S = I` and
+    :math:`\ddot q_r = 0` (gains in N m/rad, N m s/rad).
 
     Args:
+        scale: (n, n) S.
+        a_r: (n,) reference acceleration [rad/s^2].
+        kp: (n,) stiffness.
+        kd: (n,) damping.
         q_r: (n,) reference position [rad].
         v_r: (n,) reference velocity [rad/s].
-        stiffness: (n, n) S [N m/rad].
-        damping: (n, n) D [N m s/rad].
         q: (n,) joint readings [rad].
         v: (n,) joint velocity readings [rad/s].
         offset: (n,) added torque (gravity compensation, or zeros) [N m].
+
+    Returns:
+        A new (n,) array of torques [N m].
     """
     n = q.size
+    accel = np.empty(n)
+    for j in range(n):
+        accel[j] = a_r[j] + kd[j] * (v_r[j] - v[j]) + kp[j] * (q_r[j] - q[j])
     tau = np.empty(n)
     for i in range(n):
         total = 0.0
         for j in range(n):
-            total += stiffness[i, j] * (q_r[j] - q[j])
-        for j in range(n):
-            total += damping[i, j] * (v_r[j] - v[j])
+            total += scale[i, j] * accel[j]
         tau[i] = total + offset[i]
     return tau

@@ -1,30 +1,11 @@
-"""The decoupler interface: the NN term of eq. (17)."""
+"""The decoupler that does nothing: eq. (7) as eq. (17) with NN = 0."""
 
 from __future__ import annotations
 
-from typing import Protocol
-
 import numpy as np
 
+from ..interfaces import TaskErrors
 from ..sensors import Measurement
-
-
-class Decoupler(Protocol):
-    """Something that adds a task-space acceleration to the mini's law."""
-
-    task_dim: int
-
-    def compute_correction(
-        self, measurement: Measurement, x_r: np.ndarray, filtered_error: np.ndarray
-    ) -> np.ndarray:
-        """Correction NN of eq. (17), (m,) [m/s^2], for one control step.
-
-        Called exactly once per control step; adaptive decouplers update
-        their state here.
-        """
-
-    def reset(self) -> None:
-        """Return to the initial state."""
 
 
 class NoDecoupler:
@@ -32,7 +13,12 @@ class NoDecoupler:
 
     Args:
         task_dim: task dimension m.
+
+    Attributes:
+        weights: None (it learns nothing).
     """
+
+    weights = None
 
     def __init__(self, task_dim: int):
         self.task_dim = int(task_dim)
@@ -40,7 +26,7 @@ class NoDecoupler:
         self._zero.setflags(write=False)
 
     def compute_correction(
-        self, measurement: Measurement, x_r: np.ndarray, filtered_error: np.ndarray
+        self, measurement: Measurement, task: TaskErrors
     ) -> np.ndarray:
         """Zero, (m,)."""
         return self._zero

@@ -12,7 +12,7 @@ import numpy as np
 
 from .._validation import as_matrix, positive_vector
 from ..model import MacroModel
-from ._kernels import pd_torque
+from ._kernels import joint_torque
 from .references import ConstantReference, Reference, check_reference
 
 
@@ -27,9 +27,16 @@ class _MacroJointController:
         self.reference = check_reference(
             reference or ConstantReference(np.zeros(n)), n, "macro reference"
         )
+        self._zero_gravity = np.zeros(n)
 
     def reset(self) -> None:
         """No internal state."""
+
+    def _gravity(self, q_macro: np.ndarray) -> np.ndarray:
+        """Gravity torque of the macro's own links [N m] (zeros when it has none)."""
+        if self.model.gravity_free:
+            return self._zero_gravity
+        return self.model.gravity_unchecked(q_macro)
 
 
 class MacroComputedTorqueController(_MacroJointController):
@@ -69,42 +76,28 @@ class MacroComputedTorqueController(_MacroJointController):
             self.inertia = model.mass_matrix(np.zeros(n))
         else:
             self.inertia = None  # evaluated at every reading
-        # Holding a set-point with a fixed inertia, eq. (6) is affine in the
-        # readings: tau = M kp (q_r - q) - M kd v. Precomputed, it costs two
-        # matrix-vector products per step.
-        self._hold = None
-        if self.inertia is not None and isinstance(self.reference, ConstantReference):
-            q_r = self.reference.evaluate(0.0)[0]
-            self._hold = (
-                q_r.copy(),
-                np.zeros(n),
-                self.inertia * self.kp,
-                self.inertia * self.kd,
-            )
-            self._no_gravity = np.zeros(n)
 
     def compute_torque(
         self, t: float, q_macro: np.ndarray, v_macro: np.ndarray
     ) -> np.ndarray:
         """Macro joint torque (eq. 6) from the macro's readings [N m]."""
-        if self._hold is not None:
-            gravity = (
-                self._no_gravity
-                if self.model.gravity_free
-                else self.model.gravity_unchecked(q_macro)
-            )
-            return pd_torque(*self._hold, q_macro, v_macro, gravity)
         q_r, v_r, a_r = self.reference.evaluate(t)
-        accel = a_r + self.kd * (v_r - v_macro) + self.kp * (q_r - q_macro)
         mass = (
             self.inertia
             if self.inertia is not None
             else self.model.mass_matrix_unchecked(q_macro)
         )
-        tau = mass @ accel
-        if self.model.gravity_free:
-            return tau
-        return tau + self.model.gravity_unchecked(q_macro)
+        return joint_torque(
+            mass,
+            a_r,
+            self.kp,
+            self.kd,
+            q_r,
+            v_r,
+            q_macro,
+            v_macro,
+            self._gravity(q_macro),
+        )
 
 
 class MacroPDGravityController(_MacroJointController):
@@ -124,18 +117,23 @@ class MacroPDGravityController(_MacroJointController):
 
     def __init__(self, model: MacroModel, kp, kd, reference: Reference | None = None):
         super().__init__(model, kp, kd, reference)
-        self._gains = (np.diag(self.kp), np.diag(self.kd))
+        n = model.nv
+        self._identity = np.eye(n)
+        self._no_feedforward = np.zeros(n)
 
     def compute_torque(
         self, t: float, q_macro: np.ndarray, v_macro: np.ndarray
     ) -> np.ndarray:
         """Macro joint torque from the macro's readings [N m]."""
         q_r, v_r, _ = self.reference.evaluate(t)
-        return pd_torque(
+        return joint_torque(
+            self._identity,
+            self._no_feedforward,
+            self.kp,
+            self.kd,
             q_r,
             v_r,
-            *self._gains,
             q_macro,
             v_macro,
-            self.model.gravity_unchecked(q_macro),
+            self._gravity(q_macro),
         )

@@ -2,8 +2,7 @@ r"""The mini's task-space computed-torque controller (eqs. 7 and 17).
 
 The controller holds only :class:`mmnn.MiniModel` — the mini's own model
 placed on the flange — and reads only a :class:`mmnn.sensors.Measurement`.
-A decoupler (none, the adaptive RBF network, or the model-based oracle)
-adds the task-space correction NN of eq. (17).
+A decoupler adds the task-space correction NN of eq. (17).
 """
 
 from __future__ import annotations
@@ -14,10 +13,16 @@ import numpy as np
 
 from .._validation import as_vector, non_negative, positive, positive_vector
 from ..errors import InvalidParameter, ShapeMismatch, SingularJacobian
+from ..interfaces import Decoupler, MiniCommand, TaskErrors
 from ..model import MiniModel
 from ..sensors import Measurement
-from ._kernels import square_task_torque, task_errors
-from .decoupler import Decoupler, NoDecoupler
+from ._kernels import (
+    singular_values,
+    square_task_torque,
+    task_acceleration,
+    task_errors,
+)
+from .decoupler import NoDecoupler
 from .references import Reference, check_reference
 
 
@@ -38,8 +43,7 @@ class MiniTaskSpaceController:
     (damped) least-squares inverse and a null-space term pulls the joints
     towards a posture. Near a singularity the inverse is damped
     (:math:`J^T(JJ^T + \mu^2 I)^{-1}`, :math:`\mu` growing as the smallest
-    singular value falls below ``damping_threshold``); the last condition
-    number is kept in :attr:`condition_number`.
+    singular value falls below ``damping_threshold``).
 
     Args:
         model: the mini's knowledge.
@@ -76,11 +80,16 @@ class MiniTaskSpaceController:
     ):
         m = model.task_dim
         self.model = model
+        self.task_dim = m
         self.kp = positive_vector(kp, m, "mini kp")
         self.kd = positive_vector(kd, m, "mini kd")
         self.lam = positive_vector(lam, m, "mini lam")
         self.reference = check_reference(reference, m, "mini reference")
         self.decoupler = decoupler if decoupler is not None else NoDecoupler(m)
+        if self.decoupler.task_dim != m:
+            raise InvalidParameter(
+                "decoupler task_dim", self.decoupler.task_dim, f"the task has {m} axes"
+            )
         self.condition_limit = positive(condition_limit, "condition_limit")
         self.damping = non_negative(damping, "damping")
         self.damping_threshold = positive(damping_threshold, "damping_threshold")
@@ -91,82 +100,74 @@ class MiniTaskSpaceController:
         self.posture_kp = non_negative(posture_kp, "posture_kp")
         self.posture_kd = non_negative(posture_kd, "posture_kd")
         self._square = m == n and self.damping == 0.0
-        self._gains = np.stack((self.kp, self.kd))  # for square_task_torque
-        self.reset()
+        self._gains = np.stack((self.kp, self.kd, self.lam))  # for task_errors
 
     def reset(self) -> None:
-        """Clear the logged quantities and reset the decoupler."""
-        m = self.model.task_dim
-        self.error = np.zeros(m)
-        self.error_rate = np.zeros(m)
-        self.filtered_error = np.zeros(m)
-        self.correction = np.zeros(m)
-        self.condition_number = 1.0
+        """Reset the decoupler (the law itself has no state)."""
         self.decoupler.reset()
 
-    def compute_torque(self, measurement: Measurement) -> np.ndarray:
+    def task_errors(self, measurement: Measurement) -> TaskErrors:
+        """Reference, errors and :math:`a_{des}` from one step's readings."""
+        meas = measurement
+        x_r, xd_r, xdd_r = self.reference.evaluate(meas.t)
+        errors = np.empty((4, self.task_dim))
+        task_errors(x_r, xd_r, xdd_r, meas.x, meas.xd, self._gains, errors)
+        error, error_rate, filtered, a_des = errors
+        return TaskErrors(meas.t, x_r, xd_r, xdd_r, error, error_rate, filtered, a_des)
+
+    def compute_torque(self, measurement: Measurement) -> MiniCommand:
         """Mini joint torque (eq. 17) from one step's readings [N m].
 
         Raises:
             SingularJacobian: undamped and the Jacobian's condition number
                 exceeds ``condition_limit``.
+            ShapeMismatch: the decoupler's output is not (m,).
         """
         meas = measurement
-        m = self.model.task_dim
+        m = self.task_dim
         terms = self.model.evaluate_readings(meas.q, meas.v_mini)
-        x_r, xd_r, xdd_r = self.reference.evaluate(meas.t)
-        errors = np.empty((3, m))
-        task_errors(x_r, xd_r, meas.x, meas.xd, self.lam, errors)
-        error, error_rate, filtered = errors[0], errors[1], errors[2]
-        correction = self.decoupler.compute_correction(meas, x_r, filtered)
+        task = self.task_errors(meas)
+        correction = self.decoupler.compute_correction(meas, task)
         if correction.shape != (m,):  # the compiled law below reads m entries
-            raise ShapeMismatch("decoupler correction", (m,), correction.shape)
-        self.error = error
-        self.error_rate = error_rate
-        self.filtered_error = filtered
-        self.correction = correction
+            raise ShapeMismatch("decoupler correction", (m,), np.shape(correction))
         if self._square:
             tau = np.empty(self.model.nv)
             cond = square_task_torque(
                 terms.mass_matrix,
                 terms.nonlinear_effects,
                 terms.jacobian,
+                task.desired_acceleration,
                 terms.jacobian_dot_times_v,
-                xdd_r,
-                self._gains,
-                errors,
                 correction,
                 tau,
             )
-            self.condition_number = cond
             if not cond <= self.condition_limit:
                 raise SingularJacobian(cond, meas.q, self.condition_limit)
-            return tau
-        task_accel = (
-            xdd_r
-            + self.kd * error_rate
-            + self.kp * error
-            - terms.jacobian_dot_times_v
-            + correction
-        )
-        joint_accel = self._damped_least_squares(terms.jacobian, task_accel, meas)
-        return terms.mass_matrix @ joint_accel + terms.nonlinear_effects
+        else:
+            task_accel = np.empty(m)
+            task_acceleration(
+                task.desired_acceleration,
+                terms.jacobian_dot_times_v,
+                correction,
+                task_accel,
+            )
+            accel, cond = self._damped_least_squares(terms.jacobian, task_accel, meas)
+            tau = terms.mass_matrix @ accel + terms.nonlinear_effects
+        return MiniCommand(tau, correction, task.filtered_error, cond)
 
     def _damped_least_squares(
         self, jac: np.ndarray, task_accel: np.ndarray, meas: Measurement
-    ) -> np.ndarray:
+    ) -> tuple[np.ndarray, float]:
         m, n = jac.shape
-        sigma = np.linalg.svd(jac, compute_uv=False)
+        sigma = singular_values(jac.T)  # (m,), largest first; J^T is (n, m), n >= m
         sigma_min = float(sigma[-1])
-        self.condition_number = (
-            float(sigma[0] / sigma_min) if sigma_min > 0.0 else math.inf
-        )
+        cond = float(sigma[0] / sigma_min) if sigma_min > 0.0 else math.inf
         mu2 = 0.0
         if self.damping > 0.0 and sigma_min < self.damping_threshold:
             ratio = sigma_min / self.damping_threshold
             mu2 = (1.0 - ratio * ratio) * self.damping * self.damping
-        elif not self.condition_number <= self.condition_limit:
-            raise SingularJacobian(self.condition_number, meas.q, self.condition_limit)
+        elif not cond <= self.condition_limit:
+            raise SingularJacobian(cond, meas.q, self.condition_limit)
         gram = jac @ jac.T + mu2 * np.eye(m)
         pinv = jac.T @ np.linalg.inv(gram)  # (n, m)
         accel = pinv @ task_accel
@@ -176,7 +177,7 @@ class MiniTaskSpaceController:
                 - self.posture_kd * meas.v_mini
             )
             accel += posture_accel - pinv @ (jac @ posture_accel)
-        return accel
+        return accel, cond
 
 
 def assumption3_rate(kp: float, kd: float, lam: float) -> float:

@@ -8,16 +8,15 @@ from pathlib import Path
 
 import numpy as np
 
+from .._validation import positive_vector
 from ..controllers import (
     ConstantReference,
     CosineBlendReference,
     MacroComputedTorqueController,
     MacroPDGravityController,
     MiniTaskSpaceController,
-    NoDecoupler,
-    OracleDecoupler,
-    SensorLimitedFloorController,
 )
+from ..decouplers import DECOUPLERS, DecouplerContext
 from ..disturbances import (
     Disturbance,
     FilteredNoiseDisturbance,
@@ -26,16 +25,10 @@ from ..disturbances import (
     StepDisturbance,
     SumDisturbance,
 )
-from ..errors import MmnnError, ScenarioError
+from ..errors import ScenarioError
 from ..model import MacroMiniModel
 from ..model.compose import Placement, assemble
-from ..networks.inputs import NetworkInputs, available_inputs, input_values
-from ..networks.settings import (
-    build_prediction_error_decoupler,
-    build_rbf_decoupler,
-    expand_inputs,
-    resolve_ranges,
-)
+from ..networks import InputSpace
 from ..sensors import (
     EndPointSensor,
     IdealSensor,
@@ -43,8 +36,8 @@ from ..sensors import (
     LowPassDifferentiator,
     SensorSuite,
 )
-from ..simulation import INTEGRATORS, SimulationLog, Simulator
-from .scenario import DECOUPLERS, DisturbanceSettings, Scenario, SensorSettings
+from ..simulation import INTEGRATORS, ArmPlant, SimulationLog, Simulator
+from .scenario import DisturbanceSettings, Scenario, SensorSettings
 
 
 @dataclass
@@ -69,7 +62,7 @@ class Experiment:
         """Run the scenario; the log's metadata records the seed and settings."""
         meta = {
             "scenario": self.scenario.name,
-            "decoupler": self.scenario.decoupler.type,
+            "decoupler": self.scenario.decoupler.kind,
             "seed": self.scenario.seed,
         }
         return self.simulator.run(
@@ -78,13 +71,20 @@ class Experiment:
 
 
 def with_decoupler(scenario: Scenario, decoupler: str) -> Scenario:
-    """The same scenario with another decoupler type (none, rbf, oracle)."""
+    """The same scenario running another decoupler type.
+
+    The scenario's own table for that type is kept (its defaults where it
+    has none); the tables of the other types stay as they are.
+
+    Raises:
+        ScenarioError: not a registered type.
+    """
     if decoupler not in DECOUPLERS:
         raise ScenarioError(
             f"decoupler {decoupler!r} is not one of {', '.join(DECOUPLERS)}"
         )
     return dataclasses.replace(
-        scenario, decoupler=dataclasses.replace(scenario.decoupler, type=decoupler)
+        scenario, decoupler=scenario.decoupler.with_type(decoupler)
     )
 
 
@@ -134,15 +134,13 @@ def build_experiment(
     dt = scenario.dt
     macro = _macro_controller(scenario, model, q0)
     x_r = model.task_position(q0)  # the reference: the end-point at q0, held
+    kind = scenario.decoupler.kind
+    entry = DECOUPLERS[kind]
+    settings = scenario.decoupler.settings_of(kind)
+    context = decoupler_context(scenario, model, q0, v0, x_r)
+    decoupler = entry.build(settings, context)
     mini_settings = scenario.mini_controller
-    decoupler = _decoupler(scenario, model, q0, v0, x_r)
-    mini_class = MiniTaskSpaceController
-    extra = {}
-    if scenario.decoupler.type == "floor":
-        mini_class = SensorLimitedFloorController
-        extra = {"plant": model, "dt": dt}
-    mini = mini_class(
-        **extra,
+    mini = MiniTaskSpaceController(
         model=model.mini_knowledge(),
         kp=mini_settings.kp,
         kd=mini_settings.kd,
@@ -158,22 +156,53 @@ def build_experiment(
         posture_kp=mini_settings.posture_kp,
         posture_kd=mini_settings.posture_kd,
     )
+    if entry.controller is not None:  # a reference that replaces the mini's law
+        mini = entry.controller(mini, settings, context)
+    observers = ()
+    if entry.privileged:
+        observers = (mini if entry.controller is not None else decoupler,)
     if scenario.integrator not in INTEGRATORS:
         raise ScenarioError(
             f"integrator: {scenario.integrator!r} is not one of "
             f"{', '.join(INTEGRATORS)}"
         )
+    plant = ArmPlant(model, INTEGRATORS[scenario.integrator]())
     simulator = Simulator(
-        model,
+        plant,
         macro,
         mini,
         dt,
         disturbance=build_disturbance(scenario, model),
         sensor=build_sensor(scenario, model),
-        integrator=INTEGRATORS[scenario.integrator](),
+        observers=observers,
         error_bound=scenario.error_bound,
     )
     return Experiment(scenario, model, simulator, q0, v0)
+
+
+def decoupler_context(
+    scenario: Scenario, model: MacroMiniModel, q0, v0, x_r
+) -> DecouplerContext:
+    """What the scenario's decoupler may be built from (the mini's side only)."""
+    space = InputSpace.of(model)
+    x0, _ = model.task_state(q0, v0)
+    settings = scenario.decoupler
+    ranges = space.ranges(
+        settings.ranges, settings.spans, space.values(q0, v0, x0, x_r)
+    )
+    mini = scenario.mini_controller
+    m = model.task_dim
+    return DecouplerContext(
+        space,
+        scenario.dt,
+        positive_vector(mini.kp, m, "mini kp"),
+        positive_vector(mini.kd, m, "mini kd"),
+        positive_vector(mini.lam, m, "mini lam"),
+        inputs=tuple(settings.inputs),
+        ranges=ranges,
+        end_point_latency=scenario.sensor.latency_steps,
+        source_dir=Path(scenario.source).parent if scenario.source else None,
+    )
 
 
 def build_sensor(scenario: Scenario, model: MacroMiniModel):
@@ -248,88 +277,6 @@ def _macro_controller(scenario: Scenario, model: MacroMiniModel, q0: np.ndarray)
         f"[macro_controller] type: {settings.type!r} is not computed_torque or "
         "pd_gravity"
     )
-
-
-def _decoupler(scenario: Scenario, model: MacroMiniModel, q0, v0, x_r):
-    settings = scenario.decoupler
-    if settings.type == "none":
-        return NoDecoupler(model.task_dim)
-    if settings.type == "oracle":
-        return OracleDecoupler(model, scenario.dt)
-    if settings.type == "floor":  # the floor controller cancels by itself
-        return NoDecoupler(model.task_dim)
-    initial = _initial_inputs(model, q0, v0, x_r)
-    trajectory = None
-    if settings.centers == "trajectory":
-        if settings.trajectory is None:
-            raise ScenarioError(
-                "[decoupler] trajectory: centers = 'trajectory' needs the path of a "
-                "timeseries.npz to take the centres from"
-            )
-        trajectory = recorded_inputs(
-            SimulationLog.load(_relative(settings.trajectory, scenario)),
-            model,
-            settings,
-            initial,
-        )
-    if settings.type == "prediction_error":
-        mini = scenario.mini_controller
-        return build_prediction_error_decoupler(
-            settings,
-            model.macro_joints,
-            model.mini_joints,
-            model.task_dim,
-            scenario.dt,
-            mini.kp,
-            mini.kd,
-            mini.lam,
-            latency=scenario.sensor.latency_steps,
-            trajectory_inputs=trajectory,
-            initial_inputs=initial,
-        )
-    return build_rbf_decoupler(
-        settings,
-        model.macro_joints,
-        model.mini_joints,
-        model.task_dim,
-        scenario.dt,
-        trajectory_inputs=trajectory,
-        initial_inputs=initial,
-    )
-
-
-def _initial_inputs(model: MacroMiniModel, q0, v0, x_r) -> dict[str, float]:
-    """Every network input's value at the start of the run."""
-    x0, _ = model.task_state(q0, v0)
-    return input_values(model.macro_joints, model.mini_joints, q0, v0, x0, x_r)
-
-
-def recorded_inputs(
-    log: SimulationLog, model: MacroMiniModel, settings, initial_inputs=None
-) -> np.ndarray:
-    """Raw network inputs a recorded run visited, (steps, d).
-
-    Raises:
-        MmnnError: the log is of another arm.
-    """
-    if tuple(log.joint_names) != tuple(model.joint_names):
-        raise MmnnError(
-            f"recorded run is of joints {list(log.joint_names)}, the model has "
-            f"{list(model.joint_names)}"
-        )
-    names = expand_inputs(
-        settings.inputs, model.macro_joints, model.mini_joints, model.task_dim
-    )
-    ranges = resolve_ranges(
-        settings, model.macro_joints, model.mini_joints, model.task_dim, initial_inputs
-    )
-    inputs = NetworkInputs(
-        names,
-        available_inputs(model.macro_joints, model.mini_joints, model.task_dim),
-        ranges,
-        log.dt,
-    )
-    return np.array([inputs.raw(meas, x_ref) for meas, x_ref in log.measurements()])
 
 
 def build_disturbance(scenario: Scenario, model: MacroMiniModel) -> Disturbance:

@@ -20,9 +20,10 @@ from pathlib import Path
 
 import numpy as np
 
+from ..config import json_safe
+from ..decouplers import DECOUPLERS
 from ..errors import InvalidParameter, ScenarioError
-from .config import json_safe
-from .scenario import DECOUPLERS, Scenario
+from .scenario import Scenario
 from .sweep import run_sweep
 
 #: 12 log-spaced frequencies from 0.2 to 10 Hz [Hz].

@@ -2,29 +2,91 @@
 
 from __future__ import annotations
 
+import dataclasses
+from dataclasses import dataclass
+
 import numpy as np
 
+from ..errors import InvalidParameter
 from ..simulation import SimulationLog
 
 
-def compute_metrics(log: SimulationLog, window: tuple[float, float]) -> dict:
-    """Error, macro motion and network statistics over the metrics window.
+@dataclass(frozen=True)
+class Metrics:
+    """What a run achieved over its metrics window.
+
+    Attributes:
+        rms_error_m: RMS of the true end-point error norm [m].
+        max_error_m: largest error norm [m].
+        rms_error_axis_m: RMS error per task axis [m].
+        mean_error_axis_m: mean error per task axis [m].
+        window_s: the window ``[start, stop]`` [s].
+        macro_amplitude_rad: half the peak-to-peak of the macro joint that
+            moves most [rad].
+        macro_amplitude_axis_rad: the same per macro joint [rad].
+        weights_norm_max: largest Frobenius norm of the decoupler's weights
+            over the whole run (0 for a decoupler without weights).
+        correction_rms_m_s2: RMS of the decoupler's output NN (its effort)
+            [m/s^2].
+        mini_torque_rms_nm: RMS of the mini's joint torque norm [N m].
+        steps: number of control steps run.
+        wall_time_s: wall-clock time of the simulation [s].
+        seed: the scenario's seed.
+        decoupler: the decoupler type that ran.
+        coupling_rms_m_s2: RMS of the true coupling r over the window
+            [m/s^2] (what an ideal decoupler's output would be).
+        flange_peak_to_peak_m: peak-to-peak motion of the flange, the
+            largest over the world axes [m].
+        flange_peak_to_peak_axis_m: the same per world axis [m].
+    """
+
+    rms_error_m: float
+    max_error_m: float
+    rms_error_axis_m: list[float]
+    mean_error_axis_m: list[float]
+    window_s: list[float]
+    macro_amplitude_rad: float
+    macro_amplitude_axis_rad: list[float]
+    weights_norm_max: float
+    correction_rms_m_s2: float
+    mini_torque_rms_nm: float
+    steps: int
+    wall_time_s: float
+    seed: int | None
+    decoupler: str | None = None
+    coupling_rms_m_s2: float | None = None
+    flange_peak_to_peak_m: float | None = None
+    flange_peak_to_peak_axis_m: list[float] | None = None
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict (the keys of ``metrics.json``)."""
+        return dataclasses.asdict(self)
+
+
+def compute_metrics(
+    log: SimulationLog,
+    window: tuple[float, float],
+    coupling: np.ndarray | None = None,
+    flange: np.ndarray | None = None,
+) -> Metrics:
+    """Error, macro motion, effort and network statistics over the window.
 
     Args:
         log: a run's log.
         window: ``(start, stop)`` [s].
+        coupling: the true coupling per step, (steps, m) [m/s^2], if known.
+        flange: the flange position per step, (steps, 3) [m], if known.
 
-    Returns:
-        A JSON-serialisable dict: ``rms_error_m`` (RMS of the error norm),
-        ``max_error_m``, per-axis ``rms_error_axis_m``, ``mean_error_axis_m``,
-        ``window_s``, ``macro_amplitude_rad`` (half the peak-to-peak of each
-        macro joint; the largest), ``macro_amplitude_axis_rad``,
-        ``weights_norm_max`` (largest Frobenius norm of the weights over the
-        whole run), ``steps``, ``wall_time_s``, ``seed``.
+    Raises:
+        InvalidParameter: the window holds no step of the run.
     """
     mask = log.window(*window)
     if not np.any(mask):
-        raise ValueError(f"metrics window {window} holds no step of the run")
+        raise InvalidParameter(
+            "metrics_window",
+            list(window),
+            f"holds no step of the run (0 to {log.duration:g} s)",
+        )
     error = log.error[mask]
     norm = np.linalg.norm(error, axis=1)
     macro = log.q[mask, : log.n_macro]
@@ -32,19 +94,40 @@ def compute_metrics(log: SimulationLog, window: tuple[float, float]) -> dict:
     weights_norm = (
         np.linalg.norm(log.weights_norm, axis=1) if log.steps else np.zeros(0)
     )
-    return {
-        "rms_error_m": float(np.sqrt(np.mean(norm**2))),
-        "max_error_m": float(norm.max()),
-        "rms_error_axis_m": np.sqrt(np.mean(error**2, axis=0)).tolist(),
-        "mean_error_axis_m": error.mean(axis=0).tolist(),
-        "window_s": [float(window[0]), float(window[1])],
-        "macro_amplitude_rad": float(amplitude.max()),
-        "macro_amplitude_axis_rad": amplitude.tolist(),
-        "weights_norm_max": float(weights_norm.max()) if weights_norm.size else 0.0,
-        "steps": int(log.steps),
-        "wall_time_s": float(log.meta.get("wall_time_s", float("nan"))),
-        "seed": log.meta.get("seed"),
-    }
+    mini_tau = log.tau[mask, log.n_macro :]
+    return Metrics(
+        rms_error_m=float(np.sqrt(np.mean(norm**2))),
+        max_error_m=float(norm.max()),
+        rms_error_axis_m=np.sqrt(np.mean(error**2, axis=0)).tolist(),
+        mean_error_axis_m=error.mean(axis=0).tolist(),
+        window_s=[float(window[0]), float(window[1])],
+        macro_amplitude_rad=float(amplitude.max()),
+        macro_amplitude_axis_rad=amplitude.tolist(),
+        weights_norm_max=float(weights_norm.max()) if weights_norm.size else 0.0,
+        correction_rms_m_s2=_rms_norm(log.correction[mask]),
+        mini_torque_rms_nm=_rms_norm(mini_tau),
+        steps=int(log.steps),
+        wall_time_s=float(log.meta.get("wall_time_s", float("nan"))),
+        seed=log.meta.get("seed"),
+        decoupler=log.meta.get("decoupler"),
+        coupling_rms_m_s2=None if coupling is None else _rms_norm(coupling[mask]),
+        flange_peak_to_peak_m=None
+        if flange is None
+        else float(_span(flange[mask]).max()),
+        flange_peak_to_peak_axis_m=None
+        if flange is None
+        else _span(flange[mask]).tolist(),
+    )
+
+
+def _span(rows: np.ndarray) -> np.ndarray:
+    """Peak-to-peak of each column."""
+    return rows.max(axis=0) - rows.min(axis=0)
+
+
+def _rms_norm(rows: np.ndarray) -> float:
+    """RMS of the row norms of a (T, k) array."""
+    return float(np.sqrt(np.mean(np.sum(rows * rows, axis=1))))
 
 
 def reduction_factor(baseline_rms: float, case_rms: float) -> float:

@@ -18,8 +18,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .._version import __version__
+from ..config import json_safe
+from ..decouplers import DECOUPLERS
 from .build import build_model, with_decoupler
-from .config import json_safe
 from .runner import RunResult, run_scenario, write_run
 from .scenario import Scenario, load_scenario
 
@@ -34,13 +35,7 @@ PAPER_SCENARIOS = (
 PAPER_CASES = ("none", "rbf", "prediction_error", "oracle", "floor")
 
 #: How each case is named in the summary.
-CASE_LABELS = {
-    "none": "none",
-    "rbf": "paper's RBF (eqs. 17-19, 29-30)",
-    "prediction_error": "mmnn default (prediction error)",
-    "oracle": "oracle (full model, causal)",
-    "floor": "sensor-limited floor (non-causal)",
-}
+CASE_LABELS = {name: entry.label for name, entry in DECOUPLERS.items()}
 
 
 @dataclass
@@ -100,16 +95,19 @@ def paper_summary(results: PaperResults) -> dict:
     summary = {"mmnn_version": __version__, "scenarios": {}}
     for name, runs in results.runs.items():
         scenario = results.scenarios[name]
-        base = runs["none"].metrics["rms_error_m"] if "none" in runs else math.nan
+        base = runs["none"].metrics.rms_error_m if "none" in runs else math.nan
         cases = {}
         for case, run in runs.items():
-            rms = run.metrics["rms_error_m"]
+            rms = run.metrics.rms_error_m
             cases[case] = {
                 "rms_error_m": rms,
-                "max_error_m": run.metrics["max_error_m"],
+                "max_error_m": run.metrics.max_error_m,
                 "reduction_factor": base / rms if rms > 0 else math.inf,
-                "macro_amplitude_rad": run.metrics["macro_amplitude_rad"],
-                "weights_norm_max": run.metrics["weights_norm_max"],
+                "macro_amplitude_rad": run.metrics.macro_amplitude_rad,
+                "weights_norm_max": run.metrics.weights_norm_max,
+                "correction_rms_m_s2": run.metrics.correction_rms_m_s2,
+                "coupling_rms_m_s2": run.metrics.coupling_rms_m_s2,
+                "mini_torque_rms_nm": run.metrics.mini_torque_rms_nm,
                 "lyapunov_inside": [
                     {
                         "axis": c.axis,
@@ -132,16 +130,8 @@ def paper_summary(results: PaperResults) -> dict:
 
 
 def _decoupler_brief(scenario: Scenario) -> dict:
-    d = scenario.decoupler
-    return {
-        "inputs": list(d.inputs),
-        "centers": d.centers,
-        "grid": list(d.grid),
-        "adaptation_gain": d.adaptation_gain,
-        "sigma": d.sigma,
-        "integration": d.integration,
-        "order": d.order,
-    }
+    """The decoupler settings of the scenario (as given in its file)."""
+    return scenario.decoupler.to_table()
 
 
 def paper_summary_markdown(summary: dict) -> str:

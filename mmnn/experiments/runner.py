@@ -18,12 +18,12 @@ import numpy as np
 
 from .._version import __version__
 from ..analysis import coupling_series, lyapunov_check
+from ..config import json_safe, to_table
 from ..errors import MmnnError, SimulationDiverged
 from ..networks import AdaptiveDecoupler
 from ..simulation import SimulationLog
 from .build import Experiment, build_experiment, build_model, with_decoupler
-from .config import json_safe, to_table
-from .metrics import compute_metrics, reduction_factor
+from .metrics import Metrics, compute_metrics, reduction_factor
 from .scenario import Scenario
 
 
@@ -34,19 +34,21 @@ class RunResult:
     Attributes:
         scenario: settings of the run.
         log: the time series.
-        metrics: figures of merit (see :func:`compute_metrics`).
+        metrics: figures of merit (:class:`~mmnn.experiments.metrics.Metrics`).
         coupling: true coupling residual per step, (steps, m) [m/s^2].
         activations: network activations per step (adaptive runs only).
         lyapunov: per-axis bound checks (adaptive runs only).
+        lyapunov_error: why the check could not be made, if it could not.
         baseline: the same scenario without decoupler, if it was run.
     """
 
     scenario: Scenario
     log: SimulationLog
-    metrics: dict
+    metrics: Metrics
     coupling: np.ndarray | None = None
     activations: np.ndarray | None = None
     lyapunov: list = field(default_factory=list)
+    lyapunov_error: str | None = None
     baseline: RunResult | None = None
 
     @property
@@ -55,7 +57,7 @@ class RunResult:
         if self.baseline is None:
             return None
         return reduction_factor(
-            self.baseline.metrics["rms_error_m"], self.metrics["rms_error_m"]
+            self.baseline.metrics.rms_error_m, self.metrics.rms_error_m
         )
 
 
@@ -84,7 +86,7 @@ def run_scenario(
     model = model or build_model(scenario)
     experiment = build_experiment(scenario, model)
     result = _run_one(experiment, progress, out_dir)
-    if baseline and scenario.decoupler.type != "none":
+    if baseline and scenario.decoupler.kind != "none":
         twin = build_experiment(with_decoupler(scenario, "none"), model)
         result.baseline = _run_one(twin, progress, None)
     if out_dir is not None:
@@ -94,7 +96,7 @@ def run_scenario(
 
 def _run_one(experiment: Experiment, progress, out_dir) -> RunResult:
     scenario = experiment.scenario
-    label = f"{scenario.name} [{scenario.decoupler.type}]"
+    label = f"{scenario.name} [{scenario.decoupler.kind}]"
     callback = progress(label) if progress is not None else None
     try:
         log = experiment.run(progress=callback)
@@ -104,15 +106,14 @@ def _run_one(experiment: Experiment, progress, out_dir) -> RunResult:
             err.log.save(path)
             err.args = (f"{err.args[0]} (partial log written to {path})",)
         raise
-    metrics = compute_metrics(log, scenario.metrics_window)
-    metrics["decoupler"] = scenario.decoupler.type
     model = experiment.model
-    metrics.update(flange_motion(model, log, scenario.metrics_window))
     coupling = coupling_series(model, log)
+    flange = np.array([model.flange_position(q) for q in log.q])
+    metrics = compute_metrics(log, scenario.metrics_window, coupling, flange)
     result = RunResult(scenario, log, metrics, coupling=coupling)
     decoupler = experiment.simulator.mini_controller.decoupler
     if isinstance(decoupler, AdaptiveDecoupler):
-        result.activations = recorded_activations(log, decoupler, model.n_macro)
+        result.activations = recorded_activations(log, decoupler)
         mini = scenario.mini_controller
         try:
             result.lyapunov = lyapunov_check(
@@ -127,23 +128,12 @@ def _run_one(experiment: Experiment, progress, out_dir) -> RunResult:
                 activations=result.activations,
             )
         except MmnnError as err:  # e.g. gains outside Assumption 3
-            metrics["lyapunov_error"] = str(err)
+            result.lyapunov_error = str(err)
     return result
 
 
-def flange_motion(model, log: SimulationLog, window) -> dict:
-    """Peak-to-peak motion of the flange over the window [m], per world axis."""
-    mask = log.window(*window)
-    flange = np.array([model.flange_position(q) for q in log.q[mask]])
-    span = flange.max(axis=0) - flange.min(axis=0)
-    return {
-        "flange_peak_to_peak_m": float(span.max()),
-        "flange_peak_to_peak_axis_m": span.tolist(),
-    }
-
-
 def recorded_activations(
-    log: SimulationLog, decoupler: AdaptiveDecoupler, n_macro: int
+    log: SimulationLog, decoupler: AdaptiveDecoupler
 ) -> np.ndarray:
     """The network's activations at every logged step, (steps, n_units)."""
     out = np.empty((log.steps, decoupler.network.n_units))
@@ -155,26 +145,20 @@ def recorded_activations(
 
 def result_summary(result: RunResult) -> dict:
     """The content of ``metrics.json``."""
-    out = dict(result.metrics)
+    out = result.metrics.to_dict()
     out["scenario"] = result.scenario.name
     out["mmnn_version"] = __version__
     if result.baseline is not None:
-        out["baseline_rms_error_m"] = result.baseline.metrics["rms_error_m"]
-        out["baseline_max_error_m"] = result.baseline.metrics["max_error_m"]
-        out["baseline_macro_amplitude_rad"] = result.baseline.metrics[
-            "macro_amplitude_rad"
-        ]
-        out["baseline_flange_peak_to_peak_m"] = result.baseline.metrics[
-            "flange_peak_to_peak_m"
-        ]
+        base = result.baseline.metrics
+        out["baseline_rms_error_m"] = base.rms_error_m
+        out["baseline_max_error_m"] = base.max_error_m
+        out["baseline_macro_amplitude_rad"] = base.macro_amplitude_rad
+        out["baseline_flange_peak_to_peak_m"] = base.flange_peak_to_peak_m
         out["reduction_factor"] = result.reduction
     if result.lyapunov:
         out["lyapunov"] = [check.to_dict() for check in result.lyapunov]
-    if result.coupling is not None:
-        mask = result.log.window(*result.scenario.metrics_window)
-        out["coupling_rms_m_s2"] = float(
-            np.sqrt(np.mean(np.sum(result.coupling[mask] ** 2, axis=1)))
-        )
+    if result.lyapunov_error is not None:
+        out["lyapunov_error"] = result.lyapunov_error
     out["notes"] = dict(result.scenario.notes)
     settings = to_table(dataclasses.replace(result.scenario, source=None))
     settings.pop("source", None)

@@ -11,12 +11,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..config import from_table, read_toml
+from ..decouplers import DecouplerSettings
 from ..errors import ScenarioError
-from ..networks.settings import PredictionErrorSettings
 from ..resources import resolve_scenario
-from .config import from_table, read_toml
-
-DECOUPLERS = ("none", "rbf", "prediction_error", "oracle", "floor")
 
 
 @dataclass(frozen=True)
@@ -148,28 +146,6 @@ class MiniControllerSettings:
 
 
 @dataclass(frozen=True)
-class DecouplerSettings(PredictionErrorSettings):
-    """``[decoupler]``: the NN term of eq. (17).
-
-    Attributes:
-        type: ``"none"``, ``"rbf"`` (the paper's adaptive network, eqs.
-            18-19 and 29-30; keys of
-            :class:`~mmnn.networks.settings.RBFSettings`),
-            ``"prediction_error"`` (mmnn's default decoupler: the RBF units
-            modulated by the macro's accelerations, learned by least squares
-            on the reconstructed coupling; keys of
-            :class:`~mmnn.networks.settings.PredictionErrorSettings`),
-            ``"oracle"``
-            (cancels the true coupling with the full model, causally, from
-            the measurements) or ``"floor"`` (the sensor-limited floor:
-            exact, non-causal cancellation with the true state and the true
-            disturbance, the feedback still on the measurements).
-    """
-
-    type: str = "prediction_error"
-
-
-@dataclass(frozen=True)
 class DisturbanceSettings:
     """One ``[[disturbance]]`` entry; several entries add up.
 
@@ -281,11 +257,6 @@ class Scenario:
     source: str | None = None
 
     def __post_init__(self):
-        if self.decoupler.type not in DECOUPLERS:
-            raise ScenarioError(
-                f"[decoupler] type: {self.decoupler.type!r} is not one of "
-                f"{', '.join(DECOUPLERS)}"
-            )
         start, stop = self.metrics_window
         if not 0.0 <= start < stop:
             raise ScenarioError(

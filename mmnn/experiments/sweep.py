@@ -1,21 +1,19 @@
 """Parameter sweeps: one scenario, many settings, run in parallel processes.
 
 Settings are changed by dotted paths into the scenario, e.g.
-``{"decoupler.adaptation_gain": 1e3, "disturbance.0.frequency": 2.0}``;
+``{"decoupler.rbf.adaptation_gain": 1e3, "disturbance.0.frequency": 2.0}``;
 each value is checked against the field's type like a scenario file.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import os
-import typing
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
-from ..errors import ScenarioError, SimulationDiverged
+from ..config import replace_path
+from ..errors import SimulationDiverged
 from .build import build_experiment, build_model
-from .config import coerce
 from .metrics import compute_metrics
 from .scenario import Scenario
 
@@ -27,35 +25,8 @@ def patched(scenario: Scenario, changes: Mapping[str, object]) -> Scenario:
         ScenarioError: unknown path or a value of the wrong type.
     """
     for path, value in changes.items():
-        scenario = _replace(scenario, path.split("."), value, path)
+        scenario = replace_path(scenario, path.split("."), value, path)
     return scenario
-
-
-def _replace(obj, parts: list[str], value, path: str):
-    head, rest = parts[0], parts[1:]
-    if isinstance(obj, tuple):
-        try:
-            index = int(head)
-            item = obj[index]
-        except (ValueError, IndexError) as err:
-            raise ScenarioError(
-                f"{path}: {head!r} is not an index of {len(obj)} entries"
-            ) from err
-        new = _replace(item, rest, value, path) if rest else value
-        return (*obj[:index], new, *obj[index + 1 :])
-    if not dataclasses.is_dataclass(obj):
-        raise ScenarioError(f"{path}: cannot go into {type(obj).__name__}")
-    names = {f.name for f in dataclasses.fields(obj)}
-    if head not in names:
-        raise ScenarioError(
-            f"{path}: {head!r} is not one of {', '.join(sorted(names))}"
-        )
-    if rest:
-        return dataclasses.replace(
-            obj, **{head: _replace(getattr(obj, head), rest, value, path)}
-        )
-    hint = typing.get_type_hints(type(obj))[head]
-    return dataclasses.replace(obj, **{head: coerce(value, hint, path)})
 
 
 def run_point(scenario: Scenario) -> dict:
@@ -65,7 +36,7 @@ def run_point(scenario: Scenario) -> dict:
         log = experiment.run()
     except SimulationDiverged as err:
         return {"diverged": True, "t": err.t, "reason": err.reason}
-    metrics = compute_metrics(log, scenario.metrics_window)
+    metrics = compute_metrics(log, scenario.metrics_window).to_dict()
     metrics["diverged"] = False
     return metrics
 

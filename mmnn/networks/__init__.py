@@ -1,4 +1,9 @@
-"""The adaptive RBF decoupler: network, adaptation law, inputs, centres."""
+"""The network decouplers: the paper's RBF network and mmnn's default.
+
+RBF layer (eqs. 18-19), adaptation law (eqs. 29-30), the paper's adaptive
+decoupler, the prediction-error decoupler learned by least squares, and the
+inputs and centres they share.
+"""
 
 from .adaptation import INTEGRATIONS, SigmaModificationLaw
 from .centers import (
@@ -9,13 +14,15 @@ from .centers import (
     trajectory_centers,
 )
 from .decoupler import ORDERS, AdaptiveDecoupler
-from .inputs import NetworkInputs, available_inputs, input_values, paper_inputs
+from .inputs import InputSpace, NetworkInputs
 from .prediction_error import ModulatedRegressor, PredictionErrorDecoupler
 from .rbf import RBFNetwork
 from .rls import RecursiveLeastSquares
 from .settings import (
     PredictionErrorSettings,
+    RBFLayerSettings,
     RBFSettings,
+    build_network,
     build_prediction_error_decoupler,
     build_rbf_decoupler,
 )
@@ -24,22 +31,22 @@ __all__ = [
     "INTEGRATIONS",
     "ORDERS",
     "AdaptiveDecoupler",
+    "InputSpace",
     "ModulatedRegressor",
     "NetworkInputs",
     "PredictionErrorDecoupler",
     "PredictionErrorSettings",
+    "RBFLayerSettings",
     "RBFNetwork",
     "RBFSettings",
     "RecursiveLeastSquares",
     "SigmaModificationLaw",
-    "available_inputs",
+    "build_network",
     "build_prediction_error_decoupler",
     "build_rbf_decoupler",
     "grid_centers",
     "grid_width",
     "halton_centers",
-    "input_values",
     "nearest_neighbour_width",
-    "paper_inputs",
     "trajectory_centers",
 ]

@@ -1,10 +1,10 @@
 """Compiled arithmetic of the RBF decoupler (eqs. 18-19 and 29-30).
 
-The layer (:mod:`.rbf`), the law (:mod:`.adaptation`) and the decoupler's
-one-call step (:mod:`.decoupler`) share these kernels. They live in one
-module because numba checks a cached kernel against its own file only: a
-kernel that calls a kernel of another module would keep running the old
-callee after an edit.
+The layer (:mod:`.rbf`) and the law (:mod:`.adaptation`) each call their
+kernel here; the decoupler's step (:mod:`.decoupler`) calls the same kernels
+in one compiled call. They live in one module because numba checks a cached
+kernel against its own file only: a kernel that calls a kernel of another
+module would keep running the old callee after an edit.
 """
 
 from __future__ import annotations
@@ -109,11 +109,9 @@ def adapt_and_output(
 ):  # pragma: no cover - compiled
     """One decoupler step: eqs. (18)-(19), (29)-(30), in the chosen order.
 
-    The same as :meth:`~mmnn.networks.RBFNetwork.compute_activations_raw`, then
-    :meth:`~mmnn.networks.SigmaModificationLaw.update` and
-    :meth:`~mmnn.networks.RBFNetwork.compute_output`
-    (or output first), in one compiled call; ``phi`` and ``output`` are
-    filled in place.
+    :func:`gaussians`, then :func:`sigma_modification_step` and
+    :func:`weighted_sum` (or the output first), in one compiled call;
+    ``phi`` and ``output`` are filled in place.
     """
     gaussians(centers, scale2, neg_inv_2s2, u, phi)
     if update_first:

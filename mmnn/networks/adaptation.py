@@ -40,6 +40,9 @@ class SigmaModificationLaw:
         dt: control period [s].
         n_outputs: number of task axes m.
         integration: ``"exact"`` or ``"euler"`` (see the module docstring).
+
+    Attributes:
+        exact: True for the exact zero-order-hold solution.
     """
 
     def __init__(
@@ -54,14 +57,18 @@ class SigmaModificationLaw:
         self.sigma = non_negative(sigma, "sigma")
         self.dt = positive(dt, "dt")
         self.integration = one_of(integration, INTEGRATIONS, "integration")
-
-    @property
-    def kernel_args(self) -> tuple[np.ndarray, float, float, bool]:
-        """``(gain, sigma, dt, exact)`` for :func:`sigma_modification_step`."""
-        return self.gain, self.sigma, self.dt, self.integration == "exact"
+        self.exact = self.integration == "exact"
 
     def update(
         self, weights: np.ndarray, activations: np.ndarray, filtered_error: np.ndarray
     ) -> None:
         """Advance ``weights`` (n_units, m) by one step, in place (eqs. 29-30)."""
-        sigma_modification_step(weights, activations, filtered_error, *self.kernel_args)
+        sigma_modification_step(
+            weights,
+            activations,
+            filtered_error,
+            self.gain,
+            self.sigma,
+            self.dt,
+            self.exact,
+        )

@@ -26,6 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._validation import one_of
+from ..interfaces import TaskErrors
 from ..sensors import Measurement
 from ._kernels import adapt_and_output
 from .adaptation import SigmaModificationLaw
@@ -70,18 +71,30 @@ class AdaptiveDecoupler:
         return self.network.weights
 
     def compute_correction(
-        self, measurement: Measurement, x_r: np.ndarray, filtered_error: np.ndarray
+        self, measurement: Measurement, task: TaskErrors
     ) -> np.ndarray:
-        """NN of eq. (17) for this step, adapting the weights (eqs. 29-30)."""
-        network = self.network
+        """NN of eq. (17) for this step, adapting the weights (eqs. 29-30).
+
+        The layer's activations, the law's update and the layer's output
+        in one compiled call (the kernels of
+        :meth:`RBFNetwork.compute_activations_raw`,
+        :meth:`SigmaModificationLaw.update` and
+        :meth:`RBFNetwork.compute_output`).
+        """
+        network, law = self.network, self.law
         phi = np.empty(network.n_units)
         output = np.empty(self.task_dim)
         adapt_and_output(
-            *network.raw_layer,
-            self.inputs.raw(measurement, x_r),
+            network.raw_centers,
+            network.raw_scale2,
+            network.neg_inv_2s2,
+            self.inputs.raw(measurement, task.x_r),
             network.weights,
-            filtered_error,
-            *self.law.kernel_args,
+            task.filtered_error,
+            law.gain,
+            law.sigma,
+            law.dt,
+            law.exact,
             self._update_first,
             phi,
             output,

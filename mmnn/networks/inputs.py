@@ -31,61 +31,148 @@ from ..sensors import Measurement
 _AXES = ("x", "y", "z")
 
 
-def available_inputs(
-    macro_joints: Sequence[str], mini_joints: Sequence[str], task_dim: int
-) -> tuple[str, ...]:
-    """Names of every signal a network may read, in raw-vector order.
+class InputSpace:
+    """Every signal a decoupler may read on one arm, by name.
 
-    ``q[j]``, ``v[j]``: joint readings; ``a[j]``: joint acceleration, the
-    backward difference of the velocity readings (encoders are fast and
-    precise); ``x``, ``y``, ``z``: the measured end-point; ``x_r``, ...: the
-    reference.
+    Built once from the model (its joint names and task dimension); it is
+    the only thing the decoupler builders take from the model.
+
+    Names: ``q[j]``, ``v[j]`` — joint readings; ``a[j]`` — joint
+    acceleration, the backward difference of the velocity readings; ``x``,
+    ``y`` (, ``z``) — the measured end-point; ``x_r``, ... — the reference.
+    Groups: ``q[macro]``, ``v[macro]``, ``a[macro]``, ``q[mini]``,
+    ``v[mini]``, ``a[mini]``, ``x`` (every task axis) and ``x_r``.
+
+    Args:
+        macro_joints: macro joint names.
+        mini_joints: mini joint names.
+        task_dim: task dimension m.
+
+    Attributes:
+        names: every single input, in raw-vector order.
     """
-    joints = list(macro_joints) + list(mini_joints)
-    axes = _AXES[:task_dim]
-    return tuple(
-        [f"q[{j}]" for j in joints]
-        + [f"v[{j}]" for j in joints]
-        + [f"a[{j}]" for j in joints]
-        + list(axes)
-        + [f"{a}_r" for a in axes]
-    )
 
+    def __init__(
+        self, macro_joints: Sequence[str], mini_joints: Sequence[str], task_dim: int
+    ):
+        self.macro_joints = tuple(macro_joints)
+        self.mini_joints = tuple(mini_joints)
+        self.task_dim = int(task_dim)
+        joints = self.macro_joints + self.mini_joints
+        axes = _AXES[: self.task_dim]
+        self.names: tuple[str, ...] = tuple(
+            [f"q[{j}]" for j in joints]
+            + [f"v[{j}]" for j in joints]
+            + [f"a[{j}]" for j in joints]
+            + list(axes)
+            + [f"{a}_r" for a in axes]
+        )
+        self._groups = {
+            "q[macro]": [f"q[{j}]" for j in self.macro_joints],
+            "v[macro]": [f"v[{j}]" for j in self.macro_joints],
+            "a[macro]": [f"a[{j}]" for j in self.macro_joints],
+            "q[mini]": [f"q[{j}]" for j in self.mini_joints],
+            "v[mini]": [f"v[{j}]" for j in self.mini_joints],
+            "a[mini]": [f"a[{j}]" for j in self.mini_joints],
+            "x": list(axes),
+            "x_r": [f"{a}_r" for a in axes],
+        }
 
-def input_values(
-    macro_joints: Sequence[str],
-    mini_joints: Sequence[str],
-    q: np.ndarray,
-    v: np.ndarray,
-    x: np.ndarray,
-    x_r: np.ndarray,
-) -> dict[str, float]:
-    """Every input's value for one state, by name (e.g. the start, for spans)."""
-    names = available_inputs(macro_joints, mini_joints, len(x))
-    a = np.zeros_like(v)  # the value an acceleration input starts from
-    values = np.concatenate((q, v, a, x, x_r)).tolist()
-    return dict(zip(names, values, strict=True))
+    @classmethod
+    def of(cls, arm) -> InputSpace:
+        """The input space of an arm.
 
+        Args:
+            arm: anything with ``macro_joints``, ``mini_joints`` and
+                ``task_dim`` (a :class:`mmnn.MacroMiniModel`).
+        """
+        return cls(arm.macro_joints, arm.mini_joints, arm.task_dim)
 
-def paper_inputs(
-    macro_joints: Sequence[str], mini_joints: Sequence[str]
-) -> tuple[str, ...]:
-    """The paper's ten inputs for a 1+2 planar arm (Section IV-A).
+    def expand(self, names: Sequence[str]) -> list[str]:
+        """Group names (``q[macro]``, ``x``, ...) expanded into single inputs."""
+        out: list[str] = []
+        for name in names:
+            for single in self._groups.get(name, [name]):
+                if single not in out:
+                    out.append(single)
+        return out
 
-    theta_1..3, their velocities, x, y, x_r, y_r.
-    """
-    return tuple(
-        name
-        for name in available_inputs(macro_joints, mini_joints, 2)
-        if not name.startswith("a[")
-    )
+    def paper_inputs(self) -> tuple[str, ...]:
+        """The paper's inputs (Section IV-A).
+
+        Joint angles and velocities, the end-point and the reference: the
+        ten signals on the 1+2 planar arm.
+        """
+        return tuple(name for name in self.names if not name.startswith("a["))
+
+    def values(
+        self, q: np.ndarray, v: np.ndarray, x: np.ndarray, x_r: np.ndarray
+    ) -> dict[str, float]:
+        """Every input's value for one state, by name (zero accelerations)."""
+        a = np.zeros_like(v)  # the value an acceleration input starts from
+        values = np.concatenate((q, v, a, x, x_r)).tolist()
+        return dict(zip(self.names, values, strict=True))
+
+    def ranges(
+        self,
+        ranges: Mapping[str, Sequence[float]],
+        spans: Mapping[str, float] | None = None,
+        initial: Mapping[str, float] | None = None,
+    ) -> dict[str, tuple[float, float]]:
+        """Declared range per single input, from ``ranges`` and ``spans``.
+
+        A group's range applies to each member, and an entry for a single
+        input overrides its group's. A span gives ``(initial - span,
+        initial + span)`` around the input's value at the start of the run;
+        explicit ranges win over spans.
+
+        Raises:
+            InvalidParameter: a range that is not ``[low, high]``, a span
+                that is not > 0, or a span without the initial value.
+        """
+        out: dict[str, tuple[float, float]] = {}
+        for name, half in (spans or {}).items():
+            for single in self.expand([name]):
+                if initial is None or single not in initial:
+                    raise InvalidParameter(
+                        f"span of {single}", half, "needs the input's initial value"
+                    )
+                if not half > 0:
+                    raise InvalidParameter(f"span of {single}", half, "must be > 0")
+                mid = float(initial[single])
+                out[single] = (mid - float(half), mid + float(half))
+        groups: dict[str, tuple[float, float]] = {}
+        singles: dict[str, tuple[float, float]] = {}
+        for name, bounds in ranges.items():
+            if len(bounds) != 2:
+                raise InvalidParameter(
+                    f"range of {name}", list(bounds), "needs [low, high]"
+                )
+            members = self.expand([name])
+            target = singles if members == [name] else groups
+            for member in members:
+                target[member] = (float(bounds[0]), float(bounds[1]))
+        out.update(groups)
+        out.update(singles)
+        return out
+
+    def select(
+        self,
+        names: Sequence[str],
+        ranges: Mapping[str, Sequence[float]],
+        dt: float | None = None,
+    ) -> NetworkInputs:
+        """The selected inputs (groups allowed) with their normalisation."""
+        return NetworkInputs(self.expand(names), self.names, ranges, dt)
 
 
 class NetworkInputs:
     """Picks the selected signals from a measurement and normalises them.
 
+    Built by :meth:`InputSpace.select`.
+
     Args:
-        names: selected input names (see :func:`available_inputs`).
+        names: selected single input names (see :class:`InputSpace`).
         available: every name, in raw-vector order.
         ranges: declared range ``(low, high)`` per selected name.
         dt: control period [s]; needed for acceleration inputs ``a[...]``.

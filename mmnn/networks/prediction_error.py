@@ -56,6 +56,7 @@ import numpy as np
 
 from .._validation import non_negative, positive, positive_vector
 from ..filters import StreamingFilter, bilinear
+from ..interfaces import TaskErrors
 from ..sensors import Measurement
 from .inputs import NetworkInputs
 from .rbf import RBFNetwork
@@ -173,10 +174,11 @@ class PredictionErrorDecoupler:
         self.activations = np.zeros(self.regressor.size)
 
     def compute_correction(
-        self, measurement: Measurement, x_r: np.ndarray, filtered_error: np.ndarray
+        self, measurement: Measurement, task: TaskErrors
     ) -> np.ndarray:
         """NN for this step; learns from the error the sensor reports now."""
-        psi = self.regressor(measurement, x_r)
+        psi = self.regressor(measurement, task.x_r)
+        filtered_error = task.filtered_error
         self.activations = psi
         eps = np.array(
             [

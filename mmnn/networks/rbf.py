@@ -34,10 +34,11 @@ class RBFNetwork:
 
     Attributes:
         weights: output weights w, (n_units [+1], m); zero at start.
-        raw_layer: ``(centres, squared input scales, -1/(2 s^2))`` in raw
-            input units, the arguments of the
-            :func:`~mmnn.networks._kernels.gaussians` kernel; set by
+        raw_centers: the centres in raw input units, (n, d); set by
+            :meth:`bind_inputs` (the normalised centres until then).
+        raw_scale2: squared normalisation scale per input, (d,); ones until
             :meth:`bind_inputs`.
+        neg_inv_2s2: :math:`-1/(2 s_j^2)` per unit, (n,).
     """
 
     def __init__(self, centers, widths, n_outputs: int, bias: bool = False):
@@ -63,18 +64,19 @@ class RBFNetwork:
         self.bias = bool(bias)
         self.input_dim = centers.shape[1]
         self.n_units = centers.shape[0] + (1 if self.bias else 0)
-        self._neg_inv_2s2 = -0.5 / (self.widths * self.widths)
-        # (centres, squared input scales, -1/(2 s^2)) for the gaussians kernel
-        self._layer = (self.centers, np.ones(self.input_dim), self._neg_inv_2s2)
+        self.neg_inv_2s2 = -0.5 / (self.widths * self.widths)
+        self._unit_scale2 = np.ones(self.input_dim)
+        self.raw_centers = self.centers
+        self.raw_scale2 = self._unit_scale2
         self.weights = np.zeros((self.n_units, self.n_outputs))
 
     def compute_activations(self, z: np.ndarray) -> np.ndarray:
-        r"""Activations :math:`\phi(z)`, (n_units,), each in (0, 1]."""
-        return self._gaussians(self._layer, z)
+        r"""Activations :math:`\phi(z)` (eqs. 18-19) of normalised inputs, (n_units,).
 
-    def _gaussians(self, layer: tuple[np.ndarray, ...], x: np.ndarray) -> np.ndarray:
+        Each is in (0, 1]; a bias unit is 1.
+        """
         phi = np.empty(self.n_units)
-        gaussians(*layer, x, phi)
+        gaussians(self.centers, self._unit_scale2, self.neg_inv_2s2, z, phi)
         return phi
 
     def bind_inputs(self, mid: np.ndarray, inv_half: np.ndarray) -> None:
@@ -85,15 +87,14 @@ class RBFNetwork:
         squared distance is :math:`\sum_i s_i^2 (c^u_{ji} - u_i)^2`, which
         saves the normalisation's array operations in the control loop.
         """
-        self.raw_layer = (
-            mid + self.centers / inv_half,
-            inv_half * inv_half,
-            self._neg_inv_2s2,
-        )
+        self.raw_centers = mid + self.centers / inv_half
+        self.raw_scale2 = inv_half * inv_half
 
     def compute_activations_raw(self, u: np.ndarray) -> np.ndarray:
-        r"""Activations from raw inputs (see :meth:`bind_inputs`), (n_units,)."""
-        return self._gaussians(self.raw_layer, u)
+        r"""Activations (eqs. 18-19) from raw inputs (see :meth:`bind_inputs`)."""
+        phi = np.empty(self.n_units)
+        gaussians(self.raw_centers, self.raw_scale2, self.neg_inv_2s2, u, phi)
+        return phi
 
     def compute_output(self, activations: np.ndarray) -> np.ndarray:
         r"""Network output :math:`w^T\phi` (eqs. 18-19), (m,)."""

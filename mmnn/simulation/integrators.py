@@ -5,48 +5,34 @@ step ``dt`` with ``tau`` constant, and returns the acceleration at the start
 of the step too (the simulator logs it; it is exactly the acceleration the
 controller's torque produced at that instant).
 
-The stage arithmetic runs in compiled kernels (:mod:`mmnn._jit`) on a
-per-integrator work buffer; the dynamics evaluations between the stages are
-the caller's ``accel`` (Pinocchio's ABA in a simulation).
+The stage arithmetic runs in a compiled kernel (:mod:`mmnn._jit`); the
+dynamics evaluations between the stages are the caller's ``accel``
+(Pinocchio's ABA in a simulation).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import numpy as np
 
 from .._jit import kernel
-
-Acceleration = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
-
-# rows of the RK4 work buffer
-_Q, _V, _A1, _A2, _A3, _QS, _VS = range(7)
+from ..interfaces import Acceleration
 
 
 class RK4Integrator:
-    r"""Classical 4th-order Runge-Kutta (4 dynamics evaluations per step).
-
-    With :math:`h = dt/2` and the torque held:
+    r"""Classical 4th-order Runge-Kutta on :math:`y = (q, v)`, :math:`y' = (v, a)`.
 
     .. math::
 
-        a_1 = a(q, v),\quad a_2 = a(q + h v,\ v + h a_1),\quad
-        a_3 = a(q + h v + h^2 a_1,\ v + h a_2),\\
-        a_4 = a(q + dt\,v + dt\,h\,a_2,\ v + dt\,a_3),\\
-        q^+ = q + dt\,v + \tfrac{dt^2}{6}(a_1 + a_2 + a_3),\quad
-        v^+ = v + \tfrac{dt}{6}(a_1 + 2a_2 + 2a_3 + a_4):
+        k_i = f(y_i),\quad y_1 = y,\ y_2 = y + \tfrac{dt}{2}k_1,\
+        y_3 = y + \tfrac{dt}{2}k_2,\ y_4 = y + dt\,k_3,\qquad
+        y^+ = y + \tfrac{dt}{6}(k_1 + 2k_2 + 2k_3 + k_4),
 
-    the textbook stages with the position stages substituted, which saves
-    a third of the arithmetic.
+    the textbook stages, each one call of :func:`rk4_stage`. The position
+    part of :math:`k_i` is the stage's velocity, so only the accelerations
+    are evaluated (four dynamics evaluations per step).
     """
 
     name = "rk4"
-
-    def __init__(self):
-        self._work = np.zeros((7, 0))
-        self._stage_q = self._work[_QS]
-        self._stage_v = self._work[_VS]
 
     def step(
         self,
@@ -57,59 +43,43 @@ class RK4Integrator:
         dt: float,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """One RK4 step; returns ``(q_next, v_next, a_start)`` (fresh arrays)."""
-        if self._work.shape[1] != v.size:
-            self._work = np.zeros((7, v.size))
-            self._stage_q = self._work[_QS]
-            self._stage_v = self._work[_VS]
-        work, qs, vs = self._work, self._stage_q, self._stage_v
-        a1 = accel(q, v, tau)
-        _rk4_stage_2(work, q, v, a1, dt)
-        _rk4_stage_3(work, accel(qs, vs, tau), dt)
-        _rk4_stage_4(work, accel(qs, vs, tau), dt)
-        q_next, v_next = _rk4_combine(work, accel(qs, vs, tau), dt)
-        return q_next, v_next, a1
+        work = np.empty((6, v.size))
+        q_stage, v_stage = work[2], work[3]
+        a_start = accel(q, v, tau)
+        rk4_stage(1, q, v, a_start, dt, work)
+        rk4_stage(2, q, v, accel(q_stage, v_stage, tau), dt, work)
+        rk4_stage(3, q, v, accel(q_stage, v_stage, tau), dt, work)
+        rk4_stage(4, q, v, accel(q_stage, v_stage, tau), dt, work)
+        return work[4], work[5], a_start
 
 
 @kernel
-def _rk4_stage_2(work, q, v, a1, dt):  # pragma: no cover - compiled
-    h = 0.5 * dt
-    for i in range(q.size):
-        work[_Q, i] = q[i]
-        work[_V, i] = v[i]
-        work[_A1, i] = a1[i]
-        work[_QS, i] = q[i] + h * v[i]
-        work[_VS, i] = v[i] + h * a1[i]
+def rk4_stage(stage, q, v, a, dt, work):  # pragma: no cover - compiled
+    r"""Stage ``stage`` (1-4) of the classical RK4 on :math:`(q, v)`, in place.
 
-
-@kernel
-def _rk4_stage_3(work, a2, dt):  # pragma: no cover - compiled
-    h, hh = 0.5 * dt, 0.25 * dt * dt
-    for i in range(a2.size):
-        work[_A2, i] = a2[i]
-        work[_QS, i] = work[_QS, i] + hh * work[_A1, i]
-        work[_VS, i] = work[_V, i] + h * a2[i]
-
-
-@kernel
-def _rk4_stage_4(work, a3, dt):  # pragma: no cover - compiled
-    dth = 0.5 * dt * dt
-    for i in range(a3.size):
-        work[_A3, i] = a3[i]
-        work[_QS, i] = (work[_Q, i] + dt * work[_V, i]) + dth * work[_A2, i]
-        work[_VS, i] = work[_V, i] + dt * a3[i]
-
-
-@kernel
-def _rk4_combine(work, a4, dt):  # pragma: no cover - compiled
-    sixth = (1.0 / 6.0) * dt
-    dt2_6 = (1.0 / 6.0) * dt * dt
-    out = np.empty((2, a4.size))
-    for i in range(a4.size):
-        a23 = work[_A2, i] + work[_A3, i]
-        s1 = work[_A1, i] + a23
-        out[0, i] = (work[_Q, i] + dt * work[_V, i]) + dt2_6 * s1
-        out[1, i] = work[_V, i] + sixth * ((s1 + a23) + a4[i])
-    return out[0], out[1]
+    ``a`` is the acceleration evaluated at the current stage point, whose
+    velocity (the position derivative :math:`k_i^q`) is ``v`` at stage 1 and
+    ``work[3]`` after. ``work`` (6, n) holds the weighted sums
+    :math:`\sum_j b_j k_j` (rows 0-1) and the next stage point (rows 2-3);
+    stage 4 writes the new ``(q, v)`` into rows 4-5.
+    """
+    n = q.size
+    weight = 1.0 if stage == 1 or stage == 4 else 2.0
+    advance = dt if stage == 3 else 0.5 * dt
+    for i in range(n):
+        k_q = v[i] if stage == 1 else work[3, i]
+        if stage == 1:
+            work[0, i] = k_q
+            work[1, i] = a[i]
+        else:
+            work[0, i] += weight * k_q
+            work[1, i] += weight * a[i]
+        if stage == 4:
+            work[4, i] = q[i] + dt / 6.0 * work[0, i]
+            work[5, i] = v[i] + dt / 6.0 * work[1, i]
+        else:
+            work[2, i] = q[i] + advance * k_q
+            work[3, i] = v[i] + advance * a[i]
 
 
 class SemiImplicitEulerIntegrator:
@@ -147,6 +117,7 @@ def _euler_combine(q, v, a, dt):  # pragma: no cover - compiled
     return out[0], out[1]
 
 
+#: Integrators by scenario name.
 INTEGRATORS = {
     RK4Integrator.name: RK4Integrator,
     SemiImplicitEulerIntegrator.name: SemiImplicitEulerIntegrator,

@@ -3,79 +3,259 @@
 Each control step (period ``dt``):
 
 1. the sensor reports a :class:`~mmnn.sensors.Measurement` of the true state;
-2. the macro's closed controller computes its torque from the macro's
-   readings; the mini's controller computes its torque from the full
+2. the macro's closed controller computes its torque from the macro's own
+   joints; every privileged reference among the observers is handed the
+   true plant; the mini's controller computes its torque from the
    measurement;
-3. the disturbance is sampled at the start of the step;
-4. the plant (Pinocchio ABA) is integrated over the step with all torques
-   held (zero-order hold).
+3. the disturbance is sampled at the start of the step (or supplied by the
+   caller of :meth:`Simulator.step`);
+4. the plant is integrated over the step with every torque held.
+
+A run can be driven step by step (:meth:`Simulator.start`,
+:meth:`Simulator.step`, :meth:`Simulator.advance_to`, :meth:`Simulator.log`)
+to close a loop with the caller's own code, or in one call
+(:meth:`Simulator.run`, built on the same step).
 
 The run stops with :class:`~mmnn.errors.SimulationDiverged` — carrying the
-time, the state and the log up to the last valid step — when the state turns
-non-finite, the true task error exceeds ``error_bound``, or a controller
-fails (e.g. a singular mini Jacobian).
+time, the last finite state and the log up to the last valid step — when
+the state turns non-finite, the true task error exceeds ``error_bound``
+(checked every step), or a controller fails (e.g. a singular mini Jacobian).
 """
 
 from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from .._jit import kernel
 from .._validation import as_vector, positive
-from ..controllers.mini import MiniTaskSpaceController
 from ..disturbances import Disturbance, NoDisturbance
-from ..errors import InvalidParameter, MmnnError, ShapeMismatch, SimulationDiverged
-from ..model import MacroMiniModel
+from ..errors import (
+    ConfigurationError,
+    InvalidParameter,
+    MmnnError,
+    SimulationDiverged,
+)
+from ..interfaces import (
+    MacroController,
+    MiniCommand,
+    MiniController,
+    Plant,
+    PlantObserver,
+    PlantSnapshot,
+    Sensor,
+)
 from ..sensors import IdealSensor
-from .integrators import RK4Integrator
-from .log import COLUMNS, SimulationLog
+from .recorder import Recorder, squared_distance
 
 Progress = Callable[[int, int], None]
+
+#: What each piece must provide, for a clear error when it does not.
+_REQUIRED = {
+    "plant": ("reset", "step", "task_state", "nv", "n_macro", "task_dim"),
+    "macro_controller": ("reset", "compute_torque"),
+    "mini_controller": ("reset", "compute_torque", "reference", "decoupler"),
+    "sensor": ("reset", "measure", "exact"),
+    "observer": ("observe_plant",),
+}
+
+
+def _require(obj, role: str) -> None:
+    missing = [name for name in _REQUIRED[role] if not hasattr(obj, name)]
+    if obj is None or missing:
+        what = "None" if obj is None else type(obj).__name__
+        raise ConfigurationError(
+            f"the simulator's {role} is {what}, which lacks "
+            f"{', '.join(missing or _REQUIRED[role])}"
+        )
 
 
 class Simulator:
     """Fixed-step closed-loop simulator of a macro-mini arm.
 
     Args:
-        model: the full model (the plant).
-        macro_controller: the macro's closed controller
-            (``compute_torque(t, q_macro, v_macro)``).
+        plant: the true arm (its model, state and integrator).
+        macro_controller: the macro's closed controller.
         mini_controller: the mini's controller.
         dt: control and integration step [s].
         disturbance: external torque; none by default.
-        sensor: sensor model; ideal by default.
-        integrator: plant integrator; RK4 by default.
+        sensor: what the mini reads; ideal by default.
+        observers: privileged references handed the true plant before every
+            mini step (the oracle, the floor); none by default.
         error_bound: true task error norm beyond which the run is declared
             diverged [m].
-        check_every: check the error bound every this many steps (a
-            non-finite state is caught at every step).
     """
 
     def __init__(
         self,
-        model: MacroMiniModel,
-        macro_controller,
-        mini_controller: MiniTaskSpaceController,
+        plant: Plant,
+        macro_controller: MacroController,
+        mini_controller: MiniController,
         dt: float,
         disturbance: Disturbance | None = None,
-        sensor=None,
-        integrator=None,
+        sensor: Sensor | None = None,
+        observers: Sequence[PlantObserver] = (),
         error_bound: float = 0.5,
-        check_every: int = 10,
     ):
-        self.model = model
+        _require(plant, "plant")
+        _require(macro_controller, "macro_controller")
+        _require(mini_controller, "mini_controller")
+        self.plant = plant
         self.macro_controller = macro_controller
         self.mini_controller = mini_controller
         self.dt = positive(dt, "dt")
-        self.disturbance = disturbance or NoDisturbance(model.nv)
-        self.sensor = sensor or IdealSensor(model.n_macro)
-        self.integrator = integrator or RK4Integrator()
+        self.disturbance = disturbance or NoDisturbance(plant.nv)
+        self.sensor = sensor or IdealSensor(plant.n_macro)
+        _require(self.sensor, "sensor")
+        for observer in observers:
+            _require(observer, "observer")
+        self.observers = tuple(observers)
         self.error_bound = positive(error_bound, "error_bound")
-        self.check_every = max(int(check_every), 1)
+        self._bound2 = self.error_bound**2
+        self._recorder: Recorder | None = None
+
+    # -- a run, step by step ---------------------------------------------------
+
+    def start(self, q0, v0, duration: float | None = None, meta=None) -> None:
+        """Start a run from (q0, v0): reset every piece and the log.
+
+        Args:
+            q0: initial joint positions, (nv,) [rad].
+            v0: initial joint velocities, (nv,) [rad/s].
+            duration: planned length [s]; the disturbance is sampled for it
+                and the log sized for it (it grows if the run goes on).
+            meta: metadata stored in the log (seed, scenario name, ...).
+        """
+        plant = self.plant
+        plant.reset(as_vector(q0, plant.nv, "q0"), as_vector(v0, plant.nv, "v0"))
+        for part in (self.sensor, self.macro_controller, self.mini_controller):
+            part.reset()
+        self.disturbance.reset()
+        capacity = 1 if duration is None else self.steps_for(duration)
+        self._tau_dist = self.disturbance.sample(np.arange(capacity) * self.dt)
+        self._tau = np.zeros(plant.nv)  # controller torques, macro then mini
+        self._zero_v = np.zeros(plant.nv)
+        self._k = 0
+        self._wall = 0.0
+        self._recorder = Recorder(
+            plant,
+            capacity,
+            self.dt,
+            self.mini_controller.decoupler.weights,
+            meta,
+            self.sensor.exact,
+        )
+
+    def steps_for(self, duration: float) -> int:
+        """Number of control steps in ``duration`` seconds.
+
+        Raises:
+            InvalidParameter: shorter than one step.
+        """
+        n_steps = round(positive(duration, "duration") / self.dt)
+        if n_steps < 1:
+            raise InvalidParameter(
+                "duration", duration, f"shorter than one step ({self.dt} s)"
+            )
+        return n_steps
+
+    @property
+    def t(self) -> float:
+        """Time of the current state [s]."""
+        return self._k * self.dt
+
+    def step(self, disturbance=None) -> MiniCommand:
+        """One control step.
+
+        Args:
+            disturbance: torque on the joints over this step, (nv,) [N m];
+                by default the simulator's disturbance at this time.
+
+        Returns:
+            The mini controller's command of this step.
+
+        Raises:
+            SimulationDiverged: see the module docstring.
+        """
+        if self._recorder is None:
+            raise ConfigurationError("call Simulator.start(q0, v0) before stepping")
+        plant, k = self.plant, self._k
+        t = k * self.dt
+        nm = plant.n_macro
+        if disturbance is not None:
+            tau_dist = as_vector(disturbance, plant.nv, "disturbance")
+        elif k < self._tau_dist.shape[0]:
+            tau_dist = self._tau_dist[k]
+        else:
+            tau_dist = self._sample_more(k)
+        x, xd = plant.task_state()
+        mini = self.mini_controller
+        x_r = mini.reference.evaluate(t)[0]
+        if not squared_distance(x_r, x) <= self._bound2:
+            raise self._diverged(
+                f"true task error {math.sqrt(squared_distance(x_r, x)):.4g} m "
+                f"exceeds the bound {self.error_bound} m"
+            )
+        q, v = plant.q, plant.v
+        meas = self.sensor.measure(t, q, v, x, xd)
+        tau = self._tau
+        try:
+            tau[:nm] = self.macro_controller.compute_torque(t, q[:nm], v[:nm])
+            if self.observers:
+                tau[nm:] = 0.0
+                snapshot = PlantSnapshot(t, q, v, x, xd, tau + tau_dist)
+                for observer in self.observers:
+                    observer.observe_plant(plant, snapshot)
+            command = mini.compute_torque(meas)
+            tau[nm:] = command.torque
+        except MmnnError as err:
+            raise self._diverged(str(err)) from err
+        a = plant.step(tau + tau_dist, self.dt)
+        self._recorder.record(k, q, v, a, x, xd, x_r, meas, tau, tau_dist, command)
+        self._k = k + 1
+        v_next = plant.v
+        # A non-finite q propagates into v within one step, so v alone is
+        # checked every step.
+        if not math.isfinite(squared_distance(v_next, self._zero_v)):
+            raise self._diverged(_blow_up(v_next), last=(q, v))
+        return command
+
+    def advance_to(self, t: float, progress: Progress | None = None) -> None:
+        """Step until the current time reaches ``t`` [s] (rounded to a step).
+
+        Args:
+            t: target time [s].
+            progress: called as ``progress(step, n_steps)`` about every 1 %.
+        """
+        target = round(t / self.dt)
+        first = self._k
+        total = max(target - first, 1)
+        every = max(total // 100, 1)
+        step = self.step
+        wall = time.perf_counter()
+        # Overflow on the way to divergence is caught as a non-finite state
+        # and reported as SimulationDiverged, not as numpy warnings.
+        try:
+            with np.errstate(over="ignore", invalid="ignore"):
+                while self._k < target:
+                    step()
+                    done = self._k - first
+                    if progress is not None and done % every == 0:
+                        progress(done, total)
+        finally:
+            self._wall += time.perf_counter() - wall
+
+    def log(self):
+        """The log of every step taken since :meth:`start`."""
+        recorder = self._running()
+        log = recorder.build(self._k)
+        log.q_final, log.v_final = self.plant.q.copy(), self.plant.v.copy()
+        log.meta["wall_time_s"] = self._wall
+        return log
+
+    # -- a run in one call -----------------------------------------------------
 
     def run(
         self,
@@ -84,7 +264,7 @@ class Simulator:
         duration: float,
         progress: Progress | None = None,
         meta: dict | None = None,
-    ) -> SimulationLog:
+    ):
         """Simulate from (q0, v0) for ``duration`` seconds.
 
         Args:
@@ -95,237 +275,58 @@ class Simulator:
             meta: metadata stored in the log (seed, scenario name, ...).
 
         Returns:
-            The complete :class:`SimulationLog`.
+            The complete :class:`~mmnn.simulation.SimulationLog`.
 
         Raises:
             SimulationDiverged: see the module docstring; ``err.log`` holds
                 the rows computed so far.
         """
-        model = self.model
-        q = as_vector(q0, model.nq, "q0").copy()
-        v = as_vector(v0, model.nv, "v0").copy()
-        n_steps = round(positive(duration, "duration") / self.dt)
-        if n_steps < 1:
-            raise InvalidParameter(
-                "duration", duration, f"shorter than one step ({self.dt} s)"
+        n_steps = self.steps_for(duration)
+        self.start(q0, v0, duration, meta)
+        self.advance_to(n_steps * self.dt, progress)
+        return self.log()
+
+    # -- helpers ---------------------------------------------------------------
+
+    def _running(self) -> Recorder:
+        """The recorder of the current run."""
+        if self._recorder is None:
+            raise ConfigurationError("call Simulator.start(q0, v0) before stepping")
+        return self._recorder
+
+    def _sample_more(self, k: int) -> np.ndarray:
+        """Past the planned length: sample the disturbance further ahead."""
+        more = max(self._tau_dist.shape[0], 1)
+        times = np.arange(k, k + more) * self.dt
+        self._tau_dist = np.vstack((self._tau_dist, self.disturbance.sample(times)))
+        return self._tau_dist[k]
+
+    def _diverged(self, reason: str, last=None) -> SimulationDiverged:
+        """The error for a run stopped now; the partial log goes with it.
+
+        ``last`` is the last finite state (q, v), one step back, when the
+        current one is not finite.
+        """
+        plant = self.plant
+        t = self._k * self.dt
+        if last is None:
+            q, v, state_t = plant.q, plant.v, t
+        else:
+            (q, v), state_t = last, t - self.dt
+        worst = self._recorder.worst_condition(self._k)
+        if worst is not None and worst[0] > 1e3:
+            reason += (
+                f"; the mini's task Jacobian reached condition number "
+                f"{worst[0]:.3g} at t = {worst[1]:.4f} s"
             )
-        for part in (self.sensor, self.macro_controller, self.mini_controller):
-            part.reset()
-        self.disturbance.reset()
-
-        mini = self.mini_controller
-        weights = getattr(mini.decoupler, "weights", None)
-        recorder = _Recorder(
-            model, n_steps, self.dt, weights, meta, getattr(self.sensor, "exact", False)
-        )
-        tau_dist = self.disturbance.sample(np.arange(n_steps) * self.dt)  # held
-        dt = self.dt
-        accel = model.forward_dynamics_function()
-        task_state = model.task_state_unchecked
-        measure = self.sensor.measure
-        macro_torque = self.macro_controller.compute_torque
-        mini_torque = mini.compute_torque
-        step = self.integrator.step
-        reference = mini.reference.evaluate
-        bound2 = self.error_bound**2
-        check_every = self.check_every
-        nm = model.n_macro
-        tau = np.zeros(model.nv)  # controller torques, macro then mini
-        privileged = getattr(mini, "privileged", False)
-        record = recorder.record
-        every = max(n_steps // 100, 1)
-        wall_start = time.perf_counter()
-
-        # Overflow on the way to divergence is caught below as a non-finite
-        # state and reported as SimulationDiverged, not as numpy warnings.
-        with np.errstate(over="ignore", invalid="ignore"):
-            for k in range(n_steps):
-                t = k * dt
-                x, xd = task_state(q, v)
-                x_r = reference(t)[0]
-                if k % check_every == 0:
-                    e = x_r - x
-                    if not float(e @ e) <= bound2:
-                        raise recorder.diverged(
-                            k,
-                            t,
-                            q,
-                            v,
-                            f"true task error {math.sqrt(float(e @ e)):.4g} m exceeds "
-                            f"the bound {self.error_bound} m",
-                            tau_dist,
-                        )
-                meas = measure(t, q, v, x, xd)
-                try:
-                    tau[:nm] = macro_torque(t, meas.q_macro, meas.v_macro)
-                    if privileged:  # the sensor-limited floor's exact knowledge
-                        tau[nm:] = 0.0
-                        mini.observe_plant(q, v, tau + tau_dist[k])
-                    tau[nm:] = mini_torque(meas)
-                except MmnnError as err:
-                    raise recorder.diverged(k, t, q, v, str(err), tau_dist) from err
-                q_next, v_next, a = step(accel, q, v, tau + tau_dist[k], dt)
-                record(k, q, v, a, x, xd, x_r, meas, tau, mini)
-                # A non-finite q propagates into v within one step, so v alone
-                # is checked every step.
-                if not math.isfinite(float(v_next @ v_next)):
-                    raise recorder.diverged(
-                        k + 1, t + dt, q_next, v_next, _blow_up(v_next), tau_dist
-                    )
-                q, v = q_next, v_next
-                if progress is not None and (k + 1) % every == 0:
-                    progress(k + 1, n_steps)
-
-        log = recorder.build(n_steps, tau_dist)
-        log.q_final, log.v_final = q, v
-        log.meta["wall_time_s"] = time.perf_counter() - wall_start
-        return log
+        partial = self._recorder.build(self._k)
+        partial.q_final, partial.v_final = np.array(q), np.array(v)
+        partial.meta["diverged"] = {"t": t, "reason": reason, "state_t": state_t}
+        partial.meta["wall_time_s"] = self._wall
+        return SimulationDiverged(t, q, v, reason, log=partial, state_t=state_t)
 
 
 def _blow_up(v: np.ndarray) -> str:
     if np.all(np.isfinite(v)):
         return f"joint velocities blew up (max |v| = {np.max(np.abs(v)):.3g} rad/s)"
-    return "state became non-finite"
-
-
-#: Per-step columns written together, in this order, by one concatenation.
-_PACKED = ("q", "v", "a", "x", "xd", "x_ref", "tau", "correction", "filtered_error")
-_PACKED_MEAS = ("q_meas", "v_meas", "x_meas", "xd_meas")
-
-
-class _Recorder:
-    """Writes each step into preallocated tables; builds the log at the end.
-
-    The step's vectors are written as one row by one compiled call instead
-    of one numpy call per column. (Copying into preallocated memory is also
-    cheaper, in the loop, than keeping every step's small arrays alive.)
-    """
-
-    def __init__(
-        self,
-        model: MacroMiniModel,
-        n_steps: int,
-        dt: float,
-        weights,
-        meta,
-        exact_sensor: bool,
-    ):
-        self.model = model
-        self.exact_sensor = exact_sensor
-        self.dt = dt
-        self.weights = weights
-        self.meta = dict(meta or {})
-        sizes = {"": 1, "nv": model.nv, "m": model.task_dim}
-        self._slices: dict[str, slice] = {}
-        self._tables: dict[str, np.ndarray] = {}
-        for group, names in (("state", _PACKED), ("meas", _PACKED_MEAS)):
-            start = 0
-            for name in names:
-                width = sizes[COLUMNS[name][0]]
-                self._slices[name] = slice(start, start + width)
-                start += width
-            self._tables[group] = np.full((n_steps, start), np.nan)
-        self._state = self._tables["state"]
-        self._meas = self._tables["meas"]
-        self._condition: list[float] = []
-        # small networks: every step; large ones: every 10th step
-        self.stride = 1 if weights is None or weights.size <= 256 else 10
-        if weights is not None:
-            n_samples = (n_steps + self.stride - 1) // self.stride
-            self.weight_rows = np.full((n_samples, *weights.shape), np.nan)
-
-    def record(self, k, q, v, a, x, xd, x_r, meas, tau, mini) -> None:
-        """Store step ``k`` (an exact sensor's readings are not copied)."""
-        corr, filtered = mini.correction, mini.filtered_error
-        if not _write_row(self._state[k], q, v, a, x, xd, x_r, tau, corr, filtered):
-            raise ShapeMismatch(
-                "mini controller correction and filtered error",
-                (self.model.task_dim, self.model.task_dim),
-                (corr.size, filtered.size),
-            )
-        self._condition.append(mini.condition_number)
-        if not self.exact_sensor:
-            self._meas[k] = np.concatenate((meas.q, meas.v, meas.x, meas.xd))
-        if self.weights is not None and k % self.stride == 0:
-            self.weight_rows[k // self.stride] = self.weights
-
-    def build(self, steps: int, tau_dist: np.ndarray) -> SimulationLog:
-        """The log of the first ``steps`` rows."""
-        model, m = self.model, self.model.task_dim
-        arrays = {
-            name: self._state[:steps, self._slices[name]].copy() for name in _PACKED
-        }
-        for name in _PACKED_MEAS:
-            arrays[name] = self._meas[:steps, self._slices[name]].copy()
-        arrays["condition"] = np.array(self._condition[:steps], dtype=float)
-        arrays["t"] = np.arange(steps) * self.dt
-        arrays["tau_dist"] = tau_dist[:steps].copy()
-        if self.exact_sensor:  # the readings are the true state
-            for meas, true in (
-                ("q_meas", "q"),
-                ("v_meas", "v"),
-                ("x_meas", "x"),
-                ("xd_meas", "xd"),
-            ):
-                arrays[meas] = arrays[true].copy()
-        log = SimulationLog(
-            self.dt,
-            model.joint_names,
-            model.n_macro,
-            ("x", "y", "z")[:m],
-            arrays,
-            steps,
-        )
-        log.meta = dict(self.meta)
-        if self.weights is None:
-            arrays["weights_norm"] = np.zeros((steps, m))
-            return log
-        n_samples = (steps + self.stride - 1) // self.stride
-        log.weights = self.weight_rows[:n_samples].copy()
-        log.weights_t = np.arange(n_samples) * self.stride * self.dt
-        norms = np.sqrt(np.einsum("kij,kij->kj", log.weights, log.weights))
-        # each row holds the norm of the latest sample (every step for small nets)
-        arrays["weights_norm"] = norms[np.arange(steps) // self.stride]
-        return log
-
-    def diverged(
-        self,
-        k: int,
-        t: float,
-        q: np.ndarray,
-        v: np.ndarray,
-        reason: str,
-        tau_dist: np.ndarray,
-    ) -> SimulationDiverged:
-        partial = self.build(k, tau_dist)
-        partial.q_final, partial.v_final = np.array(q), np.array(v)
-        partial.meta["diverged"] = {"t": t, "reason": reason}
-        return SimulationDiverged(t, q, v, reason, log=partial)
-
-
-@kernel
-def _put(row, start, values):  # pragma: no cover - compiled
-    for i in range(values.size):
-        row[start + i] = values[i]
-    return start + values.size
-
-
-@kernel
-def _write_row(row, q, v, a, x, xd, x_r, tau, correction, filtered):  # pragma: no cover
-    """Copy one step's vectors into ``row``, in the order of ``_PACKED``.
-
-    Returns False, writing nothing, if their sizes do not add up to the row's.
-    """
-    total = q.size + v.size + a.size + x.size + xd.size + x_r.size + tau.size
-    if total + correction.size + filtered.size != row.size:
-        return False
-    start = _put(row, 0, q)
-    start = _put(row, start, v)
-    start = _put(row, start, a)
-    start = _put(row, start, x)
-    start = _put(row, start, xd)
-    start = _put(row, start, x_r)
-    start = _put(row, start, tau)
-    start = _put(row, start, correction)
-    _put(row, start, filtered)
-    return True
+    return "the state became non-finite"

@@ -2,7 +2,11 @@
 
 A scenario file is read table by table into dataclasses. Unknown keys are
 errors (a typo must not silently fall back to a default), and every message
-names the table and key, e.g. ``[decoupler] adaptation_gian: unknown key``.
+names the table and key, e.g. ``[decoupler.rbf] adaptation_gian: unknown
+key``. A settings class with its own layout (one table per decoupler type)
+reads itself through a ``from_table(table, where)`` class method and is
+changed by dotted path through a ``replace_path(parts, value, path)``
+method.
 """
 
 from __future__ import annotations
@@ -15,7 +19,7 @@ import typing
 from collections.abc import Mapping
 from pathlib import Path
 
-from ..errors import ScenarioError
+from .errors import ScenarioError
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -135,12 +139,59 @@ def coerce(value, hint, where: str):
     if dataclasses.is_dataclass(hint):
         if not isinstance(value, Mapping):
             raise ScenarioError(f"{where}: expected a table, got {value!r}")
+        reader = getattr(hint, "from_table", None)
+        if reader is not None:
+            return reader(value, where)
         return from_table(hint, value, where)
     return value
 
 
+def replace_path(obj, parts: list[str], value, path: str):
+    """A copy of the settings ``obj`` with the setting at ``parts`` replaced.
+
+    Args:
+        obj: a settings dataclass, or a tuple of them (indexed by number).
+        parts: the dotted path, split (``["disturbance", "0", "frequency"]``).
+        value: the new value, checked against the field's type.
+        path: the whole path, for messages.
+
+    Raises:
+        ScenarioError: an unknown path or a value of the wrong type.
+    """
+    head, rest = parts[0], parts[1:]
+    if isinstance(obj, tuple):
+        try:
+            index = int(head)
+            item = obj[index]
+        except (ValueError, IndexError) as err:
+            raise ScenarioError(
+                f"{path}: {head!r} is not an index of {len(obj)} entries"
+            ) from err
+        new = replace_path(item, rest, value, path) if rest else value
+        return (*obj[:index], new, *obj[index + 1 :])
+    if not dataclasses.is_dataclass(obj):
+        raise ScenarioError(f"{path}: cannot go into {type(obj).__name__}")
+    custom = getattr(obj, "replace_path", None)
+    if custom is not None:
+        return custom(parts, value, path)
+    names = {f.name for f in dataclasses.fields(obj)}
+    if head not in names:
+        raise ScenarioError(
+            f"{path}: {head!r} is not one of {', '.join(sorted(names))}"
+        )
+    if rest:
+        return dataclasses.replace(
+            obj, **{head: replace_path(getattr(obj, head), rest, value, path)}
+        )
+    hint = typing.get_type_hints(type(obj))[head]
+    return dataclasses.replace(obj, **{head: coerce(value, hint, path)})
+
+
 def to_table(settings) -> dict:
     """Dataclass -> plain dict (tuples as lists), for JSON and TOML output."""
+    custom = getattr(settings, "to_table", None)
+    if custom is not None and dataclasses.is_dataclass(settings):
+        return custom()
     if dataclasses.is_dataclass(settings):
         return {
             f.name: to_table(getattr(settings, f.name))

@@ -1,0 +1,30 @@
+"""Decouplers by name: the registry, the settings, and how to build them.
+
+``DECOUPLERS`` maps each type name a scenario may give (``none``, ``rbf``,
+``prediction_error``, ``oracle``, ``floor``, ...) to its settings class and
+builder; :func:`build_decoupler` builds any of them for a custom model in
+one call.
+"""
+
+from .context import DEFAULT_INPUTS, DecouplerContext
+from .registry import (
+    DECOUPLERS,
+    DEFAULT_DECOUPLER,
+    DecouplerType,
+    NoSettings,
+    build_decoupler,
+    recorded_inputs,
+)
+from .settings import DecouplerSettings
+
+__all__ = [
+    "DECOUPLERS",
+    "DEFAULT_DECOUPLER",
+    "DEFAULT_INPUTS",
+    "DecouplerContext",
+    "DecouplerSettings",
+    "DecouplerType",
+    "NoSettings",
+    "build_decoupler",
+    "recorded_inputs",
+]

@@ -1,0 +1,281 @@
+r"""The shapes of the pieces a simulation is made of.
+
+The simulator (:class:`mmnn.simulation.Simulator`) uses only what is
+declared here. Each piece sees only what the real one would:
+
+- :class:`Plant`: the true dynamics. It may differ from the nominal model
+  the controllers' knowledge comes from (model error, a payload, friction,
+  actuators, a flexible macro) and may carry states of its own; everything
+  outside it speaks of the actuated joints only.
+- :class:`Sensor`: turns the true state into the :class:`Measurement` the
+  mini controller reads.
+- :class:`MacroController`: the macro's closed box; reads its own joints.
+- :class:`MiniController`: the mini's law (eq. 17); reads a measurement and
+  returns a :class:`MiniCommand`.
+- :class:`Decoupler`: the term NN of eq. (17), from the measurement and the
+  task errors the mini's law computed (:class:`TaskErrors`).
+- :class:`PlantObserver`: the one hook through which a privileged reference
+  (the oracle, the floor) is given the true plant at every step. Nothing
+  else sees the plant.
+- :class:`Integrator`: advances the plant's ODE over one step.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import NamedTuple, Protocol
+
+import numpy as np
+
+from .sensors.measurement import Measurement
+
+#: Joint accelerations of the plant, ``accel(q, v, tau) -> a``.
+Acceleration = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
+
+__all__ = [
+    "Acceleration",
+    "Decoupler",
+    "Integrator",
+    "MacroController",
+    "Measurement",
+    "MiniCommand",
+    "MiniController",
+    "Plant",
+    "PlantDynamics",
+    "PlantObserver",
+    "PlantSnapshot",
+    "Sensor",
+    "TaskErrors",
+]
+
+
+class TaskErrors(NamedTuple):
+    r"""What the mini's law computed at one step before asking the decoupler.
+
+    Attributes:
+        t: time of the readings [s].
+        x_r: task reference :math:`x_r`, (m,) [m].
+        xd_r: reference velocity, (m,) [m/s].
+        xdd_r: reference acceleration, (m,) [m/s^2].
+        error: :math:`e = x_r - \hat x`, from the measurement, (m,) [m].
+        error_rate: :math:`\dot e = \dot x_r - \hat{\dot x}`, (m,) [m/s].
+        filtered_error: :math:`e_v = \dot e + \lambda e` (eqs. 13-14), (m,)
+            [m/s].
+        desired_acceleration: :math:`a_{des} = \ddot x_r + K_d\dot e + K_p e`,
+            the task acceleration eq. (17) asks for before NN, (m,) [m/s^2].
+    """
+
+    t: float
+    x_r: np.ndarray
+    xd_r: np.ndarray
+    xdd_r: np.ndarray
+    error: np.ndarray
+    error_rate: np.ndarray
+    filtered_error: np.ndarray
+    desired_acceleration: np.ndarray
+
+
+class MiniCommand(NamedTuple):
+    """One step of the mini controller: the torque and what the log records.
+
+    Attributes:
+        torque: mini joint torques, (n_mini,) [N m].
+        correction: the decoupler's output NN (eq. 17), (m,) [m/s^2].
+        filtered_error: :math:`e_v` from the measurements, (m,) [m/s].
+        condition_number: 2-norm condition number of the task Jacobian.
+    """
+
+    torque: np.ndarray
+    correction: np.ndarray
+    filtered_error: np.ndarray
+    condition_number: float
+
+
+class PlantSnapshot(NamedTuple):
+    """The true plant at the start of a control step (privileged).
+
+    Attributes:
+        t: time [s].
+        q: actuated joint positions, (nv,) [rad].
+        v: actuated joint velocities, (nv,) [rad/s].
+        x: true end-point position on the task axes, (m,) [m].
+        xd: true end-point velocity, (m,) [m/s].
+        tau_other: every torque on the actuated joints this step except the
+            mini controller's: the macro controller's and the disturbance,
+            (nv,) [N m].
+    """
+
+    t: float
+    q: np.ndarray
+    v: np.ndarray
+    x: np.ndarray
+    xd: np.ndarray
+    tau_other: np.ndarray
+
+
+class PlantDynamics(NamedTuple):
+    r"""The true plant's terms at one state (for privileged references).
+
+    Attributes:
+        mass: joint-space inertia M, (nv, nv) [kg m^2].
+        bias: every torque but the actuators' and the disturbance's
+            (Coriolis, centrifugal, gravity, and the plant's own effects),
+            :math:`h` in :math:`M\dot v + h = \tau`, (nv,) [N m].
+        jacobian: world-aligned task Jacobian, (m, nv) [m/rad].
+        jacobian_dot_times_v: :math:`\dot J v`, (m,) [m/s^2].
+    """
+
+    mass: np.ndarray
+    bias: np.ndarray
+    jacobian: np.ndarray
+    jacobian_dot_times_v: np.ndarray
+
+
+class Integrator(Protocol):
+    r"""One fixed step of :math:`\dot q = v,\ \dot v = a(q, v, \tau)`."""
+
+    name: str
+
+    def step(
+        self,
+        accel: Acceleration,
+        q: np.ndarray,
+        v: np.ndarray,
+        tau: np.ndarray,
+        dt: float,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Advance by ``dt`` with ``tau`` held; ``(q_next, v_next, a_start)``."""
+
+
+class Plant(Protocol):
+    """The true dynamics of the arm, and its state.
+
+    The privileged evaluations at the end (dynamics, forward dynamics,
+    coupling) are for :class:`PlantObserver` references only.
+
+    Attributes:
+        nv: number of actuated joints (macro first, then mini).
+        n_macro: number of macro joints.
+        task_dim: task dimension m.
+        joint_names: the actuated joints' names, in state order.
+        q: actuated joint positions of the current state, (nv,) [rad].
+        v: actuated joint velocities, (nv,) [rad/s].
+    """
+
+    nv: int
+    n_macro: int
+    task_dim: int
+    joint_names: tuple[str, ...]
+    q: np.ndarray
+    v: np.ndarray
+
+    def reset(self, q0: np.ndarray, v0: np.ndarray) -> None:
+        """Set the state to (q0, v0)."""
+
+    def task_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """True end-point position (m,) [m] and velocity (m,) [m/s]."""
+
+    def step(self, tau: np.ndarray, dt: float) -> np.ndarray:
+        """Advance by ``dt`` with the command ``tau`` (nv,) [N m] held.
+
+        Returns:
+            The actuated joints' accelerations at the start of the step,
+            (nv,) [rad/s^2].
+        """
+
+    def dynamics(self, q: np.ndarray, v: np.ndarray) -> PlantDynamics:
+        """True joint-space terms and task kinematics at (q, v) (privileged)."""
+
+    def forward_dynamics(
+        self, q: np.ndarray, v: np.ndarray, tau: np.ndarray
+    ) -> np.ndarray:
+        """True joint accelerations for the torques ``tau`` (privileged)."""
+
+    def coupling_residual(self, q: np.ndarray, v: np.ndarray, a_macro: np.ndarray):
+        """The true task-space coupling at (q, v) (privileged).
+
+        See :meth:`mmnn.MacroMiniModel.coupling_residual`.
+        """
+
+
+class Sensor(Protocol):
+    """What the mini controller is allowed to read.
+
+    Attributes:
+        exact: True when every reading is the true state (the log then does
+            not store them twice).
+    """
+
+    exact: bool
+
+    def reset(self) -> None:
+        """Restart noise from its seed and forget held readings."""
+
+    def measure(
+        self, t: float, q: np.ndarray, v: np.ndarray, x: np.ndarray, xd: np.ndarray
+    ) -> Measurement:
+        """Readings at time ``t`` [s] of the true joints and end-point."""
+
+
+class MacroController(Protocol):
+    """The macro's closed controller: its own joints in, its torques out."""
+
+    def reset(self) -> None:
+        """Forget any internal state."""
+
+    def compute_torque(
+        self, t: float, q_macro: np.ndarray, v_macro: np.ndarray
+    ) -> np.ndarray:
+        """Macro joint torques [N m] from the macro's own encoders."""
+
+
+class Decoupler(Protocol):
+    """The task-space correction NN of eq. (17).
+
+    Attributes:
+        task_dim: task dimension m.
+        weights: what it learns, (n_features, m), recorded by the log; None
+            for a decoupler that learns no weights.
+    """
+
+    task_dim: int
+    weights: np.ndarray | None
+
+    def compute_correction(
+        self, measurement: Measurement, task: TaskErrors
+    ) -> np.ndarray:
+        """NN for this step, (m,) [m/s^2].
+
+        Called exactly once per control step; adaptive decouplers update
+        their state here.
+        """
+
+    def reset(self) -> None:
+        """Return to the initial state."""
+
+
+class MiniController(Protocol):
+    """The mini's controller.
+
+    Attributes:
+        task_dim: task dimension m.
+        reference: the task reference it tracks.
+        decoupler: its NN term.
+    """
+
+    task_dim: int
+    reference: object
+    decoupler: Decoupler
+
+    def reset(self) -> None:
+        """Forget internal state and reset the decoupler."""
+
+    def compute_torque(self, measurement: Measurement) -> MiniCommand:
+        """Mini torques and the step's logged quantities."""
+
+
+class PlantObserver(Protocol):
+    """A privileged reference: handed the true plant before each mini step."""
+
+    def observe_plant(self, plant: Plant, snapshot: PlantSnapshot) -> None:
+        """The true plant and its state at the start of this control step."""

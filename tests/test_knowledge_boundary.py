@@ -1,0 +1,100 @@
+"""The macro/mini knowledge boundary, in the import graph.
+
+The mini's controller and every decoupler may know the mini's own model and
+the measurements, never the full model: nothing in ``mmnn.controllers`` or
+``mmnn.networks`` imports :class:`mmnn.MacroMiniModel` (or the coupling it
+computes, the plant, or the privileged references). The simulator drives
+the pieces through the interfaces of :mod:`mmnn.interfaces` only.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+import mmnn
+
+PACKAGE = Path(mmnn.__file__).parent
+
+#: What a controller or decoupler must never import.
+FORBIDDEN_NAMES = {"MacroMiniModel", "CouplingResidual", "ArmPlant", "lock_joints"}
+FORBIDDEN_MODULES = (
+    "baselines",
+    "simulation",
+    "experiments",
+    "decouplers",
+    "model.macro_mini",
+)
+
+
+def _imports(path: Path):
+    """(module, name) for every import in a source file, module relative-resolved."""
+    tree = ast.parse(path.read_text(), filename=str(path))
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom):
+            module = ("." * node.level) + (node.module or "")
+            for alias in node.names:
+                yield module, alias.name
+        elif isinstance(node, ast.Import):
+            for alias in node.names:
+                yield alias.name, alias.name
+
+
+def _sources(subpackage: str):
+    return sorted((PACKAGE / subpackage).glob("*.py"))
+
+
+@pytest.mark.parametrize("subpackage", ["controllers", "networks"])
+def test_controllers_and_networks_never_import_the_full_model(subpackage):
+    """No module of the mini's side imports MacroMiniModel or what holds it."""
+    offending = []
+    for path in _sources(subpackage):
+        for module, name in _imports(path):
+            bare = module.lstrip(".")
+            if name in FORBIDDEN_NAMES or any(
+                bare == f or bare.startswith(f + ".") or bare.endswith("." + f)
+                for f in FORBIDDEN_MODULES
+            ):
+                offending.append(f"{path.name}: from {module} import {name}")
+    assert not offending, offending
+    assert _sources(subpackage), "no sources found"
+
+
+def test_the_check_would_catch_an_import_of_the_full_model(tmp_path):
+    """The parser sees a relative import of MacroMiniModel (the test can fail)."""
+    bad = tmp_path / "bad.py"
+    bad.write_text("from ..model import MacroMiniModel\n")
+    assert ("..model", "MacroMiniModel") in set(_imports(bad))
+
+
+def test_privileged_references_live_in_baselines():
+    """The oracle and the floor are in mmnn.baselines, not among the controllers."""
+    import mmnn.baselines as baselines
+    import mmnn.controllers as controllers
+
+    assert {"OracleDecoupler", "SensorLimitedFloor"} <= set(baselines.__all__)
+    assert not {"OracleDecoupler", "SensorLimitedFloor"} & set(controllers.__all__)
+    assert not (PACKAGE / "controllers" / "oracle.py").exists()
+    assert not (PACKAGE / "controllers" / "floor.py").exists()
+
+
+def test_the_simulator_uses_only_the_interfaces():
+    """simulation/simulator.py imports no controller, model, network or baseline."""
+    path = PACKAGE / "simulation" / "simulator.py"
+    allowed = {
+        "..interfaces",
+        "..errors",
+        "..disturbances",  # the default: no disturbance
+        "..sensors",  # the default: the ideal sensor
+        ".._validation",
+        ".recorder",
+        "__future__",
+        "math",
+        "time",
+        "collections.abc",
+        "numpy",
+    }
+    modules = {module for module, _ in _imports(path)}
+    assert modules <= allowed, modules - allowed
