@@ -4,9 +4,8 @@ A scenario file is read table by table into dataclasses. Unknown keys are
 errors (a typo must not silently fall back to a default), and every message
 names the table and key, e.g. ``[decoupler.rbf] adaptation_gian: unknown
 key``. A settings class with its own layout (one table per decoupler type)
-reads itself through a ``from_table(table, where)`` class method and is
-changed by dotted path through a ``replace_path(parts, value, path)``
-method.
+reads itself through a ``from_table(table, where)`` class method and writes
+itself back through ``to_table()``.
 """
 
 from __future__ import annotations
@@ -144,47 +143,6 @@ def coerce(value, hint, where: str):
             return reader(value, where)
         return from_table(hint, value, where)
     return value
-
-
-def replace_path(obj, parts: list[str], value, path: str):
-    """A copy of the settings ``obj`` with the setting at ``parts`` replaced.
-
-    Args:
-        obj: a settings dataclass, or a tuple of them (indexed by number).
-        parts: the dotted path, split (``["disturbance", "0", "frequency"]``).
-        value: the new value, checked against the field's type.
-        path: the whole path, for messages.
-
-    Raises:
-        ScenarioError: an unknown path or a value of the wrong type.
-    """
-    head, rest = parts[0], parts[1:]
-    if isinstance(obj, tuple):
-        try:
-            index = int(head)
-            item = obj[index]
-        except (ValueError, IndexError) as err:
-            raise ScenarioError(
-                f"{path}: {head!r} is not an index of {len(obj)} entries"
-            ) from err
-        new = replace_path(item, rest, value, path) if rest else value
-        return (*obj[:index], new, *obj[index + 1 :])
-    if not dataclasses.is_dataclass(obj):
-        raise ScenarioError(f"{path}: cannot go into {type(obj).__name__}")
-    custom = getattr(obj, "replace_path", None)
-    if custom is not None:
-        return custom(parts, value, path)
-    names = {f.name for f in dataclasses.fields(obj)}
-    if head not in names:
-        raise ScenarioError(
-            f"{path}: {head!r} is not one of {', '.join(sorted(names))}"
-        )
-    if rest:
-        return dataclasses.replace(
-            obj, **{head: replace_path(getattr(obj, head), rest, value, path)}
-        )
-    hint = typing.get_type_hints(type(obj))[head]
-    return dataclasses.replace(obj, **{head: coerce(value, hint, path)})
 
 
 def to_table(settings) -> dict:

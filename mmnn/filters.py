@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import scipy.signal
 
 from ._jit import kernel
 from ._validation import positive
@@ -148,6 +149,63 @@ class StreamingFilter:
         y = np.empty(self.channels)
         _biquad_step(self._coefficients, self._s1, self._s2, x, y)
         return y
+
+
+class StreamingSOS:
+    """A discrete filter of any order, as second-order sections, run sample by sample.
+
+    The sections are those of :func:`scipy.signal.tf2sos` (or any
+    ``(n_sections, 6)`` array in :func:`scipy.signal.sosfilt`'s layout);
+    each section is a direct-form-II-transposed biquad per channel.
+
+    Args:
+        sos: ``(n_sections, 6)`` rows ``[b0, b1, b2, 1, a1, a2]``.
+        channels: number of parallel channels.
+    """
+
+    def __init__(self, sos, channels: int):
+        sos = np.atleast_2d(np.asarray(sos, dtype=float))
+        if sos.ndim != 2 or sos.shape[1] != 6 or not np.allclose(sos[:, 3], 1.0):
+            raise InvalidParameter(
+                "sos", sos.shape, "needs rows [b0, b1, b2, 1, a1, a2]"
+            )
+        self.sos = sos
+        self._coefficients = np.ascontiguousarray(sos[:, [0, 1, 2, 4, 5]])
+        self.channels = int(channels)
+        self._states = np.zeros((sos.shape[0], 2, self.channels))
+
+    @classmethod
+    def from_transfer(cls, b, a, channels: int) -> StreamingSOS:
+        """From a transfer function in powers of z^-1 (``a[0] = 1``)."""
+        return cls(scipy.signal.tf2sos(b, a), channels)
+
+    def reset(self, x0=None) -> None:
+        """Zero the state, or set it to the steady state of a constant input ``x0``."""
+        if x0 is None:
+            self._states[:] = 0.0
+            return
+        x0 = np.broadcast_to(np.asarray(x0, dtype=float), (self.channels,))
+        zi = scipy.signal.sosfilt_zi(self.sos)  # (n_sections, 2), for a unit step
+        # sosfilt_zi's states are those of a unit input through the cascade
+        self._states[:] = zi[:, :, None] * x0[None, None, :]
+
+    def step(self, x: np.ndarray) -> np.ndarray:
+        """Filter one sample per channel; returns a new (channels,) array."""
+        y = np.empty(self.channels)
+        _sos_step(self._coefficients, self._states, x, y)
+        return y
+
+
+@kernel
+def _sos_step(coefficients, states, x, y):  # pragma: no cover - compiled
+    """One sample through a cascade of biquads, per channel, in place.
+
+    ``coefficients`` (n, 5) rows (b0, b1, b2, a1, a2); ``states`` (n, 2, c).
+    """
+    for i in range(x.size):
+        y[i] = x[i]
+    for k in range(coefficients.shape[0]):
+        _biquad_step(coefficients[k], states[k, 0], states[k, 1], y, y)
 
 
 @kernel

@@ -18,16 +18,25 @@ declared here. Each piece sees only what the real one would:
   (the oracle, the floor) is given the true plant at every step. Nothing
   else sees the plant.
 - :class:`Integrator`: advances the plant's ODE over one step.
+
+:class:`DecouplerContext` is what a decoupler is built from: the mini's
+side of the cell only.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from typing import NamedTuple, Protocol
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, NamedTuple, Protocol
 
 import numpy as np
 
 from .sensors.measurement import Measurement
+
+if TYPE_CHECKING:  # pragma: no cover - annotations only
+    from .model.mini import MiniModel
+    from .networks.inputs import InputSpace, NetworkInputs
 
 #: Joint accelerations of the plant, ``accel(q, v, tau) -> a``.
 Acceleration = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
@@ -35,6 +44,7 @@ Acceleration = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
 __all__ = [
     "Acceleration",
     "Decoupler",
+    "DecouplerContext",
     "Integrator",
     "MacroController",
     "Measurement",
@@ -279,3 +289,64 @@ class PlantObserver(Protocol):
 
     def observe_plant(self, plant: Plant, snapshot: PlantSnapshot) -> None:
         """The true plant and its state at the start of this control step."""
+
+
+@dataclass(frozen=True)
+class DecouplerContext:
+    """Everything a decoupler builder is given: the mini's side of the cell.
+
+    Nothing here describes the macro's inertia or the true plant: the input
+    space (signal names), the selected inputs with their declared ranges,
+    the mini's own model and gains, the control period, and what the mini
+    knows of its sensors' timing.
+
+    Attributes:
+        space: the arm's :class:`~mmnn.networks.InputSpace`.
+        mini_model: the mini's own model (:class:`mmnn.MiniModel`), placed
+            on the flange by the macro's joint readings.
+        dt: control period [s].
+        kp: the mini's task stiffness per axis, (m,) [1/s^2].
+        kd: the mini's task damping per axis, (m,) [1/s].
+        lam: the mini's filtered-error bandwidth per axis, (m,) [1/s].
+        inputs: selected inputs (groups allowed).
+        ranges: declared range per single input (ranges and spans resolved).
+        end_point_latency: the end-point sensor's latency [control steps].
+        joint_latency: latency of the macro's joint readings as the mini
+            receives them [control steps].
+        source_dir: directory relative paths in settings are resolved from.
+    """
+
+    space: InputSpace
+    mini_model: MiniModel
+    dt: float
+    kp: np.ndarray
+    kd: np.ndarray
+    lam: np.ndarray
+    inputs: tuple[str, ...]
+    ranges: Mapping[str, tuple[float, float]] = field(default_factory=dict)
+    end_point_latency: int = 0
+    joint_latency: int = 0
+    source_dir: Path | None = None
+
+    @property
+    def task_dim(self) -> int:
+        """Task dimension m."""
+        return self.space.task_dim
+
+    @property
+    def gains(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The mini's ``(kp, kd, lam)``."""
+        return self.kp, self.kd, self.lam
+
+    def network_inputs(self) -> NetworkInputs:
+        """The selected inputs with their normalisation."""
+        return self.space.select(self.inputs, self.ranges, self.dt)
+
+    def resolve(self, path: str) -> Path:
+        """A path from the settings, relative to :attr:`source_dir` if it is there."""
+        candidate = Path(path).expanduser()
+        if not candidate.is_absolute() and self.source_dir is not None:
+            local = self.source_dir / candidate
+            if local.exists():
+                return local
+        return candidate

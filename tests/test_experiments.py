@@ -169,7 +169,7 @@ def test_minimal_scenario_takes_the_defaults(tmp_path):
             [
                 "[decoupler] type",
                 "'magic'",
-                "none, rbf, prediction_error, oracle, floor",
+                "none, rbf, prediction_error, oracle, floor, dob, tde, eso, feedforward",
             ],
         ),
         (MINIMAL + "[model\n", ["not valid TOML"]),
@@ -206,7 +206,7 @@ def test_missing_scenario_lists_the_shipped_ones(tmp_path):
 
 
 def test_unknown_decoupler_swap_raises_scenario_error():
-    """with_decoupler only accepts none, rbf or oracle."""
+    """with_decoupler accepts only registered types and names them when not."""
     with pytest.raises(ScenarioError, match="'adaptive'"):
         with_decoupler(load_scenario("paper_a"), "adaptive")
 

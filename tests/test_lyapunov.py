@@ -1,4 +1,9 @@
-"""Ultimate bounds of Theorem 1 (eqs. 38, 40, 41) evaluated on a run."""
+"""Ultimate bounds of Theorem 1 (eqs. 38, 40, 41) evaluated on a run.
+
+Sigma and W come from the network's ideal weights for the true coupling,
+not from what the network did, so a run can be outside the bounds: one
+converged run is inside, one limit-cycling run is outside.
+"""
 
 from __future__ import annotations
 
@@ -9,8 +14,10 @@ import numpy as np
 import pytest
 
 from mmnn.analysis import lyapunov_check
+from mmnn.analysis.lyapunov import ideal_weights
 from mmnn.errors import InvalidParameter
 from mmnn.experiments import load_scenario, run_scenario
+from mmnn.experiments.sweep import patched
 
 
 @pytest.fixture(scope="module")
@@ -35,41 +42,86 @@ def test_bounds_follow_the_formulas(result):
         assert check.bound_level_set == pytest.approx(level, rel=1e-12)
 
 
-def test_estimates_come_from_the_run(result):
-    """Sigma is the largest |r - NN| and W the largest weight norm, per axis."""
+def test_estimates_come_from_the_ideal_weights(result):
+    """W = ||w*|| and Sigma = max |r - phi^T w*|, w* the best weights for r.
+
+    w* is the smallest-norm least-squares fit of the true coupling on the
+    recorded activations over the window, recomputed here; it does not
+    depend on the weights the network reached.
+    """
     log = result.log
     mask = log.window(3.0, 6.0)
+    phi = result.activations[mask]
+    w_star, *_ = np.linalg.lstsq(phi, result.coupling[mask], rcond=1e-6)
+    np.testing.assert_allclose(ideal_weights(phi, result.coupling[mask]), w_star)
     for k, check in enumerate(result.lyapunov):
-        sigma = np.max(np.abs(result.coupling[mask, k] - log.correction[mask, k]))
-        assert check.Sigma == pytest.approx(sigma, rel=1e-12)
-        w = np.max(np.linalg.norm(log.weights[:, :, k], axis=1))
-        assert check.W == pytest.approx(w, rel=1e-12)
+        assert check.W == pytest.approx(np.linalg.norm(w_star[:, k]), rel=1e-12)
+        residual = result.coupling[mask, k] - phi @ w_star[:, k]
+        assert check.Sigma == pytest.approx(np.max(np.abs(residual)), rel=1e-12)
         assert check.max_error == pytest.approx(np.max(np.abs(log.error[mask, k])))
+        reached = np.linalg.norm(log.weights[:, :, k], axis=1).max()
+        assert check.W != pytest.approx(reached, rel=1e-3)  # not the weights it ran
 
 
 def test_converged_run_stays_inside_the_bounds(result):
-    """After convergence the run satisfies (38), (40) and (41) on both axes.
+    """The paper's network on A, converged, satisfies (38), (40) and (41).
 
-    With de_v/dt = -Q e_v + (r - NN) exactly, |e_v| <= Sigma / Q once the
-    initial transient has decayed (exp(-20 * 3) here), so (38) and (41) must
-    hold; (40) holds with the smallest-norm ideal weights.
+    Its coupling is a function of its inputs (Sigma ~ 1e-5 m/s^2 against a
+    coupling of 0.24 m/s^2) and it has converged near w*.
     """
     for check in result.lyapunov:
         assert check.inside_38 and check.inside_41 and check.inside_40, check
+
+
+def test_limit_cycling_run_is_outside_the_bounds():
+    """Use-then-update at Gamma = 1e4 limit-cycles (admissible: 8.2e3): outside.
+
+    The one-step delay in the adaptation loop puts the gain past its limit;
+    the leakage holds the weights in a limit cycle whose e_v is far beyond
+    what the ideal weights' residual allows, and (38) fails on both axes.
+    """
+    scenario = patched(
+        load_scenario("paper_a"),
+        {
+            "duration": 6.0,
+            "metrics_window": [3.0, 6.0],
+            "decoupler.rbf.order": "use_then_update",
+        },
+    )
+    checks = run_scenario(scenario, baseline=False).lyapunov
+    assert checks and not any(check.inside_38 for check in checks), checks
 
 
 def test_gains_outside_assumption_3_are_refused(result):
     """Lambda must be a root of lam^2 - kd lam + kp: lam = 10 gives no Q."""
     with pytest.raises(InvalidParameter, match="Assumption 3"):
         lyapunov_check(
-            result.log, result.coupling, 400.0, 40.0, 10.0, 0.1, 1e4, (3.0, 6.0)
+            result.log,
+            result.coupling,
+            400.0,
+            40.0,
+            10.0,
+            0.1,
+            1e4,
+            (3.0, 6.0),
+            result.activations,
         )
 
 
-def test_without_leakage_the_weight_bound_is_infinite(result):
-    """Without leakage (sigma = 0) eq. (40) gives no bound on the weights."""
+def test_without_leakage_the_weight_bound_does_not_apply(result):
+    """sigma = 0: eq. (40) is not applicable; its bound and verdict are None."""
     checks = lyapunov_check(
-        result.log, result.coupling, 400.0, 40.0, 20.0, 0.0, 1e4, (3.0, 6.0)
+        result.log,
+        result.coupling,
+        400.0,
+        40.0,
+        20.0,
+        0.0,
+        1e4,
+        (3.0, 6.0),
+        result.activations,
     )
-    assert all(math.isinf(c.bound_40) for c in checks)
-    assert all(not c.inside_40 for c in checks)
+    for check in checks:
+        assert check.bound_40 is None and check.inside_40 is None
+        assert check.bound_level_set is None
+        assert check.to_dict()["inside_40"] is None

@@ -2,7 +2,7 @@ r"""Ultimate bounds of Theorem 1 (eqs. 38, 40, 41), checked against a run.
 
 For each task axis, with :math:`Q = k_d - \lambda` (Assumption 3), the
 leakage :math:`\sigma`, the bound :math:`\Sigma` on the approximation error
-and the bound :math:`W` on the ideal weights:
+(Assumption 4) and the bound :math:`W` on the ideal weights (Assumption 5):
 
 .. math::
 
@@ -12,27 +12,27 @@ and the bound :math:`W` on the ideal weights:
 
     |e| \le \frac{\sigma W^2/4 + \Sigma}{Q\lambda}                 \quad (41)
 
-:math:`\Sigma` and :math:`W` are unknown in practice; they are estimated
-from the run:
+In the paper's meaning, :math:`w^*` are the ideal weights of the network for
+the true coupling, :math:`\Sigma` bounds how far even they are from it and
+:math:`W` bounds their norm. From a run:
 
-- :math:`\Sigma` as the largest :math:`|r - NN|` over the window, where
-  :math:`r` is the true coupling (what the network approximates) and
-  :math:`NN` the network's output — its residual approximation error;
-- :math:`W` as the largest weight norm :math:`\lVert w(t)\rVert` reached.
+- :math:`w^*`: the best weights of the network's activations for the true
+  coupling :math:`r` over the window (least squares, smallest-norm solution:
+  singular values below 1e-6 of the largest are dropped, since the
+  activations along one orbit are nearly collinear and the plain fit is
+  dominated by huge cancelling weights);
+- :math:`\Sigma = \max |r - \phi^T w^*|` over the window;
+- :math:`W = \lVert w^*\rVert`.
 
-Two remarks keep the check honest. (38) and (40) say where
-:math:`\dot V < 0`; strictly, the error is ultimately bounded by the level
-set of :math:`V` that contains the box they define,
-:math:`|e_v| \le \sqrt{b_{38}^2 + b_{40}^2/\Gamma}`, which is reported too.
-And with :math:`\sigma = 0` (no leakage) (40) is infinite: there is then no
-bound on the weights, only on :math:`e_v` given the residual.
+None of these depends on what the network did, so a run can land outside:
+a network that never reaches its ideal weights, or a coupling its inputs
+cannot represent (large :math:`\Sigma`), is reported as such.
 
-The ideal weights :math:`w^*` needed for :math:`\bar w = w^* - w` are
-estimated by least squares of the true coupling on the recorded activations
-over the window, taking the smallest-norm solution (truncated SVD, relative
-cut-off 1e-6): the activations along one orbit are nearly collinear, and the
-unregularised fit is dominated by huge cancelling weights no network would
-approach.
+(38) and (40) say where :math:`\dot V < 0`; strictly, the error is
+ultimately bounded by the level set of :math:`V` that contains the box they
+define, :math:`|e_v| \le \sqrt{b_{38}^2 + b_{40}^2/\Gamma}`, reported too.
+Without leakage (:math:`\sigma = 0`) eq. (40) does not apply: its bound and
+the level set are reported as None, and so is whether the run is inside it.
 """
 
 from __future__ import annotations
@@ -60,17 +60,21 @@ class LyapunovCheck:
         lam: lambda [1/s].
         sigma: leakage [s/m].
         gain: adaptation gain Gamma.
-        Sigma: estimated bound on the approximation error [m/s^2].
-        W: estimated bound on the weights (largest norm reached).
+        Sigma: approximation error of the ideal weights, max |r - phi^T w*|
+            [m/s^2].
+        W: norm of the ideal weights, ||w*||.
         bound_38: ultimate bound on |e_v| [m/s].
-        bound_40: ultimate bound on the weight error norm.
+        bound_40: ultimate bound on the weight error norm; None without
+            leakage.
         bound_41: ultimate bound on |e| [m].
-        bound_level_set: level-set bound on |e_v| [m/s].
+        bound_level_set: level-set bound on |e_v| [m/s]; None without
+            leakage.
         max_filtered_error: largest |e_v| over the window [m/s].
         max_error: largest |e| over the window [m].
         max_weight_error: largest norm of w* - w over the window.
         inside_38: whether max |e_v| <= bound_38.
-        inside_40: whether max weight error <= bound_40.
+        inside_40: whether max weight error <= bound_40; None without
+            leakage (the bound does not apply).
         inside_41: whether max |e| <= bound_41.
     """
 
@@ -82,22 +86,36 @@ class LyapunovCheck:
     Sigma: float
     W: float
     bound_38: float
-    bound_40: float
+    bound_40: float | None
     bound_41: float
-    bound_level_set: float
+    bound_level_set: float | None
     max_filtered_error: float
     max_error: float
     max_weight_error: float
     inside_38: bool
-    inside_40: bool
+    inside_40: bool | None
     inside_41: bool
 
     def to_dict(self) -> dict:
-        """JSON-friendly dict (infinities as strings)."""
+        """JSON-friendly dict (None stays None)."""
         return {
             k: (str(v) if isinstance(v, float) and not math.isfinite(v) else v)
             for k, v in asdict(self).items()
         }
+
+
+def ideal_weights(activations: np.ndarray, coupling: np.ndarray) -> np.ndarray:
+    """Smallest-norm least-squares weights of ``activations`` for ``coupling``.
+
+    Args:
+        activations: (T, n_units) activations along the run.
+        coupling: (T, m) true coupling [m/s^2].
+
+    Returns:
+        w*, (n_units, m).
+    """
+    w_star, *_ = np.linalg.lstsq(activations, coupling, rcond=IDEAL_WEIGHTS_RCOND)
+    return w_star
 
 
 def lyapunov_check(
@@ -109,9 +127,9 @@ def lyapunov_check(
     sigma: float,
     gain,
     window: tuple[float, float],
-    activations: np.ndarray | None = None,
+    activations: np.ndarray,
 ) -> list[LyapunovCheck]:
-    """Evaluate eqs. (38), (40), (41) for a run with the adaptive decoupler.
+    """Evaluate eqs. (38), (40), (41) for a run of the paper's network.
 
     Args:
         log: the run (with logged weights).
@@ -122,8 +140,7 @@ def lyapunov_check(
         sigma: leakage of the adaptation law [s/m].
         gain: adaptation gain per axis (or scalar).
         window: ``(start, stop)`` of the evaluation window [s].
-        activations: network activations per step, (steps, n_units), to fit
-            the ideal weights; without them the weight error is not checked.
+        activations: network activations per step, (steps, n_units).
 
     Raises:
         InvalidParameter: the gains violate Assumption 3 (no Q exists), or
@@ -138,42 +155,30 @@ def lyapunov_check(
     mask = log.window(*window)
     e = log.error[mask]
     e_dot = -log.xd[mask]  # the reference is held: d/dt (x_r - x) = -xd
-    residual = (coupling - log.correction)[mask]
     w_mask = (log.weights_t >= window[0] - 1e-9) & (log.weights_t < window[1] - 1e-9)
-    weights = log.weights  # (n_samples, n_units, m)
-    w_star = None
-    if activations is not None:
-        phi = activations[mask]
-        # Along one orbit the activations are nearly collinear, so plain least
-        # squares returns huge cancelling weights; the ideal weights of
-        # Assumption 4 are any that approximate the coupling, and the smallest
-        # such (singular values below 1e-6 of the largest dropped) are the
-        # honest choice for a bound on their norm.
-        w_star, *_ = np.linalg.lstsq(phi, coupling[mask], rcond=IDEAL_WEIGHTS_RCOND)
+    phi = activations[mask]
+    w_star = ideal_weights(phi, coupling[mask])  # (n_units, m)
+    approximation = coupling[mask] - phi @ w_star
     checks = []
     for k, axis in enumerate(log.task_axes):
         q_rate = assumption3_rate(float(kp[k]), float(kd[k]), float(lam[k]))
         filtered = e_dot[:, k] + lam[k] * e[:, k]
-        big_sigma = float(np.max(np.abs(residual[:, k])))
-        big_w = float(np.max(np.linalg.norm(weights[:, :, k], axis=1)))
+        big_sigma = float(np.max(np.abs(approximation[:, k])))
+        big_w = float(np.linalg.norm(w_star[:, k]))
         b38 = (sigma * big_w**2 / 4.0 + big_sigma) / q_rate
-        b40 = (
-            0.5 * big_w + math.sqrt(0.25 * big_w**2 + big_sigma / sigma)
-            if sigma > 0
-            else math.inf
-        )
         b41 = b38 / lam[k]
-        level = math.sqrt(b38**2 + b40**2 / gain[k]) if math.isfinite(b40) else math.inf
-        if w_star is not None and np.any(w_mask):
-            w_err = float(
-                np.max(
-                    np.linalg.norm(
-                        w_star[:, k][None, :] - weights[w_mask, :, k], axis=1
-                    )
+        if sigma > 0:
+            b40 = 0.5 * big_w + math.sqrt(0.25 * big_w**2 + big_sigma / sigma)
+            level = math.sqrt(b38**2 + b40**2 / gain[k])
+        else:
+            b40 = level = None
+        w_err = float(
+            np.max(
+                np.linalg.norm(
+                    w_star[:, k][None, :] - log.weights[w_mask, :, k], axis=1
                 )
             )
-        else:
-            w_err = math.nan
+        )
         max_ev = float(np.max(np.abs(filtered)))
         max_e = float(np.max(np.abs(e[:, k])))
         checks.append(
@@ -193,7 +198,7 @@ def lyapunov_check(
                 max_error=max_e,
                 max_weight_error=w_err,
                 inside_38=bool(max_ev <= b38),
-                inside_40=bool(w_err <= b40) if math.isfinite(w_err) else False,
+                inside_40=None if b40 is None else bool(w_err <= b40),
                 inside_41=bool(max_e <= b41),
             )
         )

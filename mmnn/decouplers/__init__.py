@@ -6,7 +6,7 @@ builder; :func:`build_decoupler` builds any of them for a custom model in
 one call.
 """
 
-from .context import DEFAULT_INPUTS, DecouplerContext
+from ..interfaces import DecouplerContext
 from .registry import (
     DECOUPLERS,
     DEFAULT_DECOUPLER,
@@ -15,7 +15,7 @@ from .registry import (
     build_decoupler,
     recorded_inputs,
 )
-from .settings import DecouplerSettings
+from .settings import DEFAULT_INPUTS, DecouplerSettings
 
 __all__ = [
     "DECOUPLERS",

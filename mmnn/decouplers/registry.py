@@ -18,7 +18,8 @@ from .._validation import positive_vector
 from ..baselines import OracleDecoupler, SensorLimitedFloor
 from ..controllers import MiniTaskSpaceController, NoDecoupler
 from ..errors import MmnnError, ScenarioError
-from ..interfaces import Decoupler, MiniController
+from ..estimators import dob, eso, feedforward, tde
+from ..interfaces import Decoupler, DecouplerContext, MiniController
 from ..networks import (
     InputSpace,
     NetworkInputs,
@@ -29,7 +30,7 @@ from ..networks import (
 )
 from ..networks.settings import RBFLayerSettings
 from ..simulation.log import SimulationLog
-from .context import DEFAULT_INPUTS, DecouplerContext
+from .settings import DEFAULT_INPUTS
 
 
 @dataclass(frozen=True)
@@ -112,6 +113,14 @@ DECOUPLERS: dict[str, DecouplerType] = {
         "sensor-limited floor (non-causal)",
         privileged=True,
         controller=_floor_controller,
+    ),
+    "dob": DecouplerType(dob.DOBSettings, dob.build, "disturbance observer (DOB)"),
+    "tde": DecouplerType(tde.TDESettings, tde.build, "time-delay estimation (TDE)"),
+    "eso": DecouplerType(eso.ESOSettings, eso.build, "extended state observer (ESO)"),
+    "feedforward": DecouplerType(
+        feedforward.FeedforwardSettings,
+        feedforward.build,
+        "mini-model feedforward",
     ),
 }
 
@@ -216,6 +225,7 @@ def build_decoupler(
     m = space.task_dim
     context = DecouplerContext(
         space,
+        arm.mini_knowledge(),
         dt,
         positive_vector(kp, m, "mini kp"),
         positive_vector(kd, m, "mini kd"),

@@ -15,9 +15,12 @@ import typing
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
-from ..config import coerce, from_table, replace_path, to_table
+from ..config import coerce, from_table, to_table
 from ..errors import ScenarioError
-from .context import DEFAULT_INPUTS
+
+#: The inputs a decoupler reads when a scenario names none: the macro's
+#: joint angles and velocities, the coupling's main drivers.
+DEFAULT_INPUTS: tuple[str, ...] = ("q[macro]", "v[macro]")
 
 #: Keys of ``[decoupler]`` itself; every other key must name a type's table.
 SHARED_KEYS = ("type", "inputs", "ranges", "spans")
@@ -144,25 +147,3 @@ class DecouplerSettings:
         for name, table in self.tables.items():
             out[name] = to_table(table)
         return out
-
-    def replace_path(self, parts: list[str], value, path: str):
-        """This settings object with one dotted-path setting replaced.
-
-        ``decoupler.<type>.<key>`` reaches a type's table (its defaults
-        when the scenario has none); the shared keys are reached directly.
-        """
-        from .registry import DECOUPLERS
-
-        head, rest = parts[0], parts[1:]
-        if head in DECOUPLERS:
-            if not rest:
-                raise ScenarioError(f"{path}: name a key of [decoupler.{head}]")
-            table = replace_path(self.settings_of(head), rest, value, path)
-            return self.with_table(head, table)
-        if head in SHARED_KEYS and not rest:
-            hint = typing.get_type_hints(type(self))[head]
-            return dataclasses.replace(self, **{head: coerce(value, hint, path)})
-        raise ScenarioError(
-            f"{path}: {head!r} is not one of {', '.join(SHARED_KEYS)} or a decoupler "
-            f"type ({', '.join(DECOUPLERS)})"
-        )

@@ -194,6 +194,7 @@ def decoupler_context(
     m = model.task_dim
     return DecouplerContext(
         space,
+        model.mini_knowledge(),
         scenario.dt,
         positive_vector(mini.kp, m, "mini kp"),
         positive_vector(mini.kd, m, "mini kd"),

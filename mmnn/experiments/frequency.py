@@ -30,7 +30,16 @@ from .sweep import run_sweep
 DEFAULT_FREQUENCIES: tuple[float, ...] = tuple(
     float(f) for f in np.round(np.geomspace(0.2, 10.0, 12), 4)
 )
-DEFAULT_CASES = ("none", "rbf", "prediction_error", "oracle")
+DEFAULT_CASES = (
+    "none",
+    "rbf",
+    "prediction_error",
+    "dob",
+    "tde",
+    "eso",
+    "feedforward",
+    "oracle",
+)
 
 
 @dataclass(frozen=True)

@@ -19,7 +19,7 @@ from pathlib import Path
 
 from .._version import __version__
 from ..config import json_safe
-from ..decouplers import DECOUPLERS
+from ..decouplers import DECOUPLERS, DEFAULT_DECOUPLER
 from .build import build_model, with_decoupler
 from .runner import RunResult, run_scenario, write_run
 from .scenario import Scenario, load_scenario
@@ -32,7 +32,17 @@ PAPER_SCENARIOS = (
     "paper_a_stress",
     "paper_b_stress",
 )
-PAPER_CASES = ("none", "rbf", "prediction_error", "oracle", "floor")
+PAPER_CASES = (
+    "none",
+    "rbf",
+    "prediction_error",
+    "dob",
+    "tde",
+    "eso",
+    "feedforward",
+    "oracle",
+    "floor",
+)
 
 #: How each case is named in the summary.
 CASE_LABELS = {name: entry.label for name, entry in DECOUPLERS.items()}
@@ -92,7 +102,11 @@ def _shortened(scenario: Scenario, duration: float) -> Scenario:
 
 def paper_summary(results: PaperResults) -> dict:
     """Per scenario and case: RMS and max error, reduction factor, seed."""
-    summary = {"mmnn_version": __version__, "scenarios": {}}
+    summary = {
+        "mmnn_version": __version__,
+        "default_decoupler": DEFAULT_DECOUPLER,
+        "scenarios": {},
+    }
     for name, runs in results.runs.items():
         scenario = results.scenarios[name]
         base = runs["none"].metrics.rms_error_m if "none" in runs else math.nan

@@ -11,22 +11,70 @@ import os
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
-from ..config import replace_path
-from ..errors import SimulationDiverged
+from ..config import to_table
+from ..decouplers import DECOUPLERS
+from ..errors import ScenarioError, SimulationDiverged
 from .build import build_experiment, build_model
 from .metrics import compute_metrics
-from .scenario import Scenario
+from .scenario import Scenario, scenario_from_table
 
 
 def patched(scenario: Scenario, changes: Mapping[str, object]) -> Scenario:
     """A copy of ``scenario`` with the dotted-path settings replaced.
 
+    The changes are applied to the scenario's table (as a scenario file
+    would hold it, ``extends`` resolved) and the result is read back as a
+    scenario, so every value is checked against its field's type and the
+    scenario is validated once, with all changes made (a new duration and
+    a new metrics window together, say). ``decoupler.<type>.<key>`` reaches
+    a type's table, created when the scenario has none.
+
     Raises:
         ScenarioError: unknown path or a value of the wrong type.
     """
+    table = to_table(scenario)
     for path, value in changes.items():
-        scenario = replace_path(scenario, path.split("."), value, path)
-    return scenario
+        set_path(table, path.split("."), value, path)
+    return scenario_from_table(table, f"{scenario.name} (changed by {list(changes)})")
+
+
+def set_path(table: dict, parts: list[str], value, path: str) -> None:
+    """Set ``table[parts[0]][parts[1]]...`` = ``value``, in place.
+
+    Raises:
+        ScenarioError: a part of the path that the table does not have.
+    """
+    node = table
+    for depth, part in enumerate(parts):
+        last = depth == len(parts) - 1
+        if isinstance(node, list):
+            try:
+                index = int(part)
+                node[index]
+            except (ValueError, IndexError) as err:
+                raise ScenarioError(
+                    f"{path}: {part!r} is not an index of {len(node)} entries"
+                ) from err
+            if last:
+                node[index] = value
+                return
+            node = node[index]
+            continue
+        if not isinstance(node, dict):
+            raise ScenarioError(f"{path}: cannot go into {node!r}")
+        parent = parts[depth - 1] if depth else None
+        if part not in node:
+            if parent == "decoupler" and part in DECOUPLERS:
+                node[part] = {}  # a type's table the scenario does not give
+            elif not (last and (parent in DECOUPLERS or parent == "notes")):
+                # (a type's own keys are checked when the table is read back)
+                raise ScenarioError(
+                    f"{path}: {part!r} is not one of {', '.join(sorted(node))}"
+                )
+        if last:
+            node[part] = value
+            return
+        node = node[part]
 
 
 def run_point(scenario: Scenario) -> dict:

@@ -14,7 +14,6 @@ from __future__ import annotations
 import functools
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -22,31 +21,13 @@ import pinocchio as pin
 from .._validation import as_vector
 from ..errors import FrameNotFound, InvalidParameter, JointNotFound
 from . import _submodels
+from ._coupling import CouplingResidual, coupling_residual
 from .loading import load_urdf_model
 from .macro import MacroModel
 from .mini import MiniModel
 
 #: Task-space axes by name: world x, y, z rows of the linear Jacobian.
 TASKS: dict[str, tuple[int, ...]] = {"xy": (0, 1), "xyz": (0, 1, 2)}
-
-
-class CouplingResidual(NamedTuple):
-    r"""Task-space coupling the mini's model does not contain [m/s^2].
-
-    Attributes:
-        dynamic: the missing terms of eq. (5) in the mini rows,
-            :math:`M_{21}\ddot\theta_1 + \Delta C`, mapped to task space by
-            :math:`J M_{22}^{-1}` (the right-hand side of eq. 20).
-        kinematic: the end-point acceleration due to the macro's own motion,
-            :math:`-J_1\ddot\theta_1 - (\dot J\dot\theta - \dot J\dot\theta|_
-            {\dot\theta_1=0})`, which eq. (24) leaves implicit.
-        total: ``dynamic + kinematic``; with the mini controller (eq. 17)
-            the end-point obeys :math:`\ddot x = a_{des} + NN - total`.
-    """
-
-    dynamic: np.ndarray
-    kinematic: np.ndarray
-    total: np.ndarray
 
 
 class MacroMiniModel:
@@ -403,32 +384,16 @@ class MacroMiniModel:
         self, q: np.ndarray, v: np.ndarray, a_macro: np.ndarray
     ) -> CouplingResidual:
         """:meth:`coupling_residual` without input checks."""
-        model, data, nm, m, ee = (
+        return coupling_residual(
             self._model,
             self._data,
             self.n_macro,
             self.task_dim,
             self._ee,
+            q,
+            v,
+            a_macro,
         )
-        world = pin.LOCAL_WORLD_ALIGNED
-        v_still = v.copy()
-        v_still[:nm] = 0.0
-        mass = pin.crba(model, data, q)
-        mass = np.triu(mass) + np.triu(mass, 1).T
-        delta_c = (
-            pin.nonLinearEffects(model, data, q, v)[nm:]
-            - pin.nonLinearEffects(model, data, q, v_still)[nm:]
-        )
-        pin.forwardKinematics(model, data, q, v_still, self._zeros)
-        jdv_still = pin.getFrameClassicalAcceleration(model, data, ee, world).linear[:m]
-        pin.forwardKinematics(model, data, q, v, self._zeros)
-        jdv = pin.getFrameClassicalAcceleration(model, data, ee, world).linear[:m]
-        jac = pin.computeFrameJacobian(model, data, q, ee, world)[:m]
-        j_macro, j_mini = jac[:, :nm], jac[:, nm:]
-        joint_terms = mass[nm:, :nm] @ a_macro + delta_c
-        dynamic = j_mini @ np.linalg.solve(mass[nm:, nm:], joint_terms)
-        kinematic = -(j_macro @ a_macro) - (jdv - jdv_still)
-        return CouplingResidual(dynamic, kinematic, dynamic + kinematic)
 
     # -- helpers --------------------------------------------------------------
 

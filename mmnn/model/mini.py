@@ -21,6 +21,7 @@ import numpy as np
 import pinocchio as pin
 
 from .._validation import as_vector
+from ._coupling import CouplingResidual, coupling_residual
 
 
 class MiniTerms(NamedTuple):
@@ -159,6 +160,56 @@ class MiniModel:
         q = np.concatenate([q_macro, q_mini])
         pin.framesForwardKinematics(self._model, self._data, q)
         return self._data.oMf[self._ee].translation[: self.task_dim].copy()
+
+    # -- what the mini can compute from every joint reading -----------------
+
+    def end_point_state(
+        self, q: np.ndarray, v: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """End-point position [m] and velocity [m/s] from the joint readings.
+
+        The kinematics of the macro chain and the mini, evaluated at the
+        readings of every joint (macro first): what the mini can know of
+        its end-point without the external sensor, exact for a rigid arm
+        whose kinematics are right.
+
+        Args:
+            q: joint position readings, macro then mini, (nq,) [rad].
+            v: joint velocity readings, (nv,) [rad/s].
+        """
+        model, data = self._model, self._data
+        pin.forwardKinematics(model, data, q, v)
+        placement = pin.updateFramePlacement(model, data, self._ee)
+        velocity = pin.getFrameVelocity(model, data, self._ee, pin.LOCAL_WORLD_ALIGNED)
+        m = self.task_dim
+        return placement.translation[:m].copy(), velocity.linear[:m].copy()
+
+    def coupling_residual(
+        self, q: np.ndarray, v: np.ndarray, a_macro: np.ndarray
+    ) -> CouplingResidual:
+        r"""The coupling :math:`r` as the mini's own model predicts it.
+
+        The same expression as :meth:`mmnn.MacroMiniModel.coupling_residual`
+        on the mini's own model: its inertias, the macro's kinematics. Only
+        bodies the mini carries enter :math:`M_{21}` and :math:`\Delta C`, so
+        for a rigid arm with a right mini model this is the true coupling;
+        with model error or an unknown payload it is the nominal one.
+
+        Args:
+            q: joint readings, macro then mini, (nq,) [rad].
+            v: joint velocity readings, (nv,) [rad/s].
+            a_macro: macro joint accelerations, (n_macro,) [rad/s^2].
+        """
+        return coupling_residual(
+            self._model,
+            self._data,
+            self.n_macro,
+            self.task_dim,
+            self._ee,
+            q,
+            v,
+            a_macro,
+        )
 
     def _checked(self, q_macro, q_mini, v_mini) -> MiniTerms:
         terms = self.evaluate(

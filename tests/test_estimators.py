@@ -1,0 +1,278 @@
+"""The alternatives to the network (:mod:`mmnn.estimators`), against closed forms.
+
+Each estimator is run on the system it is designed for: the sampled double
+integrator ``x'' = u + d`` with the command held over each step (the task
+dynamics the mini's computed torque leaves), with a known disturbance.
+"""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from mmnn.decouplers import DECOUPLERS, build_decoupler
+from mmnn.errors import InvalidParameter
+from mmnn.estimators import (
+    DisturbanceObserver,
+    ExtendedStateObserver,
+    ModelFeedforward,
+    TimeDelayEstimator,
+    observer_matrices,
+)
+from mmnn.interfaces import TaskErrors
+from mmnn.sensors import Measurement
+
+KP, KD = 400.0, 40.0  # stabilising task gains of the test loop [1/s^2], [1/s]
+
+
+def task(a_des: np.ndarray) -> TaskErrors:
+    zero = np.zeros_like(a_des)
+    return TaskErrors(0.0, zero, zero, zero, zero, zero, zero, a_des)
+
+
+def reading(x: np.ndarray, xd: np.ndarray) -> Measurement:
+    """A measurement whose end-point is (x, xd); its joints are unused here."""
+    q = np.zeros(3)
+    return Measurement.from_arrays(0.0, q, q, x, xd, 1)
+
+
+def source(kind: str, latency: int = 0):
+    """Reads the measurement's end-point (what both sources give when exact)."""
+    return SimpleNamespace(
+        source=kind, latency=latency, read=lambda meas: (meas.x, meas.xd)
+    )
+
+
+def double_integrator(decoupler, disturbance, steps, dt, latency=0):
+    """Run x'' = u + d (ZOH) with u = a_des + NN, a_des = -kp x - kd v (exact).
+
+    The decoupler reads the position and velocity ``latency`` steps late.
+    Returns the disturbance and its cancelled part per step, (steps, m).
+    """
+    m = decoupler.task_dim
+    x, v = np.zeros(m), np.zeros(m)
+    past = [(x.copy(), v.copy())] * (latency + 1)
+    d_seq, nn_seq = [], []
+    for k in range(steps):
+        d = disturbance(k * dt)
+        past.append((x.copy(), v.copy()))
+        y, yd = past[-1 - latency]
+        a_des = -KP * x - KD * v
+        nn = decoupler.compute_correction(reading(y, yd), task(a_des))
+        total = a_des + nn + d
+        x, v = x + dt * v + 0.5 * dt * dt * total, v + dt * total
+        d_seq.append(d)
+        nn_seq.append(nn.copy())
+    return np.array(d_seq), np.array(nn_seq)
+
+
+def amplitude(signal: np.ndarray, frequency: float, dt: float, start: int) -> float:
+    """Amplitude of the ``frequency`` component of ``signal[start:]``."""
+    t = np.arange(start, signal.size) * dt
+    part = signal[start:]
+    c = 2.0 * np.mean(part * np.cos(2 * math.pi * frequency * t))
+    s = 2.0 * np.mean(part * np.sin(2 * math.pi * frequency * t))
+    return math.hypot(c, s)
+
+
+# -- the disturbance observer -------------------------------------------------------
+
+
+class _DOB:
+    """The observer as a decoupler, for the double integrator."""
+
+    weights = None
+
+    def __init__(self, observer):
+        self.observer, self.task_dim = observer, observer.task_dim
+        self.past = [np.zeros(self.task_dim)] * (observer.latency + 1)
+
+    def compute_correction(self, meas, task_errors):
+        lat = self.observer.latency
+        nn = -self.observer.estimate(meas.x, self.past[-1 - lat])
+        self.past.append(task_errors.desired_acceleration + nn)
+        return nn
+
+
+@pytest.mark.parametrize("latency", [0, 2])
+@pytest.mark.parametrize("frequency", [1.0, 5.0, 20.0])
+def test_dob_residual_is_one_minus_its_discrete_q(frequency, latency):
+    """The residual d - d_hat of a sinusoid is (1 - Q_eff(e^{jw dt})) d.
+
+    Q_eff = Q_b(z) 2 z^-1 / (1 + z^-1) z^-L, evaluated from the filter's
+    coefficients; the estimate is linear in d and the command cancels
+    exactly, so the steady state agrees to the projection's accuracy
+    (1e-6 over 2 s of a 1-20 Hz sinusoid).
+    """
+    dt = 1e-3
+    observer = DisturbanceObserver(1, dt, cutoff=20.0, order=2, latency=latency)
+    d, nn = double_integrator(
+        _DOB(observer),
+        lambda t: np.array([0.3 * math.sin(2 * math.pi * frequency * t)]),
+        4000,
+        dt,
+        latency,
+    )
+    residual = (d + nn)[:, 0]  # NN = -d_hat
+    ratio = amplitude(residual, frequency, dt, 2000) / amplitude(
+        d[:, 0], frequency, dt, 2000
+    )
+    assert ratio == pytest.approx(abs(1 - observer.transfer(frequency)), rel=1e-6)
+
+
+@pytest.mark.parametrize("frequency", [1.0, 5.0, 20.0])
+def test_dob_discrete_q_converges_to_the_continuous_design(frequency):
+    """At dt = 0.1 ms, |1 - Q_eff| is |1 - Q(jw)| within 2 %.
+
+    Q(s) = w_q^2 / (s + w_q)^2 (20 Hz); the discrete observer adds the
+    half-step of the held command, dt/2 of phase, which shrinks with dt.
+    """
+    w, wq = 2 * math.pi * frequency, 2 * math.pi * 20.0
+    continuous = abs(1 - wq**2 / (1j * w + wq) ** 2)
+    observer = DisturbanceObserver(1, 1e-4, cutoff=20.0, order=2)
+    assert abs(1 - observer.transfer(frequency)) == pytest.approx(continuous, rel=0.02)
+    assert abs(observer.transfer(0.0) - 1.0) < 1e-12  # a constant is fully seen
+
+
+def test_dob_rejects_an_order_below_two_and_a_cutoff_above_nyquist():
+    with pytest.raises(InvalidParameter, match="order"):
+        DisturbanceObserver(2, 1e-3, 20.0, order=1)
+    with pytest.raises(InvalidParameter, match="Nyquist"):
+        DisturbanceObserver(2, 1e-3, 600.0)
+
+
+# -- time-delay estimation ----------------------------------------------------------------
+
+
+def test_tde_with_exact_velocity_cancels_a_constant_disturbance_after_one_step():
+    """With exact readings, NN_k = -d from step 1 on (step 0 has no past).
+
+    The backward difference of the exact velocity is the held step's mean
+    acceleration u_{k-1} + d, so the estimate is exact after one step.
+    """
+    dt, d0 = 1e-3, np.array([0.7, -0.4])
+    tde = TimeDelayEstimator(source("joints"), 2, dt)
+    d, nn = double_integrator(tde, lambda t: d0, 50, dt)
+    np.testing.assert_array_equal(nn[0], 0.0)
+    np.testing.assert_allclose(nn[1:], -d[1:], rtol=0, atol=1e-9)
+
+
+def test_tde_from_positions_cancels_a_constant_disturbance_after_two_steps():
+    """From positions alone (second differences) the estimate is exact from step 2."""
+    dt, d0 = 1e-3, np.array([0.7, -0.4])
+    tde = TimeDelayEstimator(source("end_point", latency=1), 2, dt)
+    d, nn = double_integrator(tde, lambda t: d0, 50, dt, latency=1)
+    np.testing.assert_allclose(nn[3:], -d[3:], rtol=0, atol=1e-6)
+    assert np.abs(nn[:2]).max() == 0.0
+
+
+def test_tde_gain_and_filter_scale_the_estimate():
+    """g = 0.5 cancels half; a 10 Hz filter approaches the constant as 1 - e^{-w t}."""
+    dt, d0 = 1e-3, np.array([1.0])
+    half = TimeDelayEstimator(source("joints"), 1, dt, gain=0.5)
+    d, nn = double_integrator(half, lambda t: d0, 20, dt)
+    np.testing.assert_allclose(nn[1:, 0], -0.5, atol=1e-9)
+    filtered = TimeDelayEstimator(source("joints"), 1, dt, cutoff=10.0)
+    d, nn = double_integrator(filtered, lambda t: d0, 400, dt)
+    alpha = 1 - math.exp(-2 * math.pi * 10 * dt)
+    k = np.arange(1, 400)
+    np.testing.assert_allclose(-nn[1:, 0], 1 - (1 - alpha) ** k, rtol=0, atol=1e-6)
+
+
+# -- the extended state observer ------------------------------------------------------
+
+
+@pytest.mark.parametrize("bandwidth", [5.0, 20.0, 80.0])
+def test_eso_error_poles_are_the_designed_bandwidth(bandwidth):
+    """(I - l C) Phi has the triple eigenvalue beta = exp(-w_o dt) (closed form).
+
+    The characteristic polynomial is compared (exact in its coefficients,
+    1e-12), not eigenvalues of the defective matrix.
+    """
+    dt = 1e-3
+    phi, _, gains = observer_matrices(dt, bandwidth)
+    error_map = (np.eye(3) - np.outer(gains, [1.0, 0.0, 0.0])) @ phi
+    beta = math.exp(-2 * math.pi * bandwidth * dt)
+    np.testing.assert_allclose(
+        np.poly(error_map), np.poly([beta, beta, beta]), rtol=0, atol=1e-12
+    )
+
+
+def test_eso_estimation_error_decays_at_the_designed_bandwidth():
+    """After a disturbance step, e_k obeys (z - beta)^3 e = 0 exactly.
+
+    Exact readings, no latency: the estimation error of the disturbance is
+    the homogeneous response of the error map, so it satisfies the
+    recurrence of its characteristic polynomial; it decays as
+    k^2 beta^k, i.e. at w_o = 2 pi 20 Hz.
+    """
+    dt, bandwidth = 1e-3, 20.0
+    eso = ExtendedStateObserver(source("end_point"), 1, dt, bandwidth)
+    d, nn = double_integrator(
+        eso, lambda t: np.array([2.0 if t >= 0.05 else 0.0]), 300, dt
+    )
+    error = (d + nn)[:, 0]  # d - f_hat
+    beta = math.exp(-2 * math.pi * bandwidth * dt)
+    e = error[52:200]
+    recurrence = e[3:] - 3 * beta * e[2:-1] + 3 * beta**2 * e[1:-2] - beta**3 * e[:-3]
+    assert np.abs(recurrence).max() < 1e-9 * np.abs(e).max()
+    assert abs(error[250]) < 1e-6 * 2.0  # decayed: 200 steps at beta^k k^2 ~ 1e-7
+
+
+# -- the mini-model feedforward -------------------------------------------------------
+
+
+def test_feedforward_is_the_true_coupling_at_the_estimated_acceleration(model, q0):
+    """The mini's own model gives the full model's coupling (rigid arm, right model).
+
+    Without prediction the estimate is the backward difference of the macro
+    velocity readings; with linear prediction, extrapolated over (L + 1) dt.
+    """
+    dt = 1e-3
+    plain = ModelFeedforward(model.mini_knowledge(), dt, prediction="none")
+    predicted = ModelFeedforward(model.mini_knowledge(), dt, joint_latency=1)
+    rng = np.random.default_rng(3)
+    history = []
+    for k in range(6):
+        q = q0 + rng.normal(0.0, 0.01, 3)
+        v = rng.normal(0.0, 0.3, 3)
+        x, xd = model.task_state(q, v)
+        meas = Measurement.from_arrays(k * dt, q, v, x, xd, 1)
+        history.append(v[0])
+        a = [0.0] if k == 0 else [(history[-1] - history[-2]) / dt]
+        expected = model.coupling_residual(q, v, a).total
+        got = plain.compute_correction(meas, task(np.zeros(2)))
+        np.testing.assert_allclose(got, expected, rtol=1e-13, atol=1e-13)
+        if k >= 2:
+            a_prev = (history[-2] - history[-3]) / dt
+            a_lin = [a[0] + 2.0 * (a[0] - a_prev)]  # lead (1 + 1) dt
+            lin = model.coupling_residual(q, v, a_lin).total
+            np.testing.assert_allclose(
+                predicted.compute_correction(meas, task(np.zeros(2))), lin, rtol=1e-12
+            )
+        else:
+            predicted.compute_correction(meas, task(np.zeros(2)))
+
+
+# -- every registered type --------------------------------------------------------------
+
+
+@pytest.mark.parametrize("kind", sorted(DECOUPLERS))
+def test_every_registered_decoupler_builds_from_its_defaults(kind, model, q0):
+    """build_decoupler(kind, model, ...) gives a decoupler of the task's size."""
+    decoupler = build_decoupler(
+        kind,
+        model,
+        dt=1e-3,
+        kp=400.0,
+        kd=40.0,
+        lam=20.0,
+        q0=q0,
+        ranges={"q[macro]": (-0.05, 0.05), "v[macro]": (-0.3, 0.3)},
+    )
+    assert decoupler.task_dim == 2
+    assert decoupler.weights is None or decoupler.weights.shape[1] == 2
+    decoupler.reset()
