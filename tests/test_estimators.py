@@ -144,7 +144,7 @@ def test_dob_rejects_an_order_below_two_and_a_cutoff_above_nyquist():
         DisturbanceObserver(2, 1e-3, 600.0)
 
 
-# -- time-delay estimation ----------------------------------------------------------------
+# -- time-delay estimation ---------------------------------------------------------
 
 
 def test_tde_with_exact_velocity_cancels_a_constant_disturbance_after_one_step():
@@ -170,13 +170,13 @@ def test_tde_from_positions_cancels_a_constant_disturbance_after_two_steps():
 
 
 def test_tde_gain_and_filter_scale_the_estimate():
-    """g = 0.5 cancels half; a 10 Hz filter approaches the constant as 1 - e^{-w t}."""
+    """Half the gain cancels half; a 10 Hz filter rises as 1 - e^{-w t}."""
     dt, d0 = 1e-3, np.array([1.0])
     half = TimeDelayEstimator(source("joints"), 1, dt, gain=0.5)
-    d, nn = double_integrator(half, lambda t: d0, 20, dt)
+    _, nn = double_integrator(half, lambda t: d0, 20, dt)
     np.testing.assert_allclose(nn[1:, 0], -0.5, atol=1e-9)
     filtered = TimeDelayEstimator(source("joints"), 1, dt, cutoff=10.0)
-    d, nn = double_integrator(filtered, lambda t: d0, 400, dt)
+    _, nn = double_integrator(filtered, lambda t: d0, 400, dt)
     alpha = 1 - math.exp(-2 * math.pi * 10 * dt)
     k = np.arange(1, 400)
     np.testing.assert_allclose(-nn[1:, 0], 1 - (1 - alpha) ** k, rtol=0, atol=1e-6)
@@ -257,7 +257,7 @@ def test_feedforward_is_the_true_coupling_at_the_estimated_acceleration(model, q
             predicted.compute_correction(meas, task(np.zeros(2)))
 
 
-# -- every registered type --------------------------------------------------------------
+# -- every registered type -----------------------------------------------------------
 
 
 @pytest.mark.parametrize("kind", sorted(DECOUPLERS))

@@ -169,7 +169,8 @@ def test_minimal_scenario_takes_the_defaults(tmp_path):
             [
                 "[decoupler] type",
                 "'magic'",
-                "none, rbf, prediction_error, oracle, floor, dob, tde, eso, feedforward",
+                "none, rbf, prediction_error, oracle, floor, dob, tde, eso, "
+                "feedforward",
             ],
         ),
         (MINIMAL + "[model\n", ["not valid TOML"]),

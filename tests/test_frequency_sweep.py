@@ -32,7 +32,8 @@ LOW, HIGH = 0.5, 5.0  # [Hz]
 @pytest.fixture(scope="module")
 def sweep() -> FrequencySweep:
     scenario = load_scenario("paper_a")
-    return frequency_sweep(scenario, [LOW, HIGH], duration=2.0, workers=1)
+    cases = ("none", "rbf", "prediction_error", "oracle")
+    return frequency_sweep(scenario, [LOW, HIGH], cases, duration=2.0, workers=1)
 
 
 def test_default_frequencies_span_0p2_to_10_hz_log_spaced():

@@ -109,7 +109,7 @@ def test_gains_outside_assumption_3_are_refused(result):
 
 
 def test_without_leakage_the_weight_bound_does_not_apply(result):
-    """sigma = 0: eq. (40) is not applicable; its bound and verdict are None."""
+    """Without leakage eq. (40) does not apply: its bound and verdict are None."""
     checks = lyapunov_check(
         result.log,
         result.coupling,
