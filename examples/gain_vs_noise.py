@@ -50,27 +50,42 @@ from mmnn.experiments.sweep import patched, run_sweep
 from mmnn.visualization.study_plots import plot_gain_sweep
 
 EXPERIMENTS = {"A": "paper_a", "B": "paper_b"}
-ESTIMATED = {"sensor.sample_rate": 1000.0, "sensor.velocity": "low_pass_differentiator"}
+ESTIMATED = {
+    "sensor.end_point.rate_hz": 1000.0,
+    "sensor.end_point.velocity": "low_pass_differentiator",
+}
 CONDITIONS = {
-    "realistic": {**ESTIMATED, "sensor.noise_std": 10e-6, "sensor.latency_steps": 2},
-    "noise_only": {**ESTIMATED, "sensor.noise_std": 10e-6, "sensor.latency_steps": 0},
-    "latency_only": {**ESTIMATED, "sensor.noise_std": 0.0, "sensor.latency_steps": 2},
+    "realistic": {
+        **ESTIMATED,
+        "sensor.end_point.noise_m": 10e-6,
+        "sensor.end_point.latency_s": 0.002,
+    },
+    "noise_only": {
+        **ESTIMATED,
+        "sensor.end_point.noise_m": 10e-6,
+        "sensor.end_point.latency_s": 0.0,
+    },
+    "latency_only": {
+        **ESTIMATED,
+        "sensor.end_point.noise_m": 0.0,
+        "sensor.end_point.latency_s": 0.002,
+    },
     "estimator_only": {
         **ESTIMATED,
-        "sensor.noise_std": 0.0,
-        "sensor.latency_steps": 0,
+        "sensor.end_point.noise_m": 0.0,
+        "sensor.end_point.latency_s": 0.0,
     },
     "ideal": {},
 }
 STRESS = {
-    "sensor.noise_std": 50e-6,
-    "sensor.latency_steps": 5,
-    "sensor.sample_rate": 250.0,
-    "sensor.velocity": "low_pass_differentiator",
+    "sensor.end_point.noise_m": 50e-6,
+    "sensor.end_point.latency_s": 0.005,
+    "sensor.end_point.rate_hz": 250.0,
+    "sensor.end_point.velocity": "low_pass_differentiator",
 }
 MEASURED_ONLY = {
     "stress": STRESS,
-    "stress_no_noise": {**STRESS, "sensor.noise_std": 0.0},
+    "stress_no_noise": {**STRESS, "sensor.end_point.noise_m": 0.0},
 }
 #: The scenario files' choices of Gamma for the paper's scheme.
 CHOICES = {"ideal": 1.0e4, "realistic": 400.0, "stress": 100.0}
@@ -199,7 +214,7 @@ def study(experiment: str, workers: int) -> dict:
             tau = sensor_lag(
                 scenario.dt, loop.latency, loop.velocity_cutoff, loop.velocity_damping
             )
-            noise = sensed.sensor.noise_std
+            noise = sensed.sensor.end_point.noise_m
             predicted = []
             for gain in gains:
                 at = loop.with_gain(gain * phi_t_phi)

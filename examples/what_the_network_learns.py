@@ -152,11 +152,11 @@ def ablation(experiment: str, sensor: str) -> dict:
             "rms_error_axis_m": metrics.rms_error_axis_m,
             "reduction": base / metrics.rms_error_m,
         }
-    pred = predicted(loop, none.coupling, mask, scenario.sensor.noise_std)
+    pred = predicted(loop, none.coupling, mask, scenario.sensor.end_point.noise_m)
     pred["reduction"] = base / pred["rms_error_m"]
     pred["spectral_radius"] = loop.spectral_radius()
     out["cases"]["prediction"] = pred
-    own = predicted(loop, single_0.coupling, mask, scenario.sensor.noise_std)
+    own = predicted(loop, single_0.coupling, mask, scenario.sensor.end_point.noise_m)
     out["cases"]["prediction_own_coupling"] = own
     return out
 
@@ -192,7 +192,7 @@ def learning_curve(experiment: str, sensor: str, k: float) -> dict:
     loop = IntegralLoop.from_scenario(scenario, k)
     none = runs["none"]
     det = loop.simulate(none.coupling)
-    noise = scenario.sensor.noise_std * loop.noise_gain()
+    noise = scenario.sensor.end_point.noise_m * loop.noise_gain()
     mids, rms = [], []
     for lo in np.arange(0.0, LONG - 1e-9, BIN):
         mask = none.log.window(lo, lo + BIN)

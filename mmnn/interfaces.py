@@ -160,8 +160,9 @@ class Integrator(Protocol):
 class Plant(Protocol):
     """The true dynamics of the arm, and its state.
 
-    The privileged evaluations at the end (dynamics, forward dynamics,
-    coupling) are for :class:`PlantObserver` references only.
+    The privileged evaluations at the end (the full state, dynamics,
+    forward dynamics, coupling) are for :class:`PlantObserver` references
+    only.
 
     Attributes:
         nv: number of actuated joints (macro first, then mini).
@@ -170,6 +171,13 @@ class Plant(Protocol):
         joint_names: the actuated joints' names, in state order.
         q: actuated joint positions of the current state, (nv,) [rad].
         v: actuated joint velocities, (nv,) [rad/s].
+        tau_applied: what the actuators applied over the last step (its
+            mean), (nv,) [N m].
+        deflection: the passive joints' positions (a flexible macro), (k,)
+            [rad]; empty for a rigid arm.
+        passive_state: their positions and velocities now, (2 k,).
+        passive_accel: their accelerations at the start of the last step,
+            (k,) [rad/s^2].
     """
 
     nv: int
@@ -178,6 +186,10 @@ class Plant(Protocol):
     joint_names: tuple[str, ...]
     q: np.ndarray
     v: np.ndarray
+    tau_applied: np.ndarray
+    deflection: np.ndarray
+    passive_state: np.ndarray
+    passive_accel: np.ndarray
 
     def reset(self, q0: np.ndarray, v0: np.ndarray) -> None:
         """Set the state to (q0, v0)."""
@@ -185,24 +197,41 @@ class Plant(Protocol):
     def task_state(self) -> tuple[np.ndarray, np.ndarray]:
         """True end-point position (m,) [m] and velocity (m,) [m/s]."""
 
-    def step(self, tau: np.ndarray, dt: float) -> np.ndarray:
-        """Advance by ``dt`` with the command ``tau`` (nv,) [N m] held.
+    def step(
+        self, command: np.ndarray, disturbance: np.ndarray, dt: float
+    ) -> np.ndarray:
+        """Advance by ``dt`` with the controllers' command and the disturbance held.
+
+        Args:
+            command: the controllers' torques, (nv,) [N m].
+            disturbance: external torque, (nv,) [N m].
+            dt: step [s].
 
         Returns:
             The actuated joints' accelerations at the start of the step,
-            (nv,) [rad/s^2].
+            (nv,) [rad/s^2]. The torque the actuators applied is
+            ``tau_applied`` afterwards.
         """
 
-    def dynamics(self, q: np.ndarray, v: np.ndarray) -> PlantDynamics:
-        """True joint-space terms and task kinematics at (q, v) (privileged)."""
+    # privileged evaluations, in the plant's full coordinates (actuated and
+    # passive joints), for the references only
+
+    actuated_indices: np.ndarray
+    mini_indices: np.ndarray
+
+    def full_state(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Actuated (q, v) completed with the plant's current passive state."""
+
+    def dynamics(self, q_full: np.ndarray, v_full: np.ndarray) -> PlantDynamics:
+        """True joint-space terms and task kinematics at the full state."""
 
     def forward_dynamics(
-        self, q: np.ndarray, v: np.ndarray, tau: np.ndarray
+        self, q_full: np.ndarray, v_full: np.ndarray, tau_full: np.ndarray
     ) -> np.ndarray:
-        """True joint accelerations for the torques ``tau`` (privileged)."""
+        """True joint accelerations for the full torques ``tau_full``."""
 
     def coupling_residual(self, q: np.ndarray, v: np.ndarray, a_macro: np.ndarray):
-        """The true task-space coupling at (q, v) (privileged).
+        """The true task-space coupling at actuated (q, v).
 
         See :meth:`mmnn.MacroMiniModel.coupling_residual`.
         """
@@ -313,6 +342,11 @@ class DecouplerContext:
         end_point_latency: the end-point sensor's latency [control steps].
         joint_latency: latency of the macro's joint readings as the mini
             receives them [control steps].
+        joint_age: mean age of those readings' positions [s]: the latency and
+            half the hold between samples.
+        joint_velocity_delay: how much further their velocity lags [s] (its
+            filter's group delay; 0 for an exact velocity).
+        imu: whether the measurements carry a base IMU's readings.
         source_dir: directory relative paths in settings are resolved from.
     """
 
@@ -326,6 +360,9 @@ class DecouplerContext:
     ranges: Mapping[str, tuple[float, float]] = field(default_factory=dict)
     end_point_latency: int = 0
     joint_latency: int = 0
+    joint_age: float = 0.0
+    joint_velocity_delay: float = 0.0
+    imu: bool = False
     source_dir: Path | None = None
 
     @property

@@ -146,9 +146,9 @@ def test_prediction_with_latency_and_estimator_against_a_run():
     changes = {
         **SINGLE_UNIT,
         "decoupler.rbf.adaptation_gain": 1000.0,
-        "sensor.latency_steps": 2,
-        "sensor.sample_rate": 1000.0,
-        "sensor.velocity": "low_pass_differentiator",
+        "sensor.end_point.latency_s": 0.002,
+        "sensor.end_point.rate_hz": 1000.0,
+        "sensor.end_point.velocity": "low_pass_differentiator",
     }
     scenario = short("paper_a", changes)
     result = run_scenario(scenario, baseline=False)

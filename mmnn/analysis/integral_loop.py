@@ -84,6 +84,7 @@ import numpy as np
 from .._validation import non_negative, one_of, positive
 from ..errors import InvalidParameter, ShapeMismatch
 from ..networks.decoupler import ORDERS
+from ..sensors.sampling import latency_steps
 from ..sensors.velocity import _expm
 
 
@@ -144,11 +145,14 @@ class IntegralLoop:
                 sensor are read; the gains must be the same on every axis).
             gain: integral gain k [1/s^2].
 
+        The loop models the end-point sensor only; the joint readings are
+        taken as exact.
+
         Raises:
             InvalidParameter: per-axis gains that differ, or a sensor sampled
                 slower than the control rate (not modelled).
         """
-        mini, sensor = scenario.mini_controller, scenario.sensor
+        mini, sensor = scenario.mini_controller, scenario.sensor.end_point
         gains = {}
         for name in ("kp", "kd", "lam"):
             values = np.atleast_1d(np.asarray(getattr(mini, name), dtype=float))
@@ -157,12 +161,12 @@ class IntegralLoop:
                     f"mini {name}", values.tolist(), "needs one value for every axis"
                 )
             gains[name] = float(values[0])
-        if sensor.sample_rate is not None and not math.isclose(
-            sensor.sample_rate * scenario.dt, 1.0
+        if sensor.rate_hz is not None and not math.isclose(
+            sensor.rate_hz * scenario.dt, 1.0
         ):
             raise InvalidParameter(
-                "sensor sample_rate",
-                sensor.sample_rate,
+                "[sensor.end_point] rate_hz",
+                sensor.rate_hz,
                 "the linear loop models a sensor sampled at the control rate",
             )
         estimated = sensor.velocity != "exact"
@@ -171,8 +175,8 @@ class IntegralLoop:
             gain=gain,
             dt=scenario.dt,
             order=scenario.decoupler.settings_of("rbf").order,
-            latency=sensor.latency_steps,
-            velocity_cutoff=sensor.velocity_cutoff if estimated else None,
+            latency=latency_steps(sensor.latency_s, scenario.dt, "latency_s"),
+            velocity_cutoff=sensor.velocity_cutoff_hz if estimated else None,
             velocity_damping=sensor.velocity_damping,
         )
 

@@ -68,11 +68,14 @@ class SensorLimitedFloor:
         self._truth = snapshot
 
     def _exact_torque(self, q, v, tau_other, a_des) -> np.ndarray:
-        """Mini torque giving the true end-point acceleration a_des at (q, v)."""
+        """Mini torque giving the true end-point acceleration a_des at (q, v).
+
+        All in the plant's full coordinates (a flexible macro's passive
+        joints included).
+        """
         terms = self._plant.dynamics(q, v)
-        nm = self._plant.n_macro
-        j_minv = np.linalg.solve(terms.mass, terms.jacobian.T).T  # J M^-1, (m, nv)
-        gain = j_minv[:, nm:]  # J M^-1 S
+        j_minv = np.linalg.solve(terms.mass, terms.jacobian.T).T  # J M^-1
+        gain = j_minv[:, self._plant.mini_indices]  # J M^-1 S
         rhs = a_des - terms.jacobian_dot_times_v - j_minv @ (tau_other - terms.bias)
         return np.linalg.lstsq(gain, rhs, rcond=None)[0]
 
@@ -89,14 +92,15 @@ class SensorLimitedFloor:
             )
         meas = measurement
         plant, truth = self._plant, self._truth
-        q, v, tau_other = truth.q, truth.v, truth.tau_other
-        nm = plant.n_macro
+        q, v = plant.full_state(truth.q, truth.v)
+        tau_other = np.zeros(v.size)
+        tau_other[plant.actuated_indices] = truth.tau_other
         task = self.law.task_errors(meas)
         a_des = task.desired_acceleration
         tau = self._exact_torque(q, v, tau_other, a_des)
         # predictor-corrector: the same command at the step's midpoint
         full = tau_other.copy()
-        full[nm:] += tau
+        full[plant.mini_indices] += tau
         accel = plant.forward_dynamics(q, v, full)
         half = 0.5 * self.dt
         tau = self._exact_torque(q + half * v, v + half * accel, tau_other, a_des)

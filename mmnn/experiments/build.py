@@ -29,31 +29,29 @@ from ..errors import ScenarioError
 from ..model import MacroMiniModel
 from ..model.compose import Placement, assemble
 from ..networks import InputSpace
-from ..sensors import (
-    EndPointSensor,
-    IdealSensor,
-    JointEncoders,
-    LowPassDifferentiator,
-    SensorSuite,
-)
-from ..simulation import INTEGRATORS, ArmPlant, SimulationLog, Simulator
-from .scenario import DisturbanceSettings, Scenario, SensorSettings
+from ..sensors import SensorSuite
+from ..simulation import ArmPlant, SimulationLog, Simulator
+from .scenario import DisturbanceSettings, Scenario
+from .world import build_plant, build_sensor
 
 
 @dataclass
 class Experiment:
-    """A scenario made concrete: the model, the simulator, the start state.
+    """A scenario made concrete: the models, the simulator, the start state.
 
     Attributes:
         scenario: the settings it was built from.
-        model: the full model (plant).
+        model: the nominal model (what the controllers' knowledge is cut
+            from).
+        plant: the true arm the simulator integrates.
         simulator: ready to run.
-        q0: initial joint positions [rad].
-        v0: initial joint velocities [rad/s].
+        q0: initial actuated joint positions [rad].
+        v0: initial actuated joint velocities [rad/s].
     """
 
     scenario: Scenario
     model: MacroMiniModel
+    plant: ArmPlant
     simulator: Simulator
     q0: np.ndarray
     v0: np.ndarray
@@ -133,11 +131,14 @@ def build_experiment(
     )
     dt = scenario.dt
     macro = _macro_controller(scenario, model, q0)
-    x_r = model.task_position(q0)  # the reference: the end-point at q0, held
+    plant = build_plant(scenario, model, q0)
+    plant.reset(q0, v0)  # at static equilibrium
+    x_r = plant.task_state()[0].copy()  # the reference: the end-point at q0, held
+    sensor = build_sensor(scenario, model, plant)
     kind = scenario.decoupler.kind
     entry = DECOUPLERS[kind]
     settings = scenario.decoupler.settings_of(kind)
-    context = decoupler_context(scenario, model, q0, v0, x_r)
+    context = decoupler_context(scenario, model, sensor, q0, v0, x_r)
     decoupler = entry.build(settings, context)
     mini_settings = scenario.mini_controller
     mini = MiniTaskSpaceController(
@@ -161,29 +162,27 @@ def build_experiment(
     observers = ()
     if entry.privileged:
         observers = (mini if entry.controller is not None else decoupler,)
-    if scenario.integrator not in INTEGRATORS:
-        raise ScenarioError(
-            f"integrator: {scenario.integrator!r} is not one of "
-            f"{', '.join(INTEGRATORS)}"
-        )
-    plant = ArmPlant(model, INTEGRATORS[scenario.integrator]())
     simulator = Simulator(
         plant,
         macro,
         mini,
         dt,
         disturbance=build_disturbance(scenario, model),
-        sensor=build_sensor(scenario, model),
+        sensor=sensor,
         observers=observers,
         error_bound=scenario.error_bound,
     )
-    return Experiment(scenario, model, simulator, q0, v0)
+    return Experiment(scenario, model, plant, simulator, q0, v0)
 
 
 def decoupler_context(
-    scenario: Scenario, model: MacroMiniModel, q0, v0, x_r
+    scenario: Scenario, model: MacroMiniModel, sensor, q0, v0, x_r
 ) -> DecouplerContext:
-    """What the scenario's decoupler may be built from (the mini's side only)."""
+    """What the scenario's decoupler may be built from (the mini's side only).
+
+    The sensors' timing is the mini's own knowledge (the vendors' data
+    sheets): latencies, rates, how old the macro's velocity readings are.
+    """
     space = InputSpace.of(model)
     x0, _ = model.task_state(q0, v0)
     settings = scenario.decoupler
@@ -201,50 +200,24 @@ def decoupler_context(
         positive_vector(mini.lam, m, "mini lam"),
         inputs=tuple(settings.inputs),
         ranges=ranges,
-        end_point_latency=scenario.sensor.latency_steps,
         source_dir=Path(scenario.source).parent if scenario.source else None,
+        **_sensor_timing(sensor),
     )
 
 
-def build_sensor(scenario: Scenario, model: MacroMiniModel):
-    """The scenario's sensors: ideal, or a :class:`SensorSuite`."""
-    s = scenario.sensor
-    if s == SensorSettings():
-        return IdealSensor(model.n_macro)
-    dt = scenario.dt
-    period = 1
-    if s.sample_rate is not None:
-        ratio = 1.0 / (s.sample_rate * dt)
-        period = round(ratio)
-        if period < 1 or abs(ratio - period) > 1e-6:
-            raise ScenarioError(
-                f"[sensor] sample_rate: {s.sample_rate} Hz is not the control rate "
-                f"divided by a whole number ({1.0 / dt:g} Hz / n)"
-            )
-    end_point = EndPointSensor(
-        model.task_dim,
-        noise_std=s.noise_std,
-        latency=s.latency_steps,
-        sample_period=period,
-        seed=scenario.seed + s.seed_offset,
-    )
-    if s.velocity == "exact":
-        if s.noise_std or s.latency_steps or period != 1:
-            raise ScenarioError(
-                "[sensor] velocity: 'exact' needs an ideal end-point sensor; use "
-                "'low_pass_differentiator' with noise, latency or a slower rate"
-            )
-        estimator = None
-    elif s.velocity == "low_pass_differentiator":
-        estimator = LowPassDifferentiator(
-            model.task_dim, s.velocity_cutoff, dt, s.velocity_damping
+def _sensor_timing(sensor) -> dict:
+    """What the mini knows of its data paths' timing (the ideal sensor: none)."""
+    if not isinstance(sensor, SensorSuite):
+        return {}
+    out = {"end_point_latency": sensor.end_point.latency, "imu": sensor.imu is not None}
+    macro = sensor.macro_joints
+    if macro is not None:
+        out.update(
+            joint_latency=macro.latency,
+            joint_age=macro.age,
+            joint_velocity_delay=macro.velocity_delay,
         )
-    else:
-        raise ScenarioError(
-            f"[sensor] velocity: {s.velocity!r} is not exact or low_pass_differentiator"
-        )
-    encoders = JointEncoders(s.encoder_resolution, s.encoder_velocity_cutoff, dt)
-    return SensorSuite(model.n_macro, dt, end_point, encoders, estimator)
+    return out
 
 
 def _macro_controller(scenario: Scenario, model: MacroMiniModel, q0: np.ndarray):

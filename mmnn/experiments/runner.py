@@ -18,6 +18,7 @@ import numpy as np
 
 from .._version import __version__
 from ..analysis import coupling_series, lyapunov_check
+from ..analysis.coupling import full_states
 from ..config import json_safe, to_table
 from ..errors import MmnnError, SimulationDiverged
 from ..networks import AdaptiveDecoupler
@@ -106,9 +107,10 @@ def _run_one(experiment: Experiment, progress, out_dir) -> RunResult:
             err.log.save(path)
             err.args = (f"{err.args[0]} (partial log written to {path})",)
         raise
-    model = experiment.model
-    coupling = coupling_series(model, log)
-    flange = np.array([model.flange_position(q) for q in log.q])
+    plant = experiment.plant  # the truth, effects included
+    coupling = coupling_series(plant.model, log, plant.passive_names)
+    q_full = full_states(plant.model, log, plant.passive_names)[0]
+    flange = np.array([plant.model.flange_position(q) for q in q_full])
     metrics = compute_metrics(log, scenario.metrics_window, coupling, flange)
     result = RunResult(scenario, log, metrics, coupling=coupling)
     decoupler = experiment.simulator.mini_controller.decoupler

@@ -15,6 +15,8 @@ from ..config import from_table, read_toml
 from ..decouplers import DecouplerSettings
 from ..errors import ScenarioError
 from ..resources import resolve_scenario
+from .plant_settings import PlantSettings
+from .sensor_settings import SensorSettings
 
 
 @dataclass(frozen=True)
@@ -179,38 +181,6 @@ class DisturbanceSettings:
 
 
 @dataclass(frozen=True)
-class SensorSettings:
-    """``[sensor]``: what the controllers read. All defaults: ideal sensors.
-
-    Attributes:
-        noise_std: end-point noise standard deviation per axis [m].
-        latency_steps: end-point delivery delay [control steps].
-        sample_rate: end-point sample rate [Hz]; the control rate by default;
-            readings are held between samples.
-        velocity: ``"exact"`` (the true end-point velocity; ideal sensor
-            only) or ``"low_pass_differentiator"`` (estimated from the
-            position readings, see :mod:`mmnn.sensors.velocity`).
-        velocity_cutoff: estimator cut-off [Hz].
-        velocity_damping: estimator damping ratio.
-        encoder_resolution: joint position quantum [rad].
-        encoder_velocity_cutoff: if set, joint velocities are differenced
-            from the quantised positions and low-passed at this cut-off [Hz];
-            otherwise the drives' velocity is taken as exact.
-        seed_offset: the noise seed is the scenario seed plus this.
-    """
-
-    noise_std: float = 0.0
-    latency_steps: int = 0
-    sample_rate: float | None = None
-    velocity: str = "exact"
-    velocity_cutoff: float = 30.0
-    velocity_damping: float = 0.7071067811865476
-    encoder_resolution: float = 0.0
-    encoder_velocity_cutoff: float | None = None
-    seed_offset: int = 1000
-
-
-@dataclass(frozen=True)
 class Scenario:
     """A complete experiment.
 
@@ -229,7 +199,8 @@ class Scenario:
         mini_controller: the mini's controller.
         decoupler: the NN term.
         disturbance: the disturbance terms (TOML ``[[disturbance]]``).
-        sensor: the sensor model.
+        sensor: the sensor model (hardware-faithful unless stated).
+        plant: effects of the true arm the nominal model leaves out.
         notes: free-form facts about the scenario, copied to the results.
         source: file the scenario was read from.
     """
@@ -253,6 +224,7 @@ class Scenario:
     decoupler: DecouplerSettings = field(default_factory=DecouplerSettings)
     disturbance: tuple[DisturbanceSettings, ...] = ()
     sensor: SensorSettings = field(default_factory=SensorSettings)
+    plant: PlantSettings = field(default_factory=PlantSettings)
     notes: dict = field(default_factory=dict)
     source: str | None = None
 

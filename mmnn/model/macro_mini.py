@@ -26,6 +26,9 @@ from .loading import load_urdf_model
 from .macro import MacroModel
 from .mini import MiniModel
 
+#: Name of the frame at the mini's base (added to every model).
+MINI_BASE_FRAME = "mini_base"
+
 #: Task-space axes by name: world x, y, z rows of the linear Jacobian.
 TASKS: dict[str, tuple[int, ...]] = {"xy": (0, 1), "xyz": (0, 1, 2)}
 
@@ -48,6 +51,8 @@ class MacroMiniModel:
         macro_joints: macro joint names.
         mini_joints: mini joint names.
         end_effector: task frame name.
+        mini_base_frame: the frame fixed to the flange at the mini's first
+            joint (where a base IMU sits).
         task: task name (``"xy"`` or ``"xyz"``).
         urdf_path: file the model was read from, if any.
         lower_limits: joint lower limits [rad].
@@ -63,8 +68,8 @@ class MacroMiniModel:
         task: str = "xy",
         urdf_path: str | Path | None = None,
     ):
+        model = pin.Model(model)  # frames are added below; the caller's stays as is
         self._model = model
-        self._data = model.createData()
         self.urdf_path = Path(urdf_path) if urdf_path is not None else None
         self.task = task
         if task not in TASKS:
@@ -80,6 +85,7 @@ class MacroMiniModel:
         self.macro_joints = tuple(model.names[j] for j in macro_ids)
         self.mini_joints = tuple(model.names[j] for j in mini_ids)
         self.end_effector = end_effector
+        self.mini_base_frame = self._add_mini_base_frame(macro_ids[-1], mini_ids)
         self._ee = self._check_end_effector(end_effector, mini_ids)
         if self.task_dim > self.n_mini:
             raise InvalidParameter(
@@ -90,6 +96,7 @@ class MacroMiniModel:
             )
         self._macro_ids = macro_ids
         self._mini_ids = mini_ids
+        self._data = model.createData()
         self.lower_limits = np.array(model.lowerPositionLimit, dtype=float)
         self.upper_limits = np.array(model.upperPositionLimit, dtype=float)
         self._macro_knowledge: MacroModel | None = None
@@ -189,6 +196,27 @@ class MacroMiniModel:
                     "mini_joints", model.names[jid], "parent is neither mini nor flange"
                 )
         return macro_ids, mini_ids
+
+    def _add_mini_base_frame(self, flange: int, mini_ids: list[int]) -> str:
+        """A frame fixed to the flange where the mini's first joint sits.
+
+        What an IMU mounted at the mini's base measures the motion of.
+        """
+        model = self._model
+        name = MINI_BASE_FRAME
+        if name in [frame.name for frame in model.frames]:
+            return name
+        root = next(j for j in mini_ids if model.parents[j] == flange)
+        parent_frame = model.getFrameId(model.names[flange], pin.FrameType.JOINT)
+        frame = pin.Frame(
+            name,
+            flange,
+            parent_frame,
+            model.jointPlacements[root],
+            pin.FrameType.OP_FRAME,
+        )
+        model.addFrame(frame, False)
+        return name
 
     def _check_end_effector(self, name: str, mini_ids: list[int]) -> int:
         frames = [frame.name for frame in self._model.frames]
@@ -348,6 +376,48 @@ class MacroMiniModel:
         pin.framesForwardKinematics(self._model, self._data, q)
         placement = self._data.oMf[self._model.getFrameId(frame)]
         return placement.rotation.copy(), placement.translation.copy()
+
+    def frame_motion(
+        self, q: np.ndarray, v: np.ndarray, a: np.ndarray, frame: str
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """A frame's motion: what an IMU rigidly mounted on it measures from.
+
+        Args:
+            q: joint positions [rad].
+            v: joint velocities [rad/s].
+            a: joint accelerations [rad/s^2].
+            frame: the frame's name.
+
+        Returns:
+            ``(acceleration, angular_velocity, rotation)``: the classical
+            acceleration of its origin in world axes (3,) [m/s^2], its
+            angular velocity in its own axes (3,) [rad/s], and its
+            orientation (3, 3) (frame to world).
+
+        Raises:
+            FrameNotFound: no frame of that name.
+        """
+        if frame not in self.frame_names:
+            raise FrameNotFound(frame, self.frame_names, "the model")
+        model, data = self._model, self._data
+        fid = model.getFrameId(frame)
+        pin.forwardKinematics(model, data, q, v, a)
+        pin.updateFramePlacement(model, data, fid)
+        acc = pin.getFrameClassicalAcceleration(
+            model, data, fid, pin.LOCAL_WORLD_ALIGNED
+        )
+        omega = pin.getFrameVelocity(model, data, fid, pin.LOCAL).angular
+        return acc.linear.copy(), omega.copy(), data.oMf[fid].rotation.copy()
+
+    def gravity_torque(self, q) -> np.ndarray:
+        """Generalised gravity torque g(q), (nv,) [N m]."""
+        return pin.computeGeneralizedGravity(self._model, self._data, self._q(q)).copy()
+
+    def gravity_torque_derivative(self, q) -> np.ndarray:
+        """dg/dq, (nv, nv) [N m/rad]."""
+        return pin.computeGeneralizedGravityDerivatives(
+            self._model, self._data, self._q(q)
+        ).copy()
 
     # -- the coupling (for the oracle and the tests) ---------------------------
 

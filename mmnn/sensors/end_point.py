@@ -3,17 +3,15 @@
 A vision system or laser tracker samples the end-point every
 ``sample_period`` control steps, adds white Gaussian noise, and delivers the
 sample ``latency`` control steps after it was taken; between deliveries the
-last delivered sample is held. All times are whole control steps.
+last delivered sample is held.
 """
 
 from __future__ import annotations
 
-from collections import deque
-
 import numpy as np
 
 from .._validation import non_negative
-from ..errors import InvalidParameter
+from .sampling import SampledChannel
 
 
 class EndPointSensor:
@@ -40,32 +38,25 @@ class EndPointSensor:
     ):
         self.task_dim = int(task_dim)
         self.noise_std = non_negative(noise_std, "noise_std")
-        if int(latency) != latency or latency < 0:
-            raise InvalidParameter("latency", latency, "whole control steps >= 0")
-        if int(sample_period) != sample_period or sample_period < 1:
-            raise InvalidParameter("sample_period", sample_period, "whole steps >= 1")
-        self.latency = int(latency)
-        self.sample_period = int(sample_period)
+        self._channel = SampledChannel(sample_period, latency)
+        self.latency = self._channel.latency
+        self.sample_period = self._channel.period
         self.seed = int(seed)
         self.reset()
+
+    @property
+    def exact(self) -> bool:
+        """Whether the readings are the true position, on time, every step."""
+        return self.noise_std == 0.0 and self.latency == 0 and self.sample_period == 1
 
     def reset(self) -> None:
         """Restart the noise sequence and empty the delivery queue."""
         self.rng = np.random.default_rng(self.seed)
-        self._queue: deque[tuple[int, np.ndarray]] = deque()
-        self._held: np.ndarray | None = None
+        self._channel.reset()
 
     def read(self, step: int, x: np.ndarray) -> np.ndarray:
-        """Reading at control step ``step`` given the true position ``x`` [m].
-
-        Before the first sample is delivered the sensor reports its first
-        sample (as a real system would be initialised before the run).
-        """
-        if step % self.sample_period == 0:
-            sample = x + self.noise_std * self.rng.standard_normal(self.task_dim)
-            self._queue.append((step + self.latency, sample))
-            if self._held is None:
-                self._held = sample
-        while self._queue and self._queue[0][0] <= step:
-            self._held = self._queue.popleft()[1]
-        return self._held
+        """Reading at control step ``step`` given the true position ``x`` [m]."""
+        return self._channel.read(
+            step,
+            lambda: x + self.noise_std * self.rng.standard_normal(self.task_dim),
+        )

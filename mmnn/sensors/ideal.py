@@ -12,6 +12,7 @@ class IdealSensor:
 
     Args:
         n_macro: number of macro joints (the first entries of the state).
+        dt: control period [s] (for the record of the rates), if known.
 
     Attributes:
         exact: True: the readings are the true state (the simulator does
@@ -20,8 +21,9 @@ class IdealSensor:
 
     exact = True
 
-    def __init__(self, n_macro: int):
+    def __init__(self, n_macro: int, dt: float | None = None):
         self.n_macro = int(n_macro)
+        self.dt = dt
 
     def measure(
         self, t: float, q: np.ndarray, v: np.ndarray, x: np.ndarray, xd: np.ndarray
@@ -35,3 +37,26 @@ class IdealSensor:
 
     def reset(self) -> None:
         """Forget any internal state (none for the ideal sensor)."""
+
+    def describe(self) -> dict:
+        """Exact joints and end-point, every step, no IMU."""
+        rate = None if self.dt is None else 1.0 / self.dt
+        exact = {
+            "rate_hz": rate,
+            "latency_s": 0.0,
+            "counts_per_rev": 0,
+            "velocity_source": "exact",
+            "velocity_cutoff_hz": None,
+        }
+        return {
+            "macro_joints": exact,
+            "mini_joints": dict(exact),
+            "end_point": {
+                "noise_m": 0.0,
+                "latency_s": 0.0,
+                "rate_hz": rate,
+                "velocity": "exact",
+                "velocity_cutoff_hz": None,
+            },
+            "imu": None,
+        }

@@ -6,15 +6,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .imu import ImuReading
+
 
 @dataclass(slots=True)
 class Measurement:
     """One control step's sensor readings; controllers see nothing else.
 
-    The macro's controller reads only ``q_macro`` and ``v_macro`` (its own
-    encoders). The mini's controller reads everything here: the macro's
-    encoders through the robot's real-time interface, its own encoders, and
-    the external end-point sensor (vision, laser tracker).
+    The mini's controller reads everything here: the macro's joint readings
+    through the robot's real-time interface, its own encoders, the external
+    end-point sensor (vision, laser tracker) and, if it has one, an IMU at
+    its base. (The macro's closed controller reads its internal encoders,
+    not these.)
 
     The arrays are owned by the measurement; consumers must not modify them
     (``q_macro`` and ``q_mini`` are views of ``q``, likewise for ``v``).
@@ -29,6 +32,7 @@ class Measurement:
         v_mini: mini joint velocities, (n_mini,) [rad/s].
         x: end-point position on the task axes, (m,) [m].
         xd: end-point velocity on the task axes, (m,) [m/s].
+        imu: the base IMU's reading, or None without an IMU.
     """
 
     t: float
@@ -40,6 +44,7 @@ class Measurement:
     v_mini: np.ndarray
     x: np.ndarray
     xd: np.ndarray
+    imu: ImuReading | None = None
 
     @classmethod
     def from_arrays(
@@ -50,6 +55,9 @@ class Measurement:
         x: np.ndarray,
         xd: np.ndarray,
         n_macro: int,
+        imu: ImuReading | None = None,
     ) -> Measurement:
         """Build from full joint vectors, splitting them at ``n_macro``."""
-        return cls(t, q, v, q[:n_macro], v[:n_macro], q[n_macro:], v[n_macro:], x, xd)
+        return cls(
+            t, q, v, q[:n_macro], v[:n_macro], q[n_macro:], v[n_macro:], x, xd, imu
+        )

@@ -42,14 +42,22 @@ class RK4Integrator:
         tau: np.ndarray,
         dt: float,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """One RK4 step; returns ``(q_next, v_next, a_start)`` (fresh arrays)."""
+        """One RK4 step; returns ``(q_next, v_next, a_start)`` (fresh arrays).
+
+        ``tau`` is held over the step, or a triple ``(start, middle, end)``
+        for a torque that moves within it (a drive's first-order lag).
+        """
+        if isinstance(tau, tuple):
+            tau_start, tau_mid, tau_end = tau
+        else:
+            tau_start = tau_mid = tau_end = tau
         work = np.empty((6, v.size))
         q_stage, v_stage = work[2], work[3]
-        a_start = accel(q, v, tau)
+        a_start = accel(q, v, tau_start)
         rk4_stage(1, q, v, a_start, dt, work)
-        rk4_stage(2, q, v, accel(q_stage, v_stage, tau), dt, work)
-        rk4_stage(3, q, v, accel(q_stage, v_stage, tau), dt, work)
-        rk4_stage(4, q, v, accel(q_stage, v_stage, tau), dt, work)
+        rk4_stage(2, q, v, accel(q_stage, v_stage, tau_mid), dt, work)
+        rk4_stage(3, q, v, accel(q_stage, v_stage, tau_mid), dt, work)
+        rk4_stage(4, q, v, accel(q_stage, v_stage, tau_end), dt, work)
         return work[4], work[5], a_start
 
 
@@ -102,8 +110,11 @@ class SemiImplicitEulerIntegrator:
         tau: np.ndarray,
         dt: float,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """One step; returns ``(q_next, v_next, a_start)`` (fresh arrays)."""
-        a = accel(q, v, tau)
+        """One step; returns ``(q_next, v_next, a_start)`` (fresh arrays).
+
+        ``tau`` is held, or ``(start, middle, end)`` of which the start is used.
+        """
+        a = accel(q, v, tau[0] if isinstance(tau, tuple) else tau)
         q_next, v_next = _euler_combine(q, v, a, dt)
         return q_next, v_next, a
 

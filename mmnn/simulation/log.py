@@ -25,12 +25,24 @@ COLUMNS: dict[str, tuple[str, str, str]] = {
     "v_meas": ("nv", "rad/s", "joint velocities as measured"),
     "x_meas": ("m", "m", "end-point position as measured"),
     "xd_meas": ("m", "m/s", "end-point velocity as measured"),
-    "tau": ("nv", "N m", "controller torques (macro and mini)"),
+    "tau": ("nv", "N m", "controller torques (macro and mini), as commanded"),
+    "tau_applied": (
+        "nv",
+        "N m",
+        "torques the actuators applied, mean over the step (after saturation and lag)",
+    ),
     "tau_dist": ("nv", "N m", "disturbance torque"),
     "correction": ("m", "m/s^2", "decoupler output NN (eq. 17)"),
     "filtered_error": ("m", "m/s", "filtered error e_v from the measurements"),
     "weights_norm": ("m", "1", "norm of each axis' weight vector"),
     "condition": ("", "1", "condition number of the mini task Jacobian"),
+    "deflection": ("passive", "rad", "passive joints' deflection (flexible macro)"),
+    "deflection_rate": ("passive", "rad/s", "passive joints' velocity"),
+    "deflection_accel": (
+        "passive",
+        "rad/s^2",
+        "passive joints' acceleration at the start of the step",
+    ),
 }
 
 

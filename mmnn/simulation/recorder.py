@@ -23,10 +23,14 @@ _PACKED = (
     "xd",
     "x_ref",
     "tau",
+    "tau_applied",
     "tau_dist",
     "correction",
     "filtered_error",
     "condition",
+    "deflection",
+    "deflection_rate",
+    "deflection_accel",
 )
 _PACKED_MEAS = ("q_meas", "v_meas", "x_meas", "xd_meas")
 
@@ -58,7 +62,12 @@ class Recorder:
         self.dt = dt
         self.weights = weights
         self.meta = dict(meta or {})
-        sizes = {"": 1, "nv": plant.nv, "m": plant.task_dim}
+        sizes = {
+            "": 1,
+            "nv": plant.nv,
+            "m": plant.task_dim,
+            "passive": len(plant.deflection),
+        }
         self._slices: dict[str, slice] = {}
         self._widths: dict[str, int] = {}
         for group, names in (("state", _PACKED), ("meas", _PACKED_MEAS)):
@@ -93,11 +102,17 @@ class Recorder:
         tau: np.ndarray,
         tau_dist: np.ndarray,
         command: MiniCommand,
+        passive: np.ndarray,
     ) -> None:
-        """Store step ``k`` (an exact sensor's readings are not copied)."""
+        """Store step ``k`` (an exact sensor's readings are not copied).
+
+        ``passive`` is the passive joints' positions and velocities at the
+        start of the step; their acceleration is read from the plant.
+        """
         if k >= self._state.shape[0]:
             self._grow()
         corr, filtered = command.correction, command.filtered_error
+        plant = self.plant
         if not _write_row(
             self._state[k],
             q,
@@ -107,10 +122,13 @@ class Recorder:
             xd,
             x_r,
             tau,
+            plant.tau_applied,
             tau_dist,
             corr,
             filtered,
             command.condition_number,
+            passive,
+            plant.passive_accel,
         ):
             m = self.plant.task_dim
             raise ShapeMismatch(
@@ -205,15 +223,29 @@ def _put(row, start, values):  # pragma: no cover - compiled
 
 @kernel
 def _write_row(
-    row, q, v, a, x, xd, x_r, tau, tau_dist, correction, filtered, condition
+    row,
+    q,
+    v,
+    a,
+    x,
+    xd,
+    x_r,
+    tau,
+    tau_applied,
+    tau_dist,
+    correction,
+    filtered,
+    condition,
+    passive,
+    passive_accel,
 ):  # pragma: no cover - compiled
     """Copy one step's vectors into ``row``, in the order of ``_PACKED``.
 
     Returns False, writing nothing, if their sizes do not add up to the row's.
     """
     total = q.size + v.size + a.size + x.size + xd.size + x_r.size + tau.size
-    total += tau_dist.size + correction.size + filtered.size + 1
-    if total != row.size:
+    total += tau_applied.size + tau_dist.size + correction.size + filtered.size
+    if total + 1 + passive.size + passive_accel.size != row.size:
         return False
     start = _put(row, 0, q)
     start = _put(row, start, v)
@@ -222,8 +254,11 @@ def _write_row(
     start = _put(row, start, xd)
     start = _put(row, start, x_r)
     start = _put(row, start, tau)
+    start = _put(row, start, tau_applied)
     start = _put(row, start, tau_dist)
     start = _put(row, start, correction)
     start = _put(row, start, filtered)
     row[start] = condition
+    start = _put(row, start + 1, passive)
+    _put(row, start, passive_accel)
     return True

@@ -54,7 +54,18 @@ Progress = Callable[[int, int], None]
 
 #: What each piece must provide, for a clear error when it does not.
 _REQUIRED = {
-    "plant": ("reset", "step", "task_state", "nv", "n_macro", "task_dim"),
+    "plant": (
+        "reset",
+        "step",
+        "task_state",
+        "nv",
+        "n_macro",
+        "task_dim",
+        "tau_applied",
+        "deflection",
+        "passive_state",
+        "passive_accel",
+    ),
     "macro_controller": ("reset", "compute_torque"),
     "mini_controller": ("reset", "compute_torque", "reference", "decoupler"),
     "sensor": ("reset", "measure", "exact"),
@@ -136,6 +147,8 @@ class Simulator:
         capacity = 1 if duration is None else self.steps_for(duration)
         self._tau_dist = self.disturbance.sample(np.arange(capacity) * self.dt)
         self._tau = np.zeros(plant.nv)  # controller torques, macro then mini
+        self._flexible = len(plant.deflection) > 0
+        self._no_passive = np.zeros(0)
         self._zero_v = np.zeros(plant.nv)
         self._k = 0
         self._wall = 0.0
@@ -212,8 +225,11 @@ class Simulator:
             tau[nm:] = command.torque
         except MmnnError as err:
             raise self._diverged(str(err)) from err
-        a = plant.step(tau + tau_dist, self.dt)
-        self._recorder.record(k, q, v, a, x, xd, x_r, meas, tau, tau_dist, command)
+        hidden = plant.passive_state if self._flexible else self._no_passive
+        a = plant.step(tau, tau_dist, self.dt)
+        self._recorder.record(
+            k, q, v, a, x, xd, x_r, meas, tau, tau_dist, command, hidden
+        )
         self._k = k + 1
         v_next = plant.v
         # A non-finite q propagates into v within one step, so v alone is

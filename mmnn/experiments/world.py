@@ -1,0 +1,270 @@
+"""The simulated world of a scenario: the true arm and the sensors.
+
+:func:`build_plant` makes the plant from the nominal model and
+``[plant]`` (model error, payload, a flexible macro, friction, the mini's
+drives); :func:`build_sensor` makes what the mini reads from ``[sensor]``.
+Neither touches what the controllers know: their models are cut from the
+nominal model.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import InvalidParameter, ScenarioError
+from ..model import MacroMiniModel
+from ..model.plant_model import (
+    passive_joint_stiffness,
+    with_link_changes,
+    with_passive_joint,
+    with_payload,
+)
+from ..sensors import (
+    BaseImu,
+    EndPointSensor,
+    IdealSensor,
+    JointReadings,
+    LowPassDifferentiator,
+    SensorSuite,
+    latency_steps,
+    period_steps,
+)
+from ..simulation import INTEGRATORS, ArmPlant
+from ..simulation.plant import JointFriction, MiniDrives
+from .scenario import Scenario
+
+#: Suffix of a flexible joint's name: ``<joint>_flex``.
+FLEX_SUFFIX = "_flex"
+
+
+def build_plant(
+    scenario: Scenario, nominal: MacroMiniModel, q0: np.ndarray
+) -> ArmPlant:
+    """The true arm of ``scenario``: the nominal model and ``[plant]``'s effects.
+
+    Args:
+        scenario: the settings.
+        nominal: the nominal model (what the controllers' knowledge is from).
+        q0: initial actuated joint positions [rad] (the flexible joint's
+            stiffness is set there).
+
+    Raises:
+        MmnnError: an invalid effect (unknown joint or link, negative
+            friction, a torque limit <= 0, ...), naming its key.
+    """
+    if scenario.integrator not in INTEGRATORS:
+        raise ScenarioError(
+            f"integrator: {scenario.integrator!r} is not one of "
+            f"{', '.join(INTEGRATORS)}"
+        )
+    settings = scenario.plant
+    model = nominal.pinocchio_model
+    if settings.model_error is not None:
+        error = settings.model_error
+        model = with_link_changes(
+            model, error.mass_factor, error.inertia_factor, error.com_offset
+        )
+    if settings.payload is not None:
+        payload = settings.payload
+        model = with_payload(
+            model, nominal.end_effector, payload.mass, payload.com, payload.inertia
+        )
+    passive, stiffness, damping = (), (), ()
+    macro_joints = nominal.macro_joints
+    if settings.flexible is not None:
+        flex = settings.flexible
+        if flex.joint not in nominal.macro_joints:
+            raise InvalidParameter(
+                "[plant.flexible] joint", flex.joint, "must be a macro joint"
+            )
+        name = flex.joint + FLEX_SUFFIX
+        model = with_passive_joint(
+            model, flex.joint, flex.position, name, flex.armature
+        )
+        split = list(nominal.macro_joints).index(flex.joint) + 1
+        macro_joints = (
+            *nominal.macro_joints[:split],
+            name,
+            *nominal.macro_joints[split:],
+        )
+        passive = (name,)
+    true = MacroMiniModel(
+        model,
+        macro_joints,
+        nominal.mini_joints,
+        nominal.end_effector,
+        nominal.task,
+        nominal.urdf_path,
+    )
+    if settings.flexible is not None:
+        stiffness, damping = _flexible_gains(scenario, true, passive[0], q0)
+    friction = drives = None
+    if settings.friction is not None:
+        f = settings.friction
+        names = nominal.joint_names
+        friction = JointFriction(
+            _per_joint(f.viscous, nominal, names, "[plant.friction] viscous", 0.0),
+            _per_joint(f.coulomb, nominal, names, "[plant.friction] coulomb", 0.0),
+            f.smoothing_velocity,
+        )
+    if settings.actuators is not None:
+        a = settings.actuators
+        limit = _per_joint(
+            a.torque_limit,
+            nominal,
+            nominal.mini_joints,
+            "[plant.actuators] torque_limit",
+            np.inf,
+        )
+        drives = MiniDrives(limit, a.bandwidth_hz)
+        if a.bandwidth_hz is not None and a.bandwidth_hz >= 0.5 / scenario.dt:
+            raise InvalidParameter(
+                "[plant.actuators] bandwidth_hz",
+                a.bandwidth_hz,
+                f"must be below Nyquist ({0.5 / scenario.dt:g} Hz)",
+            )
+    return ArmPlant(
+        true,
+        INTEGRATORS[scenario.integrator](),
+        passive=passive,
+        stiffness=stiffness,
+        damping=damping,
+        friction=friction,
+        drives=drives,
+    )
+
+
+def _flexible_gains(scenario, true: MacroMiniModel, name: str, q0: np.ndarray):
+    """Stiffness and damping of the flexible joint from its requested mode."""
+    flex = scenario.plant.flexible
+    if not flex.frequency_hz > 0:
+        raise InvalidParameter(
+            "[plant.flexible] frequency_hz", flex.frequency_hz, "> 0"
+        )
+    if flex.frequency_hz >= 0.5 / scenario.dt:
+        raise InvalidParameter(
+            "[plant.flexible] frequency_hz",
+            flex.frequency_hz,
+            f"must be below Nyquist ({0.5 / scenario.dt:g} Hz)",
+        )
+    if not flex.damping_ratio >= 0:
+        raise InvalidParameter(
+            "[plant.flexible] damping_ratio", flex.damping_ratio, ">= 0"
+        )
+    q = np.zeros(true.nq)
+    index = true.joint_index(name)
+    actuated = [i for i in range(true.nq) if i != index]
+    q[actuated] = q0
+    k, d = passive_joint_stiffness(
+        true.pinocchio_model, q, name, flex.frequency_hz, flex.damping_ratio
+    )
+    return (k,), (d,)
+
+
+def _per_joint(values, model: MacroMiniModel, joints, key: str, default: float):
+    """One value per joint of ``joints`` from a table of names or groups."""
+    groups = {"macro": model.macro_joints, "mini": model.mini_joints}
+    out = {name: default for name in joints}
+    for name in values:
+        members = groups.get(name, (name,))
+        for member in members:
+            if member not in out:
+                raise InvalidParameter(
+                    key, name, f"not one of {', '.join(joints)} (or macro, mini)"
+                )
+    for group in ("macro", "mini"):  # groups first, single joints win
+        if group in values:
+            for member in groups[group]:
+                if member in out:
+                    out[member] = float(values[group])
+    for name, value in values.items():
+        if name not in groups:
+            out[name] = float(value)
+    array = np.array([out[name] for name in joints])
+    if np.any(np.isnan(array)) or np.any(array < 0.0):
+        raise InvalidParameter(key, dict(values), "every value must be >= 0")
+    return array
+
+
+def build_sensor(scenario: Scenario, nominal: MacroMiniModel, plant: ArmPlant):
+    """What the mini reads: the ideal sensor, or a :class:`SensorSuite`.
+
+    Raises:
+        MmnnError: a rate that does not divide the control rate, a latency
+            that is not a whole number of steps or outlasts the run, an exact
+            velocity with a real end-point sensor, ..., naming the key.
+    """
+    s, dt = scenario.sensor, scenario.dt
+    ep = s.end_point
+    key = "[sensor.end_point]"
+    latency = _latency(ep.latency_s, dt, f"{key} latency_s", scenario.duration)
+    period = period_steps(ep.rate_hz, dt, f"{key} rate_hz")
+    end_point = EndPointSensor(
+        nominal.task_dim,
+        noise_std=ep.noise_m,
+        latency=latency,
+        sample_period=period,
+        seed=scenario.seed + ep.seed_offset,
+    )
+    if ep.velocity == "exact":
+        if not end_point.exact:
+            raise ScenarioError(
+                f"{key} velocity: 'exact' needs an ideal end-point sensor; use "
+                "'low_pass_differentiator' with noise, latency or a slower rate"
+            )
+        estimator = None
+    elif ep.velocity == "low_pass_differentiator":
+        estimator = LowPassDifferentiator(
+            nominal.task_dim, ep.velocity_cutoff_hz, dt, ep.velocity_damping
+        )
+    else:
+        raise ScenarioError(
+            f"{key} velocity: {ep.velocity!r} is not exact or low_pass_differentiator"
+        )
+    macro = _joint_path(s.macro_joints, nominal.n_macro, scenario, "macro_joints")
+    mini = _joint_path(s.mini_joints, len(nominal.mini_joints), scenario, "mini_joints")
+    imu = None
+    if s.imu is not None:
+        imu = _imu(s.imu, scenario, nominal, plant)
+    suite = SensorSuite(nominal.n_macro, dt, end_point, macro, mini, estimator, imu)
+    return IdealSensor(nominal.n_macro, dt) if suite.exact else suite
+
+
+def _latency(seconds: float, dt: float, key: str, duration: float) -> int:
+    steps = latency_steps(seconds, dt, key)
+    if steps * dt >= duration:
+        raise InvalidParameter(key, seconds, f"outlasts the run ({duration:g} s)")
+    return steps
+
+
+def _joint_path(settings, n: int, scenario: Scenario, name: str) -> JointReadings:
+    key, dt = f"[sensor.{name}]", scenario.dt
+    return JointReadings(
+        n,
+        dt,
+        period=period_steps(settings.rate_hz, dt, f"{key} rate_hz"),
+        latency=_latency(settings.latency_s, dt, f"{key} latency_s", scenario.duration),
+        counts_per_rev=settings.counts_per_rev,
+        velocity=settings.velocity,
+        velocity_cutoff=settings.velocity_cutoff_hz,
+    )
+
+
+def _imu(settings, scenario: Scenario, nominal: MacroMiniModel, plant: ArmPlant):
+    key, dt = "[sensor.imu]", scenario.dt
+    frame = nominal.mini_base_frame
+    return BaseImu(
+        dt,
+        lambda: plant.base_motion(frame),
+        nominal.gravity,
+        settings.accel_noise_density,
+        settings.gyro_noise_density,
+        settings.accel_bias_std,
+        settings.accel_bias_walk,
+        settings.gyro_bias_std,
+        settings.gyro_bias_walk,
+        settings.bandwidth_hz,
+        period=period_steps(settings.rate_hz, dt, f"{key} rate_hz"),
+        latency=_latency(settings.latency_s, dt, f"{key} latency_s", scenario.duration),
+        seed=scenario.seed + settings.seed_offset,
+    )
