@@ -157,7 +157,7 @@ def _decay(model, friction, v0, seconds):
 
 
 def test_viscous_friction_decays_exponentially(model):
-    """b = 2 N m s/rad on a rigid 1-DOF arm: v(t) = v0 exp(-b t / I) (1e-9)."""
+    """B = 2 N m s/rad on a rigid 1-DOF arm: v(t) = v0 exp(-b t / I) (1e-9)."""
     inertia = model.mass_matrix([0.0, 0.6, -1.2])[0, 0]
     friction = JointFriction(np.array([2.0, 0, 0]), np.zeros(3))
     v = _decay(model, friction, 0.5, 1.0)
