@@ -50,6 +50,7 @@ class Braked:
         return getattr(self._model, name)
 
     def forward_dynamics_function(self):
+        """The braked accelerations."""
         model, free = self._model, self._free
 
         def accel(q, v, tau):
@@ -212,9 +213,9 @@ def test_saturation_caps_every_applied_torque(model):
 
 
 def test_drive_bandwidth_gives_the_first_order_step_response(model):
-    """Step command: the applied torque's step means are tau (1 - T/dt e^{-t/T}(e^{dt/T} - 1)).
+    """A step command: the applied torque rises as tau (1 - exp(-t/T)).
 
-    The exact mean over step k of tau (1 - exp(-t/T)), T = 1/(2 pi f_a).
+    Logged is its exact mean over each step k, T = 1/(2 pi f_a).
     """
     f_a = 50.0
     tau_c = 1.0 / (2 * math.pi * f_a)
@@ -307,7 +308,7 @@ def test_flexible_scenario_starts_at_rest_and_logs_the_deflection():
 
 
 def test_series_elastic_ur5_elbow_rests_at_its_gravity_deflection():
-    """UR5 elbow with series elasticity (position 0): static equilibrium k q_p + g_p = 0."""
+    """UR5 elbow, series elasticity (position 0): at rest k q_p + g_p = 0."""
     arm = mmnn.assemble("ur5", "mini_spatial_3dof.urdf", "tool0", task="xyz")
     pin_model = with_passive_joint(
         arm.pinocchio_model, "elbow_joint", 0.0, "elbow_flex", armature=0.2
