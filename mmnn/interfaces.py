@@ -73,6 +73,10 @@ class TaskErrors(NamedTuple):
             [m/s].
         desired_acceleration: :math:`a_{des} = \ddot x_r + K_d\dot e + K_p e`,
             the task acceleration eq. (17) asks for before NN, (m,) [m/s^2].
+        model_terms: the mini's own model at the readings
+            (:class:`mmnn.MiniTerms`: its inertia, nonlinear effects,
+            Jacobian), as the law evaluated it this step; None when not
+            evaluated. Views into the model's workspace: valid this step only.
     """
 
     t: float
@@ -83,6 +87,7 @@ class TaskErrors(NamedTuple):
     error_rate: np.ndarray
     filtered_error: np.ndarray
     desired_acceleration: np.ndarray
+    model_terms: object = None
 
 
 class MiniCommand(NamedTuple):

@@ -233,7 +233,7 @@ def test_feedforward_is_the_true_coupling_at_the_estimated_acceleration(model, q
     """
     dt = 1e-3
     plain = ModelFeedforward(model.mini_knowledge(), dt, prediction="none")
-    predicted = ModelFeedforward(model.mini_knowledge(), dt, joint_latency=1)
+    predicted = ModelFeedforward(model.mini_knowledge(), dt, lag=dt)
     rng = np.random.default_rng(3)
     history = []
     for k in range(6):

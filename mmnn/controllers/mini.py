@@ -106,14 +106,22 @@ class MiniTaskSpaceController:
         """Reset the decoupler (the law itself has no state)."""
         self.decoupler.reset()
 
-    def task_errors(self, measurement: Measurement) -> TaskErrors:
-        """Reference, errors and :math:`a_{des}` from one step's readings."""
+    def task_errors(self, measurement: Measurement, terms=None) -> TaskErrors:
+        """Reference, errors and :math:`a_{des}` from one step's readings.
+
+        Args:
+            measurement: the readings.
+            terms: the mini's model at the readings, if evaluated (passed on
+                to the decoupler).
+        """
         meas = measurement
         x_r, xd_r, xdd_r = self.reference.evaluate(meas.t)
         errors = np.empty((4, self.task_dim))
         task_errors(x_r, xd_r, xdd_r, meas.x, meas.xd, self._gains, errors)
         error, error_rate, filtered, a_des = errors
-        return TaskErrors(meas.t, x_r, xd_r, xdd_r, error, error_rate, filtered, a_des)
+        return TaskErrors(
+            meas.t, x_r, xd_r, xdd_r, error, error_rate, filtered, a_des, terms
+        )
 
     def compute_torque(self, measurement: Measurement) -> MiniCommand:
         """Mini joint torque (eq. 17) from one step's readings [N m].
@@ -126,7 +134,7 @@ class MiniTaskSpaceController:
         meas = measurement
         m = self.task_dim
         terms = self.model.evaluate_readings(meas.q, meas.v_mini)
-        task = self.task_errors(meas)
+        task = self.task_errors(meas, terms)
         correction = self.decoupler.compute_correction(meas, task)
         if correction.shape != (m,):  # the compiled law below reads m entries
             raise ShapeMismatch("decoupler correction", (m,), np.shape(correction))

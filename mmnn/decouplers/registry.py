@@ -94,7 +94,35 @@ def _prediction_error(
         context.dt,
         latency=context.end_point_latency,
         trajectory_inputs=_trajectory(settings, context),
+        leads=np.array([modulator_lag(name, context) for name in names]) / context.dt,
+        prior=_prior(settings, context),
+        n_mini=len(context.space.mini_joints),
     )
+
+
+def _prior(settings: PredictionErrorSettings, context: DecouplerContext):
+    """The default decoupler's model-based prior, or None."""
+    if settings.prior == "none":
+        return None
+    if settings.prior == "mini_model":
+        return feedforward.build(feedforward.FeedforwardSettings(), context)
+    raise ScenarioError(
+        f"[decoupler.prediction_error] prior: {settings.prior!r} is not none or "
+        "mini_model"
+    )
+
+
+def modulator_lag(name: str, context: DecouplerContext) -> float:
+    """How late a modulating signal is for the command it shapes [s].
+
+    A joint acceleration ``a[j]`` is the backward difference of velocity
+    readings: the readings' age, their velocity filter's delay, half a step
+    for the difference and half a step for the command held over the next
+    step. Other signals: their age and the held command's half step.
+    """
+    if name.startswith("a["):
+        return context.joint_age + context.joint_velocity_delay + context.dt
+    return 0.5 * context.dt
 
 
 #: Every decoupler, by the name a scenario gives it.

@@ -17,11 +17,17 @@ macro make it the nominal prediction only. The decoupler cancels it,
 
 The macro's acceleration is the backward difference of its velocity
 readings, optionally low-passed (first order, ``cutoff``). That estimate is
-old: the mean over the last step, behind the true motion by the joint
-readings' latency L, and the torque it shapes is held over the next step,
-so it lags the coupling it must cancel by about :math:`(L + 1)\,dt` plus
-the filter's delay :math:`1/\omega_c`. With ``prediction = "linear"`` it is
-extrapolated over that lag from its last two values.
+old: the readings' positions are late by their age :math:`\tau_q` (latency
+and half the hold), their velocity by its filter's delay :math:`\tau_v`
+beyond that, the backward difference by half a step, and the torque it
+shapes is held over the next step (half a step more); with the low-pass's
+delay :math:`1/\omega_c` it lags the coupling it must cancel by
+
+.. math:: \tau = \tau_q + \tau_v + dt + 1/\omega_c.
+
+With ``prediction = "linear"`` it is extrapolated over that lag from its
+last two values. The lags are what the mini knows of its data paths (the
+interface's specification), not measured.
 """
 
 from __future__ import annotations
@@ -61,7 +67,8 @@ class ModelFeedforward:
     Args:
         model: the mini's own model.
         dt: control period [s].
-        joint_latency: latency of the macro's joint readings [control steps].
+        lag: age of the macro's velocity readings [s] (their positions' age
+            and their velocity filter's delay).
         cutoff: low-pass on the acceleration estimate [Hz]; 0 for none.
         prediction: ``"none"`` or ``"linear"``.
 
@@ -76,7 +83,7 @@ class ModelFeedforward:
         self,
         model: MiniModel,
         dt: float,
-        joint_latency: int = 0,
+        lag: float = 0.0,
         cutoff: float = 0.0,
         prediction: str = "linear",
     ):
@@ -95,7 +102,7 @@ class ModelFeedforward:
         omega = 2.0 * math.pi * self.cutoff
         self._alpha = 1.0 - math.exp(-omega * dt) if self.cutoff > 0 else 1.0
         filter_delay = 1.0 / omega if self.cutoff > 0 else 0.0
-        self.lead = (joint_latency + 1) * dt + filter_delay
+        self.lead = lag + dt + filter_delay
         self.reset()
 
     def reset(self) -> None:
@@ -131,7 +138,7 @@ def build(settings: FeedforwardSettings, context: DecouplerContext):
     return ModelFeedforward(
         context.mini_model,
         context.dt,
-        context.joint_latency,
+        context.joint_age + context.joint_velocity_delay,
         settings.cutoff,
         settings.prediction,
     )

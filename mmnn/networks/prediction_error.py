@@ -37,6 +37,12 @@ What this decoupler does instead, with only what the mini may know:
    :math:`y = \varepsilon + F[NN](t-L) \approx W^{*T} F[\psi](t - L)` is a
    plain linear regression.
 
+   With a prior :math:`\hat r_0` — the coupling the mini's own model
+   predicts from the macro's measured motion — the output is
+   :math:`NN = \hat r_0 + W^T\psi` and the same regression, with the
+   learned part :math:`W^T\psi` in place of NN, learns what the model
+   gets wrong (model error, a payload, friction).
+
 3. **Learning.** Recursive least squares on that regression (lag-aware: the
    regressor is filtered by the same F and delayed by the same L as the
    measurement), with forgetting and a bounded covariance. Convergence no
@@ -69,35 +75,55 @@ class ModulatedRegressor:
     :math:`\psi = [\phi;\ \phi\, m_1;\ \dots;\ \phi\, m_k]`, size
     ``n_units * (1 + k)``.
 
+    The modulators are old when they arrive (a macro acceleration from
+    joint readings is late by the readings' age and its filters); with
+    ``leads`` each is extrapolated linearly over its lag from its last two
+    values, :math:`m + (\tau/dt)(m_k - m_{k-1})`, so that the feedforward
+    it carries is on time. (The normalisation is affine, so extrapolating
+    normalised values is extrapolating the signal.)
+
     Args:
         network: the RBF layer (its weights are not used).
         inputs: inputs of the RBF units.
         modulators: the modulating signals (e.g. ``a[macro_joint]``),
             normalised by their declared ranges.
+        leads: lag to make up per modulator, in control steps; None for no
+            prediction.
     """
 
     def __init__(
-        self, network: RBFNetwork, inputs: NetworkInputs, modulators: NetworkInputs
+        self,
+        network: RBFNetwork,
+        inputs: NetworkInputs,
+        modulators: NetworkInputs,
+        leads: np.ndarray | None = None,
     ):
         self.network = network
         self.inputs = inputs
         self.modulators = modulators
         self.size = network.n_units * (1 + modulators.size)
+        self.leads = None if leads is None else np.asarray(leads, dtype=float)
+        self.reset()
 
     def reset(self) -> None:
         """Reset the inputs' memory (acceleration estimates)."""
         self.inputs.reset()
         self.modulators.reset()
+        self._previous: np.ndarray | None = None
 
     def __call__(self, measurement: Measurement, x_r: np.ndarray) -> np.ndarray:
         """Regressor psi for one step, (size,)."""
         phi = self.network.compute_activations(self.inputs(measurement, x_r))
         gains = self.modulators(measurement, x_r)
+        if self.leads is not None:
+            previous, self._previous = self._previous, gains
+            if previous is not None:
+                gains = gains + self.leads * (gains - previous)
         return np.concatenate((phi, np.outer(gains, phi).ravel()))
 
 
 class PredictionErrorDecoupler:
-    """Feedforward decoupler learned by RLS on the reconstructed coupling.
+    r"""Feedforward decoupler learned by RLS on the reconstructed coupling.
 
     Args:
         regressor: the (modulated) RBF regressor.
@@ -109,6 +135,15 @@ class PredictionErrorDecoupler:
         filter_cutoff: cut-off of F [Hz].
         memory: RLS forgetting time [s].
         initial_covariance: RLS p0.
+        prior: a model-based correction added to the learned one (the
+            mini's own model fed the macro's motion); the network then
+            learns what it misses. None for none.
+        friction_velocity: with a value v_0 [rad/s], the regressor also
+            carries the mini's own joint friction as its model maps it to
+            the task, :math:`(J_2 M_{22}^{-1})_{ki}\tanh(\dot\theta_i/v_0)`
+            and :math:`(J_2 M_{22}^{-1})_{ki}\dot\theta_i` for each axis k and
+            mini joint i, so the learned correction can cancel Coulomb and
+            viscous friction; None for no friction features.
 
     Attributes:
         rls: the learner (its ``weights`` are W).
@@ -125,8 +160,19 @@ class PredictionErrorDecoupler:
         filter_cutoff: float = 1.0,
         memory: float = 10.0,
         initial_covariance: float = 10.0,
+        prior=None,
+        friction_velocity: float | None = None,
+        n_mini: int = 0,
     ):
         m = regressor.network.n_outputs
+        self.prior = prior
+        self.friction_velocity = (
+            None
+            if friction_velocity is None
+            else positive(friction_velocity, "friction_velocity")
+        )
+        n_friction = 2 * m * n_mini if friction_velocity is not None else 0
+        self.size = regressor.size + n_friction
         self.task_dim = m
         self.regressor = regressor
         self.dt = positive(dt, "dt")
@@ -148,11 +194,9 @@ class PredictionErrorDecoupler:
             for k in range(m)
         ]
         b, a = bilinear([1.0], [tau, 1.0], dt)
-        self._psi_filter = StreamingFilter(b, a, regressor.size)
+        self._psi_filter = StreamingFilter(b, a, self.size)
         self._nn_filter = StreamingFilter(b, a, m)
-        self.rls = RecursiveLeastSquares(
-            regressor.size, m, dt, memory, initial_covariance
-        )
+        self.rls = RecursiveLeastSquares(self.size, m, dt, memory, initial_covariance)
         self.reset()
 
     @property
@@ -168,16 +212,20 @@ class PredictionErrorDecoupler:
             f.reset()
         self._psi_filter.reset()
         self._nn_filter.reset()
+        if self.prior is not None:
+            self.prior.reset()
         self._delayed: deque[tuple[np.ndarray, np.ndarray]] = deque(
             maxlen=self.latency + 1
         )
-        self.activations = np.zeros(self.regressor.size)
+        self.activations = np.zeros(self.size)
 
     def compute_correction(
         self, measurement: Measurement, task: TaskErrors
     ) -> np.ndarray:
         """NN for this step; learns from the error the sensor reports now."""
         psi = self.regressor(measurement, task.x_r)
+        if self.friction_velocity is not None:
+            psi = np.concatenate((psi, self._friction_features(measurement, task)))
         filtered_error = task.filtered_error
         self.activations = psi
         eps = np.array(
@@ -191,6 +239,19 @@ class PredictionErrorDecoupler:
         if len(self._delayed) == self.latency + 1:
             psi_f, nn_f = self._delayed[0]
             self.rls.update(psi_f, eps + nn_f)
-        output = psi @ self.rls.weights
-        self._delayed.append((self._psi_filter.step(psi), self._nn_filter.step(output)))
-        return output
+        learned = psi @ self.rls.weights
+        self._delayed.append(
+            (self._psi_filter.step(psi), self._nn_filter.step(learned))
+        )
+        if self.prior is None:
+            return learned
+        return self.prior.compute_correction(measurement, task) + learned
+
+    def _friction_features(self, measurement: Measurement, task: TaskErrors):
+        """The mini's joint friction mapped to the task by its own model."""
+        terms = task.model_terms
+        gain = np.linalg.solve(terms.mass_matrix.T, terms.jacobian.T).T  # J M^-1
+        v = measurement.v_mini
+        coulomb = gain * np.tanh(v / self.friction_velocity)[None, :]
+        viscous = gain * v[None, :]
+        return np.concatenate((coulomb.ravel(), viscous.ravel()))

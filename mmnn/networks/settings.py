@@ -29,6 +29,9 @@ from .rbf import RBFNetwork
 
 CENTER_PLACEMENTS = ("auto", "grid", "halton", "trajectory")
 
+#: How a modulator is carried over its lag.
+PREDICTIONS = ("none", "linear")
+
 #: ``centers = "auto"`` uses a grid up to this many units, else Halton.
 AUTO_GRID_MAX_UNITS = 81
 
@@ -96,6 +99,16 @@ class PredictionErrorSettings(RBFLayerSettings):
         filter_cutoff: cut-off of the prediction-error filter F [Hz].
         memory: forgetting time of the least squares [s].
         initial_covariance: initial covariance p0 of the least squares.
+        prior: ``"mini_model"``: add the coupling the mini's own model
+            predicts from the macro's motion (:mod:`mmnn.estimators.feedforward`,
+            at its defaults) and learn only what it misses; ``"none"``: learn
+            it all.
+        friction_velocity: v_0 of the friction features [rad/s] (see
+            :class:`~mmnn.networks.PredictionErrorDecoupler`); 0 for none.
+        prediction: ``"linear"`` extrapolates each acceleration modulator
+            over its known lag (the joint readings' age and filters, the
+            backward difference and the held command); ``"none"`` uses it
+            as it arrives.
 
     The defaults were selected on the realistic scenarios with noise seed 1
     (``examples/select_default_decoupler.py``); results are reported on
@@ -106,6 +119,9 @@ class PredictionErrorSettings(RBFLayerSettings):
     filter_cutoff: float = 1.0
     memory: float = 10.0
     initial_covariance: float = 10.0
+    prior: str = "mini_model"
+    friction_velocity: float = 0.01
+    prediction: str = "linear"
 
 
 def build_network(
@@ -191,6 +207,9 @@ def build_prediction_error_decoupler(
     dt: float,
     latency: int = 0,
     trajectory_inputs: np.ndarray | None = None,
+    leads: np.ndarray | None = None,
+    prior=None,
+    n_mini: int = 0,
 ) -> PredictionErrorDecoupler:
     """The default decoupler (prediction error, RLS) from the mini's own gains.
 
@@ -203,12 +222,25 @@ def build_prediction_error_decoupler(
         dt: control period [s].
         latency: the end-point sensor's latency [control steps].
         trajectory_inputs: as :func:`build_network`.
+        leads: per modulator, the lag ``prediction = "linear"`` makes up
+            [control steps].
+        prior: the model-based correction to add (for ``prior =
+            "mini_model"``), or None.
+        n_mini: number of mini joints (for the friction features).
     """
     kp, kd, lam = gains
     m = np.size(kp)
     network = build_network(settings, inputs, m, trajectory_inputs)
+    if settings.prediction not in PREDICTIONS:
+        raise InvalidParameter(
+            "prediction",
+            settings.prediction,
+            f"must be one of {', '.join(PREDICTIONS)}",
+        )
+    if settings.prediction == "none":
+        leads = None
     return PredictionErrorDecoupler(
-        ModulatedRegressor(network, inputs, modulators),
+        ModulatedRegressor(network, inputs, modulators, leads),
         kp,
         kd,
         lam,
@@ -217,4 +249,7 @@ def build_prediction_error_decoupler(
         filter_cutoff=settings.filter_cutoff,
         memory=settings.memory,
         initial_covariance=settings.initial_covariance,
+        prior=prior,
+        friction_velocity=settings.friction_velocity or None,
+        n_mini=n_mini,
     )
