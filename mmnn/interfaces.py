@@ -260,6 +260,9 @@ class Sensor(Protocol):
     ) -> Measurement:
         """Readings at time ``t`` [s] of the true joints and end-point."""
 
+    def describe(self) -> dict:
+        """The suite as used: ``macro_joints``, ``mini_joints``, ``end_point``, ``imu``."""
+
 
 class MacroController(Protocol):
     """The macro's closed controller: its own joints in, its torques out."""
@@ -352,6 +355,8 @@ class DecouplerContext:
         joint_velocity_delay: how much further their velocity lags [s] (its
             filter's group delay; 0 for an exact velocity).
         imu: whether the measurements carry a base IMU's readings.
+        imu_age: how late those readings are [s]: latency, half the hold,
+            and the anti-alias filter's delay.
         source_dir: directory relative paths in settings are resolved from.
     """
 
@@ -368,6 +373,7 @@ class DecouplerContext:
     joint_age: float = 0.0
     joint_velocity_delay: float = 0.0
     imu: bool = False
+    imu_age: float = 0.0
     source_dir: Path | None = None
 
     @property

@@ -122,6 +122,8 @@ def modulator_lag(name: str, context: DecouplerContext) -> float:
     """
     if name.startswith("a["):
         return context.joint_age + context.joint_velocity_delay + context.dt
+    if name.startswith(("acc[", "gyro[")):
+        return context.imu_age + 0.5 * context.dt
     return 0.5 * context.dt
 
 

@@ -183,7 +183,8 @@ def decoupler_context(
     The sensors' timing is the mini's own knowledge (the vendors' data
     sheets): latencies, rates, how old the macro's velocity readings are.
     """
-    space = InputSpace.of(model)
+    timing = _sensor_timing(sensor)
+    space = InputSpace.of(model, imu=timing.get("imu", False))
     x0, _ = model.task_state(q0, v0)
     settings = scenario.decoupler
     ranges = space.ranges(
@@ -201,7 +202,7 @@ def decoupler_context(
         inputs=tuple(settings.inputs),
         ranges=ranges,
         source_dir=Path(scenario.source).parent if scenario.source else None,
-        **_sensor_timing(sensor),
+        **timing,
     )
 
 
@@ -210,6 +211,8 @@ def _sensor_timing(sensor) -> dict:
     if not isinstance(sensor, SensorSuite):
         return {}
     out = {"end_point_latency": sensor.end_point.latency, "imu": sensor.imu is not None}
+    if sensor.imu is not None:
+        out["imu_age"] = sensor.imu.age
     macro = sensor.macro_joints
     if macro is not None:
         out.update(

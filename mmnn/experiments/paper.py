@@ -1,12 +1,14 @@
-"""The paper's two experiments, under three sensor sets, with every decoupler.
+"""The paper's two experiments, under every sensor set, with every decoupler.
 
 ``mmnn paper`` runs experiments A (sinusoidal disturbance) and B (random
-disturbance) with ideal sensors (the paper's setting), a realistic end-point
-sensor (10 um, 2 ms, 1 kHz) and a poor one (50 um, 5 ms, 250 Hz), each with
-no decoupler, the paper's adaptive RBF network, mmnn's default
-(prediction-error) decoupler, the model-based oracle and the sensor-limited
-floor, and reports each case's true end-point error and its reduction factor
-RMS(none) / RMS(case).
+disturbance) with ideal sensors (the paper's setting), hardware-faithful
+sensors (the realistic default) and poor ones (stress), and the realistic
+default's variants (ideal joints, a robust plant, a flexible macro, a base
+IMU), each with no decoupler, the paper's adaptive RBF network, mmnn's
+default, the alternatives an engineer would try (DOB, TDE, ESO, the
+mini-model feedforward) and the privileged references (oracle, floor), and
+reports each case's true end-point error, its reduction factor RMS(none) /
+RMS(case) and its effort (the correction's RMS).
 """
 
 from __future__ import annotations
@@ -19,12 +21,19 @@ from pathlib import Path
 
 from .._version import __version__
 from ..config import json_safe
-from ..decouplers import DECOUPLERS, DEFAULT_DECOUPLER
+from ..decouplers import DEFAULT_DECOUPLER
 from .build import build_model, with_decoupler
 from .runner import RunResult, run_scenario, write_run
 from .scenario import Scenario, load_scenario
+from .tables import (
+    scenario_variant,
+    summary_csv,
+    summary_markdown,
+    table_layout,
+)
 
-PAPER_SCENARIOS = (
+#: The reproduction table: the paper's experiments under three sensor sets.
+REPRODUCTION_SCENARIOS = (
     "paper_a",
     "paper_b",
     "paper_a_realistic",
@@ -32,6 +41,18 @@ PAPER_SCENARIOS = (
     "paper_a_stress",
     "paper_b_stress",
 )
+#: The hardware table beyond the realistic default.
+HARDWARE_SCENARIOS = (
+    "paper_a_ideal_joints",
+    "paper_b_ideal_joints",
+    "paper_a_robust",
+    "paper_b_robust",
+    "paper_a_flexible",
+    "paper_a_realistic_imu",
+    "paper_b_realistic_imu",
+)
+#: Every scenario ``mmnn paper`` runs.
+PAPER_SCENARIOS = REPRODUCTION_SCENARIOS + HARDWARE_SCENARIOS
 PAPER_CASES = (
     "none",
     "rbf",
@@ -43,9 +64,6 @@ PAPER_CASES = (
     "oracle",
     "floor",
 )
-
-#: How each case is named in the summary.
-CASE_LABELS = {name: entry.label for name, entry in DECOUPLERS.items()}
 
 
 @dataclass
@@ -105,6 +123,7 @@ def paper_summary(results: PaperResults) -> dict:
     summary = {
         "mmnn_version": __version__,
         "default_decoupler": DEFAULT_DECOUPLER,
+        "tables": table_layout(),
         "scenarios": {},
     }
     for name, runs in results.runs.items():
@@ -132,7 +151,10 @@ def paper_summary(results: PaperResults) -> dict:
                     for c in run.lyapunov
                 ],
             }
+        experiment, variant = scenario_variant(name)
         summary["scenarios"][name] = {
+            "experiment": experiment,
+            "variant": variant,
             "description": scenario.description,
             "seed": scenario.seed,
             "duration_s": scenario.duration,
@@ -149,52 +171,8 @@ def _decoupler_brief(scenario: Scenario) -> dict:
 
 
 def paper_summary_markdown(summary: dict) -> str:
-    """The reproduction tables as Markdown: one per experiment, sensors side by side."""
-    blocks = summary["scenarios"]
-    groups: dict[str, list[str]] = {}
-    for name in blocks:
-        groups.setdefault(name.split("_")[1], []).append(name)
-    lines = []
-    for experiment, names in groups.items():
-        header = " | ".join(_sensor_label(n) for n in names)
-        lines += [
-            f"**Experiment {experiment.upper()}** — RMS true error [um] "
-            "(RMS(none)/RMS)",
-            "",
-            f"| decoupler | {header} |",
-            "|---|" + "---:|" * len(names),
-        ]
-        cases = list(dict.fromkeys(c for n in names for c in blocks[n]["cases"]))
-        for case in cases:
-            cells = []
-            for name in names:
-                row = blocks[name]["cases"].get(case)
-                if row is None:
-                    cells.append("")
-                    continue
-                rms, factor = row["rms_error_m"] * 1e6, row["reduction_factor"]
-                cells.append(f"{rms:.3g} ({factor:.1f})")
-            lines.append(
-                f"| {CASE_LABELS.get(case, case)} | " + " | ".join(cells) + " |"
-            )
-        lines.append("")
-    seeds = ", ".join(f"{n}: {b['seed']}" for n, b in blocks.items())
-    windows = sorted(
-        {f"{b['window_s'][0]:g}-{b['window_s'][1]:g} s" for b in blocks.values()}
-    )
-    lines += [
-        f"True end-point error over the metrics window ({', '.join(windows)}); "
-        f"seeds: {seeds}. mmnn {summary['mmnn_version']}.",
-    ]
-    return "\n".join(lines) + "\n"
-
-
-def _sensor_label(name: str) -> str:
-    if name.endswith("_realistic"):
-        return "realistic sensor (10 um, 2 ms, 1 kHz)"
-    if name.endswith("_stress"):
-        return "stress sensor (50 um, 5 ms, 250 Hz)"
-    return "ideal sensors"
+    """The summary's tables as Markdown (see :mod:`.tables`)."""
+    return summary_markdown(summary)
 
 
 def write_paper(results: PaperResults, out_dir: str | Path) -> dict[str, Path]:
@@ -205,7 +183,12 @@ def write_paper(results: PaperResults, out_dir: str | Path) -> dict[str, Path]:
         for case, run in runs.items():
             write_run(run, out / name / case)
     summary = paper_summary(results)
-    paths = {"summary_json": out / "summary.json", "summary_md": out / "summary.md"}
+    paths = {
+        "summary_json": out / "summary.json",
+        "summary_md": out / "summary.md",
+        "summary_csv": out / "summary.csv",
+    }
     paths["summary_json"].write_text(json.dumps(json_safe(summary), indent=2) + "\n")
     paths["summary_md"].write_text(paper_summary_markdown(summary))
+    paths["summary_csv"].write_text(summary_csv(summary))
     return paths

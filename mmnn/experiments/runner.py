@@ -40,6 +40,7 @@ class RunResult:
         activations: network activations per step (adaptive runs only).
         lyapunov: per-axis bound checks (adaptive runs only).
         lyapunov_error: why the check could not be made, if it could not.
+        sensor: the sensor suite as used (``metrics.json["sensor"]``).
         baseline: the same scenario without decoupler, if it was run.
     """
 
@@ -50,6 +51,7 @@ class RunResult:
     activations: np.ndarray | None = None
     lyapunov: list = field(default_factory=list)
     lyapunov_error: str | None = None
+    sensor: dict = field(default_factory=dict)
     baseline: RunResult | None = None
 
     @property
@@ -112,7 +114,13 @@ def _run_one(experiment: Experiment, progress, out_dir) -> RunResult:
     q_full = full_states(plant.model, log, plant.passive_names)[0]
     flange = np.array([plant.model.flange_position(q) for q in q_full])
     metrics = compute_metrics(log, scenario.metrics_window, coupling, flange)
-    result = RunResult(scenario, log, metrics, coupling=coupling)
+    result = RunResult(
+        scenario,
+        log,
+        metrics,
+        coupling=coupling,
+        sensor=experiment.simulator.sensor.describe(),
+    )
     decoupler = experiment.simulator.mini_controller.decoupler
     if isinstance(decoupler, AdaptiveDecoupler):
         result.activations = recorded_activations(log, decoupler)
@@ -161,6 +169,7 @@ def result_summary(result: RunResult) -> dict:
         out["lyapunov"] = [check.to_dict() for check in result.lyapunov]
     if result.lyapunov_error is not None:
         out["lyapunov_error"] = result.lyapunov_error
+    out["sensor"] = result.sensor
     out["notes"] = dict(result.scenario.notes)
     settings = to_table(dataclasses.replace(result.scenario, source=None))
     settings.pop("source", None)

@@ -30,6 +30,13 @@ from ..sensors import Measurement
 
 _AXES = ("x", "y", "z")
 
+#: The base IMU's channels, in its own axes.
+IMU_CHANNELS = ("acc[x]", "acc[y]", "acc[z]", "gyro[x]", "gyro[y]", "gyro[z]")
+
+#: Placeholder initial IMU values (spans around them are meaningless: give
+#: IMU inputs explicit ranges).
+_AT_REST = (np.nan,) * 6
+
 
 class InputSpace:
     """Every signal a decoupler may read on one arm, by name.
@@ -39,33 +46,43 @@ class InputSpace:
 
     Names: ``q[j]``, ``v[j]`` — joint readings; ``a[j]`` — joint
     acceleration, the backward difference of the velocity readings; ``x``,
-    ``y`` (, ``z``) — the measured end-point; ``x_r``, ... — the reference.
-    Groups: ``q[macro]``, ``v[macro]``, ``a[macro]``, ``q[mini]``,
-    ``v[mini]``, ``a[mini]``, ``x`` (every task axis) and ``x_r``.
+    ``y`` (, ``z``) — the measured end-point; ``x_r``, ... — the reference;
+    with a base IMU, ``acc[x]``, ``acc[y]``, ``acc[z]`` (its specific force)
+    and ``gyro[x]``, ... (its angular velocity), in its own axes. Groups:
+    ``q[macro]``, ``v[macro]``, ``a[macro]``, ``q[mini]``, ``v[mini]``,
+    ``a[mini]``, ``x`` (every task axis), ``x_r``, ``acc`` and ``gyro``.
 
     Args:
         macro_joints: macro joint names.
         mini_joints: mini joint names.
         task_dim: task dimension m.
+        imu: whether the measurements carry a base IMU.
 
     Attributes:
         names: every single input, in raw-vector order.
     """
 
     def __init__(
-        self, macro_joints: Sequence[str], mini_joints: Sequence[str], task_dim: int
+        self,
+        macro_joints: Sequence[str],
+        mini_joints: Sequence[str],
+        task_dim: int,
+        imu: bool = False,
     ):
         self.macro_joints = tuple(macro_joints)
         self.mini_joints = tuple(mini_joints)
         self.task_dim = int(task_dim)
+        self.imu = bool(imu)
         joints = self.macro_joints + self.mini_joints
         axes = _AXES[: self.task_dim]
+        imu_names = IMU_CHANNELS if self.imu else ()
         self.names: tuple[str, ...] = tuple(
             [f"q[{j}]" for j in joints]
             + [f"v[{j}]" for j in joints]
             + [f"a[{j}]" for j in joints]
             + list(axes)
             + [f"{a}_r" for a in axes]
+            + list(imu_names)
         )
         self._groups = {
             "q[macro]": [f"q[{j}]" for j in self.macro_joints],
@@ -76,17 +93,20 @@ class InputSpace:
             "a[mini]": [f"a[{j}]" for j in self.mini_joints],
             "x": list(axes),
             "x_r": [f"{a}_r" for a in axes],
+            "acc": list(IMU_CHANNELS[:3]),
+            "gyro": list(IMU_CHANNELS[3:]),
         }
 
     @classmethod
-    def of(cls, arm) -> InputSpace:
+    def of(cls, arm, imu: bool = False) -> InputSpace:
         """The input space of an arm.
 
         Args:
             arm: anything with ``macro_joints``, ``mini_joints`` and
                 ``task_dim`` (a :class:`mmnn.MacroMiniModel`).
+            imu: whether a base IMU is read.
         """
-        return cls(arm.macro_joints, arm.mini_joints, arm.task_dim)
+        return cls(arm.macro_joints, arm.mini_joints, arm.task_dim, imu)
 
     def expand(self, names: Sequence[str]) -> list[str]:
         """Group names (``q[macro]``, ``x``, ...) expanded into single inputs."""
@@ -110,7 +130,8 @@ class InputSpace:
     ) -> dict[str, float]:
         """Every input's value for one state, by name (zero accelerations)."""
         a = np.zeros_like(v)  # the value an acceleration input starts from
-        values = np.concatenate((q, v, a, x, x_r)).tolist()
+        at_rest = _AT_REST if self.imu else ()  # an IMU's reading is not known
+        values = np.concatenate((q, v, a, x, x_r, at_rest)).tolist()
         return dict(zip(self.names, values, strict=True))
 
     def ranges(
@@ -201,8 +222,9 @@ class NetworkInputs:
         self.size = len(self.names)
         n = sum(1 for name in available if name.startswith("q["))
         index = [available.index(name) for name in self.names]
-        # raw order is q, v, a, x, x_r; a needs the previous velocity reading
+        # raw order is q, v, a, x, x_r, imu; a needs the previous velocity reading
         self._with_accel = any(2 * n <= i < 3 * n for i in index)
+        self._with_imu = any(name in IMU_CHANNELS for name in self.names)
         if self._with_accel and dt is None:
             raise InvalidParameter("dt", dt, "acceleration inputs need the period")
         self._inv_dt = 1.0 / positive(dt, "dt") if self._with_accel else 0.0
@@ -245,6 +267,14 @@ class NetworkInputs:
         prev = self._v_prev
         if self._with_accel:
             self._v_prev = m.v
+        if self._with_imu:
+            if m.imu is None:
+                raise InvalidParameter(
+                    "network inputs", self.names, "read an IMU the measurement lacks"
+                )
+            imu = np.concatenate((m.imu.accel, m.imu.gyro))
+        else:
+            imu = _NO_IMU
         out = np.empty(self.size)
         _gather(
             m.q,
@@ -252,6 +282,7 @@ class NetworkInputs:
             m.v if prev is None else prev,  # zero acceleration at the first step
             m.x,
             x_r,
+            imu,
             self._index,
             self._inv_dt,
             out,
@@ -267,12 +298,15 @@ class NetworkInputs:
         return self.normalize(self.raw(measurement, x_r))
 
 
+_NO_IMU = np.zeros(6)
+
+
 @kernel
-def _gather(q, v, v_prev, x, x_r, index, inv_dt, out):  # pragma: no cover - compiled
-    """The selected raw inputs into ``out``, by index into (q, v, a, x, x_r).
+def _gather(q, v, v_prev, x, x_r, imu, index, inv_dt, out):  # pragma: no cover
+    """The selected raw inputs into ``out``, by index into (q, v, a, x, x_r, imu).
 
     ``a = (v - v_prev) / dt`` is the backward difference of the velocity
-    readings.
+    readings; ``imu`` is the IMU's (acc, gyro).
     """
     n, m = q.size, x.size
     for k in range(index.size):
@@ -285,5 +319,7 @@ def _gather(q, v, v_prev, x, x_r, index, inv_dt, out):  # pragma: no cover - com
             out[k] = (v[i - 2 * n] - v_prev[i - 2 * n]) * inv_dt
         elif i < 3 * n + m:
             out[k] = x[i - 3 * n]
-        else:
+        elif i < 3 * n + 2 * m:
             out[k] = x_r[i - 3 * n - m]
+        else:
+            out[k] = imu[i - 3 * n - 2 * m]

@@ -147,6 +147,17 @@ class BaseImu:
         held = self._channel.read(step, lambda: filtered)
         return ImuReading(held[:3], held[3:])
 
+    @property
+    def age(self) -> float:
+        r"""How late a reading is [s]: latency, half the hold, the filter.
+
+        The 2nd-order Butterworth's low-frequency group delay is
+        :math:`\sqrt{2}/\omega_a` with its pre-warped cut-off
+        :math:`\omega_a = (2/dt)\tan(\pi f_c dt)`.
+        """
+        warped = 2.0 / self.dt * math.tan(math.pi * self.bandwidth * self.dt)
+        return self._channel.age * self.dt + math.sqrt(2.0) / warped
+
     def describe(self) -> dict:
         """The IMU as used (for the results' sensor record)."""
         return {

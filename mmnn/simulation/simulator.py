@@ -68,7 +68,7 @@ _REQUIRED = {
     ),
     "macro_controller": ("reset", "compute_torque"),
     "mini_controller": ("reset", "compute_torque", "reference", "decoupler"),
-    "sensor": ("reset", "measure", "exact"),
+    "sensor": ("reset", "measure", "exact", "describe"),
     "observer": ("observe_plant",),
 }
 

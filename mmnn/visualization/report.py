@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .._version import __version__
-from ..experiments.paper import CASE_LABELS
+from ..experiments.tables import CASE_LABELS
 from .meshcat_recorder import Recording, record_html
 
 PAPER_TITLE = "Decoupling of Macro-Mini Manipulator using Adaptive Neural Networks"

@@ -1,0 +1,165 @@
+"""The tables of ``mmnn paper``: which scenario goes where, and how they read.
+
+Written as Markdown and CSV.
+
+Scenario names say what they are: ``paper_<experiment><variant>``, with the
+variant a suffix (``_realistic``, ``_robust``, ...; none for the paper's ideal
+sensors). :func:`scenario_variant` reads a name; :data:`TABLES` lays out the
+reproduction table (the three sensor cases) and the hardware table (the
+realistic default and what changes it).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+
+from ..decouplers import DECOUPLERS
+
+#: Variant suffix -> (column key, column label).
+VARIANTS: dict[str, tuple[str, str]] = {
+    "": ("ideal", "ideal sensors"),
+    "_realistic": ("realistic", "realistic: hardware-faithful sensors"),
+    "_stress": ("stress", "stress: 50 um / 5 ms / 250 Hz, joints 125 Hz / 4 ms"),
+    "_ideal_joints": ("ideal_joints", "realistic end-point, ideal joints"),
+    "_robust": ("robust", "robust: model error, payload, friction"),
+    "_flexible": ("flexible", "flexible macro (3 Hz mode)"),
+    "_realistic_imu": ("realistic_imu", "realistic + base IMU"),
+}
+
+#: The tables: name -> the variants it shows side by side.
+TABLES: dict[str, tuple[str, ...]] = {
+    "reproduction": ("ideal", "realistic", "stress"),
+    "hardware": ("realistic", "ideal_joints", "robust", "flexible", "realistic_imu"),
+}
+
+#: How each case is named in the tables.
+CASE_LABELS = {name: entry.label for name, entry in DECOUPLERS.items()}
+
+
+def scenario_variant(name: str) -> tuple[str | None, str]:
+    """``(experiment, variant)`` of a scenario name, e.g. ``("B", "robust")``.
+
+    Names that do not follow ``paper_<a|b><suffix>`` give ``(None, name)``.
+    """
+    parts = name.split("_", 2)
+    if len(parts) < 2 or parts[0] != "paper" or len(parts[1]) != 1:
+        return None, name
+    suffix = "_" + parts[2] if len(parts) == 3 else ""
+    if suffix not in VARIANTS:
+        return None, name
+    return parts[1].upper(), VARIANTS[suffix][0]
+
+
+def variant_label(variant: str) -> str:
+    """The column label of a variant key."""
+    for key, label in VARIANTS.values():
+        if key == variant:
+            return label
+    return variant
+
+
+def table_layout() -> dict:
+    """The tables as ``summary.json`` records them: columns and their labels."""
+    return {
+        name: {"columns": list(columns), "labels": [variant_label(c) for c in columns]}
+        for name, columns in TABLES.items()
+    }
+
+
+def _cell(row: dict | None) -> str:
+    if row is None:
+        return ""
+    rms = row["rms_error_m"] * 1e6
+    factor = row["reduction_factor"]
+    effort = row.get("correction_rms_m_s2")
+    text = f"{rms:.3g} ({factor:.1f}x"
+    if effort is not None and math.isfinite(effort) and effort > 0:
+        text += f", NN {effort:.2g}"
+    return text + ")"
+
+
+def summary_markdown(summary: dict) -> str:
+    """Every table of the summary as Markdown, one per experiment."""
+    blocks = summary["scenarios"]
+    lines = []
+    for table, columns in TABLES.items():
+        for experiment in ("A", "B"):
+            names = {}
+            for name in blocks:
+                exp, variant = scenario_variant(name)
+                if exp == experiment and variant in columns:
+                    names[variant] = name
+            if not names:
+                continue
+            shown = [c for c in columns if c in names]
+            title = "reproduction" if table == "reproduction" else "hardware"
+            lines += [
+                f"**Experiment {experiment}, {title}** — RMS true error [um] "
+                "(RMS(none)/RMS, RMS of the correction NN [m/s^2])",
+                "",
+                "| decoupler | " + " | ".join(variant_label(c) for c in shown) + " |",
+                "|---|" + "---:|" * len(shown),
+            ]
+            cases = list(
+                dict.fromkeys(c for v in shown for c in blocks[names[v]]["cases"])
+            )
+            for case in cases:
+                cells = [_cell(blocks[names[v]]["cases"].get(case)) for v in shown]
+                lines.append(
+                    f"| {CASE_LABELS.get(case, case)} | " + " | ".join(cells) + " |"
+                )
+            coupling = [
+                blocks[names[v]]["cases"].get("none", {}).get("coupling_rms_m_s2")
+                for v in shown
+            ]
+            if all(c is not None for c in coupling):
+                lines.append(
+                    "| *true coupling, RMS [m/s^2]* | "
+                    + " | ".join(f"{c:.2g}" for c in coupling)
+                    + " |"
+                )
+            lines.append("")
+    seeds = ", ".join(f"{n}: {b['seed']}" for n, b in blocks.items())
+    windows = sorted(
+        {f"{b['window_s'][0]:g}-{b['window_s'][1]:g} s" for b in blocks.values()}
+    )
+    lines.append(
+        f"True end-point error over the metrics window ({', '.join(windows)}); "
+        f"seeds: {seeds}. Default decoupler: {summary.get('default_decoupler')}. "
+        f"mmnn {summary['mmnn_version']}."
+    )
+    return "\n".join(lines) + "\n"
+
+
+#: Columns of ``summary.csv``.
+CSV_COLUMNS = (
+    "scenario",
+    "experiment",
+    "variant",
+    "decoupler",
+    "rms_error_m",
+    "max_error_m",
+    "reduction_factor",
+    "correction_rms_m_s2",
+    "coupling_rms_m_s2",
+    "mini_torque_rms_nm",
+    "seed",
+)
+
+
+def summary_csv(summary: dict) -> str:
+    """One row per scenario and decoupler (the columns of :data:`CSV_COLUMNS`)."""
+    buffer = io.StringIO()
+    writer = csv.writer(buffer)
+    writer.writerow(CSV_COLUMNS)
+    for name, block in summary["scenarios"].items():
+        experiment, variant = scenario_variant(name)
+        for case, row in block["cases"].items():
+            writer.writerow(
+                [name, experiment or "", variant, case]
+                + [row.get(key) for key in CSV_COLUMNS[4:10]]
+                + [block["seed"]]
+            )
+    return buffer.getvalue()
