@@ -261,7 +261,7 @@ class Sensor(Protocol):
         """Readings at time ``t`` [s] of the true joints and end-point."""
 
     def describe(self) -> dict:
-        """The suite as used: ``macro_joints``, ``mini_joints``, ``end_point``, ``imu``."""
+        """The suite as used: macro_joints, mini_joints, end_point, imu."""
 
 
 class MacroController(Protocol):
