@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -25,10 +26,11 @@ from ..disturbances import (
     StepDisturbance,
     SumDisturbance,
 )
-from ..errors import ScenarioError
+from ..errors import MmnnError, ScenarioError
 from ..model import MacroMiniModel
 from ..model.compose import Placement, assemble
 from ..networks import InputSpace
+from ..resources import resolve_urdf
 from ..sensors import SensorSuite
 from ..simulation import ArmPlant, SimulationLog, Simulator
 from .scenario import DisturbanceSettings, Scenario
@@ -108,6 +110,35 @@ def build_model(scenario: Scenario) -> MacroMiniModel:
         task=settings.task,
         locked_joints=settings.locked_joints or None,
     )
+
+
+def model_files(scenario: Scenario) -> dict[str, dict]:
+    """The files the scenario's arm is built from, resolved, with their sha256.
+
+    ``{"urdf": {"path": ..., "sha256": ...}}`` for one URDF, or ``macro``
+    and ``mini`` entries for a composed arm (a library robot's name is kept
+    as given, without a hash). Recorded in ``metrics.json`` so that a result
+    can be re-read with the arm it was computed on, or refused.
+    """
+    settings = scenario.model
+    names = (
+        {"macro": settings.macro, "mini": settings.mini}
+        if settings.macro is not None
+        else {"urdf": settings.urdf}
+    )
+    out = {}
+    for key, name in names.items():
+        if name is None:
+            continue
+        local = _relative(name, scenario)
+        try:
+            path = resolve_urdf(local)
+        except MmnnError:  # a library robot (example-robot-data), by name
+            out[key] = {"path": name, "sha256": None}
+            continue
+        digest = hashlib.sha256(path.read_bytes()).hexdigest()
+        out[key] = {"path": str(path), "sha256": digest}
+    return out
 
 
 def build_experiment(

@@ -23,7 +23,13 @@ from ..config import json_safe, to_table
 from ..errors import MmnnError, SimulationDiverged
 from ..networks import AdaptiveDecoupler
 from ..simulation import SimulationLog
-from .build import Experiment, build_experiment, build_model, with_decoupler
+from .build import (
+    Experiment,
+    build_experiment,
+    build_model,
+    model_files,
+    with_decoupler,
+)
 from .metrics import Metrics, compute_metrics, reduction_factor
 from .scenario import Scenario
 
@@ -170,6 +176,8 @@ def result_summary(result: RunResult) -> dict:
     if result.lyapunov_error is not None:
         out["lyapunov_error"] = result.lyapunov_error
     out["sensor"] = result.sensor
+    out["scenario_file"] = result.scenario.source
+    out["model_files"] = model_files(result.scenario)
     out["notes"] = dict(result.scenario.notes)
     settings = to_table(dataclasses.replace(result.scenario, source=None))
     settings.pop("source", None)
