@@ -25,6 +25,7 @@ import yourdfpy
 
 from ..errors import FrameNotFound, InvalidParameter, ModelLoadError
 from ..resources import resolve_urdf
+from .inertials import check_urdf_inertials
 from .macro_mini import MacroMiniModel, lock_joints
 from .robots import RobotDescription, resolve_robot
 
@@ -233,6 +234,7 @@ def append_with_pinocchio(
 
 
 def _load(path: Path, package_dirs: Sequence[Path]) -> yourdfpy.URDF:
+    check_urdf_inertials(path)  # names the link yourdfpy would not
     try:
         return yourdfpy.URDF.load(
             str(path),

@@ -9,6 +9,7 @@ import pinocchio as pin
 
 from ..errors import ModelLoadError
 from ..resources import resolve_urdf
+from .inertials import check_model_inertias, check_urdf_inertials
 
 
 def load_urdf_model(urdf: str | Path) -> tuple[pin.Model, Path]:
@@ -23,6 +24,9 @@ def load_urdf_model(urdf: str | Path) -> tuple[pin.Model, Path]:
     Raises:
         ModelLoadError: the file is missing, is not well-formed XML, or is not
             a URDF Pinocchio can read.
+        InvalidInertia: a link's inertia is not a finite number or is not
+            physical, or a moving joint carries no mass (see
+            :mod:`mmnn.model.inertials`); the message names the link.
     """
     path = resolve_urdf(urdf)
     try:
@@ -31,8 +35,11 @@ def load_urdf_model(urdf: str | Path) -> tuple[pin.Model, Path]:
         raise ModelLoadError(path, f"malformed XML ({err})") from err
     if root.tag != "robot":
         raise ModelLoadError(path, f"root element is <{root.tag}>, expected <robot>")
+    # before Pinocchio: urdfdom drops an <inertial> it cannot parse, silently
+    check_urdf_inertials(path, root)
     try:
         model = pin.buildModelFromUrdf(str(path))
     except (RuntimeError, ValueError) as err:
         raise ModelLoadError(path, f"Pinocchio could not parse it ({err})") from err
+    check_model_inertias(model, path)
     return model, path
