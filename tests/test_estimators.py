@@ -16,6 +16,7 @@ import pytest
 from mmnn.decouplers import DECOUPLERS, build_decoupler
 from mmnn.errors import InvalidParameter
 from mmnn.estimators import (
+    AccelerationPredictor,
     DisturbanceObserver,
     ExtendedStateObserver,
     ModelFeedforward,
@@ -228,15 +229,17 @@ def test_eso_estimation_error_decays_at_the_designed_bandwidth():
 def test_feedforward_is_the_true_coupling_at_the_estimated_acceleration(model, q0):
     """The mini's own model gives the full model's coupling (rigid arm, right model).
 
-    Without prediction the estimate is the backward difference of the macro
-    velocity readings; with linear prediction, extrapolated over (L + 1) dt.
+    Without prediction the acceleration is the backward difference of the
+    macro velocity readings (1e-13); with prediction ahead it is the
+    predictor's, fitted to the same readings (1e-12).
     """
     dt = 1e-3
     plain = ModelFeedforward(model.mini_knowledge(), dt, prediction="none")
-    predicted = ModelFeedforward(model.mini_knowledge(), dt, lag=dt)
+    ahead = ModelFeedforward(model.mini_knowledge(), dt, lag=2 * dt)
+    twin = AccelerationPredictor(1, dt, ahead.lead, 16, 3)
     rng = np.random.default_rng(3)
     history = []
-    for k in range(6):
+    for k in range(20):
         q = q0 + rng.normal(0.0, 0.01, 3)
         v = rng.normal(0.0, 0.3, 3)
         x, xd = model.task_state(q, v)
@@ -246,15 +249,40 @@ def test_feedforward_is_the_true_coupling_at_the_estimated_acceleration(model, q
         expected = model.coupling_residual(q, v, a).total
         got = plain.compute_correction(meas, task(np.zeros(2)))
         np.testing.assert_allclose(got, expected, rtol=1e-13, atol=1e-13)
-        if k >= 2:
-            a_prev = (history[-2] - history[-3]) / dt
-            a_lin = [a[0] + 2.0 * (a[0] - a_prev)]  # lead (1 + 1) dt
-            lin = model.coupling_residual(q, v, a_lin).total
-            np.testing.assert_allclose(
-                predicted.compute_correction(meas, task(np.zeros(2))), lin, rtol=1e-12
-            )
-        else:
-            predicted.compute_correction(meas, task(np.zeros(2)))
+        predicted = model.coupling_residual(q, v, twin.update(v[:1])).total
+        np.testing.assert_allclose(
+            ahead.compute_correction(meas, task(np.zeros(2))), predicted, rtol=1e-12
+        )
+    assert ahead.lead == pytest.approx(2.5 * dt)  # the lag and half a step
+
+
+@pytest.mark.parametrize(("order", "lead"), [(2, 0.0), (2, 3e-3), (3, 3e-3), (3, 8e-3)])
+def test_acceleration_predictor_is_exact_on_polynomials_of_its_order(order, lead):
+    """A velocity that is a polynomial of the fit's order is differentiated exactly.
+
+    v(t) = 0.3 + 2 t - 5 t^2 (+ 40 t^3), sampled every 1 ms: the predictor's
+    estimate equals v'(t_now + lead) to 1e-9 (the fit is exact; rounding in
+    the pseudo-inverse of a 16 x 4 Vandermonde matrix), and a value
+    predictor (derivative 0) gives v(t_now + lead).
+    """
+    dt, window = 1e-3, 16
+    coefficients = [0.3, 2.0, -5.0, 40.0][: order + 1]
+    velocity = np.polynomial.Polynomial(coefficients)
+    slope = velocity.deriv()
+    rate = AccelerationPredictor(1, dt, lead, window, order)
+    value = AccelerationPredictor(1, dt, lead, window, order, derivative=0)
+    for k in range(40):
+        t = k * dt
+        a = rate.update(np.array([velocity(t)]))[0]
+        v = value.update(np.array([velocity(t)]))[0]
+    assert a == pytest.approx(slope(t + lead), abs=1e-9)
+    assert v == pytest.approx(velocity(t + lead), abs=1e-9)
+
+
+def test_acceleration_predictor_noise_gain_falls_with_its_window():
+    """A longer window averages the readings' noise: ||g|| shrinks with N."""
+    gains = [AccelerationPredictor(1, 1e-3, 3e-3, n, 3).noise_gain for n in (8, 16, 32)]
+    assert gains[0] > gains[1] > gains[2]
 
 
 # -- every registered type -----------------------------------------------------------

@@ -9,6 +9,7 @@ and add one line to :data:`DECOUPLERS`.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass, fields
 
@@ -28,6 +29,7 @@ from ..networks import (
     build_prediction_error_decoupler,
     build_rbf_decoupler,
 )
+from ..networks.prediction_error import PredictedSignals
 from ..networks.settings import RBFLayerSettings
 from ..simulation.log import SimulationLog
 from .settings import DEFAULT_INPUTS
@@ -94,7 +96,14 @@ def _prediction_error(
         context.dt,
         latency=context.end_point_latency,
         trajectory_inputs=_trajectory(settings, context),
-        leads=np.array([modulator_lag(name, context) for name in names]) / context.dt,
+        predicted=PredictedSignals(
+            names,
+            context.space.macro_joints + context.space.mini_joints,
+            context.dt,
+            [modulator_lag(name, context) for name in names],
+            settings.window,
+            settings.order,
+        ),
         prior=_prior(settings, context),
         n_mini=len(context.space.mini_joints),
     )
@@ -105,7 +114,11 @@ def _prior(settings: PredictionErrorSettings, context: DecouplerContext):
     if settings.prior == "none":
         return None
     if settings.prior == "mini_model":
-        return feedforward.build(feedforward.FeedforwardSettings(), context)
+        defaults = feedforward.FeedforwardSettings()
+        return feedforward.build(
+            dataclasses.replace(defaults, window=settings.window, order=settings.order),
+            context,
+        )
     raise ScenarioError(
         f"[decoupler.prediction_error] prior: {settings.prior!r} is not none or "
         "mini_model"
@@ -113,15 +126,15 @@ def _prior(settings: PredictionErrorSettings, context: DecouplerContext):
 
 
 def modulator_lag(name: str, context: DecouplerContext) -> float:
-    """How late a modulating signal is for the command it shapes [s].
+    """How far ahead of its newest reading a modulator is wanted [s].
 
-    A joint acceleration ``a[j]`` is the backward difference of velocity
-    readings: the readings' age, their velocity filter's delay, half a step
-    for the difference and half a step for the command held over the next
-    step. Other signals: their age and the held command's half step.
+    A joint acceleration ``a[j]`` comes from velocity readings late by their
+    positions' age and their velocity filter's delay; an IMU channel by the
+    IMU's age; and the command it shapes acts over the coming step (half a
+    step more).
     """
     if name.startswith("a["):
-        return context.joint_age + context.joint_velocity_delay + context.dt
+        return context.joint_age + context.joint_velocity_delay + 0.5 * context.dt
     if name.startswith(("acc[", "gyro[")):
         return context.imu_age + 0.5 * context.dt
     return 0.5 * context.dt

@@ -7,15 +7,19 @@ mini's own model — and nothing else:
 - :mod:`.tde`: time-delay estimation;
 - :mod:`.eso`: a linear extended state observer (ADRC), per task axis;
 - :mod:`.feedforward`: the macro's measured motion through the mini's own
-  model.
+  model;
+- :mod:`.acceleration`: the macro's motion carried from its readings' age
+  to the coming step (shared with the default decoupler).
 """
 
+from .acceleration import AccelerationPredictor, predictor_weights
 from .dob import DisturbanceObserver, DisturbanceObserverDecoupler, DOBSettings
 from .eso import ESOSettings, ExtendedStateObserver, observer_matrices
 from .feedforward import FeedforwardSettings, ModelFeedforward
 from .tde import TDESettings, TimeDelayEstimator
 
 __all__ = [
+    "AccelerationPredictor",
     "DOBSettings",
     "DisturbanceObserver",
     "DisturbanceObserverDecoupler",
@@ -26,4 +30,5 @@ __all__ = [
     "TDESettings",
     "TimeDelayEstimator",
     "observer_matrices",
+    "predictor_weights",
 ]

@@ -15,36 +15,33 @@ whose mini model is right; model error, an unknown payload or a flexible
 macro make it the nominal prediction only. The decoupler cancels it,
 :math:`NN = \hat r`.
 
-The macro's acceleration is the backward difference of its velocity
-readings, optionally low-passed (first order, ``cutoff``). That estimate is
-old: the readings' positions are late by their age :math:`\tau_q` (latency
-and half the hold), their velocity by its filter's delay :math:`\tau_v`
-beyond that, the backward difference by half a step, and the torque it
-shapes is held over the next step (half a step more); with the low-pass's
-delay :math:`1/\omega_c` it lags the coupling it must cancel by
-
-.. math:: \tau = \tau_q + \tau_v + dt + 1/\omega_c.
-
-With ``prediction = "linear"`` it is extrapolated over that lag from its
-last two values. The lags are what the mini knows of its data paths (the
-interface's specification), not measured.
+The macro's acceleration comes from its velocity readings, which are
+old: their positions are late by their age :math:`\tau_q` (latency and
+half the hold) and their velocity by its filter's delay :math:`\tau_v`
+beyond that, and the torque the estimate shapes is held over the next step.
+With ``prediction = "ahead"`` an
+:class:`~mmnn.estimators.acceleration.AccelerationPredictor` fits the last
+``window`` velocity readings and takes the derivative where the command
+will act, :math:`\tau_q + \tau_v + dt/2` ahead of the newest reading; with
+``"none"`` the estimate is the backward difference of the last two
+readings, as it arrives (what the oracle uses). The lags are what the mini
+knows of its data paths (the interface's specification), not measured.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from .._validation import non_negative, one_of, positive
-from ..errors import InvalidParameter
 from ..interfaces import DecouplerContext, TaskErrors
 from ..model import MiniModel
 from ..sensors import Measurement
+from .acceleration import AccelerationPredictor
 
 #: How the acceleration estimate is carried over its lag.
-PREDICTIONS = ("none", "linear")
+PREDICTIONS = ("none", "ahead")
 
 
 @dataclass(frozen=True)
@@ -52,13 +49,15 @@ class FeedforwardSettings:
     """``[decoupler.feedforward]``: the mini's own model fed the macro's motion.
 
     Attributes:
-        cutoff: first-order low-pass on the acceleration estimate [Hz]; 0
-            for none.
-        prediction: ``"none"`` or ``"linear"`` (extrapolate over the lag).
+        prediction: ``"ahead"`` (fit and extrapolate over the known lag) or
+            ``"none"`` (the backward difference as it arrives).
+        window: velocity readings in the fit.
+        order: polynomial order of the fit.
     """
 
-    cutoff: float = 0.0
-    prediction: str = "linear"
+    prediction: str = "ahead"
+    window: int = 16
+    order: int = 3
 
 
 class ModelFeedforward:
@@ -69,12 +68,14 @@ class ModelFeedforward:
         dt: control period [s].
         lag: age of the macro's velocity readings [s] (their positions' age
             and their velocity filter's delay).
-        cutoff: low-pass on the acceleration estimate [Hz]; 0 for none.
-        prediction: ``"none"`` or ``"linear"``.
+        prediction: ``"none"`` or ``"ahead"``.
+        window: velocity readings in the fit.
+        order: polynomial order of the fit.
 
     Attributes:
         weights: None (it learns no weights).
-        lead: the lag the prediction makes up [s].
+        lead: how far ahead of the newest reading the acceleration is
+            predicted [s].
     """
 
     weights = None
@@ -84,44 +85,38 @@ class ModelFeedforward:
         model: MiniModel,
         dt: float,
         lag: float = 0.0,
-        cutoff: float = 0.0,
-        prediction: str = "linear",
+        prediction: str = "ahead",
+        window: int = 16,
+        order: int = 3,
     ):
         self.model = model
         self.task_dim = model.task_dim
         self.n_macro = model.n_macro
         self.dt = positive(dt, "dt")
-        self.cutoff = non_negative(cutoff, "feedforward cutoff")
-        if self.cutoff >= 0.5 / self.dt:
-            raise InvalidParameter(
-                "feedforward cutoff",
-                cutoff,
-                f"must be below Nyquist ({0.5 / self.dt:g} Hz)",
-            )
         self.prediction = one_of(prediction, PREDICTIONS, "feedforward prediction")
-        omega = 2.0 * math.pi * self.cutoff
-        self._alpha = 1.0 - math.exp(-omega * dt) if self.cutoff > 0 else 1.0
-        filter_delay = 1.0 / omega if self.cutoff > 0 else 0.0
-        self.lead = lag + dt + filter_delay
+        self.lead = non_negative(lag, "lag") + 0.5 * dt
+        self._predictor = (
+            AccelerationPredictor(self.n_macro, dt, self.lead, window, order)
+            if self.prediction == "ahead"
+            else None
+        )
         self.reset()
 
     def reset(self) -> None:
         """Forget the previous readings."""
         self._v_prev: np.ndarray | None = None
-        self._a: np.ndarray | None = None
-        self._a_prev: np.ndarray | None = None
+        if self._predictor is not None:
+            self._predictor.reset()
 
     def acceleration(self, v_macro: np.ndarray) -> np.ndarray:
         """The macro's acceleration estimate for this step [rad/s^2]."""
+        if self._predictor is not None:
+            return self._predictor.update(v_macro)
         if self._v_prev is None:
-            raw = np.zeros(self.n_macro)
+            a = np.zeros(self.n_macro)
         else:
-            raw = (v_macro - self._v_prev) / self.dt
+            a = (v_macro - self._v_prev) / self.dt
         self._v_prev = v_macro
-        a = raw if self._a is None else self._a + self._alpha * (raw - self._a)
-        self._a_prev, self._a = self._a, a
-        if self.prediction == "linear" and self._a_prev is not None:
-            return a + self.lead / self.dt * (a - self._a_prev)
         return a
 
     def compute_correction(
@@ -139,6 +134,7 @@ def build(settings: FeedforwardSettings, context: DecouplerContext):
         context.mini_model,
         context.dt,
         context.joint_age + context.joint_velocity_delay,
-        settings.cutoff,
         settings.prediction,
+        settings.window,
+        settings.order,
     )

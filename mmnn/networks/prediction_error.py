@@ -61,6 +61,7 @@ from collections import deque
 import numpy as np
 
 from .._validation import non_negative, positive, positive_vector
+from ..estimators.acceleration import AccelerationPredictor
 from ..filters import StreamingFilter, bilinear
 from ..interfaces import TaskErrors
 from ..sensors import Measurement
@@ -69,26 +70,83 @@ from .rbf import RBFNetwork
 from .rls import RecursiveLeastSquares
 
 
+class PredictedSignals:
+    """Modulating signals carried from their readings' age to the coming step.
+
+    A joint acceleration ``a[j]`` is the derivative, and an IMU channel
+    ``acc[x]``, ... the value, of a polynomial fitted to the last readings
+    and evaluated ahead by the signal's lag
+    (:class:`~mmnn.estimators.acceleration.AccelerationPredictor`); other
+    signals are read as they are.
+
+    Args:
+        names: the modulators' single names.
+        joints: every joint's name, in the measurement's order.
+        dt: control period [s].
+        leads: per modulator, how far ahead of its newest reading it is
+            wanted [s].
+        window: readings in each fit.
+        order: polynomial order of the fits.
+    """
+
+    def __init__(self, names, joints, dt: float, leads, window: int, order: int):
+        self.names = tuple(names)
+        joints = list(joints)
+        self._sources = []
+        for name, lead in zip(self.names, leads, strict=True):
+            if name.startswith("a["):
+                source = ("v", joints.index(name[2:-1]), 1)
+            elif name.startswith("acc["):
+                source = ("acc", "xyz".index(name[4]), 0)
+            elif name.startswith("gyro["):
+                source = ("gyro", "xyz".index(name[5]), 0)
+            else:
+                source = None
+            predictor = (
+                None
+                if source is None
+                else AccelerationPredictor(1, dt, lead, window, order, source[2])
+            )
+            self._sources.append((source, predictor))
+
+    def reset(self) -> None:
+        """Forget every window."""
+        for _, predictor in self._sources:
+            if predictor is not None:
+                predictor.reset()
+
+    def predict(self, raw: np.ndarray, measurement: Measurement) -> np.ndarray:
+        """The modulators' raw values with the predicted ones in place, (k,)."""
+        out = raw.copy()
+        for k, (source, predictor) in enumerate(self._sources):
+            if source is None:
+                continue
+            kind, index, _ = source
+            if kind == "v":
+                reading = measurement.v[index]
+            else:
+                imu = measurement.imu
+                reading = (imu.accel if kind == "acc" else imu.gyro)[index]
+            out[k] = predictor.update(np.array([reading]))[0]
+        return out
+
+
 class ModulatedRegressor:
     r"""RBF activations, alone and multiplied by modulating signals.
 
     :math:`\psi = [\phi;\ \phi\, m_1;\ \dots;\ \phi\, m_k]`, size
-    ``n_units * (1 + k)``.
-
-    The modulators are old when they arrive (a macro acceleration from
-    joint readings is late by the readings' age and its filters); with
-    ``leads`` each is extrapolated linearly over its lag from its last two
-    values, :math:`m + (\tau/dt)(m_k - m_{k-1})`, so that the feedforward
-    it carries is on time. (The normalisation is affine, so extrapolating
-    normalised values is extrapolating the signal.)
+    ``n_units * (1 + k)``. The modulators are old when they arrive (a macro
+    acceleration from joint readings is late by the readings' age and
+    filters); with ``predicted`` they are carried to the coming step
+    (:class:`PredictedSignals`), so that the feedforward they shape is on
+    time.
 
     Args:
         network: the RBF layer (its weights are not used).
         inputs: inputs of the RBF units.
         modulators: the modulating signals (e.g. ``a[macro_joint]``),
             normalised by their declared ranges.
-        leads: lag to make up per modulator, in control steps; None for no
-            prediction.
+        predicted: their predictions, or None to use them as they arrive.
     """
 
     def __init__(
@@ -96,29 +154,29 @@ class ModulatedRegressor:
         network: RBFNetwork,
         inputs: NetworkInputs,
         modulators: NetworkInputs,
-        leads: np.ndarray | None = None,
+        predicted: PredictedSignals | None = None,
     ):
         self.network = network
         self.inputs = inputs
         self.modulators = modulators
+        self.predicted = predicted
         self.size = network.n_units * (1 + modulators.size)
-        self.leads = None if leads is None else np.asarray(leads, dtype=float)
         self.reset()
 
     def reset(self) -> None:
-        """Reset the inputs' memory (acceleration estimates)."""
+        """Reset the inputs' memory (acceleration estimates, windows)."""
         self.inputs.reset()
         self.modulators.reset()
-        self._previous: np.ndarray | None = None
+        if self.predicted is not None:
+            self.predicted.reset()
 
     def __call__(self, measurement: Measurement, x_r: np.ndarray) -> np.ndarray:
         """Regressor psi for one step, (size,)."""
         phi = self.network.compute_activations(self.inputs(measurement, x_r))
-        gains = self.modulators(measurement, x_r)
-        if self.leads is not None:
-            previous, self._previous = self._previous, gains
-            if previous is not None:
-                gains = gains + self.leads * (gains - previous)
+        raw = self.modulators.raw(measurement, x_r)
+        if self.predicted is not None:
+            raw = self.predicted.predict(raw, measurement)
+        gains = self.modulators.normalize(raw)
         return np.concatenate((phi, np.outer(gains, phi).ravel()))
 
 

@@ -30,7 +30,7 @@ from .rbf import RBFNetwork
 CENTER_PLACEMENTS = ("auto", "grid", "halton", "trajectory")
 
 #: How a modulator is carried over its lag.
-PREDICTIONS = ("none", "linear")
+PREDICTIONS = ("none", "ahead")
 
 #: ``centers = "auto"`` uses a grid up to this many units, else Halton.
 AUTO_GRID_MAX_UNITS = 81
@@ -105,10 +105,12 @@ class PredictionErrorSettings(RBFLayerSettings):
             it all.
         friction_velocity: v_0 of the friction features [rad/s] (see
             :class:`~mmnn.networks.PredictionErrorDecoupler`); 0 for none.
-        prediction: ``"linear"`` extrapolates each acceleration modulator
-            over its known lag (the joint readings' age and filters, the
-            backward difference and the held command); ``"none"`` uses it
-            as it arrives.
+        prediction: ``"ahead"`` carries each modulator that is a joint
+            acceleration or an IMU channel over its known lag (the readings'
+            age and filters, the held command) by a polynomial fit of its
+            last ``window`` readings; ``"none"`` uses it as it arrives.
+        window: readings in that fit.
+        order: its polynomial order.
 
     The defaults were selected on the realistic scenarios with noise seed 1
     (``examples/select_default_decoupler.py``); results are reported on
@@ -121,7 +123,9 @@ class PredictionErrorSettings(RBFLayerSettings):
     initial_covariance: float = 10.0
     prior: str = "mini_model"
     friction_velocity: float = 0.01
-    prediction: str = "linear"
+    prediction: str = "ahead"
+    window: int = 16
+    order: int = 3
 
 
 def build_network(
@@ -207,7 +211,7 @@ def build_prediction_error_decoupler(
     dt: float,
     latency: int = 0,
     trajectory_inputs: np.ndarray | None = None,
-    leads: np.ndarray | None = None,
+    predicted=None,
     prior=None,
     n_mini: int = 0,
 ) -> PredictionErrorDecoupler:
@@ -222,8 +226,7 @@ def build_prediction_error_decoupler(
         dt: control period [s].
         latency: the end-point sensor's latency [control steps].
         trajectory_inputs: as :func:`build_network`.
-        leads: per modulator, the lag ``prediction = "linear"`` makes up
-            [control steps].
+        predicted: the modulators' predictions (``prediction = "ahead"``).
         prior: the model-based correction to add (for ``prior =
             "mini_model"``), or None.
         n_mini: number of mini joints (for the friction features).
@@ -238,9 +241,9 @@ def build_prediction_error_decoupler(
             f"must be one of {', '.join(PREDICTIONS)}",
         )
     if settings.prediction == "none":
-        leads = None
+        predicted = None
     return PredictionErrorDecoupler(
-        ModulatedRegressor(network, inputs, modulators, leads),
+        ModulatedRegressor(network, inputs, modulators, predicted),
         kp,
         kd,
         lam,

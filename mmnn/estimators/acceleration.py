@@ -1,0 +1,116 @@
+r"""The macro's motion now, from readings that are old.
+
+The velocity readings arrive late (the data path's latency and hold, the
+velocity filter's delay), and the coupling they predict acts over the
+coming control step. :class:`AccelerationPredictor` fits a polynomial of
+low order to the last N readings (least squares, equally spaced) and
+returns its derivative at the time the command will act:
+
+.. math::
+
+    \hat v(\tau) = \sum_{j \le p} c_j \tau^j \ \text{fitted to}\
+    (\tau_i, v_{k-i}),\ \tau_i = -i\,dt,\qquad
+    \hat a = \hat v'(\tau^*),\quad \tau^* = \text{lead},
+
+with the lead the readings' age plus half a step. The fit is linear in the
+readings, so :math:`\hat a = \sum_i g_i v_{k-i}` with fixed weights g (a
+finite-impulse-response differentiator and predictor, a Savitzky-Golay
+filter evaluated ahead of its window). A longer window averages the
+readings' noise (quantisation, differencing) at the price of bias on fast
+motion; the order sets how much curvature it follows. With
+``derivative = 0`` the same fit predicts the signal itself (an IMU's
+acceleration, late by its latency and anti-alias filter).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .._validation import non_negative, positive
+from ..errors import InvalidParameter
+
+
+def predictor_weights(
+    window: int, order: int, lead: float, dt: float, derivative: int = 1
+) -> np.ndarray:
+    """Weights g of the value or derivative at ``lead`` of the LS polynomial fit.
+
+    Args:
+        window: number of readings N (newest first), > order.
+        order: polynomial order p >= 1.
+        lead: where it is evaluated, ahead of the newest reading [s].
+        dt: reading interval [s].
+        derivative: 1 for the derivative, 0 for the value.
+
+    Returns:
+        (N,) weights, newest reading first ([1/s] for the derivative).
+    """
+    if int(order) != order or order < 1:
+        raise InvalidParameter("order", order, "must be an integer >= 1")
+    if int(window) != window or window <= order:
+        raise InvalidParameter(
+            "window", window, f"must be an integer > order ({order})"
+        )
+    tau = -np.arange(window) * dt  # the readings' times, newest at 0
+    vander = np.vander(tau, order + 1, increasing=True)  # (N, p+1)
+    fit = np.linalg.pinv(vander)  # coefficients c = fit @ v
+    powers = np.arange(order + 1)
+    if derivative == 1:
+        basis = np.where(powers > 0, powers * lead ** np.maximum(powers - 1, 0), 0.0)
+    elif derivative == 0:
+        basis = lead**powers
+    else:
+        raise InvalidParameter("derivative", derivative, "must be 0 or 1")
+    return basis @ fit
+
+
+class AccelerationPredictor:
+    """A signal's derivative (or value) at the coming step, from a window of readings.
+
+    Args:
+        size: number of channels.
+        dt: control period [s].
+        lead: how far ahead of the newest reading the estimate is wanted
+            [s] (its age plus half a step).
+        window: readings in the fit.
+        order: polynomial order.
+        derivative: 1 (an acceleration from velocities) or 0 (a value).
+    """
+
+    def __init__(
+        self,
+        size: int,
+        dt: float,
+        lead: float,
+        window: int = 16,
+        order: int = 2,
+        derivative: int = 1,
+    ):
+        self.size = int(size)
+        self.dt = positive(dt, "dt")
+        self.lead = non_negative(lead, "lead")
+        self.window, self.order = int(window), int(order)
+        self._weights = predictor_weights(
+            self.window, self.order, self.lead, self.dt, derivative
+        )
+        self.reset()
+
+    @property
+    def noise_gain(self) -> float:
+        r"""RMS of the estimate per unit RMS of white reading noise, :math:`\|g\|`."""
+        return float(math.sqrt(np.sum(self._weights**2)))
+
+    def reset(self) -> None:
+        """Forget the readings (the window refills from the next one)."""
+        self._history: np.ndarray | None = None
+
+    def update(self, v: np.ndarray) -> np.ndarray:
+        """Take this step's velocity readings; the predicted acceleration [rad/s^2]."""
+        if self._history is None:  # at rest before the first reading
+            self._history = np.repeat(np.asarray(v, float)[None, :], self.window, 0)
+        else:
+            self._history = np.roll(self._history, 1, axis=0)
+            self._history[0] = v
+        return self._weights @ self._history
