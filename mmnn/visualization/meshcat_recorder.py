@@ -24,19 +24,19 @@ and exposes ``window.mmnn`` (``seek(t)``, ``play()``, ``pause()``,
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import InvalidParameter, MmnnError
+from ..errors import InvalidParameter
 from ..model.geometry import VisualGeometry
 from ..simulation import SimulationLog
 from .meshcat_page import RecordingError, finish_html, legend_html
 from .meshcat_scene import CAMERA_FOV, RunFrames, build_scene, nice_floor, plan_layout
 from .meshcat_server import MeshcatServer
+from .result_dir import read_result_dir
 
 TWIN_LAYOUTS = ("side", "ghost")
 
@@ -188,10 +188,10 @@ def record_result_dir(
 ) -> Recording:
     """Record the run an ``mmnn run --out DIR`` wrote.
 
-    Reads ``DIR/timeseries.npz`` (or ``timeseries_partial.npz`` of a run that
-    diverged), the twin from ``DIR/baseline_timeseries.npz`` when present,
-    and rebuilds the arm from the settings in ``DIR/metrics.json`` (or, when
-    that is missing, from the shipped scenario the log names).
+    The run, its twin and its arm are read by
+    :func:`~mmnn.visualization.result_dir.read_result_dir`: the arm is
+    rebuilt from ``DIR/metrics.json`` once its URDF files are found
+    unchanged since the run.
 
     Args:
         result_dir: the run's output directory.
@@ -203,39 +203,13 @@ def record_result_dir(
 
     Raises:
         MmnnError: no time series in the directory, or no way to know the arm.
+        ModelFileChanged: a file the arm was built from changed since the run.
     """
-    from ..experiments import build_model, load_scenario
-    from ..experiments.scenario import scenario_from_table
+    from ..experiments import build_model
 
-    folder = Path(result_dir)
-    candidates = [folder / "timeseries.npz", folder / "timeseries_partial.npz"]
-    found = next((c for c in candidates if c.is_file()), None)
-    if found is None:
-        raise MmnnError(
-            f"{folder} holds no timeseries.npz (is it the --out directory of "
-            "`mmnn run`?)"
-        )
-    log = SimulationLog.load(found)
-    if twin is not None:
-        twin_path = Path(twin)
-        if twin_path.is_dir():
-            twin_path = twin_path / "timeseries.npz"
-        twin_log = SimulationLog.load(twin_path)
-    elif (folder / "baseline_timeseries.npz").is_file():
-        twin_log = SimulationLog.load(folder / "baseline_timeseries.npz")
-    else:
-        twin_log = None
-    metrics = folder / "metrics.json"
-    if metrics.is_file():
-        settings = json.loads(metrics.read_text()).get("settings")
-        if settings is None:
-            raise MmnnError(f"{metrics} has no 'settings' to rebuild the arm from")
-        scenario = scenario_from_table(settings, str(metrics))
-    elif "scenario" in log.meta:
-        scenario = load_scenario(log.meta["scenario"])
-    else:
-        raise MmnnError(f"{folder}: no metrics.json and the log names no scenario")
-    return record_html(build_model(scenario), log, path, twin_log, **options)
+    result = read_result_dir(result_dir, twin)
+    model = build_model(result.scenario)
+    return record_html(model, result.log, path, result.twin, **options)
 
 
 def recording_html(
