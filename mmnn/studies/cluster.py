@@ -1,0 +1,86 @@
+"""The Dask cluster a study runs on: a local one, or an existing scheduler.
+
+The local cluster is one process per worker, one thread each, with the
+scheduler, the workers and the dashboard bound to 127.0.0.1 only (Dask's
+own default dashboard address listens on every interface); a dashboard
+elsewhere is opened on request only.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+from .errors import StudyError
+
+#: Where the local cluster listens: this machine only.
+LOCAL_HOST = "127.0.0.1"
+#: The local dashboard's default address (a free port on this machine).
+LOCAL_DASHBOARD = f"{LOCAL_HOST}:0"
+
+
+def default_workers() -> int:
+    """The local cluster's default size: the cores this process may use."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not on Linux
+        return os.cpu_count() or 1
+
+
+@contextmanager
+def study_client(
+    workers: int | None = None,
+    scheduler: str | None = None,
+    dashboard: str | None = None,
+) -> Iterator:
+    """A Dask client on a new local cluster, or on the cluster at ``scheduler``.
+
+    Args:
+        workers: local worker processes (default: the core count).
+        scheduler: address of a running scheduler (``tcp://HOST:PORT``);
+            its workers are used as they are.
+        dashboard: the local dashboard's address (default: a free port on
+            127.0.0.1).
+
+    Raises:
+        StudyError: ``workers`` < 1, ``workers`` or ``dashboard`` with a
+            ``scheduler``, or a scheduler that cannot be reached.
+    """
+    from distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        if workers is not None or dashboard is not None:
+            raise StudyError(
+                "--workers and --dashboard apply to the local cluster; the cluster "
+                f"at {scheduler} has its own"
+            )
+        try:
+            client = Client(scheduler, timeout=20)
+        except (OSError, TimeoutError) as err:
+            raise StudyError(
+                f"cannot reach the scheduler at {scheduler}: {err}"
+            ) from err
+        try:
+            yield client
+        finally:
+            client.close()
+        return
+    workers = default_workers() if workers is None else workers
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise StudyError(f"workers: expected an integer >= 1, got {workers!r}")
+    cluster = LocalCluster(
+        n_workers=workers,
+        threads_per_worker=1,
+        processes=True,
+        host=LOCAL_HOST,
+        dashboard_address=dashboard or LOCAL_DASHBOARD,
+    )
+    try:
+        client = Client(cluster)
+        try:
+            yield client
+        finally:
+            client.close()
+    finally:
+        cluster.close()

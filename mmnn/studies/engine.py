@@ -1,0 +1,174 @@
+"""Run a study on Dask: every missing run once, each row persisted as it lands.
+
+The client plans the runs, checks that each can be built (on the workers,
+before any run), submits what the results directory does not hold yet and
+writes each row the moment it comes back; workers return rows and need no
+shared filesystem. Each ``none`` run is submitted first and handed to its
+paired runs, which compute their ``reduction_factor`` from it. An
+interrupted study (Ctrl-C, a killed client) keeps every finished run;
+rerunning it runs the rest.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.compute as pc
+
+from .cluster import study_client
+from .errors import StudyError, StudyRunsFailed
+from .plan import RunSpec, plan_runs
+from .run import check_runs, run_row
+from .schema import study_schema
+from .spec import Study, load_study
+from .store import ResultStore
+
+#: Runs per check task (building is cheap next to running).
+CHECK_CHUNK = 64
+
+
+def study(
+    study_file: str | Path | Study,
+    out: str | Path,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    restart: bool = False,
+    dashboard: str | None = None,
+    progress: bool = True,
+) -> pa.Table:
+    """Run a study (or what is missing of it) and return its results table.
+
+    Args:
+        study_file: the study file (see ``docs/studies.md``), or a loaded
+            :class:`~.spec.Study`.
+        out: the results directory (``results.parquet`` and ``study.json``
+            there).
+        workers: local worker processes, one thread each (default: the core
+            count).
+        scheduler: run on the existing Dask cluster at this address instead
+            (``tcp://HOST:PORT``).
+        restart: discard results of a different study in ``out``.
+        dashboard: the local cluster's dashboard address (default: a free
+            port on 127.0.0.1).
+        progress: show one progress bar (runs done / total, ETA).
+
+    Returns:
+        One row per run (see :mod:`.schema`), sorted by point, sample and
+        the study's decoupler order.
+
+    Raises:
+        StudyError: a bad study file, a directory holding another study, or
+            a run that cannot be built; nothing has run then.
+        StudyRunsFailed: runs failed on their workers; the others are kept.
+    """
+    spec = study_file if isinstance(study_file, Study) else load_study(study_file)
+    runs = plan_runs(spec)
+    identity = spec.identity()
+    schema = study_schema(runs, spec.paths, {"mmnn.study": identity})
+    store = ResultStore(out, schema, identity)
+    store.check(restart)
+    done = set() if restart else store.done()
+    todo = [run for run in runs if run.run_id not in done]
+    if todo:
+        with study_client(workers, scheduler, dashboard) as client:
+            _check(client, spec, todo)
+            store.open(restart)
+            _execute(client, spec, store, todo, len(runs), progress)
+    else:
+        store.open(restart)
+    return sorted_rows(store.read(), spec.decouplers)
+
+
+def _check(client, spec: Study, runs: list[RunSpec]) -> None:
+    """Build every run on the workers; refuse the study if one cannot be built."""
+    chunks = [runs[i : i + CHECK_CHUNK] for i in range(0, len(runs), CHECK_CHUNK)]
+    futures = client.map(check_runs, [spec.scenario] * len(chunks), chunks)
+    failures = [f for chunk in client.gather(futures) for f in chunk]
+    if failures:
+        listing = "; ".join(f"{run}: {message}" for run, message in failures[:3])
+        raise StudyError(
+            f"{len(failures)} of {len(runs)} runs cannot be built, nothing was run: "
+            f"{listing}"
+        )
+
+
+def _execute(client, spec: Study, store: ResultStore, todo, total: int, progress):
+    """Submit the missing runs, write each row as it lands."""
+    from distributed import as_completed
+    from tqdm import tqdm
+
+    prefix = "mmnn-" + hashlib.sha256(spec.identity().encode()).hexdigest()[:12]
+    references = _reference_rows(store)
+    futures = {}
+    for run in sorted(todo, key=lambda r: r.decoupler != "none"):
+        reference = None
+        if run.decoupler != "none" and "none" in spec.decouplers:
+            reference = references.get(run.pair)
+        future = client.submit(
+            run_row,
+            spec.scenario,
+            run,
+            reference,
+            key=f"{prefix}-{run.run_id}",
+            priority=1 if run.decoupler == "none" else 0,
+            pure=False,
+        )
+        futures[future] = run
+        if run.decoupler == "none":
+            references[run.pair] = future
+    failures = []
+    bar = tqdm(
+        total=total,
+        initial=total - len(todo),
+        unit="run",
+        desc="study",
+        disable=not progress,
+        dynamic_ncols=True,
+    )
+    try:
+        for future in as_completed(list(futures)):
+            run = futures.pop(future)
+            if future.status == "finished":
+                store.write(future.result())
+            else:
+                failures.append((run.run_id, _message(future)))
+            bar.update()
+            future.release()
+    finally:
+        bar.close()
+        for future in futures:
+            future.cancel()
+    if failures:
+        raise StudyRunsFailed(failures)
+
+
+def _reference_rows(store: ResultStore) -> dict:
+    """The persisted none runs' rows, by (point, sample)."""
+    table = store.read(["decoupler", "point", "sample", "rms_error_m", "diverged"])
+    out = {}
+    for row in table.to_pylist():
+        if row["decoupler"] == "none":
+            out[(row["point"], row["sample"])] = row
+    return out
+
+
+def _message(future) -> str:
+    try:
+        error = future.exception()
+    except Exception as err:  # a cancelled future has no exception to give
+        error = err
+    return f"{type(error).__name__}: {error}"
+
+
+def sorted_rows(table: pa.Table, decouplers) -> pa.Table:
+    """Rows by point, sample and the study's decoupler order."""
+    if table.num_rows == 0:
+        return table
+    order = pc.index_in(table["decoupler"], value_set=pa.array(list(decouplers)))
+    keyed = table.append_column("__order", order)
+    keyed = keyed.sort_by(
+        [("point", "ascending"), ("sample", "ascending"), ("__order", "ascending")]
+    )
+    return keyed.drop_columns(["__order"])
