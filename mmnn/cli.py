@@ -7,6 +7,7 @@ Sub-commands:
   decoupler, the figures and the summary;
 - ``mmnn view RESULT_DIR --html FILE``: a run as a meshcat animation;
 - ``mmnn sweep-frequency SCENARIO --out DIR``: attenuation vs frequency;
+- ``mmnn study STUDY.toml --out DIR``: a grid and Monte Carlo study on Dask;
 - ``mmnn compare OLD NEW``: two ``mmnn paper`` directories, case by case;
 - ``mmnn scenarios``: the shipped scenarios.
 """
@@ -192,6 +193,44 @@ def cmd_sweep_frequency(args) -> int:
     return 0
 
 
+def cmd_study(args) -> int:
+    """``mmnn study``: a study file's runs on Dask, then its figures and index."""
+    from .studies import load_study, study
+    from .studies.index import study_index_html, write_index
+    from .studies.summary import percentile_markdown, percentile_table
+    from .visualization.study_figures import study_figures
+
+    start = time.perf_counter()
+    spec = load_study(args.study)
+    out = Path(args.out)
+    try:
+        table = study(
+            spec,
+            out,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            restart=args.restart,
+            dashboard=args.dashboard,
+            progress=not args.no_progress,
+        )
+    except KeyboardInterrupt:
+        print(
+            f"mmnn: interrupted; the finished runs are in {out / 'results.parquet'}; "
+            "run the same command again to finish",
+            file=sys.stderr,
+        )
+        return 130
+    wall = time.perf_counter() - start
+    summaries = percentile_table(table, spec.decouplers)
+    figures = study_figures(table, spec, out)
+    page = study_index_html(spec, summaries, figures, out, table.num_rows, wall)
+    index = write_index(out, page)
+    print(percentile_markdown(summaries))
+    print(f"{table.num_rows} runs in {out / 'results.parquet'}; report: {index}")
+    print(f"total {wall:.1f} s")
+    return 0
+
+
 def cmd_compare(args) -> int:
     """``mmnn compare``: two ``mmnn paper`` directories, case by case."""
     from .experiments.compare import compare_paper_dirs
@@ -280,6 +319,28 @@ def build_parser() -> argparse.ArgumentParser:
     freq.add_argument("--workers", type=int, help="processes (default: CPU count)")
     freq.add_argument("--no-progress", action="store_true", help="no progress lines")
     freq.set_defaults(func=cmd_sweep_frequency)
+
+    stu = sub.add_parser("study", help="a grid / Monte Carlo study on Dask")
+    stu.add_argument("study", help="study file (see docs/studies.md)")
+    stu.add_argument("--out", required=True, help="results directory")
+    stu.add_argument(
+        "--workers", type=int, help="local worker processes (default: core count)"
+    )
+    stu.add_argument(
+        "--scheduler", help="run on the Dask cluster at this address (tcp://HOST:PORT)"
+    )
+    stu.add_argument(
+        "--dashboard",
+        help="the local cluster's dashboard address (default: a free port on "
+        "127.0.0.1)",
+    )
+    stu.add_argument(
+        "--restart",
+        action="store_true",
+        help="discard the results of a different study in --out",
+    )
+    stu.add_argument("--no-progress", action="store_true", help="no progress bar")
+    stu.set_defaults(func=cmd_study)
 
     comp = sub.add_parser("compare", help="compare two `mmnn paper` output directories")
     comp.add_argument("old", help="reference output directory")
