@@ -30,6 +30,7 @@ from ..config import coerce, read_toml
 from ..decouplers import DECOUPLERS
 from ..errors import ScenarioError
 from ..experiments.scenario import Scenario, load_scenario
+from ..experiments.sweep import patched
 from .draws import Distribution, read_distribution
 from .errors import StudyError
 from .paths import field_hint
@@ -132,7 +133,10 @@ def study_from_table(table: Mapping, scenario_path=None, source=None) -> Study:
         )
     if not isinstance(table.get("scenario"), str):
         raise StudyError(f'{where}: scenario = "NAME_OR_PATH" is required')
-    scenario = load_scenario(scenario_path or table["scenario"])
+    try:
+        scenario = load_scenario(scenario_path or table["scenario"])
+    except ScenarioError as err:
+        raise StudyError(f"{where}: scenario: {err}") from err
     decouplers = _decouplers(table.get("decouplers"), scenario, where)
     fixed = _changes(table.get("set", {}), "[set]")
     grid = _grid(table.get("grid"), where)
@@ -150,6 +154,7 @@ def study_from_table(table: Mapping, scenario_path=None, source=None) -> Study:
         source=source,
     )
     _check_paths(study)
+    _check_against_scenario(study)
     return study
 
 
@@ -260,3 +265,22 @@ def _check_paths(study: Study) -> None:
                         f"{path}: applies to {parts[1]} runs only, and the study "
                         f"runs {', '.join(study.decouplers)}"
                     )
+
+
+def _check_against_scenario(study: Study) -> None:
+    """The first run of each decoupler, applied to the scenario (paths it lacks).
+
+    A path can name a real setting that this scenario does not have (a
+    payload's mass when it has no ``[plant.payload]``); each value is then
+    checked again, run by run, when the runs are built.
+    """
+    values = dict(study.fixed)
+    values.update({path: options[0] for path, options in study.grid.items()})
+    values.update({d.path: d.draw(study.seed or 0, 0) for d in study.draws})
+    for decoupler in study.decouplers:
+        try:
+            patched(study.scenario, {**values, "decoupler.type": decoupler})
+        except ScenarioError as err:
+            raise StudyError(
+                f"{study.source or 'study'}: on scenario {study.scenario.name}: {err}"
+            ) from err
