@@ -14,8 +14,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from ..config import to_table
 from ..decouplers import DECOUPLERS
 from ..errors import ScenarioError, SimulationDiverged
-from .build import build_experiment, build_model
-from .metrics import compute_metrics
+from .runner import run_scenario
 from .scenario import Scenario, scenario_from_table
 
 
@@ -78,13 +77,17 @@ def set_path(table: dict, parts: list[str], value, path: str) -> None:
 
 
 def run_point(scenario: Scenario) -> dict:
-    """Run one scenario and return its metrics (or why it diverged)."""
-    experiment = build_experiment(scenario, build_model(scenario))
+    """Run one scenario and return its metrics (or why it diverged).
+
+    The metrics of :class:`~mmnn.experiments.metrics.Metrics`, the true
+    coupling's RMS among them, as a dict with ``diverged`` False; or
+    ``diverged`` True with the time ``t`` and the ``reason``.
+    """
     try:
-        log = experiment.run()
+        result = run_scenario(scenario, baseline=False)
     except SimulationDiverged as err:
         return {"diverged": True, "t": err.t, "reason": err.reason}
-    metrics = compute_metrics(log, scenario.metrics_window).to_dict()
+    metrics = result.metrics.to_dict()
     metrics["diverged"] = False
     return metrics
 
