@@ -4,44 +4,54 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ..experiments.tables import scenario_variant, variant_label
 from . import plots
 
-_TITLES = {
-    "paper_a": ("sinusoidal", "Figs. 4-5: macro under a 1 Hz sinusoidal disturbance"),
-    "paper_b": ("random", "Figs. 6-7: macro under a random disturbance"),
-    "paper_a_realistic": ("sinusoidal, realistic sensor", "A, 10 um / 2 ms / 1 kHz"),
-    "paper_b_realistic": ("random, realistic sensor", "B, 10 um / 2 ms / 1 kHz"),
-    "paper_a_stress": ("sinusoidal, stress sensor", "A, 50 um / 5 ms / 250 Hz"),
-    "paper_b_stress": ("random, stress sensor", "B, 50 um / 5 ms / 250 Hz"),
-}
-_FIGURE_NUMBERS = {"paper_a": 4, "paper_b": 6}
+#: The disturbance of each experiment.
+DISTURBANCES = {"A": "sinusoidal", "B": "random"}
+#: The paper's figure number of each experiment's x axis (y is the next).
+_FIGURE_NUMBERS = {"A": 4, "B": 6}
+
+
+def scenario_title(name: str) -> tuple[str, str]:
+    """``(disturbance, title)`` of a scenario, from its name.
+
+    ``paper_b_robust`` gives ``("random", "B, robust: model error, payload,
+    friction")``; a name outside the paper's pattern is its own title.
+    """
+    experiment, variant = scenario_variant(name)
+    if experiment is None:
+        return name, name
+    kind = DISTURBANCES.get(experiment, experiment)
+    return kind, f"{experiment} ({kind}), {variant_label(variant)}"
 
 
 def paper_figures(results, out_dir: str | Path) -> dict[str, Path]:
-    """Write the figures of ``mmnn paper``.
+    """Write the figures of ``mmnn paper`` (each as PNG and SVG).
 
     Args:
         results: :class:`mmnn.experiments.paper.PaperResults`.
         out_dir: output directory.
 
     Returns:
-        Figure paths by key (``fig4`` ... ``fig7``, ``error_<scenario>``,
+        PNG paths by key (``fig4`` ... ``fig7``, ``error_<scenario>``,
         ``network_<scenario>``, ``macro_<scenario>``, ``torques_<scenario>``).
     """
     out = Path(out_dir) / "figures"
     paths: dict[str, Path] = {}
     for name, runs in results.runs.items():
-        kind, title = _TITLES.get(name, (name, name))
-        if name in _FIGURE_NUMBERS:  # the paper's own experiments: Figs. 4-7
+        kind, title = scenario_title(name)
+        experiment, variant = scenario_variant(name)
+        if variant == "ideal" and experiment in _FIGURE_NUMBERS:  # Figs. 4-7
             pair = {case: runs[case].log for case in ("none", "rbf") if case in runs}
             for axis, label in enumerate(("x", "y")):
-                number = _FIGURE_NUMBERS[name] + axis
+                number = _FIGURE_NUMBERS[experiment] + axis
                 paths[f"fig{number}"] = plots.plot_axis_vs_time(
                     pair,
                     axis,
                     out / f"fig{number}_{label}_{kind}.png",
-                    f"end-point {label}, {kind} disturbance, with and without the "
-                    "network",
+                    f"Fig. {number}: end-point {label} deviation, {kind} "
+                    "disturbance, with and without the network",
                 )
         logs = {case: run.log for case, run in runs.items()}
         window = results.scenarios[name].metrics_window
@@ -49,7 +59,7 @@ def paper_figures(results, out_dir: str | Path) -> dict[str, Path]:
             logs, out / f"error_{name}.png", f"{title}: true error", window
         )
         paths[f"macro_{name}"] = plots.plot_macro_angle(
-            logs, out / f"macro_{name}.png", f"{kind} disturbance: macro angle"
+            logs, out / f"macro_{name}.png", f"{title}: macro angle"
         )
         if "rbf" in runs:
             rbf = runs["rbf"]
@@ -57,11 +67,11 @@ def paper_figures(results, out_dir: str | Path) -> dict[str, Path]:
                 rbf.log,
                 rbf.coupling,
                 out / f"network_{name}.png",
-                f"{kind} disturbance: weights and network output vs true coupling",
+                f"{title}: paper's RBF, weights and output vs true coupling",
             )
             paths[f"torques_{name}"] = plots.plot_mini_torques(
                 rbf.log,
                 out / f"torques_{name}.png",
-                f"{kind} disturbance: mini torques",
+                f"{title}: mini torques, paper's RBF",
             )
     return paths

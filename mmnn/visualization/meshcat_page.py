@@ -14,7 +14,7 @@ import json
 import re
 
 from ..errors import MmnnError
-from .plots import case_color
+from .plots import case_color, case_label
 
 
 class RecordingError(MmnnError):
@@ -110,7 +110,7 @@ def legend_html(scenario, runs, layout, trail, twin_layout) -> str:
 
     lines = [
         f"<b>{html.escape(scenario)}</b> &nbsp; t = <span id='mmnn-time'>0.00</span> s",
-        f"{dot(runs[0].label)}robot: <b>{html.escape(runs[0].label)}</b>",
+        f"{dot(runs[0].label)}robot: <b>{html.escape(case_label(runs[0].label))}</b>",
     ]
     if len(runs) > 1:
         where = (
@@ -120,12 +120,13 @@ def legend_html(scenario, runs, layout, trail, twin_layout) -> str:
         )
         what = " (no decoupler)" if runs[1].label == "none" else ""
         lines.append(
-            f"{dot('none')}red twin: <b>{html.escape(runs[1].label)}</b>{what}, {where}"
+            f"{dot('none')}red twin: <b>{html.escape(case_label(runs[1].label))}</b>"
+            f"{what}, {where}"
         )
     lines += [
         "white sphere: reference point; dark line: end-point trail",
         f"coloured marker: reference + <b>k = {k:g}</b> &times; (end-point "
-        f"&minus; reference); ring: {ring * 1e3:g} mm error (&times; k)",
+        f"&minus; reference); ring: {ring * 1e6:g} &micro;m error (&times; k)",
     ]
     if trail is None:
         lines.append("trails: the whole run")

@@ -33,6 +33,7 @@ import numpy as np
 from ..errors import InvalidParameter
 from ..model.geometry import VisualGeometry
 from ..simulation import SimulationLog
+from .files import write_text
 from .meshcat_page import RecordingError, finish_html, legend_html
 from .meshcat_scene import CAMERA_FOV, RunFrames, build_scene, nice_floor, plan_layout
 from .meshcat_server import MeshcatServer
@@ -174,9 +175,7 @@ def record_html(
         twin_layout=twin_layout,
         title=title,
     )
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(page, encoding="utf-8")
+    path = write_text(path, page)  # atomically: a whole page or none
     return Recording(path=path, size_bytes=path.stat().st_size, **info)
 
 

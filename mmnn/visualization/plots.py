@@ -1,7 +1,15 @@
 """Figures of a run and of the paper's reproduction (matplotlib, Agg).
 
 A leaf module: it reads logs and results, and nothing in the core imports
-it. Figures use matplotlib's object API (no pyplot state, no display).
+it. Figures use matplotlib's object API (no pyplot state, no display); each
+is written as PNG (200 dpi) and SVG of the same stem, atomically
+(:func:`~mmnn.visualization.files.save_figure`).
+
+Conventions: errors and end-point deviations in micrometres; each case
+named as in the tables (:data:`~mmnn.experiments.tables.CASE_LABELS`) with
+its own colour, line style and marker, so curves that overlap stay
+distinguishable (and readable in greyscale); the curve with the largest
+values is drawn first, under the others; legends sit outside the axes.
 """
 
 from __future__ import annotations
@@ -12,33 +20,37 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
+from ..experiments.tables import CASE_LABELS
 from ..simulation import SimulationLog
+from .files import save_figure
 
 #: Line colours per decoupler, fixed so every figure reads the same way.
 COLORS = {
     "none": "#d62728",
     "rbf": "#1f77b4",
-    "oracle": "#2ca02c",
     "prediction_error": "#9467bd",
+    "dob": "#ff7f0e",
+    "tde": "#17becf",
+    "eso": "#bcbd22",
+    "feedforward": "#e377c2",
+    "oracle": "#2ca02c",
     "floor": "#7f7f7f",
 }
-_MM = 1e3  # [m] -> [mm]
-
-
-def _save(fig: Figure, path: Path) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    return path
-
-
-def _finish(fig: Figure, ax, path: Path, ylabel: str, title: str, which="major"):
-    """Label a time plot, add its legend and grid, and save it."""
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel(ylabel)
-    ax.set_title(title)
-    ax.legend(loc="upper right", fontsize=8)
-    ax.grid(alpha=0.3, which=which)
-    return _save(fig, path)
+#: Line style and marker per decoupler.
+STYLES = {
+    "none": ("-", "o"),
+    "rbf": ("-", "s"),
+    "prediction_error": ("-", "D"),
+    "dob": ("--", "^"),
+    "tde": ("-.", "v"),
+    "eso": (":", "<"),
+    "feedforward": ((0, (5, 1, 1, 1)), ">"),
+    "oracle": ("--", "P"),
+    "floor": (":", "X"),
+}
+_UM = 1e6  # [m] -> [um]
+_MARKS = 12  # markers per curve, staggered between curves
+_TITLE_SIZE = 10  # [pt]: a scenario's long title fits a 7.5 in figure
 
 
 def case_color(case: str) -> str:
@@ -46,58 +58,160 @@ def case_color(case: str) -> str:
     return COLORS.get(case, "#8c564b")
 
 
+def case_label(case: str) -> str:
+    """The name of a case in legends (as in the tables)."""
+    return CASE_LABELS.get(case, case)
+
+
+def _style(case: str, index: int, count: int) -> dict:
+    """Line keywords of a case: colour, dashes, a few markers offset per curve."""
+    linestyle, marker = STYLES.get(case, ("-", "."))
+    start = (index + 0.5) / (max(count, 1) * _MARKS)
+    return {
+        "color": case_color(case),
+        "linestyle": linestyle,
+        "marker": marker,
+        "markevery": (start, 1.0 / _MARKS),  # fractions of the line's length
+        "markersize": 3.5,
+        "label": case_label(case),
+    }
+
+
+def _order(curves: Mapping[str, np.ndarray]) -> dict[str, int]:
+    """Drawing order: the curve with the largest values first (lowest z)."""
+    size = {
+        k: float(np.nanmax(np.abs(v))) if v.size else 0.0 for k, v in curves.items()
+    }
+    ranked = sorted(curves, key=lambda k: -size[k])
+    return {case: 2 + rank for rank, case in enumerate(ranked)}
+
+
+def _legend_below(fig: Figure, ax, columns: int = 3) -> None:
+    """One legend under the axes (constrained layout makes room for it)."""
+    handles, labels = ax.get_legend_handles_labels()
+    fig.legend(
+        handles,
+        labels,
+        loc="outside lower center",
+        ncols=min(columns, max(len(labels), 1)),
+        fontsize=8,
+        frameon=False,
+    )
+
+
+def _finish(fig: Figure, ax, path: Path, ylabel: str, title: str, which="major"):
+    """Label a time plot, add its legend and grid, and save it."""
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title, fontsize=_TITLE_SIZE)
+    ax.grid(alpha=0.3, which=which)
+    _legend_below(fig, ax)
+    return save_figure(fig, path)
+
+
+def deviation_figure(
+    logs: Mapping[str, SimulationLog], axis: int, title: str
+) -> Figure:
+    """End-point deviation from the reference along ``axis`` [um], per case.
+
+    The curve of each case is :math:`x - x_r` on that axis. When the cases
+    with a decoupler stay within a twentieth of the largest deviation, a
+    second panel shows them alone, at their own scale.
+    """
+    name = "xyz"[axis]
+    deviation = {
+        c: (log.x[:, axis] - log.x_ref[:, axis]) * _UM for c, log in logs.items()
+    }
+    order = _order(deviation)
+    decoupled = {c: d for c, d in deviation.items() if c != "none"}
+    largest = max((np.abs(d).max() for d in deviation.values() if d.size), default=0)
+    small = max((np.abs(d).max() for d in decoupled.values() if d.size), default=0)
+    zoom = "none" in deviation and decoupled and small < largest / 20
+    fig = Figure(figsize=(7.5, 5.2 if zoom else 3.8), layout="constrained")
+    axes = fig.subplots(2, 1, sharex=True) if zoom else [fig.add_subplot()]
+    panels = [(axes[0], deviation)] + ([(axes[1], decoupled)] if zoom else [])
+    for ax, curves in panels:
+        for i, (case, values) in enumerate(curves.items()):
+            log = logs[case]
+            ax.plot(
+                log.t,
+                values,
+                lw=0.9,
+                zorder=order[case],
+                **_style(case, i, len(curves)),
+            )
+        ax.axhline(0.0, color="k", lw=0.6, zorder=1)
+        ax.set_ylabel(f"{name} - {name}_r [µm]")
+        ax.grid(alpha=0.3)
+    axes[0].set_title(title, fontsize=_TITLE_SIZE)
+    if zoom:
+        axes[1].set_title("with decoupler, at its own scale", fontsize=9)
+    axes[-1].set_xlabel("time [s]")
+    _legend_below(fig, axes[0])
+    return fig
+
+
 def plot_axis_vs_time(
     logs: Mapping[str, SimulationLog], axis: int, path: Path, title: str
 ) -> Path:
-    """End-point coordinate ``axis`` vs time for several cases (Figs. 4-7)."""
-    fig = Figure(figsize=(7.5, 3.6), layout="constrained")
-    ax = fig.add_subplot()
-    name = "xyz"[axis]
-    for case, log in logs.items():
-        ax.plot(log.t, log.x[:, axis], color=case_color(case), lw=1.0, label=case)
-    first = next(iter(logs.values()))
-    ax.plot(first.t, first.x_ref[:, axis], "k--", lw=0.8, label="reference")
-    return _finish(fig, ax, path, f"{name} [m]", title)
+    """End-point deviation along ``axis`` vs time, several cases (Figs. 4-7)."""
+    return save_figure(deviation_figure(logs, axis, title), path)
 
 
 def plot_error_norm(
     logs: Mapping[str, SimulationLog], path: Path, title: str, window=None
 ) -> Path:
-    """True end-point error norm on a log scale for several cases."""
-    fig = Figure(figsize=(7.5, 3.6), layout="constrained")
+    """True end-point error norm [um] on a log scale for several cases."""
+    fig = Figure(figsize=(7.5, 4.2), layout="constrained")
     ax = fig.add_subplot()
-    for case, log in logs.items():
-        err = np.maximum(log.error_norm, 1e-12)
+    errors = {c: np.maximum(log.error_norm, 1e-12) * _UM for c, log in logs.items()}
+    order = _order(errors)
+    for i, (case, err) in enumerate(errors.items()):
         ax.semilogy(
-            log.t,
-            err * _MM,
-            color=case_color(case),
+            logs[case].t,
+            err,
             lw=0.8,
-            label=case,
-            zorder=1 if case == "floor" else 2,  # the floor is the backdrop
+            zorder=order[case],
+            **_style(case, i, len(errors)),
         )
     if window is not None:
-        ax.axvspan(*window, color="0.9", zorder=0, label="metrics window")
-    return _finish(fig, ax, path, "|x_r - x| [mm]", title, which="both")
+        ax.axvspan(*window, color="0.92", zorder=0, label="metrics window")
+    # the start (error exactly 0) would stretch the axis down to the clip value
+    low = [np.percentile(e[e > 1e-6], 1) for e in errors.values() if np.any(e > 1e-6)]
+    if low:
+        ax.set_ylim(bottom=0.3 * min(low))
+    return _finish(fig, ax, path, "|x_r - x| [µm]", title, which="both")
 
 
 def plot_macro_angle(logs: Mapping[str, SimulationLog], path: Path, title: str) -> Path:
     """The macro joint angles vs time."""
-    fig = Figure(figsize=(7.5, 3.2), layout="constrained")
+    fig = Figure(figsize=(7.5, 3.8), layout="constrained")
     ax = fig.add_subplot()
+    count = sum(log.n_macro for log in logs.values())
+    i = 0
     for case, log in logs.items():
         for j in range(log.n_macro):
-            label = case if log.n_macro == 1 else f"{case}: {log.joint_names[j]}"
-            ax.plot(log.t, log.q[:, j], color=case_color(case), lw=0.8, label=label)
+            style = _style(case, i, count)
+            if log.n_macro > 1:
+                style["label"] = f"{case_label(case)}: {log.joint_names[j]}"
+            ax.plot(log.t, log.q[:, j], lw=0.8, **style)
+            i += 1
     return _finish(fig, ax, path, "macro angle [rad]", title)
 
 
 def plot_mini_torques(log: SimulationLog, path: Path, title: str) -> Path:
     """The mini's joint torques vs time."""
-    fig = Figure(figsize=(7.5, 3.2), layout="constrained")
+    fig = Figure(figsize=(7.5, 3.4), layout="constrained")
     ax = fig.add_subplot()
-    for j in range(log.n_macro, len(log.joint_names)):
-        ax.plot(log.t, log.tau[:, j], lw=0.8, label=log.joint_names[j])
+    styles = ("-", "--", "-.", ":")
+    for k, j in enumerate(range(log.n_macro, len(log.joint_names))):
+        ax.plot(
+            log.t,
+            log.tau[:, j],
+            lw=0.8,
+            linestyle=styles[k % len(styles)],
+            label=log.joint_names[j],
+        )
     return _finish(fig, ax, path, "torque [N m]", title)
 
 
@@ -110,26 +224,34 @@ def plot_network(
     for k, axis in enumerate(log.task_axes):
         top.plot(log.t, log.weights_norm[:, k], lw=0.8, label=f"|w_{axis}|")
     top.set_ylabel("weight norm")
-    top.set_title(title)
-    top.legend(loc="upper left", fontsize=8)
+    fig.suptitle(title, fontsize=_TITLE_SIZE)
     top.grid(alpha=0.3)
     for k, axis in enumerate(log.task_axes):
-        line = bottom.plot(log.t, log.correction[:, k], lw=0.8, label=f"NN_{axis}")
-        if coupling is not None:
+        if coupling is not None:  # the truth under the estimate
             bottom.plot(
                 log.t,
                 coupling[:, k],
                 "--",
-                lw=0.8,
-                color=line[0].get_color(),
-                alpha=0.7,
+                lw=1.4,
+                color=f"C{k}",
+                alpha=0.5,
+                zorder=2,
                 label=f"true coupling r_{axis}",
             )
+        bottom.plot(
+            log.t,
+            log.correction[:, k],
+            lw=0.7,
+            color=f"C{k}",
+            zorder=3,
+            label=f"NN_{axis}",
+        )
     bottom.set_xlabel("time [s]")
     bottom.set_ylabel("[m/s^2]")
-    bottom.legend(loc="upper left", fontsize=8, ncol=2)
     bottom.grid(alpha=0.3)
-    return _save(fig, path)
+    for ax in (top, bottom):
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
+    return save_figure(fig, path)
 
 
 def plot_run(
@@ -145,7 +267,12 @@ def plot_run(
     logs = {"none": baseline} if baseline is not None else {}
     logs[case] = log
     paths = [
-        plot_axis_vs_time(logs, k, out / f"{axis}_vs_time.png", f"end-point {axis}")
+        plot_axis_vs_time(
+            logs,
+            k,
+            out / f"{axis}_vs_time.png",
+            f"end-point {axis}: deviation from the reference",
+        )
         for k, axis in enumerate(log.task_axes)
     ]
     paths.append(
@@ -153,7 +280,9 @@ def plot_run(
     )
     paths.append(plot_macro_angle(logs, out / "macro_angle.png", "macro joint angle"))
     paths.append(
-        plot_mini_torques(log, out / "mini_torques.png", f"mini torques ({case})")
+        plot_mini_torques(
+            log, out / "mini_torques.png", f"mini torques ({case_label(case)})"
+        )
     )
     if log.weights is not None:
         paths.append(
@@ -169,14 +298,16 @@ def plot_attenuation(
     title: str,
 ) -> Path:
     """RMS(none) / RMS(case) vs disturbance frequency, log-log."""
-    fig = Figure(figsize=(7.0, 4.0), layout="constrained")
+    fig = Figure(figsize=(7.0, 4.6), layout="constrained")
     ax = fig.add_subplot()
-    for case, values in attenuation.items():
-        ax.loglog(frequencies, values, "o-", color=case_color(case), ms=3, label=case)
+    for i, (case, values) in enumerate(attenuation.items()):
+        style = _style(case, i, len(attenuation))
+        style.update(markevery=None, markersize=4)  # every point is a measurement
+        ax.loglog(frequencies, values, **style)
     ax.axhline(1.0, color="k", lw=0.6)
     ax.set_xlabel("disturbance frequency [Hz]")
     ax.set_ylabel("RMS(none) / RMS(case)")
-    ax.set_title(title)
-    ax.legend(fontsize=8)
+    ax.set_title(title, fontsize=_TITLE_SIZE)
     ax.grid(alpha=0.3, which="both")
-    return _save(fig, path)
+    _legend_below(fig, ax)
+    return save_figure(fig, path)

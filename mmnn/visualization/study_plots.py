@@ -14,7 +14,9 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-_UM = 1e6  # [m] -> [um]
+from .files import FIGURE_DPI, save_figure
+
+_UM = 1e6  # [m] -> [µm]
 
 #: Line colours by curve name, shared by the two figures.
 STUDY_COLORS = {
@@ -35,26 +37,23 @@ _MARKERS = "osd^v<>ph"
 
 
 def _save(fig: Figure, path: Path, dpi: int) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=dpi)
-    return path
+    return save_figure(fig, Path(path), dpi)
 
 
 def plot_learning_curves(
     panels: Mapping[str, Mapping[str, tuple[Sequence[float], Sequence[float]]]],
     path: Path,
     title: str,
-    dpi: int = 90,
+    dpi: int = FIGURE_DPI,
 ) -> Path:
     """RMS true error per time window, one panel per case, log scale.
 
     Args:
         panels: ``panels[panel_title][curve] = (window_mid_times [s],
             rms [m])``; a curve named ``prediction`` is drawn dashed.
-        path: output PNG.
+        path: output PNG (an SVG of the same stem is written beside it).
         title: figure title.
-        dpi: resolution.
+        dpi: the PNG's resolution [dots per inch].
     """
     n = len(panels)
     cols = 2 if n > 1 else 1
@@ -76,7 +75,7 @@ def plot_learning_curves(
             )
         ax.set_title(name, fontsize=9)
         ax.set_xlabel("time [s]")
-        ax.set_ylabel("RMS |e| per window [um]")
+        ax.set_ylabel("RMS |e| per window [µm]")
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=7, loc="upper right")
     for ax in axes[n:]:
@@ -91,7 +90,7 @@ def plot_gain_sweep(
     title: str,
     baselines: Mapping[str, Mapping[str, float]] | None = None,
     markers: Mapping[str, Sequence[float]] | None = None,
-    dpi: int = 90,
+    dpi: int = FIGURE_DPI,
 ) -> Path:
     """RMS true error vs adaptation gain, log-log, one panel per experiment.
 
@@ -99,13 +98,13 @@ def plot_gain_sweep(
         panels: ``panels[panel][condition]`` with keys ``gain``, ``rms``
             (measured; NaN where the run diverged) and optionally
             ``predicted`` (NaN where the linear loop is unstable).
-        path: output PNG.
+        path: output PNG (an SVG of the same stem is written beside it).
         title: figure title.
         baselines: ``baselines[panel][condition]``: RMS without decoupler,
             drawn as a dotted horizontal line.
         markers: ``markers[panel]``: gains to mark with vertical lines (the
             scenario files' choices).
-        dpi: resolution.
+        dpi: the PNG's resolution [dots per inch].
     """
     n = len(panels)
     fig = Figure(figsize=(5.0 * n, 4.0), layout="constrained")
@@ -137,7 +136,7 @@ def plot_gain_sweep(
             ax.axvline(gain, color="0.6", lw=0.6)
         ax.set_title(name, fontsize=9)
         ax.set_xlabel("adaptation gain Gamma [1/s^2]")
-        ax.set_ylabel("RMS |e| [um]")
+        ax.set_ylabel("RMS |e| [µm]")
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=7, loc="upper left")
     fig.suptitle(title, fontsize=10)

@@ -1,0 +1,145 @@
+"""Figures ready for a paper (:mod:`mmnn.visualization.plots`, ``figures``).
+
+On a 0.3 s run of experiment A and its no-decoupler twin: every PNG has its
+SVG, at 200 dpi or more; the end-point figures show the deviation from the
+reference in micrometres (not the ~1.4 m coordinate); legends use the
+tables' names; titles follow the scenario names; a figure interrupted while
+being written leaves the previous file whole.
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pytest
+from matplotlib.figure import Figure
+from PIL import Image
+
+from mmnn.experiments import load_scenario, run_scenario
+from mmnn.experiments.sweep import patched
+from mmnn.experiments.tables import CASE_LABELS
+from mmnn.visualization import plot_attenuation, plot_run
+from mmnn.visualization.figures import scenario_title
+from mmnn.visualization.files import FIGURE_DPI, save_figure
+from mmnn.visualization.plots import deviation_figure
+
+# A PNG stores its resolution as whole pixels per metre: 200 dpi is written
+# as 7874 px/m and read back as 199.9996 dpi.
+DPI_QUANTUM = 0.0254 / 2  # [dpi]: half a pixel per metre
+
+
+@pytest.fixture(scope="module")
+def run():
+    """Experiment A with the paper's RBF and its twin, 0.3 s."""
+    scenario = patched(
+        load_scenario("paper_a"),
+        {"duration": 0.3, "metrics_window": [0.0, 0.3], "decoupler.type": "rbf"},
+    )
+    return run_scenario(scenario)
+
+
+@pytest.fixture(scope="module")
+def figures(run, tmp_path_factory):
+    """``plot_run``'s figures of that run."""
+    out = tmp_path_factory.mktemp("figures")
+    paths = plot_run(
+        run.log,
+        out,
+        baseline=run.baseline.log,
+        coupling=run.coupling,
+        case="rbf",
+        window=run.scenario.metrics_window,
+    )
+    return out, paths
+
+
+def svg_texts(path) -> list[str]:
+    """Every text element of an SVG (its text is kept as text)."""
+    root = ET.parse(path).getroot()
+    return ["".join(e.itertext()) for e in root.iter() if e.tag.endswith("}text")]
+
+
+def test_every_png_has_its_svg_at_200_dpi(figures):
+    """Each figure exists as PNG (>= 200 dpi, by its pHYs chunk) and SVG."""
+    out, paths = figures
+    assert len(paths) >= 5
+    assert sorted(out.glob("*.png")) == sorted(paths)
+    for path in paths:
+        svg = path.with_suffix(".svg")
+        assert svg.is_file() and ET.parse(svg).getroot().tag.endswith("svg"), svg
+        with Image.open(path) as image:
+            dpi_x, dpi_y = image.info["dpi"]
+        assert min(dpi_x, dpi_y) >= FIGURE_DPI - DPI_QUANTUM, (path, image.info)
+    assert not list(out.glob(".*.tmp"))  # no temporary file left behind
+
+
+def test_end_point_figure_shows_the_deviation_in_micrometres(run):
+    """The plotted y data are (x - x_r) [um]; the axis says so."""
+    logs = {"none": run.baseline.log, "rbf": run.log}
+    fig = deviation_figure(logs, 0, "title")
+    ax = fig.axes[0]
+    assert "µm" in ax.get_ylabel() and "x_r" in ax.get_ylabel()
+    lines = {line.get_label(): line for line in ax.get_lines()}
+    none = lines[CASE_LABELS["none"]].get_ydata()
+    log = run.baseline.log
+    expected = (log.x[:, 0] - log.x_ref[:, 0]) * 1e6
+    np.testing.assert_allclose(none, expected, rtol=0, atol=1e-9)
+    # deviations, not the 1.4 m coordinate: the mean lies within the error's
+    # own scale (the largest error, here some 10-100 um)
+    scale = np.abs(expected).max()
+    assert 0 < scale < 1e4 and abs(np.mean(none)) <= scale
+
+
+def test_legends_use_the_tables_names(figures):
+    """The error figure's legend reads the tables' labels, not internal ids."""
+    out, _ = figures
+    texts = svg_texts(out / "error_norm.svg")
+    assert CASE_LABELS["rbf"] in texts and CASE_LABELS["none"] in texts
+    assert "rbf" not in texts
+    assert "|x_r - x| [µm]" in texts
+    assert any("µm" in t for t in svg_texts(out / "x_vs_time.svg"))
+
+
+def test_titles_follow_the_scenario_names():
+    """Every variant gets its experiment, disturbance and table label."""
+    assert scenario_title("paper_a") == ("sinusoidal", "A (sinusoidal), ideal sensors")
+    kind, title = scenario_title("paper_b_robust")
+    assert kind == "random" and title.startswith("B (random), robust")
+    kind, title = scenario_title("paper_a_realistic_imu")
+    assert title == "A (sinusoidal), realistic + base IMU"
+    assert scenario_title("ur5_spatial_sinusoid") == (
+        "ur5_spatial_sinusoid",
+        "ur5_spatial_sinusoid",
+    )
+
+
+def test_an_interrupted_save_leaves_the_previous_figure(tmp_path, monkeypatch):
+    """A save failing mid-file leaves the old PNG and SVG, and no temporary."""
+    fig = Figure()
+    fig.add_subplot().plot([0, 1], [0, 1])
+    path = save_figure(fig, tmp_path / "f.png")
+    before = path.read_bytes(), path.with_suffix(".svg").read_bytes()
+
+    def broken(self, target, **kwargs):
+        with open(target, "wb") as f:
+            f.write(b"partial")
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(Figure, "savefig", broken)
+    with pytest.raises(KeyboardInterrupt):
+        save_figure(fig, path)
+    assert (path.read_bytes(), path.with_suffix(".svg").read_bytes()) == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["f.png", "f.svg"]
+
+
+def test_attenuation_figure_names_the_cases_and_has_its_svg(tmp_path):
+    """The frequency sweep's figure: PNG + SVG, legend from the tables."""
+    path = plot_attenuation(
+        [0.5, 1.0, 2.0],
+        {"rbf": [30.0, 20.0, 8.0], "prediction_error": [200.0, 150.0, 60.0]},
+        tmp_path / "attenuation.png",
+        "attenuation",
+    )
+    texts = svg_texts(path.with_suffix(".svg"))
+    assert CASE_LABELS["rbf"] in texts and CASE_LABELS["prediction_error"] in texts
