@@ -1,0 +1,335 @@
+"""Studies on Dask: persisted rows, resume, a killed worker, an interrupted client.
+
+Every cluster here is on 127.0.0.1; runs are a few tenths of a simulated
+second so that a study of a few dozen runs takes seconds.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import threading
+import time
+from pathlib import Path
+
+import psutil
+import pyarrow.parquet as pq
+import pytest
+
+from mmnn.studies import StudyError, load_study, plan_runs, study
+from mmnn.studies import engine as study_engine
+from mmnn.studies.cluster import study_client
+
+STUDY = """\
+scenario = "paper_a_realistic"
+decouplers = ["none", "rbf"]
+[set]
+"duration" = 0.3
+"metrics_window" = [0.1, 0.3]
+[grid]
+"disturbance.0.frequency" = [1.0, 2.0]
+[random]
+samples = 2
+seed = 7
+[random.draw]
+"seed" = { integers = [0, 1000] }
+"sensor.end_point.noise_m" = { uniform = [0.0, 2e-5] }
+"""
+
+#: Enough runs that a worker can be killed, or the client interrupted, midway.
+LONG_STUDY = """\
+scenario = "paper_a"
+decouplers = ["none", "rbf"]
+[set]
+"duration" = 1.0
+"metrics_window" = [0.5, 1.0]
+[random]
+samples = 20
+seed = 3
+[random.draw]
+"disturbance.0.frequency" = { uniform = [0.5, 3.0] }
+"""
+
+
+def write(directory: Path, text: str, name: str = "study.toml") -> Path:
+    path = directory / name
+    path.write_text(textwrap.dedent(text))
+    return path
+
+
+def same_rows(a, b) -> bool:
+    """Equal in every column but the wall time."""
+    return a.drop_columns(["wall_time_s"]).equals(b.drop_columns(["wall_time_s"]))
+
+
+@pytest.fixture(scope="module")
+def local_run(tmp_path_factory):
+    """STUDY run once on a 2-worker local cluster: (study file, out dir, table)."""
+    root = tmp_path_factory.mktemp("study")
+    path = write(root, STUDY)
+    out = root / "out"
+    table = study(path, out, workers=2, progress=False)
+    return path, out, table
+
+
+def test_every_run_is_one_row_of_the_dataset(local_run):
+    """8 runs, 8 parts, each run once; read_table reads what study returned."""
+    path, out, table = local_run
+    runs = plan_runs(load_study(path))
+    assert table.num_rows == len(runs) == 8
+    assert sorted(table["run_id"].to_pylist()) == sorted(r.run_id for r in runs)
+    parts = sorted(p.name for p in (out / "results.parquet").iterdir())
+    assert parts == sorted(f"{r.run_id}.parquet" for r in runs)
+    on_disk = pq.read_table(out / "results.parquet")
+    assert on_disk.num_rows == 8
+    assert set(on_disk.schema.names) == set(table.schema.names)
+    assert not any(table["diverged"].to_pylist())
+    assert json.loads((out / "study.json").read_text())["columns"] == table.schema.names
+
+
+def test_the_reduction_pairs_each_run_with_its_none_run(local_run):
+    """reduction_factor = RMS(none) / RMS(rbf) of the same point and sample."""
+    rows = local_run[2].to_pylist()
+    none = {(r["point"], r["sample"]): r for r in rows if r["decoupler"] == "none"}
+    for r in rows:
+        base = none[(r["point"], r["sample"])]
+        assert r["seed"] == base["seed"]
+        assert r["sensor.end_point.noise_m"] == base["sensor.end_point.noise_m"]
+        assert r["reduction_factor"] == base["rms_error_m"] / r["rms_error_m"]
+    assert all(r["reduction_factor"] > 1.0 for r in rows if r["decoupler"] == "rbf")
+
+
+def test_a_finished_study_reruns_nothing(local_run, monkeypatch):
+    """All runs persisted: no cluster is started, the same rows come back."""
+    path, out, table = local_run
+
+    def no_cluster(*args, **kwargs):
+        raise AssertionError("a cluster was started for a finished study")
+
+    monkeypatch.setattr(study_engine, "study_client", no_cluster)
+    assert same_rows(study(path, out, progress=False), table)
+
+
+def test_a_changed_study_file_is_refused(local_run, tmp_path):
+    """Another study into the same directory: refused, naming what changed."""
+    _, out, _ = local_run
+    changed = write(tmp_path, STUDY.replace("samples = 2", "samples = 3"))
+    with pytest.raises(StudyError, match=r"different study.*random.*--restart"):
+        study(changed, out, progress=False)
+
+
+def test_a_rerun_runs_only_the_missing_runs(local_run, tmp_path):
+    """Two parts removed: the rerun writes those two, leaves the rest untouched."""
+    path, out, table = local_run
+    copy = tmp_path / "out"
+    copy.mkdir()
+    (copy / "results.parquet").mkdir()
+    (copy / "study.json").write_text((out / "study.json").read_text())
+    parts = sorted((out / "results.parquet").iterdir())
+    for part in parts[2:]:
+        (copy / "results.parquet" / part.name).write_bytes(part.read_bytes())
+    kept = {p.name: p.stat().st_mtime_ns for p in (copy / "results.parquet").iterdir()}
+    (copy / "results.parquet" / ".p9-s9-x.parquet.tmp").write_bytes(b"half")
+    again = study(path, copy, workers=1, progress=False)
+    assert same_rows(again, table)
+    now = {p.name: p.stat().st_mtime_ns for p in (copy / "results.parquet").iterdir()}
+    assert set(now) == {p.name for p in parts}  # the stale temporary part is gone
+    assert all(now[name] == mtime for name, mtime in kept.items())
+
+
+def test_the_same_rows_from_an_explicit_scheduler_and_workers(local_run, tmp_path):
+    """`dask scheduler` + 2 `dask worker` processes on 127.0.0.1: identical rows."""
+    path, _, table = local_run
+    dask = Path(sys.executable).with_name("dask")
+    file = tmp_path / "scheduler.json"
+    log = (tmp_path / "dask.log").open("w")
+    common = {"stdout": log, "stderr": subprocess.STDOUT}
+    procs = [
+        subprocess.Popen(
+            [
+                dask,
+                "scheduler",
+                "--host",
+                "127.0.0.1",
+                "--port",
+                "0",
+                "--no-dashboard",
+                "--scheduler-file",
+                file,
+            ],
+            **common,
+        )
+    ]
+    try:
+        address = _wait_for_address(file)
+        for _ in range(2):
+            procs.append(
+                subprocess.Popen(
+                    [
+                        dask,
+                        "worker",
+                        address,
+                        "--nthreads",
+                        "1",
+                        "--host",
+                        "127.0.0.1",
+                        "--no-dashboard",
+                        "--no-nanny",
+                    ],
+                    **common,
+                )
+            )
+        _wait_for_workers(address, 2)
+        remote = study(path, tmp_path / "out", scheduler=address, progress=False)
+    finally:
+        for proc in reversed(procs):
+            proc.terminate()
+        for proc in procs:
+            try:
+                proc.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait(timeout=20)
+    assert same_rows(remote, table)
+
+
+def _wait_for_address(file: Path, timeout: float = 60.0) -> str:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if file.is_file():
+            try:
+                return json.loads(file.read_text())["address"]
+            except (json.JSONDecodeError, KeyError):
+                pass
+        time.sleep(0.1)
+    raise TimeoutError("the scheduler did not start")
+
+
+def _wait_for_workers(address: str, n: int) -> None:
+    from distributed import Client
+
+    with Client(address, timeout=30) as client:
+        client.wait_for_workers(n, timeout=60)
+
+
+def test_a_killed_worker_loses_no_run_and_repeats_none(tmp_path):
+    """A worker process killed mid-study: every run lands, exactly once."""
+    from distributed import Client, LocalCluster
+
+    path = write(tmp_path, LONG_STUDY)
+    out = tmp_path / "out"
+    total = load_study(path).n_runs
+    killed = {}
+    with (
+        LocalCluster(
+            n_workers=2, threads_per_worker=1, host="127.0.0.1", dashboard_address=None
+        ) as cluster,
+        Client(cluster) as client,
+    ):
+        pids = list(client.run(os.getpid).values())
+
+        def kill_when_running():
+            parts = out / "results.parquet"
+            deadline = time.monotonic() + 120
+            while time.monotonic() < deadline:
+                done = len(list(parts.glob("*.parquet"))) if parts.is_dir() else 0
+                if done >= 4:
+                    killed["done"] = done
+                    os.kill(pids[0], signal.SIGKILL)
+                    return
+                time.sleep(0.005)
+
+        killer = threading.Thread(target=kill_when_running)
+        killer.start()
+        table = study(path, out, scheduler=cluster.scheduler_address, progress=False)
+        killer.join()
+    assert 4 <= killed["done"] < total  # the worker died with runs still to do
+    assert not psutil.pid_exists(pids[0]) or psutil.Process(pids[0]).status() in (
+        psutil.STATUS_ZOMBIE,
+        psutil.STATUS_DEAD,
+    )
+    ids = table["run_id"].to_pylist()
+    assert len(ids) == len(set(ids)) == total
+    assert pq.read_table(out / "results.parquet").num_rows == total
+
+
+def test_an_interrupted_client_leaves_a_valid_dataset_and_resumes(tmp_path):
+    """Ctrl-C on `mmnn study`: complete parts only; the rerun finishes the rest."""
+    path = write(tmp_path, LONG_STUDY)
+    out = tmp_path / "out"
+    total = load_study(path).n_runs
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "mmnn.cli",
+            "study",
+            str(path),
+            "--out",
+            str(out),
+            "--workers",
+            "2",
+            "--no-progress",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    parts = out / "results.parquet"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None:
+        if parts.is_dir() and len(list(parts.glob("*.parquet"))) >= 3:
+            break
+        time.sleep(0.005)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "interrupted" in err
+    partial = pq.read_table(parts)
+    assert 3 <= partial.num_rows < total
+    table = study(path, out, workers=2, progress=False)
+    ids = table["run_id"].to_pylist()
+    assert len(ids) == len(set(ids)) == total
+    assert not list(parts.glob(".*"))
+
+
+def test_the_local_cluster_listens_on_127_0_0_1_only():
+    """Scheduler, workers, nannies and dashboard: every listening socket is local."""
+    with study_client(workers=2) as client:
+        link = client.dashboard_link
+        me = psutil.Process()
+        procs = [me, *me.children(recursive=True)]
+        listening = [
+            c.laddr
+            for p in procs
+            for c in p.net_connections(kind="inet")
+            if c.status == psutil.CONN_LISTEN
+        ]
+        workers = client.scheduler_info()["workers"]
+    assert link.startswith("http://127.0.0.1:")
+    assert len(workers) == 2
+    assert all(address.startswith("tcp://127.0.0.1:") for address in workers)
+    assert len(listening) >= 4  # the scheduler, its dashboard, two workers
+    assert {addr.ip for addr in listening} == {"127.0.0.1"}
+
+
+def test_the_dashboard_opens_where_asked():
+    """--dashboard ADDRESS binds the dashboard there (another loopback address)."""
+    with study_client(workers=1, dashboard="127.0.0.2:0"):
+        listening = {
+            c.laddr.ip
+            for c in psutil.Process().net_connections(kind="inet")
+            if c.status == psutil.CONN_LISTEN
+        }
+    assert listening == {"127.0.0.1", "127.0.0.2"}  # the dashboard, and the rest
+
+
+def test_workers_with_a_scheduler_are_refused():
+    """--workers belongs to the local cluster: with --scheduler it is an error."""
+    with pytest.raises(StudyError, match="local cluster"):
+        with study_client(workers=2, scheduler="tcp://127.0.0.1:1"):
+            pass
