@@ -1,0 +1,253 @@
+"""Study throughput on Dask vs a bare RK4 + ABA loop, measured in one run.
+
+Throughput is simulated seconds per wall-clock second (x real time). For
+each scenario, a study of ``--points`` runs of ``--duration`` simulated
+seconds (the scenario's own decoupler; grid points differ by the
+disturbance frequency) is timed on a warmed-up local cluster of 1 worker
+and of 2 workers (one thread each), with the engine as ``mmnn study`` uses
+it: build check, runs, one Parquet part per run. The bare loop is
+``benchmarks/step_time.py``'s textbook RK4 over Pinocchio's ABA on the
+scenario's arm, one core. The three are measured back to back,
+``--repeats`` times in turn; medians are printed, and the ratios of the
+medians (the machine's speed drifts, so the ratio is the figure):
+
+- aggregate throughput on 2 workers / the bare loop's single-core throughput
+  (targets: >= 2.2 for paper_a, >= 1.1 for paper_a_realistic);
+- scaling efficiency, throughput(2 workers) / (2 x throughput(1 worker))
+  (target: >= 0.85).
+
+Then what one study run's time is made of (build, the closed loop per
+step and its plant share, the window analysis, writing the part), and what
+a batched plant would give: Pinocchio's
+``abaInParallel`` over a ``ModelPool`` (RK4, per environment-step, on 1 and
+2 threads) and whether the pool's copies can carry different parameters.
+
+    python benchmarks/study_throughput.py [--duration 20] [--points 8 4] [--repeats 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from step_time import bare_rk4_aba, mmnn_rk4_aba  # the one bare loop
+
+from mmnn.experiments import build_experiment, load_scenario
+from mmnn.studies import study
+
+SCENARIOS = ("paper_a", "paper_a_realistic")
+TARGETS = {"paper_a": 2.2, "paper_a_realistic": 1.1}
+EFFICIENCY_TARGET = 0.85
+
+
+def study_file(directory: Path, scenario: str, points: int, duration: float) -> Path:
+    """A study of ``points`` runs of ``duration`` s, the scenario's own decoupler."""
+    frequencies = ", ".join(f"{f:.4f}" for f in np.linspace(0.8, 1.2, points))
+    start, stop = load_scenario(scenario).metrics_window
+    scale = duration / load_scenario(scenario).duration
+    path = directory / f"{scenario}_{points}.toml"
+    path.write_text(
+        f'scenario = "{scenario}"\n[set]\n"duration" = {duration}\n'
+        f'"metrics_window" = [{start * scale}, {stop * scale}]\n'
+        f'[grid]\n"disturbance.0.frequency" = [{frequencies}]\n'
+    )
+    return path
+
+
+def timed_study(path: Path, address: str, out: Path) -> float:
+    """Wall seconds for the whole study on the cluster at ``address``."""
+    start = time.perf_counter()
+    table = study(path, out, scheduler=address, restart=True, progress=False)
+    wall = time.perf_counter() - start
+    if table.num_rows == 0 or any(table["diverged"].to_pylist()):
+        raise RuntimeError(f"{path.name}: a run diverged or none ran")
+    return wall
+
+
+def bare_throughput(scenario: str, seconds: float) -> float:
+    """The bare loop's x real time on the scenario's arm, one core."""
+    experiment = build_experiment(load_scenario(scenario))
+    model = experiment.model.pinocchio_model
+    dt = experiment.scenario.dt
+    steps = round(seconds / dt)
+    return steps * dt / bare_rk4_aba(model, experiment.q0, steps, dt)
+
+
+def run_breakdown(scenario: str, duration: float) -> None:
+    """Where one study run's wall time goes, on this process."""
+    from mmnn.experiments.sweep import patched
+    from mmnn.studies.run import window_metrics
+
+    start, stop = load_scenario(scenario).metrics_window
+    scale = duration / load_scenario(scenario).duration
+    changes = {"duration": duration, "metrics_window": (start * scale, stop * scale)}
+    base = patched(load_scenario(scenario), changes)
+    build_experiment(base).run()  # warm-up
+    t0 = time.perf_counter()
+    experiment = build_experiment(base)
+    t1 = time.perf_counter()
+    log = experiment.run()
+    t2 = time.perf_counter()
+    window_metrics(experiment, log)
+    t3 = time.perf_counter()
+    steps = log.steps
+    plant = mmnn_rk4_aba(experiment, steps, base.dt)
+    loop = (t2 - t1) / steps * 1e6
+    print(f"{scenario} [{base.decoupler.kind}], one run of {duration:g} s:")
+    print(f"  build                       : {(t1 - t0) * 1e3:7.1f} ms")
+    print(
+        f"  closed loop                 : {t2 - t1:7.2f} s = {loop:5.1f} us/step, of "
+        f"which the plant (mmnn's RK4 + ABA) {plant / steps * 1e6:5.1f} us"
+    )
+    print(
+        f"  window analysis (coupling, flange over {stop * scale - start * scale:g}"
+        f" s): {t3 - t2:5.2f} s = {(t3 - t2) / (t3 - t1) * 100:3.0f} % of the run"
+    )
+
+
+def batched_plant(scenario: str = "paper_a") -> None:
+    """Per environment-step cost of abaInParallel; per-copy parameters in a pool."""
+    experiment = build_experiment(load_scenario(scenario))
+    model = experiment.model.pinocchio_model
+    nv, dt = model.nv, experiment.scenario.dt
+
+    def rk4(pool, n, threads, steps):
+        q = np.tile(experiment.q0[:, None], (1, n))
+        v, tau = np.zeros((nv, n)), np.zeros((nv, n))
+
+        def aba(q_, v_):
+            return pin.abaInParallel(threads, pool, q_, v_, tau).reshape(nv, n)
+
+        start = time.perf_counter()
+        for _ in range(steps):
+            a1 = aba(q, v)
+            v2 = v + 0.5 * dt * a1
+            a2 = aba(q + 0.5 * dt * v, v2)
+            v3 = v + 0.5 * dt * a2
+            a3 = aba(q + 0.5 * dt * v2, v3)
+            v4 = v + dt * a3
+            a4 = aba(q + dt * v3, v4)
+            q = q + dt / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4)
+            v = v + dt / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        return (time.perf_counter() - start) / (steps * n) * 1e6
+
+    bare = statistics.median(
+        bare_rk4_aba(model, experiment.q0, 2000, dt) / 2000 * 1e6 for _ in range(5)
+    )
+    print(f"batched plant ({scenario}'s arm, RK4 = 4 ABA per step):")
+    print(f"  bare loop, one environment      : {bare:7.2f} us/step")
+    for n in (1, 64, 1024):
+        pool = pin.ModelPool(model, max(n, 2))
+        steps = max(20, 20000 // n)
+        for threads in (1, 2):
+            us = statistics.median(rk4(pool, n, threads, steps) for _ in range(3))
+            print(
+                f"  abaInParallel, {n:4d} envs, {threads} thread(s): {us:7.3f} us per "
+                "environment-step"
+            )
+    pool = pin.ModelPool(model, 2)
+    edited = pool.getModel(1)
+    inertia = edited.inertias[model.nbodies - 1]
+    edited.inertias[model.nbodies - 1] = pin.Inertia(
+        2.0 * inertia.mass, inertia.lever, 2.0 * inertia.inertia
+    )
+    q = np.tile(experiment.q0[:, None], (1, 2))
+    zero = np.zeros((nv, 2))
+    a = pin.abaInParallel(2, pool, q, zero, zero).reshape(nv, 2)
+    differ = not np.allclose(a[:, 0], a[:, 1])
+    print(
+        "  per-copy parameters: a copy's inertia edited through getModel(1) "
+        f"{'changes' if differ else 'does not change'} its acceleration "
+        f"(|a1 - a0| = {np.abs(a[:, 1] - a[:, 0]).max():.3g})"
+    )
+
+
+def main(argv=None) -> None:
+    """Run the benchmark and print medians, ratios and the targets."""
+    from distributed import LocalCluster
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--duration", type=float, default=20.0, help="[s] per run")
+    parser.add_argument(
+        "--points",
+        type=int,
+        nargs=2,
+        default=(8, 4),
+        help="runs per study for paper_a and paper_a_realistic",
+    )
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--bare-seconds", type=float, default=5.0)
+    args = parser.parse_args(argv)
+
+    points = dict(zip(SCENARIOS, args.points, strict=True))
+    rates: dict[tuple[str, str], list[float]] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        clusters = {
+            n: LocalCluster(
+                n_workers=n,
+                threads_per_worker=1,
+                host="127.0.0.1",
+                dashboard_address=None,
+            )
+            for n in (1, 2)
+        }
+        try:
+            for n, cluster in clusters.items():  # warm up: imports, compiled kernels
+                for name in SCENARIOS:
+                    warm = study_file(tmp, name, 2 * n, 0.2)
+                    timed_study(warm, cluster.scheduler_address, tmp / f"warm{n}")
+            bare_throughput("paper_a", 0.5)
+            for _ in range(args.repeats):
+                for name in SCENARIOS:
+                    file = study_file(tmp, name, points[name], args.duration)
+                    simulated = points[name] * args.duration
+                    rates.setdefault((name, "bare"), []).append(
+                        bare_throughput(name, args.bare_seconds)
+                    )
+                    for n, cluster in clusters.items():
+                        wall = timed_study(file, cluster.scheduler_address, tmp / "o")
+                        rates.setdefault((name, f"{n}w"), []).append(simulated / wall)
+        finally:
+            for cluster in clusters.values():
+                cluster.close()
+    print(
+        f"study throughput, x real time (median of {args.repeats}); runs of "
+        f"{args.duration:g} s; one thread per worker"
+    )
+    for name in SCENARIOS:
+        med = {k: statistics.median(rates[(name, k)]) for k in ("bare", "1w", "2w")}
+        ratio = med["2w"] / med["bare"]
+        efficiency = med["2w"] / (2.0 * med["1w"])
+        print(f"{name} ({points[name]} runs per study):")
+        print(f"  bare RK4 + ABA loop, 1 core : {med['bare']:7.1f} x")
+        print(f"  study, 1 worker             : {med['1w']:7.1f} x")
+        print(f"  study, 2 workers            : {med['2w']:7.1f} x")
+        print(
+            f"  2 workers / bare loop       : {ratio:7.2f}  (target >= "
+            f"{TARGETS[name]}: {'met' if ratio >= TARGETS[name] else 'NOT met'})"
+        )
+        print(
+            f"  scaling efficiency 1 -> 2   : {efficiency:7.2f}  (target >= "
+            f"{EFFICIENCY_TARGET}: "
+            f"{'met' if efficiency >= EFFICIENCY_TARGET else 'NOT met'})"
+        )
+        print(
+            f"  1 worker / bare loop        : {med['1w'] / med['bare']:7.2f}  (the "
+            "closed loop's cost per process)"
+        )
+    for name in SCENARIOS:
+        run_breakdown(name, args.duration)
+    batched_plant()
+
+
+if __name__ == "__main__":
+    main()
