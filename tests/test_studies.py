@@ -300,3 +300,33 @@ def test_a_diverged_run_is_a_row_with_its_time_and_reason(tmp_path):
     table = pa.Table.from_pylist([row], schema=study_schema([run], study.paths))
     assert table["rms_error_m"].null_count == 1
     assert math.isfinite(table["diverged_t_s"][0].as_py())
+
+
+def test_the_shipped_robustness_study_covers_what_it_claims():
+    """>= 200 samples over the seed, sensor, inertia, payload, friction, frequency."""
+    study = load_study("robustness")
+    assert study.samples >= 200 and study.seed is not None
+    assert set(study.decouplers) >= {
+        "none",
+        "rbf",
+        "prediction_error",
+        "dob",
+        "tde",
+        "eso",
+        "feedforward",
+    }
+    drawn = {d.path for d in study.draws}
+    for path in (
+        "seed",
+        "sensor.end_point.noise_m",
+        "sensor.end_point.latency_s",
+        "plant.model_error.mass_factor.mini_link_1",
+        "plant.payload.mass",
+        "plant.friction.coulomb.mini",
+        "disturbance.0.frequency",
+    ):
+        assert path in drawn, path
+    runs = plan_runs(study)
+    assert len(runs) == study.n_runs == study.samples * len(study.decouplers)
+    noise = [r.values["sensor.end_point.noise_m"] for r in runs]
+    assert 0.0 <= min(noise) and max(noise) <= 20e-6

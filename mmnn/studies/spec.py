@@ -99,7 +99,9 @@ class Study:
 
 
 def load_study(path: str | Path) -> Study:
-    """Read and check a study file.
+    """Read and check a study file (a path, or the name of a shipped study).
+
+    Shipped studies live beside this module (``robustness``).
 
     Raises:
         StudyError: a missing file, an unknown key, an unknown dotted path or
@@ -107,6 +109,9 @@ def load_study(path: str | Path) -> Study:
             distribution, or a draw that does not fit its field.
     """
     path = Path(path)
+    shipped = Path(__file__).resolve().parent / f"{path.name}.toml"
+    if not path.is_file() and path.parent == Path() and shipped.is_file():
+        path = shipped
     try:
         table = read_toml(path)
     except ScenarioError as err:
