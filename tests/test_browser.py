@@ -1,4 +1,4 @@
-"""The recorded animation plays in a real browser (headless Chromium).
+"""The recorded animation and the report page in a real browser (headless Chromium).
 
 A 2 s run of experiment A and its no-network twin is recorded to HTML,
 loaded from a ``file://`` URL with every host name unresolvable, seeked
@@ -6,6 +6,11 @@ and screenshot through the Chrome DevTools Protocol (over a pipe: no port is
 opened). Checks: the page loads nothing but itself, the robot is drawn
 (pixels change where the robot is when it is hidden), two animation times
 give different images, the same time gives the same image.
+
+The report page of ``mmnn paper``, with that animation and a full compact
+table (experiments A and B x three sensor sets x every decoupler), is
+opened in a 1280 x 800 window: the table and the animation are inside the
+first screen, and the animation is drawn there.
 
 Screenshots are kept in ``$MMNN_ARTIFACT_DIR/browser`` (default
 ``test-artifacts/browser`` at the repository root). Without Chromium the
@@ -30,11 +35,17 @@ import numpy as np
 import pytest
 
 from mmnn.experiments import build_model, load_scenario, run_scenario
-from mmnn.visualization.meshcat_recorder import record_html
+from mmnn.experiments.paper import PAPER_CASES, PAPER_SCENARIOS
+from mmnn.experiments.tables import scenario_variant, table_layout
+from mmnn.visualization.meshcat_recorder import Recording, record_html
+from mmnn.visualization.report import write_index
 
 pytestmark = pytest.mark.browser
 
 WIDTH, HEIGHT = 800, 600  # [px]
+SCREEN = 1280, 800  # [px]: a typical laptop window, for the report page
+# What a Recording knows beside its file, as the page's config holds it.
+RECORDING_FACTS = ("frames", "fps", "duration", "magnify", "ring_error", "twin")
 # A pixel "differs" when a colour channel moves by more than this (of 255):
 # far above anti-aliasing noise (SwiftShader renders the same frame
 # bit-identically), far below the contrast of a link against the sky.
@@ -66,7 +77,7 @@ def find_chromium() -> str | None:
 class DevTools:
     """Headless Chromium driven by the DevTools protocol over fds 3 and 4."""
 
-    def __init__(self, executable: str, profile: Path):
+    def __init__(self, executable: str, profile: Path, size=(WIDTH, HEIGHT)):
         to_chrome_read, self._write = os.pipe()
         self._read, from_chrome_write = os.pipe()
         args = [
@@ -83,7 +94,7 @@ class DevTools:
             "--disable-extensions",
             "--host-resolver-rules=MAP * ~NOTFOUND",  # offline, for sure
             f"--user-data-dir={profile}",
-            f"--window-size={WIDTH},{HEIGHT}",
+            f"--window-size={size[0]},{size[1]}",
             "--remote-debugging-pipe",
             "about:blank",
         ]
@@ -97,6 +108,7 @@ class DevTools:
         )
         os.close(to_chrome_read)
         os.close(from_chrome_write)
+        self.size = size
         self._buffer = b""
         self._id = 0
         self.events: list[dict] = []
@@ -142,8 +154,8 @@ class DevTools:
         self.call("Page.enable")
         self.call(
             "Emulation.setDeviceMetricsOverride",
-            width=WIDTH,
-            height=HEIGHT,
+            width=self.size[0],
+            height=self.size[1],
             deviceScaleFactor=1,
             mobile=False,
         )
@@ -306,3 +318,84 @@ def test_animation_renders_offline_and_moves(chromium, page, tmp_path):
     # time rendered again changes none, below).
     assert differs(early, late).sum() >= 500
     assert differs(early, again).sum() <= 0.001 * WIDTH * HEIGHT
+
+
+def full_summary() -> dict:
+    """A summary with every paper scenario and case (the widest table).
+
+    The numbers only lay the page out; they span what ``mmnn paper``
+    reports, from the floor's sub-nanometre errors and six-digit reductions
+    to the undecoupled millimetre.
+    """
+    scenarios = {}
+    for s, name in enumerate(PAPER_SCENARIOS):
+        experiment, variant = scenario_variant(name)
+        cases = {}
+        for c, case in enumerate(PAPER_CASES):
+            rms = 1e-3 * 10.0 ** (-0.8 * c) * (1 + 0.1 * s)  # [m]
+            cases[case] = {
+                "rms_error_m": rms,
+                "max_error_m": 1.6 * rms,
+                "reduction_factor": 1e-3 / rms,
+                "macro_amplitude_rad": 0.022,
+                "correction_rms_m_s2": 0.0 if case == "none" else 0.31,
+                "coupling_rms_m_s2": 0.3,
+                "mini_torque_rms_nm": 0.05,
+                "lyapunov_inside": [],
+            }
+        scenarios[name] = {
+            "experiment": experiment,
+            "variant": variant,
+            "description": f"{name}, for the layout",
+            "seed": s,
+            "duration_s": 20.0,
+            "window_s": [10.0, 20.0],
+            "cases": cases,
+        }
+    return {"mmnn_version": "test", "tables": table_layout(), "scenarios": scenarios}
+
+
+def test_report_first_screen_shows_the_table_and_the_animation(
+    chromium, page, tmp_path
+):
+    """At 1280 x 800: compact table and animation in view, the animation drawn."""
+    path, config = page
+    out = tmp_path / "paper"
+    out.mkdir()
+    animation = out / "animation_paper_a.html"
+    shutil.copy(path, animation)
+    recording = Recording(
+        path=animation,
+        size_bytes=animation.stat().st_size,
+        **{key: config[key] for key in RECORDING_FACTS},
+    )
+    index = write_index(out, full_summary(), {}, recording)
+    browser = DevTools(chromium, tmp_path / "profile", size=SCREEN)
+    try:
+        browser.open(index.as_uri())
+        browser.wait_for("document.readyState === 'complete'")
+        box = browser.evaluate(
+            "(() => { const r = e => { const b = document.querySelector(e)"
+            ".getBoundingClientRect(); return [b.left, b.top, b.right, b.bottom]; };"
+            " return {table: r('#compact'), frame: r('#animation'),"
+            " rows: document.querySelectorAll('#compact tbody tr').length,"
+            " scroll: [window.scrollX, window.scrollY]}; })()"
+        )
+        # the animation has drawn its first frames once its scene is built
+        time.sleep(2.0)
+        shot = browser.screenshot(artifact_dir() / "report_first_screen.png")
+    finally:
+        browser.close()
+    width, height = SCREEN
+    assert shot.shape == (height, width, 3)
+    assert box["scroll"] == [0, 0] and box["rows"] == len(PAPER_CASES)
+    for name in ("table", "frame"):
+        left, top, right, bottom = box[name]
+        assert 0 <= left < right <= width and 0 <= top < bottom <= height, box
+    # the animation's frame is at least 300 px wide and 300 px high
+    left, top, right, bottom = box["frame"]
+    assert right - left >= 300 and bottom - top >= 300, box
+    # ... and it is drawn: meshcat's sky, not the blank page, fills it
+    inside = shot[int(top) + 2 : int(bottom) - 2, int(left) + 2 : int(right) - 2]
+    blank = (inside >= 250).all(axis=2)
+    assert blank.mean() < 0.5, blank.mean()

@@ -1,8 +1,18 @@
 """The reproduction on one page: ``DIR/index.html`` of ``mmnn paper``.
 
-A static page (no script of its own) with the summary table, every figure
-(relative links, so the directory can be moved or served as is) and the
-meshcat animation of experiment A with and without the network.
+A static page (no script of its own), in the order a reader wants it:
+
+1. at a glance, on the first screen: the compact table (experiments A and B
+   under ideal, realistic and stress sensors: RMS error and reduction per
+   decoupler) beside the meshcat animation of experiment A with and without
+   the network;
+2. the hardware table (the realistic default and what changes it, with the
+   correction's effort);
+3. the figures (relative links, so the directory can be moved or served as
+   is; each PNG links its SVG);
+4. every scenario in detail.
+
+What was not computed is left out.
 """
 
 from __future__ import annotations
@@ -15,8 +25,16 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .._version import __version__
-from ..experiments.tables import CASE_LABELS
+from .figures import scenario_title
+from .files import write_text
 from .meshcat_recorder import Recording, record_html
+from .report_tables import (
+    as_float,
+    compact_table,
+    format_significant,
+    hardware_tables,
+    scenario_table,
+)
 
 PAPER_TITLE = "Decoupling of Macro-Mini Manipulator using Adaptive Neural Networks"
 
@@ -97,7 +115,7 @@ def write_index(
     figures: Mapping[str, Path],
     animation: Recording | None = None,
 ) -> Path:
-    """Write ``out_dir/index.html`` from a paper summary and its figures.
+    """Write ``out_dir/index.html`` (atomically) from a summary and its figures.
 
     Also shows ``out_dir/frequency/attenuation.png`` when present (written by
     ``mmnn sweep-frequency paper_a --out DIR/frequency``).
@@ -106,114 +124,101 @@ def write_index(
         The page's path.
     """
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     version = summary.get("mmnn_version", __version__)
+    hardware = hardware_tables(summary)
     parts = [
         _HEAD.format(title=html.escape(f"mmnn: {PAPER_TITLE}")),
         f"<h1>Reproduction of <i>{html.escape(PAPER_TITLE)}</i></h1>",
         f"<p class='meta'>mmnn {html.escape(str(version))}"
         " &middot; true end-point error over each experiment's metrics window"
         " &middot; <a href='summary.md'>summary.md</a>"
-        " &middot; <a href='summary.json'>summary.json</a></p>",
-        _summary_html(summary),
-        _animation_html(out, animation),
+        " &middot; <a href='summary.json'>summary.json</a>"
+        " &middot; <a href='#detail'>every scenario in detail</a></p>",
+        "<section id='glance'>",
+        compact_table(summary),
+        *_animation_html(out, animation),
+        "</section>",
+        (
+            "<section id='hardware-section'><h2>The realistic default and what "
+            f"changes it</h2>{hardware}</section>"
+            if hardware
+            else ""
+        ),
         _figures_html(out, figures, summary),
+        _detail_html(summary),
         "</body>\n</html>\n",
     ]
-    path = out / "index.html"
-    path.write_text("\n".join(parts), encoding="utf-8")
-    return path
+    return write_text(out / "index.html", "\n".join(p for p in parts if p))
 
 
 _HEAD = """<!DOCTYPE html>
 <html lang="en">
 <head>
 <meta charset="utf-8">
+<meta name="viewport" content="width=device-width, initial-scale=1">
 <title>{title}</title>
 <style>
-body {{ font: 15px/1.5 system-ui, sans-serif; max-width: 1100px; margin: 2em auto;
-  padding: 0 1em; color: #222; }}
-h1 {{ font-size: 1.5em; }} h2 {{ margin-top: 2em; border-bottom: 1px solid #ddd; }}
-table {{ border-collapse: collapse; margin: 0.5em 0 1em; }}
-th, td {{ padding: 3px 10px; border-bottom: 1px solid #e4e4e4; }}
-td.num {{ text-align: right; font-variant-numeric: tabular-nums; }}
+body {{ font: 14px/1.45 system-ui, sans-serif; max-width: 1300px;
+  margin: 0 auto; padding: 0 12px 2em; color: #222; }}
+h1 {{ font-size: 1.3em; margin: 0.6em 0 0.1em; }}
+h2 {{ margin-top: 1.8em; border-bottom: 1px solid #ddd; }}
+.meta {{ color: #666; margin: 0 0 0.6em; }}
+#glance {{ display: grid; grid-template-columns: max-content 1fr;
+  column-gap: 16px; align-items: end; }}
+#glance > iframe {{ grid-column: 1 / -1; width: 100%; height: 370px;
+  border: 1px solid #ccc; }}
+#animation-caption {{ color: #555; font-size: 0.9em; margin: 0 0 1em; }}
+@media (max-width: 1100px) {{ #glance {{ grid-template-columns: 1fr; }} }}
+table {{ border-collapse: collapse; margin: 0.3em 0 1em; }}
+table.grid {{ font-size: 12px; }}
+table.grid th, table.grid td {{ padding: 2px 4px; }}
+caption {{ caption-side: top; text-align: left; font-size: 13px;
+  padding-bottom: 4px; max-width: 880px; }}
+th, td {{ padding: 2px 6px; border-bottom: 1px solid #e4e4e4; }}
+th.group {{ text-align: center; border-left: 1px solid #ccc; font-weight: 600; }}
+th.q {{ font-weight: normal; color: #555; text-align: right; }}
+th.case, th.head {{ text-align: left; font-weight: normal; white-space: nowrap; }}
+td.num {{ text-align: right; font-variant-numeric: tabular-nums;
+  white-space: nowrap; }}
+table.grid td[data-quantity='rms_error_m'] {{ border-left: 1px solid #ccc; }}
 figure {{ margin: 1em 0 2em; }}
 figure img {{ max-width: 100%; border: 1px solid #eee; }}
 figcaption {{ color: #555; font-size: 0.92em; }}
-iframe {{ width: 100%; height: 520px; border: 1px solid #ccc; }}
-.meta {{ color: #666; }}
 </style>
 </head>
 <body>"""
 
 
-def _summary_html(summary: dict) -> str:
-    out = ["<h2>Summary</h2>"]
-    for name, block in summary.get("scenarios", {}).items():
-        window = block.get("window_s", ["?", "?"])
-        description = html.escape(block.get("description", ""))
-        out.append(
-            f"<h3>{html.escape(name)}</h3><p>{description}"
-            f"<br><span class='meta'>seed {block.get('seed')}, "
-            f"{block.get('duration_s')} s, metrics over {window[0]}&ndash;{window[1]} s"
-            "</span></p>"
-        )
-        out.append(
-            "<table><tr><th>decoupler</th><th>RMS error [µm]</th>"
-            "<th>max error [µm]</th><th>RMS(none)/RMS</th>"
-            "<th>macro amplitude [rad]</th><th>Lyapunov bounds (38, 40, 41)</th></tr>"
-        )
-        for case, row in block.get("cases", {}).items():
-            label = CASE_LABELS.get(case, case)
-            lyapunov = ", ".join(
-                f"{c['axis']}: "
-                + "/".join(_yes(c[k]) for k in ("eq38", "eq40", "eq41"))
-                for c in row.get("lyapunov_inside", [])
-            )
-            out.append(
-                f"<tr><td>{html.escape(label)}</td>"
-                f"<td class='num'>{_number(row['rms_error_m'], 1e6, '.3g')}</td>"
-                f"<td class='num'>{_number(row['max_error_m'], 1e6, '.3g')}</td>"
-                f"<td class='num'>{_number(row['reduction_factor'], 1.0, '.1f')}</td>"
-                f"<td class='num'>{_number(row['macro_amplitude_rad'], 1, '.4g')}</td>"
-                f"<td>{html.escape(lyapunov) or '&ndash;'}</td></tr>"
-            )
-        out.append("</table>")
-    return "\n".join(out)
-
-
-def _yes(value) -> str:
-    return "yes" if value else "no"
-
-
-def _number(value, scale: float, spec: str) -> str:
-    try:
-        return format(float(value) * scale, spec)
-    except (TypeError, ValueError):
-        return html.escape(str(value))
-
-
-def _animation_html(out: Path, animation: Recording | None) -> str:
+def _animation_html(out: Path, animation: Recording | None) -> list[str]:
+    """The animation's caption (beside the table) and its frame (under both)."""
     if animation is None:
-        return ""
+        return []
     href = html.escape(_relative(animation.path, out))
-    return (
-        "<h2>Animation</h2>"
-        f"<p><a href='{href}'>{html.escape(Path(href).name)}</a> "
-        f"({animation.size_mb:.1f} MB, self-contained: opens offline in any browser). "
-        "The robot with the network, beside its red no-network twin; the "
-        f"coloured markers show each end-point's error magnified "
-        f"{animation.magnify:g} times. Add <code>?t=SECONDS</code> to the address "
-        "to jump to a time.</p>"
-        f"<iframe src='{href}' title='meshcat animation' loading='lazy'></iframe>"
-    )
+    return [
+        "<p id='animation-caption'><b>Below:</b> experiment A, the paper's "
+        "network beside its red no-network twin; the markers show each "
+        f"end-point's error magnified {animation.magnify:g} times. "
+        f"<a href='{href}'>{html.escape(Path(href).name)}</a> "
+        f"({animation.size_mb:.1f} MB, self-contained, plays offline; add "
+        "<code>?t=SECONDS</code> to jump to a time).</p>",
+        f"<iframe id='animation' src='{href}' title='meshcat animation'></iframe>",
+    ]
 
 
 def _relative(path: Path, root: Path) -> str:
     return Path(os.path.relpath(Path(path).resolve(), root.resolve())).as_posix()
 
 
-def _caption(key: str, path: Path, scenarios: Mapping) -> str:
+_WHAT = {
+    "error": "True end-point error norm [µm], log scale, for every case.",
+    "network": "The paper's RBF: weight norms, and the network output against "
+    "the true coupling.",
+    "macro": "The macro joint angle.",
+    "torques": "The mini's joint torques (the paper's RBF).",
+}
+
+
+def _caption(key: str, path: Path) -> str:
     match = re.fullmatch(r"fig(\d+)", key)
     if match:
         # fig<N>_<axis>_<kind>.png, see figures.paper_figures
@@ -221,34 +226,27 @@ def _caption(key: str, path: Path, scenarios: Mapping) -> str:
         axis = parts[1] if len(parts) > 1 else "?"
         kind = parts[2] if len(parts) > 2 else ""
         return (
-            f"Fig. {match.group(1)} analogue: end-point {axis} vs time under the "
-            f"{kind} disturbance, with and without the network."
+            f"Fig. {match.group(1)} analogue: end-point {axis} deviation from the "
+            f"reference [µm] under the {kind} disturbance, with and without the "
+            "network."
         )
-    kind, _, scenario = key.partition("_")
-    what = {
-        "error": "True end-point error norm, log scale, for every case.",
-        "network": "Weight norms, and the network output against the true "
-        "coupling (the oracle's residual).",
-        "macro": "The macro joint angle.",
-        "torques": "The mini's joint torques (with the network).",
-    }.get(kind, key)
-    return f"{scenario}: {what}" if scenario in scenarios else what
+    kind = key.partition("_")[0]
+    return _WHAT.get(kind, key)
 
 
 def _figures_html(out: Path, figures: Mapping[str, Path], summary: dict) -> str:
-    scenarios = summary.get("scenarios", {})
-    ordered = sorted(figures.items(), key=lambda kv: _order(kv[0]))
-    parts = ["<h2>Figures</h2>"]
+    ordered = sorted(figures.items(), key=lambda kv: _order(kv[0], summary))
+    parts = []
     heading = None
     for key, path in ordered:
         group = _group(key)
         if group != heading:
             heading = group
             parts.append(f"<h3>{html.escape(group)}</h3>")
-        parts.append(_figure(out, path, _caption(key, path, scenarios)))
-    parts.append("<h2>Disturbance rejection vs frequency</h2>")
+        parts.append(_figure(out, path, _caption(key, path)))
     attenuation = out / "frequency" / "attenuation.png"
     if attenuation.is_file():
+        parts.append("<h3>Disturbance rejection vs frequency</h3>")
         parts.append(
             _figure(
                 out,
@@ -257,32 +255,65 @@ def _figures_html(out: Path, figures: Mapping[str, Path], summary: dict) -> str:
                 "against its frequency.",
             )
         )
-    else:
-        parts.append(
-            "<p class='meta'>Not computed yet: <code>mmnn sweep-frequency paper_a "
-            f"--out {html.escape(out.as_posix())}/frequency</code> adds it here.</p>"
-        )
-    return "\n".join(parts)
+    if not parts:
+        return ""
+    return "<section id='figures'><h2>Figures</h2>\n" + "\n".join(parts) + "</section>"
 
 
 def _group(key: str) -> str:
     if re.fullmatch(r"fig\d+", key):
         return "The paper's Figs. 4-7"
-    return key.partition("_")[2] or "other"
+    scenario = key.partition("_")[2]
+    return scenario_title(scenario)[1] if scenario else "other"
 
 
-def _order(key: str) -> tuple:
+def _order(key: str, summary: dict) -> tuple:
     match = re.fullmatch(r"fig(\d+)", key)
     if match:
-        return (0, int(match.group(1)), "")
+        return (0, int(match.group(1)), 0)
     kind, _, scenario = key.partition("_")
+    names = list(summary.get("scenarios", {}))
+    position = names.index(scenario) if scenario in names else len(names)
     rank = {"error": 0, "network": 1, "macro": 2, "torques": 3}.get(kind, 9)
-    return (1, scenario, rank)
+    return (1, position, rank)
 
 
 def _figure(out: Path, path: Path, caption: str) -> str:
     src = html.escape(_relative(path, out))
+    svg = Path(path).with_suffix(".svg")
+    vector = (
+        f" <a href='{html.escape(_relative(svg, out))}'>SVG</a>"
+        if svg.is_file()
+        else ""
+    )
     return (
         f"<figure><img src='{src}' alt='{html.escape(caption)}' loading='lazy'>"
-        f"<figcaption>{html.escape(caption)}</figcaption></figure>"
+        f"<figcaption>{html.escape(caption)}{vector}</figcaption></figure>"
     )
+
+
+def _detail_html(summary: dict) -> str:
+    blocks = summary.get("scenarios", {})
+    if not blocks:
+        return ""
+    out = ["<section id='detail'><h2>Every scenario in detail</h2>"]
+    for name, block in blocks.items():
+        _, title = scenario_title(name)
+        window = block.get("window_s") or []
+        facts = [f"seed {block.get('seed')}", f"{block.get('duration_s')} s"]
+        if len(window) == 2:
+            facts.append(f"metrics over {window[0]}&ndash;{window[1]} s")
+        coupling = as_float(
+            block.get("cases", {}).get("none", {}).get("coupling_rms_m_s2")
+        )
+        if coupling is not None:
+            facts.append(f"true coupling RMS {format_significant(coupling, 2)} m/s²")
+        out.append(
+            f"<h3 id='scenario-{html.escape(name)}'>{html.escape(name)}: "
+            f"{html.escape(title)}</h3>"
+            f"<p>{html.escape(block.get('description', ''))}<br>"
+            f"<span class='meta'>{', '.join(facts)}</span></p>"
+        )
+        out.append(scenario_table(name, block))
+    out.append("</section>")
+    return "\n".join(out)
