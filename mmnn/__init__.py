@@ -20,4 +20,14 @@ __all__ = [
     "__version__",
     "assemble",
     "planar_macro_mini",
+    "study",
 ]
+
+
+def __getattr__(name: str):
+    """``mmnn.study``, imported on first use (it brings in pyarrow and Dask)."""
+    if name == "study":
+        from .studies import study
+
+        return study
+    raise AttributeError(f"module 'mmnn' has no attribute {name!r}")
