@@ -390,6 +390,14 @@ def main(argv: list[str] | None = None) -> int:
     except MmnnError as err:
         print(f"mmnn: error: {err}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:
+        # output directories are replaced as a whole on success only
+        # (mmnn.outputs): an interrupted command leaves the previous files
+        print(
+            "mmnn: interrupted; output directories hold their previous files",
+            file=sys.stderr,
+        )
+        return 130
 
 
 if __name__ == "__main__":  # pragma: no cover

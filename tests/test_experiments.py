@@ -333,8 +333,13 @@ def test_diverging_scenario_writes_the_partial_time_series(tmp_path, model):
 
     (50 000 times the paper's disturbance: the mini cannot follow and the
     error bound or the state blows.) The partial file reads back as the
-    error's log; no metrics.json is written; the message points at the file.
+    error's log; metrics.json records the divergence (the previous run's
+    metrics and time series, written into the same directory before, are
+    gone: nothing stale is left beside the partial log); the message points
+    at the file.
     """
+    run_scenario(short("paper_a"), out_dir=tmp_path, model=model, baseline=False)
+    assert (tmp_path / "timeseries.npz").is_file()
     scenario = short(
         "paper_a",
         disturbance=(DisturbanceSettings(type="step", amplitude=1e6, t_start=0.1),),
@@ -345,7 +350,10 @@ def test_diverging_scenario_writes_the_partial_time_series(tmp_path, model):
     assert partial.is_file()
     assert str(partial) in str(info.value)
     assert f"t = {info.value.t:.4f} s" in str(info.value)
-    assert not (tmp_path / "metrics.json").exists()
+    assert not (tmp_path / "timeseries.npz").exists()
+    record = json.loads((tmp_path / "metrics.json").read_text())
+    assert record["diverged"]["t"] == pytest.approx(info.value.t)
+    assert "rms_error_m" not in record
     back = SimulationLog.load(partial)
     assert 100 <= back.steps == info.value.log.steps < 2000  # after the step at 0.1 s
     np.testing.assert_array_equal(back.q, info.value.log.q)

@@ -23,6 +23,7 @@ import numpy as np
 from ..config import json_safe
 from ..decouplers import DECOUPLERS
 from ..errors import InvalidParameter, ScenarioError
+from ..outputs import write_atomic, write_text_atomic
 from .scenario import Scenario
 from .sweep import run_sweep
 
@@ -113,19 +114,23 @@ class FrequencySweep:
             "json": out / "frequency_sweep.json",
             "csv": out / "frequency_sweep.csv",
         }
-        paths["json"].write_text(json.dumps(self.to_dict(), indent=2) + "\n")
+        write_text_atomic(paths["json"], json.dumps(self.to_dict(), indent=2) + "\n")
         attenuation = self.attenuation
         header = ["frequency_hz"]
         header += [f"rms_{case}_m" for case in self.rms]
         header += [f"attenuation_{case}" for case in attenuation]
-        with paths["csv"].open("w", newline="") as f:
-            writer = csv.writer(f)
-            writer.writerow(header)
-            for i, frequency in enumerate(self.frequencies):
-                row = [f"{frequency:g}"]
-                row += [f"{values[i]:.6e}" for values in self.rms.values()]
-                row += [f"{values[i]:.6g}" for values in attenuation.values()]
-                writer.writerow(row)
+
+        def write_csv(temporary: Path) -> None:
+            with temporary.open("w", newline="") as f:
+                writer = csv.writer(f)
+                writer.writerow(header)
+                for i, frequency in enumerate(self.frequencies):
+                    row = [f"{frequency:g}"]
+                    row += [f"{values[i]:.6e}" for values in self.rms.values()]
+                    row += [f"{values[i]:.6g}" for values in attenuation.values()]
+                    writer.writerow(row)
+
+        write_atomic(paths["csv"], write_csv)
         return paths
 
 

@@ -22,6 +22,7 @@ from pathlib import Path
 from .._version import __version__
 from ..config import json_safe
 from ..decouplers import DEFAULT_DECOUPLER
+from ..outputs import write_text_atomic
 from .build import build_model, with_decoupler
 from .runner import RunResult, run_scenario, write_run
 from .scenario import Scenario, load_scenario
@@ -188,7 +189,10 @@ def write_paper(results: PaperResults, out_dir: str | Path) -> dict[str, Path]:
         "summary_md": out / "summary.md",
         "summary_csv": out / "summary.csv",
     }
-    paths["summary_json"].write_text(json.dumps(json_safe(summary), indent=2) + "\n")
-    paths["summary_md"].write_text(paper_summary_markdown(summary))
-    paths["summary_csv"].write_text(summary_csv(summary))
+    write_text_atomic(paths["summary_md"], paper_summary_markdown(summary))
+    write_text_atomic(paths["summary_csv"], summary_csv(summary))
+    # the summary last: its presence says the rest is there
+    write_text_atomic(
+        paths["summary_json"], json.dumps(json_safe(summary), indent=2) + "\n"
+    )
     return paths

@@ -22,6 +22,7 @@ from ..analysis.coupling import full_states
 from ..config import json_safe, to_table
 from ..errors import MmnnError, SimulationDiverged
 from ..networks import AdaptiveDecoupler
+from ..outputs import OutputDirectory, write_text_atomic
 from ..simulation import SimulationLog
 from .build import (
     Experiment,
@@ -85,36 +86,75 @@ def run_scenario(
             or None for silence.
         baseline: also run the scenario with ``decoupler = none`` (skipped
             when the scenario itself has none).
-        out_dir: write ``metrics.json`` and ``timeseries.npz`` here.
+        out_dir: write ``metrics.json`` and ``timeseries.npz`` here, as an
+            :class:`~mmnn.outputs.OutputDirectory`: complete files only, the
+            previous run's files that this one does not write removed, a
+            manifest; an interrupted run leaves the previous output as it was.
         model: reuse a loaded model of the same arm.
 
     Raises:
-        SimulationDiverged: a run diverged; its partial log is written to
-            ``out_dir`` first.
+        SimulationDiverged: a run diverged; its partial log and a
+            ``metrics.json`` that says so are written to ``out_dir`` first.
     """
-    model = model or build_model(scenario)
-    experiment = build_experiment(scenario, model)
-    result = _run_one(experiment, progress, out_dir)
-    if baseline and scenario.decoupler.kind != "none":
-        twin = build_experiment(with_decoupler(scenario, "none"), model)
-        result.baseline = _run_one(twin, progress, None)
-    if out_dir is not None:
-        write_run(result, out_dir)
+    if out_dir is None:
+        return compute_run(scenario, progress, baseline, model)
+    with OutputDirectory(out_dir, settings=to_table(scenario)) as out:
+        try:
+            result = compute_run(scenario, progress, baseline, model)
+        except SimulationDiverged as err:
+            write_diverged(err, scenario, out.staging, Path(out_dir))
+            out.commit()
+            raise
+        write_run(result, out.staging)
     return result
 
 
-def _run_one(experiment: Experiment, progress, out_dir) -> RunResult:
+def compute_run(scenario: Scenario, progress=None, baseline: bool = True, model=None):
+    """Run a scenario (and its twin) and analyse it; write nothing."""
+    model = model or build_model(scenario)
+    experiment = build_experiment(scenario, model)
+    result = _run_one(experiment, progress)
+    if baseline and scenario.decoupler.kind != "none":
+        twin = build_experiment(with_decoupler(scenario, "none"), model)
+        result.baseline = _run_one(twin, progress)
+    return result
+
+
+def write_diverged(
+    err: SimulationDiverged, scenario: Scenario, directory: Path, shown: Path
+) -> None:
+    """The partial log and a ``metrics.json`` that records the divergence.
+
+    Args:
+        err: the divergence (with its partial log).
+        scenario: what was run.
+        directory: where to write.
+        shown: the directory the user will find them in (for the message).
+    """
+    if err.log is not None:
+        err.log.save(directory / "timeseries_partial.npz")
+    record = {
+        "scenario": scenario.name,
+        "mmnn_version": __version__,
+        "diverged": {"t": err.t, "reason": err.reason, "state_t": err.state_t},
+        "steps": None if err.log is None else err.log.steps,
+        "scenario_file": scenario.source,
+        "model_files": model_files(scenario),
+        "settings": _settings(scenario),
+    }
+    write_text_atomic(
+        directory / "metrics.json", json.dumps(json_safe(record), indent=2) + "\n"
+    )
+    err.args = (
+        f"{err.args[0]} (partial log written to {shown}/timeseries_partial.npz)",
+    )
+
+
+def _run_one(experiment: Experiment, progress) -> RunResult:
     scenario = experiment.scenario
     label = f"{scenario.name} [{scenario.decoupler.kind}]"
     callback = progress(label) if progress is not None else None
-    try:
-        log = experiment.run(progress=callback)
-    except SimulationDiverged as err:
-        if out_dir is not None and err.log is not None:
-            path = Path(out_dir) / "timeseries_partial.npz"
-            err.log.save(path)
-            err.args = (f"{err.args[0]} (partial log written to {path})",)
-        raise
+    log = experiment.run(progress=callback)
     plant = experiment.plant  # the truth, effects included
     coupling = coupling_series(plant.model, log, plant.passive_names)
     q_full = full_states(plant.model, log, plant.passive_names)[0]
@@ -179,10 +219,15 @@ def result_summary(result: RunResult) -> dict:
     out["scenario_file"] = result.scenario.source
     out["model_files"] = model_files(result.scenario)
     out["notes"] = dict(result.scenario.notes)
-    settings = to_table(dataclasses.replace(result.scenario, source=None))
-    settings.pop("source", None)
-    out["settings"] = settings
+    out["settings"] = _settings(result.scenario)
     return json_safe(out)
+
+
+def _settings(scenario: Scenario) -> dict:
+    """The scenario as a table, without its source (recorded apart)."""
+    settings = to_table(dataclasses.replace(scenario, source=None))
+    settings.pop("source", None)
+    return settings
 
 
 def write_run(result: RunResult, out_dir: str | Path) -> dict[str, Path]:
@@ -190,7 +235,9 @@ def write_run(result: RunResult, out_dir: str | Path) -> dict[str, Path]:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = {"metrics": out / "metrics.json", "timeseries": out / "timeseries.npz"}
-    paths["metrics"].write_text(json.dumps(result_summary(result), indent=2) + "\n")
+    write_text_atomic(
+        paths["metrics"], json.dumps(result_summary(result), indent=2) + "\n"
+    )
     result.log.save(paths["timeseries"], _extras(result))
     if result.baseline is not None:
         paths["baseline"] = out / "baseline_timeseries.npz"

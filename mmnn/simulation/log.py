@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import MmnnError
+from ..outputs import write_atomic
 from ..sensors import Measurement
 
 #: Per-step arrays: name -> (column count key, unit, meaning).
@@ -130,6 +131,8 @@ class SimulationLog:
     ) -> Path:
         """Write the log to a compressed ``.npz`` (metadata as JSON inside).
 
+        Written by temporary name and rename: the file is complete or absent.
+
         Args:
             path: output file.
             extra: more per-step arrays to store beside the log's own (e.g.
@@ -155,8 +158,12 @@ class SimulationLog:
             payload["weights_t"] = self.weights_t
         for name, array in (extra or {}).items():
             payload[f"extra_{name}"] = np.asarray(array)
-        np.savez_compressed(path, header=json.dumps(header), **payload)
-        return path
+
+        def write(temporary: Path) -> None:
+            with temporary.open("wb") as handle:  # a handle: no ".npz" appended
+                np.savez_compressed(handle, header=json.dumps(header), **payload)
+
+        return write_atomic(path, write)
 
     @classmethod
     def load(cls, path: str | Path) -> SimulationLog:
