@@ -5,7 +5,8 @@ Sub-commands:
 - ``mmnn run SCENARIO --out DIR``: one scenario (and its no-decoupler twin);
 - ``mmnn paper --out DIR``: the paper's experiments A and B with every
   decoupler, the figures and the summary;
-- ``mmnn view RESULT_DIR --html FILE``: a run as a meshcat animation;
+- ``mmnn view RESULT_DIR --html FILE``: a run as a meshcat animation
+  (``--live``: played in meshcat's viewer on 127.0.0.1 instead);
 - ``mmnn sweep-frequency SCENARIO --out DIR``: attenuation vs frequency;
 - ``mmnn study STUDY.toml --out DIR``: a grid and Monte Carlo study on Dask;
 - ``mmnn compare OLD NEW``: two ``mmnn paper`` directories, case by case;
@@ -119,6 +120,10 @@ def cmd_run(args) -> int:
             model, result.log, args.html, baseline, fps=args.fps, magnify=args.magnify
         )
         print(f"  animation: {recording.describe()}")
+    if args.live:
+        from .visualization.meshcat_live import play_live
+
+        return _live(args, play_live, model, result.log, baseline)
     return 0
 
 
@@ -147,18 +152,42 @@ def cmd_paper(args) -> int:
 
 
 def cmd_view(args) -> int:
-    """``mmnn view``: a run's results as a self-contained meshcat animation."""
-    from .visualization.meshcat_recorder import record_result_dir
+    """``mmnn view``: a run's results as a meshcat animation, a file or live."""
+    if not args.html and not args.live:
+        raise MmnnError("mmnn view needs --html FILE, --live, or both")
+    if args.html:
+        from .visualization.meshcat_recorder import record_result_dir
 
-    recording = record_result_dir(
-        args.result_dir,
-        args.html,
-        twin=args.twin,
-        fps=args.fps,
-        magnify=args.magnify,
-        twin_layout=args.layout,
-    )
-    print(f"animation: {recording.describe()}")
+        recording = record_result_dir(
+            args.result_dir,
+            args.html,
+            twin=args.twin,
+            fps=args.fps,
+            magnify=args.magnify,
+            twin_layout=args.layout,
+        )
+        print(f"animation: {recording.describe()}")
+    if args.live:
+        from .visualization.meshcat_live import play_result_dir
+
+        return _live(
+            args, play_result_dir, args.result_dir, args.twin, twin_layout=args.layout
+        )
+    return 0
+
+
+def _live(args, play, *inputs, **options) -> int:
+    """``play(*inputs, ...)`` live until Ctrl-C (``--live`` of ``run`` and ``view``)."""
+
+    def announce(viewer) -> None:
+        print(f"live viewer: {viewer.url}  (open it in a browser; Ctrl-C stops)")
+        print("  " + viewer.legend.replace("\n", "\n  "), flush=True)
+
+    try:
+        play(*inputs, fps=args.fps, magnify=args.magnify, ready=announce, **options)
+    except KeyboardInterrupt:
+        print("live viewer stopped", file=sys.stderr)
+        return 130
     return 0
 
 
@@ -271,7 +300,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--no-baseline", action="store_true", help="skip the no-decoupler twin run"
     )
     run.add_argument("--no-progress", action="store_true", help="no progress lines")
-    _add_animation_options(run, required=False)
+    _add_animation_options(run)
     run.set_defaults(func=cmd_run)
 
     paper = sub.add_parser("paper", help="reproduce the paper's experiments A and B")
@@ -295,7 +324,7 @@ def build_parser() -> argparse.ArgumentParser:
         default="side",
         help="twin beside the run or over it (default: side)",
     )
-    _add_animation_options(view, required=True)
+    _add_animation_options(view)
     view.set_defaults(func=cmd_view)
 
     freq = sub.add_parser(
@@ -365,11 +394,14 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _add_animation_options(parser: argparse.ArgumentParser, required: bool) -> None:
+def _add_animation_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "--html",
-        required=required,
-        help="write a self-contained meshcat animation to this .html file",
+        "--html", help="write a self-contained meshcat animation to this .html file"
+    )
+    parser.add_argument(
+        "--live",
+        action="store_true",
+        help="play the run in meshcat's viewer on 127.0.0.1 until Ctrl-C",
     )
     parser.add_argument(
         "--fps", type=float, default=30.0, help="animation frame rate (default: 30)"

@@ -24,22 +24,16 @@ and exposes ``window.mmnn`` (``seek(t)``, ``play()``, ``pause()``,
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
-from ..errors import InvalidParameter
-from ..model.geometry import VisualGeometry
 from ..simulation import SimulationLog
 from .files import write_text
+from .meshcat_frames import TWIN_LAYOUTS, prepare_run, sample_frames
 from .meshcat_page import RecordingError, finish_html, legend_html
-from .meshcat_scene import CAMERA_FOV, RunFrames, build_scene, nice_floor, plan_layout
+from .meshcat_scene import CAMERA_FOV, build_scene, nice_floor
 from .meshcat_server import MeshcatServer
 from .result_dir import read_result_dir
-
-TWIN_LAYOUTS = ("side", "ghost")
 
 __all__ = [
     "TWIN_LAYOUTS",
@@ -88,43 +82,6 @@ class Recording:
             f"{self.path} ({self.size_mb:.2f} MB, {self.frames} frames at "
             f"{self.fps:g} fps, error markers x{self.magnify:g})"
         )
-
-
-def sample_frames(t: np.ndarray, fps: float) -> np.ndarray:
-    """Row indices of a log closest to the frame times ``k / fps``.
-
-    Args:
-        t: the log's times, increasing, (steps,) [s].
-        fps: frame rate [1/s]; at most one frame per row.
-
-    Returns:
-        Increasing unique indices, the first being 0, (frames,).
-
-    Raises:
-        InvalidParameter: ``fps`` is not positive.
-    """
-    t = np.asarray(t, dtype=float)
-    if not (np.isfinite(fps) and fps > 0):
-        raise InvalidParameter("fps", fps, "must be a positive frame rate [1/s]")
-    if t.size == 0:
-        return np.zeros(0, dtype=int)
-    span = float(t[-1] - t[0])
-    wanted = t[0] + np.arange(math.floor(span * fps + 1e-9) + 1) / fps
-    index = np.clip(np.searchsorted(t, wanted), 0, t.size - 1)
-    before = np.clip(index - 1, 0, t.size - 1)
-    closer = np.abs(t[before] - wanted) <= np.abs(t[index] - wanted)
-    return np.unique(np.where(closer, before, index))
-
-
-def _resample(model, geometry, log, index, label) -> RunFrames:
-    q = log.q[index]
-    m = log.x.shape[1]
-    end_point = np.array([model.frame_placement(qk, model.end_effector)[1] for qk in q])
-    reference = end_point.copy()
-    reference[:, :m] = log.x_ref[index]
-    error = np.zeros_like(end_point)
-    error[:, :m] = log.x[index] - log.x_ref[index]
-    return RunFrames(label, geometry.transforms_along(q), end_point, reference, error)
 
 
 def record_html(
@@ -228,41 +185,34 @@ def recording_html(
         The HTML text and a dict with ``frames``, ``fps``, ``duration``,
         ``magnify``, ``ring_error`` and ``twin``.
     """
-    steps = _check(model, log, twin, fps, magnify, trail, twin_layout)
-    index = sample_frames(log.t[:steps], fps)
-    if index.size < 2:
-        raise InvalidParameter(
-            "fps", fps, f"gives {index.size} frame(s) for a {log.duration:g} s run"
-        )
-    geometry = VisualGeometry(model)
-    label = str(log.meta.get("decoupler", "run"))
-    runs = [_resample(model, geometry, log, index, label)]
-    if twin is not None:
-        runs.append(
-            _resample(
-                model, geometry, twin, index, str(twin.meta.get("decoupler", "twin"))
-            )
-        )
-    scene = plan_layout(runs, magnify, twin_layout)
-    scenario = str(log.meta.get("scenario", "mmnn run"))
+    run = prepare_run(
+        model,
+        log,
+        twin,
+        fps=fps,
+        magnify=magnify,
+        trail=trail,
+        twin_layout=twin_layout,
+    )
+    runs, scene = run.runs, run.layout
     if title is None:
-        cases = " vs ".join(run.label for run in runs)
-        title = f"{scenario} [{cases}], error markers x{scene['magnify']:g}"
-    trail_frames = None if trail is None else round(trail * fps)
+        cases = " vs ".join(r.label for r in runs)
+        title = f"{run.scenario} [{cases}], error markers x{scene['magnify']:g}"
     with MeshcatServer() as server:
         vis = server.visualizer()
-        clones = build_scene(vis, geometry.shapes, runs, scene, fps, trail_frames)
+        clones = build_scene(
+            vis, run.geometry.shapes, runs, scene, run.fps, run.trail_frames
+        )
         raw = vis.static_html()
-    frames = int(index.size)
     info = {
-        "frames": frames,
-        "fps": float(fps),
-        "duration": (frames - 1) / fps,
+        "frames": run.frames,
+        "fps": run.fps,
+        "duration": (run.frames - 1) / run.fps,
         "magnify": scene["magnify"],
         "ring_error": scene["ring_error"],
         "twin": twin is not None,
     }
-    legend = legend_html(scenario, runs, scene, trail, twin_layout)
+    legend = legend_html(run.scenario, runs, scene, trail, twin_layout)
     page_config = {
         **info,
         "title": title,
@@ -274,40 +224,3 @@ def recording_html(
         "fov_deg": CAMERA_FOV,
     }
     return finish_html(raw, title, legend, page_config), info
-
-
-def _check(model, log, twin, fps, magnify, trail, twin_layout) -> int:
-    if not (np.isfinite(fps) and fps > 0):
-        raise InvalidParameter("fps", fps, "must be a positive frame rate [1/s]")
-    if fps > 1.0 / log.dt + 1e-9:
-        raise InvalidParameter(
-            "fps", fps, f"exceeds the log's rate of {1.0 / log.dt:g} rows per second"
-        )
-    if magnify is not None and not (np.isfinite(magnify) and magnify > 0):
-        raise InvalidParameter("magnify", magnify, "must be a positive factor")
-    if trail is not None and not (np.isfinite(trail) and trail >= 0):
-        raise InvalidParameter("trail", trail, "must be >= 0 [s] or None")
-    if twin_layout not in TWIN_LAYOUTS:
-        raise InvalidParameter(
-            "twin_layout", twin_layout, f"must be one of {', '.join(TWIN_LAYOUTS)}"
-        )
-    if tuple(log.joint_names) != tuple(model.joint_names):
-        raise InvalidParameter(
-            "log",
-            list(log.joint_names),
-            f"joints differ from the model's {list(model.joint_names)}",
-        )
-    if log.steps < 2:
-        raise InvalidParameter("log", log.steps, "needs at least two steps")
-    steps = log.steps
-    if twin is not None:
-        if tuple(twin.joint_names) != tuple(log.joint_names):
-            raise InvalidParameter(
-                "twin", list(twin.joint_names), "is not a run of the same arm"
-            )
-        if not math.isclose(twin.dt, log.dt, rel_tol=1e-9):
-            raise InvalidParameter(
-                "twin", twin.dt, f"has another step than the run's {log.dt:g} s"
-            )
-        steps = min(steps, twin.steps)
-    return steps

@@ -221,21 +221,23 @@ def _segments(n_frames: int, per_segment: int):
         start = stop
 
 
-def _add_trail(vis, anim, name: str, points, color: int, trail_frames, fps) -> None:
-    """A trail: line segments, each shown from when it is drawn for a while."""
-    n = points.shape[0]
-    per_segment = max(1, round(0.2 * fps))  # [frames]: 0.2 s per segment
-    for k, (first, last) in enumerate(_segments(n, per_segment)):
-        node = vis[f"{name}/{k:04d}"]
-        geometry = mg.PointsGeometry(points[first : last + 1].T.astype(np.float32))
-        node.set_object(mg.Line(geometry, mg.LineBasicMaterial(color=color)))
-        keys = [(0, False), (last, True)]
-        if trail_frames is not None and last + trail_frames < n - 1:
-            keys.append((last + trail_frames, False))
-        keys.append((n - 1, keys[-1][1]))  # every clip spans the whole run
-        for frame, visible in keys:
-            with anim.at_frame(vis, frame) as f:
-                f[f"{name}/{k:04d}"].set_property("visible", "boolean", visible)
+def _trail_segments(n_frames: int, fps: float) -> list[tuple[int, int]]:
+    """The segments of a trail: 0.2 s of frames each."""
+    return list(_segments(n_frames, max(1, round(0.2 * fps))))
+
+
+def _trail_keys(last: int, n_frames: int, trail_frames) -> list[tuple[int, bool]]:
+    """When a segment ending at frame ``last`` is shown: (frame, visible) keys.
+
+    Hidden at the start, shown once drawn, hidden ``trail_frames`` later
+    (never, for None); the last key is at the last frame, so that every
+    animation clip spans the whole run and seeking treats them alike.
+    """
+    keys = [(0, False), (last, True)]
+    if trail_frames is not None and last + trail_frames < n_frames - 1:
+        keys.append((last + trail_frames, False))
+    keys.append((n_frames - 1, keys[-1][1]))
+    return keys
 
 
 def _ring(radius: float, n: int = 64) -> np.ndarray:
@@ -243,8 +245,45 @@ def _ring(radius: float, n: int = 64) -> np.ndarray:
     return np.stack([radius * np.cos(angle), radius * np.sin(angle), 0 * angle])
 
 
-def build_scene(vis, shapes, runs: list[RunFrames], layout, fps, trail_frames) -> list:
-    """Objects, transforms and the animation; returns the page's clone requests."""
+def _magnified(run: RunFrames, layout) -> np.ndarray:
+    """Where the magnified-error marker is: x_r + k (x - x_r), (frames, 3) [m]."""
+    return run.reference + layout["magnify"] * run.error
+
+
+def _trails(runs: list[RunFrames], layout):
+    """(scene path, points (frames, 3) [m], colour) of every trail."""
+    for which, run in zip(("main", "twin"), runs, strict=False):
+        yield f"{which}/trail/end_point", run.end_point, 0x202020
+        yield (
+            f"{which}/trail/magnified",
+            _magnified(run, layout),
+            _case_color(run.label),
+        )
+
+
+def _draw_trails(trail_frames) -> bool:
+    return trail_frames is None or trail_frames > 0
+
+
+def build_objects(
+    vis, shapes, runs: list[RunFrames], layout, fps, trail_frames, clone_meshes=True
+) -> list:
+    """The scene's objects at the first frame: robots, markers, trails, camera.
+
+    Args:
+        vis: a meshcat visualizer.
+        shapes: the arm's visuals.
+        runs: the run, then its twin if any.
+        layout: :func:`plan_layout`'s plan.
+        fps: frame rate [1/s] (the trails' segments are 0.2 s long).
+        trail_frames: trail length in frames; None for the whole path.
+        clone_meshes: leave the twin's meshes to the recorded page, which
+            copies them from the robot's (the file holds each mesh once);
+            False sends them (meshcat's own viewer has no such script).
+
+    Returns:
+        The page's clone requests (empty when ``clone_meshes`` is False).
+    """
     shift = _translation(-layout["center"])
     vis.set_transform(shift)  # the orbit target (the origin) is the scene's centre
     vis["/Grid"].set_transform(shift)
@@ -254,8 +293,6 @@ def build_scene(vis, shapes, runs: list[RunFrames], layout, fps, trail_frames) -
     vis["/Cameras/default/rotated/<object>"].set_property(
         "position", [float(camera[0]), float(camera[2]), float(-camera[1])]
     )
-    anim = ma.Animation(default_framerate=fps)
-    n_frames = runs[0].poses.shape[0]
     k = layout["magnify"]
     marker = layout["marker"]
     cache: dict = {}
@@ -270,7 +307,9 @@ def build_scene(vis, shapes, runs: list[RunFrames], layout, fps, trail_frames) -
         case = _case_color(run.label)
         for i, shape in enumerate(shapes):
             node = root[f"robot/{shape.name}"]
-            source = vis[f"main/robot/{shape.name}/shape"].path
+            source = (
+                vis[f"main/robot/{shape.name}/shape"].path if clone_meshes else None
+            )
             clone = _add_shape(node, shape, ghost, cache, source)
             if clone is not None:
                 clones.append(clone)
@@ -285,43 +324,77 @@ def build_scene(vis, shapes, runs: list[RunFrames], layout, fps, trail_frames) -
                 mg.LineBasicMaterial(color=case),
             )
         )
-        magnified = run.reference + k * run.error
         root["magnified"].set_object(
             mg.Sphere(0.7 * marker),
             mg.MeshPhongMaterial(color=case, opacity=0.7, transparent=True),
         )
-        reference_moves = np.ptp(run.reference, axis=0).max() > 1e-9
         reference.set_transform(_translation(run.reference[0]))
-        for frame in range(n_frames):
-            with anim.at_frame(vis, frame) as f:
-                for i, shape in enumerate(shapes):
-                    if not shape.fixed:
-                        f[f"{which}/robot/{shape.name}"].set_transform(
-                            run.poses[frame, i]
-                        )
-                f[f"{which}/magnified"].set_transform(_translation(magnified[frame]))
-                if reference_moves:
-                    f[f"{which}/reference"].set_transform(
-                        _translation(run.reference[frame])
+        root["magnified"].set_transform(_translation(_magnified(run, layout)[0]))
+    if _draw_trails(trail_frames):
+        n = runs[0].poses.shape[0]
+        for name, points, color in _trails(runs, layout):
+            for k, (first, last) in enumerate(_trail_segments(n, fps)):
+                geometry = mg.PointsGeometry(
+                    points[first : last + 1].T.astype(np.float32)
+                )
+                vis[f"{name}/{k:04d}"].set_object(
+                    mg.Line(geometry, mg.LineBasicMaterial(color=color))
+                )
+    return clones
+
+
+def scene_timeline(shapes, runs: list[RunFrames], layout, fps, trail_frames):
+    """What changes at each frame: ``timeline[frame]`` is a list of commands.
+
+    A command is ``(path, "transform", matrix (4, 4))`` or ``(path,
+    "visible", bool)``, for a path of :func:`build_objects`' scene. The
+    recorded page stores them as animation keys, the live viewer sends them
+    when their frame is due.
+    """
+    n = runs[0].poses.shape[0]
+    timeline: list[list[tuple]] = [[] for _ in range(n)]
+    for which, run in zip(("main", "twin"), runs, strict=False):
+        magnified = _magnified(run, layout)
+        reference_moves = np.ptp(run.reference, axis=0).max() > 1e-9
+        moving = [(i, s.name) for i, s in enumerate(shapes) if not s.fixed]
+        for frame in range(n):
+            step = timeline[frame]
+            for i, name in moving:
+                step.append((f"{which}/robot/{name}", "transform", run.poses[frame, i]))
+            step.append(
+                (f"{which}/magnified", "transform", _translation(magnified[frame]))
+            )
+            if reference_moves:
+                step.append(
+                    (
+                        f"{which}/reference",
+                        "transform",
+                        _translation(run.reference[frame]),
                     )
-        if trail_frames is None or trail_frames > 0:
-            _add_trail(
-                vis,
-                anim,
-                f"{which}/trail/end_point",
-                run.end_point,
-                0x202020,
-                trail_frames,
-                fps,
-            )
-            _add_trail(
-                vis,
-                anim,
-                f"{which}/trail/magnified",
-                magnified,
-                case,
-                trail_frames,
-                fps,
-            )
+                )
+    if _draw_trails(trail_frames):
+        segments = _trail_segments(n, fps)
+        for name, _, _ in _trails(runs, layout):
+            for k, (_, last) in enumerate(segments):
+                for frame, visible in _trail_keys(last, n, trail_frames):
+                    timeline[frame].append((f"{name}/{k:04d}", "visible", visible))
+    return timeline
+
+
+def build_scene(vis, shapes, runs: list[RunFrames], layout, fps, trail_frames) -> list:
+    """Objects and the animation of the recorded page; returns its clone requests."""
+    clones = build_objects(vis, shapes, runs, layout, fps, trail_frames)
+    anim = ma.Animation(default_framerate=fps)
+    for frame, commands in enumerate(
+        scene_timeline(shapes, runs, layout, fps, trail_frames)
+    ):
+        if not commands:
+            continue
+        with anim.at_frame(vis, frame) as f:
+            for path, kind, value in commands:
+                if kind == "transform":
+                    f[path].set_transform(value)
+                else:
+                    f[path].set_property("visible", "boolean", value)
     vis.set_animation(anim, play=True, repetitions=1)
     return clones
