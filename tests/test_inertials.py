@@ -157,3 +157,44 @@ def test_mmnn_run_refuses_a_scenario_whose_arm_has_a_bad_mass(
     assert code == 1
     assert "mini_link_1" in err and "nan" in err, err
     assert not (out / "metrics.json").exists()
+
+
+FINGER = """
+  <joint name="finger_joint" type="revolute">
+    <parent link="mini_link_2"/>
+    <child link="finger"/>
+    <origin xyz="0.2 0 0" rpy="0 0 0"/>
+    <axis xyz="0 0 1"/>
+    <limit lower="-1" upper="1" effort="10" velocity="1"/>
+  </joint>
+  <link name="finger">
+    <inertial>
+      <origin xyz="0.01 0 0" rpy="0 0 0"/>
+      <mass value="{mass}"/>
+      <inertia ixx="1e-6" ixy="0" ixz="0" iyy="1e-6" iyz="0" izz="1e-6"/>
+    </inertial>
+  </link>
+</robot>"""
+
+
+def test_a_locked_joint_merges_a_valid_body_and_names_a_bad_one(
+    planar_urdf_text, tmp_path
+):
+    """A finger held by locked_joints: its mass joins mini_link_2's, or is refused."""
+
+    def arm(mass: str):
+        text = planar_urdf_text.replace("</robot>", FINGER.format(mass=mass))
+        return write(tmp_path, text, f"finger_{mass}.urdf")
+
+    locked = {"locked_joints": {"finger_joint": 0.0}}
+    held = mmnn.MacroMiniModel.from_urdf(arm("0.05"), **PLANAR_JOINTS, **locked)
+    plain = mmnn.planar_macro_mini()
+    assert held.nv == 3
+    # 50 g at 0.21 m from mini_joint_2: its inertia about that joint grows by
+    # m r^2 = 0.05 x 0.21^2 = 2.2e-3 kg m^2 (plus 1e-6 of its own)
+    q = np.zeros(3)
+    grown = held.mass_matrix(q)[2, 2] - plain.mass_matrix(q)[2, 2]
+    np.testing.assert_allclose(grown, 0.05 * 0.21**2 + 1e-6, rtol=1e-9)
+    for mass in ("-0.05", "nan"):
+        with pytest.raises(InvalidInertia, match="finger"):
+            mmnn.MacroMiniModel.from_urdf(arm(mass), **PLANAR_JOINTS, **locked)

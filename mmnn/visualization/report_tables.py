@@ -56,9 +56,11 @@ _MULTIPLES = (("M", 1e6), ("k", 1e3))
 
 
 def format_reduction(value: float) -> str:
-    """A reduction factor: ``39.8×``, ``1,585×``, ``63.1k×``, ``2.51M×``."""
+    """A reduction factor: ``0.0058×``, ``39.8×``, ``1,585×``, ``63.1k×``."""
     if not math.isfinite(value):
         return "∞" if value > 0 else ""
+    if abs(value) < 1:  # worse than none: keep its digits (0.0058×)
+        return f"{format_significant(value, 2)}×"
     if abs(value) < 100:
         return f"{value:.1f}×"
     if abs(value) < 1e4:
