@@ -71,7 +71,9 @@ def test_every_png_has_its_svg_at_200_dpi(figures):
         with Image.open(path) as image:
             dpi_x, dpi_y = image.info["dpi"]
         assert min(dpi_x, dpi_y) >= FIGURE_DPI - DPI_QUANTUM, (path, image.info)
-    assert not list(out.glob(".*.tmp"))  # no temporary file left behind
+        for written in (path, svg):  # readable by all, like any written file
+            assert written.stat().st_mode & 0o777 == 0o644, written
+    assert not list(out.glob(".*"))  # no temporary file left behind
 
 
 def test_end_point_figure_shows_the_deviation_in_micrometres(run):

@@ -12,7 +12,6 @@ and both hashes. The arm is then built from exactly those files.
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import json
 import warnings
 from collections.abc import Mapping
@@ -21,6 +20,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ..errors import MmnnError
+from ..outputs import sha256_of
 from ..simulation import SimulationLog
 
 if TYPE_CHECKING:
@@ -30,7 +30,6 @@ __all__ = [
     "ModelFileChanged",
     "ResultDir",
     "TwinMismatch",
-    "file_sha256",
     "read_result_dir",
     "result_scenario",
     "verify_model_files",
@@ -84,15 +83,6 @@ class ResultDir:
     verified: bool
 
 
-def file_sha256(path: str | Path) -> str:
-    """Hex sha256 of a file's bytes."""
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
-
-
 def verify_model_files(recorded: Mapping[str, Mapping]) -> None:
     """Require every recorded file to exist with its recorded sha256.
 
@@ -112,7 +102,7 @@ def verify_model_files(recorded: Mapping[str, Mapping]) -> None:
         if expected is None:
             continue
         path = Path(entry["path"])
-        actual = file_sha256(path) if path.is_file() else None
+        actual = sha256_of(path) if path.is_file() else None
         if actual != expected:
             raise ModelFileChanged(role, str(path), expected, actual)
 
