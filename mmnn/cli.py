@@ -16,7 +16,6 @@ Sub-commands:
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import sys
 import time
 from pathlib import Path
@@ -61,17 +60,10 @@ def cmd_run(args) -> int:
     scenario = load_scenario(args.scenario)
     if args.decoupler is not None:
         scenario = with_decoupler(scenario, args.decoupler)
-    changes = {}
     if args.seed is not None:
-        changes["seed"] = args.seed
+        scenario = scenario.replace(seed=args.seed)
     if args.duration is not None:
-        scale = args.duration / scenario.duration
-        start, stop = scenario.metrics_window
-        changes.update(
-            duration=args.duration, metrics_window=(start * scale, stop * scale)
-        )
-    if changes:
-        scenario = dataclasses.replace(scenario, **changes)
+        scenario = scenario.with_duration(args.duration)
     out = Path(args.out)
     model = build_model(scenario)
     result = run_scenario(
@@ -135,7 +127,9 @@ def cmd_paper(args) -> int:
 
     out = Path(args.out)
     start = time.perf_counter()
-    results = run_paper(progress=_progress(args), duration=args.duration)
+    results = run_paper(
+        progress=_progress(args), duration=args.duration, workers=args.workers
+    )
     write_paper(results, out)
     figures = paper_figures(results, out)
     summary = paper_summary(results)
@@ -309,6 +303,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--duration",
         type=float,
         help="shorter runs for a quick look (not the reported numbers)",
+    )
+    paper.add_argument(
+        "--workers", type=int, help="processes (default: core count; 1: here)"
     )
     paper.add_argument("--no-progress", action="store_true", help="no progress lines")
     paper.set_defaults(func=cmd_paper)

@@ -25,7 +25,7 @@ from ..decouplers import DECOUPLERS
 from ..errors import InvalidParameter, ScenarioError
 from ..outputs import write_atomic, write_text_atomic
 from .scenario import Scenario
-from .sweep import run_sweep
+from .sweep import patched, run_point
 
 #: 12 log-spaced frequencies from 0.2 to 10 Hz [Hz].
 DEFAULT_FREQUENCIES: tuple[float, ...] = tuple(
@@ -154,7 +154,8 @@ def frequency_sweep(
         disturbance: index of the sinusoid entry to sweep.
         duration: override the run length [s]; the metrics window is scaled
             with it.
-        workers: processes (see :func:`mmnn.experiments.sweep.run_sweep`).
+        workers: processes (default: the core count; see
+            :func:`mmnn.studies.parallel.map_runs`); the results are the same.
         progress: ``progress(done, total)`` after each run.
 
     Raises:
@@ -198,7 +199,10 @@ def frequency_sweep(
         for case in cases
         for frequency in frequencies
     ]
-    results = run_sweep(scenario, points, workers=workers, progress=progress)
+    from ..studies.parallel import map_runs
+
+    scenarios = [patched(scenario, point) for point in points]
+    results = map_runs(run_point, scenarios, workers, progress)
     rms: dict[str, list[float]] = {case: [] for case in cases}
     for point, result in zip(points, results, strict=True):
         value = math.nan if result.get("diverged") else result["rms_error_m"]

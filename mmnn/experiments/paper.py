@@ -85,6 +85,7 @@ def run_paper(
     duration: float | None = None,
     scenarios=PAPER_SCENARIOS,
     cases=PAPER_CASES,
+    workers: int | None = 1,
 ) -> PaperResults:
     """Run every scenario with every decoupler.
 
@@ -94,6 +95,9 @@ def run_paper(
             is scaled with it); for quick looks, not for the reported numbers.
         scenarios: scenario names or paths.
         cases: decoupler types.
+        workers: processes the runs are spread over (1: here, one after
+            another; None: the core count; see
+            :func:`mmnn.studies.parallel.map_runs`); the results are the same.
     """
     results = PaperResults()
     for name in scenarios:
@@ -101,6 +105,9 @@ def run_paper(
         if duration is not None:
             scenario = _shortened(scenario, duration)
         results.scenarios[scenario.name] = scenario
+    if workers != 1:
+        return _in_parallel(results, cases, workers, progress)
+    for scenario in results.scenarios.values():
         model = build_model(scenario)
         results.runs[scenario.name] = {
             case: run_scenario(
@@ -109,6 +116,27 @@ def run_paper(
             for case in cases
         }
     return results
+
+
+def _in_parallel(results: PaperResults, cases, workers, progress) -> PaperResults:
+    """Every (scenario, case) run on the study engine's cluster, full logs kept."""
+    from ..studies.parallel import map_runs
+
+    jobs = [(name, case) for name in results.scenarios for case in cases]
+    runs = map_runs(
+        run_case,
+        [with_decoupler(results.scenarios[name], case) for name, case in jobs],
+        workers,
+        None if progress is None else progress("runs"),
+    )
+    for (name, case), run in zip(jobs, runs, strict=True):
+        results.runs.setdefault(name, {})[case] = run
+    return results
+
+
+def run_case(scenario: Scenario) -> RunResult:
+    """One run of the reproduction: analysed, without its no-decoupler twin."""
+    return run_scenario(scenario, baseline=False)
 
 
 def _shortened(scenario: Scenario, duration: float) -> Scenario:

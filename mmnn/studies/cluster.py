@@ -8,6 +8,7 @@ elsewhere is opened on request only.
 
 from __future__ import annotations
 
+import logging
 import os
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -75,6 +76,7 @@ def study_client(
         processes=True,
         host=LOCAL_HOST,
         dashboard_address=dashboard or LOCAL_DASHBOARD,
+        silence_logs=logging.ERROR,  # a run's own error reaches the caller
     )
     try:
         client = Client(cluster)

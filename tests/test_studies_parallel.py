@@ -1,0 +1,79 @@
+"""``mmnn paper`` and ``mmnn sweep-frequency`` on the study engine: same results."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mmnn.errors import SimulationDiverged
+from mmnn.experiments import load_scenario, run_paper
+from mmnn.experiments.frequency import frequency_sweep
+from mmnn.experiments.sweep import patched
+from mmnn.studies import StudyError
+from mmnn.studies.parallel import map_runs
+
+
+def square(x: float) -> float:
+    return x * x
+
+
+def test_map_runs_keeps_the_order_of_the_items():
+    """Results come back in the items' order whatever finishes first."""
+    items = list(range(12))
+    assert map_runs(square, items, workers=2) == [x * x for x in items]
+
+
+def test_map_runs_refuses_zero_workers():
+    with pytest.raises(StudyError, match="workers"):
+        map_runs(square, [1, 2], workers=0)
+
+
+def diverging(duration: float):
+    from mmnn.experiments import build_experiment
+
+    scenario = patched(
+        load_scenario("paper_a"),
+        {"duration": duration, "metrics_window": [0.0, duration], "error_bound": 1e-6},
+    )
+    return build_experiment(scenario).run()
+
+
+def test_a_run_that_raises_raises_in_the_caller():
+    """A worker's SimulationDiverged reaches the caller as itself."""
+    with pytest.raises(SimulationDiverged):
+        map_runs(diverging, [0.2, 0.3], workers=2)
+
+
+def test_the_paper_on_two_workers_equals_one_worker():
+    """Every run's metrics, log, coupling and Lyapunov check, bit for bit."""
+    kwargs = {
+        "duration": 0.4,
+        "scenarios": ("paper_a", "paper_b"),
+        "cases": ("none", "rbf"),
+    }
+    one = run_paper(workers=1, **kwargs)
+    two = run_paper(workers=2, **kwargs)
+    assert list(two.runs) == list(one.runs) == ["paper_a", "paper_b"]
+    for name, runs in one.runs.items():
+        assert list(two.runs[name]) == list(runs)
+        for case, a in runs.items():
+            b = two.runs[name][case]
+            ma, mb = a.metrics.to_dict(), b.metrics.to_dict()
+            ma.pop("wall_time_s"), mb.pop("wall_time_s")
+            assert ma == mb
+            for key, column in a.log.arrays.items():
+                np.testing.assert_array_equal(column, b.log.arrays[key], err_msg=key)
+            np.testing.assert_array_equal(a.coupling, b.coupling)
+            assert [c.to_dict() for c in a.lyapunov] == [
+                c.to_dict() for c in b.lyapunov
+            ]
+            assert a.sensor == b.sensor
+
+
+def test_the_frequency_sweep_on_two_workers_equals_one_worker():
+    scenario = load_scenario("paper_a")
+    args = (scenario, [0.8, 1.5], ["rbf"])
+    one = frequency_sweep(*args, duration=0.4, workers=1)
+    two = frequency_sweep(*args, duration=0.4, workers=2)
+    assert one.rms == two.rms
+    assert all(np.isfinite(v) for values in one.rms.values() for v in values)
