@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import html
 import math
-import os
 from pathlib import Path
 
+from ..outputs import write_text_atomic
 from .spec import Study
 from .summary import DecouplerSummary
 
@@ -90,11 +90,7 @@ grid point and sample; diverged runs are counted, not included.</p>
 
 def write_index(out_dir: Path, page: str) -> Path:
     """Write ``out_dir/index.html`` atomically."""
-    path = Path(out_dir) / "index.html"
-    tmp = path.with_name(".index.html.tmp")
-    tmp.write_text(page)
-    os.replace(tmp, path)
-    return path
+    return write_text_atomic(Path(out_dir) / "index.html", page)
 
 
 def _fmt(value: float, scale: float) -> str:

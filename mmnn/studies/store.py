@@ -1,8 +1,9 @@
 """A study's results directory: the dataset of parts, and what study it holds.
 
 ``DIR/results.parquet/`` is a Parquet dataset with one part per finished
-run, ``<run_id>.parquet``, written under a temporary name that readers skip
-(``.<run_id>.parquet.tmp``) and renamed into place, so that at any moment
+run, ``<run_id>.parquet``, written under a temporary name that readers
+skip (``.<run_id>.parquet.<random>``) and renamed into place
+(:func:`mmnn.outputs.write_atomic`), so that at any moment
 ``pyarrow.parquet.read_table(DIR/results.parquet)`` reads complete runs
 only. A run written twice (Dask re-running a task after a lost worker, a
 resumed study) replaces its own part. ``DIR/study.json`` records what the
@@ -13,7 +14,6 @@ different study is refused unless restarted.
 from __future__ import annotations
 
 import json
-import os
 import shutil
 from pathlib import Path
 
@@ -21,6 +21,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from .._version import __version__
+from ..outputs import write_atomic, write_text_atomic
 from .errors import StudyError
 
 RESULTS = "results.parquet"
@@ -76,10 +77,10 @@ class ResultStore:
         if restart:
             shutil.rmtree(self.dataset, ignore_errors=True)
         self.dataset.mkdir(parents=True, exist_ok=True)
-        for stale in self.dataset.glob(f".*{SUFFIX}.tmp"):
+        for stale in self.dataset.glob(".*"):
             stale.unlink()  # a part an interrupted run left half-written
         text = json.dumps(self.record, indent=2) + "\n"
-        _write_atomically(self.out / IDENTITY_FILE, text.encode())
+        write_text_atomic(self.out / IDENTITY_FILE, text)
 
     def done(self) -> set[str]:
         """Run ids that have a complete part."""
@@ -95,13 +96,7 @@ class ResultStore:
         """Persist one run's row as its part (atomically)."""
         table = pa.Table.from_pylist([row], schema=self.schema)
         final = self.dataset / f"{row['run_id']}{SUFFIX}"
-        tmp = self.dataset / f".{final.name}.tmp"
-        with tmp.open("wb") as handle:
-            pq.write_table(table, handle)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(tmp, final)
-        return final
+        return write_atomic(final, lambda path: pq.write_table(table, path))
 
     def read(self, columns=None) -> pa.Table:
         """Every complete run's row (an empty table before the first)."""
@@ -139,12 +134,3 @@ def _changed_keys(old: dict, new: dict) -> list[str]:
             if a.get(key) != b.get(key):
                 out.append(key if group == "study" else f"the scenario's {key}")
     return out
-
-
-def _write_atomically(path: Path, data: bytes) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    with tmp.open("wb") as handle:
-        handle.write(data)
-        handle.flush()
-        os.fsync(handle.fileno())
-    os.replace(tmp, path)
