@@ -333,3 +333,21 @@ def test_workers_with_a_scheduler_are_refused():
     with pytest.raises(StudyError, match="local cluster"):
         with study_client(workers=2, scheduler="tcp://127.0.0.1:1"):
             pass
+
+
+def test_a_run_that_cannot_be_built_stops_the_study_before_any_run(tmp_path):
+    """A latency longer than the run, at one grid point: refused, nothing written."""
+    text = """\
+    scenario = "paper_a_realistic"
+    decouplers = ["none"]
+    [set]
+    "duration" = 0.3
+    "metrics_window" = [0.1, 0.3]
+    [grid]
+    "sensor.end_point.latency_s" = [0.001, 0.5]
+    """
+    out = tmp_path / "out"
+    with pytest.raises(StudyError, match=r"1 of 2 runs cannot be built.*outlasts"):
+        study(write(tmp_path, text), out, workers=1, progress=False)
+    assert not (out / "study.json").exists()
+    assert not list(out.rglob("*.parquet"))
