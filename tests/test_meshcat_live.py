@@ -64,8 +64,12 @@ def page_objects(page: str) -> set[str]:
     return {c["path"] for c in commands if c["type"] == "set_object"}
 
 
-async def watch(url: str, go: threading.Event, seconds: float):
-    """What a viewer receives: the scene at once, then, once ``go``, the play.
+async def watch(url: str, expected: set[str], go: threading.Event):
+    """What a viewer receives: the scene, then (once ``go``) the play.
+
+    The player is let go once every object in ``expected`` has arrived;
+    the play is read until the server closes the socket, at the end of the
+    pass (or for at most 60 s).
 
     Returns:
         ``(scene, play)``: the messages before and after ``go``, decoded.
@@ -74,18 +78,21 @@ async def watch(url: str, go: threading.Event, seconds: float):
 
     socket = await websocket_connect(url)
     scene, play = [], []
-    deadline = None
-    while deadline is None or time.monotonic() < deadline:
+    deadline = time.monotonic() + 60
+    while (left := deadline - time.monotonic()) > 0:
         try:
-            message = await asyncio.wait_for(socket.read_message(), 0.2)
+            message = await asyncio.wait_for(socket.read_message(), left)
         except asyncio.TimeoutError:
-            if deadline is None:  # the scene has arrived: let the player start
-                go.set()
-                deadline = time.monotonic() + seconds
-            continue
-        if message is None:
             break
-        (play if go.is_set() else scene).append(umsgpack.unpackb(message))
+        if message is None:  # the server stopped: the pass is over
+            break
+        decoded = umsgpack.unpackb(message)
+        if go.is_set():
+            play.append(decoded)
+            continue
+        scene.append(decoded)
+        if expected <= {m["path"] for m in scene if m["type"] == "set_object"}:
+            go.set()
     socket.close()
     return scene, play
 
@@ -94,6 +101,8 @@ def test_live_viewer_serves_the_recorded_scene_on_loopback_and_plays_it(short_ru
     """Loopback only, meshcat's page, the page's objects, then the poses."""
     model, result, _ = short_run
     twin = result.baseline.log
+    # the objects of the recorded page of the same run
+    expected = page_objects(recording_html(model, result.log, twin, fps=FPS)[0])
     viewers, sent, go, errors = [], [], threading.Event(), []
 
     def ready(viewer):
@@ -124,19 +133,18 @@ def test_live_viewer_serves_the_recorded_scene_on_loopback_and_plays_it(short_ru
         with urllib.request.urlopen(viewer.url, timeout=10) as answer:
             assert answer.status == 200
             assert "<title>MeshCat</title>" in answer.read().decode()
-        scene, play = asyncio.run(watch(f"ws://127.0.0.1:{port}/", go, 0.6))
+        scene, play = asyncio.run(watch(f"ws://127.0.0.1:{port}/", expected, go))
     finally:
         go.set()
         player.join(60)
     assert not player.is_alive() and not errors, errors
     assert sent == [viewer.frames] and viewer.frames == 10  # one pass
 
-    # the same objects as the recorded page of the same run
-    page, _ = recording_html(model, result.log, twin, fps=FPS)
-    objects = {m["path"] for m in scene if m["type"] == "set_object"}
-    assert objects == page_objects(page)
-    # ... then the play: 0.6 s at 10 fps, some 6 poses of each moving link
-    # (the mini's last link moves with every joint), for the run and its twin
+    # the same objects as the recorded page of the same run, and no others
+    assert {m["path"] for m in scene if m["type"] == "set_object"} == expected
+    assert not [m for m in play if m["type"] == "set_object"]
+    # ... then the play: 10 frames, each a new pose of the mini's last link
+    # (which moves with every joint), for the run and its twin
     for which in ("main", "twin"):
         poses = [
             tuple(m["matrix"])
@@ -144,7 +152,7 @@ def test_live_viewer_serves_the_recorded_scene_on_loopback_and_plays_it(short_ru
             if m["type"] == "set_transform"
             and m["path"].startswith(f"/meshcat/{which}/robot/mini_link_2")
         ]
-        assert len(set(poses)) >= 3, (which, len(poses))
+        assert len(poses) >= 10 and len(set(poses)) >= 8, (which, len(poses))
     assert f"k = {viewer.magnify:g}" in viewer.legend
     assert not psutil.pid_exists(viewer.server_pid)
 
