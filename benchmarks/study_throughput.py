@@ -196,7 +196,7 @@ def main(argv=None) -> None:
                 n_workers=n,
                 threads_per_worker=1,
                 host="127.0.0.1",
-                dashboard_address=None,
+                dashboard_address="127.0.0.1:0",
             )
             for n in (1, 2)
         }
