@@ -9,6 +9,7 @@ being written leaves the previous file whole.
 
 from __future__ import annotations
 
+import itertools
 import xml.etree.ElementTree as ET
 
 import numpy as np
@@ -22,7 +23,7 @@ from mmnn.experiments.tables import CASE_LABELS
 from mmnn.visualization import plot_attenuation, plot_run
 from mmnn.visualization.figures import scenario_title
 from mmnn.visualization.files import FIGURE_DPI, save_figure
-from mmnn.visualization.plots import deviation_figure
+from mmnn.visualization.plots import deviation_figure, envelope
 
 # A PNG stores its resolution as whole pixels per metre: 200 dpi is written
 # as 7874 px/m and read back as 199.9996 dpi.
@@ -145,3 +146,19 @@ def test_attenuation_figure_names_the_cases_and_has_its_svg(tmp_path):
     )
     texts = svg_texts(path.with_suffix(".svg"))
     assert CASE_LABELS["rbf"] in texts and CASE_LABELS["prediction_error"] in texts
+
+
+def test_a_long_series_is_drawn_by_each_time_bins_extremes():
+    """envelope(): time order, every bin's min and max kept, short series as is."""
+    rng = np.random.default_rng(7)
+    t = np.arange(20_000) * 1e-3  # [s]
+    y = np.sin(2 * np.pi * t) + 0.1 * rng.standard_normal(t.size)
+    drawn_t, drawn_y = envelope(t, y, bins=500)
+    assert drawn_y.size <= 1000 and np.all(np.diff(drawn_t) > 0)
+    edges = np.linspace(0, t.size, 501).astype(int)
+    for start, stop in itertools.pairwise(edges):
+        inside = (drawn_t >= t[start]) & (drawn_t <= t[stop - 1])
+        assert drawn_y[inside].min() == y[start:stop].min()
+        assert drawn_y[inside].max() == y[start:stop].max()
+    _, short_y = envelope(t[:1000], y[:1000], bins=500)
+    np.testing.assert_array_equal(short_y, y[:1000])

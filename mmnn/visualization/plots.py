@@ -51,6 +51,29 @@ STYLES = {
 _UM = 1e6  # [m] -> [um]
 _MARKS = 12  # markers per curve, staggered between curves
 _TITLE_SIZE = 10  # [pt]: a scenario's long title fits a 7.5 in figure
+_BINS = 2000  # time bins of a drawn series (see envelope)
+
+
+def envelope(t: np.ndarray, y: np.ndarray, bins: int = _BINS):
+    """A long series as drawn: each of ``bins`` time bins by its min and max.
+
+    A line through each bin's lowest and highest sample, in time order,
+    covers the same pixels as the full series when a bin is no wider than a
+    pixel column (a 7.5 in figure at 200 dpi has some 1500); series of at
+    most ``2 bins`` samples are returned as they are.
+
+    Returns:
+        ``(t, y)`` of at most ``2 bins`` samples.
+    """
+    t, y = np.asarray(t), np.asarray(y)
+    if y.size <= 2 * bins:
+        return t, y
+    edges = np.linspace(0, y.size, bins + 1).astype(int)  # >= 2 samples each
+    sample_bin = np.repeat(np.arange(bins), np.diff(edges))
+    order = np.lexsort((y, sample_bin))  # by bin, then by value
+    low, high = order[edges[:-1]], order[edges[1:] - 1]
+    index = np.unique(np.concatenate([low, high]))  # in time order
+    return t[index], y[index]
 
 
 def case_color(case: str) -> str:
@@ -63,18 +86,31 @@ def case_label(case: str) -> str:
     return CASE_LABELS.get(case, case)
 
 
-def _style(case: str, index: int, count: int) -> dict:
-    """Line keywords of a case: colour, dashes, a few markers offset per curve."""
+def _style(case: str, index: int, count: int, samples: int) -> dict:
+    """Line keywords of a case: colour, dashes, a few markers offset per curve.
+
+    Markers are spaced by sample (equal steps in time), not by the line's
+    length, which a noisy series makes huge.
+    """
     linestyle, marker = STYLES.get(case, ("-", "."))
-    start = (index + 0.5) / (max(count, 1) * _MARKS)
+    step = max(1, samples // _MARKS)
+    start = int((index + 0.5) / max(count, 1) * step)
     return {
         "color": case_color(case),
         "linestyle": linestyle,
         "marker": marker,
-        "markevery": (start, 1.0 / _MARKS),  # fractions of the line's length
+        "markevery": (min(start, max(samples - 1, 0)), step),
         "markersize": 3.5,
         "label": case_label(case),
     }
+
+
+def _curve(ax, t, y, case: str, index: int, count: int, **keywords):
+    """Draw one case's series (through :func:`envelope`) in its style."""
+    t, y = envelope(t, y)
+    style = _style(case, index, count, y.size)
+    style.update(keywords)
+    return ax.plot(t, y, **style)
 
 
 def _order(curves: Mapping[str, np.ndarray]) -> dict[str, int]:
@@ -132,13 +168,15 @@ def deviation_figure(
     panels = [(axes[0], deviation)] + ([(axes[1], decoupled)] if zoom else [])
     for ax, curves in panels:
         for i, (case, values) in enumerate(curves.items()):
-            log = logs[case]
-            ax.plot(
-                log.t,
+            _curve(
+                ax,
+                logs[case].t,
                 values,
+                case,
+                i,
+                len(curves),
                 lw=0.9,
                 zorder=order[case],
-                **_style(case, i, len(curves)),
             )
         ax.axhline(0.0, color="k", lw=0.6, zorder=1)
         ax.set_ylabel(f"{name} - {name}_r [µm]")
@@ -166,14 +204,9 @@ def plot_error_norm(
     ax = fig.add_subplot()
     errors = {c: np.maximum(log.error_norm, 1e-12) * _UM for c, log in logs.items()}
     order = _order(errors)
+    ax.set_yscale("log")
     for i, (case, err) in enumerate(errors.items()):
-        ax.semilogy(
-            logs[case].t,
-            err,
-            lw=0.8,
-            zorder=order[case],
-            **_style(case, i, len(errors)),
-        )
+        _curve(ax, logs[case].t, err, case, i, len(errors), lw=0.8, zorder=order[case])
     if window is not None:
         ax.axvspan(*window, color="0.92", zorder=0, label="metrics window")
     # the start (error exactly 0) would stretch the axis down to the clip value
@@ -191,10 +224,10 @@ def plot_macro_angle(logs: Mapping[str, SimulationLog], path: Path, title: str) 
     i = 0
     for case, log in logs.items():
         for j in range(log.n_macro):
-            style = _style(case, i, count)
+            label = case_label(case)
             if log.n_macro > 1:
-                style["label"] = f"{case_label(case)}: {log.joint_names[j]}"
-            ax.plot(log.t, log.q[:, j], lw=0.8, **style)
+                label = f"{label}: {log.joint_names[j]}"
+            _curve(ax, log.t, log.q[:, j], case, i, count, lw=0.8, label=label)
             i += 1
     return _finish(fig, ax, path, "macro angle [rad]", title)
 
@@ -206,8 +239,7 @@ def plot_mini_torques(log: SimulationLog, path: Path, title: str) -> Path:
     styles = ("-", "--", "-.", ":")
     for k, j in enumerate(range(log.n_macro, len(log.joint_names))):
         ax.plot(
-            log.t,
-            log.tau[:, j],
+            *envelope(log.t, log.tau[:, j]),
             lw=0.8,
             linestyle=styles[k % len(styles)],
             label=log.joint_names[j],
@@ -222,15 +254,14 @@ def plot_network(
     fig = Figure(figsize=(7.5, 5.6), layout="constrained")
     top, bottom = fig.subplots(2, 1, sharex=True)
     for k, axis in enumerate(log.task_axes):
-        top.plot(log.t, log.weights_norm[:, k], lw=0.8, label=f"|w_{axis}|")
+        top.plot(*envelope(log.t, log.weights_norm[:, k]), lw=0.8, label=f"|w_{axis}|")
     top.set_ylabel("weight norm")
     fig.suptitle(title, fontsize=_TITLE_SIZE)
     top.grid(alpha=0.3)
     for k, axis in enumerate(log.task_axes):
         if coupling is not None:  # the truth under the estimate
             bottom.plot(
-                log.t,
-                coupling[:, k],
+                *envelope(log.t, coupling[:, k]),
                 "--",
                 lw=1.4,
                 color=f"C{k}",
@@ -239,8 +270,7 @@ def plot_network(
                 label=f"true coupling r_{axis}",
             )
         bottom.plot(
-            log.t,
-            log.correction[:, k],
+            *envelope(log.t, log.correction[:, k]),
             lw=0.7,
             color=f"C{k}",
             zorder=3,
@@ -301,7 +331,7 @@ def plot_attenuation(
     fig = Figure(figsize=(7.0, 4.6), layout="constrained")
     ax = fig.add_subplot()
     for i, (case, values) in enumerate(attenuation.items()):
-        style = _style(case, i, len(attenuation))
+        style = _style(case, i, len(attenuation), len(values))
         style.update(markevery=None, markersize=4)  # every point is a measurement
         ax.loglog(frequencies, values, **style)
     ax.axhline(1.0, color="k", lw=0.6)
