@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import dataclasses
 
 from mmnn.experiments import load_scenario, run_scenario
 
@@ -16,13 +15,7 @@ def run_shipped(name: str, default_out: str) -> None:
     args = parser.parse_args()
     scenario = load_scenario(name)
     if args.duration:
-        scale = args.duration / scenario.duration
-        start, stop = scenario.metrics_window
-        scenario = dataclasses.replace(
-            scenario,
-            duration=args.duration,
-            metrics_window=(start * scale, stop * scale),
-        )
+        scenario = scenario.with_duration(args.duration)
     result = run_scenario(scenario, out_dir=args.out)
     base, case = result.baseline.metrics, result.metrics
     print(scenario.description)

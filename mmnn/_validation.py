@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Sequence
 
 import numpy as np
@@ -76,6 +77,76 @@ def positive_vector(value, size: int, name: str) -> np.ndarray:
     if np.any(array <= 0.0):
         raise InvalidParameter(name, value, "every entry must be finite and > 0")
     return array
+
+
+def seed(value, name: str) -> int:
+    """Return ``value`` as a seed for :func:`numpy.random.default_rng`.
+
+    A seed is an integer in ``0 .. 2**63 - 1`` (numpy refuses negative
+    ones deep inside its seed sequence; this names the setting).
+    """
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise InvalidParameter(name, value, "a seed must be an integer")
+    if not 0 <= int(value) < 2**63:
+        raise InvalidParameter(name, value, "a seed must be in 0 .. 2**63 - 1")
+    return int(value)
+
+
+def below_nyquist(frequency: float, dt: float, name: str) -> float:
+    """Require a frequency [Hz] strictly below the Nyquist rate of step ``dt``.
+
+    A signal at or above ``1 / (2 dt)`` is not what a step-``dt`` loop
+    sees: it aliases to a lower frequency.
+    """
+    nyquist = 0.5 / dt
+    if not frequency < nyquist:
+        raise InvalidParameter(
+            name,
+            frequency,
+            f"must be below the Nyquist frequency {nyquist:g} Hz of dt = {dt:g} s",
+        )
+    return frequency
+
+
+def available_memory() -> float | None:
+    """Memory a new allocation can take now [bytes] (None if unknown).
+
+    ``MemAvailable`` of ``/proc/meminfo`` on Linux, else the physical
+    memory.
+    """
+    try:
+        with open("/proc/meminfo", encoding="ascii") as handle:
+            for line in handle:
+                if line.startswith("MemAvailable:"):
+                    return float(line.split()[1]) * 1024.0
+    except OSError:
+        pass
+    try:
+        return float(os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    except (AttributeError, OSError, ValueError):
+        return None
+
+
+def check_allocation(n_bytes: float, name: str, value, what: str) -> None:
+    """Refuse, before allocating, ``n_bytes`` that the machine does not have.
+
+    Args:
+        n_bytes: size of the planned allocation [bytes].
+        name: the setting that asks for it (for the message).
+        value: that setting's value.
+        what: what is allocated, for the message.
+
+    Raises:
+        InvalidParameter: more than the memory available now.
+    """
+    available = available_memory()
+    if available is not None and n_bytes > available:
+        raise InvalidParameter(
+            name,
+            value,
+            f"{what} needs {n_bytes / 2**30:.3g} GiB, more than the "
+            f"{available / 2**30:.3g} GiB available; shorten the run",
+        )
 
 
 def one_of(value: str, choices: Sequence[str], name: str) -> str:

@@ -30,7 +30,8 @@ def read_toml(path: str | Path) -> dict:
     """Parse a TOML file.
 
     Raises:
-        ScenarioError: the file is missing or not valid TOML.
+        ScenarioError: the file is missing, unreadable, not UTF-8 or not
+            valid TOML.
     """
     path = Path(path)
     try:
@@ -38,8 +39,19 @@ def read_toml(path: str | Path) -> dict:
             return tomllib.load(handle)
     except FileNotFoundError as err:
         raise ScenarioError(f"scenario file {path} does not exist") from err
+    except IsADirectoryError as err:
+        raise ScenarioError(f"scenario file {path} is a directory") from err
+    except UnicodeDecodeError as err:
+        raise ScenarioError(
+            f"scenario file {path} is not UTF-8 text (byte {err.start}: "
+            f"{err.object[err.start : err.start + 1]!r}); TOML files are UTF-8"
+        ) from err
     except tomllib.TOMLDecodeError as err:
         raise ScenarioError(f"scenario file {path} is not valid TOML: {err}") from err
+    except OSError as err:
+        raise ScenarioError(
+            f"scenario file {path} cannot be read: {err.strerror or err}"
+        ) from err
 
 
 def from_table(cls, table: Mapping | None, where: str):

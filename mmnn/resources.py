@@ -60,6 +60,10 @@ def resolve_scenario(name_or_path: str | Path) -> Path:
     path = Path(name_or_path).expanduser()
     if path.is_file():
         return path.resolve()
+    if path.is_dir():
+        raise ScenarioError(
+            f"scenario {str(name_or_path)!r} is a directory, not a file"
+        )
     for candidate in (scenario_dir() / path.name, scenario_dir() / f"{path.name}.toml"):
         if candidate.is_file() and not path.is_absolute():
             return candidate

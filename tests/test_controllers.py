@@ -209,9 +209,9 @@ def test_decoupler_output_enters_the_task_acceleration(model, q0):
 def test_stretched_mini_is_singular(model):
     """At q_mini = (0.6, 0.0) det J2 = l2 l3 sin q3 = 0 (to rounding)."""
     _, l2, l3 = PLANAR_LENGTHS
-    assert l2 * l3 * math.sin(0.0) == 0.0
     j2 = model.task_jacobian([0.3, 0.6, 0.0])[:, 1:]
     assert abs(np.linalg.det(j2)) <= 10 * np.finfo(float).eps * (l2 + l3) ** 2
+    assert np.linalg.cond(j2) > 1e15
     # and the formula holds where it is not zero: det J2 = l2 l3 sin q3
     j2 = model.task_jacobian([0.3, 0.6, -1.2])[:, 1:]
     assert np.linalg.det(j2) == pytest.approx(l2 * l3 * math.sin(-1.2), rel=1e-12)

@@ -431,14 +431,23 @@ def test_joint_index_of_unknown_joint_raises_joint_not_found(model):
         model.joint_index("elbow")
 
 
-def test_every_error_raised_here_is_an_mmnn_error():
-    """The error types a user catches all derive from MmnnError."""
-    for error in (
-        ModelLoadError,
-        JointNotFound,
-        FrameNotFound,
-        InvalidParameter,
-        ShapeMismatch,
-        NonFiniteValue,
-    ):
-        assert issubclass(error, MmnnError)
+def test_every_error_the_model_raises_is_caught_as_an_mmnn_error(model, tmp_path):
+    """Each misuse of the model API ends in its own MmnnError subclass.
+
+    One ``except MmnnError`` catches them all: a missing URDF, an unknown
+    joint or frame, a non-numeric, wrongly sized or non-finite q.
+    """
+    misuses = {
+        ModelLoadError: lambda: MacroMiniModel.from_urdf(
+            tmp_path / "missing.urdf", ["macro_joint"], ["mini_joint_1", "mini_joint_2"]
+        ),
+        JointNotFound: lambda: model.joint_index("elbow"),
+        FrameNotFound: lambda: model.frame_placement([0.0, 0.6, -1.2], "tool0"),
+        InvalidParameter: lambda: model.mass_matrix(["a", "b", "c"]),
+        ShapeMismatch: lambda: model.mass_matrix([0.0, 0.6]),
+        NonFiniteValue: lambda: model.mass_matrix([0.0, float("nan"), -1.2]),
+    }
+    for error, misuse in misuses.items():
+        with pytest.raises(MmnnError) as info:
+            misuse()
+        assert type(info.value) is error, (error, info.value)

@@ -5,7 +5,6 @@ The velocity estimator's phase lag is checked against its design formula.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
@@ -383,11 +382,26 @@ def test_a_former_flat_sensor_key_names_its_new_place(tmp_path):
         load_scenario(path)
 
 
-def test_true_error_is_reported_not_the_measured_one():
-    """Under noise the metrics use the true end-point: log.x differs from log.x_meas."""
-    scenario = dataclasses.replace(
-        load_scenario("paper_a_realistic"), duration=0.5, metrics_window=(0.0, 0.5)
-    )
-    log = build_experiment(scenario).run()
-    assert np.std(log.x_meas - log.x) == pytest.approx(10e-6, rel=0.2)
-    np.testing.assert_allclose(log.error, log.x_ref - log.x)
+def test_true_error_is_reported_not_the_measured_one(model):
+    """The metrics measure the true end-point, not what the noisy sensor saw.
+
+    On the realistic A (10 um end-point noise, 2 ms late) the RMS error of
+    metrics.json equals the one recomputed from the true joint positions by
+    forward kinematics (outside the log's own error column), and differs
+    by more than 20 % from the error the mini measured.
+    """
+    from mmnn.experiments.runner import run_scenario
+
+    scenario = load_scenario("paper_a_realistic").with_duration(0.5)
+    result = run_scenario(scenario.replace(metrics_window=(0.25, 0.5)), baseline=False)
+    log, metrics = result.log, result.metrics
+    mask = log.window(0.25, 0.5)
+    true_x = np.array([model.task_position(q) for q in log.q[mask]])
+
+    def rms(error):
+        return float(np.sqrt(np.mean(np.sum(error**2, axis=1))))
+
+    true_rms = rms(log.x_ref[mask] - true_x)
+    measured_rms = rms(log.x_ref[mask] - log.x_meas[mask])
+    assert metrics.rms_error_m == pytest.approx(true_rms, rel=1e-12)
+    assert abs(measured_rms - true_rms) > 0.2 * true_rms

@@ -377,6 +377,29 @@ def test_controller_failure_becomes_divergence_with_its_cause(model):
     np.testing.assert_array_equal(err.q, q_stretched)
 
 
+def test_divergence_names_the_condition_number_it_passed_through(model):
+    """A run started near the stretched singularity names it when it fails.
+
+    From q = (0, 0.6, 1e-3) rad (condition number ~4.8e3) under experiment
+    A's disturbance the mini loses the end-point; the message gives the
+    worst condition number the log holds and its time, not only the size
+    of the velocities.
+    """
+    q_near = np.array([0.0, 0.6, 1e-3])
+    simulator = build_simulator(
+        model, q_near, disturbance=SinusoidalDisturbance(3, [0], 20.0, 1.0)
+    )
+    with pytest.raises(SimulationDiverged) as info:
+        simulator.run(q_near, np.zeros(3), 2.0)
+    err, log = info.value, info.value.log
+    worst = int(np.argmax(log.condition))
+    assert log.condition[worst] > 1e3
+    assert (
+        f"condition number {log.condition[worst]:.3g} at t = {log.t[worst]:.4f} s"
+        in str(err)
+    )
+
+
 def test_duration_shorter_than_a_step_is_rejected(model, q0):
     """A run must hold at least one step."""
     with pytest.raises(InvalidParameter, match="shorter than one step"):

@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._validation import as_matrix, positive_vector
+from ..errors import InvalidParameter
 from ..model import MacroModel
 from ._kernels import joint_torque
 from .references import ConstantReference, Reference, check_reference
@@ -72,6 +73,13 @@ class MacroComputedTorqueController(_MacroJointController):
         n = model.nv
         if inertia is not None:
             self.inertia = as_matrix(inertia, (n, n), "macro inertia")
+            symmetric = np.allclose(self.inertia, self.inertia.T)
+            if not symmetric or np.linalg.eigvalsh(self.inertia).min() <= 0.0:
+                raise InvalidParameter(
+                    "macro inertia",
+                    self.inertia.tolist(),
+                    "a mass matrix must be symmetric positive definite [kg m^2]",
+                )
         elif model.constant_inertia:
             self.inertia = model.mass_matrix(np.zeros(n))
         else:

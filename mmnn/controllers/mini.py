@@ -136,8 +136,10 @@ class MiniTaskSpaceController:
         terms = self.model.evaluate_readings(meas.q, meas.v_mini)
         task = self.task_errors(meas, terms)
         correction = self.decoupler.compute_correction(meas, task)
-        if correction.shape != (m,):  # the compiled law below reads m entries
+        if np.shape(correction) != (m,):  # the compiled law below reads m entries
             raise ShapeMismatch("decoupler correction", (m,), np.shape(correction))
+        if not isinstance(correction, np.ndarray) or correction.dtype != np.float64:
+            correction = np.asarray(correction, dtype=float)
         if self._square:
             tau = np.empty(self.model.nv)
             cond = square_task_torque(

@@ -7,7 +7,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .._validation import non_negative, positive
+from .._validation import check_allocation, non_negative, positive
+from .._validation import seed as valid_seed
 from ..errors import InvalidParameter
 from ..filters import butterworth_lowpass_sos, sosfilt
 from .base import Disturbance
@@ -25,8 +26,9 @@ class FilteredNoiseDisturbance(Disturbance):
     Experiment B: 1 kHz, 2nd order, 5 Hz, RMS 14.1 N m (the RMS of A).
 
     Args:
-        nv: torque vector size.
-        joints: state indices it acts on (independent noise per joint).
+        arm: the arm, or the torque vector size (see :class:`Disturbance`).
+        joints: joints it acts on, names or indices (independent noise per
+            joint).
         rms: target RMS per joint [N m] (scalar broadcasts).
         duration: length of the sequence [s]; later times hold the last sample.
         seed: seed of the noise generator (recorded with results).
@@ -38,8 +40,8 @@ class FilteredNoiseDisturbance(Disturbance):
 
     def __init__(
         self,
-        nv: int,
-        joints: Sequence[int],
+        arm,
+        joints: Sequence[int | str] | None,
         rms,
         duration: float,
         seed: int,
@@ -48,13 +50,14 @@ class FilteredNoiseDisturbance(Disturbance):
         sample_rate: float = 1000.0,
         warmup: float = 2.0,
     ):
-        super().__init__(nv, joints)
+        super().__init__(arm, joints)
         self.rms = self._per_joint(rms, "rms")
         for r in self.rms:
             positive(r, "rms")
         self.duration = positive(duration, "duration")
-        self.seed = int(seed)
+        self.seed = valid_seed(seed, "seed")
         self.cutoff = positive(cutoff, "cutoff")
+        self.bandwidth_hz = self.cutoff
         if isinstance(order, bool) or int(order) != order or order < 1:
             raise InvalidParameter("order", order, "must be an integer >= 1")
         self.order = int(order)
@@ -62,6 +65,12 @@ class FilteredNoiseDisturbance(Disturbance):
         self.warmup = non_negative(warmup, "warmup")
         n = max(math.ceil(self.duration * self.sample_rate - 1e-9), 1)
         n_warm = math.ceil(self.warmup * self.sample_rate)
+        check_allocation(
+            16.0 * self.joints.size * (n_warm + n),
+            "duration",
+            self.duration,
+            f"filtered noise of {n_warm + n} samples per joint",
+        )
         sos = butterworth_lowpass_sos(self.order, self.cutoff, self.sample_rate)
         rng = np.random.default_rng(self.seed)
         white = rng.standard_normal((self.joints.size, n_warm + n))

@@ -17,8 +17,8 @@ class SinusoidalDisturbance(Disturbance):
     Experiment A: :math:`A = 20` N m, :math:`f = 1` Hz on the macro joint.
 
     Args:
-        nv: torque vector size.
-        joints: state indices it acts on.
+        arm: the arm, or the torque vector size (see :class:`Disturbance`).
+        joints: joints it acts on, names or indices.
         amplitude: A per joint [N m] (scalar broadcasts).
         frequency: f [Hz].
         phase: phase per joint [rad] (scalar broadcasts).
@@ -26,17 +26,18 @@ class SinusoidalDisturbance(Disturbance):
 
     def __init__(
         self,
-        nv: int,
-        joints: Sequence[int],
+        arm,
+        joints: Sequence[int | str] | None,
         amplitude,
         frequency: float,
         phase=0.0,
     ):
-        super().__init__(nv, joints)
+        super().__init__(arm, joints)
         self.amplitude = self._per_joint(amplitude, "amplitude")
         for a in self.amplitude:
             non_negative(a, "amplitude")
         self.frequency = positive(frequency, "frequency")
+        self.bandwidth_hz = self.frequency
         self.phase = self._per_joint(phase, "phase")
         for p in self.phase:
             finite(p, "phase")

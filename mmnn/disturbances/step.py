@@ -14,14 +14,20 @@ class StepDisturbance(Disturbance):
     """Torque that jumps from 0 to ``amplitude`` at ``t_start``.
 
     Args:
-        nv: torque vector size.
-        joints: state indices it acts on.
+        arm: the arm, or the torque vector size (see :class:`Disturbance`).
+        joints: joints it acts on, names or indices.
         amplitude: step height per joint [N m] (scalar broadcasts).
         t_start: time of the step [s].
     """
 
-    def __init__(self, nv: int, joints: Sequence[int], amplitude, t_start: float = 0.0):
-        super().__init__(nv, joints)
+    def __init__(
+        self,
+        arm,
+        joints: Sequence[int | str] | None,
+        amplitude,
+        t_start: float = 0.0,
+    ):
+        super().__init__(arm, joints)
         self.amplitude = self._per_joint(amplitude, "amplitude")
         self.t_start = finite(t_start, "t_start")
         self._zero = np.zeros(self.joints.size)

@@ -298,16 +298,14 @@ def build_disturbance(scenario: Scenario, model: MacroMiniModel) -> Disturbance:
 def _one_disturbance(
     settings: DisturbanceSettings, scenario: Scenario, model: MacroMiniModel
 ) -> Disturbance:
-    names = settings.joints or model.macro_joints
-    joints = [model.joint_index(name) for name in names]
-    nv = model.nv
+    joints = settings.joints or None  # None: every macro joint
     if settings.type == "sinusoid":
         return SinusoidalDisturbance(
-            nv, joints, settings.amplitude, settings.frequency, settings.phase
+            model, joints, settings.amplitude, settings.frequency, settings.phase
         )
     if settings.type == "filtered_noise":
         return FilteredNoiseDisturbance(
-            nv,
+            model,
             joints,
             settings.rms,
             scenario.duration,
@@ -318,7 +316,7 @@ def _one_disturbance(
             warmup=settings.warmup,
         )
     if settings.type == "step":
-        return StepDisturbance(nv, joints, settings.amplitude, settings.t_start)
+        return StepDisturbance(model, joints, settings.amplitude, settings.t_start)
     raise ScenarioError(
         f"[[disturbance]] type: {settings.type!r} is not sinusoid, filtered_noise "
         "or step"

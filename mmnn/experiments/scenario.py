@@ -8,7 +8,8 @@ the disturbance, the sensors and the run length. Shipped scenarios live in
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import math
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 
 from ..config import from_table, read_toml
@@ -118,6 +119,15 @@ class MacroControllerSettings:
     kd: float | tuple[float, ...] = 20.0
     inertia: float | None = None
     reference: JointReferenceSettings = field(default_factory=JointReferenceSettings)
+
+    def __post_init__(self):
+        if self.inertia is not None and not (
+            math.isfinite(self.inertia) and self.inertia > 0.0
+        ):
+            raise ScenarioError(
+                f"[macro_controller] inertia: {self.inertia} kg m^2 is not a "
+                "positive, finite inertia"
+            )
 
 
 @dataclass(frozen=True)
@@ -229,6 +239,16 @@ class Scenario:
     source: str | None = None
 
     def __post_init__(self):
+        for key in ("duration", "dt", "error_bound"):
+            value = getattr(self, key)
+            if not (math.isfinite(value) and value > 0.0):
+                raise ScenarioError(f"{key}: {value} is not a positive, finite number")
+        steps = self.duration / self.dt
+        if abs(steps - round(steps)) > 1e-9 * max(steps, 1.0):
+            raise ScenarioError(
+                f"duration: {self.duration} s is not a whole number of steps of "
+                f"dt = {self.dt} s ({steps:.6g} steps); the run would be rounded"
+            )
         start, stop = self.metrics_window
         if not 0.0 <= start < stop:
             raise ScenarioError(
@@ -237,6 +257,74 @@ class Scenario:
         if stop > self.duration + 1e-9:
             raise ScenarioError(
                 f"metrics_window: stop {stop} s is past the duration {self.duration} s"
+            )
+        if stop - start < self.dt:
+            raise ScenarioError(
+                f"metrics_window: {list(self.metrics_window)} is shorter than one "
+                f"step (dt = {self.dt} s); it would hold no sample"
+            )
+        _check_seeds(self)
+
+    def with_duration(self, duration: float) -> Scenario:
+        """The same scenario over ``duration`` seconds.
+
+        The metrics window scales with the run (a 20 s run measured over
+        10-20 s becomes a 4 s run measured over 2-4 s), on the step grid.
+
+        Raises:
+            ScenarioError: not a positive whole number of steps.
+        """
+        if not (isinstance(duration, (int, float)) and math.isfinite(duration)):
+            raise ScenarioError(f"duration: {duration!r} is not a finite number")
+        if duration <= 0.0:
+            raise ScenarioError(f"duration: {duration} s must be > 0")
+        scale = duration / self.duration
+        start, stop = self.metrics_window
+        window = tuple(round(t * scale / self.dt) * self.dt for t in (start, stop))
+        if stop >= self.duration - 1e-9:
+            window = (window[0], float(duration))
+        return replace(self, duration=float(duration), metrics_window=window)
+
+    def replace(self, **changes) -> Scenario:
+        """A copy with some top-level settings changed (and checked again).
+
+        A change of ``duration`` alone scales the metrics window with it, as
+        :meth:`with_duration`.
+
+        Raises:
+            ScenarioError: a name that is not a scenario setting, or a value
+                the checks refuse.
+        """
+        unknown = set(changes) - {f.name for f in fields(self)}
+        if unknown:
+            raise ScenarioError(
+                f"Scenario.replace: unknown setting(s) {', '.join(sorted(unknown))}"
+            )
+        if "duration" in changes and "metrics_window" not in changes:
+            scaled = self.with_duration(changes.pop("duration"))
+            return replace(scaled, **changes) if changes else scaled
+        return replace(self, **changes)
+
+
+def _check_seeds(scenario: Scenario) -> None:
+    """Every seed a scenario derives (its own plus an offset) is >= 0."""
+    seed = scenario.seed
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ScenarioError(f"seed: {seed!r} must be an integer >= 0")
+    derived = [
+        (f"[[disturbance]] #{i + 1} seed_offset", d.seed_offset)
+        for i, d in enumerate(scenario.disturbance)
+    ]
+    derived.append(
+        ("[sensor.end_point] seed_offset", scenario.sensor.end_point.seed_offset)
+    )
+    if scenario.sensor.imu is not None:
+        derived.append(("[sensor.imu] seed_offset", scenario.sensor.imu.seed_offset))
+    for where, offset in derived:
+        if seed + offset < 0:
+            raise ScenarioError(
+                f"{where}: {offset} gives the noise seed {seed} + ({offset}) = "
+                f"{seed + offset} < 0; seeds must be >= 0"
             )
 
 

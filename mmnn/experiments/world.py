@@ -214,6 +214,7 @@ def build_sensor(scenario: Scenario, nominal: MacroMiniModel, plant: ArmPlant):
             )
         estimator = None
     elif ep.velocity == "low_pass_differentiator":
+        _below_nyquist(ep.velocity_cutoff_hz, dt, f"{key} velocity_cutoff_hz")
         estimator = LowPassDifferentiator(
             nominal.task_dim, ep.velocity_cutoff_hz, dt, ep.velocity_damping
         )
@@ -237,8 +238,19 @@ def _latency(seconds: float, dt: float, key: str, duration: float) -> int:
     return steps
 
 
+def _below_nyquist(frequency: float, dt: float, key: str) -> None:
+    """A filter running at the control rate must cut below its Nyquist."""
+    if not frequency < 0.5 / dt:
+        raise ScenarioError(
+            f"{key}: {frequency} Hz is not below the Nyquist frequency "
+            f"{0.5 / dt:g} Hz of the {1.0 / dt:g} Hz control loop the filter runs in"
+        )
+
+
 def _joint_path(settings, n: int, scenario: Scenario, name: str) -> JointReadings:
     key, dt = f"[sensor.{name}]", scenario.dt
+    if settings.velocity != "exact":
+        _below_nyquist(settings.velocity_cutoff_hz, dt, f"{key} velocity_cutoff_hz")
     return JointReadings(
         n,
         dt,
@@ -252,6 +264,7 @@ def _joint_path(settings, n: int, scenario: Scenario, name: str) -> JointReading
 
 def _imu(settings, scenario: Scenario, nominal: MacroMiniModel, plant: ArmPlant):
     key, dt = "[sensor.imu]", scenario.dt
+    _below_nyquist(settings.bandwidth_hz, dt, f"{key} bandwidth_hz")
     frame = nominal.mini_base_frame
     return BaseImu(
         dt,

@@ -26,6 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._validation import one_of
+from ..errors import InvalidParameter
 from ..interfaces import TaskErrors
 from ..sensors import Measurement
 from ._kernels import adapt_and_output
@@ -34,6 +35,48 @@ from .inputs import NetworkInputs
 from .rbf import RBFNetwork
 
 ORDERS = ("update_then_use", "use_then_update")
+
+
+def peak_activation_energy(network: RBFNetwork) -> float:
+    r"""Largest :math:`\phi^T\phi` at the network's centres (eqs. 18-19).
+
+    Every unit's activation is 1 at its own centre, so this is at least 1;
+    with overlapping units it is more (3.01 at the middle of a 3x3 grid).
+    """
+    return max(
+        float(np.dot(phi, phi))
+        for phi in map(network.compute_activations, network.centers)
+    )
+
+
+def check_adaptation_gain(network: RBFNetwork, law: SigmaModificationLaw) -> None:
+    r"""Refuse a gain whose one-step adaptation loop is unstable at a centre.
+
+    Over one step the correction changes by :math:`\Gamma\,dt\,\phi^T\phi
+    \,e_v` and that change moves :math:`e_v` by :math:`dt` times it: the
+    loop :math:`e_{k+1} = (2 - g)e_k - e_{k-1}`, with
+    :math:`g = \Gamma\,dt^2\phi^T\phi`, has a root outside the unit
+    circle once :math:`g > 4`, whatever the controller's damping (which
+    only lowers the limit). On the paper's experiment A, whose state stays
+    near the grid's middle, the limit is sharp: at 0.9 times it the network
+    converges, at 1.05 times its correction chatters a hundred times larger
+    (``tests/test_bad_inputs.py``).
+
+    Raises:
+        InvalidParameter: :math:`\Gamma\,dt^2 \max\phi^T\phi \ge 4` on
+            some axis.
+    """
+    peak = peak_activation_energy(network)
+    limit = 4.0 / (law.dt**2 * peak)
+    worst = float(np.max(law.gain))
+    if worst >= limit:
+        raise InvalidParameter(
+            "adaptation_gain",
+            worst,
+            f"above {limit:.3g} the adaptation's one-step loop is unstable "
+            f"(Gamma dt^2 phi^T phi >= 4 with dt = {law.dt:g} s and phi^T phi = "
+            f"{peak:.3g} at a centre); the paper's arm uses 1e4",
+        )
 
 
 class AdaptiveDecoupler:
@@ -59,6 +102,7 @@ class AdaptiveDecoupler:
         self.network = network
         self.law = law
         self.inputs = inputs
+        check_adaptation_gain(network, law)
         self.order = one_of(order, ORDERS, "order")
         self._update_first = order == "update_then_use"
         self.task_dim = network.n_outputs

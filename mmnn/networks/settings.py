@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._validation import non_negative, positive
+from .._validation import seed as valid_seed
 from ..errors import InvalidParameter
 from .adaptation import SigmaModificationLaw
 from .centers import (
@@ -61,6 +63,15 @@ class RBFLayerSettings:
     trajectory: str | None = None
     trajectory_seed: int = 0
 
+    def __post_init__(self):
+        if self.width is not None:
+            positive(self.width, "width")
+        if self.n_units < 1:
+            raise InvalidParameter("n_units", self.n_units, "must be >= 1")
+        if any(count < 1 for count in self.grid):
+            raise InvalidParameter("grid", list(self.grid), "every count must be >= 1")
+        valid_seed(self.trajectory_seed, "trajectory_seed")
+
 
 @dataclass(frozen=True)
 class RBFSettings(RBFLayerSettings):
@@ -84,6 +95,11 @@ class RBFSettings(RBFLayerSettings):
     sigma: float = 0.1
     integration: str = "exact"
     order: str = "update_then_use"
+
+    def __post_init__(self):
+        super().__post_init__()
+        positive(self.adaptation_gain, "adaptation_gain")
+        non_negative(self.sigma, "sigma")
 
 
 @dataclass(frozen=True)
@@ -159,10 +175,10 @@ def build_network(
                 "grid", list(counts), f"needs one count per input ({d}: {inputs.names})"
             )
         centers = grid_centers(counts)
-        width = layer.width or grid_width(counts)
+        width = grid_width(counts) if layer.width is None else layer.width
     elif placement == "halton":
         centers = halton_centers(layer.n_units, d)
-        width = layer.width or nearest_neighbour_width(centers)
+        width = nearest_neighbour_width(centers) if layer.width is None else layer.width
     elif placement == "trajectory":
         if trajectory_inputs is None:
             raise InvalidParameter(
@@ -170,7 +186,7 @@ def build_network(
             )
         samples = inputs.normalize(np.asarray(trajectory_inputs, dtype=float))
         centers = trajectory_centers(samples, layer.n_units, layer.trajectory_seed)
-        width = layer.width or nearest_neighbour_width(centers)
+        width = nearest_neighbour_width(centers) if layer.width is None else layer.width
     else:
         raise InvalidParameter(
             "centers",

@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._validation import non_negative
+from .._validation import seed as valid_seed
 from .sampling import SampledChannel
 
 
@@ -41,7 +42,7 @@ class EndPointSensor:
         self._channel = SampledChannel(sample_period, latency)
         self.latency = self._channel.latency
         self.sample_period = self._channel.period
-        self.seed = int(seed)
+        self.seed = valid_seed(seed, "seed")
         self.reset()
 
     @property

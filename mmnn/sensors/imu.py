@@ -30,6 +30,7 @@ import numpy as np
 import scipy.signal
 
 from .._validation import non_negative, positive
+from .._validation import seed as valid_seed
 from ..errors import InvalidParameter
 from ..filters import StreamingSOS
 from .sampling import SampledChannel
@@ -106,7 +107,7 @@ class BaseImu:
             raise InvalidParameter(
                 "imu bandwidth", bandwidth, f"must be below Nyquist ({0.5 / dt:g} Hz)"
             )
-        self.seed = int(seed)
+        self.seed = valid_seed(seed, "seed")
         self._channel = SampledChannel(period, latency)
         self.period, self.latency = self._channel.period, self._channel.latency
         sos = scipy.signal.butter(2, self.bandwidth, fs=1.0 / dt, output="sos")

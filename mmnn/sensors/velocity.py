@@ -25,7 +25,7 @@ import math
 
 import numpy as np
 
-from .._validation import positive
+from .._validation import below_nyquist, positive
 
 
 def _expm(matrix: np.ndarray) -> np.ndarray:
@@ -59,6 +59,7 @@ class LowPassDifferentiator:
         self.task_dim = int(task_dim)
         self.cutoff = positive(cutoff, "velocity cutoff")
         self.dt = positive(dt, "dt")
+        below_nyquist(self.cutoff, self.dt, "velocity cutoff")
         self.damping = positive(damping, "velocity damping")
         w = 2.0 * math.pi * self.cutoff
         a = np.array([[0.0, 1.0], [-w * w, -2.0 * self.damping * w]])

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import zipfile
+import zlib
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -174,10 +176,28 @@ class SimulationLog:
         """
         path = Path(path)
         try:
-            data = np.load(path, allow_pickle=False)
-            header = json.loads(str(data["header"]))
-        except (OSError, KeyError, ValueError) as err:
-            raise MmnnError(f"{path} is not an mmnn time-series file: {err}") from err
+            with np.load(path, allow_pickle=False) as data:
+                return cls._from_npz(data)
+        except FileNotFoundError as err:
+            raise MmnnError(f"time-series file {path} does not exist") from err
+        except (
+            OSError,
+            EOFError,
+            KeyError,
+            ValueError,
+            TypeError,
+            zipfile.BadZipFile,
+            zlib.error,
+        ) as err:
+            raise MmnnError(
+                f"{path} is not a complete mmnn time-series file "
+                f"({type(err).__name__}: {err}); run it again"
+            ) from err
+
+    @classmethod
+    def _from_npz(cls, data) -> SimulationLog:
+        """The log held by an open ``.npz`` archive (every array read now)."""
+        header = json.loads(str(data["header"]))
         arrays = {name: data[name] for name in COLUMNS if name in data}
         log = cls(
             float(header["dt"]),

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._jit import kernel
-from ..errors import ShapeMismatch
+from ..errors import InvalidParameter, ShapeMismatch
 from ..interfaces import MiniCommand, Plant
 from .log import COLUMNS, SimulationLog
 
@@ -33,6 +33,48 @@ _PACKED = (
     "deflection_accel",
 )
 _PACKED_MEAS = ("q_meas", "v_meas", "x_meas", "xd_meas")
+
+
+def _layout(plant: Plant) -> tuple[dict[str, slice], dict[str, int]]:
+    """Where each packed column sits in its table, and the tables' widths."""
+    sizes = {
+        "": 1,
+        "nv": plant.nv,
+        "m": plant.task_dim,
+        "passive": len(plant.deflection),
+    }
+    slices: dict[str, slice] = {}
+    widths: dict[str, int] = {}
+    for group, names in (("state", _PACKED), ("meas", _PACKED_MEAS)):
+        start = 0
+        for name in names:
+            width = sizes[COLUMNS[name][0]]
+            slices[name] = slice(start, start + width)
+            start += width
+        widths[group] = start
+    return slices, widths
+
+
+def _weight_stride(weights: np.ndarray | None) -> int:
+    """Small networks' weights are logged every step, large ones every 10th."""
+    return 1 if weights is None or weights.size <= 256 else 10
+
+
+def log_bytes_per_step(
+    plant: Plant, weights: np.ndarray | None, exact_sensor: bool
+) -> float:
+    """Memory a run's log takes per control step [bytes].
+
+    Args:
+        plant: the plant (its sizes).
+        weights: the decoupler's weights, or None.
+        exact_sensor: the readings are the true state (not stored).
+    """
+    _, widths = _layout(plant)
+    width = widths["state"] + (0 if exact_sensor else widths["meas"])
+    if weights is not None:
+        width += weights.size / _weight_stride(weights)
+    return 8.0 * width
 
 
 class Recorder:
@@ -62,32 +104,31 @@ class Recorder:
         self.dt = dt
         self.weights = weights
         self.meta = dict(meta or {})
-        sizes = {
-            "": 1,
-            "nv": plant.nv,
-            "m": plant.task_dim,
-            "passive": len(plant.deflection),
-        }
-        self._slices: dict[str, slice] = {}
-        self._widths: dict[str, int] = {}
-        for group, names in (("state", _PACKED), ("meas", _PACKED_MEAS)):
-            start = 0
-            for name in names:
-                width = sizes[COLUMNS[name][0]]
-                self._slices[name] = slice(start, start + width)
-                start += width
-            self._widths[group] = start
+        self._slices, self._widths = _layout(plant)
         capacity = max(int(capacity), 1)
-        self._state = np.full((capacity, self._widths["state"]), np.nan)
-        self._meas = np.full(
-            (capacity if not exact_sensor else 0, self._widths["meas"]), np.nan
-        )
-        # small networks: every step; large ones: every 10th step
-        self.stride = 1 if weights is None or weights.size <= 256 else 10
-        if weights is not None:
-            n_samples = (capacity + self.stride - 1) // self.stride
-            self._weights = np.full((n_samples, *weights.shape), np.nan)
+        self.stride = _weight_stride(weights)
+        try:
+            self._state = np.full((capacity, self._widths["state"]), np.nan)
+            self._meas = np.full(
+                (capacity if not exact_sensor else 0, self._widths["meas"]), np.nan
+            )
+            if weights is not None:
+                n_samples = (capacity + self.stride - 1) // self.stride
+                self._weights = np.full((n_samples, *weights.shape), np.nan)
+        except MemoryError as err:
+            raise InvalidParameter(
+                "duration",
+                capacity * dt,
+                f"its log of {capacity} steps needs "
+                f"{self.bytes_per_step * capacity / 2**30:.3g} GiB, which cannot "
+                "be allocated",
+            ) from err
         self._condition_column = self._slices["condition"].start
+
+    @property
+    def bytes_per_step(self) -> float:
+        """Memory the log takes per control step [bytes]."""
+        return log_bytes_per_step(self.plant, self.weights, self.exact_sensor)
 
     def record(
         self,

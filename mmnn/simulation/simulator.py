@@ -30,12 +30,13 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from .._validation import as_vector, positive
+from .._validation import as_vector, below_nyquist, check_allocation, positive
 from ..disturbances import Disturbance, NoDisturbance
 from ..errors import (
     ConfigurationError,
     InvalidParameter,
     MmnnError,
+    ShapeMismatch,
     SimulationDiverged,
 )
 from ..interfaces import (
@@ -48,9 +49,13 @@ from ..interfaces import (
     Sensor,
 )
 from ..sensors import IdealSensor
-from .recorder import Recorder, squared_distance
+from .recorder import Recorder, log_bytes_per_step, squared_distance
 
 Progress = Callable[[int, int], None]
+
+#: Errors of a controller step that are mistakes in the set-up, not a
+#: divergence of the run: they propagate as they are.
+_NOT_DIVERGENCE = (ShapeMismatch, ConfigurationError, InvalidParameter)
 
 #: What each piece must provide, for a clear error when it does not.
 _REQUIRED = {
@@ -118,6 +123,9 @@ class Simulator:
         self.mini_controller = mini_controller
         self.dt = positive(dt, "dt")
         self.disturbance = disturbance or NoDisturbance(plant.nv)
+        band = getattr(self.disturbance, "bandwidth_hz", None)
+        if band is not None:
+            below_nyquist(band, self.dt, "disturbance frequency")
         self.sensor = sensor or IdealSensor(plant.n_macro)
         _require(self.sensor, "sensor")
         for observer in observers:
@@ -145,6 +153,7 @@ class Simulator:
             part.reset()
         self.disturbance.reset()
         capacity = 1 if duration is None else self.steps_for(duration)
+        self._check_memory(capacity)
         self._tau_dist = self.disturbance.sample(np.arange(capacity) * self.dt)
         self._tau = np.zeros(plant.nv)  # controller torques, macro then mini
         self._flexible = len(plant.deflection) > 0
@@ -173,6 +182,24 @@ class Simulator:
                 "duration", duration, f"shorter than one step ({self.dt} s)"
             )
         return n_steps
+
+    def _check_memory(self, n_steps: int) -> None:
+        """Refuse, before allocating, a run whose log would not fit in memory.
+
+        Raises:
+            InvalidParameter: the log and the disturbance table of
+                ``n_steps`` steps need more than the memory available now.
+        """
+        per_step = log_bytes_per_step(
+            self.plant, self.mini_controller.decoupler.weights, self.sensor.exact
+        )
+        per_step += 8.0 * (self.plant.nv + 1)  # disturbance table, its times
+        check_allocation(
+            per_step * n_steps,
+            "duration",
+            n_steps * self.dt,
+            f"{n_steps} steps of dt = {self.dt} s ({per_step:.0f} bytes a step of log)",
+        )
 
     @property
     def t(self) -> float:
@@ -223,6 +250,8 @@ class Simulator:
                     observer.observe_plant(plant, snapshot)
             command = mini.compute_torque(meas)
             tau[nm:] = command.torque
+        except _NOT_DIVERGENCE:
+            raise  # a wiring or input mistake, not the arm's behaviour
         except MmnnError as err:
             raise self._diverged(str(err)) from err
         hidden = plant.passive_state if self._flexible else self._no_passive
