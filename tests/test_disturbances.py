@@ -1,8 +1,7 @@
-"""Disturbance torques (:mod:`mmnn.disturbances`) and the Butterworth filter.
+"""Disturbance torques (:mod:`mmnn.disturbances`).
 
-The filter is checked against scipy (a test-only dependency) and against
-its defining property (-3 dB at the cut-off); the noise disturbance against
-its contract (exact RMS, seeded, held between samples, band-limited).
+The noise disturbance is checked against its contract (exact RMS, seeded,
+held between samples, band-limited as its Butterworth filter predicts).
 """
 
 from __future__ import annotations
@@ -19,27 +18,10 @@ from mmnn.disturbances import (
     SinusoidalDisturbance,
     StepDisturbance,
     SumDisturbance,
-    butterworth_lowpass_sos,
-    sosfilt,
 )
 from mmnn.errors import InvalidParameter, MmnnError
 
 EPS = np.finfo(float).eps
-#: (order, cut-off [Hz], sample rate [Hz]) of the filters compared with scipy.
-FILTERS = [
-    (order, fc, fs)
-    for order in (1, 2, 3, 4, 5, 6)
-    for fc, fs in ((5.0, 1000.0), (50.0, 1000.0), (200.0, 1000.0), (0.5, 100.0))
-]
-
-
-def response(sos: np.ndarray, freq: float, fs: float) -> complex:
-    """H(e^{i w}) of second-order sections, evaluated directly [1]."""
-    z = np.exp(1j * 2 * np.pi * freq / fs)
-    h = 1.0 + 0.0j
-    for b0, b1, b2, a0, a1, a2 in sos:
-        h *= (b0 + b1 / z + b2 / z**2) / (a0 + a1 / z + a2 / z**2)
-    return complex(h)
 
 
 # -- sinusoid, step, sum --------------------------------------------------------------
@@ -141,7 +123,7 @@ def test_negative_warmup_raises_invalid_parameter():
 
 
 def test_non_integer_filter_order_raises_invalid_parameter():
-    """A non-integer filter order is rejected, as butterworth_lowpass_sos does."""
+    """A non-integer filter order is rejected with InvalidParameter."""
     with pytest.raises(InvalidParameter, match="order"):
         FilteredNoiseDisturbance(1, [0], 1.0, duration=1.0, seed=0, order=2.5)
 
@@ -150,73 +132,6 @@ def test_non_finite_step_amplitude_raises():
     """A NaN amplitude is rejected at construction with an MmnnError."""
     with pytest.raises(MmnnError):
         StepDisturbance(3, [0], amplitude=float("nan"))
-
-
-# -- the Butterworth filter ---------------------------------------------------------
-
-
-@pytest.mark.parametrize(("order", "fc", "fs"), FILTERS)
-def test_butterworth_equals_scipy(order, fc, fs):
-    """Same filter as scipy.signal.butter(order, fc, fs=fs, output='sos').
-
-    The section layout differs (mmnn gives each section unit DC gain, scipy
-    puts the gain in the first section and orders sections differently),
-    so the filters are compared as transfer functions: poles (1e-12), zeros
-    (all at z = -1), overall gain (1e-10), and the frequency response on 512
-    frequencies (1e-12 absolute; |H| <= 1).
-    """
-    ours = butterworth_lowpass_sos(order, fc, fs)
-    theirs = scipy_signal.butter(order, fc, fs=fs, output="sos")
-    z_ours, p_ours, k_ours = scipy_signal.sos2zpk(ours)
-    _, p_theirs, k_theirs = scipy_signal.sos2zpk(theirs)
-    np.testing.assert_allclose(
-        np.sort_complex(p_ours), np.sort_complex(p_theirs), atol=1e-12
-    )
-    finite_zeros = z_ours[np.abs(z_ours) > 0]  # first-order sections pad a zero at 0
-    # a root of multiplicity 2 is found only to ~sqrt(eps) ~ 1.5e-8: 1e-7
-    np.testing.assert_allclose(finite_zeros, -1.0, atol=1e-7)
-    assert finite_zeros.size == order
-    assert k_ours == pytest.approx(k_theirs, rel=1e-10)
-    freqs = np.linspace(0.0, fs / 2, 512)
-    _, h_ours = scipy_signal.sosfreqz(ours, worN=freqs, fs=fs)
-    _, h_theirs = scipy_signal.sosfreqz(theirs, worN=freqs, fs=fs)
-    np.testing.assert_allclose(h_ours, h_theirs, rtol=0, atol=1e-12)
-
-
-@pytest.mark.parametrize(("order", "fc", "fs"), FILTERS)
-def test_butterworth_is_minus_3_db_at_the_cutoff_and_unity_at_dc(order, fc, fs):
-    """|H(fc)|^2 = 1/2 (pre-warped bilinear transform) and H(0) = 1 (1e-12)."""
-    sos = butterworth_lowpass_sos(order, fc, fs)
-    assert abs(response(sos, fc, fs)) ** 2 == pytest.approx(0.5, abs=1e-12)
-    assert abs(response(sos, 0.0, fs) - 1.0) < 1e-12
-    for b0, b1, b2, _, a1, a2 in sos:  # every section has unit DC gain
-        assert (b0 + b1 + b2) / (1.0 + a1 + a2) == pytest.approx(1.0, rel=1e-12)
-
-
-@pytest.mark.parametrize("sections", [1, 2, 3])
-def test_sosfilt_equals_scipy(sections):
-    """The package's sosfilt equals scipy.signal.sosfilt on the same sections.
-
-    Both are direct form II transposed from a zero state; 1e-12 relative to
-    the output's scale (the same arithmetic up to operation order).
-    """
-    sos = butterworth_lowpass_sos(2 * sections, 20.0, 1000.0)
-    assert sos.shape == (sections, 6)
-    x = np.random.default_rng(41).normal(size=3000)
-    ours, theirs = sosfilt(sos, x), scipy_signal.sosfilt(sos, x)
-    np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-12 * np.abs(theirs).max())
-
-
-def test_butterworth_rejects_bad_order_and_cutoff():
-    """Order < 1 or non-integer, cut-off at/above Nyquist raise InvalidParameter."""
-    for args in (
-        (0, 5.0, 1000.0),
-        (2.5, 5.0, 1000.0),
-        (2, 500.0, 1000.0),
-        (2, 0.0, 1e3),
-    ):
-        with pytest.raises(InvalidParameter):
-            butterworth_lowpass_sos(*args)
 
 
 # -- filtered noise (experiment B) --------------------------------------------------
@@ -279,7 +194,7 @@ def test_filtered_noise_power_lies_below_twice_the_cutoff():
     freqs = np.fft.rfftfreq(x.size, d=1.0 / dist.sample_rate)
     measured = power[freqs < 2 * dist.cutoff].sum() / power.sum()
     grid = np.linspace(0.0, dist.sample_rate / 2, 200001)
-    sos = butterworth_lowpass_sos(2, dist.cutoff, dist.sample_rate)
+    sos = scipy_signal.butter(2, dist.cutoff, fs=dist.sample_rate, output="sos")
     _, h = scipy_signal.sosfreqz(sos, worN=grid, fs=dist.sample_rate)
     density = np.abs(h) ** 2
     theory = density[grid < 2 * dist.cutoff].sum() / density.sum()

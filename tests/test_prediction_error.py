@@ -12,7 +12,7 @@ import scipy.signal
 from mmnn.analysis import coupling_series
 from mmnn.experiments import build_experiment, load_scenario, with_decoupler
 from mmnn.experiments.metrics import compute_metrics
-from mmnn.filters import StreamingFilter, bilinear
+from mmnn.filters import StreamingFilter
 from mmnn.networks import (
     InputSpace,
     PredictionErrorSettings,
@@ -90,18 +90,9 @@ def test_rls_forgets_old_data():
     assert rls.weights[0, 0] == pytest.approx(3.0, abs=1e-3)
 
 
-def test_bilinear_matches_scipy():
-    """mmnn.filters.bilinear equals scipy.signal.bilinear for the filters used."""
-    for num, den in (([1.0], [0.08, 1.0]), ([1.0, 40.0, 400.0], [0.08, 2.6, 20.0])):
-        b, a = bilinear(num, den, 1e-3)
-        b_ref, a_ref = scipy.signal.bilinear(num, den, fs=1000.0)
-        np.testing.assert_allclose(b, b_ref, rtol=1e-12, atol=1e-14)
-        np.testing.assert_allclose(a, a_ref, rtol=1e-12, atol=1e-14)
-
-
 def test_streaming_filter_matches_lfilter():
     """Sample-by-sample filtering equals scipy.signal.lfilter (two channels)."""
-    b, a = bilinear([1.0, 40.0, 400.0], [0.08, 2.6, 20.0], 1e-3)
+    b, a = scipy.signal.bilinear([1.0, 40.0, 400.0], [0.08, 2.6, 20.0], fs=1e3)
     x = np.random.default_rng(1).normal(size=(400, 2))
     f = StreamingFilter(b, a, 2)
     y = np.array([f.step(row) for row in x])
@@ -152,9 +143,12 @@ def test_prediction_error_filter_reconstructs_the_coupling():
     log = experiment.run()
     r = coupling_series(experiment.model, log)
     tau = 1.0 / (2 * math.pi * PredictionErrorSettings().filter_cutoff)
-    b, a = bilinear([1.0, 40.0, 400.0], np.polymul([tau, 1.0], [1.0, 20.0]), log.dt)
+    fs = 1.0 / log.dt
+    b, a = scipy.signal.bilinear(
+        [1.0, 40.0, 400.0], np.polymul([tau, 1.0], [1.0, 20.0]), fs=fs
+    )
     eps = scipy.signal.lfilter(b, a, log.filtered_error, axis=0)
-    bf, af = bilinear([1.0], [tau, 1.0], log.dt)
+    bf, af = scipy.signal.bilinear([1.0], [tau, 1.0], fs=fs)
     target = scipy.signal.lfilter(bf, af, r - log.correction, axis=0)
     mask = log.window(1.0, 3.0)
     diff = eps[mask] - target[mask]

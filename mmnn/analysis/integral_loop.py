@@ -80,12 +80,12 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.linalg
 
 from .._validation import non_negative, one_of, positive
 from ..errors import InvalidParameter, ShapeMismatch
 from ..networks.decoupler import ORDERS
 from ..sensors.sampling import latency_steps
-from ..sensors.velocity import _expm
 
 
 @dataclass(frozen=True)
@@ -331,7 +331,7 @@ def _differentiator(cutoff: float, damping: float, dt: float):
     w = 2.0 * math.pi * cutoff
     a = np.array([[0.0, 1.0], [-w * w, -2.0 * damping * w]])
     b = np.array([0.0, w * w])
-    phi = _expm(a * dt)
+    phi = scipy.linalg.expm(a * dt)
     gamma = np.linalg.solve(a, (phi - np.eye(2)) @ b)
     return phi, gamma
 

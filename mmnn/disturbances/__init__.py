@@ -1,6 +1,5 @@
 """Disturbance torques applied to the plant's joints."""
 
-from ..filters import butterworth_lowpass_sos, sosfilt
 from .base import Disturbance, NoDisturbance, SumDisturbance
 from .noise import FilteredNoiseDisturbance
 from .sinusoid import SinusoidalDisturbance
@@ -13,6 +12,4 @@ __all__ = [
     "SinusoidalDisturbance",
     "StepDisturbance",
     "SumDisturbance",
-    "butterworth_lowpass_sos",
-    "sosfilt",
 ]

@@ -6,11 +6,11 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
+import scipy.signal
 
 from .._validation import check_allocation, non_negative, positive
 from .._validation import seed as valid_seed
 from ..errors import InvalidParameter
-from ..filters import butterworth_lowpass_sos, sosfilt
 from .base import Disturbance
 
 
@@ -71,13 +71,23 @@ class FilteredNoiseDisturbance(Disturbance):
             self.duration,
             f"filtered noise of {n_warm + n} samples per joint",
         )
-        sos = butterworth_lowpass_sos(self.order, self.cutoff, self.sample_rate)
+        if not self.cutoff < 0.5 * self.sample_rate:
+            raise InvalidParameter(
+                "cutoff",
+                self.cutoff,
+                f"must be below Nyquist ({0.5 * self.sample_rate} Hz)",
+            )
+        sos = scipy.signal.butter(
+            self.order, self.cutoff, fs=self.sample_rate, output="sos"
+        )
         rng = np.random.default_rng(self.seed)
         white = rng.standard_normal((self.joints.size, n_warm + n))
         samples = np.empty((n, self.joints.size))
+        filtered = scipy.signal.sosfilt(sos, white, axis=1)[:, n_warm:]
         for k in range(self.joints.size):
-            filtered = sosfilt(sos, white[k])[n_warm:]
-            samples[:, k] = filtered * (self.rms[k] / np.sqrt(np.mean(filtered**2)))
+            samples[:, k] = filtered[k] * (
+                self.rms[k] / np.sqrt(np.mean(filtered[k] ** 2))
+            )
         self.samples = samples  # (n, len(joints)) [N m]
 
     def signal(self, t: float) -> np.ndarray:

@@ -18,10 +18,11 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+import scipy.cluster.vq
+import scipy.stats.qmc
 
+from .._validation import seed as valid_seed
 from ..errors import InvalidParameter
-
-_PRIMES = (2, 3, 5, 7, 11, 13, 17, 19, 23, 29, 31, 37, 41, 43, 47, 53, 59, 61, 67, 71)
 
 
 def grid_centers(counts: Sequence[int]) -> np.ndarray:
@@ -46,31 +47,30 @@ def grid_width(counts: Sequence[int]) -> float:
 def halton_centers(n_units: int, dim: int, skip: int = 1) -> np.ndarray:
     """First ``n_units`` points of the Halton sequence, mapped to [-1, 1]^dim.
 
+    The unscrambled sequence of :class:`scipy.stats.qmc.Halton` (the radical
+    inverses in the first ``dim`` primes).
+
     Args:
         n_units: number of points.
-        dim: dimension (at most 20).
+        dim: dimension.
         skip: leading points dropped (index 0 is the origin of every base).
     """
     if n_units < 1:
         raise InvalidParameter("n_units", n_units, "must be >= 1")
-    if not 1 <= dim <= len(_PRIMES):
-        raise InvalidParameter("dim", dim, f"must be in 1..{len(_PRIMES)}")
-    points = np.empty((n_units, dim))
-    for axis, base in enumerate(_PRIMES[:dim]):
-        for row, index in enumerate(range(skip, skip + n_units)):
-            value, scale, i = 0.0, 1.0 / base, index
-            while i > 0:
-                value += (i % base) * scale
-                i //= base
-                scale /= base
-            points[row, axis] = value
-    return 2.0 * points - 1.0
+    if dim < 1:
+        raise InvalidParameter("dim", dim, "must be >= 1")
+    sequence = scipy.stats.qmc.Halton(d=dim, scramble=False)
+    if skip:
+        sequence.fast_forward(skip)
+    return 2.0 * sequence.random(n_units) - 1.0
 
 
 def trajectory_centers(
     samples: np.ndarray, n_units: int, seed: int = 0, iterations: int = 50
 ) -> np.ndarray:
     """k-means centres of recorded (normalised) inputs.
+
+    :func:`scipy.cluster.vq.kmeans2` with k-means++ seeding.
 
     Args:
         samples: visited inputs, (T, d), already normalised.
@@ -83,21 +83,12 @@ def trajectory_centers(
         raise InvalidParameter(
             "samples", samples.shape, f"need a (T, d) array with T >= {n_units}"
         )
-    rng = np.random.default_rng(seed)
-    centers = [samples[rng.integers(samples.shape[0])]]
-    for _ in range(1, n_units):  # k-means++ seeding
-        d2 = np.min([np.sum((samples - c) ** 2, axis=1) for c in centers], axis=0)
-        total = d2.sum()
-        probs = d2 / total if total > 0 else np.full(d2.size, 1.0 / d2.size)
-        centers.append(samples[rng.choice(samples.shape[0], p=probs)])
-    centers = np.array(centers)
-    for _ in range(iterations):
-        d2 = ((samples[:, None, :] - centers[None, :, :]) ** 2).sum(axis=2)
-        label = np.argmin(d2, axis=1)
-        for k in range(n_units):
-            members = samples[label == k]
-            if members.size:
-                centers[k] = members.mean(axis=0)
+    if not np.all(np.isfinite(samples)):
+        raise InvalidParameter("samples", samples.shape, "must be finite")
+    rng = np.random.default_rng(valid_seed(seed, "trajectory_seed"))
+    centers, _ = scipy.cluster.vq.kmeans2(
+        samples, n_units, iter=iterations, minit="++", missing="raise", seed=rng
+    )
     return centers
 
 

@@ -59,10 +59,11 @@ import math
 from collections import deque
 
 import numpy as np
+import scipy.signal
 
 from .._validation import non_negative, positive, positive_vector
 from ..estimators.acceleration import AccelerationPredictor
-from ..filters import StreamingFilter, bilinear
+from ..filters import StreamingFilter
 from ..interfaces import TaskErrors
 from ..sensors import Measurement
 from .inputs import NetworkInputs
@@ -244,14 +245,16 @@ class PredictionErrorDecoupler:
         # eps = F (s^2 + kd s + kp) / (s + lam) e_v, one biquad per axis
         self._error_filters = [
             StreamingFilter(
-                *bilinear(
-                    [1.0, kd[k], kp[k]], np.polymul([tau, 1.0], [1.0, lam[k]]), dt
+                *scipy.signal.bilinear(
+                    [1.0, kd[k], kp[k]],
+                    np.polymul([tau, 1.0], [1.0, lam[k]]),
+                    fs=1.0 / dt,
                 ),
                 1,
             )
             for k in range(m)
         ]
-        b, a = bilinear([1.0], [tau, 1.0], dt)
+        b, a = scipy.signal.bilinear([1.0], [tau, 1.0], fs=1.0 / dt)
         self._psi_filter = StreamingFilter(b, a, self.size)
         self._nn_filter = StreamingFilter(b, a, m)
         self.rls = RecursiveLeastSquares(self.size, m, dt, memory, initial_covariance)

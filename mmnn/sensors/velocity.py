@@ -24,23 +24,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import scipy.linalg
 
 from .._validation import below_nyquist, positive
-
-
-def _expm(matrix: np.ndarray) -> np.ndarray:
-    """Matrix exponential of a small matrix (scaling and squaring, Taylor)."""
-    norm = float(np.abs(matrix).sum(axis=1).max())
-    squarings = max(0, math.ceil(math.log2(norm)) + 1) if norm > 0.5 else 0
-    scaled = matrix / (2.0**squarings)
-    result = np.eye(matrix.shape[0])
-    term = np.eye(matrix.shape[0])
-    for k in range(1, 20):
-        term = term @ scaled / k
-        result = result + term
-    for _ in range(squarings):
-        result = result @ result
-    return result
 
 
 class LowPassDifferentiator:
@@ -64,7 +50,7 @@ class LowPassDifferentiator:
         w = 2.0 * math.pi * self.cutoff
         a = np.array([[0.0, 1.0], [-w * w, -2.0 * self.damping * w]])
         b = np.array([0.0, w * w])
-        phi = _expm(a * self.dt)
+        phi = scipy.linalg.expm(a * self.dt)
         gamma = np.linalg.solve(a, (phi - np.eye(2)) @ b)
         self._phi = phi.ravel().tolist()
         self._gamma = gamma.tolist()
