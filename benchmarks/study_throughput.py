@@ -153,21 +153,25 @@ def batched_plant(scenario: str = "paper_a") -> None:
                 f"  abaInParallel, {n:4d} envs, {threads} thread(s): {us:7.3f} us per "
                 "environment-step"
             )
-    pool = pin.ModelPool(model, 2)
+    # Per-copy parameters: copy 1 of a pool of 4 gets a heavier last link; with a
+    # torque applied, which of 4 identical environments see it?
+    pool = pin.ModelPool(model, 4)
     edited = pool.getModel(1)
-    inertia = edited.inertias[model.nbodies - 1]
-    edited.inertias[model.nbodies - 1] = pin.Inertia(
+    last = model.nbodies - 1
+    inertia = edited.inertias[last]
+    edited.inertias[last] = pin.Inertia(
         2.0 * inertia.mass, inertia.lever, 2.0 * inertia.inertia
     )
-    q = np.tile(experiment.q0[:, None], (1, 2))
-    zero = np.zeros((nv, 2))
-    a = pin.abaInParallel(2, pool, q, zero, zero).reshape(nv, 2)
-    differ = not np.allclose(a[:, 0], a[:, 1])
-    print(
-        "  per-copy parameters: a copy's inertia edited through getModel(1) "
-        f"{'changes' if differ else 'does not change'} its acceleration "
-        f"(|a1 - a0| = {np.abs(a[:, 1] - a[:, 0]).max():.3g})"
-    )
+    q = np.tile(experiment.q0[:, None], (1, 4))
+    v, tau = np.zeros((nv, 4)), np.ones((nv, 4))
+    for threads in (1, 2):
+        a = pin.abaInParallel(threads, pool, q, v, tau).reshape(nv, 4)
+        changed = [k for k in range(4) if not np.allclose(a[:, k], a[:, 0])]
+        print(
+            f"  per-copy parameters, copy 1 of 4 edited, {threads} thread(s): "
+            f"environments computed on it: {changed or 'none'} (the copies are the "
+            "threads', not the environments')"
+        )
 
 
 def main(argv=None) -> None:
