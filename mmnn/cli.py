@@ -16,7 +16,9 @@ Sub-commands:
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+import textwrap
 import time
 from pathlib import Path
 
@@ -270,8 +272,13 @@ def cmd_scenarios(args) -> int:
 
     for path in sorted(scenario_dir().glob("*.toml")):
         scenario = load_scenario(path)
-        first = scenario.description.split(". ")[0]
-        print(f"{scenario.name:24s} {first}")
+        kind = scenario.decoupler.kind
+        print(f"{scenario.name}  [decoupler: {kind}, {DECOUPLERS[kind].label}]")
+        if not args.brief:
+            text = " ".join(scenario.description.split())
+            print(
+                textwrap.fill(text, 88, initial_indent="    ", subsequent_indent="    ")
+            )
     return 0
 
 
@@ -387,6 +394,7 @@ def build_parser() -> argparse.ArgumentParser:
     comp.set_defaults(func=cmd_compare)
 
     scen = sub.add_parser("scenarios", help="list the shipped scenarios")
+    scen.add_argument("--brief", action="store_true", help="names and decouplers only")
     scen.set_defaults(func=cmd_scenarios)
     return parser
 
@@ -427,6 +435,11 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 130
+    except BrokenPipeError:
+        # the reader went away (``mmnn scenarios | head``): stop quietly
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 141
 
 
 if __name__ == "__main__":  # pragma: no cover
