@@ -354,9 +354,12 @@ class DecouplerContext:
             half the hold between samples.
         joint_velocity_delay: how much further their velocity lags [s] (its
             filter's group delay; 0 for an exact velocity).
+        joint_period: control steps between those readings' samples.
         imu: whether the measurements carry a base IMU's readings.
         imu_age: how late those readings are [s]: latency, half the hold,
             and the anti-alias filter's delay.
+        imu_latency: the IMU's delivery delay [control steps].
+        imu_period: control steps between the IMU's samples.
         source_dir: directory relative paths in settings are resolved from.
     """
 
@@ -372,8 +375,11 @@ class DecouplerContext:
     joint_latency: int = 0
     joint_age: float = 0.0
     joint_velocity_delay: float = 0.0
+    joint_period: int = 1
     imu: bool = False
     imu_age: float = 0.0
+    imu_latency: int = 0
+    imu_period: int = 1
     source_dir: Path | None = None
 
     @property

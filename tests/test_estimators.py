@@ -25,6 +25,7 @@ from mmnn.estimators import (
 )
 from mmnn.interfaces import TaskErrors
 from mmnn.sensors import Measurement
+from mmnn.sensors.sampling import SampledChannel
 
 KP, KD = 400.0, 40.0  # stabilising task gains of the test loop [1/s^2], [1/s]
 
@@ -277,6 +278,34 @@ def test_acceleration_predictor_is_exact_on_polynomials_of_its_order(order, lead
         v = value.update(np.array([velocity(t)]))[0]
     assert a == pytest.approx(slope(t + lead), abs=1e-9)
     assert v == pytest.approx(velocity(t + lead), abs=1e-9)
+
+
+@pytest.mark.parametrize(("period", "latency"), [(8, 4), (4, 5), (2, 0)])
+def test_acceleration_predictor_fits_the_samples_of_a_held_path(period, latency):
+    """Readings held between samples: the fit is over the samples, at their age.
+
+    A cubic velocity through a data path that samples every ``period``
+    steps and delivers ``latency`` steps later (the joints' SampledChannel):
+    at every step of a hold the estimate is v' half a step ahead of now, to
+    1e-8 (a fit over every control step would see a staircase and
+    extrapolate its steps).
+    """
+    dt, window, order = 1e-3, 6, 3
+    velocity = np.polynomial.Polynomial([0.3, 2.0, -5.0, 40.0])
+    slope = velocity.deriv()
+    channel = SampledChannel(period, latency)
+    mean_age = (latency + 0.5 * (period - 1)) * dt
+    rate = AccelerationPredictor(
+        1, dt, mean_age + 0.5 * dt, window, order, 1, period, latency
+    )
+    errors = []
+    for k in range(window * period + latency + 3 * period):
+        reading = channel.read(k, lambda k=k: np.array([velocity(k * dt)]))
+        estimate = rate.update(reading)[0]
+        if k >= (window + 1) * period + latency:  # the window holds real samples
+            errors.append(estimate - slope((k + 0.5) * dt))
+    assert len(errors) >= 2 * period
+    np.testing.assert_allclose(errors, 0.0, atol=1e-8)
 
 
 def test_acceleration_predictor_noise_gain_falls_with_its_window():

@@ -103,6 +103,7 @@ def _prediction_error(
             [modulator_lag(name, context) for name in names],
             settings.window,
             settings.order,
+            [modulator_timing(name, context) for name in names],
         ),
         prior=_prior(settings, context),
         n_mini=len(context.space.mini_joints),
@@ -138,6 +139,15 @@ def modulator_lag(name: str, context: DecouplerContext) -> float:
     if name.startswith(("acc[", "gyro[")):
         return context.imu_age + 0.5 * context.dt
     return 0.5 * context.dt
+
+
+def modulator_timing(name: str, context: DecouplerContext) -> tuple[int, int]:
+    """The ``(period, latency)`` of a modulator's data path [control steps]."""
+    if name.startswith("a["):
+        return context.joint_period, context.joint_latency
+    if name.startswith(("acc[", "gyro[")):
+        return context.imu_period, context.imu_latency
+    return 1, 0
 
 
 #: Every decoupler, by the name a scenario gives it.

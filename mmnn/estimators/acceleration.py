@@ -67,16 +67,29 @@ def predictor_weights(
 
 
 class AccelerationPredictor:
-    """A signal's derivative (or value) at the coming step, from a window of readings.
+    """A signal's derivative (or value) at the coming step, from a window of samples.
+
+    The readings come through a data path that samples every ``period``
+    control steps and delivers ``latency`` steps later, holding the last
+    sample in between (:class:`~mmnn.sensors.sampling.SampledChannel`). The
+    fit is over the last ``window`` distinct samples, ``period * dt`` apart,
+    and is evaluated ahead of the newest by its age at this step: a held
+    reading gets one step older at every step of the hold. (A fit over every
+    control step of a held staircase would see two or three distinct values
+    and extrapolate the steps.)
 
     Args:
         size: number of channels.
         dt: control period [s].
-        lead: how far ahead of the newest reading the estimate is wanted
-            [s] (its age plus half a step).
-        window: readings in the fit.
+        lead: how far ahead of the newest reading the estimate is wanted,
+            averaged over a hold [s] (the readings' mean age plus half a
+            step).
+        window: samples in the fit.
         order: polynomial order.
         derivative: 1 (an acceleration from velocities) or 0 (a value).
+        period: control steps between samples of the data path.
+        latency: the data path's delivery delay [control steps]; with
+            ``period`` it says at which steps a new sample arrives.
     """
 
     def __init__(
@@ -87,30 +100,63 @@ class AccelerationPredictor:
         window: int = 16,
         order: int = 2,
         derivative: int = 1,
+        period: int = 1,
+        latency: int = 0,
     ):
         self.size = int(size)
         self.dt = positive(dt, "dt")
         self.lead = non_negative(lead, "lead")
         self.window, self.order = int(window), int(order)
-        self._weights = predictor_weights(
-            self.window, self.order, self.lead, self.dt, derivative
+        if int(period) != period or period < 1:
+            raise InvalidParameter("period", period, "whole control steps >= 1")
+        if int(latency) != latency or latency < 0:
+            raise InvalidParameter("latency", latency, "whole control steps >= 0")
+        self.period, self.latency = int(period), int(latency)
+        # the newest sample is j steps old (j = 0 .. period - 1) within a hold
+        first = self.lead - 0.5 * (self.period - 1) * self.dt
+        self._weights = np.array(
+            [
+                predictor_weights(
+                    self.window,
+                    self.order,
+                    max(first + j * self.dt, 0.0),
+                    self.period * self.dt,
+                    derivative,
+                )
+                for j in range(self.period)
+            ]
         )
         self.reset()
 
     @property
     def noise_gain(self) -> float:
-        r"""RMS of the estimate per unit RMS of white reading noise, :math:`\|g\|`."""
-        return float(math.sqrt(np.sum(self._weights**2)))
+        r"""RMS of the estimate per unit RMS of white sample noise, :math:`\|g\|`.
+
+        Averaged over the steps of a hold.
+        """
+        return float(math.sqrt(np.mean(np.sum(self._weights**2, axis=1))))
 
     def reset(self) -> None:
-        """Forget the readings (the window refills from the next one)."""
+        """Forget the samples (the window refills from the next reading)."""
         self._history: np.ndarray | None = None
+        self._step = 0
+        self._since = 0
 
     def update(self, v: np.ndarray) -> np.ndarray:
-        """Take this step's velocity readings; the predicted acceleration [rad/s^2]."""
+        """Take this step's reading; the predicted derivative (or value).
+
+        Returns:
+            (size,) [rad/s^2 for velocity readings].
+        """
+        k = self._step
+        self._step = k + 1
         if self._history is None:  # at rest before the first reading
             self._history = np.repeat(np.asarray(v, float)[None, :], self.window, 0)
-        else:
+            self._since = 0
+        elif k >= self.period + self.latency and (k - self.latency) % self.period == 0:
             self._history = np.roll(self._history, 1, axis=0)
             self._history[0] = v
-        return self._weights @ self._history
+            self._since = 0
+        else:
+            self._since = min(self._since + 1, self.period - 1)
+        return self._weights[self._since] @ self._history

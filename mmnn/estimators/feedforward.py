@@ -51,8 +51,10 @@ class FeedforwardSettings:
     Attributes:
         prediction: ``"ahead"`` (fit and extrapolate over the known lag) or
             ``"none"`` (the backward difference as it arrives).
-        window: velocity readings in the fit.
+        window: velocity samples in the fit.
         order: polynomial order of the fit.
+        period: control steps between the readings' samples.
+        latency: the readings' delivery delay [control steps].
     """
 
     prediction: str = "ahead"
@@ -69,8 +71,10 @@ class ModelFeedforward:
         lag: age of the macro's velocity readings [s] (their positions' age
             and their velocity filter's delay).
         prediction: ``"none"`` or ``"ahead"``.
-        window: velocity readings in the fit.
+        window: velocity samples in the fit.
         order: polynomial order of the fit.
+        period: control steps between the readings' samples.
+        latency: the readings' delivery delay [control steps].
 
     Attributes:
         weights: None (it learns no weights).
@@ -88,6 +92,8 @@ class ModelFeedforward:
         prediction: str = "ahead",
         window: int = 16,
         order: int = 3,
+        period: int = 1,
+        latency: int = 0,
     ):
         self.model = model
         self.task_dim = model.task_dim
@@ -96,7 +102,9 @@ class ModelFeedforward:
         self.prediction = one_of(prediction, PREDICTIONS, "feedforward prediction")
         self.lead = non_negative(lag, "lag") + 0.5 * dt
         self._predictor = (
-            AccelerationPredictor(self.n_macro, dt, self.lead, window, order)
+            AccelerationPredictor(
+                self.n_macro, dt, self.lead, window, order, 1, period, latency
+            )
             if self.prediction == "ahead"
             else None
         )
@@ -137,4 +145,6 @@ def build(settings: FeedforwardSettings, context: DecouplerContext):
         settings.prediction,
         settings.window,
         settings.order,
+        context.joint_period,
+        context.joint_latency,
     )

@@ -243,13 +243,18 @@ def _sensor_timing(sensor) -> dict:
         return {}
     out = {"end_point_latency": sensor.end_point.latency, "imu": sensor.imu is not None}
     if sensor.imu is not None:
-        out["imu_age"] = sensor.imu.age
+        out.update(
+            imu_age=sensor.imu.age,
+            imu_latency=sensor.imu.latency,
+            imu_period=sensor.imu.period,
+        )
     macro = sensor.macro_joints
     if macro is not None:
         out.update(
             joint_latency=macro.latency,
             joint_age=macro.age,
             joint_velocity_delay=macro.velocity_delay,
+            joint_period=macro.period,
         )
     return out
 

@@ -86,15 +86,22 @@ class PredictedSignals:
         dt: control period [s].
         leads: per modulator, how far ahead of its newest reading it is
             wanted [s].
-        window: readings in each fit.
+        window: samples in each fit.
         order: polynomial order of the fits.
+        timing: per modulator, its data path's ``(period, latency)`` [control
+            steps]; every step, on time, by default.
     """
 
-    def __init__(self, names, joints, dt: float, leads, window: int, order: int):
+    def __init__(
+        self, names, joints, dt: float, leads, window: int, order: int, timing=None
+    ):
         self.names = tuple(names)
         joints = list(joints)
         self._sources = []
-        for name, lead in zip(self.names, leads, strict=True):
+        timing = [(1, 0)] * len(self.names) if timing is None else list(timing)
+        for name, lead, (period, latency) in zip(
+            self.names, leads, timing, strict=True
+        ):
             if name.startswith("a["):
                 source = ("v", joints.index(name[2:-1]), 1)
             elif name.startswith("acc["):
@@ -106,7 +113,9 @@ class PredictedSignals:
             predictor = (
                 None
                 if source is None
-                else AccelerationPredictor(1, dt, lead, window, order, source[2])
+                else AccelerationPredictor(
+                    1, dt, lead, window, order, source[2], period, latency
+                )
             )
             self._sources.append((source, predictor))
 
