@@ -1,4 +1,4 @@
-"""Parameter sweeps: one scenario, many settings, run in parallel processes.
+"""Parameter sweeps: one scenario, many settings, run on a local Dask cluster.
 
 Settings are changed by dotted paths into the scenario, e.g.
 ``{"decoupler.rbf.adaptation_gain": 1e3, "disturbance.0.frequency": 2.0}``;
@@ -7,9 +7,7 @@ each value is checked against the field's type like a scenario file.
 
 from __future__ import annotations
 
-import os
 from collections.abc import Callable, Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 
 from ..config import to_table
 from ..decouplers import DECOUPLERS
@@ -103,28 +101,19 @@ def run_sweep(
     Args:
         scenario: the base scenario.
         points: one mapping of dotted-path changes per run.
-        workers: processes (default: the CPU count, at most the points).
+        workers: processes of the local Dask cluster (default: the core
+            count; 1 runs here, one after another), see
+            :func:`mmnn.studies.parallel.map_runs`.
         progress: called as ``progress(done, total)`` after each run.
 
     Returns:
         One dict per point: the point's changes under ``"point"`` and the
         metrics (or ``diverged``, ``t``, ``reason``).
     """
+    from ..studies.parallel import map_runs
+
     scenarios = [patched(scenario, point) for point in points]
-    workers = max(1, min(workers or os.cpu_count() or 1, len(scenarios)))
-    results: list[dict] = [{} for _ in scenarios]
-    if workers == 1:
-        for i, s in enumerate(scenarios):
-            results[i] = run_point(s)
-            if progress:
-                progress(i + 1, len(scenarios))
-    else:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            futures = {pool.submit(run_point, s): i for i, s in enumerate(scenarios)}
-            for done, future in enumerate(as_completed(futures), start=1):
-                results[futures[future]] = future.result()
-                if progress:
-                    progress(done, len(scenarios))
+    results = map_runs(run_point, scenarios, workers, progress)
     for result, point in zip(results, points, strict=True):
         result["point"] = dict(point)
     return results
