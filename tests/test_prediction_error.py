@@ -193,3 +193,32 @@ def test_floor_makes_the_true_end_point_follow_the_measured_command():
     mean_accel = (log.xd[k + 1] - log.xd[k]) / log.dt
     a_des = 40.0 * (-log.xd_meas[k]) + 400.0 * (log.x_ref[k] - log.x_meas[k])
     np.testing.assert_allclose(mean_accel, a_des, rtol=0, atol=2e-5)
+
+
+def test_a_set_point_jump_is_not_learned_as_coupling():
+    """The mini's target moved 5 mm at once (an ExternalReference) mid-run.
+
+    The reconstruction takes the reference's part from its own derivatives,
+    so the jump is not differentiated into a spurious coupling: the default
+    decoupler's correction after the jump stays within 1.5 times its size
+    before, and the error is back under 0.1 mm (2 % of the move) 0.5 s
+    later. (Filtering the jump through the error's second derivative had
+    made the correction chatter and the run diverge within 0.1 s.)
+    """
+    from mmnn.controllers import ExternalReference
+
+    experiment = build_experiment(load_scenario("paper_a_realistic").with_duration(3.0))
+    simulator, plant = experiment.simulator, experiment.plant
+    x0 = plant.task_state()[0].copy()
+    target = ExternalReference(x0)
+    simulator.mini_controller.reference = target
+    simulator.start(experiment.q0, experiment.v0)
+    simulator.advance_to(1.5)
+    target.set(x0 + np.array([0.005, 0.0]))
+    simulator.advance_to(3.0)
+    log = simulator.log()
+    before = np.abs(log.correction[log.window(1.0, 1.5)]).max()
+    after = np.abs(log.correction[log.window(1.5, 3.0)]).max()
+    assert after < 1.5 * before
+    settled = np.linalg.norm(log.x_ref - log.x, axis=1)[log.window(2.0, 3.0)]
+    assert settled.max() < 1e-4

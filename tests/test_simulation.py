@@ -15,11 +15,19 @@ import pytest
 
 from mmnn.controllers import (
     ConstantReference,
+    ExternalReference,
     MacroComputedTorqueController,
     MiniTaskSpaceController,
 )
 from mmnn.disturbances import SinusoidalDisturbance, StepDisturbance
-from mmnn.errors import InvalidParameter, SimulationDiverged, SingularJacobian
+from mmnn.errors import (
+    ConfigurationError,
+    InvalidParameter,
+    NonFiniteValue,
+    ShapeMismatch,
+    SimulationDiverged,
+    SingularJacobian,
+)
 from mmnn.simulation import (
     ArmPlant,
     RK4Integrator,
@@ -422,3 +430,82 @@ def test_log_window_selects_half_open_intervals(model, q0):
     mask = log.window(0.002, 0.005)
     np.testing.assert_allclose(log.t[mask], [0.002, 0.003, 0.004], rtol=1e-12)
     assert math.isclose(log.duration, 0.01)
+
+
+# -- step by step ---------------------------------------------------------------
+
+
+def test_stepping_by_hand_is_the_same_run(model, q0):
+    """Start + step() in the caller's loop (and advance_to) give run()'s log.
+
+    run() is built on step(): the logs agree bit for bit, whether the caller
+    steps every control period itself, advances to a time, or mixes both.
+    """
+    dist = SinusoidalDisturbance(model, ["macro_joint"], 20.0, 1.0)
+    reference = build_simulator(model, q0, disturbance=dist).run(q0, np.zeros(3), 0.3)
+    by_hand = build_simulator(model, q0, disturbance=dist)
+    by_hand.start(q0, np.zeros(3))
+    while by_hand.t < 0.1 - 1e-12:
+        by_hand.step()
+    by_hand.advance_to(0.3)
+    log = by_hand.log()
+    assert log.steps == reference.steps == 300
+    for name in ("q", "v", "a", "x", "tau", "tau_dist", "x_ref"):
+        np.testing.assert_array_equal(log.arrays[name], reference.arrays[name])
+    np.testing.assert_array_equal(log.q_final, reference.q_final)
+
+
+def test_a_disturbance_given_to_step_replaces_the_scenarios(model, q0):
+    """step(disturbance=tau) acts with tau instead of the simulator's own.
+
+    The scenario's own torques, given by hand, reproduce the run; other
+    torques change it.
+    """
+    dist = SinusoidalDisturbance(model, ["macro_joint"], 20.0, 1.0)
+    reference = build_simulator(model, q0, disturbance=dist).run(q0, np.zeros(3), 0.2)
+    quiet = build_simulator(model, q0)  # no disturbance of its own
+    quiet.start(q0, np.zeros(3))
+    for k in range(200):
+        quiet.step(disturbance=dist.torque(k * DT))
+    log = quiet.log()
+    np.testing.assert_array_equal(log.q, reference.q)
+    np.testing.assert_array_equal(log.tau_dist, reference.tau_dist)
+    pushed = build_simulator(model, q0)
+    pushed.start(q0, np.zeros(3))
+    for _ in range(200):
+        pushed.step(disturbance=[5.0, 0.0, 0.0])
+    assert np.abs(pushed.log().q[-1, 0] - reference.q[-1, 0]) > 1e-4
+
+
+def test_an_external_reference_moves_the_target_mid_run(model, q0):
+    """ExternalReference.set moves the mini's target; the log records it."""
+    simulator = build_simulator(model, q0)
+    x0 = model.task_position(q0)
+    target = ExternalReference(x0)
+    simulator.mini_controller.reference = target
+    simulator.start(q0, np.zeros(3))
+    simulator.advance_to(0.1)
+    target.set(x0 + np.array([0.002, -0.001]))
+    simulator.advance_to(1.0)
+    log = simulator.log()
+    np.testing.assert_array_equal(log.x_ref[log.t < 0.1 - 1e-12], np.tile(x0, (100, 1)))
+    moved = x0 + np.array([0.002, -0.001])
+    np.testing.assert_array_equal(log.x_ref[-1], moved)
+    # eq. (7) without a decoupler: (s + 20)^2 has settled by 0.9 s to ~1e-7
+    # of the move; what is left is the uncompensated reaction of the macro
+    # the move shook (well under 1 % of the 2.2 mm)
+    assert np.linalg.norm(log.x[-1] - moved) < 0.01 * np.linalg.norm(moved - x0)
+
+
+def test_step_by_step_misuse_is_an_mmnn_error(model, q0):
+    """Stepping before start, a torque of the wrong size, a bad reference."""
+    simulator = build_simulator(model, q0)
+    with pytest.raises(ConfigurationError, match="before stepping"):
+        simulator.step()
+    simulator.start(q0, np.zeros(3))
+    with pytest.raises(ShapeMismatch, match="disturbance"):
+        simulator.step(disturbance=[1.0, 2.0])
+    with pytest.raises(InvalidParameter, match="mini reference"):
+        simulator.mini_controller.reference = ExternalReference([0.0, 0.0, 0.0])
+    with pytest.raises(NonFiniteValue):
+        ExternalReference([0.0, 0.0]).set([np.nan, 0.0])

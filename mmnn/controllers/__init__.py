@@ -3,11 +3,17 @@
 from .decoupler import NoDecoupler
 from .macro import MacroComputedTorqueController, MacroPDGravityController
 from .mini import MiniTaskSpaceController, assumption3_rate
-from .references import ConstantReference, CosineBlendReference, Reference
+from .references import (
+    ConstantReference,
+    CosineBlendReference,
+    ExternalReference,
+    Reference,
+)
 
 __all__ = [
     "ConstantReference",
     "CosineBlendReference",
+    "ExternalReference",
     "MacroComputedTorqueController",
     "MacroPDGravityController",
     "MiniTaskSpaceController",

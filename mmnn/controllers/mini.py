@@ -84,7 +84,7 @@ class MiniTaskSpaceController:
         self.kp = positive_vector(kp, m, "mini kp")
         self.kd = positive_vector(kd, m, "mini kd")
         self.lam = positive_vector(lam, m, "mini lam")
-        self.reference = check_reference(reference, m, "mini reference")
+        self.reference = reference  # checked by the property
         self.decoupler = decoupler if decoupler is not None else NoDecoupler(m)
         if self.decoupler.task_dim != m:
             raise InvalidParameter(
@@ -101,6 +101,15 @@ class MiniTaskSpaceController:
         self.posture_kd = non_negative(posture_kd, "posture_kd")
         self._square = m == n and self.damping == 0.0
         self._gains = np.stack((self.kp, self.kd, self.lam))  # for task_errors
+
+    @property
+    def reference(self) -> Reference:
+        """The task reference; a new one is checked when it is set."""
+        return self._reference
+
+    @reference.setter
+    def reference(self, reference: Reference) -> None:
+        self._reference = check_reference(reference, self.task_dim, "mini reference")
 
     def reset(self) -> None:
         """Reset the decoupler (the law itself has no state)."""

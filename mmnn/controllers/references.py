@@ -60,6 +60,54 @@ class ConstantReference:
         return self._p, self._zero, self._zero
 
 
+class ExternalReference:
+    """A reference set from outside the loop, step by step.
+
+    For a simulation driven by :meth:`mmnn.simulation.Simulator.step` from
+    the caller's own code (a planner, a teleoperation device, a real-time
+    process): the last values given to :meth:`set` hold until the next call.
+
+    Args:
+        position: the initial set-point, (n,).
+
+    Attributes:
+        size: number of coordinates n.
+    """
+
+    def __init__(self, position):
+        position = np.asarray(position, dtype=float)
+        self.size = position.size
+        self._p = np.zeros(self.size)
+        self._v = np.zeros(self.size)
+        self._a = np.zeros(self.size)
+        self.set(position)
+
+    def set(self, position, velocity=None, acceleration=None) -> None:
+        """Hold a new set-point [m] (and its velocity [m/s], acceleration [m/s^2]).
+
+        Velocity and acceleration are zero unless given.
+
+        Raises:
+            ShapeMismatch: a vector of another size.
+            NonFiniteValue: NaN or infinity.
+        """
+        self._p[:] = as_vector(position, self.size, "reference position")
+        self._v[:] = (
+            0.0
+            if velocity is None
+            else as_vector(velocity, self.size, "reference velocity")
+        )
+        self._a[:] = (
+            0.0
+            if acceleration is None
+            else as_vector(acceleration, self.size, "reference acceleration")
+        )
+
+    def evaluate(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The values last set (at any ``t``)."""
+        return self._p, self._v, self._a
+
+
 class CosineBlendReference:
     r"""Smooth move from ``start`` to ``goal`` in ``duration`` seconds.
 

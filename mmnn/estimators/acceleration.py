@@ -154,7 +154,7 @@ class AccelerationPredictor:
             self._history = np.repeat(np.asarray(v, float)[None, :], self.window, 0)
             self._since = 0
         elif k >= self.period + self.latency and (k - self.latency) % self.period == 0:
-            self._history = np.roll(self._history, 1, axis=0)
+            self._history[1:] = self._history[:-1]  # in place, newest first
             self._history[0] = v
             self._since = 0
         else:

@@ -33,7 +33,9 @@ What this decoupler does instead, with only what the mini may know:
    .. math:: \varepsilon = F\,\frac{s^2 + K_d s + K_p}{s+\lambda}\, e_v
              \approx F[r - NN](t - L),
 
-   delayed by the sensor latency L (F's cut-off is 1 Hz by default). So
+   delayed by the sensor latency L (F's cut-off is 1 Hz by default). (The
+   reference's part is taken from its own derivatives, not by filtering a
+   jump of the set-point: see :meth:`PredictionErrorDecoupler._reconstruct`.) So
    :math:`y = \varepsilon + F[NN](t-L) \approx W^{*T} F[\psi](t - L)` is a
    plain linear regression.
 
@@ -266,6 +268,8 @@ class PredictionErrorDecoupler:
         b, a = scipy.signal.bilinear([1.0], [tau, 1.0], fs=1.0 / dt)
         self._psi_filter = StreamingFilter(b, a, self.size)
         self._nn_filter = StreamingFilter(b, a, m)
+        self._reference_filter = StreamingFilter(b, a, m)
+        self._kp, self._kd, self._lam = kp, kd, lam
         self.rls = RecursiveLeastSquares(self.size, m, dt, memory, initial_covariance)
         self.reset()
 
@@ -282,6 +286,9 @@ class PredictionErrorDecoupler:
             f.reset()
         self._psi_filter.reset()
         self._nn_filter.reset()
+        self._reference_filter.reset()
+        self._origin: np.ndarray | None = None
+        self._references: deque[np.ndarray] = deque(maxlen=self.latency + 1)
         if self.prior is not None:
             self.prior.reset()
         self._delayed: deque[tuple[np.ndarray, np.ndarray]] = deque(
@@ -296,16 +303,8 @@ class PredictionErrorDecoupler:
         psi = self.regressor(measurement, task.x_r)
         if self.friction_velocity is not None:
             psi = np.concatenate((psi, self._friction_features(measurement, task)))
-        filtered_error = task.filtered_error
         self.activations = psi
-        eps = np.array(
-            [
-                f.step(e)[0]
-                for f, e in zip(
-                    self._error_filters, filtered_error.reshape(-1, 1), strict=True
-                )
-            ]
-        )
+        eps = self._reconstruct(task)
         if len(self._delayed) == self.latency + 1:
             psi_f, nn_f = self._delayed[0]
             self.rls.update(psi_f, eps + nn_f)
@@ -316,6 +315,37 @@ class PredictionErrorDecoupler:
         if self.prior is None:
             return learned
         return self.prior.compute_correction(measurement, task) + learned
+
+    def _reconstruct(self, task: TaskErrors) -> np.ndarray:
+        r"""The coupling the output missed, filtered by F: :math:`\varepsilon`.
+
+        :math:`\varepsilon = F[\ddot x_r + K_d\dot x_r + K_p x_r]
+        - F\frac{s^2 + K_d s + K_p}{s + \lambda}[\dot x + \lambda x]`, the
+        measured end-point's part through the filter of the module docstring
+        and the reference's part from its own derivatives (as the law uses
+        them), taken L steps back to meet the measurement it is compared
+        with. For a constant reference it is that filter applied to
+        :math:`e_v`; a reference that jumps (a set-point moved at once) is
+        not differentiated, so the jump is not mistaken for coupling.
+        Positions are taken from the first reference, so that the filters
+        start at rest.
+        """
+        if self._origin is None:
+            self._origin = task.x_r.copy()
+        x_r = task.x_r - self._origin
+        # the measured end-point's xd + lam x, from the law's own e_v
+        measured = task.xd_r + self._lam * x_r - task.filtered_error
+        reference = task.xdd_r + self._kd * task.xd_r + self._kp * x_r
+        # the reference as it was when the measurement was taken (L steps ago)
+        self._references.append(self._reference_filter.step(reference))
+        return self._references[0] - np.array(
+            [
+                f.step(x)[0]
+                for f, x in zip(
+                    self._error_filters, measured.reshape(-1, 1), strict=True
+                )
+            ]
+        )
 
     def _friction_features(self, measurement: Measurement, task: TaskErrors):
         """The mini's joint friction mapped to the task by its own model."""

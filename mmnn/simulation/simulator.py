@@ -340,9 +340,13 @@ class Simulator:
         return self._recorder
 
     def _sample_more(self, k: int) -> np.ndarray:
-        """Past the planned length: sample the disturbance further ahead."""
-        more = max(self._tau_dist.shape[0], 1)
-        times = np.arange(k, k + more) * self.dt
+        """Past the sampled length: sample the disturbance up to step ``k``.
+
+        The table at least doubles, so that a long step-by-step run samples
+        it a logarithmic number of times.
+        """
+        have = self._tau_dist.shape[0]
+        times = np.arange(have, max(k + 1, 2 * have)) * self.dt
         self._tau_dist = np.vstack((self._tau_dist, self.disturbance.sample(times)))
         return self._tau_dist[k]
 
