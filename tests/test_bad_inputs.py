@@ -187,7 +187,7 @@ def test_noise_cutoff_above_the_loops_nyquist_is_refused(model, q0):
     ("table", "key"),
     [
         (
-            '[sensor.end_point]\nnoise_m = 1e-5\nlatency_s = 0.0\n'
+            "[sensor.end_point]\nnoise_m = 1e-5\nlatency_s = 0.0\n"
             'velocity = "low_pass_differentiator"\nvelocity_cutoff_hz = 900.0',
             "[sensor.end_point] velocity_cutoff_hz: 900.0 Hz",
         ),
