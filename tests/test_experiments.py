@@ -379,3 +379,38 @@ def test_default_network_meets_the_reproduction_targets(name, duration, window, 
     )
     assert scenario.decoupler.type == "rbf"
     assert run_scenario(scenario).reduction >= target
+
+
+def test_a_diverged_case_is_a_result_of_the_paper_not_its_end(tmp_path):
+    """With a 0.2 mm error bound the undecoupled A stops; the oracle does not.
+
+    run_paper keeps going: the diverged case is recorded with its time and
+    reason (summary.json, summary.md, summary.csv and its own metrics.json
+    with the partial log), the other case's figures are as usual.
+    """
+    from mmnn.experiments.paper import paper_summary, run_paper, write_paper
+
+    path = tmp_path / "tight.toml"
+    text = (scenario_dir() / "paper_a.toml").read_text()
+    path.write_text(
+        text.replace("duration = 20.0 ", "duration = 2.0 ")
+        .replace("metrics_window = [10.0, 20.0]", "metrics_window = [1.0, 2.0]")
+        .replace('name = "paper_a"', 'name = "paper_a"\nerror_bound = 2e-4')
+    )
+    results = run_paper(scenarios=[path], cases=("none", "oracle"), workers=1)
+    assert set(results.runs["paper_a"]) == {"oracle"}
+    stopped = results.diverged["paper_a"]["none"]
+    assert 0.0 < stopped.t < 2.0 and "exceeds the bound 0.0002 m" in stopped.reason
+    summary = paper_summary(results)
+    block = summary["scenarios"]["paper_a"]
+    assert block["diverged"]["none"]["t"] == stopped.t
+    assert block["cases"]["oracle"]["max_error_m"] < 2e-4  # it ran to the end
+    paths = write_paper(results, tmp_path / "out")
+    assert f"diverged at {stopped.t:.3g} s" in paths["summary_md"].read_text()
+    csv_rows = paths["summary_csv"].read_text().splitlines()
+    assert any(row.startswith("paper_a,A,ideal,none,") for row in csv_rows)
+    record = json.loads(
+        (tmp_path / "out" / "paper_a" / "none" / "metrics.json").read_text()
+    )
+    assert record["diverged"]["t"] == stopped.t
+    assert (tmp_path / "out" / "paper_a" / "none" / "timeseries_partial.npz").is_file()

@@ -13,7 +13,6 @@ RMS(case) and its effort (the correction's RMS).
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 from dataclasses import dataclass, field
@@ -22,9 +21,10 @@ from pathlib import Path
 from .._version import __version__
 from ..config import json_safe
 from ..decouplers import DEFAULT_DECOUPLER
+from ..errors import SimulationDiverged
 from ..outputs import write_text_atomic
 from .build import build_model, with_decoupler
-from .runner import RunResult, run_scenario, write_run
+from .runner import DivergedRun, RunResult, run_scenario, write_diverged, write_run
 from .scenario import Scenario, load_scenario
 from .tables import (
     scenario_variant,
@@ -73,11 +73,20 @@ class PaperResults:
 
     Attributes:
         scenarios: scenario settings by name.
-        runs: ``runs[scenario][case]``.
+        runs: ``runs[scenario][case]``, the runs that completed.
+        diverged: ``diverged[scenario][case]``, the runs that stopped as
+            diverged (their partial logs kept); a diverged case is a result
+            of the table, not a failure of the command.
     """
 
     scenarios: dict[str, Scenario] = field(default_factory=dict)
     runs: dict[str, dict[str, RunResult]] = field(default_factory=dict)
+    diverged: dict[str, dict[str, DivergedRun]] = field(default_factory=dict)
+
+    def add(self, name: str, case: str, run: RunResult | DivergedRun) -> None:
+        """File one run under ``runs`` or, if it diverged, ``diverged``."""
+        table = self.diverged if isinstance(run, DivergedRun) else self.runs
+        table.setdefault(name, {})[case] = run
 
 
 def run_paper(
@@ -103,18 +112,16 @@ def run_paper(
     for name in scenarios:
         scenario = load_scenario(name)
         if duration is not None:
-            scenario = _shortened(scenario, duration)
+            scenario = scenario.with_duration(duration)
         results.scenarios[scenario.name] = scenario
     if workers != 1:
         return _in_parallel(results, cases, workers, progress)
     for scenario in results.scenarios.values():
         model = build_model(scenario)
-        results.runs[scenario.name] = {
-            case: run_scenario(
-                with_decoupler(scenario, case), progress, baseline=False, model=model
-            )
-            for case in cases
-        }
+        results.runs[scenario.name] = {}
+        for case in cases:
+            run = run_case(with_decoupler(scenario, case), progress, model)
+            results.add(scenario.name, case, run)
     return results
 
 
@@ -129,22 +136,23 @@ def _in_parallel(results: PaperResults, cases, workers, progress) -> PaperResult
         workers,
         None if progress is None else progress("runs"),
     )
+    for name in results.scenarios:
+        results.runs[name] = {}
     for (name, case), run in zip(jobs, runs, strict=True):
-        results.runs.setdefault(name, {})[case] = run
+        results.add(name, case, run)
     return results
 
 
-def run_case(scenario: Scenario) -> RunResult:
-    """One run of the reproduction: analysed, without its no-decoupler twin."""
-    return run_scenario(scenario, baseline=False)
+def run_case(scenario: Scenario, progress=None, model=None) -> RunResult | DivergedRun:
+    """One run of the reproduction: analysed, without its no-decoupler twin.
 
-
-def _shortened(scenario: Scenario, duration: float) -> Scenario:
-    scale = duration / scenario.duration
-    start, stop = scenario.metrics_window
-    return dataclasses.replace(
-        scenario, duration=duration, metrics_window=(start * scale, stop * scale)
-    )
+    A run that diverges is returned as its :class:`DivergedRun` (with the
+    partial log), so that one unstable case does not lose the others.
+    """
+    try:
+        return run_scenario(scenario, progress, baseline=False, model=model)
+    except SimulationDiverged as err:
+        return DivergedRun.from_error(scenario, err)
 
 
 def paper_summary(results: PaperResults) -> dict:
@@ -181,6 +189,9 @@ def paper_summary(results: PaperResults) -> dict:
                 ],
             }
         experiment, variant = scenario_variant(name)
+        diverged = {
+            case: run.to_dict() for case, run in results.diverged.get(name, {}).items()
+        }
         summary["scenarios"][name] = {
             "experiment": experiment,
             "variant": variant,
@@ -190,6 +201,7 @@ def paper_summary(results: PaperResults) -> dict:
             "window_s": list(scenario.metrics_window),
             "decoupler": _decoupler_brief(scenario),
             "cases": cases,
+            "diverged": diverged,
         }
     return summary
 
@@ -211,6 +223,11 @@ def write_paper(results: PaperResults, out_dir: str | Path) -> dict[str, Path]:
     for name, runs in results.runs.items():
         for case, run in runs.items():
             write_run(run, out / name / case)
+    for name, runs in results.diverged.items():
+        for case, run in runs.items():
+            folder = out / name / case
+            folder.mkdir(parents=True, exist_ok=True)
+            write_diverged(run, run.scenario, folder)
     summary = paper_summary(results)
     paths = {
         "summary_json": out / "summary.json",

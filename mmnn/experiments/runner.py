@@ -71,6 +71,34 @@ class RunResult:
         )
 
 
+@dataclass
+class DivergedRun:
+    """A run that stopped as diverged, kept with what it computed.
+
+    Attributes:
+        scenario: settings of the run.
+        t: simulated time where it stopped [s].
+        reason: what was detected.
+        state_t: time of the last finite state [s].
+        log: the partial log (up to the last valid step), or None.
+    """
+
+    scenario: Scenario
+    t: float
+    reason: str
+    state_t: float
+    log: SimulationLog | None = None
+
+    @classmethod
+    def from_error(cls, scenario: Scenario, err: SimulationDiverged) -> DivergedRun:
+        """The record of ``err``, raised by a run of ``scenario``."""
+        return cls(scenario, err.t, err.reason, err.state_t, err.log)
+
+    def to_dict(self) -> dict:
+        """``{"t": ..., "reason": ..., "state_t": ...}``."""
+        return {"t": self.t, "reason": self.reason, "state_t": self.state_t}
+
+
 def run_scenario(
     scenario: Scenario,
     progress=None,
@@ -121,33 +149,41 @@ def compute_run(scenario: Scenario, progress=None, baseline: bool = True, model=
 
 
 def write_diverged(
-    err: SimulationDiverged, scenario: Scenario, directory: Path, shown: Path
+    err: SimulationDiverged | DivergedRun,
+    scenario: Scenario,
+    directory: Path,
+    shown: Path | None = None,
 ) -> None:
     """The partial log and a ``metrics.json`` that records the divergence.
 
     Args:
-        err: the divergence (with its partial log).
+        err: the divergence (with its partial log), or its record.
         scenario: what was run.
         directory: where to write.
-        shown: the directory the user will find them in (for the message).
+        shown: the directory the user will find them in; the error's message
+            is extended to say so (when ``err`` is the error).
     """
-    if err.log is not None:
-        err.log.save(directory / "timeseries_partial.npz")
-    record = {
+    record = (
+        err if isinstance(err, DivergedRun) else DivergedRun.from_error(scenario, err)
+    )
+    if record.log is not None:
+        record.log.save(directory / "timeseries_partial.npz")
+    content = {
         "scenario": scenario.name,
         "mmnn_version": __version__,
-        "diverged": {"t": err.t, "reason": err.reason, "state_t": err.state_t},
-        "steps": None if err.log is None else err.log.steps,
+        "diverged": record.to_dict(),
+        "steps": None if record.log is None else record.log.steps,
         "scenario_file": scenario.source,
         "model_files": model_files(scenario),
         "settings": _settings(scenario),
     }
     write_text_atomic(
-        directory / "metrics.json", json.dumps(json_safe(record), indent=2) + "\n"
+        directory / "metrics.json", json.dumps(json_safe(content), indent=2) + "\n"
     )
-    err.args = (
-        f"{err.args[0]} (partial log written to {shown}/timeseries_partial.npz)",
-    )
+    if shown is not None and isinstance(err, SimulationDiverged):
+        err.args = (
+            f"{err.args[0]} (partial log written to {shown}/timeseries_partial.npz)",
+        )
 
 
 def _run_one(experiment: Experiment, progress) -> RunResult:

@@ -68,7 +68,9 @@ def table_layout() -> dict:
     }
 
 
-def _cell(row: dict | None) -> str:
+def _cell(row: dict | None, diverged: dict | None = None) -> str:
+    if diverged is not None:
+        return f"diverged at {diverged['t']:.3g} s"
     if row is None:
         return ""
     rms = row["rms_error_m"] * 1e6
@@ -103,10 +105,21 @@ def summary_markdown(summary: dict) -> str:
                 "|---|" + "---:|" * len(shown),
             ]
             cases = list(
-                dict.fromkeys(c for v in shown for c in blocks[names[v]]["cases"])
+                dict.fromkeys(
+                    c
+                    for v in shown
+                    for key in ("cases", "diverged")
+                    for c in blocks[names[v]].get(key, {})
+                )
             )
             for case in cases:
-                cells = [_cell(blocks[names[v]]["cases"].get(case)) for v in shown]
+                cells = [
+                    _cell(
+                        blocks[names[v]]["cases"].get(case),
+                        blocks[names[v]].get("diverged", {}).get(case),
+                    )
+                    for v in shown
+                ]
                 lines.append(
                     f"| {CASE_LABELS.get(case, case)} | " + " | ".join(cells) + " |"
                 )
@@ -146,11 +159,15 @@ CSV_COLUMNS = (
     "coupling_rms_m_s2",
     "mini_torque_rms_nm",
     "seed",
+    "diverged_at_s",
 )
 
 
 def summary_csv(summary: dict) -> str:
-    """One row per scenario and decoupler (the columns of :data:`CSV_COLUMNS`)."""
+    """One row per scenario and decoupler (the columns of :data:`CSV_COLUMNS`).
+
+    A run that diverged has empty figures and the time it stopped at.
+    """
     buffer = io.StringIO()
     writer = csv.writer(buffer)
     writer.writerow(CSV_COLUMNS)
@@ -160,6 +177,12 @@ def summary_csv(summary: dict) -> str:
             writer.writerow(
                 [name, experiment or "", variant, case]
                 + [row.get(key) for key in CSV_COLUMNS[4:10]]
-                + [block["seed"]]
+                + [block["seed"], ""]
+            )
+        for case, record in block.get("diverged", {}).items():
+            writer.writerow(
+                [name, experiment or "", variant, case]
+                + [None] * 6
+                + [block["seed"], record["t"]]
             )
     return buffer.getvalue()
