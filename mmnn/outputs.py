@@ -76,6 +76,16 @@ def check_output_file(path: str | Path, option: str) -> Path:
     return path
 
 
+def _file_mode() -> int:
+    """The mode ``open()`` gives a new file: 0666 less the process's umask."""
+    umask = os.umask(0)
+    os.umask(umask)
+    return 0o666 & ~umask
+
+
+_FILE_MODE = _file_mode()
+
+
 def write_atomic(path: str | Path, write: Callable[[Path], None]) -> Path:
     """Write a file by temporary name, then rename: complete or not at all.
 
@@ -90,6 +100,7 @@ def write_atomic(path: str | Path, write: Callable[[Path], None]) -> Path:
     temporary = Path(name)
     try:
         write(temporary)
+        os.chmod(temporary, _FILE_MODE)  # mkstemp's is 0600: as open() would
         os.replace(temporary, path)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):

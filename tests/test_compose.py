@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 import re
+import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -315,3 +316,17 @@ def test_ur5_decoupler_beats_no_decoupler_by_20(tmp_path):
     result = run_scenario(scenario, baseline=True)
     assert result.reduction >= 20.0
     assert result.baseline.metrics.flange_peak_to_peak_m >= 5e-3
+
+
+def test_composed_urdfs_go_to_the_users_cache(tmp_path, monkeypatch):
+    """Not a directory every user shares: $MMNN_CACHE_DIR, else XDG's cache."""
+    from mmnn.model.compose import cache_dir
+
+    monkeypatch.delenv("MMNN_CACHE_DIR", raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    if sys.platform.startswith("linux"):
+        assert cache_dir() == tmp_path / "xdg" / "mmnn"
+    monkeypatch.setenv("MMNN_CACHE_DIR", str(tmp_path / "mine"))
+    assert cache_dir() == tmp_path / "mine"
+    arm = assemble("ur5", "mini_spatial_3dof.urdf", "tool0")
+    assert Path(arm.urdf_path).parent == tmp_path / "mine" / "composed"

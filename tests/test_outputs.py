@@ -21,6 +21,7 @@ from mmnn.outputs import (
     check_output_file,
     sha256_of,
     write_atomic,
+    write_text_atomic,
 )
 
 
@@ -147,3 +148,14 @@ def test_sigint_during_a_run_leaves_the_previous_output(tmp_path):
     after = {p.name: sha256_of(p) for p in out.iterdir() if p.is_file()}
     assert after == before
     assert not [p for p in out.iterdir() if p.name.startswith(".")]
+
+
+def test_files_get_the_mode_open_would_give(tmp_path):
+    """Not the temporary file's 0600: readable by others as umask allows."""
+    import os
+    import stat
+
+    umask = os.umask(0)
+    os.umask(umask)
+    path = write_text_atomic(tmp_path / "metrics.json", "{}\n")
+    assert stat.S_IMODE(path.stat().st_mode) == 0o666 & ~umask

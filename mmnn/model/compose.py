@@ -14,7 +14,8 @@ from __future__ import annotations
 
 import copy
 import hashlib
-import tempfile
+import os
+import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,6 +25,7 @@ import pinocchio as pin
 import yourdfpy
 
 from ..errors import FrameNotFound, InvalidParameter, ModelLoadError
+from ..outputs import write_atomic
 from ..resources import resolve_urdf
 from .inertials import check_urdf_inertials
 from .macro_mini import MacroMiniModel, lock_joints
@@ -182,10 +184,13 @@ def compose_urdf(
         if out_path is not None
         else _default_path(macro_desc, mini_path, attach_frame, placement)
     )
-    path.parent.mkdir(parents=True, exist_ok=True)
-    yourdfpy.URDF(
-        robot=combined, build_scene_graph=False, load_meshes=False
-    ).write_xml_file(str(path))
+    urdf = yourdfpy.URDF(robot=combined, build_scene_graph=False, load_meshes=False)
+    try:
+        write_atomic(path, lambda temporary: urdf.write_xml_file(str(temporary)))
+    except OSError as err:
+        raise ModelLoadError(
+            path, f"cannot write the composed URDF there ({err.strerror or err})"
+        ) from err
     chain = _chain_joints(macro_robot, attach_frame)
     macro_joints = [j.name for j in chain if j.type in _MOVABLE]
     locked = {
@@ -343,10 +348,30 @@ def _merge_materials(first, second) -> list:
     return out
 
 
+def cache_dir() -> Path:
+    """The per-user directory where composed URDFs are written.
+
+    ``$MMNN_CACHE_DIR`` if set; else the platform's user cache directory:
+    ``$XDG_CACHE_HOME/mmnn`` or ``~/.cache/mmnn`` on Linux,
+    ``~/Library/Caches/mmnn`` on macOS, ``%LOCALAPPDATA%/mmnn/cache`` on
+    Windows. Never a directory shared by every user.
+    """
+    explicit = os.environ.get("MMNN_CACHE_DIR")
+    if explicit:
+        return Path(explicit).expanduser()
+    if sys.platform == "win32":
+        base = os.environ.get("LOCALAPPDATA") or str(Path.home() / "AppData/Local")
+        return Path(base) / "mmnn" / "cache"
+    if sys.platform == "darwin":
+        return Path.home() / "Library" / "Caches" / "mmnn"
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "mmnn"
+
+
 def _default_path(
     macro: RobotDescription, mini: Path, frame: str, placement: Placement
 ) -> Path:
     key = f"{macro.urdf}|{mini}|{frame}|{placement.xyz}|{placement.rpy}"
     digest = hashlib.sha1(key.encode()).hexdigest()[:10]
-    name = f"mmnn_{Path(macro.urdf).stem}_{mini.stem}_{digest}.urdf"
-    return Path(tempfile.gettempdir()) / "mmnn" / name
+    name = f"{Path(macro.urdf).stem}_{mini.stem}_{digest}.urdf"
+    return cache_dir() / "composed" / name
