@@ -222,3 +222,25 @@ def test_a_set_point_jump_is_not_learned_as_coupling():
     assert after < 1.5 * before
     settled = np.linalg.norm(log.x_ref - log.x, axis=1)[log.window(2.0, 3.0)]
     assert settled.max() < 1e-4
+
+
+def test_command_features_learn_the_minis_own_inertia_error():
+    """On the robust A (mini inertias x1.2 / x0.8, a payload, friction), 8 s.
+
+    The mini's law turns a_des into torques with the wrong inertia; with
+    a_des among the regressors the least squares learns what that does
+    (module docstring, 4.) and the RMS error over 4-8 s is at least 1.5
+    times smaller than without (measured: 2.4 vs 5.1 um).
+    """
+    from mmnn.experiments.runner import run_scenario
+    from mmnn.experiments.sweep import patched
+
+    scenario = load_scenario("paper_a_robust").with_duration(8.0)
+    rms = {
+        flag: run_scenario(
+            patched(scenario, {"decoupler.prediction_error.command_features": flag}),
+            baseline=False,
+        ).metrics.rms_error_m
+        for flag in (False, True)
+    }
+    assert rms[True] * 1.5 < rms[False]

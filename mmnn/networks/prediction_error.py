@@ -51,6 +51,21 @@ What this decoupler does instead, with only what the mini may know:
    longer depends on how fast the feedback loop may be; noise is averaged
    over the RLS memory.
 
+4. **What the mini's own model gets wrong.** The law (eq. 17) turns the
+   commanded task acceleration :math:`a = a_{des} + NN` into torques with
+   the mini's nominal inertia; with the true one the end-point receives
+   :math:`(I + E)\,a` instead, :math:`E = J M_{22}^{-1}(\hat M_{22} -
+   M_{22})J^{-1}` to first order, nearly constant over the small motion the
+   mini makes. Of :math:`E\,a = E\,a_{des} + E\,NN`, the learned part of
+   the second term is already in the span of :math:`\psi` (it rescales
+   :math:`W`); the regressor therefore also carries :math:`a_{des}`, and
+   the same least squares learns :math:`E` on it with the rest
+   (``command_features``). (Carrying :math:`a_{des} + NN` instead feeds the
+   output back into its own regressor; under the stress sensors that loop
+   chattered.) Friction of the
+   mini's joints enters through features of their velocities mapped by the
+   mini's model (``friction_velocity``).
+
 The paper's scheme (:class:`~mmnn.networks.AdaptiveDecoupler`) stays
 available as ``type = "rbf"``.
 """
@@ -214,6 +229,10 @@ class PredictionErrorDecoupler:
             and :math:`(J_2 M_{22}^{-1})_{ki}\dot\theta_i` for each axis k and
             mini joint i, so the learned correction can cancel Coulomb and
             viscous friction; None for no friction features.
+        command_features: the regressor also carries the law's desired
+            task acceleration :math:`a_{des}`, so that the learned correction
+            can cancel what an error of the mini's own inertia model makes of
+            it (module docstring, 4.).
 
     Attributes:
         rls: the learner (its ``weights`` are W).
@@ -233,6 +252,7 @@ class PredictionErrorDecoupler:
         prior=None,
         friction_velocity: float | None = None,
         n_mini: int = 0,
+        command_features: bool = False,
     ):
         m = regressor.network.n_outputs
         self.prior = prior
@@ -242,7 +262,8 @@ class PredictionErrorDecoupler:
             else positive(friction_velocity, "friction_velocity")
         )
         n_friction = 2 * m * n_mini if friction_velocity is not None else 0
-        self.size = regressor.size + n_friction
+        self.command_features = bool(command_features)
+        self.size = regressor.size + n_friction + (m if self.command_features else 0)
         self.task_dim = m
         self.regressor = regressor
         self.dt = positive(dt, "dt")
@@ -303,6 +324,8 @@ class PredictionErrorDecoupler:
         psi = self.regressor(measurement, task.x_r)
         if self.friction_velocity is not None:
             psi = np.concatenate((psi, self._friction_features(measurement, task)))
+        if self.command_features:
+            psi = np.concatenate((psi, task.desired_acceleration))
         self.activations = psi
         eps = self._reconstruct(task)
         if len(self._delayed) == self.latency + 1:

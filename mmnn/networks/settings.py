@@ -121,6 +121,9 @@ class PredictionErrorSettings(RBFLayerSettings):
             it all.
         friction_velocity: v_0 of the friction features [rad/s] (see
             :class:`~mmnn.networks.PredictionErrorDecoupler`); 0 for none.
+        command_features: also learn what the mini's own inertia error makes
+            of its commanded task acceleration (see
+            :mod:`.prediction_error`, 4.).
         prediction: ``"ahead"`` carries each modulator that is a joint
             acceleration or an IMU channel over its known lag (the readings'
             age and filters, the held command) by a polynomial fit of its
@@ -139,6 +142,7 @@ class PredictionErrorSettings(RBFLayerSettings):
     initial_covariance: float = 10.0
     prior: str = "mini_model"
     friction_velocity: float = 0.01
+    command_features: bool = True
     prediction: str = "ahead"
     window: int = 16
     order: int = 3
@@ -271,4 +275,5 @@ def build_prediction_error_decoupler(
         prior=prior,
         friction_velocity=settings.friction_velocity or None,
         n_mini=n_mini,
+        command_features=settings.command_features,
     )
