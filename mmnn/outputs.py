@@ -135,27 +135,44 @@ class OutputDirectory:
         path: the output directory.
         settings: what produced the output (hashed into the manifest).
         option: the command-line option naming the directory, for messages.
+        last: files committed after every other (see :meth:`commit`).
 
     Attributes:
         path: the output directory.
         staging: where the command writes (hidden, inside ``path``).
     """
 
-    def __init__(self, path: str | Path, settings=None, option: str = "--out"):
+    def __init__(
+        self,
+        path: str | Path,
+        settings=None,
+        option: str = "--out",
+        last: tuple[str, ...] = (),
+    ):
         self.path = check_output_directory(path, option)
+        self.option = option
         self.settings = settings
+        self.last = tuple(last)
         self.staging: Path | None = None
 
     def __enter__(self) -> OutputDirectory:
-        self.path.mkdir(parents=True, exist_ok=True)
-        self.staging = Path(
-            tempfile.mkdtemp(prefix=f"{_STAGING_PREFIX}{os.getpid()}-", dir=self.path)
-        )
+        try:
+            self.path.mkdir(parents=True, exist_ok=True)
+            self.staging = Path(
+                tempfile.mkdtemp(
+                    prefix=f"{_STAGING_PREFIX}{os.getpid()}-", dir=self.path
+                )
+            )
+        except OSError as err:
+            raise OutputError(
+                f"{self.option} {self.path}: cannot be written "
+                f"({err.strerror or err})"
+            ) from err
         return self
 
     def __exit__(self, exc_type, exc, traceback) -> bool:
         if exc_type is None:
-            self.commit()
+            self.commit(self.last)
         else:
             self.discard()
         return False
@@ -174,15 +191,28 @@ class OutputDirectory:
         except (OSError, ValueError, AttributeError):
             return set()
 
-    def commit(self) -> dict:
+    def commit(self, last: tuple[str, ...] = ()) -> dict:
         """Move the staged files into place, drop stale ones, write the manifest.
+
+        Args:
+            last: files moved after every other, in this order (e.g.
+                ``summary.json``, whose presence says the rest is there).
 
         Returns:
             The manifest written.
         """
         staging = self.staging
         written = sorted(
-            p.relative_to(staging).as_posix() for p in staging.rglob("*") if p.is_file()
+            (
+                p.relative_to(staging).as_posix()
+                for p in staging.rglob("*")
+                if p.is_file()
+            ),
+            key=lambda name: (
+                name in last,
+                last.index(name) if name in last else 0,
+                name,
+            ),
         )
         files = {}
         for name in written:

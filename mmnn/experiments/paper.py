@@ -99,7 +99,7 @@ def run_paper(
     """Run every scenario with every decoupler.
 
     Args:
-        progress: progress factory (see :func:`run_scenario`).
+        progress: called as ``progress(done, total)`` after each run.
         duration: override the scenarios' duration [s] (the metrics window
             is scaled with it); for quick looks, not for the reported numbers.
         scenarios: scenario names or paths.
@@ -116,12 +116,16 @@ def run_paper(
         results.scenarios[scenario.name] = scenario
     if workers != 1:
         return _in_parallel(results, cases, workers, progress)
+    total, done = len(results.scenarios) * len(cases), 0
     for scenario in results.scenarios.values():
         model = build_model(scenario)
         results.runs[scenario.name] = {}
         for case in cases:
-            run = run_case(with_decoupler(scenario, case), progress, model)
+            run = run_case(with_decoupler(scenario, case), model=model)
             results.add(scenario.name, case, run)
+            done += 1
+            if progress is not None:
+                progress(done, total)
     return results
 
 
@@ -134,7 +138,7 @@ def _in_parallel(results: PaperResults, cases, workers, progress) -> PaperResult
         run_case,
         [with_decoupler(results.scenarios[name], case) for name, case in jobs],
         workers,
-        None if progress is None else progress("runs"),
+        progress,
     )
     for name in results.scenarios:
         results.runs[name] = {}

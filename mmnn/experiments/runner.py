@@ -105,6 +105,7 @@ def run_scenario(
     baseline: bool = True,
     out_dir: str | Path | None = None,
     model=None,
+    extra=None,
 ) -> RunResult:
     """Run a scenario (and its no-decoupler twin), analyse, optionally write.
 
@@ -119,6 +120,9 @@ def run_scenario(
             previous run's files that this one does not write removed, a
             manifest; an interrupted run leaves the previous output as it was.
         model: reuse a loaded model of the same arm.
+        extra: ``extra(result, directory)`` writes more files (figures, an
+            animation) into the output before it is committed, so that they
+            belong to its manifest; only with ``out_dir``.
 
     Raises:
         SimulationDiverged: a run diverged; its partial log and a
@@ -134,6 +138,8 @@ def run_scenario(
             out.commit()
             raise
         write_run(result, out.staging)
+        if extra is not None:
+            extra(result, out.staging)
     return result
 
 
