@@ -165,8 +165,7 @@ class OutputDirectory:
             )
         except OSError as err:
             raise OutputError(
-                f"{self.option} {self.path}: cannot be written "
-                f"({err.strerror or err})"
+                f"{self.option} {self.path}: cannot be written ({err.strerror or err})"
             ) from err
         return self
 
