@@ -46,8 +46,8 @@ def main() -> None:
     omega = 2 * np.pi * 8.0  # a stiff joint loop: ~8 Hz, damping ratio 0.7
     kp, kd = inertia * omega**2, 2 * 0.7 * inertia * omega
 
-    joints = [arm.joint_index(j) for j in arm.macro_joints[1:3]]
-    shake = SinusoidalDisturbance(arm.nv, joints, amplitude=20.0, frequency=1.0)
+    joints = arm.macro_joints[1:3]  # named as in a scenario file
+    shake = SinusoidalDisturbance(arm, joints, amplitude=20.0, frequency=1.0)
     for label, kind in (("no decoupler", "none"), ("adaptive RBF", "rbf")):
         # any registered decoupler, in one call: "none", "rbf", "prediction_error"...
         decoupler = build_decoupler(
