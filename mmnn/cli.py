@@ -16,6 +16,7 @@ Sub-commands:
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import logging
 import math
 import os
@@ -92,6 +93,7 @@ def cmd_run(args) -> int:
     baseline_run = not args.no_baseline and scenario.decoupler.kind != "none"
     steps = round(scenario.duration / scenario.dt) * (2 if baseline_run else 1)
     html_inside = _inside(args.html, out) if args.html else None
+    recorded = []  # the animation written inside the staged output
 
     def figures(result, directory: Path) -> None:
         from .visualization import plot_run
@@ -106,7 +108,7 @@ def cmd_run(args) -> int:
             window=scenario.metrics_window,
         )
         if html_inside is not None:  # the animation belongs to the output
-            _record(args, model, result, directory / html_inside)
+            recorded.append(_record(args, model, result, directory / html_inside))
 
     with _bar(args, steps, "step", scenario.name) as bar:
         result = run_scenario(
@@ -144,7 +146,9 @@ def cmd_run(args) -> int:
         recording = _record(args, model, result, Path(args.html))
         _say(args, f"  animation: {recording.describe()}")
     elif args.html:
-        _say(args, f"  animation: {out / html_inside}")
+        # Staged, then moved with the rest of the output: describe it where it is.
+        final = dataclasses.replace(recorded[0], path=out / html_inside)
+        _say(args, f"  animation: {final.describe()}")
     if args.live:
         from .visualization.meshcat_live import play_live
 
