@@ -13,7 +13,9 @@ RMS at most four times the true coupling's on both A and B (the effort
 bound), take the one with the best geometric mean of the two reductions;
 it must be stable with margin — with its gain-like parameter doubled, the
 run neither diverges nor doubles its error on A or B — or the next best is
-taken (and so on). The feedforward has no gain-like parameter (it is not
+taken (and so on). mmnn's default has a second stage: its prediction
+window over 8 and 12 samples around the first stage's best (4 runs more,
+within the same budget). The feedforward has no gain-like parameter (it is not
 in a loop): its margin check does not apply.
 
 Seeds: the realistic and stress scenarios report seed 2 and are tuned on
@@ -96,6 +98,10 @@ SEARCH = {
     ),
 }
 
+#: A second stage, for a decoupler whose first grid leaves a parameter at
+#: its default: these values of it around the first stage's best setting.
+REFINE = {"prediction_error": grid(window=[8, 12])}
+
 #: The effort bound: the correction's RMS over the true coupling's.
 EFFORT_BOUND = 4.0
 
@@ -153,17 +159,25 @@ def evaluate(names, seed: int, kind: str, settings: list[dict]) -> list[dict]:
     return scores
 
 
+def _feasible(scores: list[dict]) -> list[dict]:
+    """The scores of the settings that did not diverge and kept the effort bound."""
+    return [s for s in scores if not s["diverged"] and s["within_effort"]]
+
+
 def tune(case: str, kind: str) -> dict:
     """The chosen setting of ``kind`` for ``case``, with every run's scores."""
     names, seed = CASES[case]
     search, parameter = SEARCH[kind]
     settings = search[case] if isinstance(search, dict) else search
     scores = evaluate(names, seed, kind, settings)
-    ranked = sorted(
-        (s for s in scores if not s["diverged"] and s["within_effort"]),
-        key=lambda s: -s["score"],
-    )
     runs = 2 * len(settings)
+    if kind in REFINE:
+        best = max(_feasible(scores), key=lambda s: s["score"], default=None)
+        if best is not None:
+            around = [{**best["setting"], **change} for change in REFINE[kind]]
+            scores += evaluate(names, seed, kind, around)
+            runs += 2 * len(around)
+    ranked = sorted(_feasible(scores), key=lambda s: -s["score"])
     chosen, margin = None, None
     for candidate in ranked:
         if parameter is None:

@@ -46,7 +46,7 @@ def _sources(subpackage: str):
     return sorted((PACKAGE / subpackage).glob("*.py"))
 
 
-@pytest.mark.parametrize("subpackage", ["controllers", "networks"])
+@pytest.mark.parametrize("subpackage", ["controllers", "networks", "estimators"])
 def test_controllers_and_networks_never_import_the_full_model(subpackage):
     """No module of the mini's side imports MacroMiniModel or what holds it."""
     offending = []

@@ -131,9 +131,10 @@ class PredictionErrorSettings(RBFLayerSettings):
         window: readings in that fit.
         order: its polynomial order.
 
-    The defaults were selected on the realistic scenarios with noise seed 1
-    (``examples/select_default_decoupler.py``); results are reported on
-    seed 2.
+    The defaults are those of a scenario without a
+    ``[decoupler.prediction_error]`` table; the shipped paper scenarios
+    carry the league's tuned tables (``examples/tune_league.py``, chosen on
+    noise seed 1, reported on seed 2; ``docs/results.md``).
     """
 
     modulators: tuple[str, ...] = ("a[macro]",)

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
+from ..outputs import write_atomic
 from ..studies.summary import Spread
 from .plots import case_color
 
@@ -22,10 +23,8 @@ _UM = 1e6  # [m] -> [um]
 
 
 def _save(fig: Figure, path: Path, dpi: int) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=dpi)
-    return path
+    """``fig`` as a PNG at ``path``, written atomically."""
+    return write_atomic(path, lambda tmp: fig.savefig(tmp, format="png", dpi=dpi))
 
 
 def plot_reduction_along_axes(
