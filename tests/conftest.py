@@ -2,11 +2,21 @@
 
 from __future__ import annotations
 
+import signal
+
 import numpy as np
 import pytest
 
 import mmnn
 from mmnn.resources import urdf_dir
+
+# The Ctrl-C tests send SIGINT to the commands they start. A shell that runs
+# the test command in the background (`pytest &`, nohup, some CI runners)
+# starts it with SIGINT ignored, and every child would inherit that and never
+# see the signal. Restore the interactive default here: children then start
+# with SIGINT at its default, as under a terminal.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 @pytest.fixture(scope="session")
