@@ -10,6 +10,7 @@ from ..interfaces import DecouplerContext
 from .registry import (
     DECOUPLERS,
     DEFAULT_DECOUPLER,
+    LEAGUE,
     DecouplerType,
     NoSettings,
     build_decoupler,
@@ -21,6 +22,7 @@ __all__ = [
     "DECOUPLERS",
     "DEFAULT_DECOUPLER",
     "DEFAULT_INPUTS",
+    "LEAGUE",
     "DecouplerContext",
     "DecouplerSettings",
     "DecouplerType",

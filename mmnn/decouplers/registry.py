@@ -180,6 +180,21 @@ DECOUPLERS: dict[str, DecouplerType] = {
 #: What a scenario without ``[decoupler] type`` runs.
 DEFAULT_DECOUPLER = "prediction_error"
 
+#: The decouplers the league compares, in the tables' order: no decoupler,
+#: the paper's, mmnn's default, the alternatives, then the privileged
+#: references. A new type enters ``mmnn paper`` and the frequency sweep here.
+LEAGUE: tuple[str, ...] = (
+    "none",
+    "rbf",
+    "prediction_error",
+    "dob",
+    "tde",
+    "eso",
+    "feedforward",
+    "oracle",
+    "floor",
+)
+
 
 def owner_of(key: str) -> list[str]:
     """The decoupler types whose settings have a field named ``key``."""

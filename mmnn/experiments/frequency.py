@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from ..config import json_safe
-from ..decouplers import DECOUPLERS
+from ..decouplers import DECOUPLERS, LEAGUE
 from ..errors import InvalidParameter, ScenarioError
 from ..outputs import write_atomic, write_text_atomic
 from .scenario import Scenario
@@ -31,16 +31,8 @@ from .sweep import patched, run_point
 DEFAULT_FREQUENCIES: tuple[float, ...] = tuple(
     float(f) for f in np.round(np.geomspace(0.2, 10.0, 12), 4)
 )
-DEFAULT_CASES = (
-    "none",
-    "rbf",
-    "prediction_error",
-    "dob",
-    "tde",
-    "eso",
-    "feedforward",
-    "oracle",
-)
+#: The league without the non-causal floor.
+DEFAULT_CASES = tuple(case for case in LEAGUE if case != "floor")
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,7 @@ from pathlib import Path
 
 from .._version import __version__
 from ..config import json_safe
-from ..decouplers import DEFAULT_DECOUPLER
+from ..decouplers import DEFAULT_DECOUPLER, LEAGUE
 from ..errors import SimulationDiverged
 from ..outputs import write_text_atomic
 from .build import build_model, with_decoupler
@@ -54,17 +54,8 @@ HARDWARE_SCENARIOS = (
 )
 #: Every scenario ``mmnn paper`` runs.
 PAPER_SCENARIOS = REPRODUCTION_SCENARIOS + HARDWARE_SCENARIOS
-PAPER_CASES = (
-    "none",
-    "rbf",
-    "prediction_error",
-    "dob",
-    "tde",
-    "eso",
-    "feedforward",
-    "oracle",
-    "floor",
-)
+#: Every decoupler ``mmnn paper`` runs on each scenario.
+PAPER_CASES = LEAGUE
 
 
 @dataclass
