@@ -27,8 +27,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..outputs import write_text_atomic
 from ..simulation import SimulationLog
-from .files import write_text
 from .meshcat_frames import TWIN_LAYOUTS, prepare_run, sample_frames
 from .meshcat_page import RecordingError, finish_html, legend_html
 from .meshcat_scene import CAMERA_FOV, build_scene, nice_floor
@@ -132,7 +132,7 @@ def record_html(
         twin_layout=twin_layout,
         title=title,
     )
-    path = write_text(path, page)  # atomically: a whole page or none
+    path = write_text_atomic(path, page)  # atomically: a whole page or none
     return Recording(path=path, size_bytes=path.stat().st_size, **info)
 
 

@@ -25,8 +25,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .._version import __version__
+from ..outputs import write_text_atomic
 from .figures import scenario_title
-from .files import write_text
 from .meshcat_recorder import Recording, record_html
 from .report_tables import (
     as_float,
@@ -148,7 +148,7 @@ def write_index(
         _detail_html(summary),
         "</body>\n</html>\n",
     ]
-    return write_text(out / "index.html", "\n".join(p for p in parts if p))
+    return write_text_atomic(out / "index.html", "\n".join(p for p in parts if p))
 
 
 _HEAD = """<!DOCTYPE html>
