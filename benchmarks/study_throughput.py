@@ -16,13 +16,18 @@ medians (the machine's speed drifts, so the ratio is the figure):
 - scaling efficiency, throughput(2 workers) / (2 x throughput(1 worker))
   (target: >= 0.85).
 
-Then what one study run's time is made of (build, the closed loop per
-step and its plant share, the window analysis, writing the part), and what
-a batched plant would give: Pinocchio's
-``abaInParallel`` over a ``ModelPool`` (RK4, per environment-step, on 1 and
-2 threads) and whether the pool's copies can carry different parameters.
+paper_a's runs go through the batched loop (:mod:`mmnn.simulation.batch`,
+batches of up to 32 runs, about two per worker), paper_a_realistic's one by
+one (the batched loop does not model sensors yet).
 
-    python benchmarks/study_throughput.py [--duration 20] [--points 8 4] [--repeats 3]
+Then what one study run's time is made of (build, the closed loop per
+step and its plant share, the window analysis, writing the part), the
+batched loop's cost per environment-step, and what Pinocchio's
+``abaInParallel`` over a ``ModelPool`` costs alone (RK4, per
+environment-step, on 1 and 2 threads) and whether the pool's copies can
+carry different parameters.
+
+    python benchmarks/study_throughput.py [--duration 20] [--points 64 4] [--repeats 3]
 """
 
 from __future__ import annotations
@@ -113,6 +118,34 @@ def run_breakdown(scenario: str, duration: float) -> None:
     )
 
 
+def batched_loop(scenario: str, duration: float, sizes=(1, 8, 16, 32)) -> None:
+    """The batched loop's wall time per environment-step, by batch size."""
+    from mmnn.experiments.sweep import patched
+    from mmnn.simulation.batch import BatchedLoop
+
+    start, stop = load_scenario(scenario).metrics_window
+    scale = duration / load_scenario(scenario).duration
+    print(f"batched loop ({scenario}, runs of {duration:g} s, analysis excluded):")
+    for n in sizes:
+        runs = [
+            patched(
+                load_scenario(scenario),
+                {
+                    "duration": duration,
+                    "metrics_window": (start * scale, stop * scale),
+                    "disturbance.0.frequency": float(f),
+                },
+            )
+            for f in np.linspace(0.8, 1.2, n)
+        ]
+        experiments = [build_experiment(r) for r in runs]
+        t0 = time.perf_counter()
+        BatchedLoop(experiments).run()
+        wall = time.perf_counter() - t0
+        steps = experiments[0].simulator.steps_for(duration)
+        print(f"  {n:3d} environments: {wall / (n * steps) * 1e6:6.1f} us per env-step")
+
+
 def batched_plant(scenario: str = "paper_a") -> None:
     """Per environment-step cost of abaInParallel; per-copy parameters in a pool."""
     experiment = build_experiment(load_scenario(scenario))
@@ -184,8 +217,9 @@ def main(argv=None) -> None:
         "--points",
         type=int,
         nargs=2,
-        default=(8, 4),
-        help="runs per study for paper_a and paper_a_realistic",
+        default=(64, 4),
+        help="runs per study for paper_a (batched: enough for batches of 16-32) "
+        "and paper_a_realistic (run one by one)",
     )
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--bare-seconds", type=float, default=5.0)
@@ -250,6 +284,7 @@ def main(argv=None) -> None:
         )
     for name in SCENARIOS:
         run_breakdown(name, args.duration)
+    batched_loop("paper_a", min(args.duration, 4.0))
     batched_plant()
 
 

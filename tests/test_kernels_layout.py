@@ -30,7 +30,7 @@ def _kernels():
 
 def test_the_package_has_compiled_kernels():
     names = {name for _, name, _ in _kernels()}
-    assert {"gaussians", "solve_square", "rk4_stage", "_gather"} <= names
+    assert {"gaussians", "solve_square", "rk4_stage", "gather_inputs"} <= names
 
 
 def test_kernels_call_only_kernels_of_their_own_module():

@@ -243,3 +243,44 @@ def joint_torque(scale, a_r, kp, kd, q_r, v_r, q, v, offset):  # pragma: no cove
             total += scale[i, j] * accel[j]
         tau[i] = total + offset[i]
     return tau
+
+
+# -- the same laws over a batch of environments (mmnn.simulation.batch) -----
+# Row e of every array is environment e; each row goes through the kernel
+# above, so a batched environment computes what its single run computes.
+
+
+@kernel
+def batch_joint_torque(
+    scale, a_r, kp, kd, q_r, v_r, q, v, offset, tau
+):  # pragma: no cover - compiled
+    """:func:`joint_torque` (eq. 6) for each environment (row), into ``tau`` (N, n)."""
+    for e in range(q.shape[0]):
+        tau[e] = joint_torque(
+            scale[e], a_r[e], kp[e], kd[e], q_r[e], v_r[e], q[e], v[e], offset[e]
+        )
+
+
+@kernel
+def batch_task_errors(x_r, xd_r, xdd_r, x, xd, gains, errors):  # pragma: no cover
+    """:func:`task_errors` (eqs. 13-14, 17) per environment: ``errors`` (N, 4, m)."""
+    for e in range(x.shape[0]):
+        task_errors(x_r[e], xd_r[e], xdd_r[e], x[e], xd[e], gains[e], errors[e])
+
+
+@kernel
+def batch_square_task_torque(
+    mass, nle, jac, a_des, jdv, correction, tau, cond
+):  # pragma: no cover - compiled
+    """:func:`square_task_torque` (eq. 17) for each environment; cond(J) per row."""
+    for e in range(tau.shape[0]):
+        cond[e] = square_task_torque(
+            mass[e], nle[e], jac[e], a_des[e], jdv[e], correction[e], tau[e]
+        )
+
+
+@kernel
+def batch_condition_number(jac, cond):  # pragma: no cover - compiled
+    """:func:`condition_number` of each environment's task Jacobian (N, m, n)."""
+    for e in range(jac.shape[0]):
+        cond[e] = condition_number(jac[e])

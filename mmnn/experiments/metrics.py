@@ -87,14 +87,51 @@ def compute_metrics(
             list(window),
             f"holds no step of the run (0 to {log.duration:g} s)",
         )
-    error = log.error[mask]
-    norm = np.linalg.norm(error, axis=1)
-    macro = log.q[mask, : log.n_macro]
-    amplitude = 0.5 * (macro.max(axis=0) - macro.min(axis=0))
     weights_norm = (
         np.linalg.norm(log.weights_norm, axis=1) if log.steps else np.zeros(0)
     )
-    mini_tau = log.tau[mask, log.n_macro :]
+    return window_metrics_from_rows(
+        log.error[mask],
+        log.q[mask, : log.n_macro],
+        log.correction[mask],
+        log.tau[mask, log.n_macro :],
+        window,
+        float(weights_norm.max()) if weights_norm.size else 0.0,
+        int(log.steps),
+        log.meta,
+        None if coupling is None else coupling[mask],
+        None if flange is None else flange[mask],
+    )
+
+
+def window_metrics_from_rows(
+    error: np.ndarray,
+    q_macro: np.ndarray,
+    correction: np.ndarray,
+    mini_tau: np.ndarray,
+    window: tuple[float, float],
+    weights_norm_max: float,
+    steps: int,
+    meta: dict,
+    coupling: np.ndarray | None = None,
+    flange: np.ndarray | None = None,
+) -> Metrics:
+    """:func:`compute_metrics` from the window's rows alone.
+
+    Args:
+        error: true task error e = x_r - x, (T, m) [m].
+        q_macro: macro joint positions, (T, n_macro) [rad].
+        correction: decoupler output NN, (T, m) [m/s^2].
+        mini_tau: mini joint torques as commanded, (T, n_mini) [N m].
+        window: ``(start, stop)`` [s].
+        weights_norm_max: largest norm of the weights over the whole run.
+        steps: steps of the whole run.
+        meta: the run's metadata (``wall_time_s``, ``seed``, ``decoupler``).
+        coupling: the true coupling, (T, m) [m/s^2], if known.
+        flange: the flange position, (T, 3) [m], if known.
+    """
+    norm = np.linalg.norm(error, axis=1)
+    amplitude = 0.5 * (q_macro.max(axis=0) - q_macro.min(axis=0))
     return Metrics(
         rms_error_m=float(np.sqrt(np.mean(norm**2))),
         max_error_m=float(norm.max()),
@@ -103,20 +140,16 @@ def compute_metrics(
         window_s=[float(window[0]), float(window[1])],
         macro_amplitude_rad=float(amplitude.max()),
         macro_amplitude_axis_rad=amplitude.tolist(),
-        weights_norm_max=float(weights_norm.max()) if weights_norm.size else 0.0,
-        correction_rms_m_s2=_rms_norm(log.correction[mask]),
+        weights_norm_max=float(weights_norm_max),
+        correction_rms_m_s2=_rms_norm(correction),
         mini_torque_rms_nm=_rms_norm(mini_tau),
-        steps=int(log.steps),
-        wall_time_s=float(log.meta.get("wall_time_s", float("nan"))),
-        seed=log.meta.get("seed"),
-        decoupler=log.meta.get("decoupler"),
-        coupling_rms_m_s2=None if coupling is None else _rms_norm(coupling[mask]),
-        flange_peak_to_peak_m=None
-        if flange is None
-        else float(_span(flange[mask]).max()),
-        flange_peak_to_peak_axis_m=None
-        if flange is None
-        else _span(flange[mask]).tolist(),
+        steps=int(steps),
+        wall_time_s=float(meta.get("wall_time_s", float("nan"))),
+        seed=meta.get("seed"),
+        decoupler=meta.get("decoupler"),
+        coupling_rms_m_s2=None if coupling is None else _rms_norm(coupling),
+        flange_peak_to_peak_m=None if flange is None else float(_span(flange).max()),
+        flange_peak_to_peak_axis_m=None if flange is None else _span(flange).tolist(),
     )
 
 

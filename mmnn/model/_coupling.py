@@ -10,10 +10,13 @@ full one for a rigid arm whose mini model is right.
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
+
+from .._jit import kernel
 
 
 class CouplingResidual(NamedTuple):
@@ -63,24 +66,84 @@ def coupling_residual(
         v: joint velocities, (nv,) [rad/s].
         a_macro: macro joint accelerations, (n_macro,) [rad/s^2].
     """
-    nm, m = n_macro, task_dim
     world = pin.LOCAL_WORLD_ALIGNED
     zeros = np.zeros(model.nv)
     v_still = v.copy()
-    v_still[:nm] = 0.0
-    mass = pin.crba(model, data, q)
-    mass = np.triu(mass) + np.triu(mass, 1).T
-    delta_c = (
-        pin.nonLinearEffects(model, data, q, v)[nm:]
-        - pin.nonLinearEffects(model, data, q, v_still)[nm:]
-    )
+    v_still[:n_macro] = 0.0
+    nle_still = pin.nonLinearEffects(model, data, q, v_still).copy()
     pin.forwardKinematics(model, data, q, v_still, zeros)
-    jdv_still = pin.getFrameClassicalAcceleration(model, data, frame, world).linear[:m]
-    pin.forwardKinematics(model, data, q, v, zeros)
-    jdv = pin.getFrameClassicalAcceleration(model, data, frame, world).linear[:m]
-    jac = pin.computeFrameJacobian(model, data, q, frame, world)[:m]
-    j_macro, j_mini = jac[:, :nm], jac[:, nm:]
-    joint_terms = mass[nm:, :nm] @ a_macro + delta_c
-    dynamic = j_mini @ np.linalg.solve(mass[nm:, nm:], joint_terms)
-    kinematic = -(j_macro @ a_macro) - (jdv - jdv_still)
+    jdv_still = pin.getFrameClassicalAcceleration(model, data, frame, world).linear
+    # one pass at (q, v): M (upper triangle), nle, the joint Jacobians, and the
+    # bias accelerations (RNEA at zero acceleration) that give J-dot v
+    pin.computeAllTerms(model, data, q, v)
+    mass, nle = data.M, data.nle
+    jdv = pin.getFrameClassicalAcceleration(model, data, frame, world).linear
+    jac = pin.getFrameJacobian(model, data, frame, world)
+    dynamic, kinematic = np.empty(task_dim), np.empty(task_dim)
+    residual_terms(
+        mass, nle, nle_still, jac, jdv, jdv_still, a_macro, n_macro, dynamic, kinematic
+    )
     return CouplingResidual(dynamic, kinematic, dynamic + kinematic)
+
+
+@kernel
+def residual_terms(
+    mass, nle, nle_still, jac, jdv, jdv_still, a_macro, n_macro, dynamic, kinematic
+):  # pragma: no cover - compiled
+    r"""The two parts of :math:`r` from Pinocchio's terms, in place.
+
+    ``dynamic`` :math:`= J_2 M_{22}^{-1}(M_{21}\ddot\theta_1 + \Delta C)`,
+    the solve by Cholesky factors of :math:`M_{22}` (symmetric positive
+    definite); ``kinematic`` :math:`= -J_1\ddot\theta_1 - (\dot J\dot\theta
+    - \dot J\dot\theta|_{\dot\theta_1=0})`.
+
+    Args:
+        mass: (nv, nv) mass matrix, its upper triangle read (CRBA's).
+        nle: (nv,) nonlinear effects at (q, v) [N m].
+        nle_still: (nv,) the same with the macro's velocity zeroed [N m].
+        jac: (6, nv) world-aligned frame Jacobian; its first m rows are read.
+        jdv: (3,) classical frame acceleration at zero joint acceleration.
+        jdv_still: (3,) the same with the macro's velocity zeroed.
+        a_macro: (n_macro,) macro accelerations [rad/s^2].
+        n_macro: number of macro joints.
+        dynamic: (m,) output [m/s^2].
+        kinematic: (m,) output [m/s^2].
+    """
+    nv, nm, m = nle.size, n_macro, dynamic.size
+    n = nv - nm
+    rhs = np.empty(n)
+    for i in range(n):  # M21 a1 + Delta C; M21[i, j] = M[j, nm + i] (upper)
+        total = nle[nm + i] - nle_still[nm + i]
+        for j in range(nm):
+            total += mass[j, nm + i] * a_macro[j]
+        rhs[i] = total
+    low = np.zeros((n, n))  # M22 = L L^T
+    for j in range(n):
+        d = mass[nm + j, nm + j]
+        for k in range(j):
+            d -= low[j, k] * low[j, k]
+        low[j, j] = math.sqrt(d)
+        for i in range(j + 1, n):
+            s = mass[nm + j, nm + i]
+            for k in range(j):
+                s -= low[i, k] * low[j, k]
+            low[i, j] = s / low[j, j]
+    for i in range(n):  # forward, then backward substitution
+        s = rhs[i]
+        for k in range(i):
+            s -= low[i, k] * rhs[k]
+        rhs[i] = s / low[i, i]
+    for i in range(n - 1, -1, -1):
+        s = rhs[i]
+        for k in range(i + 1, n):
+            s -= low[k, i] * rhs[k]
+        rhs[i] = s / low[i, i]
+    for r in range(m):
+        total = 0.0
+        for i in range(n):
+            total += jac[r, nm + i] * rhs[i]
+        dynamic[r] = total
+        total = 0.0
+        for j in range(nm):
+            total += jac[r, j] * a_macro[j]
+        kinematic[r] = -total - (jdv[r] - jdv_still[r])

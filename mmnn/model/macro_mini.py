@@ -12,6 +12,8 @@ and the tests may use. Controllers never see it: the macro controller gets
 from __future__ import annotations
 
 import functools
+import hashlib
+import pickle
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -31,6 +33,13 @@ MINI_BASE_FRAME = "mini_base"
 
 #: Task-space axes by name: world x, y, z rows of the linear Jacobian.
 TASKS: dict[str, tuple[int, ...]] = {"xy": (0, 1), "xyz": (0, 1, 2)}
+
+
+#: The frame convention of every ABA call on the true arm: world, the one
+#: Pinocchio's batched ``abaInParallel`` uses, so that the single-run and
+#: the batched loop (:mod:`mmnn.simulation.batch`) integrate the same
+#: arithmetic, bit for bit (the two conventions agree to rounding).
+ABA_CONVENTION = pin.Convention.WORLD
 
 
 class MacroMiniModel:
@@ -304,7 +313,7 @@ class MacroMiniModel:
         self, q: np.ndarray, v: np.ndarray, tau: np.ndarray
     ) -> np.ndarray:
         """:meth:`forward_dynamics` without input checks (integrator path)."""
-        return pin.aba(self._model, self._data, q, v, tau)
+        return pin.aba(self._model, self._data, q, v, tau, ABA_CONVENTION)
 
     def forward_dynamics_function(self):
         """``accel(q, v, tau)`` for integrators: ABA bound to this model's data.
@@ -312,7 +321,30 @@ class MacroMiniModel:
         The same as :meth:`forward_dynamics_unchecked` without the Python
         method call in between (four calls per RK4 step).
         """
-        return functools.partial(pin.aba, self._model, self._data)
+        return functools.partial(
+            pin.aba, self._model, self._data, convention=ABA_CONVENTION
+        )
+
+    def batch_forward_dynamics_function(self, size: int):
+        """``accel(q, v, tau, out)`` for a batch of up to ``size`` environments.
+
+        Pinocchio's ``abaInParallel`` (one thread) over a ``ModelPool`` of
+        this model: row e of the (N, nv) arrays ``q``, ``v``, ``tau`` is
+        environment e, its accelerations go to row e of ``out``
+        [rad/s^2]. Each row is the same ABA, bit for bit, as
+        :meth:`forward_dynamics_function` (both in :data:`ABA_CONVENTION`).
+        """
+        pool = pin.ModelPool(self._model, max(int(size), 1))
+        parallel = pin.abaInParallel
+
+        def accel(q, v, tau, out):
+            parallel(1, pool, q.T, v.T, tau.T, out.T)
+
+        return accel
+
+    def digest(self) -> str:
+        """SHA-256 of the serialised Pinocchio model: equal arms, equal digests."""
+        return hashlib.sha256(pickle.dumps(self._model)).hexdigest()
 
     def task_position(self, q) -> np.ndarray:
         """World-frame end-point position on the task axes, (m,) [m]."""
@@ -464,6 +496,21 @@ class MacroMiniModel:
             v,
             a_macro,
         )
+
+    def coupling_and_flange_unchecked(
+        self, q: np.ndarray, v: np.ndarray, a_macro: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The coupling's total (m,) [m/s^2] and the flange position (3,) [m].
+
+        :meth:`coupling_residual_unchecked` and :meth:`flange_position` at
+        one state, the flange read from the coupling's own kinematics pass
+        (one forward-kinematics call fewer): the analysis of a run's window.
+        """
+        total = self.coupling_residual_unchecked(q, v, a_macro).total
+        first = self._mini_ids[0]
+        parent = self._model.parents[first]
+        placement = self._data.oMi[parent] * self._model.jointPlacements[first]
+        return total, placement.translation.copy()
 
     # -- helpers --------------------------------------------------------------
 

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from .._jit import kernel
 
 
@@ -120,3 +122,92 @@ def adapt_and_output(
     else:
         weighted_sum(weights, phi, output)
         sigma_modification_step(weights, phi, e_v, gain, sigma, dt, exact)
+
+
+@kernel
+def gather_inputs(q, v, v_prev, x, x_r, imu, index, inv_dt, out):  # pragma: no cover
+    """The selected raw inputs into ``out``, by index into (q, v, a, x, x_r, imu).
+
+    ``a = (v - v_prev) / dt`` is the backward difference of the velocity
+    readings; ``imu`` is the IMU's (acc, gyro).
+    """
+    n, m = q.size, x.size
+    for k in range(index.size):
+        i = index[k]
+        if i < n:
+            out[k] = q[i]
+        elif i < 2 * n:
+            out[k] = v[i - n]
+        elif i < 3 * n:
+            out[k] = (v[i - 2 * n] - v_prev[i - 2 * n]) * inv_dt
+        elif i < 3 * n + m:
+            out[k] = x[i - 3 * n]
+        elif i < 3 * n + 2 * m:
+            out[k] = x_r[i - 3 * n - m]
+        else:
+            out[k] = imu[i - 3 * n - 2 * m]
+
+
+@kernel
+def batch_rbf_step(
+    centers,
+    scale2,
+    neg_inv_2s2,
+    index,
+    q,
+    v,
+    x,
+    x_r,
+    weights,
+    e_v,
+    gain,
+    sigma,
+    dt,
+    exact,
+    update_first,
+    phi,
+    output,
+):  # pragma: no cover - compiled
+    """The paper's decoupler step for each environment (row e of every array).
+
+    Per row: :func:`gather_inputs` of the selected joint and task readings
+    (no acceleration or IMU inputs), then :func:`adapt_and_output`
+    (eqs. 18-19, 29-30), as :class:`~mmnn.networks.AdaptiveDecoupler` does.
+    """
+    no_imu = np.zeros(6)
+    for e in range(q.shape[0]):
+        u = np.empty(index.shape[1])
+        gather_inputs(q[e], v[e], v[e], x[e], x_r[e], no_imu, index[e], 0.0, u)
+        adapt_and_output(
+            centers[e],
+            scale2[e],
+            neg_inv_2s2[e],
+            u,
+            weights[e],
+            e_v[e],
+            gain[e],
+            sigma[e],
+            dt[e],
+            exact[e],
+            update_first[e],
+            phi[e],
+            output[e],
+        )
+
+
+@kernel
+def batch_weights_norm(weights, out):  # pragma: no cover - compiled
+    """Norm of each environment's weights (N, n, m), as the log keeps it, into ``out``.
+
+    The norm over the axes of each axis' weight norm (the Frobenius norm):
+    what :class:`~mmnn.simulation.SimulationLog` records as ``weights_norm``
+    and the metrics reduce.
+    """
+    for e in range(weights.shape[0]):
+        total = 0.0
+        for k in range(weights.shape[2]):
+            axis = 0.0
+            for j in range(weights.shape[1]):
+                axis += weights[e, j, k] * weights[e, j, k]
+            total += axis
+        out[e] = math.sqrt(total)

@@ -23,10 +23,10 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from .._jit import kernel
 from .._validation import positive
 from ..errors import InvalidParameter
 from ..sensors import Measurement
+from ._kernels import gather_inputs
 
 _AXES = ("x", "y", "z")
 
@@ -276,7 +276,7 @@ class NetworkInputs:
         else:
             imu = _NO_IMU
         out = np.empty(self.size)
-        _gather(
+        gather_inputs(
             m.q,
             m.v,
             m.v if prev is None else prev,  # zero acceleration at the first step
@@ -299,27 +299,3 @@ class NetworkInputs:
 
 
 _NO_IMU = np.zeros(6)
-
-
-@kernel
-def _gather(q, v, v_prev, x, x_r, imu, index, inv_dt, out):  # pragma: no cover
-    """The selected raw inputs into ``out``, by index into (q, v, a, x, x_r, imu).
-
-    ``a = (v - v_prev) / dt`` is the backward difference of the velocity
-    readings; ``imu`` is the IMU's (acc, gyro).
-    """
-    n, m = q.size, x.size
-    for k in range(index.size):
-        i = index[k]
-        if i < n:
-            out[k] = q[i]
-        elif i < 2 * n:
-            out[k] = v[i - n]
-        elif i < 3 * n:
-            out[k] = (v[i - 2 * n] - v_prev[i - 2 * n]) * inv_dt
-        elif i < 3 * n + m:
-            out[k] = x[i - 3 * n]
-        elif i < 3 * n + 2 * m:
-            out[k] = x_r[i - 3 * n - m]
-        else:
-            out[k] = imu[i - 3 * n - 2 * m]

@@ -90,6 +90,18 @@ def rk4_stage(stage, q, v, a, dt, work):  # pragma: no cover - compiled
             work[3, i] = v[i] + advance * a[i]
 
 
+@kernel
+def batch_rk4_stage(stage, q, v, a, dt, work):  # pragma: no cover - compiled
+    """:func:`rk4_stage` for each environment e: row e of (N, n) arrays.
+
+    ``work`` is (6, N, n), so that each stage point ``work[2]``, ``work[3]``
+    is one contiguous (N, n) block (Pinocchio's batched calls read it as
+    (n, N) without a copy).
+    """
+    for e in range(q.shape[0]):
+        rk4_stage(stage, q[e], v[e], a[e], dt, work[:, e, :])
+
+
 class SemiImplicitEulerIntegrator:
     r"""Semi-implicit Euler: one dynamics evaluation per step.
 

@@ -49,6 +49,12 @@ COLUMNS: dict[str, tuple[str, str, str]] = {
 }
 
 
+def window_mask(t: np.ndarray, dt: float, start: float, stop: float) -> np.ndarray:
+    """Boolean mask of the times ``start <= t < stop`` [s] (small tolerance)."""
+    eps = 1e-9 * max(dt, 1.0)
+    return (t >= start - eps) & (t < stop - eps)
+
+
 @dataclass
 class SimulationLog:
     """Arrays of a run, row k for the step starting at ``t[k]``.
@@ -107,9 +113,7 @@ class SimulationLog:
 
     def window(self, start: float, stop: float) -> np.ndarray:
         """Boolean mask of rows with ``start <= t < stop`` (small tolerance)."""
-        t = self.t
-        eps = 1e-9 * max(self.dt, 1.0)
-        return (t >= start - eps) & (t < stop - eps)
+        return window_mask(self.t, self.dt, start, stop)
 
     def measurements(self) -> Iterator[tuple[Measurement, np.ndarray]]:
         """Replay the logged readings: ``(measurement, x_ref)`` per step."""

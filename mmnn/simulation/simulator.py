@@ -264,7 +264,7 @@ class Simulator:
         # A non-finite q propagates into v within one step, so v alone is
         # checked every step.
         if not math.isfinite(squared_distance(v_next, self._zero_v)):
-            raise self._diverged(_blow_up(v_next), last=(q, v))
+            raise self._diverged(blow_up(v_next), last=(q, v))
         return command
 
     def advance_to(self, t: float, progress: Progress | None = None) -> None:
@@ -362,12 +362,7 @@ class Simulator:
             q, v, state_t = plant.q, plant.v, t
         else:
             (q, v), state_t = last, t - self.dt
-        worst = self._recorder.worst_condition(self._k)
-        if worst is not None and worst[0] > 1e3:
-            reason += (
-                f"; the mini's task Jacobian reached condition number "
-                f"{worst[0]:.3g} at t = {worst[1]:.4f} s"
-            )
+        reason += condition_note(self._recorder.worst_condition(self._k))
         partial = self._recorder.build(self._k)
         partial.q_final, partial.v_final = np.array(q), np.array(v)
         partial.meta["diverged"] = {"t": t, "reason": reason, "state_t": state_t}
@@ -375,7 +370,23 @@ class Simulator:
         return SimulationDiverged(t, q, v, reason, log=partial, state_t=state_t)
 
 
-def _blow_up(v: np.ndarray) -> str:
+def condition_note(worst: tuple[float, float] | None) -> str:
+    """What a divergence reason adds about the mini's Jacobian: ``""`` or a clause.
+
+    Args:
+        worst: the largest condition number of the run so far and when [s],
+            or None before the first step.
+    """
+    if worst is not None and worst[0] > 1e3:
+        return (
+            f"; the mini's task Jacobian reached condition number "
+            f"{worst[0]:.3g} at t = {worst[1]:.4f} s"
+        )
+    return ""
+
+
+def blow_up(v: np.ndarray) -> str:
+    """The reason for a run whose velocities are no longer finite or bounded."""
     if np.all(np.isfinite(v)):
         return f"joint velocities blew up (max |v| = {np.max(np.abs(v)):.3g} rad/s)"
     return "the state became non-finite"

@@ -20,13 +20,18 @@ import pyarrow.compute as pc
 from .cluster import study_client
 from .errors import StudyError, StudyRunsFailed
 from .plan import RunSpec, plan_runs
-from .run import check_runs, run_row
+from .run import check_runs, run_batch, run_row
 from .schema import study_schema
 from .spec import Study, load_study
 from .store import ResultStore
 
 #: Runs per check task (building is cheap next to running).
 CHECK_CHUNK = 64
+
+#: Most runs one task of the batched loop steps together; more share the
+#: per-step Python overhead, fewer lose less when a worker dies. Batches are
+#: also cut so that every worker gets about two.
+BATCH_RUNS = 32
 
 
 def study(
@@ -73,36 +78,96 @@ def study(
     todo = [run for run in runs if run.run_id not in done]
     if todo:
         with study_client(workers, scheduler, dashboard) as client:
-            _check(client, spec, todo)
+            keys = _check(client, spec, todo)
             store.open(restart)
-            _execute(client, spec, store, todo, len(runs), progress)
+            _execute(client, spec, store, todo, keys, len(runs), progress)
     else:
         store.open(restart)
     return sorted_rows(store.read(), spec.decouplers)
 
 
-def _check(client, spec: Study, runs: list[RunSpec]) -> None:
-    """Build every run on the workers; refuse the study if one cannot be built."""
+def _check(client, spec: Study, runs: list[RunSpec]) -> dict[str, str | None]:
+    """Build every run on the workers; refuse the study if one cannot be built.
+
+    Returns:
+        Each run's batch key (None: it runs alone), by run id.
+    """
     chunks = [runs[i : i + CHECK_CHUNK] for i in range(0, len(runs), CHECK_CHUNK)]
     futures = client.map(check_runs, [spec.scenario] * len(chunks), chunks)
-    failures = [f for chunk in client.gather(futures) for f in chunk]
+    checked = [c for chunk in client.gather(futures) for c in chunk]
+    failures = [(run_id, message) for run_id, _, message in checked if message]
     if failures:
         listing = "; ".join(f"{run}: {message}" for run, message in failures[:3])
         raise StudyError(
             f"{len(failures)} of {len(runs)} runs cannot be built, nothing was run: "
             f"{listing}"
         )
+    return {run_id: key for run_id, key, _ in checked}
 
 
-def _execute(client, spec: Study, store: ResultStore, todo, total: int, progress):
+def batches(runs: list[RunSpec], keys: dict, workers: int) -> tuple[list, list]:
+    """Split the runs into batches of whole pairs and runs that go alone.
+
+    A pair (every decoupler of one grid point and sample) joins a batch when
+    all its runs share one batch key; batches hold pairs of one key, at most
+    :data:`BATCH_RUNS` runs and about ``len / (2 workers)``.
+
+    Returns:
+        ``(batches, single)``: lists of runs to step together, runs to run
+        one by one.
+    """
+    pairs: dict = {}
+    for run in runs:
+        pairs.setdefault(run.pair, []).append(run)
+    by_key: dict = {}
+    single = []
+    for members in pairs.values():
+        found = {keys.get(run.run_id) for run in members}
+        if len(found) == 1 and None not in found:
+            by_key.setdefault(found.pop(), []).append(members)
+        else:
+            single.extend(members)
+    out = []
+    for groups in by_key.values():
+        total = sum(len(g) for g in groups)
+        size = max(1, min(BATCH_RUNS, -(-total // (2 * max(workers, 1)))))
+        batch: list = []
+        for members in groups:
+            if batch and len(batch) + len(members) > size:
+                out.append(batch)
+                batch = []
+            batch.extend(members)
+        if batch:
+            out.append(batch)
+    return out, single
+
+
+def _execute(client, spec: Study, store: ResultStore, todo, keys, total: int, progress):
     """Submit the missing runs, write each row as it lands."""
     from distributed import as_completed
     from tqdm import tqdm
 
     prefix = "mmnn-" + hashlib.sha256(spec.identity().encode()).hexdigest()[:12]
     references = _reference_rows(store)
+    workers = max(len(client.scheduler_info().get("workers", {})), 1)
+    grouped, single = batches(todo, keys, workers)
     futures = {}
-    for run in sorted(todo, key=lambda r: r.decoupler != "none"):
+    for batch in grouped:
+        persisted = {
+            run.pair: references[run.pair]
+            for run in batch
+            if run.pair in references and "none" in spec.decouplers
+        }
+        future = client.submit(
+            run_batch,
+            spec.scenario,
+            batch,
+            persisted,
+            key=f"{prefix}-batch-{batch[0].run_id}-{len(batch)}",
+            pure=False,
+        )
+        futures[future] = batch
+    for run in sorted(single, key=lambda r: r.decoupler != "none"):
         reference = None
         if run.decoupler != "none" and "none" in spec.decouplers:
             reference = references.get(run.pair)
@@ -115,7 +180,7 @@ def _execute(client, spec: Study, store: ResultStore, todo, total: int, progress
             priority=1 if run.decoupler == "none" else 0,
             pure=False,
         )
-        futures[future] = run
+        futures[future] = [run]
         if run.decoupler == "none":
             references[run.pair] = future
     failures = []
@@ -129,12 +194,14 @@ def _execute(client, spec: Study, store: ResultStore, todo, total: int, progress
     )
     try:
         for future in as_completed(list(futures)):
-            run = futures.pop(future)
+            runs = futures.pop(future)
             if future.status == "finished":
-                store.write(future.result())
+                result = future.result()
+                for row in result if isinstance(result, list) else [result]:
+                    store.write(row)
             else:
-                failures.append((run.run_id, _message(future)))
-            bar.update()
+                failures.extend((run.run_id, _message(future)) for run in runs)
+            bar.update(len(runs))
             future.release()
     finally:
         bar.close()

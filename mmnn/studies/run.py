@@ -5,6 +5,10 @@ nothing more: no time series, no Lyapunov check, no figures, and the true
 coupling and the flange motion only over the metrics window (the only
 rows the metrics read). The metrics are those of ``metrics.json``, bit for
 bit (:func:`mmnn.experiments.metrics.compute_metrics` on the same rows).
+
+Runs that the batched loop supports (:mod:`mmnn.simulation.batch`) and
+that share a true arm, period and length go through it together
+(:func:`run_batch`); their rows equal the single-run rows to 1e-12.
 """
 
 from __future__ import annotations
@@ -17,10 +21,16 @@ import numpy as np
 from ..analysis.coupling import full_states
 from ..errors import InvalidParameter, MmnnError, SimulationDiverged
 from ..experiments.build import Experiment, build_experiment
-from ..experiments.metrics import Metrics, compute_metrics, reduction_factor
+from ..experiments.metrics import (
+    Metrics,
+    compute_metrics,
+    reduction_factor,
+    window_metrics_from_rows,
+)
 from ..experiments.scenario import Scenario
 from ..experiments.sweep import patched
 from ..simulation import SimulationLog
+from ..simulation.batch import BatchedLoop, BatchOutcome, batch_groups, batch_obstacle
 from .plan import RunSpec
 from .schema import flatten_sensor
 
@@ -43,20 +53,8 @@ def run_row(base: Scenario, run: RunSpec, reference: dict | None = None) -> dict
             an error).
     """
     start = time.perf_counter()
-    scenario = patched(base, run.changes)
-    experiment = build_experiment(scenario)
-    row = {
-        "run_id": run.run_id,
-        "point": run.point,
-        "sample": run.sample,
-        "decoupler": run.decoupler,
-        **run.values,
-        "seed": scenario.seed,
-        **flatten_sensor(experiment.simulator.sensor.describe()),
-        "diverged": False,
-        "diverged_t_s": None,
-        "diverged_reason": None,
-    }
+    experiment = build_experiment(patched(base, run.changes))
+    row = _row_head(run, experiment)
     try:
         log = experiment.run()
     except SimulationDiverged as err:
@@ -69,15 +67,131 @@ def run_row(base: Scenario, run: RunSpec, reference: dict | None = None) -> dict
     return row
 
 
-def check_runs(base: Scenario, runs: list[RunSpec]) -> list[tuple[str, str]]:
-    """Build each run without running it; ``(run_id, message)`` of those that fail."""
-    failures = []
+def run_batch(
+    base: Scenario, runs: list[RunSpec], references: dict | None = None
+) -> list[dict]:
+    """Run several study runs, those that can together; their rows, in order.
+
+    Args:
+        base: the study's scenario.
+        runs: the runs; a pair's ``none`` run, when the study has one, is
+            among them or in ``references``.
+        references: persisted ``none`` rows by pair (a resumed study).
+
+    Returns:
+        One row per run, as :func:`run_row` gives it.
+    """
+    start = time.perf_counter()
+    experiments = [build_experiment(patched(base, run.changes)) for run in runs]
+    rows: list[dict | None] = [None] * len(runs)
+    batched = set()
+    for members in batch_groups(experiments):
+        outcomes = BatchedLoop([experiments[i] for i in members]).run()
+        for i, outcome in zip(members, outcomes, strict=True):
+            rows[i] = _batched_row(runs[i], experiments[i], outcome)
+            batched.add(i)
+    for i, run in enumerate(runs):
+        if i not in batched:
+            rows[i] = run_row(base, run)
+    nones = dict(references or {})
+    for run, row in zip(runs, rows, strict=True):
+        if run.decoupler == "none":
+            nones[run.pair] = row
+    for run, row in zip(runs, rows, strict=True):
+        if not row["diverged"] and run.decoupler != "none":
+            row["reduction_factor"] = _reduction_from_rows(row, nones.get(run.pair))
+    wall = (time.perf_counter() - start) / max(len(runs), 1)
+    for i in batched:
+        rows[i]["wall_time_s"] = wall
+    return rows
+
+
+def _batched_row(run: RunSpec, experiment: Experiment, outcome: BatchOutcome) -> dict:
+    """The row of a run of the batched loop (reduction against itself for none)."""
+    row = _row_head(run, experiment)
+    if outcome.diverged is not None:
+        t, reason = outcome.diverged
+        row.update(diverged=True, diverged_t_s=t, diverged_reason=reason)
+        return row
+    scenario = experiment.scenario
+    model = experiment.plant.model
+    nm = model.n_macro
+    coupling = np.empty((outcome.rows.size, model.task_dim))
+    flange = np.empty((outcome.rows.size, 3))
+    for r in range(outcome.rows.size):
+        coupling[r], flange[r] = model.coupling_and_flange_unchecked(
+            outcome.q[r], outcome.v[r], outcome.a[r, :nm]
+        )
+    metrics = window_metrics_from_rows(
+        outcome.error,
+        outcome.q[:, :nm],
+        outcome.correction,
+        outcome.tau[:, nm:],
+        scenario.metrics_window,
+        outcome.weights_norm_max,
+        outcome.steps,
+        {
+            "decoupler": scenario.decoupler.kind,
+            "seed": scenario.seed,
+            "wall_time_s": outcome.wall_time_s,
+        },
+        coupling,
+        flange,
+    )
+    row.update(scalar_metrics(metrics))
+    if run.decoupler == "none":
+        row["reduction_factor"] = reduction_factor(
+            metrics.rms_error_m, metrics.rms_error_m
+        )
+    return row
+
+
+def _row_head(run: RunSpec, experiment: Experiment) -> dict:
+    """A row's identity, path values, seed, sensor record and a clean outcome."""
+    return {
+        "run_id": run.run_id,
+        "point": run.point,
+        "sample": run.sample,
+        "decoupler": run.decoupler,
+        **run.values,
+        "seed": experiment.scenario.seed,
+        **flatten_sensor(experiment.simulator.sensor.describe()),
+        "diverged": False,
+        "diverged_t_s": None,
+        "diverged_reason": None,
+    }
+
+
+def check_runs(
+    base: Scenario, runs: list[RunSpec]
+) -> list[tuple[str, str | None, str]]:
+    """Build each run without running it.
+
+    Returns:
+        Per run ``(run_id, batch key or None, failure message or "")``:
+        runs with equal keys can share the batched loop (same true arm,
+        period and length, nothing :func:`batch_obstacle` names).
+    """
+    out = []
     for run in runs:
         try:
-            build_experiment(patched(base, run.changes))
+            experiment = build_experiment(patched(base, run.changes))
         except MmnnError as err:
-            failures.append((run.run_id, str(err)))
-    return failures
+            out.append((run.run_id, None, str(err)))
+            continue
+        out.append((run.run_id, batch_key(experiment), ""))
+    return out
+
+
+def batch_key(experiment: Experiment) -> str | None:
+    """A run's batch signature, or None if it cannot join a batch."""
+    if batch_obstacle(experiment) is not None:
+        return None
+    sim = experiment.simulator
+    scenario = experiment.scenario
+    steps = sim.steps_for(scenario.duration)
+    window = tuple(scenario.metrics_window)
+    return f"{sim.dt!r}/{steps}/{window!r}/{sim.plant.model.digest()}"
 
 
 def window_metrics(experiment: Experiment, log: SimulationLog) -> Metrics:
@@ -103,8 +217,9 @@ def window_metrics(experiment: Experiment, log: SimulationLog) -> Metrics:
     coupling = np.full((log.steps, model.task_dim), np.nan)
     flange = np.full((log.steps, 3), np.nan)
     for k in rows:
-        coupling[k] = model.coupling_residual_unchecked(q[k], v[k], a[k, :nm]).total
-        flange[k] = model.flange_position(q[k])
+        coupling[k], flange[k] = model.coupling_and_flange_unchecked(
+            q[k], v[k], a[k, :nm]
+        )
     return compute_metrics(log, window, coupling, flange)
 
 
@@ -118,13 +233,18 @@ def scalar_metrics(metrics: Metrics) -> dict:
     }
 
 
-def _reduction(run: RunSpec, metrics: Metrics, reference: dict | None):
-    """RMS(none) / RMS(run) against the paired none run; None when unknown."""
-    if run.decoupler == "none":
-        return reduction_factor(metrics.rms_error_m, metrics.rms_error_m)
+def _reduction_from_rows(row: dict, reference: dict | None):
+    """RMS(none) / RMS(run) from two rows; None when the none run is unknown."""
     if reference is None or reference.get("diverged", True):
         return None
     base = reference.get("rms_error_m")
     if base is None or not math.isfinite(base):
         return None
-    return reduction_factor(base, metrics.rms_error_m)
+    return reduction_factor(base, row["rms_error_m"])
+
+
+def _reduction(run: RunSpec, metrics: Metrics, reference: dict | None):
+    """RMS(none) / RMS(run) against the paired none run; None when unknown."""
+    if run.decoupler == "none":
+        return reduction_factor(metrics.rms_error_m, metrics.rms_error_m)
+    return _reduction_from_rows({"rms_error_m": metrics.rms_error_m}, reference)
