@@ -65,9 +65,18 @@ def coupling_series(
         passive: the plant's passive joints (a flexible macro), counted
             with the macro: their motion is part of what shakes the mini.
     """
+    return coupling_and_flange_series(model, log, passive)[0]
+
+
+def coupling_and_flange_series(
+    model: MacroMiniModel, log: SimulationLog, passive: Sequence[str] = ()
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`coupling_series` and the flange position at every step, (steps, 3) [m].
+
+    One pass of Pinocchio per step for both
+    (:meth:`MacroMiniModel.coupling_and_flange_rows`).
+    """
     q, v, a = full_states(model, log, passive)
-    nm = model.n_macro
-    out = np.empty((log.steps, model.task_dim))
-    for k in range(log.steps):
-        out[k] = model.coupling_residual_unchecked(q[k], v[k], a[k, :nm]).total
-    return out
+    if log.steps == 0:
+        return np.empty((0, model.task_dim)), np.empty((0, 3))
+    return model.coupling_and_flange_rows(q, v, a[:, : model.n_macro])

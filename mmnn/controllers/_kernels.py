@@ -198,9 +198,18 @@ def square_task_torque(
         tau: (n,) output torque [N m]; NaN if J is singular.
     """
     n = tau.size
-    task_accel = np.empty(n)
+    return square_task_torque_into(
+        mass, nle, jac, a_des, jdv, correction, np.empty(n), np.empty(n), tau
+    )
+
+
+@kernel
+def square_task_torque_into(
+    mass, nle, jac, a_des, jdv, correction, task_accel, joint_accel, tau
+):  # pragma: no cover - compiled
+    """:func:`square_task_torque` (eq. 17) with (n,) scratch arrays; returns cond(J)."""
+    n = tau.size
     task_acceleration(a_des, jdv, correction, task_accel)
-    joint_accel = np.empty(n)
     cond = solve_square(jac, task_accel, joint_accel)
     for i in range(n):
         total = 0.0
@@ -233,16 +242,24 @@ def joint_torque(scale, a_r, kp, kd, q_r, v_r, q, v, offset):  # pragma: no cove
         A new (n,) array of torques [N m].
     """
     n = q.size
-    accel = np.empty(n)
+    tau = np.empty(n)
+    joint_torque_into(scale, a_r, kp, kd, q_r, v_r, q, v, offset, np.empty(n), tau)
+    return tau
+
+
+@kernel
+def joint_torque_into(
+    scale, a_r, kp, kd, q_r, v_r, q, v, offset, accel, tau
+):  # pragma: no cover - compiled
+    """:func:`joint_torque` (eq. 6) into ``tau``, with ``accel`` (n,) as scratch."""
+    n = q.size
     for j in range(n):
         accel[j] = a_r[j] + kd[j] * (v_r[j] - v[j]) + kp[j] * (q_r[j] - q[j])
-    tau = np.empty(n)
     for i in range(n):
         total = 0.0
         for j in range(n):
             total += scale[i, j] * accel[j]
         tau[i] = total + offset[i]
-    return tau
 
 
 # -- the same laws over a batch of environments (mmnn.simulation.batch) -----
@@ -255,9 +272,20 @@ def batch_joint_torque(
     scale, a_r, kp, kd, q_r, v_r, q, v, offset, tau
 ):  # pragma: no cover - compiled
     """:func:`joint_torque` (eq. 6) for each environment (row), into ``tau`` (N, n)."""
+    accel = np.empty(q.shape[1])
     for e in range(q.shape[0]):
-        tau[e] = joint_torque(
-            scale[e], a_r[e], kp[e], kd[e], q_r[e], v_r[e], q[e], v[e], offset[e]
+        joint_torque_into(
+            scale[e],
+            a_r[e],
+            kp[e],
+            kd[e],
+            q_r[e],
+            v_r[e],
+            q[e],
+            v[e],
+            offset[e],
+            accel,
+            tau[e],
         )
 
 
@@ -273,9 +301,18 @@ def batch_square_task_torque(
     mass, nle, jac, a_des, jdv, correction, tau, cond
 ):  # pragma: no cover - compiled
     """:func:`square_task_torque` (eq. 17) for each environment; cond(J) per row."""
+    task_accel, joint_accel = np.empty(tau.shape[1]), np.empty(tau.shape[1])
     for e in range(tau.shape[0]):
-        cond[e] = square_task_torque(
-            mass[e], nle[e], jac[e], a_des[e], jdv[e], correction[e], tau[e]
+        cond[e] = square_task_torque_into(
+            mass[e],
+            nle[e],
+            jac[e],
+            a_des[e],
+            jdv[e],
+            correction[e],
+            task_accel,
+            joint_accel,
+            tau[e],
         )
 
 

@@ -17,8 +17,8 @@ from pathlib import Path
 import numpy as np
 
 from .._version import __version__
-from ..analysis import coupling_series, lyapunov_check
-from ..analysis.coupling import full_states
+from ..analysis import lyapunov_check
+from ..analysis.coupling import coupling_and_flange_series
 from ..config import json_safe, to_table
 from ..errors import MmnnError, SimulationDiverged
 from ..networks import AdaptiveDecoupler
@@ -198,9 +198,7 @@ def _run_one(experiment: Experiment, progress) -> RunResult:
     callback = progress(label) if progress is not None else None
     log = experiment.run(progress=callback)
     plant = experiment.plant  # the truth, effects included
-    coupling = coupling_series(plant.model, log, plant.passive_names)
-    q_full = full_states(plant.model, log, plant.passive_names)[0]
-    flange = np.array([plant.model.flange_position(q) for q in q_full])
+    coupling, flange = coupling_and_flange_series(plant.model, log, plant.passive_names)
     metrics = compute_metrics(log, scenario.metrics_window, coupling, flange)
     result = RunResult(
         scenario,

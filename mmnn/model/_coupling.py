@@ -86,6 +86,96 @@ def coupling_residual(
     return CouplingResidual(dynamic, kinematic, dynamic + kinematic)
 
 
+def coupling_rows(
+    model: pin.Model,
+    data: pin.Data,
+    n_macro: int,
+    task_dim: int,
+    frame: int,
+    q: np.ndarray,
+    v: np.ndarray,
+    a_macro: np.ndarray,
+    flange_joint: int | None = None,
+) -> tuple[np.ndarray, np.ndarray | None]:
+    r""":func:`coupling_residual`'s total at many states, and a flange position.
+
+    The same Pinocchio calls per row as :func:`coupling_residual`, the
+    arithmetic of all rows in one compiled call (:func:`batch_residual_terms`,
+    the same kernel per row): the same numbers, fewer Python calls.
+
+    Args:
+        model: the arm's Pinocchio model (full, or the mini's own).
+        data: its data (scratch).
+        n_macro: number of macro joints (the first velocity indices).
+        task_dim: task dimension m.
+        frame: the task frame's id.
+        q: joint positions, (T, nv) [rad].
+        v: joint velocities, (T, nv) [rad/s].
+        a_macro: macro joint accelerations, (T, n_macro) [rad/s^2].
+        flange_joint: with a joint id, also the world position of that
+            joint's origin on its parent (the flange) per row [m].
+
+    Returns:
+        ``(total, flange)``: (T, m) [m/s^2] and (T, 3) [m] or None.
+    """
+    rows, nv = q.shape
+    world = pin.LOCAL_WORLD_ALIGNED
+    zeros = np.zeros(nv)
+    v_still = np.array(v, dtype=float)
+    v_still[:, :n_macro] = 0.0
+    mass = np.empty((rows, nv, nv))
+    nle = np.empty((rows, nv))
+    nle_still = np.empty((rows, nv))
+    jac = np.empty((rows, 6, nv))
+    jdv = np.empty((rows, 3))
+    jdv_still = np.empty((rows, 3))
+    flange = None if flange_joint is None else np.empty((rows, 3))
+    if flange_joint is not None:
+        parent = model.parents[flange_joint]
+        placement = model.jointPlacements[flange_joint]
+    nonlinear, kinematics, acceleration = (
+        pin.nonLinearEffects,
+        pin.forwardKinematics,
+        pin.getFrameClassicalAcceleration,
+    )
+    for r in range(rows):
+        q_r = q[r]
+        nle_still[r] = nonlinear(model, data, q_r, v_still[r])
+        kinematics(model, data, q_r, v_still[r], zeros)
+        jdv_still[r] = acceleration(model, data, frame, world).linear
+        pin.computeAllTerms(model, data, q_r, v[r])
+        mass[r], nle[r] = data.M, data.nle
+        jdv[r] = acceleration(model, data, frame, world).linear
+        jac[r] = pin.getFrameJacobian(model, data, frame, world)
+        if flange is not None:
+            flange[r] = (data.oMi[parent] * placement).translation
+    dynamic, kinematic = np.empty((rows, task_dim)), np.empty((rows, task_dim))
+    batch_residual_terms(
+        mass, nle, nle_still, jac, jdv, jdv_still, a_macro, n_macro, dynamic, kinematic
+    )
+    return dynamic + kinematic, flange
+
+
+@kernel
+def batch_residual_terms(
+    mass, nle, nle_still, jac, jdv, jdv_still, a_macro, n_macro, dynamic, kinematic
+):  # pragma: no cover - compiled
+    """:func:`residual_terms` for each row (state) of the stacked arguments."""
+    for r in range(nle.shape[0]):
+        residual_terms(
+            mass[r],
+            nle[r],
+            nle_still[r],
+            jac[r],
+            jdv[r],
+            jdv_still[r],
+            a_macro[r],
+            n_macro,
+            dynamic[r],
+            kinematic[r],
+        )
+
+
 @kernel
 def residual_terms(
     mass, nle, nle_still, jac, jdv, jdv_still, a_macro, n_macro, dynamic, kinematic

@@ -23,7 +23,7 @@ import pinocchio as pin
 from .._validation import as_vector
 from ..errors import FrameNotFound, InvalidParameter, JointNotFound
 from . import _submodels
-from ._coupling import CouplingResidual, coupling_residual
+from ._coupling import CouplingResidual, coupling_residual, coupling_rows
 from .loading import load_urdf_model
 from .macro import MacroModel
 from .mini import MiniModel
@@ -497,20 +497,57 @@ class MacroMiniModel:
             a_macro,
         )
 
-    def coupling_and_flange_unchecked(
+    def coupling_and_flange_rows(
         self, q: np.ndarray, v: np.ndarray, a_macro: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
-        """The coupling's total (m,) [m/s^2] and the flange position (3,) [m].
+        """The coupling's total and the flange position at many states.
 
-        :meth:`coupling_residual_unchecked` and :meth:`flange_position` at
-        one state, the flange read from the coupling's own kinematics pass
-        (one forward-kinematics call fewer): the analysis of a run's window.
+        Row k of the result is :meth:`coupling_residual_unchecked`'s total
+        [m/s^2] and :meth:`flange_position` [m] at row k of the inputs, bit
+        for bit, in fewer Python calls: the analysis of a run's window.
+
+        Args:
+            q: joint positions, (T, nv) [rad].
+            v: joint velocities, (T, nv) [rad/s].
+            a_macro: macro joint accelerations, (T, n_macro) [rad/s^2].
+
+        Returns:
+            ``(coupling, flange)``, (T, m) and (T, 3).
         """
-        total = self.coupling_residual_unchecked(q, v, a_macro).total
-        first = self._mini_ids[0]
-        parent = self._model.parents[first]
-        placement = self._data.oMi[parent] * self._model.jointPlacements[first]
-        return total, placement.translation.copy()
+        return coupling_rows(
+            self._model,
+            self._data,
+            self.n_macro,
+            self.task_dim,
+            self._ee,
+            np.asarray(q, dtype=float),
+            np.asarray(v, dtype=float),
+            np.ascontiguousarray(a_macro, dtype=float),
+            self._mini_ids[0],
+        )
+
+    def task_states_into(
+        self, q: np.ndarray, v: np.ndarray, x: np.ndarray, xd: np.ndarray
+    ) -> None:
+        """:meth:`task_state_unchecked` of each row of ``q``, ``v`` into ``x``, ``xd``.
+
+        Args:
+            q: joint positions, (N, nv) [rad].
+            v: joint velocities, (N, nv) [rad/s].
+            x: output end-point positions, (N, 3) [m] (all world axes).
+            xd: output end-point velocities, (N, 3) [m/s].
+        """
+        model, data, ee = self._model, self._data, self._ee
+        kinematics, placement, velocity = (
+            pin.forwardKinematics,
+            pin.updateFramePlacement,
+            pin.getFrameVelocity,
+        )
+        world = pin.LOCAL_WORLD_ALIGNED
+        for e in range(q.shape[0]):
+            kinematics(model, data, q[e], v[e])
+            x[e] = placement(model, data, ee).translation
+            xd[e] = velocity(model, data, ee, world).linear
 
     # -- helpers --------------------------------------------------------------
 

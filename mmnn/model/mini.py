@@ -218,3 +218,47 @@ class MiniModel:
             as_vector(v_mini, self.nv, "v_mini"),
         )
         return MiniTerms(*(np.array(term) for term in terms))
+
+
+def evaluate_many(
+    models: list[MiniModel],
+    q: np.ndarray,
+    v_still: np.ndarray,
+    mass: np.ndarray,
+    nle: np.ndarray,
+    jacobian: np.ndarray,
+    bias: np.ndarray,
+) -> None:
+    r""":meth:`MiniModel.evaluate_readings` of ``models[e]`` at row e, into row e.
+
+    The batched loop's evaluation of eq. (7)'s terms, one environment per
+    row, each on its own mini model; the same Pinocchio calls as
+    :meth:`MiniModel.evaluate_readings`, the same numbers, written to whole
+    Pinocchio outputs (the caller takes the task rows and mini columns).
+
+    Args:
+        models: one mini model per row.
+        q: macro then mini joint readings, (N, nq) [rad].
+        v_still: joint velocity readings with the macro's zeroed, (N, nv)
+            [rad/s].
+        mass: output mini inertia blocks, (N, n_mini, n_mini) [kg m^2].
+        nle: output :math:`\tilde C`, (N, n_mini) [N m].
+        jacobian: output world-aligned frame Jacobians, (N, 6, nv).
+        bias: output classical frame accelerations at zero joint
+            acceleration (:math:`\dot J\dot\theta`), (N, 3) [m/s^2].
+    """
+    all_terms = pin.computeAllTerms
+    frame_bias = pin.getFrameClassicalAcceleration
+    frame_jacobian = pin.getFrameJacobian
+    world = pin.LOCAL_WORLD_ALIGNED
+    for e, mini in enumerate(models):
+        model, data, ee = mini._model, mini._data, mini._ee
+        all_terms(model, data, q[e], v_still[e])
+        mass[e] = (
+            mini._mass
+            if mini._full_mass
+            else np.triu(mini._mass) + np.triu(mini._mass, 1).T
+        )
+        nle[e] = mini._nle
+        bias[e] = frame_bias(model, data, ee, world).linear
+        jacobian[e] = frame_jacobian(model, data, ee, world)

@@ -175,8 +175,8 @@ def batch_rbf_step(
     (eqs. 18-19, 29-30), as :class:`~mmnn.networks.AdaptiveDecoupler` does.
     """
     no_imu = np.zeros(6)
+    u = np.empty(index.shape[1])
     for e in range(q.shape[0]):
-        u = np.empty(index.shape[1])
         gather_inputs(q[e], v[e], v[e], x[e], x_r[e], no_imu, index[e], 0.0, u)
         adapt_and_output(
             centers[e],

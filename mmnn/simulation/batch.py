@@ -55,6 +55,7 @@ from ..controllers.macro import MacroComputedTorqueController, MacroPDGravityCon
 from ..controllers.mini import MiniTaskSpaceController
 from ..controllers.references import ConstantReference
 from ..errors import SingularJacobian
+from ..model.mini import evaluate_many
 from ..networks._kernels import batch_rbf_step, batch_weights_norm
 from ..networks.decoupler import AdaptiveDecoupler
 from .integrators import RK4Integrator, batch_rk4_stage
@@ -372,8 +373,9 @@ class _Run:
         self.env = env
         self.macros = macros
         self.gravity_free = all(m.model.gravity_free for m in macros)
-        self.task_states = [s.plant.model.task_state_unchecked for s in sims]
-        self.mini_terms = [c.model.evaluate_readings for c in minis]
+        # one true arm for all (equal digests); each run's own mini knowledge
+        self.true_model = plant.model
+        self.minis = [c.model for c in minis]
         self.macro_gravity = [m._gravity for m in macros]
         rbf = [c.decoupler for c in minis if isinstance(c.decoupler, AdaptiveDecoupler)]
         self.rbf = _rbf_group(rbf, 0) if rbf else None
@@ -398,17 +400,17 @@ class _Run:
         env, nm, m, dt = self.env, self.nm, self.m, self.dt
         n_env = env["id"].size
         q, v = env["q"], env["v"]
-        x = np.empty((n_env, m))
-        xd = np.empty((n_env, m))
+        x3, xd3 = np.empty((n_env, 3)), np.empty((n_env, 3))
+        self.true_model.task_states_into(q, v, x3, xd3)
+        x, xd = x3[:, :m], xd3[:, :m]
         mass = np.empty((n_env, self.nv - nm, self.nv - nm))
         nle = np.empty((n_env, self.nv - nm))
-        jac = np.empty((n_env, m, self.nv - nm))
-        jdv = np.empty((n_env, m))
-        task_states, mini_terms = self.task_states, self.mini_terms
-        for e in range(n_env):
-            x[e], xd[e] = task_states[e](q[e], v[e])
-            terms = mini_terms[e](q[e], v[e, nm:])
-            mass[e], nle[e], jac[e], jdv[e] = terms
+        jac6 = np.empty((n_env, 6, self.nv))
+        bias = np.empty((n_env, 3))
+        v_still = v.copy()
+        v_still[:, :nm] = 0.0  # the mini's model holds the macro still (eq. 3)
+        evaluate_many(self.minis, q, v_still, mass, nle, jac6, bias)
+        jac, jdv = jac6[:, :m, nm:], bias[:, :m]
         error = env["x_r"] - x
         far = ~(np.einsum("ij,ij->i", error, error) <= env["bound2"])
         if far.any():
@@ -551,7 +553,7 @@ class _Run:
         keep = ~which
         for name in list(env):
             env[name] = env[name][keep]
-        for name in ("task_states", "mini_terms", "macro_gravity", "bounds"):
+        for name in ("minis", "macro_gravity", "bounds"):
             setattr(
                 self,
                 name,

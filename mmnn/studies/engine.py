@@ -193,7 +193,13 @@ def _execute(client, spec: Study, store: ResultStore, todo, keys, total: int, pr
         dynamic_ncols=True,
     )
     try:
-        for future in as_completed(list(futures)):
+        completed = as_completed(list(futures))
+        for future in completed:
+            if future.status in _AGAIN:
+                # its result was lost with a worker after it finished: the
+                # scheduler computes it again; wait for it once more
+                completed.add(future)
+                continue
             runs = futures.pop(future)
             if future.status == "finished":
                 result = future.result()
@@ -221,7 +227,13 @@ def _reference_rows(store: ResultStore) -> dict:
     return out
 
 
+#: Future states that mean "not done after all" (a lost result is recomputed).
+_AGAIN = ("pending", "lost")
+
+
 def _message(future) -> str:
+    if future.status != "error":
+        return f"the task ended as {future.status!r}"
     try:
         error = future.exception()
     except Exception as err:  # a cancelled future has no exception to give

@@ -116,12 +116,9 @@ def _batched_row(run: RunSpec, experiment: Experiment, outcome: BatchOutcome) ->
     scenario = experiment.scenario
     model = experiment.plant.model
     nm = model.n_macro
-    coupling = np.empty((outcome.rows.size, model.task_dim))
-    flange = np.empty((outcome.rows.size, 3))
-    for r in range(outcome.rows.size):
-        coupling[r], flange[r] = model.coupling_and_flange_unchecked(
-            outcome.q[r], outcome.v[r], outcome.a[r, :nm]
-        )
+    coupling, flange = model.coupling_and_flange_rows(
+        outcome.q, outcome.v, outcome.a[:, :nm]
+    )
     metrics = window_metrics_from_rows(
         outcome.error,
         outcome.q[:, :nm],
@@ -216,10 +213,9 @@ def window_metrics(experiment: Experiment, log: SimulationLog) -> Metrics:
     nm = model.n_macro
     coupling = np.full((log.steps, model.task_dim), np.nan)
     flange = np.full((log.steps, 3), np.nan)
-    for k in rows:
-        coupling[k], flange[k] = model.coupling_and_flange_unchecked(
-            q[k], v[k], a[k, :nm]
-        )
+    coupling[rows], flange[rows] = model.coupling_and_flange_rows(
+        q[rows], v[rows], a[rows, :nm]
+    )
     return compute_metrics(log, window, coupling, flange)
 
 
