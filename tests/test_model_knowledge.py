@@ -80,6 +80,23 @@ def test_mini_terms_equal_the_full_model_with_the_macro_still(model):
         assert close(mini.task_position(qi[:1], qi[1:]), model.task_position(qi))
 
 
+def test_the_minis_coupling_leaves_the_terms_of_the_step_alone(model):
+    """The mini's coupling, evaluated amid a step, leaves the step's terms alone.
+
+    A model-based decoupler computes it between the law's evaluation of its
+    terms and their use; the terms are views of Pinocchio's workspace, which
+    the coupling must not share.
+    """
+    mini = model.mini_knowledge()
+    q, v = random_states(13, n=5)
+    for qi, vi in zip(q, v, strict=True):
+        terms = mini.evaluate_readings(qi, vi[1:])
+        mass, nle = terms.mass_matrix.copy(), terms.nonlinear_effects.copy()
+        mini.coupling_residual(qi, vi, np.array([0.7]))  # macro moving: v[0] != 0
+        np.testing.assert_array_equal(terms.mass_matrix, mass)
+        np.testing.assert_array_equal(terms.nonlinear_effects, nle)
+
+
 def test_mini_checked_accessors_agree_with_evaluate(model):
     """The checked one-quantity accessors return what evaluate returns."""
     mini = model.mini_knowledge()

@@ -62,6 +62,9 @@ class MiniModel:
     ):
         self._model = mounted
         self._data = mounted.createData()
+        # the coupling's own workspace: its Pinocchio passes must not overwrite
+        # the inertia and nonlinear effects that evaluate() hands out as views
+        self._coupling_data = mounted.createData()
         self._ee = mounted.getFrameId(end_effector)
         self.n_macro = int(n_macro)
         self.nv = mounted.nv - self.n_macro
@@ -202,7 +205,7 @@ class MiniModel:
         """
         return coupling_residual(
             self._model,
-            self._data,
+            self._coupling_data,
             self.n_macro,
             self.task_dim,
             self._ee,
