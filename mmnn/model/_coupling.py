@@ -66,24 +66,30 @@ def coupling_residual(
         v: joint velocities, (nv,) [rad/s].
         a_macro: macro joint accelerations, (n_macro,) [rad/s^2].
     """
-    world = pin.LOCAL_WORLD_ALIGNED
-    zeros = np.zeros(model.nv)
     v_still = v.copy()
     v_still[:n_macro] = 0.0
+    terms = _pinocchio_terms(model, data, frame, q, v, v_still, np.zeros(model.nv))
+    dynamic, kinematic = np.empty(task_dim), np.empty(task_dim)
+    residual_terms(*terms, a_macro, n_macro, dynamic, kinematic)
+    return CouplingResidual(dynamic, kinematic, dynamic + kinematic)
+
+
+def _pinocchio_terms(model, data, frame, q, v, v_still, zeros) -> tuple:
+    """Pinocchio's part of :math:`r` at one state, in :func:`residual_terms`' order.
+
+    ``(M, nle, nle_still, J, Jdot v, Jdot v_still)``; M and nle are views of
+    ``data``, valid until its next use.
+    """
+    world = pin.LOCAL_WORLD_ALIGNED
     nle_still = pin.nonLinearEffects(model, data, q, v_still).copy()
     pin.forwardKinematics(model, data, q, v_still, zeros)
     jdv_still = pin.getFrameClassicalAcceleration(model, data, frame, world).linear
     # one pass at (q, v): M (upper triangle), nle, the joint Jacobians, and the
     # bias accelerations (RNEA at zero acceleration) that give J-dot v
     pin.computeAllTerms(model, data, q, v)
-    mass, nle = data.M, data.nle
     jdv = pin.getFrameClassicalAcceleration(model, data, frame, world).linear
     jac = pin.getFrameJacobian(model, data, frame, world)
-    dynamic, kinematic = np.empty(task_dim), np.empty(task_dim)
-    residual_terms(
-        mass, nle, nle_still, jac, jdv, jdv_still, a_macro, n_macro, dynamic, kinematic
-    )
-    return CouplingResidual(dynamic, kinematic, dynamic + kinematic)
+    return data.M, data.nle, nle_still, jac, jdv, jdv_still
 
 
 def coupling_rows(
@@ -119,40 +125,25 @@ def coupling_rows(
         ``(total, flange)``: (T, m) [m/s^2] and (T, 3) [m] or None.
     """
     rows, nv = q.shape
-    world = pin.LOCAL_WORLD_ALIGNED
     zeros = np.zeros(nv)
     v_still = np.array(v, dtype=float)
     v_still[:, :n_macro] = 0.0
-    mass = np.empty((rows, nv, nv))
-    nle = np.empty((rows, nv))
-    nle_still = np.empty((rows, nv))
-    jac = np.empty((rows, 6, nv))
-    jdv = np.empty((rows, 3))
-    jdv_still = np.empty((rows, 3))
+    stacked = tuple(
+        np.empty((rows, *shape))
+        for shape in ((nv, nv), (nv,), (nv,), (6, nv), (3,), (3,))
+    )
     flange = None if flange_joint is None else np.empty((rows, 3))
     if flange_joint is not None:
         parent = model.parents[flange_joint]
         placement = model.jointPlacements[flange_joint]
-    nonlinear, kinematics, acceleration = (
-        pin.nonLinearEffects,
-        pin.forwardKinematics,
-        pin.getFrameClassicalAcceleration,
-    )
     for r in range(rows):
-        q_r = q[r]
-        nle_still[r] = nonlinear(model, data, q_r, v_still[r])
-        kinematics(model, data, q_r, v_still[r], zeros)
-        jdv_still[r] = acceleration(model, data, frame, world).linear
-        pin.computeAllTerms(model, data, q_r, v[r])
-        mass[r], nle[r] = data.M, data.nle
-        jdv[r] = acceleration(model, data, frame, world).linear
-        jac[r] = pin.getFrameJacobian(model, data, frame, world)
+        terms = _pinocchio_terms(model, data, frame, q[r], v[r], v_still[r], zeros)
+        for out, value in zip(stacked, terms, strict=True):
+            out[r] = value
         if flange is not None:
             flange[r] = (data.oMi[parent] * placement).translation
     dynamic, kinematic = np.empty((rows, task_dim)), np.empty((rows, task_dim))
-    batch_residual_terms(
-        mass, nle, nle_still, jac, jdv, jdv_still, a_macro, n_macro, dynamic, kinematic
-    )
+    batch_residual_terms(*stacked, a_macro, n_macro, dynamic, kinematic)
     return dynamic + kinematic, flange
 
 

@@ -526,29 +526,6 @@ class MacroMiniModel:
             self._mini_ids[0],
         )
 
-    def task_states_into(
-        self, q: np.ndarray, v: np.ndarray, x: np.ndarray, xd: np.ndarray
-    ) -> None:
-        """:meth:`task_state_unchecked` of each row of ``q``, ``v`` into ``x``, ``xd``.
-
-        Args:
-            q: joint positions, (N, nv) [rad].
-            v: joint velocities, (N, nv) [rad/s].
-            x: output end-point positions, (N, 3) [m] (all world axes).
-            xd: output end-point velocities, (N, 3) [m/s].
-        """
-        model, data, ee = self._model, self._data, self._ee
-        kinematics, placement, velocity = (
-            pin.forwardKinematics,
-            pin.updateFramePlacement,
-            pin.getFrameVelocity,
-        )
-        world = pin.LOCAL_WORLD_ALIGNED
-        for e in range(q.shape[0]):
-            kinematics(model, data, q[e], v[e])
-            x[e] = placement(model, data, ee).translation
-            xd[e] = velocity(model, data, ee, world).linear
-
     # -- helpers --------------------------------------------------------------
 
     def _q(self, q) -> np.ndarray:

@@ -20,7 +20,8 @@ time:
 
 Every environment computes what its single run computes, operation for
 operation: the same kernels on the same numbers, Pinocchio's same
-algorithms (``tests/test_batch.py`` holds the two engines to 1e-12). Runs
+algorithms in the same frame convention (``tests/test_batch.py`` holds the
+two engines equal bit for bit). Runs
 stop the way single runs stop (same times, same reasons) and leave the
 batch; the others go on.
 
@@ -55,7 +56,6 @@ from ..controllers.macro import MacroComputedTorqueController, MacroPDGravityCon
 from ..controllers.mini import MiniTaskSpaceController
 from ..controllers.references import ConstantReference
 from ..errors import SingularJacobian
-from ..model.mini import evaluate_many
 from ..networks._kernels import batch_rbf_step, batch_weights_norm
 from ..networks.decoupler import AdaptiveDecoupler
 from .integrators import RK4Integrator, batch_rk4_stage
@@ -117,9 +117,7 @@ def batch_obstacle(experiment) -> str | None:
         (not sim.sensor.exact, "a sensor model that is not exact"),
         (bool(sim.observers), "a privileged observer (oracle, floor)"),
         (
-            not isinstance(
-                macro, MacroComputedTorqueController | MacroPDGravityController
-            ),
+            not isinstance(macro, _MACROS),
             f"the macro controller {type(macro).__name__}",
         ),
         (
@@ -154,29 +152,34 @@ def batch_obstacle(experiment) -> str | None:
     return None
 
 
-def batch_groups(experiments) -> list[list[int]]:
-    """Indices of the runs that can share a batch: same true arm, period, window.
+def batch_signature(experiment) -> tuple | None:
+    """What runs sharing a batch must share; None if this run cannot join one.
 
-    Runs in one group have equal true models (equal digests: the copies of
-    the batched ABA's pool),
-    the same control period, number of steps and metrics window; runs with a
-    :func:`batch_obstacle` are left out.
+    The control period, the number of steps, the metrics window and the true
+    model's digest (equal models: the copies of the batched ABA's pool).
     """
-    groups: list[tuple[tuple, list[int]]] = []
+    if batch_obstacle(experiment) is not None:
+        return None
+    sim, scenario = experiment.simulator, experiment.scenario
+    return (
+        sim.dt,
+        sim.steps_for(scenario.duration),
+        tuple(scenario.metrics_window),
+        sim.plant.model.digest(),
+    )
+
+
+def batch_groups(experiments) -> list[list[int]]:
+    """Indices of the runs that can share a batch: equal :func:`batch_signature`.
+
+    Runs with a :func:`batch_obstacle` are left out.
+    """
+    groups: dict[tuple, list[int]] = {}
     for i, experiment in enumerate(experiments):
-        if batch_obstacle(experiment) is not None:
-            continue
-        sim = experiment.simulator
-        scenario = experiment.scenario
-        key = (sim.dt, sim.steps_for(scenario.duration), tuple(scenario.metrics_window))
-        key = (*key, sim.plant.model.digest())
-        for other_key, members in groups:
-            if other_key == key:
-                members.append(i)
-                break
-        else:
-            groups.append((key, [i]))
-    return [members for _, members in groups]
+        signature = batch_signature(experiment)
+        if signature is not None:
+            groups.setdefault(signature, []).append(i)
+    return list(groups.values())
 
 
 @dataclass
@@ -203,15 +206,15 @@ class _RBFGroup:
         self.weights = np.zeros((self.stop - self.start, n, m))
         self.phi = np.zeros((self.stop - self.start, n))
 
-    def keep(self, mask: np.ndarray, start: int) -> _RBFGroup | None:
+    def keep(self, mask: np.ndarray) -> _RBFGroup | None:
         """This group after dropping the environments ``mask`` leaves out."""
         own = mask[self.start : self.stop]
         if not own.any():
             return None
         weights = self.weights[own]
         kept = _RBFGroup(
-            start,
-            start + int(own.sum()),
+            self.start,
+            self.start + int(own.sum()),
             *(
                 getattr(self, name)[own]
                 for name in (
@@ -232,11 +235,12 @@ class _RBFGroup:
         return kept
 
 
-def _rbf_group(decouplers, start: int) -> _RBFGroup:
+def _rbf_group(decouplers) -> _RBFGroup:
+    """The paper's decouplers of the batch's first environments, stacked."""
     networks = [d.network for d in decouplers]
     return _RBFGroup(
-        start,
-        start + len(decouplers),
+        0,
+        len(decouplers),
         np.stack([n.raw_centers for n in networks]),
         np.stack([n.raw_scale2 for n in networks]),
         np.stack([n.neg_inv_2s2 for n in networks]),
@@ -303,6 +307,7 @@ class BatchedLoop:
 
 
 def _torque(macro) -> bool:
+    """Computed torque (eq. 6: its inertia, its reference's acceleration), not PD."""
     return isinstance(macro, MacroComputedTorqueController)
 
 
@@ -327,21 +332,14 @@ class _Run:
         )
         macros = [s.macro_controller for s in sims]
         env["scale"] = np.stack(
-            [
-                m.inertia
-                if isinstance(m, MacroComputedTorqueController)
-                else m._identity
-                for m in macros
-            ]
+            [m.inertia if _torque(m) else m._identity for m in macros]
         )
         refs = [m.reference.evaluate(0.0) for m in macros]
         env["q_r"] = np.stack([r[0] for r in refs])
         env["v_r"] = np.stack([r[1] for r in refs])
         env["a_r"] = np.stack(
             [
-                r[2]
-                if isinstance(m, MacroComputedTorqueController)
-                else m._no_feedforward
+                r[2] if _torque(m) else m._no_feedforward
                 for r, m in zip(refs, macros, strict=True)
             ]
         )
@@ -371,14 +369,12 @@ class _Run:
         ):
             env[name] = np.full((n_env, n_rows, width), np.nan)
         self.env = env
-        self.macros = macros
         self.gravity_free = all(m.model.gravity_free for m in macros)
-        # one true arm for all (equal digests); each run's own mini knowledge
-        self.true_model = plant.model
+        self.true_model = plant.model  # equal digests: one arm for all
         self.minis = [c.model for c in minis]
         self.macro_gravity = [m._gravity for m in macros]
         rbf = [c.decoupler for c in minis if isinstance(c.decoupler, AdaptiveDecoupler)]
-        self.rbf = _rbf_group(rbf, 0) if rbf else None
+        self.rbf = _rbf_group(rbf) if rbf else None
         self.bounds = [s.error_bound for s in sims]
         self.outcomes: dict[int, BatchOutcome] = {}
         self.x_ref_all = env["x_r"].copy()
@@ -400,17 +396,14 @@ class _Run:
         env, nm, m, dt = self.env, self.nm, self.m, self.dt
         n_env = env["id"].size
         q, v = env["q"], env["v"]
-        x3, xd3 = np.empty((n_env, 3)), np.empty((n_env, 3))
-        self.true_model.task_states_into(q, v, x3, xd3)
-        x, xd = x3[:, :m], xd3[:, :m]
-        mass = np.empty((n_env, self.nv - nm, self.nv - nm))
-        nle = np.empty((n_env, self.nv - nm))
-        jac6 = np.empty((n_env, 6, self.nv))
-        bias = np.empty((n_env, 3))
-        v_still = v.copy()
-        v_still[:, :nm] = 0.0  # the mini's model holds the macro still (eq. 3)
-        evaluate_many(self.minis, q, v_still, mass, nle, jac6, bias)
-        jac, jdv = jac6[:, :m, nm:], bias[:, :m]
+        n_mini = self.nv - nm
+        x, xd = np.empty((n_env, m)), np.empty((n_env, m))
+        mass, nle = np.empty((n_env, n_mini, n_mini)), np.empty((n_env, n_mini))
+        jac, jdv = np.empty((n_env, m, n_mini)), np.empty((n_env, m))
+        task_state = self.true_model.task_state_unchecked  # one true arm for all
+        for e, mini in enumerate(self.minis):  # each run's own mini knowledge
+            x[e], xd[e] = task_state(q[e], v[e])
+            mass[e], nle[e], jac[e], jdv[e] = mini.evaluate_readings(q[e], v[e, nm:])
         error = env["x_r"] - x
         far = ~(np.einsum("ij,ij->i", error, error) <= env["bound2"])
         if far.any():
@@ -441,7 +434,6 @@ class _Run:
             if self.gravity_free
             else np.stack([g(q[e, :nm]) for e, g in enumerate(self.macro_gravity)])
         )
-        tau_macro = np.empty((n_env, nm))
         batch_joint_torque(
             env["scale"],
             env["a_r"],
@@ -452,9 +444,8 @@ class _Run:
             q[:, :nm],
             v[:, :nm],
             offset,
-            tau_macro,
+            tau[:, :nm],
         )
-        tau[:, :nm] = tau_macro
         errors = np.empty((n_env, 4, m))
         zero = np.zeros((n_env, m))
         batch_task_errors(env["x_r"], zero, zero, x, xd, env["gains"], errors)
@@ -462,7 +453,6 @@ class _Run:
         group = self.rbf
         if group is not None:
             s = slice(group.start, group.stop)
-            out = np.empty((group.stop - group.start, m))
             batch_rbf_step(
                 group.centers,
                 group.scale2,
@@ -480,14 +470,11 @@ class _Run:
                 group.exact,
                 group.update_first,
                 group.phi,
-                out,
+                correction[s],
             )
-            correction[s] = out
-        tau_mini = np.empty((n_env, self.nv - nm))
         batch_square_task_torque(
-            mass, nle, jac, errors[:, 3], jdv, correction, tau_mini, cond
+            mass, nle, jac, errors[:, 3], jdv, correction, tau[:, nm:], cond
         )
-        tau[:, nm:] = tau_mini
         better = cond > env["worst"]
         env["worst"] = np.where(better, cond, env["worst"])
         env["worst_k"] = np.where(better, k, env["worst_k"])
@@ -560,7 +547,7 @@ class _Run:
                 [f for f, k in zip(getattr(self, name), keep, strict=True) if k],
             )
         if self.rbf is not None:
-            self.rbf = self.rbf.keep(keep, 0)
+            self.rbf = self.rbf.keep(keep)
 
     def _outcome(self, i: int, diverged) -> BatchOutcome:
         env = self.env

@@ -8,7 +8,7 @@ bit (:func:`mmnn.experiments.metrics.compute_metrics` on the same rows).
 
 Runs that the batched loop supports (:mod:`mmnn.simulation.batch`) and
 that share a true arm, period and length go through it together
-(:func:`run_batch`); their rows equal the single-run rows to 1e-12.
+(:func:`run_batch`); their rows equal the single-run rows bit for bit.
 """
 
 from __future__ import annotations
@@ -30,7 +30,12 @@ from ..experiments.metrics import (
 from ..experiments.scenario import Scenario
 from ..experiments.sweep import patched
 from ..simulation import SimulationLog
-from ..simulation.batch import BatchedLoop, BatchOutcome, batch_groups, batch_obstacle
+from ..simulation.batch import (
+    BatchedLoop,
+    BatchOutcome,
+    batch_groups,
+    batch_signature,
+)
 from .plan import RunSpec
 from .schema import flatten_sensor
 
@@ -53,7 +58,14 @@ def run_row(base: Scenario, run: RunSpec, reference: dict | None = None) -> dict
             an error).
     """
     start = time.perf_counter()
-    experiment = build_experiment(patched(base, run.changes))
+    row = _single_row(run, build_experiment(patched(base, run.changes)), reference)
+    row["wall_time_s"] = time.perf_counter() - start
+    return row
+
+
+def _single_row(run: RunSpec, experiment: Experiment, reference: dict | None) -> dict:
+    """The row of a built run, through the single-run simulator."""
+    start = time.perf_counter()
     row = _row_head(run, experiment)
     try:
         log = experiment.run()
@@ -92,7 +104,7 @@ def run_batch(
             batched.add(i)
     for i, run in enumerate(runs):
         if i not in batched:
-            rows[i] = run_row(base, run)
+            rows[i] = _single_row(run, experiments[i], None)
     nones = dict(references or {})
     for run, row in zip(runs, rows, strict=True):
         if run.decoupler == "none":
@@ -181,14 +193,9 @@ def check_runs(
 
 
 def batch_key(experiment: Experiment) -> str | None:
-    """A run's batch signature, or None if it cannot join a batch."""
-    if batch_obstacle(experiment) is not None:
-        return None
-    sim = experiment.simulator
-    scenario = experiment.scenario
-    steps = sim.steps_for(scenario.duration)
-    window = tuple(scenario.metrics_window)
-    return f"{sim.dt!r}/{steps}/{window!r}/{sim.plant.model.digest()}"
+    """A run's :func:`~mmnn.simulation.batch.batch_signature` as text, or None."""
+    signature = batch_signature(experiment)
+    return None if signature is None else repr(signature)
 
 
 def window_metrics(experiment: Experiment, log: SimulationLog) -> Metrics:
