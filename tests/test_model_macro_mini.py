@@ -275,6 +275,26 @@ def test_coupling_residual_vanishes_when_the_macro_is_still(model):
     assert np.linalg.norm(model.coupling_residual(q[0], moving, [0.0]).total) > 1e-3
 
 
+def test_coupling_rows_are_the_one_state_residual_and_flange_bit_for_bit(model):
+    """The window analysis' rows equal the one-state methods exactly.
+
+    :meth:`coupling_and_flange_rows` (many states, the arithmetic in
+    compiled calls) against :meth:`coupling_residual` and
+    :meth:`flange_position` at each state: equal, not just close, since
+    both take the same Pinocchio terms through the same kernels.
+    """
+    q, v, rng = random_states(11)
+    a = rng.normal(0.0, 5.0, size=(len(q), 1))
+    coupling, flange = model.coupling_and_flange_rows(q, v, a)
+    assert coupling.shape == (len(q), model.task_dim) and flange.shape == (len(q), 3)
+    for k in range(len(q)):
+        np.testing.assert_array_equal(
+            coupling[k], model.coupling_residual(q[k], v[k], a[k]).total
+        )
+        np.testing.assert_array_equal(flange[k], model.flange_position(q[k]))
+    assert np.ptp(flange, axis=0).max() > 0.1  # the flange moves with q1
+
+
 # -- bad input -----------------------------------------------------------------
 
 

@@ -354,3 +354,50 @@ def test_a_run_that_cannot_be_built_stops_the_study_before_any_run(tmp_path):
         study(write(tmp_path, text), out, workers=1, progress=False)
     assert not (out / "study.json").exists()
     assert not list(out.rglob("*.parquet"))
+
+
+def _runs(pairs: int, decouplers=("none", "rbf")) -> list:
+    from mmnn.studies.plan import RunSpec
+
+    return [
+        RunSpec(f"p{p}-s0-{d}", p, 0, d, {}) for p in range(pairs) for d in decouplers
+    ]
+
+
+@pytest.mark.parametrize(
+    ("pairs", "workers", "sizes"),
+    [
+        (32, 2, [32, 32]),  # a small study: one batch per worker
+        (32, 1, [32, 32]),  # never past BATCH_RUNS
+        (5, 2, [6, 4]),  # whole pairs: 10 runs on 2 workers
+        (100, 2, [32] * 6 + [8]),
+    ],
+)
+def test_batches_hold_whole_pairs_of_one_key(pairs, workers, sizes):
+    runs = _runs(pairs)
+    keys = {run.run_id: "arm" for run in runs}
+    grouped, single = study_engine.batches(runs, keys, workers)
+    assert [len(b) for b in grouped] == sizes
+    assert not single
+    assert sorted(r.run_id for b in grouped for r in b) == sorted(keys)
+    for batch in grouped:
+        assert len(batch) <= study_engine.BATCH_RUNS
+        assert all(sum(r.pair == run.pair for r in batch) == 2 for run in batch)
+
+
+def test_a_pair_with_a_run_the_batch_cannot_model_goes_alone():
+    runs = _runs(4)
+    keys = {run.run_id: "arm" for run in runs}
+    keys["p1-s0-rbf"] = None  # e.g. a sensor model the batched loop lacks
+    keys["p2-s0-rbf"] = "another arm"
+    grouped, single = study_engine.batches(runs, keys, 2)
+    assert sorted(r.run_id for r in single) == [
+        "p1-s0-none",
+        "p1-s0-rbf",
+        "p2-s0-none",
+        "p2-s0-rbf",
+    ]
+    assert [[r.run_id for r in b] for b in grouped] == [
+        ["p0-s0-none", "p0-s0-rbf"],
+        ["p3-s0-none", "p3-s0-rbf"],
+    ]

@@ -128,23 +128,51 @@ def coupling_rows(
     zeros = np.zeros(nv)
     v_still = np.array(v, dtype=float)
     v_still[:, :n_macro] = 0.0
-    stacked = tuple(
+    terms = tuple(
         np.empty((rows, *shape))
         for shape in ((nv, nv), (nv,), (nv,), (6, nv), (3,), (3,))
     )
-    flange = None if flange_joint is None else np.empty((rows, 3))
+    mass, nle, nle_still, jac, jdv, jdv_still = terms
     if flange_joint is not None:
         parent = model.parents[flange_joint]
-        placement = model.jointPlacements[flange_joint]
+        offset = np.array(model.jointPlacements[flange_joint].translation)
+        rotation, origin = np.empty((rows, 3, 3)), np.empty((rows, 3))
+        placements = data.oMi
     for r in range(rows):
-        terms = _pinocchio_terms(model, data, frame, q[r], v[r], v_still[r], zeros)
-        for out, value in zip(stacked, terms, strict=True):
-            out[r] = value
-        if flange is not None:
-            flange[r] = (data.oMi[parent] * placement).translation
+        mass[r], nle[r], nle_still[r], jac[r], jdv[r], jdv_still[r] = _pinocchio_terms(
+            model, data, frame, q[r], v[r], v_still[r], zeros
+        )
+        if flange_joint is not None:
+            carrier = placements[parent]  # placed by computeAllTerms
+            rotation[r], origin[r] = carrier.rotation, carrier.translation
     dynamic, kinematic = np.empty((rows, task_dim)), np.empty((rows, task_dim))
-    batch_residual_terms(*stacked, a_macro, n_macro, dynamic, kinematic)
+    batch_residual_terms(*terms, a_macro, n_macro, dynamic, kinematic)
+    flange = None
+    if flange_joint is not None:
+        flange = np.empty((rows, 3))
+        batch_carried_point(rotation, origin, offset, flange)
     return dynamic + kinematic, flange
+
+
+@kernel
+def batch_carried_point(rotation, origin, offset, out):  # pragma: no cover - compiled
+    """``origin + rotation @ offset`` per row: a point fixed on a moving body.
+
+    The arithmetic, in its order, of Pinocchio's ``(oMi * placement).translation``
+    (the rotation's product first, then the origin), so the same numbers.
+
+    Args:
+        rotation: (T, 3, 3) the body's world rotations.
+        origin: (T, 3) its world origins [m].
+        offset: (3,) the point in the body's frame [m].
+        out: (T, 3) the point in the world [m].
+    """
+    for r in range(rotation.shape[0]):
+        for i in range(3):
+            total = rotation[r, i, 0] * offset[0]
+            total += rotation[r, i, 1] * offset[1]
+            total += rotation[r, i, 2] * offset[2]
+            out[r, i] = total + origin[r, i]
 
 
 @kernel
