@@ -164,6 +164,13 @@ BAD = {
         BASE.replace("[grid]\n", '[grid]\n"plant.payload.mass" = [0.5]\n'),
         "on scenario paper_a_realistic",
     ),
+    "timeseries not a boolean": (
+        BASE.replace(
+            'decouplers = ["none", "rbf"]\n',
+            'decouplers = ["none", "rbf"]\ntimeseries = "yes"\n',
+        ),
+        "timeseries: expected true or false",
+    ),
     "no scenario": (BASE.replace('scenario = "paper_a_realistic"\n', ""), "scenario"),
     "missing scenario": (
         BASE.replace("paper_a_realistic", "no_such_scenario"),

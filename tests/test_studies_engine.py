@@ -16,6 +16,7 @@ import threading
 import time
 from pathlib import Path
 
+import numpy as np
 import psutil
 import pyarrow.parquet as pq
 import pytest
@@ -401,3 +402,41 @@ def test_a_pair_with_a_run_the_batch_cannot_model_goes_alone():
         ["p0-s0-none", "p0-s0-rbf"],
         ["p3-s0-none", "p3-s0-rbf"],
     ]
+
+
+def test_a_study_that_asks_keeps_each_runs_log_equal_to_the_single_run(tmp_path):
+    """``timeseries = true``: one log per run, the single run's log exactly.
+
+    paper_a's runs would otherwise go through the batched loop, which keeps
+    the metrics window only; asked for logs they run one by one, and each
+    ``timeseries/<run_id>.npz`` equals the log of that run's scenario run
+    alone (every array). Without the key, no log is written.
+    """
+    from mmnn.experiments import build_experiment
+    from mmnn.experiments.sweep import patched
+    from mmnn.simulation import SimulationLog
+
+    text = LONG_STUDY.replace(
+        'decouplers = ["none", "rbf"]',
+        'decouplers = ["none", "rbf"]\ntimeseries = true',
+    ).replace("samples = 20", "samples = 2")
+    spec = load_study(write(tmp_path, text))
+    out = tmp_path / "out"
+    table = study(spec, out, workers=1, progress=False)
+    logs = sorted(p.name for p in (out / "timeseries").iterdir())
+    assert logs == sorted(f"{r}.npz" for r in table["run_id"].to_pylist())
+    for run in plan_runs(spec):
+        alone = build_experiment(patched(spec.scenario, run.changes)).run()
+        kept = SimulationLog.load(out / "timeseries" / f"{run.run_id}.npz")
+        assert kept.steps == alone.steps > 0
+        for name in alone.arrays:
+            np.testing.assert_array_equal(getattr(kept, name), getattr(alone, name))
+    plain = study(
+        write(
+            tmp_path, LONG_STUDY.replace("samples = 20", "samples = 1"), "plain.toml"
+        ),
+        tmp_path / "plain",
+        workers=1,
+        progress=False,
+    )
+    assert plain.num_rows == 2 and not (tmp_path / "plain" / "timeseries").exists()

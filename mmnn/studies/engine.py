@@ -20,7 +20,7 @@ import pyarrow.compute as pc
 from .cluster import study_client
 from .errors import StudyError, StudyRunsFailed
 from .plan import RunSpec, plan_runs
-from .run import check_runs, run_batch, run_row
+from .run import LOG, check_runs, run_batch, run_row
 from .schema import study_schema
 from .spec import Study, load_study
 from .store import ResultStore
@@ -79,6 +79,8 @@ def study(
     if todo:
         with study_client(workers, scheduler, dashboard) as client:
             keys = _check(client, spec, todo)
+            if spec.timeseries:  # the batched loop keeps the window's rows only
+                keys = dict.fromkeys(keys)
             store.open(restart)
             _execute(client, spec, store, todo, keys, len(runs), progress)
     else:
@@ -180,6 +182,7 @@ def _execute(client, spec: Study, store: ResultStore, todo, keys, total: int, pr
             spec.scenario,
             run,
             reference,
+            spec.timeseries,
             key=f"{prefix}-{run.run_id}",
             priority=1 if run.decoupler == "none" else 0,
             pure=False,
@@ -208,7 +211,7 @@ def _execute(client, spec: Study, store: ResultStore, todo, keys, total: int, pr
             if future.status == "finished":
                 result = future.result()
                 for row in result if isinstance(result, list) else [result]:
-                    store.write(row)
+                    store.write(row, row.pop(LOG, None))
             else:
                 failures.extend((run.run_id, _message(future)) for run in runs)
             bar.update(len(runs))

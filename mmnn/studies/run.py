@@ -1,7 +1,8 @@
 """One study run on a worker: build it from (scenario, changes), run, reduce.
 
 A study keeps one row per run, so a run computes what the row needs and
-nothing more: no time series, no Lyapunov check, no figures, and the true
+nothing more: no time series (unless the study asks for them:
+``timeseries = true``), no Lyapunov check, no figures, and the true
 coupling and the flange motion only over the metrics window (the only
 rows the metrics read). The metrics are those of ``metrics.json``, bit for
 bit (:func:`mmnn.experiments.metrics.compute_metrics` on the same rows).
@@ -40,7 +41,9 @@ from .plan import RunSpec
 from .schema import flatten_sensor
 
 
-def run_row(base: Scenario, run: RunSpec, reference: dict | None = None) -> dict:
+def run_row(
+    base: Scenario, run: RunSpec, reference: dict | None = None, log: bool = False
+) -> dict:
     """Run one study run and return its results row.
 
     Args:
@@ -49,6 +52,8 @@ def run_row(base: Scenario, run: RunSpec, reference: dict | None = None) -> dict
             worker, so that any worker builds the same run).
         reference: the row of the paired ``none`` run, when the study has
             one (for ``reduction_factor``).
+        log: also return the run's log (a study with ``timeseries = true``),
+            under :data:`LOG`: the whole run, or up to the divergence.
 
     Returns:
         The row: identity, path values, metrics, sensor record, outcome.
@@ -58,23 +63,34 @@ def run_row(base: Scenario, run: RunSpec, reference: dict | None = None) -> dict
             an error).
     """
     start = time.perf_counter()
-    row = _single_row(run, build_experiment(patched(base, run.changes)), reference)
+    experiment = build_experiment(patched(base, run.changes))
+    row = _single_row(run, experiment, reference, log)
     row["wall_time_s"] = time.perf_counter() - start
     return row
 
 
-def _single_row(run: RunSpec, experiment: Experiment, reference: dict | None) -> dict:
+#: The row key under which :func:`run_row` returns the log it was asked for;
+#: the client writes it to its own file and it is not a column.
+LOG = "__log"
+
+
+def _single_row(
+    run: RunSpec, experiment: Experiment, reference: dict | None, log: bool = False
+) -> dict:
     """The row of a built run, through the single-run simulator."""
     start = time.perf_counter()
     row = _row_head(run, experiment)
     try:
-        log = experiment.run()
+        result = experiment.run()
     except SimulationDiverged as err:
         row.update(diverged=True, diverged_t_s=err.t, diverged_reason=err.reason)
+        result = err.log
     else:
-        metrics = window_metrics(experiment, log)
+        metrics = window_metrics(experiment, result)
         row.update(scalar_metrics(metrics))
         row["reduction_factor"] = _reduction(run, metrics, reference)
+    if log and result is not None:
+        row[LOG] = result
     row["wall_time_s"] = time.perf_counter() - start
     return row
 

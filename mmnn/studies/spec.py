@@ -4,6 +4,7 @@ A study file (TOML) holds::
 
     scenario = "paper_a_realistic"      # a shipped name or a path
     decouplers = ["none", "rbf"]        # optional (default: the scenario's own)
+    timeseries = true                   # optional: keep every run's log too
     [set]                               # optional: the same change for every run
     "duration" = 4.0
     [grid]                              # full factorial over dotted paths
@@ -36,7 +37,15 @@ from .errors import StudyError
 from .paths import field_hint
 
 #: Top-level keys of a study file.
-KEYS = ("scenario", "description", "decouplers", "set", "grid", "random")
+KEYS = (
+    "scenario",
+    "description",
+    "decouplers",
+    "set",
+    "grid",
+    "random",
+    "timeseries",
+)
 #: Keys of ``[random]``.
 RANDOM_KEYS = ("samples", "seed", "draw")
 
@@ -55,6 +64,8 @@ class Study:
         seed: the draws' seed (None without ``[random]``).
         draws: the ``[random.draw]`` distributions, in file order.
         description: free text for the report.
+        timeseries: keep every run's log (``DIR/timeseries/<run_id>.npz``),
+            not only its row.
         table: the file's content as parsed (what identifies the study).
         source: the file it was read from.
     """
@@ -67,6 +78,7 @@ class Study:
     seed: int | None = None
     draws: tuple[Distribution, ...] = ()
     description: str = ""
+    timeseries: bool = False
     table: dict = field(default_factory=dict)
     source: str | None = None
 
@@ -146,6 +158,11 @@ def study_from_table(table: Mapping, scenario_path=None, source=None) -> Study:
     fixed = _changes(table.get("set", {}), "[set]")
     grid = _grid(table.get("grid"), where)
     samples, seed, draws = _random(table.get("random"))
+    timeseries = table.get("timeseries", False)
+    if not isinstance(timeseries, bool):
+        raise StudyError(
+            f"{where}: timeseries: expected true or false, got {timeseries!r}"
+        )
     study = Study(
         scenario=scenario,
         decouplers=decouplers,
@@ -155,6 +172,7 @@ def study_from_table(table: Mapping, scenario_path=None, source=None) -> Study:
         seed=seed,
         draws=draws,
         description=str(table.get("description", "")),
+        timeseries=timeseries,
         table=table,
         source=source,
     )

@@ -6,7 +6,10 @@ skip (``.<run_id>.parquet.<random>``) and renamed into place
 (:func:`mmnn.outputs.write_atomic`), so that at any moment
 ``pyarrow.parquet.read_table(DIR/results.parquet)`` reads complete runs
 only. A run written twice (Dask re-running a task after a lost worker, a
-resumed study) replaces its own part. ``DIR/study.json`` records what the
+resumed study) replaces its own part. A study with ``timeseries = true``
+also keeps each run's log, ``DIR/timeseries/<run_id>.npz`` (atomic too),
+written before the run's part, so every run with a part has its log.
+``DIR/study.json`` records what the
 rows depend on (the study file's content and the resolved scenario); a
 different study is refused unless restarted.
 """
@@ -26,6 +29,7 @@ from .errors import StudyError
 
 RESULTS = "results.parquet"
 IDENTITY_FILE = "study.json"
+TIMESERIES = "timeseries"
 SUFFIX = ".parquet"
 
 
@@ -47,6 +51,7 @@ class ResultStore:
     def __init__(self, out_dir, schema: pa.Schema, identity: str):
         self.out = Path(out_dir)
         self.dataset = self.out / RESULTS
+        self.logs = self.out / TIMESERIES
         self.schema = schema
         self.record = {
             "identity": json.loads(identity),
@@ -76,9 +81,10 @@ class ResultStore:
         self.check(restart)
         if restart:
             shutil.rmtree(self.dataset, ignore_errors=True)
+            shutil.rmtree(self.logs, ignore_errors=True)
         self.dataset.mkdir(parents=True, exist_ok=True)
-        for stale in self.dataset.glob(".*"):
-            stale.unlink()  # a part an interrupted run left half-written
+        for stale in (*self.dataset.glob(".*"), *self.logs.glob(".*")):
+            stale.unlink()  # a file an interrupted run left half-written
         text = json.dumps(self.record, indent=2) + "\n"
         write_text_atomic(self.out / IDENTITY_FILE, text)
 
@@ -92,8 +98,16 @@ class ResultStore:
             if not p.name.startswith((".", "_"))
         }
 
-    def write(self, row: dict) -> Path:
-        """Persist one run's row as its part (atomically)."""
+    def write(self, row: dict, log=None) -> Path:
+        """Persist one run's row as its part (atomically), its log first if given.
+
+        Args:
+            row: the run's row (the schema's columns).
+            log: the run's :class:`~mmnn.simulation.SimulationLog`, for
+                ``DIR/timeseries/<run_id>.npz``.
+        """
+        if log is not None:
+            log.save(self.logs / f"{row['run_id']}.npz")
         table = pa.Table.from_pylist([row], schema=self.schema)
         final = self.dataset / f"{row['run_id']}{SUFFIX}"
         return write_atomic(final, lambda path: pq.write_table(table, path))
