@@ -17,7 +17,7 @@ medians (the machine's speed drifts, so the ratio is the figure):
   (target: >= 0.85).
 
 paper_a's runs go through the batched loop (:mod:`mmnn.simulation.batch`,
-batches of up to 32 runs, about two per worker), paper_a_realistic's one by
+batches of up to 32 runs, one per worker for 64 runs), paper_a_realistic's one by
 one (the batched loop does not model sensors yet).
 
 Then what one study run's time is made of (build, the closed loop per
