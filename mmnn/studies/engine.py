@@ -211,7 +211,8 @@ def _execute(client, spec: Study, store: ResultStore, todo, keys, total: int, pr
             if future.status == "finished":
                 result = future.result()
                 for row in result if isinstance(result, list) else [result]:
-                    store.write(row, row.pop(LOG, None))
+                    log = row.pop(LOG, None)  # a log asked for: not a column
+                    store.write(row, log)
             else:
                 failures.extend((run.run_id, _message(future)) for run in runs)
             bar.update(len(runs))
