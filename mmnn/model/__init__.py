@@ -9,7 +9,7 @@ from .compose import (
 )
 from .macro import MacroModel
 from .macro_mini import TASKS, CouplingResidual, MacroMiniModel, lock_joints
-from .mini import MiniModel, MiniTerms
+from .mini import MiniModel, MiniModels, MiniTerms
 from .planar import planar_macro_mini
 
 __all__ = [
@@ -19,6 +19,7 @@ __all__ = [
     "MacroMiniModel",
     "MacroModel",
     "MiniModel",
+    "MiniModels",
     "MiniTerms",
     "Placement",
     "append_with_pinocchio",

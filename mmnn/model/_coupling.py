@@ -17,6 +17,7 @@ import numpy as np
 import pinocchio as pin
 
 from .._jit import kernel
+from . import _native
 
 
 class CouplingResidual(NamedTuple):
@@ -105,9 +106,11 @@ def coupling_rows(
 ) -> tuple[np.ndarray, np.ndarray | None]:
     r""":func:`coupling_residual`'s total at many states, and a flange position.
 
-    The same Pinocchio calls per row as :func:`coupling_residual`, the
-    arithmetic of all rows in one compiled call (:func:`batch_residual_terms`,
-    the same kernel per row): the same numbers, fewer Python calls.
+    The same Pinocchio calls per row as :func:`coupling_residual` (all rows
+    in one call of the compiled helper, :mod:`mmnn.model._native`, when it
+    is available), the arithmetic of all rows in one compiled call
+    (:func:`batch_residual_terms`, the same kernel per row): the same
+    numbers, fewer Python calls.
 
     Args:
         model: the arm's Pinocchio model (full, or the mini's own).
@@ -138,13 +141,30 @@ def coupling_rows(
         offset = np.array(model.jointPlacements[flange_joint].translation)
         rotation, origin = np.empty((rows, 3, 3)), np.empty((rows, 3))
         placements = data.oMi
-    for r in range(rows):
-        mass[r], nle[r], nle_still[r], jac[r], jdv[r], jdv_still[r] = _pinocchio_terms(
-            model, data, frame, q[r], v[r], v_still[r], zeros
+    native = _native.ROWS
+    if native is not None and rows:  # the same calls, rows in one compiled call
+        if flange_joint is None:
+            parent, rotation, origin = -1, np.empty((rows, 3, 3)), np.empty((rows, 3))
+        native.coupling_terms(
+            model,
+            data,
+            frame,
+            parent,
+            np.ascontiguousarray(q, dtype=float),
+            np.ascontiguousarray(v, dtype=float),
+            v_still,
+            *(t.reshape(rows, t[0].size) for t in terms),
+            rotation.reshape(rows, 9),
+            origin,
         )
-        if flange_joint is not None:
-            carrier = placements[parent]  # placed by computeAllTerms
-            rotation[r], origin[r] = carrier.rotation, carrier.translation
+    else:
+        for r in range(rows):
+            mass[r], nle[r], nle_still[r], jac[r], jdv[r], jdv_still[r] = (
+                _pinocchio_terms(model, data, frame, q[r], v[r], v_still[r], zeros)
+            )
+            if flange_joint is not None:
+                carrier = placements[parent]  # placed by computeAllTerms
+                rotation[r], origin[r] = carrier.rotation, carrier.translation
     dynamic, kinematic = np.empty((rows, task_dim)), np.empty((rows, task_dim))
     batch_residual_terms(*terms, a_macro, n_macro, dynamic, kinematic)
     flange = None

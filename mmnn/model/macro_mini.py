@@ -22,7 +22,7 @@ import pinocchio as pin
 
 from .._validation import as_vector
 from ..errors import FrameNotFound, InvalidParameter, JointNotFound
-from . import _submodels
+from . import _native, _submodels
 from ._coupling import CouplingResidual, coupling_residual, coupling_rows
 from .loading import load_urdf_model
 from .macro import MacroModel
@@ -361,6 +361,37 @@ class MacroMiniModel:
         placement = pin.updateFramePlacement(model, data, self._ee)
         velocity = pin.getFrameVelocity(model, data, self._ee, pin.LOCAL_WORLD_ALIGNED)
         return placement.translation[: self.task_dim], velocity.linear[: self.task_dim]
+
+    def task_states(
+        self, q: np.ndarray, v: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`task_state_unchecked` at each row: (N, m) [m] and (N, m) [m/s].
+
+        One call of the compiled helper (:mod:`mmnn.model._native`) when it is
+        available, else one call per row; the same numbers either way.
+
+        Args:
+            q: joint positions, (N, nq) [rad].
+            v: joint velocities, (N, nv) [rad/s].
+        """
+        n, m = q.shape[0], self.task_dim
+        rows = _native.ROWS
+        if rows is not None:
+            x, xd = np.empty((n, 3)), np.empty((n, 3))
+            rows.task_states(
+                self._model,
+                self._data,
+                self._ee,
+                np.ascontiguousarray(q, dtype=float),
+                np.ascontiguousarray(v, dtype=float),
+                x,
+                xd,
+            )
+            return x[:, :m].copy(), xd[:, :m].copy()
+        x, xd = np.empty((n, m)), np.empty((n, m))
+        for e in range(n):
+            x[e], xd[e] = self.task_state_unchecked(q[e], v[e])
+        return x, xd
 
     def task_state(self, q, v) -> tuple[np.ndarray, np.ndarray]:
         """End-point position (m,) [m] and velocity (m,) [m/s], world frame."""

@@ -21,6 +21,8 @@ import numpy as np
 import pinocchio as pin
 
 from .._validation import as_vector
+from ..errors import InvalidParameter
+from . import _native
 from ._coupling import CouplingResidual, coupling_residual
 
 
@@ -221,3 +223,80 @@ class MiniModel:
             as_vector(v_mini, self.nv, "v_mini"),
         )
         return MiniTerms(*(np.array(term) for term in terms))
+
+
+class MiniModels:
+    """Several runs' mini models, evaluated together: the batched loop's form.
+
+    Each run keeps its own model (its own knowledge, e.g. an inertial error);
+    :meth:`evaluate_readings` gives every run's :meth:`MiniModel.evaluate_readings`
+    in one call of the compiled helper (:mod:`mmnn.model._native`) when it is
+    available, else one call per run; the same numbers either way.
+
+    Args:
+        minis: the runs' mini models, all of one arm layout (macro joints,
+            mini joints, task dimension).
+    """
+
+    def __init__(self, minis):
+        self.minis = list(minis)
+        first = self.minis[0]
+        self.n_macro, self.nv, self.task_dim = first.n_macro, first.nv, first.task_dim
+        layout = (self.n_macro, self.nv, self.task_dim)
+        for mini in self.minis:
+            if (mini.n_macro, mini.nv, mini.task_dim) != layout:
+                raise InvalidParameter(
+                    "minis",
+                    (mini.n_macro, mini.nv, mini.task_dim),
+                    f"every mini model must have the layout {layout} "
+                    "(macro joints, mini joints, task dimension)",
+                )
+        self._lists()
+
+    def _lists(self) -> None:
+        minis = self.minis
+        self._models = [mini._model for mini in minis]
+        self._datas = [mini._data for mini in minis]
+        self._frames = [int(mini._ee) for mini in minis]
+        self._full = [mini._full_mass for mini in minis]
+
+    def keep(self, mask) -> None:
+        """Keep the runs where ``mask`` is true (a run that ended leaves)."""
+        self.minis = [mini for mini, k in zip(self.minis, mask, strict=True) if k]
+        self._lists()
+
+    def evaluate_readings(self, q: np.ndarray, v_mini: np.ndarray) -> tuple:
+        """Every run's eq. (7) terms from its joint readings.
+
+        Args:
+            q: macro then mini joint readings, (N, n_macro + n_mini) [rad].
+            v_mini: mini joint velocities, (N, n_mini) [rad/s].
+
+        Returns:
+            ``(mass, nle, jac, jdv)``: (N, n_mini, n_mini) [kg m^2],
+            (N, n_mini) [N m], (N, m, n_mini) [m/rad], (N, m) [m/s^2], as
+            :class:`MiniTerms` per run, copied.
+        """
+        n, nv, m = len(self.minis), self.nv, self.task_dim
+        mass, nle = np.empty((n, nv, nv)), np.empty((n, nv))
+        jac, jdv = np.empty((n, m, nv)), np.empty((n, m))
+        rows = _native.ROWS
+        if rows is not None:
+            rows.mini_terms(
+                self._models,
+                self._datas,
+                self._frames,
+                self.n_macro,
+                m,
+                self._full,
+                np.ascontiguousarray(q, dtype=float),
+                np.ascontiguousarray(v_mini, dtype=float),
+                mass.reshape(n, nv * nv),
+                nle,
+                jac.reshape(n, m * nv),
+                jdv,
+            )
+            return mass, nle, jac, jdv
+        for e, mini in enumerate(self.minis):
+            mass[e], nle[e], jac[e], jdv[e] = mini.evaluate_readings(q[e], v_mini[e])
+        return mass, nle, jac, jdv

@@ -56,6 +56,7 @@ from ..controllers.macro import MacroComputedTorqueController, MacroPDGravityCon
 from ..controllers.mini import MiniTaskSpaceController
 from ..controllers.references import ConstantReference
 from ..errors import SingularJacobian
+from ..model.mini import MiniModels
 from ..networks._kernels import batch_rbf_step, batch_weights_norm
 from ..networks.decoupler import AdaptiveDecoupler
 from .integrators import RK4Integrator, batch_rk4_stage
@@ -371,7 +372,7 @@ class _Run:
         self.env = env
         self.gravity_free = all(m.model.gravity_free for m in macros)
         self.true_model = plant.model  # equal digests: one arm for all
-        self.minis = [c.model for c in minis]
+        self.minis = MiniModels(c.model for c in minis)
         self.macro_gravity = [m._gravity for m in macros]
         rbf = [c.decoupler for c in minis if isinstance(c.decoupler, AdaptiveDecoupler)]
         self.rbf = _rbf_group(rbf) if rbf else None
@@ -396,14 +397,9 @@ class _Run:
         env, nm, m, dt = self.env, self.nm, self.m, self.dt
         n_env = env["id"].size
         q, v = env["q"], env["v"]
-        n_mini = self.nv - nm
-        x, xd = np.empty((n_env, m)), np.empty((n_env, m))
-        mass, nle = np.empty((n_env, n_mini, n_mini)), np.empty((n_env, n_mini))
-        jac, jdv = np.empty((n_env, m, n_mini)), np.empty((n_env, m))
-        task_state = self.true_model.task_state_unchecked  # one true arm for all
-        for e, mini in enumerate(self.minis):  # each run's own mini knowledge
-            x[e], xd[e] = task_state(q[e], v[e])
-            mass[e], nle[e], jac[e], jdv[e] = mini.evaluate_readings(q[e], v[e, nm:])
+        x, xd = self.true_model.task_states(q, v)  # one true arm for all
+        # each run's own mini knowledge, from its (exact) joint readings
+        mass, nle, jac, jdv = self.minis.evaluate_readings(q, v[:, nm:])
         error = env["x_r"] - x
         far = ~(np.einsum("ij,ij->i", error, error) <= env["bound2"])
         if far.any():
@@ -540,7 +536,8 @@ class _Run:
         keep = ~which
         for name in list(env):
             env[name] = env[name][keep]
-        for name in ("minis", "macro_gravity", "bounds"):
+        self.minis.keep(keep)
+        for name in ("macro_gravity", "bounds"):
             setattr(
                 self,
                 name,

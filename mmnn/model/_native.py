@@ -1,0 +1,44 @@
+"""The compiled Pinocchio helper, if it was built and fits the installed Pinocchio.
+
+``_pinocchio_rows`` (``pinocchio_rows.cpp``, built by ``setup.py``) makes the
+Pinocchio calls the batched loop and the window analysis make per
+environment or row, for all rows in one call. It is optional: :data:`ROWS`
+is the module, or None when it was not built, does not load, was built
+against another Pinocchio than the one installed, or is switched off with
+``MMNN_NATIVE=0``; the callers then make the same calls from Python, with
+the same numbers. :func:`native_status` says which and why.
+"""
+
+from __future__ import annotations
+
+import os
+from types import ModuleType
+
+import pinocchio as pin  # loads the libraries the helper is linked to
+
+
+def _load() -> tuple[ModuleType | None, str]:
+    if os.environ.get("MMNN_NATIVE", "1") == "0":
+        return None, "switched off (MMNN_NATIVE=0): Pinocchio called from Python"
+    try:
+        from . import _pinocchio_rows as rows
+    except ImportError as error:
+        return None, f"not available ({error}): Pinocchio called from Python"
+    if rows.PINOCCHIO_VERSION != pin.__version__:
+        return None, (
+            f"built against Pinocchio {rows.PINOCCHIO_VERSION}, but "
+            f"{pin.__version__} is installed: Pinocchio called from Python "
+            "(reinstall mmnn to rebuild it)"
+        )
+    return rows, f"compiled, against Pinocchio {rows.PINOCCHIO_VERSION}"
+
+
+ROWS, _STATUS = _load()
+
+
+def native_status() -> str:
+    """Whether Pinocchio's per-row calls are made by the compiled helper, and why."""
+    return _STATUS
+
+
+__all__ = ["ROWS", "native_status"]
