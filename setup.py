@@ -92,8 +92,7 @@ setup(
     package_dir={"mmnn._urdf": "urdf"},
     package_data={
         "mmnn._urdf": ["*.urdf"],
-        "mmnn.scenarios": ["*.toml"],
-        "mmnn.studies": ["*.toml"],
+        "mmnn": ["scenarios/*.toml", "studies/*.toml"],
     },
     ext_modules=[native],
     cmdclass={"build_ext": OptionalBuildExt},

@@ -18,7 +18,9 @@ medians (the machine's speed drifts, so the ratio is the figure):
 
 paper_a's runs go through the batched loop (:mod:`mmnn.simulation.batch`,
 batches of up to 32 runs, one per worker for 64 runs), paper_a_realistic's one by
-one (the batched loop does not model sensors yet).
+one (the batched loop does not model sensors yet). Whether the compiled helper
+(:mod:`mmnn.model._native`) makes Pinocchio's per-environment calls is printed
+first; ``MMNN_NATIVE=0`` measures without it.
 
 Then what one study run's time is made of (build, the closed loop per
 step and its plant share, the window analysis, writing the part), the
@@ -46,6 +48,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from step_time import bare_rk4_aba, mmnn_rk4_aba  # the one bare loop
 
 from mmnn.experiments import build_experiment, load_scenario
+from mmnn.model._native import native_status
 from mmnn.studies import study
 
 SCENARIOS = ("paper_a", "paper_a_realistic")
@@ -261,6 +264,7 @@ def main(argv=None) -> None:
         f"study throughput, x real time (median of {args.repeats}); runs of "
         f"{args.duration:g} s; one thread per worker"
     )
+    print(f"Pinocchio's per-row calls: {native_status()}")
     for name in SCENARIOS:
         med = {k: statistics.median(rates[(name, k)]) for k in ("bare", "1w", "2w")}
         ratio = med["2w"] / med["bare"]
