@@ -16,7 +16,10 @@ time:
   :mod:`mmnn.networks._kernels`);
 - what stays per environment: each run's own Pinocchio models — the true
   end-point (forward kinematics) and the mini's own model (eq. 7's terms),
-  which may differ from run to run (inertia error).
+  which may differ from run to run (inertia error); one call for the batch
+  each (:meth:`~mmnn.model.MacroMiniModel.task_states`,
+  :class:`~mmnn.model.MiniModels`), which loops over the environments in
+  compiled code when the helper of :mod:`mmnn.model._native` is built.
 
 Every environment computes what its single run computes, operation for
 operation: the same kernels on the same numbers, Pinocchio's same
