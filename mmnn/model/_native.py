@@ -11,6 +11,7 @@ the same numbers. :func:`native_status` says which and why.
 
 from __future__ import annotations
 
+import importlib.util
 import os
 from types import ModuleType
 
@@ -20,10 +21,15 @@ import pinocchio as pin  # loads the libraries the helper is linked to
 def _load() -> tuple[ModuleType | None, str]:
     if os.environ.get("MMNN_NATIVE", "1") == "0":
         return None, "switched off (MMNN_NATIVE=0): Pinocchio called from Python"
+    if importlib.util.find_spec(f"{__package__}._pinocchio_rows") is None:
+        return None, (
+            "not built at install (no C++ compiler, or Pinocchio's headers "
+            "missing; pip's build log says which): Pinocchio called from Python"
+        )
     try:
         from . import _pinocchio_rows as rows
     except ImportError as error:
-        return None, f"not available ({error}): Pinocchio called from Python"
+        return None, f"built but not loadable ({error}): Pinocchio called from Python"
     if rows.PINOCCHIO_VERSION != pin.__version__:
         return None, (
             f"built against Pinocchio {rows.PINOCCHIO_VERSION}, but "
