@@ -51,8 +51,12 @@ def _cmeel_prefix() -> Path:
 class OptionalBuildExt(build_ext):
     """Build the helper with Pinocchio's flags; warn and go on if it fails."""
 
-    def build_extension(self, ext):
-        """Add Pinocchio's and Eigen's paths, then compile."""
+    def build_extensions(self):
+        """Build each extension; keep only those built (for the copy steps)."""
+        self.extensions = [ext for ext in self.extensions if self._build(ext)]
+
+    def _build(self, ext) -> bool:
+        """Add Pinocchio's and Eigen's paths, then compile; False if it failed."""
         try:
             prefix = _cmeel_prefix()
             eigen = prefix / "include" / "eigen3"
@@ -65,7 +69,7 @@ class OptionalBuildExt(build_ext):
             ext.library_dirs += [str(prefix / "lib")]
             python = f"{sys.version_info.major}{sys.version_info.minor}"
             ext.libraries += ["pinocchio_default", f"boost_python{python}"]
-            super().build_extension(ext)
+            self.build_extension(ext)
         except Exception as error:  # a compiler or header problem: build without it
             if os.environ.get("MMNN_REQUIRE_NATIVE") == "1":
                 raise
@@ -74,6 +78,8 @@ class OptionalBuildExt(build_ext):
                 "mmnn will make the same calls from Python",
                 file=sys.stderr,
             )
+            return False
+        return True
 
 
 native = Extension(

@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 
 from mmnn import MacroMiniModel
+from mmnn.model import MiniTerms
 
 MACRO = ["macro_joint"]
 MINI = ["mini_joint_1", "mini_joint_2"]
@@ -98,12 +99,23 @@ def test_the_minis_coupling_leaves_the_terms_of_the_step_alone(model):
 
 
 def test_mini_checked_accessors_agree_with_evaluate(model):
-    """The checked one-quantity accessors return what evaluate returns."""
+    """The checked one-quantity accessors return what evaluate returns.
+
+    The terms are copied before the accessors run (evaluate may hand out
+    views of its workspace). The mass matrix accessor evaluates with the
+    macro at zero: equal to evaluate there bit for bit, and to evaluate at
+    the state's macro angle to rounding (the block does not depend on it;
+    the world-frame CRBA rotates by it: a few eps of its largest entry).
+    """
     mini = model.mini_knowledge()
     q, v = random_states(12, n=10)
     for qi, vi in zip(q, v, strict=True):
-        terms = mini.evaluate(qi[:1], qi[1:], vi[1:])
-        np.testing.assert_array_equal(mini.mass_matrix(qi[1:]), terms.mass_matrix)
+        terms = MiniTerms(*(np.array(t) for t in mini.evaluate(qi[:1], qi[1:], vi[1:])))
+        still = np.array(mini.evaluate(np.zeros(1), qi[1:], np.zeros(2)).mass_matrix)
+        mass = mini.mass_matrix(qi[1:])
+        np.testing.assert_array_equal(mass, still)
+        scale = np.abs(terms.mass_matrix).max()
+        np.testing.assert_allclose(mass, terms.mass_matrix, rtol=0, atol=1e-13 * scale)
         np.testing.assert_array_equal(
             mini.nonlinear_effects(qi[:1], qi[1:], vi[1:]), terms.nonlinear_effects
         )

@@ -139,9 +139,9 @@ def test_outputs_are_written_in_place_or_refused(helper):
     frozen.flags.writeable = False
     with pytest.raises(ValueError, match="xd must be a C-contiguous"):
         rows.task_states(pin_model, data, frame, q, v, x, frozen)
-    with pytest.raises(ValueError, match=r"v has shape \(4, 2\), expected \(4, 3\)"):
+    with pytest.raises(ValueError, match="v has 8 values, expected 4 x 3"):
         rows.task_states(pin_model, data, frame, q, v[:, :2].copy(), x, xd)
-    with pytest.raises(ValueError, match="2-D float64"):
+    with pytest.raises(ValueError, match="must be a float64 array"):
         rows.task_states(pin_model, data, frame, q.astype(np.float32), v, x, xd)
     with pytest.raises(ValueError, match="frame id out of range"):
         rows.task_states(pin_model, data, 10_000, q, v, x, xd)

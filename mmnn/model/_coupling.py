@@ -75,6 +75,51 @@ def coupling_residual(
     return CouplingResidual(dynamic, kinematic, dynamic + kinematic)
 
 
+#: No flange asked of :func:`_compiled_terms`: (parent joint -1, unused arrays).
+_NO_FLANGE = (-1, np.empty(9), np.empty(3))
+
+
+def _shapes(nv: int) -> tuple:
+    """Shapes of one state's terms, in :func:`residual_terms`' order."""
+    return ((nv, nv), (nv,), (nv,), (6, nv), (3,), (3,))
+
+
+def _compiled_terms(native, model, data, frame, q, v, v_still, flange) -> tuple:
+    """:func:`_pinocchio_terms` at each row, by the compiled helper.
+
+    Args:
+        native: the helper module (:data:`mmnn.model._native.ROWS`).
+        model: the arm's Pinocchio model.
+        data: its data (scratch).
+        frame: the task frame's id.
+        q: joint positions, (T, nq) [rad].
+        v: joint velocities, (T, nv) [rad/s].
+        v_still: the same with the macro's zeroed [rad/s].
+        flange: ``(parent, rotation (T, 3, 3), origin (T, 3))``: the
+            placement of joint ``parent`` is written there (-1: none).
+
+    Returns:
+        The six terms, (T, ...) each, as :func:`_pinocchio_terms` gives them
+        for one row.
+    """
+    rows = q.shape[0]
+    terms = tuple(np.empty((rows, *shape)) for shape in _shapes(model.nv))
+    parent, rotation, origin = flange
+    native.coupling_terms(
+        model,
+        data,
+        frame,
+        parent,
+        np.ascontiguousarray(q, dtype=float),
+        np.ascontiguousarray(v, dtype=float),
+        np.ascontiguousarray(v_still, dtype=float),
+        *terms,
+        rotation,
+        origin,
+    )
+    return terms
+
+
 def _pinocchio_terms(model, data, frame, q, v, v_still, zeros) -> tuple:
     """Pinocchio's part of :math:`r` at one state, in :func:`residual_terms`' order.
 
@@ -131,11 +176,6 @@ def coupling_rows(
     zeros = np.zeros(nv)
     v_still = np.array(v, dtype=float)
     v_still[:, :n_macro] = 0.0
-    terms = tuple(
-        np.empty((rows, *shape))
-        for shape in ((nv, nv), (nv,), (nv,), (6, nv), (3,), (3,))
-    )
-    mass, nle, nle_still, jac, jdv, jdv_still = terms
     if flange_joint is not None:
         parent = model.parents[flange_joint]
         offset = np.array(model.jointPlacements[flange_joint].translation)
@@ -143,21 +183,13 @@ def coupling_rows(
         placements = data.oMi
     native = _native.ROWS
     if native is not None and rows:  # the same calls, rows in one compiled call
-        if flange_joint is None:
-            parent, rotation, origin = -1, np.empty((rows, 3, 3)), np.empty((rows, 3))
-        native.coupling_terms(
-            model,
-            data,
-            frame,
-            parent,
-            np.ascontiguousarray(q, dtype=float),
-            np.ascontiguousarray(v, dtype=float),
-            v_still,
-            *(t.reshape(rows, t[0].size) for t in terms),
-            rotation.reshape(rows, 9),
-            origin,
-        )
+        carrier_out = _NO_FLANGE
+        if flange_joint is not None:
+            carrier_out = (parent, rotation, origin)
+        terms = _compiled_terms(native, model, data, frame, q, v, v_still, carrier_out)
     else:
+        terms = tuple(np.empty((rows, *shape)) for shape in _shapes(nv))
+        mass, nle, nle_still, jac, jdv, jdv_still = terms
         for r in range(rows):
             mass[r], nle[r], nle_still[r], jac[r], jdv[r], jdv_still[r] = (
                 _pinocchio_terms(model, data, frame, q[r], v[r], v_still[r], zeros)

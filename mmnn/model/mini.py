@@ -291,9 +291,9 @@ class MiniModels:
                 self._full,
                 np.ascontiguousarray(q, dtype=float),
                 np.ascontiguousarray(v_mini, dtype=float),
-                mass.reshape(n, nv * nv),
+                mass,
                 nle,
-                jac.reshape(n, m * nv),
+                jac,
                 jdv,
             )
             return mass, nle, jac, jdv

@@ -33,9 +33,11 @@ using Data = pinocchio::Data;
 using Rows = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 constexpr auto kWorld = pinocchio::LOCAL_WORLD_ALIGNED;
 
-// A C-contiguous 2-D float64 array seen in place through the buffer protocol:
-// no copy, so what is written lands in the caller's array, and anything else
-// (strided, another type, read-only where written) is refused.
+// A C-contiguous float64 array seen in place through the buffer protocol,
+// as a (rows, cols) row-major matrix of its values (a state's (n,) vector
+// is one row; (N, n, n) matrices are N rows of n * n): no copy, so what is
+// written lands in the caller's array, and anything else (strided, another
+// type, read-only where written, the wrong number of values) is refused.
 class Array {
  public:
   Array(const bp::object & obj, const char * name, bool writable) : name_(name) {
@@ -48,30 +50,44 @@ class Array {
     }
     held_ = true;
     const std::string format = view_.format ? view_.format : "B";
-    if (view_.ndim != 2 || view_.itemsize != 8 || (format != "d" && format != "<d" && format != "=d"))
-      throw std::invalid_argument(std::string(name) + " must be a 2-D float64 array");
+    if (view_.itemsize != 8 || (format != "d" && format != "<d" && format != "=d"))
+      throw std::invalid_argument(std::string(name) + " must be a float64 array");
   }
   ~Array() { if (held_) PyBuffer_Release(&view_); }
   Array(const Array &) = delete;
   Array & operator=(const Array &) = delete;
 
-  Eigen::Index rows() const { return view_.shape[0]; }
-  Eigen::Index cols() const { return view_.shape[1]; }
-  Eigen::Map<Rows> map() { return {static_cast<double *>(view_.buf), rows(), cols()}; }
+  Eigen::Index size() const { return static_cast<Eigen::Index>(view_.len / 8); }
 
-  void expect(Eigen::Index want_rows, Eigen::Index want_cols) const {
-    if (rows() != want_rows || cols() != want_cols) {
+  // The number of rows of `cols` values each that the array holds.
+  Eigen::Index rows_of(Eigen::Index cols) const {
+    if (cols <= 0 || size() % cols != 0) {
       std::ostringstream out;
-      out << name_ << " has shape (" << rows() << ", " << cols() << "), expected ("
-          << want_rows << ", " << want_cols << ")";
+      out << name_ << " has " << size() << " values, not rows of " << cols;
       throw std::invalid_argument(out.str());
     }
+    return size() / cols;
   }
+
+  // Check the array holds rows x cols values; map() then sees it so.
+  void expect(Eigen::Index rows, Eigen::Index cols) {
+    if (size() != rows * cols) {
+      std::ostringstream out;
+      out << name_ << " has " << size() << " values, expected " << rows << " x "
+          << cols;
+      throw std::invalid_argument(out.str());
+    }
+    rows_ = rows;
+    cols_ = cols;
+  }
+
+  Eigen::Map<Rows> map() { return {static_cast<double *>(view_.buf), rows_, cols_}; }
 
  private:
   Py_buffer view_{};
   bool held_ = false;
   const char * name_;
+  Eigen::Index rows_ = 0, cols_ = 0;
 };
 
 void require(bool ok, const std::string & what) {
@@ -101,7 +117,7 @@ void task_states(const Model & model, Data & data, long frame, const bp::object 
   require_frame(model, frame);
   Array q_a(q_in, "q", false), v_a(v_in, "v", false);
   Array x_a(x_out, "x", true), xd_a(xd_out, "xd", true);
-  const Eigen::Index n = q_a.rows();
+  const Eigen::Index n = q_a.rows_of(model.nq);
   q_a.expect(n, model.nq);
   v_a.expect(n, model.nv);
   x_a.expect(n, 3);
@@ -134,13 +150,16 @@ void mini_terms(const bp::list & models, const bp::list & datas, const bp::list 
   Array q_a(q_in, "q", false), v_a(v_mini_in, "v_mini", false);
   Array mass_a(mass_out, "mass", true), nle_a(nle_out, "nle", true);
   Array jac_a(jac_out, "jac", true), jdv_a(jdv_out, "jdv", true);
-  const Eigen::Index n = q_a.rows();
-  require(bp::len(models) == n && bp::len(datas) == n && bp::len(frames) == n &&
+  const Eigen::Index n = bp::len(models);
+  require(n > 0 && bp::len(datas) == n && bp::len(frames) == n &&
               bp::len(full_mass) == n,
           "one model, data, frame and mass flag per row");
   require(task_dim >= 1 && task_dim <= 3, "task_dim must be 1, 2 or 3");
   require(n_macro >= 0, "n_macro must not be negative");
-  const long nm = n_macro, m = task_dim, nv_mini = static_cast<long>(v_a.cols());
+  const long nm = n_macro, m = task_dim;
+  const long nq = static_cast<long>(q_a.rows_of(1) / n);
+  const long nv_mini = static_cast<long>(v_a.rows_of(1) / n);
+  q_a.expect(n, nq);
   v_a.expect(n, nv_mini);
   mass_a.expect(n, nv_mini * nv_mini);
   nle_a.expect(n, nv_mini);
@@ -204,7 +223,7 @@ void coupling_terms(const Model & model, Data & data, long frame, long parent,
   Array nles_a(nle_still_out, "nle_still", true), jac_a(jac_out, "jac", true);
   Array jdv_a(jdv_out, "jdv", true), jdvs_a(jdv_still_out, "jdv_still", true);
   Array rot_a(rotation_out, "rotation", true), org_a(origin_out, "origin", true);
-  const Eigen::Index n = q_a.rows();
+  const Eigen::Index n = q_a.rows_of(model.nq);
   const long nv = model.nv;
   q_a.expect(n, model.nq);
   v_a.expect(n, nv);
