@@ -48,7 +48,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from step_time import bare_rk4_aba, mmnn_rk4_aba  # the one bare loop
 
 from mmnn.experiments import build_experiment, load_scenario
-from mmnn.model._native import native_status
+from mmnn.model import native_status
 from mmnn.studies import study
 
 SCENARIOS = ("paper_a", "paper_a_realistic")

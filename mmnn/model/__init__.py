@@ -1,5 +1,6 @@
 """Model layer: the only part of mmnn that calls Pinocchio."""
 
+from ._native import native_status
 from .compose import (
     Composition,
     Placement,
@@ -26,5 +27,6 @@ __all__ = [
     "assemble",
     "compose_urdf",
     "lock_joints",
+    "native_status",
     "planar_macro_mini",
 ]
