@@ -75,49 +75,13 @@ def coupling_residual(
     return CouplingResidual(dynamic, kinematic, dynamic + kinematic)
 
 
-#: No flange asked of :func:`_compiled_terms`: (parent joint -1, unused arrays).
+#: No flange asked of the compiled helper: (parent joint -1, unused arrays).
 _NO_FLANGE = (-1, np.empty(9), np.empty(3))
 
 
 def _shapes(nv: int) -> tuple:
     """Shapes of one state's terms, in :func:`residual_terms`' order."""
     return ((nv, nv), (nv,), (nv,), (6, nv), (3,), (3,))
-
-
-def _compiled_terms(native, model, data, frame, q, v, v_still, flange) -> tuple:
-    """:func:`_pinocchio_terms` at each row, by the compiled helper.
-
-    Args:
-        native: the helper module (:data:`mmnn.model._native.ROWS`).
-        model: the arm's Pinocchio model.
-        data: its data (scratch).
-        frame: the task frame's id.
-        q: joint positions, (T, nq) [rad].
-        v: joint velocities, (T, nv) [rad/s].
-        v_still: the same with the macro's zeroed [rad/s].
-        flange: ``(parent, rotation (T, 3, 3), origin (T, 3))``: the
-            placement of joint ``parent`` is written there (-1: none).
-
-    Returns:
-        The six terms, (T, ...) each, as :func:`_pinocchio_terms` gives them
-        for one row.
-    """
-    rows = q.shape[0]
-    terms = tuple(np.empty((rows, *shape)) for shape in _shapes(model.nv))
-    parent, rotation, origin = flange
-    native.coupling_terms(
-        model,
-        data,
-        frame,
-        parent,
-        np.ascontiguousarray(q, dtype=float),
-        np.ascontiguousarray(v, dtype=float),
-        np.ascontiguousarray(v_still, dtype=float),
-        *terms,
-        rotation,
-        origin,
-    )
-    return terms
 
 
 def _pinocchio_terms(model, data, frame, q, v, v_still, zeros) -> tuple:
@@ -181,14 +145,22 @@ def coupling_rows(
         offset = np.array(model.jointPlacements[flange_joint].translation)
         rotation, origin = np.empty((rows, 3, 3)), np.empty((rows, 3))
         placements = data.oMi
+    terms = tuple(np.empty((rows, *shape)) for shape in _shapes(nv))
     native = _native.ROWS
     if native is not None and rows:  # the same calls, rows in one compiled call
-        carrier_out = _NO_FLANGE
-        if flange_joint is not None:
-            carrier_out = (parent, rotation, origin)
-        terms = _compiled_terms(native, model, data, frame, q, v, v_still, carrier_out)
+        carrier = _NO_FLANGE if flange_joint is None else (parent, rotation, origin)
+        native.coupling_terms(
+            model,
+            data,
+            frame,
+            carrier[0],
+            np.ascontiguousarray(q, dtype=float),
+            np.ascontiguousarray(v, dtype=float),
+            v_still,
+            *terms,
+            *carrier[1:],
+        )
     else:
-        terms = tuple(np.empty((rows, *shape)) for shape in _shapes(nv))
         mass, nle, nle_still, jac, jdv, jdv_still = terms
         for r in range(rows):
             mass[r], nle[r], nle_still[r], jac[r], jdv[r], jdv_still[r] = (
