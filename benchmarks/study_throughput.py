@@ -16,9 +16,10 @@ medians (the machine's speed drifts, so the ratio is the figure):
 - scaling efficiency, throughput(2 workers) / (2 x throughput(1 worker))
   (target: >= 0.85).
 
-paper_a's runs go through the batched loop (:mod:`mmnn.simulation.batch`,
-batches of up to 32 runs, one per worker for 64 runs), paper_a_realistic's one by
-one (the batched loop does not model sensors yet). Whether the compiled helper
+Both scenarios' runs go through the batched loop (:mod:`mmnn.simulation.batch`,
+batches of up to 32 runs, one per worker for 64 runs; paper_a_realistic's
+with its sensor models and mmnn's default decoupler in their batched forms).
+Whether the compiled helper
 (:mod:`mmnn.model._native`) makes Pinocchio's per-environment calls is printed
 first; ``MMNN_NATIVE=0`` measures without it.
 
@@ -29,7 +30,7 @@ batched loop's cost per environment-step, and what Pinocchio's
 environment-step, on 1 and 2 threads) and whether the pool's copies can
 carry different parameters.
 
-    python benchmarks/study_throughput.py [--duration 20] [--points 64 4] [--repeats 3]
+    python benchmarks/study_throughput.py [--duration 20] [--points 64 64] [--repeats 3]
 """
 
 from __future__ import annotations
@@ -220,9 +221,9 @@ def main(argv=None) -> None:
         "--points",
         type=int,
         nargs=2,
-        default=(64, 4),
-        help="runs per study for paper_a (batched: enough for batches of 16-32) "
-        "and paper_a_realistic (run one by one)",
+        default=(64, 64),
+        help="runs per study for paper_a and paper_a_realistic (batched: "
+        "enough for batches of 16-32)",
     )
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--bare-seconds", type=float, default=5.0)
@@ -288,7 +289,8 @@ def main(argv=None) -> None:
         )
     for name in SCENARIOS:
         run_breakdown(name, args.duration)
-    batched_loop("paper_a", min(args.duration, 4.0))
+    for name in SCENARIOS:
+        batched_loop(name, min(args.duration, 4.0))
     batched_plant()
 
 

@@ -124,3 +124,24 @@ def _biquad_step(coefficients, s1, s2, x, y):  # pragma: no cover - compiled
         s1[i] = b1 * x[i] - a1 * out + s2[i]
         s2[i] = b2 * x[i] - a2 * out
         y[i] = out
+
+
+@kernel
+def batch_sos_step(coefficients, states, x, y):  # pragma: no cover - compiled
+    """:func:`_sos_step` for each environment of a batch, in place.
+
+    ``coefficients`` (N, n, 5), ``states`` (N, n, 2, c), ``x`` and ``y``
+    (N, c): environment e runs exactly the single filter's step.
+    """
+    for e in range(x.shape[0]):
+        _sos_step(coefficients[e], states[e], x[e], y[e])
+
+
+@kernel
+def batch_biquad_step(coefficients, s1, s2, x, y):  # pragma: no cover - compiled
+    """:func:`_biquad_step` for each environment of a batch, in place.
+
+    ``coefficients`` (N, 5), ``s1``, ``s2``, ``x`` and ``y`` (N, c).
+    """
+    for e in range(x.shape[0]):
+        _biquad_step(coefficients[e], s1[e], s2[e], x[e], y[e])

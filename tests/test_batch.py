@@ -138,14 +138,16 @@ def test_diverging_environments_stop_as_their_single_runs_stop():
 
 
 def test_what_the_batch_does_not_model_runs_alone():
-    """Sensor models, plant effects, moving references: named, run singly."""
-    realistic = build_experiment(load_scenario("paper_a_realistic"))
+    """A base IMU, plant effects, moving references: named, run singly."""
+    imu = build_experiment(load_scenario("paper_a_realistic_imu"))
     robust = build_experiment(load_scenario("paper_a_robust"))
-    assert "sensor" in batch_obstacle(realistic)
+    assert "IMU" in batch_obstacle(imu)
     assert "plant effects" in batch_obstacle(robust)
-    assert batch_key(realistic) is None
+    assert batch_key(imu) is None
     with pytest.raises(ValueError, match="cannot share a batch"):
-        BatchedLoop([realistic])
+        BatchedLoop([imu])
+    # the sensor models and the default decoupler are modelled
+    assert batch_obstacle(build_experiment(load_scenario("paper_a_realistic"))) is None
     # a payload changes the true arm: another batch
     a = build_experiment(load_scenario("paper_a"))
     b = build_experiment(

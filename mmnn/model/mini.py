@@ -15,6 +15,8 @@ the mini controller (eq. 7):
 
 from __future__ import annotations
 
+import hashlib
+import pickle
 from typing import NamedTuple
 
 import numpy as np
@@ -23,7 +25,7 @@ import pinocchio as pin
 from .._validation import as_vector
 from ..errors import InvalidParameter
 from . import _native
-from ._coupling import CouplingResidual, coupling_residual
+from ._coupling import CouplingResidual, coupling_residual, coupling_rows
 
 
 class MiniTerms(NamedTuple):
@@ -215,6 +217,35 @@ class MiniModel:
             v,
             a_macro,
         )
+
+    def coupling_residual_rows(
+        self, q: np.ndarray, v: np.ndarray, a_macro: np.ndarray
+    ) -> np.ndarray:
+        r""":meth:`coupling_residual`'s total at many readings, (T, m) [m/s^2].
+
+        The same numbers row by row (:func:`~._coupling.coupling_rows`), in
+        one call: the batched loop's form of the decoupler's prior.
+
+        Args:
+            q: joint readings, (T, nq) [rad].
+            v: joint velocity readings, (T, nv) [rad/s].
+            a_macro: macro joint accelerations, (T, n_macro) [rad/s^2].
+        """
+        total, _ = coupling_rows(
+            self._model,
+            self._coupling_data,
+            self.n_macro,
+            self.task_dim,
+            self._ee,
+            q,
+            v,
+            a_macro,
+        )
+        return total
+
+    def digest(self) -> str:
+        """SHA-256 of the serialised Pinocchio model: equal knowledge, equal digests."""
+        return hashlib.sha256(pickle.dumps(self._model)).hexdigest()
 
     def _checked(self, q_macro, q_mini, v_mini) -> MiniTerms:
         terms = self.evaluate(

@@ -211,3 +211,19 @@ def batch_weights_norm(weights, out):  # pragma: no cover - compiled
                 axis += weights[e, j, k] * weights[e, j, k]
             total += axis
         out[e] = math.sqrt(total)
+
+
+@kernel
+def batch_gather_inputs(
+    q, v, v_prev, x, x_r, imu, index, inv_dt, out
+):  # pragma: no cover - compiled
+    """:func:`gather_inputs` for each environment of a batch (rows of each array)."""
+    for e in range(q.shape[0]):
+        gather_inputs(q[e], v[e], v_prev[e], x[e], x_r[e], imu, index, inv_dt, out[e])
+
+
+@kernel
+def batch_gaussians(centers, scale2, neg_inv_2s2, x, phi):  # pragma: no cover
+    """:func:`gaussians` for each environment of a batch (rows of each array)."""
+    for e in range(x.shape[0]):
+        gaussians(centers[e], scale2[e], neg_inv_2s2[e], x[e], phi[e])

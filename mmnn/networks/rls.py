@@ -126,3 +126,20 @@ def _rls_step(
             for j in range(n):
                 covariance[i, j] *= scale
         trace[0] = trace_max
+
+
+@kernel
+def batch_rls_step(
+    covariance, weights, trace, psi, y, forgetting, trace_max
+):  # pragma: no cover - compiled
+    """:func:`_rls_step` for each environment of a batch (rows of each array)."""
+    for e in range(psi.shape[0]):
+        _rls_step(
+            covariance[e],
+            weights[e],
+            trace[e],
+            psi[e],
+            y[e],
+            forgetting[e],
+            trace_max[e],
+        )

@@ -19,7 +19,13 @@ time:
   which may differ from run to run (inertia error); one call for the batch
   each (:meth:`~mmnn.model.MacroMiniModel.task_states`,
   :class:`~mmnn.model.MiniModels`), which loops over the environments in
-  compiled code when the helper of :mod:`mmnn.model._native` is built.
+  compiled code when the helper of :mod:`mmnn.model._native` is built;
+- the sensors (:class:`~mmnn.sensors.batch.BatchedSensors`: joint data
+  paths, the end-point sensor with each run's own noise, the velocity
+  estimate) and mmnn's default decoupler
+  (:class:`~mmnn.networks.batch.BatchedPredictionError`: regressor, filters,
+  least squares, the mini model's prior) in their batched forms, which
+  compute each environment's numbers with its single run's operations.
 
 Every environment computes what its single run computes, operation for
 operation: the same kernels on the same numbers, Pinocchio's same
@@ -29,10 +35,12 @@ stop the way single runs stop (same times, same reasons) and leave the
 batch; the others go on.
 
 What it supports is what the paper's experiments and the studies over them
-use: a rigid plant without plant effects, RK4, exact sensors, no privileged
-observers, a macro joint controller with constant inertia and a constant
-set-point, the square task-space mini law (eq. 17) on a constant reference,
-and the decouplers ``none`` and ``rbf`` (joint and task inputs).
+use: a rigid plant without plant effects, RK4, exact or modelled sensors
+without a base IMU (the runs of one batch share their data paths' timing),
+no privileged observers, a macro joint controller with constant inertia and
+a constant set-point, the square task-space mini law (eq. 17) on a constant
+reference, and the decouplers ``none``, ``rbf`` (joint and task inputs) and
+``prediction_error`` (mmnn's default, without IMU inputs).
 :func:`batch_obstacle` names what keeps a run out; such a run goes through
 the single-run :class:`~.simulator.Simulator` (the study engine decides).
 
@@ -61,7 +69,14 @@ from ..controllers.references import ConstantReference
 from ..errors import SingularJacobian
 from ..model.mini import MiniModels
 from ..networks._kernels import batch_rbf_step, batch_weights_norm
+from ..networks.batch import (
+    BatchedPredictionError,
+    prediction_error_obstacle,
+    prediction_error_signature,
+)
 from ..networks.decoupler import AdaptiveDecoupler
+from ..networks.prediction_error import PredictionErrorDecoupler
+from ..sensors.batch import BatchedSensors, sensor_obstacle, sensor_signature
 from .integrators import RK4Integrator, batch_rk4_stage
 from .log import window_mask
 from .recorder import _weight_stride
@@ -115,10 +130,16 @@ def batch_obstacle(experiment) -> str | None:
     """Why a built run cannot be stepped in a batch; None if it can."""
     sim = experiment.simulator
     plant, mini, macro = sim.plant, sim.mini_controller, sim.macro_controller
+    sensor = sensor_obstacle(sim.sensor)
+    default = (
+        prediction_error_obstacle(mini.decoupler)
+        if isinstance(mini.decoupler, PredictionErrorDecoupler)
+        else None
+    )
     checks = (
         (plant._effects, "plant effects (friction, drives, a flexible macro)"),
         (not isinstance(plant.integrator, RK4Integrator), "an integrator not RK4"),
-        (not sim.sensor.exact, "a sensor model that is not exact"),
+        (sensor is not None, sensor),
         (bool(sim.observers), "a privileged observer (oracle, floor)"),
         (
             not isinstance(macro, _MACROS),
@@ -141,9 +162,13 @@ def batch_obstacle(experiment) -> str | None:
             "a task reference that moves",
         ),
         (
-            not isinstance(mini.decoupler, NoDecoupler | AdaptiveDecoupler),
+            not isinstance(
+                mini.decoupler,
+                NoDecoupler | AdaptiveDecoupler | PredictionErrorDecoupler,
+            ),
             f"the decoupler {type(mini.decoupler).__name__}",
         ),
+        (default is not None, f"a default decoupler with {default}"),
         (
             isinstance(mini.decoupler, AdaptiveDecoupler)
             and (mini.decoupler.inputs._with_accel or mini.decoupler.inputs._with_imu),
@@ -159,8 +184,9 @@ def batch_obstacle(experiment) -> str | None:
 def batch_signature(experiment) -> tuple | None:
     """What runs sharing a batch must share; None if this run cannot join one.
 
-    The control period, the number of steps, the metrics window and the true
-    model's digest (equal models: the copies of the batched ABA's pool).
+    The control period, the number of steps, the metrics window, the true
+    model's digest (equal models: the copies of the batched ABA's pool) and
+    the sensors' timing (:func:`~mmnn.sensors.batch.sensor_signature`).
     """
     if batch_obstacle(experiment) is not None:
         return None
@@ -170,6 +196,7 @@ def batch_signature(experiment) -> tuple | None:
         sim.steps_for(scenario.duration),
         tuple(scenario.metrics_window),
         sim.plant.model.digest(),
+        sensor_signature(sim.sensor),
     )
 
 
@@ -256,6 +283,31 @@ def _rbf_group(decouplers) -> _RBFGroup:
         np.array([d._update_first for d in decouplers]),
         np.array([_weight_stride(n.weights) for n in networks]),
     )
+
+
+@dataclass
+class _DefaultGroup:
+    """mmnn's default decouplers of some environments (equal signatures)."""
+
+    rows: np.ndarray
+    decoupler: BatchedPredictionError
+    stride: int
+
+
+def _default_groups(decouplers, n_macro: int) -> list[_DefaultGroup]:
+    """The batch's default decouplers, grouped by what their batched form shares."""
+    groups: dict[tuple, list[int]] = {}
+    for e, d in enumerate(decouplers):
+        if isinstance(d, PredictionErrorDecoupler):
+            groups.setdefault(prediction_error_signature(d), []).append(e)
+    return [
+        _DefaultGroup(
+            np.array(rows),
+            BatchedPredictionError([decouplers[e] for e in rows], n_macro),
+            _weight_stride(decouplers[rows[0]].weights),
+        )
+        for rows in groups.values()
+    ]
 
 
 class BatchedLoop:
@@ -379,6 +431,9 @@ class _Run:
         self.macro_gravity = [m._gravity for m in macros]
         rbf = [c.decoupler for c in minis if isinstance(c.decoupler, AdaptiveDecoupler)]
         self.rbf = _rbf_group(rbf) if rbf else None
+        self.sensors = BatchedSensors([s.sensor for s in sims], self.nm)
+        self.defaults = _default_groups([c.decoupler for c in minis], self.nm)
+        self._reading = None  # this step's readings (k, arrays)
         self.bounds = [s.error_bound for s in sims]
         self.outcomes: dict[int, BatchOutcome] = {}
         self.x_ref_all = env["x_r"].copy()
@@ -401,8 +456,6 @@ class _Run:
         n_env = env["id"].size
         q, v = env["q"], env["v"]
         x, xd = self.true_model.task_states(q, v)  # one true arm for all
-        # each run's own mini knowledge, from its (exact) joint readings
-        mass, nle, jac, jdv = self.minis.evaluate_readings(q, v[:, nm:])
         error = env["x_r"] - x
         far = ~(np.einsum("ij,ij->i", error, error) <= env["bound2"])
         if far.any():
@@ -417,12 +470,17 @@ class _Run:
                 steps_done=k,
             )
             return self._step(k) if self.env["id"].size else None
+        if self._reading is None or self._reading[0] != k:  # once per step
+            self._reading = (k, self.sensors.measure(k, q, v, x, xd))
+        q_m, v_m, x_m, xd_m = self._reading[1]
+        # each run's own mini knowledge, from its joint readings
+        mass, nle, jac, jdv = self.minis.evaluate_readings(q_m, v_m[:, nm:])
         cond = np.empty(n_env)
         batch_condition_number(jac, cond)  # what eq. (17)'s solve checks first
         singular = ~(cond <= env["condition_limit"])
         if singular.any():
             reasons = [
-                str(SingularJacobian(cond[i], q[i], env["condition_limit"][i]))
+                str(SingularJacobian(cond[i], q_m[i], env["condition_limit"][i]))
                 for i in np.flatnonzero(singular)
             ]
             self._stop(singular, k * dt, reasons, steps_done=k)
@@ -447,7 +505,7 @@ class _Run:
         )
         errors = np.empty((n_env, 4, m))
         zero = np.zeros((n_env, m))
-        batch_task_errors(env["x_r"], zero, zero, x, xd, env["gains"], errors)
+        batch_task_errors(env["x_r"], zero, zero, x_m, xd_m, env["gains"], errors)
         correction = np.zeros((n_env, m))
         group = self.rbf
         if group is not None:
@@ -457,9 +515,9 @@ class _Run:
                 group.scale2,
                 group.neg_inv_2s2,
                 group.index,
-                q[s],
-                v[s],
-                x[s],
+                q_m[s],
+                v_m[s],
+                x_m[s],
                 env["x_r"][s],
                 group.weights,
                 errors[s, 2],
@@ -470,6 +528,11 @@ class _Run:
                 group.update_first,
                 group.phi,
                 correction[s],
+            )
+        for g in self.defaults:
+            r = g.rows
+            correction[r] = g.decoupler.compute_correction(
+                q_m[r], v_m[r], x_m[r], env["x_r"][r], errors[r], mass[r], jac[r]
             )
         batch_square_task_torque(
             mass, nle, jac, errors[:, 3], jdv, correction, tau[:, nm:], cond
@@ -487,6 +550,13 @@ class _Run:
                     sampled,
                     np.maximum(env["weights_max"][s], norm),
                     env["weights_max"][s],
+                )
+        for g in self.defaults:
+            if k % g.stride == 0:
+                norm = np.empty(g.rows.size)
+                batch_weights_norm(g.decoupler.weights, norm)
+                env["weights_max"][g.rows] = np.maximum(
+                    env["weights_max"][g.rows], norm
                 )
         total = tau + env["tau_dist"][:, k]
         q_next, v_next, a_start = self._rk4(q, v, total)
@@ -548,6 +618,20 @@ class _Run:
             )
         if self.rbf is not None:
             self.rbf = self.rbf.keep(keep)
+        self.sensors.keep(keep)
+        if self._reading is not None:
+            k, reading = self._reading
+            self._reading = (k, tuple(r[keep] for r in reading))
+        position = np.cumsum(keep) - 1
+        defaults = []
+        for g in self.defaults:
+            own = keep[g.rows]
+            if own.any():
+                g.decoupler.keep(own)
+                defaults.append(
+                    _DefaultGroup(position[g.rows[own]], g.decoupler, g.stride)
+                )
+        self.defaults = defaults
 
     def _outcome(self, i: int, diverged) -> BatchOutcome:
         env = self.env
