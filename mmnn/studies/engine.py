@@ -25,7 +25,8 @@ from .schema import study_schema
 from .spec import Study, load_study
 from .store import ResultStore
 
-#: Runs per check task (building is cheap next to running).
+#: Most runs per check task (building is cheap next to running); a smaller
+#: study is cut into one check task per worker.
 CHECK_CHUNK = 64
 
 #: Most runs one task of the batched loop steps together; more share the
@@ -94,7 +95,9 @@ def _check(client, spec: Study, runs: list[RunSpec]) -> dict[str, str | None]:
     Returns:
         Each run's batch key (None: it runs alone), by run id.
     """
-    chunks = [runs[i : i + CHECK_CHUNK] for i in range(0, len(runs), CHECK_CHUNK)]
+    workers = max(len(client.scheduler_info().get("workers", {})), 1)
+    size = min(CHECK_CHUNK, -(-len(runs) // workers))  # every worker checks some
+    chunks = [runs[i : i + size] for i in range(0, len(runs), size)]
     futures = client.map(check_runs, [spec.scenario] * len(chunks), chunks)
     checked = [c for chunk in client.gather(futures) for c in chunk]
     failures = [(run_id, message) for run_id, _, message in checked if message]
