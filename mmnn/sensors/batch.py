@@ -241,9 +241,7 @@ class BatchedSensors:
         self.exact = isinstance(sensors[0], IdealSensor)
         if self.exact:
             return
-        for s in sensors:
-            s.reset()
-        self.end_point = _EndPoint(sensors)
+        self.end_point = _EndPoint(sensors)  # each run's noise from its seed
         self.macro = None
         self.mini = None
         if sensors[0].macro_joints is not None:
