@@ -14,7 +14,9 @@ medians (the machine's speed drifts, so the ratio is the figure):
 - aggregate throughput on 2 workers / the bare loop's single-core throughput
   (targets: >= 2.2 for paper_a, >= 1.1 for paper_a_realistic);
 - scaling efficiency, throughput(2 workers) / (2 x throughput(1 worker))
-  (target: >= 0.85).
+  (target: >= 0.85), beside the machine's own: two bare loops run at once
+  on the 2-worker cluster against one alone (what two busy processes lose
+  to each other here, the ceiling of a study's scaling).
 
 Both scenarios' runs go through the batched loop (:mod:`mmnn.simulation.batch`,
 batches of up to 32 runs, one per worker for 64 runs; paper_a_realistic's
@@ -88,6 +90,34 @@ def bare_throughput(scenario: str, seconds: float) -> float:
     dt = experiment.scenario.dt
     steps = round(seconds / dt)
     return steps * dt / bare_rk4_aba(model, experiment.q0, steps, dt)
+
+
+def machine_scaling(clusters, seconds: float, repeats: int) -> float:
+    """This machine's own 1 -> 2 scaling: two bare loops at once vs one alone.
+
+    The bare loop on the 1-worker cluster, then on both workers of the
+    2-worker cluster at the same time (no Dask work inside the loops):
+    (sum of the two) / (2 x alone), median of ``repeats``. What two busy
+    processes lose to each other on this machine (shared caches, memory
+    bandwidth, clock), the ceiling of a study's scaling.
+    """
+    import cloudpickle
+    import step_time
+    from distributed import Client
+
+    cloudpickle.register_pickle_by_value(step_time)  # the workers lack its path
+    ratios = []
+    with Client(clusters[1]) as one, Client(clusters[2]) as two:
+        workers = list(two.scheduler_info()["workers"])
+        for _ in range(repeats):
+            alone = one.submit(bare_throughput, "paper_a", seconds, pure=False)
+            alone = alone.result()
+            pair = [
+                two.submit(bare_throughput, "paper_a", seconds, workers=[w], pure=False)
+                for w in workers
+            ]
+            ratios.append(sum(f.result() for f in pair) / (2.0 * alone))
+    return statistics.median(ratios)
 
 
 def run_breakdown(scenario: str, duration: float) -> None:
@@ -258,6 +288,7 @@ def main(argv=None) -> None:
                     for n, cluster in clusters.items():
                         wall = timed_study(file, cluster.scheduler_address, tmp / "o")
                         rates.setdefault((name, f"{n}w"), []).append(simulated / wall)
+            machine = machine_scaling(clusters, 4.0 * args.bare_seconds, args.repeats)
         finally:
             for cluster in clusters.values():
                 cluster.close()
@@ -266,6 +297,10 @@ def main(argv=None) -> None:
         f"{args.duration:g} s; one thread per worker"
     )
     print(f"Pinocchio's per-row calls: {native_status()}")
+    print(
+        f"this machine's own scaling (two bare loops at once / twice one): "
+        f"{machine:.2f}, the ceiling of a study's"
+    )
     for name in SCENARIOS:
         med = {k: statistics.median(rates[(name, k)]) for k in ("bare", "1w", "2w")}
         ratio = med["2w"] / med["bare"]

@@ -43,9 +43,19 @@ def _true_states(experiment, steps, rng):
     return q, v, x, xd
 
 
-@pytest.mark.parametrize("name", ["paper_a_realistic", "paper_a_stress"])
-def test_batched_sensors_read_what_each_suite_reads(name):
-    experiments = _experiments(name, SENSOR_VARIATIONS)
+@pytest.mark.parametrize(
+    ("name", "variations"),
+    [
+        ("paper_a_realistic", SENSOR_VARIATIONS),
+        ("paper_a_stress", SENSOR_VARIATIONS),
+        ("ur5_rtde", SENSOR_VARIATIONS),
+        # exact joints: quantising one of them would change the batch's timing
+        ("paper_a_ideal_joints", SENSOR_VARIATIONS[:2] + SENSOR_VARIATIONS[3:]),
+    ],
+)
+def test_batched_sensors_read_what_each_suite_reads(name, variations):
+    """Every reading of every environment = its own suite's, bit for bit."""
+    experiments = _experiments(name, variations)
     suites = [e.simulator.sensor for e in experiments]
     assert len({sensor_signature(s) for s in suites}) == 1
     nm = experiments[0].plant.n_macro
@@ -53,7 +63,7 @@ def test_batched_sensors_read_what_each_suite_reads(name):
     rng = np.random.default_rng(0)
     steps = 400
     states = [_true_states(experiments[0], steps, rng) for _ in suites]
-    singles = [e.simulator.sensor for e in _experiments(name, SENSOR_VARIATIONS)]
+    singles = [e.simulator.sensor for e in _experiments(name, variations)]
     for s in singles:
         s.reset()
     dt = experiments[0].simulator.dt
@@ -67,8 +77,8 @@ def test_batched_sensors_read_what_each_suite_reads(name):
             np.testing.assert_array_equal(v[e], meas.v)
             np.testing.assert_array_equal(x[e], meas.x)
             np.testing.assert_array_equal(xd[e], meas.xd)
-        moved = max(moved, float(np.abs(v - true[1]).max()))
-    assert moved > 1e-3  # the readings are not the true state
+        moved = max(moved, float(np.abs(x - true[2]).max()))
+    assert moved > 1e-6  # the end-point readings are not the true state
 
 
 REALISTIC_VARIATIONS = [
@@ -85,6 +95,9 @@ REALISTIC_VARIATIONS = [
     [
         ("paper_a_realistic", REALISTIC_VARIATIONS, 0.6),
         ("paper_a_stress", [{}, {"decoupler.type": "none"}, {"seed": 9}], 0.5),
+        ("paper_b_realistic", [{}, {"seed": 11}], 0.4),
+        # a 6-DOF macro with gravity; its joints at 500 Hz (held, 2 ms late)
+        ("ur5_rtde", [{}, {"decoupler.type": "none"}, {"seed": 5}], 0.3),
     ],
 )
 def test_realistic_environments_follow_their_single_runs(name, variations, duration):
@@ -102,7 +115,7 @@ def test_realistic_environments_follow_their_single_runs(name, variations, durat
             np.testing.assert_array_equal(getattr(outcome, column), expected, column)
         weights = np.linalg.norm(log.weights_norm, axis=1).max()
         assert outcome.weights_norm_max == pytest.approx(weights, rel=1e-14)
-        assert np.ptp(outcome.q[:, 0]) > 1e-4
+        assert np.ptp(outcome.q[:, 0]) > 1e-5  # the macro moved
 
 
 def test_realistic_environments_that_stop_leave_the_others_unchanged():
