@@ -96,6 +96,8 @@ REALISTIC_VARIATIONS = [
         ("paper_a_realistic", REALISTIC_VARIATIONS, 0.6),
         ("paper_a_stress", [{}, {"decoupler.type": "none"}, {"seed": 9}], 0.5),
         ("paper_b_realistic", [{}, {"seed": 11}], 0.4),
+        # the default decoupler on the paper's ideal sensors, beside the paper's
+        ("paper_a", [{"decoupler.type": "prediction_error"}, {}], 0.4),
         # a 6-DOF macro with gravity; its joints at 500 Hz (held, 2 ms late)
         ("ur5_rtde", [{}, {"decoupler.type": "none"}, {"seed": 5}], 0.3),
     ],

@@ -143,11 +143,6 @@ class _Filter:
         )
 
 
-def _filters_of_axes(decouplers) -> _Filter:
-    """The per-axis error filters of every environment, one row per (env, axis)."""
-    return _Filter([f for d in decouplers for f in d._error_filters])
-
-
 class BatchedPredictionError:
     """The default decoupler of ``N`` runs (see the module docstring).
 
@@ -206,7 +201,8 @@ class BatchedPredictionError:
         self._lam = np.stack([d._lam for d in decouplers])
         self._kd = np.stack([d._kd for d in decouplers])
         self._kp = np.stack([d._kp for d in decouplers])
-        self._error_filters = _filters_of_axes(decouplers)
+        # the per-axis error filters: one row per (environment, axis)
+        self._error_filters = _Filter([f for d in decouplers for f in d._error_filters])
         self._psi_filter = _Filter([d._psi_filter for d in decouplers])
         self._nn_filter = _Filter([d._nn_filter for d in decouplers])
         self._reference_filter = _Filter([d._reference_filter for d in decouplers])
