@@ -8,8 +8,10 @@ and of 2 workers (one thread each), with the engine as ``mmnn study`` uses
 it: build check, runs, one Parquet part per run. The bare loop is
 ``benchmarks/step_time.py``'s textbook RK4 over Pinocchio's ABA on the
 scenario's arm, one core. The three are measured back to back,
-``--repeats`` times in turn; medians are printed, and the ratios of the
-medians (the machine's speed drifts, so the ratio is the figure):
+``--repeats`` times in turn (the 1-worker study first in one round, the
+2-worker study first in the next: the machine's clock follows its load);
+medians are printed, and the ratios of the medians (the machine's speed
+drifts, so the ratio is the figure):
 
 - aggregate throughput on 2 workers / the bare loop's single-core throughput
   (targets: >= 2.2 for paper_a, >= 1.1 for paper_a_realistic);
@@ -32,7 +34,7 @@ batched loop's cost per environment-step, and what Pinocchio's
 environment-step, on 1 and 2 threads) and whether the pool's copies can
 carry different parameters.
 
-    python benchmarks/study_throughput.py [--duration 20] [--points 64 64] [--repeats 3]
+    python benchmarks/study_throughput.py [--duration 20] [--points 64 64] [--repeats 4]
 """
 
 from __future__ import annotations
@@ -95,11 +97,12 @@ def bare_throughput(scenario: str, seconds: float) -> float:
 def machine_scaling(clusters, seconds: float, repeats: int) -> float:
     """This machine's own 1 -> 2 scaling: two bare loops at once vs one alone.
 
-    The bare loop on the 1-worker cluster, then on both workers of the
-    2-worker cluster at the same time (no Dask work inside the loops):
-    (sum of the two) / (2 x alone), median of ``repeats``. What two busy
-    processes lose to each other on this machine (shared caches, memory
-    bandwidth, clock), the ceiling of a study's scaling.
+    The bare loop on the 1-worker cluster, and on both workers of the
+    2-worker cluster at the same time (no Dask work inside the loops), in
+    alternating order: (sum of the two) / (2 x alone), median of
+    ``repeats``. What two busy processes lose to each other on this machine
+    (shared caches, memory bandwidth, clock): the ceiling of a study's
+    scaling.
     """
     import cloudpickle
     import step_time
@@ -109,14 +112,21 @@ def machine_scaling(clusters, seconds: float, repeats: int) -> float:
     ratios = []
     with Client(clusters[1]) as one, Client(clusters[2]) as two:
         workers = list(two.scheduler_info()["workers"])
-        for _ in range(repeats):
-            alone = one.submit(bare_throughput, "paper_a", seconds, pure=False)
-            alone = alone.result()
-            pair = [
-                two.submit(bare_throughput, "paper_a", seconds, workers=[w], pure=False)
-                for w in workers
-            ]
-            ratios.append(sum(f.result() for f in pair) / (2.0 * alone))
+        for repeat in range(repeats):
+            measured = {}
+            for kind in ("alone", "pair") if repeat % 2 == 0 else ("pair", "alone"):
+                if kind == "alone":
+                    alone = one.submit(bare_throughput, "paper_a", seconds, pure=False)
+                    measured[kind] = alone.result()
+                else:
+                    pair = [
+                        two.submit(
+                            bare_throughput, "paper_a", seconds, workers=[w], pure=False
+                        )
+                        for w in workers
+                    ]
+                    measured[kind] = sum(f.result() for f in pair)
+            ratios.append(measured["pair"] / (2.0 * measured["alone"]))
     return statistics.median(ratios)
 
 
@@ -255,7 +265,12 @@ def main(argv=None) -> None:
         help="runs per study for paper_a and paper_a_realistic (batched: "
         "enough for batches of 16-32)",
     )
-    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument(
+        "--repeats",
+        type=int,
+        default=4,
+        help="rounds; the order of the 1- and 2-worker studies alternates",
+    )
     parser.add_argument("--bare-seconds", type=float, default=5.0)
     args = parser.parse_args(argv)
 
@@ -278,15 +293,19 @@ def main(argv=None) -> None:
                     warm = study_file(tmp, name, 2 * n, 0.2)
                     timed_study(warm, cluster.scheduler_address, tmp / f"warm{n}")
             bare_throughput("paper_a", 0.5)
-            for _ in range(args.repeats):
+            for repeat in range(args.repeats):
+                # 1 then 2 workers, then 2 then 1: the machine's clock follows
+                # its load, so whichever goes second would inherit the first's
+                order = (1, 2) if repeat % 2 == 0 else (2, 1)
                 for name in SCENARIOS:
                     file = study_file(tmp, name, points[name], args.duration)
                     simulated = points[name] * args.duration
                     rates.setdefault((name, "bare"), []).append(
                         bare_throughput(name, args.bare_seconds)
                     )
-                    for n, cluster in clusters.items():
-                        wall = timed_study(file, cluster.scheduler_address, tmp / "o")
+                    for n in order:
+                        address = clusters[n].scheduler_address
+                        wall = timed_study(file, address, tmp / "o")
                         rates.setdefault((name, f"{n}w"), []).append(simulated / wall)
             machine = machine_scaling(clusters, 4.0 * args.bare_seconds, args.repeats)
         finally:
