@@ -46,6 +46,8 @@ def prediction_error_obstacle(decoupler) -> str | None:
     prior = decoupler.prior
     if prior is not None and not isinstance(prior, ModelFeedforward):
         return f"the prior {type(prior).__name__}"
+    if prior is not None and prior._predictor is None:
+        return "a prior without its acceleration predictor"
     return None
 
 
@@ -76,9 +78,7 @@ def prediction_error_signature(decoupler: PredictionErrorDecoupler) -> tuple:
         decoupler.latency,
         decoupler.friction_velocity is None,
         decoupler.command_features,
-        None
-        if prior is None
-        else (prior.prediction, _predictor_signature(prior._predictor)),
+        None if prior is None else _predictor_signature(prior._predictor),
     )
 
 
@@ -218,13 +218,7 @@ class BatchedPredictionError:
         priors = [d.prior for d in decouplers]
         self._prior = priors[0] is not None
         if self._prior:
-            self._prior_predictor = (
-                None
-                if priors[0]._predictor is None
-                else _Predictors([p._predictor for p in priors])
-            )
-            self._prior_v_prev = None
-            self._prior_dt = np.array([p.dt for p in priors])[:, None]
+            self._prior_predictor = _Predictors([p._predictor for p in priors])
             self._prior_models = [p.model for p in priors]
             self._prior_groups()
 
@@ -324,16 +318,7 @@ class BatchedPredictionError:
 
     def _prior_correction(self, q, v) -> np.ndarray:
         """The prior's correction (:meth:`ModelFeedforward.compute_correction`)."""
-        nm = self.nm
-        v_macro = v[:, :nm]
-        if self._prior_predictor is not None:
-            a_macro = self._prior_predictor.update(v_macro)
-        else:
-            if self._prior_v_prev is None:
-                a_macro = np.zeros_like(v_macro)
-            else:
-                a_macro = (v_macro - self._prior_v_prev) / self._prior_dt
-            self._prior_v_prev = v_macro
+        a_macro = self._prior_predictor.update(v[:, : self.nm])
         out = np.empty((q.shape[0], self.m))
         for model, rows in self._groups:
             out[rows] = model.coupling_residual_rows(q[rows], v[rows], a_macro[rows])
@@ -379,11 +364,7 @@ class BatchedPredictionError:
             ((p[mask], n[mask]) for p, n in self._delayed), maxlen=self.latency + 1
         )
         if self._prior:
-            if self._prior_predictor is not None:
-                self._prior_predictor.keep(mask)
-            if self._prior_v_prev is not None:
-                self._prior_v_prev = self._prior_v_prev[mask]
-            self._prior_dt = self._prior_dt[mask]
+            self._prior_predictor.keep(mask)
             self._prior_models = [
                 m for m, k in zip(self._prior_models, mask, strict=True) if k
             ]

@@ -32,6 +32,7 @@ import scipy.signal
 
 from ..filters import batch_sos_step
 from .ideal import IdealSensor
+from .sampling import SampledChannel
 from .suite import SensorSuite
 
 #: Noise samples drawn ahead per environment.
@@ -71,31 +72,8 @@ def sensor_signature(sensor) -> tuple:
     )
 
 
-class _Channel:
-    """:class:`~.sampling.SampledChannel` for a batch: one schedule, (N, w) samples."""
-
-    def __init__(self, period: int, latency: int):
-        self.period, self.latency = period, latency
-        self._queue: deque = deque()
-        self._held = None
-        self._held_step = -1
-        self.fresh = False
-
-    def read(self, step: int, sample) -> np.ndarray:
-        if step % self.period == 0:
-            value = sample()
-            self._queue.append((step + self.latency, step, value))
-            if self._held is None:
-                self._held, self._held_step = value, step
-                self.fresh = True
-                return value
-        self.fresh = False
-        while self._queue and self._queue[0][0] <= step:
-            _, taken, value = self._queue.popleft()
-            if taken > self._held_step:
-                self._held, self._held_step = value, taken
-                self.fresh = True
-        return self._held
+class _Channel(SampledChannel):
+    """A :class:`~.sampling.SampledChannel` of (N, w) samples: one schedule for all."""
 
     def keep(self, mask: np.ndarray) -> None:
         self._queue = deque((due, taken, v[mask]) for due, taken, v in self._queue)
