@@ -55,6 +55,7 @@ from step_time import bare_rk4_aba, mmnn_rk4_aba  # the one bare loop
 from mmnn.experiments import build_experiment, load_scenario
 from mmnn.model import native_status
 from mmnn.studies import study
+from mmnn.studies.cluster import local_cluster
 
 SCENARIOS = ("paper_a", "paper_a_realistic")
 TARGETS = {"paper_a": 2.2, "paper_a_realistic": 1.1}
@@ -253,8 +254,6 @@ def batched_plant(scenario: str = "paper_a") -> None:
 
 def main(argv=None) -> None:
     """Run the benchmark and print medians, ratios and the targets."""
-    from distributed import LocalCluster
-
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=20.0, help="[s] per run")
     parser.add_argument(
@@ -278,15 +277,7 @@ def main(argv=None) -> None:
     rates: dict[tuple[str, str], list[float]] = {}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        clusters = {
-            n: LocalCluster(
-                n_workers=n,
-                threads_per_worker=1,
-                host="127.0.0.1",
-                dashboard_address="127.0.0.1:0",
-            )
-            for n in (1, 2)
-        }
+        clusters = {n: local_cluster(n) for n in (1, 2)}  # as `mmnn study` starts it
         try:
             for n, cluster in clusters.items():  # warm up: imports, compiled kernels
                 for name in SCENARIOS:

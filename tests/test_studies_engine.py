@@ -301,6 +301,13 @@ def test_an_interrupted_client_leaves_a_valid_dataset_and_resumes(tmp_path):
     assert not list(parts.glob(".*"))
 
 
+def _profiler_enabled() -> bool:
+    """Whether this worker process samples its stack (Dask's configuration)."""
+    import dask
+
+    return dask.config.get("distributed.worker.profile.enabled")
+
+
 def test_the_local_cluster_listens_on_127_0_0_1_only():
     """Scheduler, workers, nannies and dashboard: every listening socket is local."""
     with study_client(workers=2) as client:
@@ -314,6 +321,8 @@ def test_the_local_cluster_listens_on_127_0_0_1_only():
             if c.status == psutil.CONN_LISTEN
         ]
         workers = client.scheduler_info()["workers"]
+        profiler = set(client.run(_profiler_enabled).values())
+    assert profiler == {False}  # no dashboard asked for: nobody sees its samples
     assert link.startswith("http://127.0.0.1:")
     assert len(workers) == 2
     assert all(address.startswith("tcp://127.0.0.1:") for address in workers)
@@ -323,13 +332,15 @@ def test_the_local_cluster_listens_on_127_0_0_1_only():
 
 def test_the_dashboard_opens_where_asked():
     """--dashboard ADDRESS binds the dashboard there (another loopback address)."""
-    with study_client(workers=1, dashboard="127.0.0.2:0"):
+    with study_client(workers=1, dashboard="127.0.0.2:0") as client:
+        profiler = set(client.run(_profiler_enabled).values())
         listening = {
             c.laddr.ip
             for c in psutil.Process().net_connections(kind="inet")
             if c.status == psutil.CONN_LISTEN
         }
     assert listening == {"127.0.0.1", "127.0.0.2"}  # the dashboard, and the rest
+    assert profiler == {True}  # Dask's default: the dashboard's profile page
 
 
 def test_workers_with_a_scheduler_are_refused():

@@ -3,7 +3,10 @@
 The local cluster is one process per worker, one thread each, with the
 scheduler, the workers and the dashboard bound to 127.0.0.1 only (Dask's
 own default dashboard address listens on every interface); a dashboard
-elsewhere is opened on request only.
+elsewhere is opened on request only. Its workers run without Dask's
+statistical profiler (a sample of the worker thread's stack every 10 ms, for
+the dashboard's profile page) unless a dashboard address is asked for: the
+sampling costs a busy worker a few per cent of its time.
 """
 
 from __future__ import annotations
@@ -19,6 +22,8 @@ from .errors import StudyError
 LOCAL_HOST = "127.0.0.1"
 #: The local dashboard's default address (a free port on this machine).
 LOCAL_DASHBOARD = f"{LOCAL_HOST}:0"
+#: The local workers' configuration unless a dashboard is asked for.
+NO_PROFILER = {"distributed": {"worker": {"profile": {"enabled": False}}}}
 
 
 def default_workers() -> int:
@@ -42,13 +47,13 @@ def study_client(
         scheduler: address of a running scheduler (``tcp://HOST:PORT``);
             its workers are used as they are.
         dashboard: the local dashboard's address (default: a free port on
-            127.0.0.1).
+            127.0.0.1, and the workers without the statistical profiler).
 
     Raises:
         StudyError: ``workers`` < 1, ``workers`` or ``dashboard`` with a
             ``scheduler``, or a scheduler that cannot be reached.
     """
-    from distributed import Client, LocalCluster
+    from distributed import Client
 
     if scheduler is not None:
         if workers is not None or dashboard is not None:
@@ -67,17 +72,7 @@ def study_client(
         finally:
             client.close()
         return
-    workers = default_workers() if workers is None else workers
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise StudyError(f"workers: expected an integer >= 1, got {workers!r}")
-    cluster = LocalCluster(
-        n_workers=workers,
-        threads_per_worker=1,
-        processes=True,
-        host=LOCAL_HOST,
-        dashboard_address=dashboard or LOCAL_DASHBOARD,
-        silence_logs=logging.ERROR,  # a run's own error reaches the caller
-    )
+    cluster = local_cluster(workers, dashboard)
     try:
         client = Client(cluster)
         try:
@@ -86,3 +81,37 @@ def study_client(
             client.close()
     finally:
         cluster.close()
+
+
+def local_cluster(workers: int | None = None, dashboard: str | None = None):
+    """A new local Dask cluster as a study runs on it (see the module docstring).
+
+    Args:
+        workers: worker processes, one thread each (default: the core count).
+        dashboard: the dashboard's address (default: a free port on
+            127.0.0.1, and the workers without the statistical profiler).
+
+    Returns:
+        The running ``distributed.LocalCluster``; the caller closes it.
+
+    Raises:
+        StudyError: ``workers`` is not an integer >= 1.
+    """
+    import dask
+    from distributed import LocalCluster
+
+    workers = default_workers() if workers is None else workers
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise StudyError(f"workers: expected an integer >= 1, got {workers!r}")
+    config = dask.config.config
+    if dashboard is None:  # the profile page is only seen on a dashboard asked for
+        config = dask.config.merge(config, NO_PROFILER)
+    return LocalCluster(
+        n_workers=workers,
+        threads_per_worker=1,
+        processes=True,
+        host=LOCAL_HOST,
+        dashboard_address=dashboard or LOCAL_DASHBOARD,
+        silence_logs=logging.ERROR,  # a run's own error reaches the caller
+        config=config,  # each worker process's Dask configuration
+    )
