@@ -10,8 +10,9 @@ it: build check, runs, one Parquet part per run. The bare loop is
 scenario's arm, one core. The three are measured back to back,
 ``--repeats`` times in turn (the 1-worker study first in one round, the
 2-worker study first in the next: the machine's clock follows its load);
-medians are printed, and the ratios of the medians (the machine's speed
-drifts, so the ratio is the figure):
+each round's ratios are printed, and their medians (the machine's speed
+drifts, so the ratio of figures measured back to back is the figure; the
+ratio of the separate medians is printed beside it):
 
 - aggregate throughput on 2 workers / the bare loop's single-core throughput
   (targets: >= 2.2 for paper_a, >= 1.1 for paper_a_realistic);
@@ -252,6 +253,10 @@ def batched_plant(scenario: str = "paper_a") -> None:
         )
 
 
+def _listed(values) -> str:
+    return " ".join(f"{v:.2f}" for v in values)
+
+
 def main(argv=None) -> None:
     """Run the benchmark and print medians, ratios and the targets."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -312,21 +317,30 @@ def main(argv=None) -> None:
         f"{machine:.2f}, the ceiling of a study's"
     )
     for name in SCENARIOS:
-        med = {k: statistics.median(rates[(name, k)]) for k in ("bare", "1w", "2w")}
-        ratio = med["2w"] / med["bare"]
-        efficiency = med["2w"] / (2.0 * med["1w"])
+        rounds = {k: rates[(name, k)] for k in ("bare", "1w", "2w")}
+        med = {k: statistics.median(v) for k, v in rounds.items()}
+        # each round's three figures were measured back to back
+        ratios = [w2 / b for w2, b in zip(rounds["2w"], rounds["bare"], strict=True)]
+        scaling = [
+            w2 / (2.0 * w1) for w2, w1 in zip(rounds["2w"], rounds["1w"], strict=True)
+        ]
+        ratio, efficiency = statistics.median(ratios), statistics.median(scaling)
         print(f"{name} ({points[name]} runs per study):")
         print(f"  bare RK4 + ABA loop, 1 core : {med['bare']:7.1f} x")
         print(f"  study, 1 worker             : {med['1w']:7.1f} x")
         print(f"  study, 2 workers            : {med['2w']:7.1f} x")
         print(
             f"  2 workers / bare loop       : {ratio:7.2f}  (target >= "
-            f"{TARGETS[name]}: {'met' if ratio >= TARGETS[name] else 'NOT met'})"
+            f"{TARGETS[name]}: {'met' if ratio >= TARGETS[name] else 'NOT met'}; "
+            f"rounds {_listed(ratios)}; ratio of the medians "
+            f"{med['2w'] / med['bare']:.2f})"
         )
         print(
             f"  scaling efficiency 1 -> 2   : {efficiency:7.2f}  (target >= "
             f"{EFFICIENCY_TARGET}: "
-            f"{'met' if efficiency >= EFFICIENCY_TARGET else 'NOT met'})"
+            f"{'met' if efficiency >= EFFICIENCY_TARGET else 'NOT met'}; rounds "
+            f"{_listed(scaling)}; ratio of the medians "
+            f"{med['2w'] / (2.0 * med['1w']):.2f})"
         )
         print(
             f"  1 worker / bare loop        : {med['1w'] / med['bare']:7.2f}  (the "
