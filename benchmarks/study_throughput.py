@@ -19,7 +19,10 @@ ratio of the separate medians is printed beside it):
 - scaling efficiency, throughput(2 workers) / (2 x throughput(1 worker))
   (target: >= 0.85), beside the machine's own: two bare loops run at once
   on the 2-worker cluster against one alone (what two busy processes lose
-  to each other here, the ceiling of a study's scaling).
+  to each other here, the ceiling of a study's scaling), and the batched
+  loop's own: one batch of 32 runs on each worker at once against one alone,
+  without the study around it (what its arithmetic loses to the other
+  worker's; the study's engine costs the rest).
 
 Both scenarios' runs go through the batched loop (:mod:`mmnn.simulation.batch`,
 batches of up to 32 runs, one per worker for 64 runs; paper_a_realistic's
@@ -96,15 +99,45 @@ def bare_throughput(scenario: str, seconds: float) -> float:
     return steps * dt / bare_rk4_aba(model, experiment.q0, steps, dt)
 
 
-def machine_scaling(clusters, seconds: float, repeats: int) -> float:
-    """This machine's own 1 -> 2 scaling: two bare loops at once vs one alone.
+def batched_rate(scenario: str, n: int, duration: float) -> float:
+    """The batched loop's environment-steps per second: ``n`` runs of ``duration`` s.
 
-    The bare loop on the 1-worker cluster, and on both workers of the
-    2-worker cluster at the same time (no Dask work inside the loops), in
-    alternating order: (sum of the two) / (2 x alone), median of
-    ``repeats``. What two busy processes lose to each other on this machine
-    (shared caches, memory bandwidth, clock): the ceiling of a study's
-    scaling.
+    The runs differ by their disturbance frequency; no study around them
+    (no check, no rows, no window analysis).
+    """
+    from mmnn.experiments.sweep import patched
+    from mmnn.simulation.batch import BatchedLoop
+
+    start, stop = load_scenario(scenario).metrics_window
+    scale = duration / load_scenario(scenario).duration
+    runs = [
+        patched(
+            load_scenario(scenario),
+            {
+                "duration": duration,
+                "metrics_window": (start * scale, stop * scale),
+                "disturbance.0.frequency": float(f),
+            },
+        )
+        for f in np.linspace(0.8, 1.2, n)
+    ]
+    experiments = [build_experiment(r) for r in runs]
+    t0 = time.perf_counter()
+    BatchedLoop(experiments).run()
+    wall = time.perf_counter() - t0
+    return n * experiments[0].simulator.steps_for(duration) / wall
+
+
+def paired_scaling(clusters, task, args: tuple, repeats: int) -> float:
+    """1 -> 2 scaling of ``task(*args)`` alone: on both workers at once vs one alone.
+
+    ``task`` returns a rate. It runs on the 1-worker cluster, and on both
+    workers of the 2-worker cluster at the same time (no Dask work inside),
+    in alternating order: (sum of the two rates) / (2 x alone), median of
+    ``repeats``. With the bare loop, what two busy processes lose to each
+    other on this machine (shared caches, memory bandwidth, clock); with the
+    batched loop, what its own arithmetic loses: the ceiling of a study's
+    scaling, without the study.
     """
     import cloudpickle
     import step_time
@@ -118,13 +151,10 @@ def machine_scaling(clusters, seconds: float, repeats: int) -> float:
             measured = {}
             for kind in ("alone", "pair") if repeat % 2 == 0 else ("pair", "alone"):
                 if kind == "alone":
-                    alone = one.submit(bare_throughput, "paper_a", seconds, pure=False)
-                    measured[kind] = alone.result()
+                    measured[kind] = one.submit(task, *args, pure=False).result()
                 else:
                     pair = [
-                        two.submit(
-                            bare_throughput, "paper_a", seconds, workers=[w], pure=False
-                        )
+                        two.submit(task, *args, workers=[w], pure=False)
                         for w in workers
                     ]
                     measured[kind] = sum(f.result() for f in pair)
@@ -303,7 +333,18 @@ def main(argv=None) -> None:
                         address = clusters[n].scheduler_address
                         wall = timed_study(file, address, tmp / "o")
                         rates.setdefault((name, f"{n}w"), []).append(simulated / wall)
-            machine = machine_scaling(clusters, 4.0 * args.bare_seconds, args.repeats)
+            machine = paired_scaling(
+                clusters,
+                bare_throughput,
+                ("paper_a", 4.0 * args.bare_seconds),
+                args.repeats,
+            )
+            loops = {  # one batch of 32 per worker, as the studies above
+                name: paired_scaling(
+                    clusters, batched_rate, (name, 32, 4.0), args.repeats
+                )
+                for name in SCENARIOS
+            }
         finally:
             for cluster in clusters.values():
                 cluster.close()
@@ -345,6 +386,10 @@ def main(argv=None) -> None:
         print(
             f"  1 worker / bare loop        : {med['1w'] / med['bare']:7.2f}  (the "
             "closed loop's cost per process)"
+        )
+        print(
+            f"  the batched loop's own 1 -> 2 scaling (32 runs of 4 s on each "
+            f"worker at once / one alone, no study): {loops[name]:.2f}"
         )
     for name in SCENARIOS:
         run_breakdown(name, args.duration)
