@@ -199,7 +199,7 @@ def cmd_paper(args) -> int:
     settings = {"command": "paper", "duration": args.duration}
     with OutputDirectory(out, settings, last=("summary.json", "index.html")) as staged:
         write_paper(results, staged.staging)
-        figures = paper_figures(results, staged.staging)
+        figures = paper_figures(results, staged.staging, workers=args.workers)
         report = write_paper_report(results, staged.staging, figures, summary)
         animation = report.animation
     lines = [

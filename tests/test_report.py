@@ -203,3 +203,19 @@ def test_index_shows_the_frequency_sweep_only_when_present(tmp_path):
     (tmp_path / "frequency" / "attenuation.png").write_bytes(b"\x89PNG")
     page = write_index(tmp_path, summary, {}).read_text()
     assert "<img src='frequency/attenuation.png'" in page
+
+
+def test_figures_drawn_on_two_workers_are_the_files_drawn_here(tmp_path):
+    """paper_figures(workers=2): each scenario's figures on a worker, same PNGs."""
+    results = run_paper(
+        duration=0.3, scenarios=("paper_a", "paper_b"), cases=("none", "rbf")
+    )
+    here = paper_figures(results, tmp_path / "here")
+    spread = paper_figures(results, tmp_path / "spread", workers=2)
+    assert list(spread) == list(here)  # the same keys, in the same order
+    assert len(here) == 12  # Figs. 4-7, and four figures per scenario
+    for key, png in here.items():
+        other = spread[key]
+        assert other == tmp_path / "spread" / png.relative_to(tmp_path / "here")
+        assert other.read_bytes() == png.read_bytes(), key
+        assert other.with_suffix(".svg").is_file()
