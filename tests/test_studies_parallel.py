@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -21,6 +23,22 @@ def test_map_runs_keeps_the_order_of_the_items():
     """Results come back in the items' order whatever finishes first."""
     items = list(range(12))
     assert map_runs(square, items, workers=2) == [x * x for x in items]
+
+
+def total(x: np.ndarray) -> float:
+    return float(x.sum())
+
+
+def test_map_runs_sends_large_items_as_data_not_in_the_task_graph():
+    """Items of 16 MB each (mmnn paper's figures take full logs): no graph warning.
+
+    Dask warns when a task graph it is sent exceeds 10 MB; items embedded in
+    the graph would make it 48 MB.
+    """
+    items = [np.full(2_000_000, float(k)) for k in range(3)]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # "Sending large graph" would raise here
+        assert map_runs(total, items, workers=2) == [2e6 * k for k in range(3)]
 
 
 def test_map_runs_refuses_zero_workers():

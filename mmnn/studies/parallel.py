@@ -55,7 +55,10 @@ def map_runs(
 
     results: list = [None] * total
     with study_client(min(workers, total)) as client:
-        futures = client.map(function, items, pure=False)
+        # the items go to the workers as data, not inside the task graph
+        # (mmnn paper's figures take every run's full log)
+        scattered = client.scatter(items, hash=False)
+        futures = client.map(function, scattered, pure=False)
         index = {future.key: i for i, future in enumerate(futures)}
         for done, future in enumerate(as_completed(futures), start=1):
             results[index[future.key]] = future.result()
