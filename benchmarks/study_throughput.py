@@ -196,30 +196,10 @@ def run_breakdown(scenario: str, duration: float) -> None:
 
 def batched_loop(scenario: str, duration: float, sizes=(1, 8, 16, 32)) -> None:
     """The batched loop's wall time per environment-step, by batch size."""
-    from mmnn.experiments.sweep import patched
-    from mmnn.simulation.batch import BatchedLoop
-
-    start, stop = load_scenario(scenario).metrics_window
-    scale = duration / load_scenario(scenario).duration
     print(f"batched loop ({scenario}, runs of {duration:g} s, analysis excluded):")
     for n in sizes:
-        runs = [
-            patched(
-                load_scenario(scenario),
-                {
-                    "duration": duration,
-                    "metrics_window": (start * scale, stop * scale),
-                    "disturbance.0.frequency": float(f),
-                },
-            )
-            for f in np.linspace(0.8, 1.2, n)
-        ]
-        experiments = [build_experiment(r) for r in runs]
-        t0 = time.perf_counter()
-        BatchedLoop(experiments).run()
-        wall = time.perf_counter() - t0
-        steps = experiments[0].simulator.steps_for(duration)
-        print(f"  {n:3d} environments: {wall / (n * steps) * 1e6:6.1f} us per env-step")
+        us = 1e6 / batched_rate(scenario, n, duration)
+        print(f"  {n:3d} environments: {us:6.1f} us per env-step")
 
 
 def batched_plant(scenario: str = "paper_a") -> None:
