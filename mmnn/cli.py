@@ -16,6 +16,7 @@ Sub-commands:
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import logging
 import math
@@ -180,28 +181,26 @@ def cmd_paper(args) -> int:
 
     Everything is written into a staging directory and moved into ``--out``
     when complete, ``summary.json`` and ``index.html`` last; an interrupted
-    command leaves the previous output as it was.
+    command leaves the previous output as it was. With more than one worker
+    the cluster is started first: its workers start (and import their
+    tasks' modules) while this process loads the scenarios.
     """
-    from .experiments import paper_summary, run_paper, write_paper
-    from .experiments.paper import PAPER_CASES, PAPER_SCENARIOS, paper_summary_markdown
-    from .outputs import OutputDirectory, check_output_directory
-    from .visualization import paper_figures
-    from .visualization.report import write_paper_report
+    from .outputs import check_output_directory
+    from .studies.cluster import default_workers, study_client
 
     out = check_output_directory(args.out)
     start = time.perf_counter()
-    total = len(PAPER_SCENARIOS) * len(PAPER_CASES)
-    with _bar(args, total, "run", "mmnn paper") as bar:
-        results = run_paper(
-            progress=bar.runs, duration=args.duration, workers=args.workers
-        )
-    summary = paper_summary(results)
-    settings = {"command": "paper", "duration": args.duration}
-    with OutputDirectory(out, settings, last=("summary.json", "index.html")) as staged:
-        write_paper(results, staged.staging)
-        figures = paper_figures(results, staged.staging, workers=args.workers)
-        report = write_paper_report(results, staged.staging, figures, summary)
-        animation = report.animation
+    workers = default_workers() if args.workers is None else args.workers
+    with contextlib.ExitStack() as stack:
+        client = None
+        if workers > 1:  # its workers start while this process loads the scenarios
+            client = stack.enter_context(
+                study_client(workers, preload=PAPER_WORKER_MODULES, wait=False)
+            )
+        summary, figures, report = _paper(args, out, client)
+    from .experiments.paper import paper_summary_markdown
+
+    animation = report.animation
     lines = [
         paper_summary_markdown(summary),
         f"{len(figures)} figures in {out / 'figures'}/; summary in {out}/summary.md",
@@ -217,6 +216,51 @@ def cmd_paper(args) -> int:
     ]
     _say(args, *lines)
     return 0
+
+
+#: What ``mmnn paper``'s workers import as they start: the modules of their
+#: tasks (the runs, and the figures).
+PAPER_WORKER_MODULES = ("mmnn.experiments.paper", "mmnn.visualization.figures")
+
+
+def _paper(args, out: Path, client):
+    """``mmnn paper``'s runs, files, figures and report (see :func:`cmd_paper`).
+
+    Returns:
+        ``(summary, figures, report)``.
+    """
+    from .experiments import paper_summary, run_paper, write_paper
+    from .experiments.paper import PAPER_CASES, PAPER_SCENARIOS
+    from .outputs import OutputDirectory
+    from .visualization.figures import scenario_drawings
+    from .visualization.report import write_paper_report
+
+    total = len(PAPER_SCENARIOS) * len(PAPER_CASES)
+    settings = {"command": "paper", "duration": args.duration}
+    with OutputDirectory(out, settings, last=("summary.json", "index.html")) as staged:
+        # each run's files and each scenario's figures are written into the
+        # staging directory by the worker that ran them, as they are done
+        with _bar(args, total, "run", "mmnn paper") as bar:
+            results = run_paper(
+                progress=bar.runs,
+                duration=args.duration,
+                scenarios=PAPER_SCENARIOS,
+                cases=PAPER_CASES,
+                workers=1 if client is None else None,
+                out_dir=staged.staging,
+                after=scenario_drawings(staged.staging),
+                client=client,
+            )
+        figures = {
+            key: path
+            for drawn in results.after.values()
+            for part in drawn
+            for key, path in part.items()
+        }
+        summary = paper_summary(results)
+        write_paper(results, staged.staging, runs=False)
+        report = write_paper_report(results, staged.staging, figures, summary)
+    return summary, figures, report
 
 
 def cmd_view(args) -> int:

@@ -152,3 +152,29 @@ def test_a_system_error_is_one_line(tmp_path, capsys, monkeypatch):
     )
     assert code == 1
     assert "No space left on device" in err and "Traceback" not in err
+
+
+def test_mmnn_paper_on_two_workers_writes_what_one_worker_writes(tmp_path, monkeypatch):
+    """The command's own path: a cluster started before the scenarios load.
+
+    Two scenarios and three cases (the floor among them, which the cluster
+    starts first): the same files, the same summary and the same PNGs.
+    """
+    import mmnn.experiments.paper as paper
+
+    monkeypatch.setattr(paper, "PAPER_SCENARIOS", ("paper_a", "paper_b_realistic"))
+    monkeypatch.setattr(paper, "PAPER_CASES", ("none", "rbf", "floor"))
+    outs = {}
+    for workers in (1, 2):
+        outs[workers] = tmp_path / f"w{workers}"
+        argv = ["paper", "--duration", "0.3", "--workers", str(workers), "--quiet"]
+        assert main([*argv, "--out", str(outs[workers])]) == 0
+    files = {
+        w: sorted(p.relative_to(o) for p in o.rglob("*") if p.is_file())
+        for w, o in outs.items()
+    }
+    assert files[1] == files[2]
+    assert len([f for f in files[1] if f.name == "metrics.json"]) == 6
+    for name in files[1]:
+        if name.suffix == ".png" or name.name == "summary.json":
+            assert (outs[1] / name).read_bytes() == (outs[2] / name).read_bytes(), name

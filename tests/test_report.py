@@ -219,3 +219,69 @@ def test_figures_drawn_on_two_workers_are_the_files_drawn_here(tmp_path):
         assert other == tmp_path / "spread" / png.relative_to(tmp_path / "here")
         assert other.read_bytes() == png.read_bytes(), key
         assert other.with_suffix(".svg").is_file()
+
+
+def _files(root: Path) -> dict[str, bytes]:
+    return {
+        p.relative_to(root).as_posix(): p.read_bytes()
+        for p in sorted(root.rglob("*"))
+        if p.is_file()
+    }
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_runs_and_figures_written_as_they_finish_are_the_files_written_after(
+    tmp_path, workers
+):
+    """run_paper(out_dir, after=scenario_drawings): what mmnn paper writes.
+
+    Each run's files are written by the process that ran it and each figure
+    is drawn as soon as its scenario's runs are done (on 2 workers, while
+    the other scenario runs): the same PNGs, run logs and figure keys as
+    write_paper and paper_figures give after the runs, one after another.
+    """
+    import numpy as np
+
+    from mmnn.visualization.figures import scenario_drawings
+
+    kwargs = {
+        "duration": 0.3,
+        "scenarios": ("paper_a", "paper_b"),
+        "cases": ("none", "rbf"),
+    }
+    after = run_paper(workers=1, **kwargs)
+    write_paper(after, tmp_path / "after")
+    drawn = paper_figures(after, tmp_path / "after")
+
+    live = tmp_path / "live"
+    results = run_paper(
+        workers=workers, out_dir=live, after=scenario_drawings(live), **kwargs
+    )
+    figures = {
+        key: path
+        for parts in results.after.values()
+        for part in parts
+        for key, path in part.items()
+    }
+    assert list(figures) == list(drawn)  # the same keys, in the same order
+    write_paper(results, live, runs=False)
+    old, new = _files(tmp_path / "after"), _files(live)
+    assert sorted(new) == sorted(old)
+    for name, content in old.items():
+        if name.endswith(".png"):
+            assert new[name] == content, name
+        elif name.endswith(".npz"):
+            with np.load(tmp_path / "after" / name) as a, np.load(live / name) as b:
+                assert sorted(a.files) == sorted(b.files), name
+                for key in a.files:
+                    if a[key].dtype.kind == "U":  # the log's header, timed
+                        one, two = (json.loads(str(x[key])) for x in (a, b))
+                        one["meta"].pop("wall_time_s"), two["meta"].pop("wall_time_s")
+                        assert one == two, name
+                    else:
+                        np.testing.assert_array_equal(a[key], b[key], err_msg=name)
+        elif name.endswith("metrics.json"):
+            one, two = json.loads(content), json.loads(new[name])
+            for record in (one, two):
+                record.pop("wall_time_s")  # the one field that is timed
+            assert one == two, name

@@ -330,6 +330,30 @@ def test_the_local_cluster_listens_on_127_0_0_1_only():
     assert {addr.ip for addr in listening} == {"127.0.0.1"}
 
 
+def _imported(module: str) -> bool:
+    import sys
+
+    return module in sys.modules
+
+
+def test_a_cluster_started_in_the_background_preloads_its_workers():
+    """wait=False: the workers join in the background and import ``preload``.
+
+    What ``mmnn paper`` starts before loading its scenarios; the work given to
+    it before the workers join waits for them (``map_grouped``).
+    """
+    from mmnn.studies.parallel import map_grouped
+
+    with study_client(2, preload=("mmnn.experiments.paper",), wait=False) as client:
+        results, _ = map_grouped(abs, [-1, -2, 3], (), None, client=client)
+        client.wait_for_workers(2, timeout=120)
+        loaded = client.run(_imported, "mmnn.experiments.paper")
+        workers = client.scheduler_info()["workers"]
+    assert results == [1, 2, 3]
+    assert len(loaded) == 2 and all(loaded.values())
+    assert all(address.startswith("tcp://127.0.0.1:") for address in workers)
+
+
 def test_the_dashboard_opens_where_asked():
     """--dashboard ADDRESS binds the dashboard there (another loopback address)."""
     with study_client(workers=1, dashboard="127.0.0.2:0") as client:

@@ -12,7 +12,7 @@ from mmnn.experiments import load_scenario, run_paper
 from mmnn.experiments.frequency import frequency_sweep
 from mmnn.experiments.sweep import patched
 from mmnn.studies import StudyError
-from mmnn.studies.parallel import map_runs
+from mmnn.studies.parallel import map_grouped, map_runs
 
 
 def square(x: float) -> float:
@@ -44,6 +44,50 @@ def test_map_runs_sends_large_items_as_data_not_in_the_task_graph():
 def test_map_runs_refuses_zero_workers():
     with pytest.raises(StudyError, match="workers"):
         map_runs(square, [1, 2], workers=0)
+
+
+def group_sum(key: str, results: list) -> tuple[str, float]:
+    return key, sum(results)
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_map_grouped_follows_each_group_with_its_results_in_order(workers):
+    """Each group's function gets its items' results, in the group's order."""
+    items = list(range(6))
+    groups = [("odd", [5, 1, 3]), ("low", [0, 1]), ("all", items)]
+    results, followed = map_grouped(square, items, groups, group_sum, workers)
+    assert results == [x * x for x in items]
+    assert followed == [("odd", 35), ("low", 1), ("all", 55)]
+
+
+def test_map_grouped_gives_the_items_in_the_order_asked_for_and_results_in_theirs():
+    """``order`` sets which items the workers get first, not the results' order."""
+    items = list(range(8))
+    order = [7, 3, 0, 1, 2, 4, 5, 6]
+    results, followed = map_grouped(
+        square, items, [("all", items)], group_sum, workers=2, order=order
+    )
+    assert results == [x * x for x in items] and followed == [("all", 140)]
+    with pytest.raises(StudyError, match="permutation"):
+        map_grouped(square, items, (), None, workers=2, order=[0, 1])
+
+
+def test_map_grouped_refuses_an_index_that_is_not_an_item():
+    with pytest.raises(StudyError, match="group 'g'"):
+        map_grouped(square, [1, 2], [("g", [0, 2])], group_sum, workers=1)
+    with pytest.raises(StudyError, match="group 'e'"):
+        map_grouped(square, [1, 2], [("e", [])], group_sum, workers=1)
+    with pytest.raises(StudyError, match="without a function"):
+        map_grouped(square, [1, 2], [("g", [0])], None, workers=1)
+
+
+def failing_group(key, results):
+    raise ValueError(f"group {key} failed")
+
+
+def test_a_group_that_raises_raises_in_the_caller():
+    with pytest.raises(ValueError, match="group g failed"):
+        map_grouped(square, [1, 2, 3], [("g", [0, 1])], failing_group, workers=2)
 
 
 def diverging(duration: float):

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -56,6 +57,10 @@ HARDWARE_SCENARIOS = (
 PAPER_SCENARIOS = REPRODUCTION_SCENARIOS + HARDWARE_SCENARIOS
 #: Every decoupler ``mmnn paper`` runs on each scenario.
 PAPER_CASES = LEAGUE
+#: The cases a scenario's runs start with on the cluster: the longest (4 s
+#: runs, one after another: the floor 2.3-3.9 s, mmnn's default 1.3-1.6 s,
+#: the others 0.4-1.4 s), so that none is left running alone at the end.
+START_FIRST = ("floor", DEFAULT_DECOUPLER)
 
 
 @dataclass
@@ -68,11 +73,14 @@ class PaperResults:
         diverged: ``diverged[scenario][case]``, the runs that stopped as
             diverged (their partial logs kept); a diverged case is a result
             of the table, not a failure of the command.
+        after: by scenario name, what each of :func:`run_paper`'s ``after``
+            functions returned for it, in their order.
     """
 
     scenarios: dict[str, Scenario] = field(default_factory=dict)
     runs: dict[str, dict[str, RunResult]] = field(default_factory=dict)
     diverged: dict[str, dict[str, DivergedRun]] = field(default_factory=dict)
+    after: dict[str, list] = field(default_factory=dict)
 
     def add(self, name: str, case: str, run: RunResult | DivergedRun) -> None:
         """File one run under ``runs`` or, if it diverged, ``diverged``."""
@@ -86,6 +94,9 @@ def run_paper(
     scenarios=PAPER_SCENARIOS,
     cases=PAPER_CASES,
     workers: int | None = 1,
+    out_dir: str | Path | None = None,
+    after: Sequence[Callable] = (),
+    client=None,
 ) -> PaperResults:
     """Run every scenario with every decoupler.
 
@@ -97,7 +108,18 @@ def run_paper(
         cases: decoupler types.
         workers: processes the runs are spread over (1: here, one after
             another; None: the core count; see
-            :func:`mmnn.studies.parallel.map_runs`); the results are the same.
+            :func:`mmnn.studies.parallel.map_grouped`); the results are the
+            same.
+        out_dir: when given, each run's files are written to
+            ``out_dir/<scenario>/<case>/`` as soon as it is done, by the
+            process that ran it (then ``write_paper(..., runs=False)``).
+        after: functions ``f(scenario, runs)``, each computed for each
+            scenario as soon as its runs are done, with its completed runs by
+            case (on the cluster, each as its own task: module-level
+            functions or partials of them); their results are kept in
+            :attr:`PaperResults.after`.
+        client: a Dask client to run on (then ``workers`` is not used), e.g.
+            one whose workers started while the scenarios were loaded.
     """
     results = PaperResults()
     for name in scenarios:
@@ -105,37 +127,108 @@ def run_paper(
         if duration is not None:
             scenario = scenario.with_duration(duration)
         results.scenarios[scenario.name] = scenario
-    if workers != 1:
-        return _in_parallel(results, cases, workers, progress)
+        results.runs[scenario.name] = {}
+    if workers != 1 or client is not None:
+        return _in_parallel(results, cases, workers, progress, out_dir, after, client)
     total, done = len(results.scenarios) * len(cases), 0
     for scenario in results.scenarios.values():
         model = build_model(scenario)
-        results.runs[scenario.name] = {}
         for case in cases:
-            run = run_case(with_decoupler(scenario, case), model=model)
+            run = run_paper_case((scenario, case, out_dir), model=model)
             results.add(scenario.name, case, run)
             done += 1
             if progress is not None:
                 progress(done, total)
+        runs = results.runs[scenario.name]
+        results.after[scenario.name] = [f(scenario, runs) for f in after]
     return results
 
 
-def _in_parallel(results: PaperResults, cases, workers, progress) -> PaperResults:
-    """Every (scenario, case) run on the study engine's cluster, full logs kept."""
-    from ..studies.parallel import map_runs
+def _in_parallel(
+    results: PaperResults, cases, workers, progress, out_dir, after, client
+) -> PaperResults:
+    """Every (scenario, case) run on the study engine's cluster, full logs kept.
 
-    jobs = [(name, case) for name in results.scenarios for case in cases]
-    runs = map_runs(
-        run_case,
-        [with_decoupler(results.scenarios[name], case) for name, case in jobs],
+    The scenarios' runs are started one scenario after another, each
+    scenario's longest first (:data:`START_FIRST`); each of its ``after``
+    functions is started as soon as its runs are done, while the other
+    scenarios' runs go on.
+    """
+    from ..studies.parallel import map_grouped
+
+    jobs = [
+        (scenario, case, out_dir)
+        for scenario in results.scenarios.values()
+        for case in cases
+    ]
+    n = len(cases)
+    groups = [
+        ((f, scenario, tuple(cases)), range(k * n, (k + 1) * n))
+        for k, scenario in enumerate(results.scenarios.values())
+        for f in after
+    ]
+    first = {case: rank for rank, case in enumerate(START_FIRST)}
+    order = sorted(
+        range(len(jobs)), key=lambda i: (i // n, first.get(jobs[i][1], len(first)))
+    )
+    runs, followed = map_grouped(
+        run_paper_case,
+        jobs,
+        groups,
+        _after_scenario,
         workers,
         progress,
+        order,
+        client,
     )
+    for (scenario, case, _), run in zip(jobs, runs, strict=True):
+        results.add(scenario.name, case, run)
     for name in results.scenarios:
-        results.runs[name] = {}
-    for (name, case), run in zip(jobs, runs, strict=True):
-        results.add(name, case, run)
+        results.after[name] = []
+    for ((_, scenario, _), _), value in zip(groups, followed, strict=True):
+        results.after[scenario.name].append(value)
     return results
+
+
+def _after_scenario(key, runs: list):
+    """``f(scenario, completed runs by case)`` from a scenario's runs.
+
+    Args:
+        key: ``(f, scenario, cases)``.
+        runs: the scenario's runs, in the order of ``cases``.
+    """
+    after, scenario, cases = key
+    completed = {
+        case: run
+        for case, run in zip(cases, runs, strict=True)
+        if not isinstance(run, DivergedRun)
+    }
+    return after(scenario, completed)
+
+
+def run_paper_case(job, model=None) -> RunResult | DivergedRun:
+    """One run of :func:`run_paper`, its files written if asked.
+
+    Args:
+        job: ``(scenario, case, out_dir)``: the scenario as loaded, the
+            decoupler type, and where its files go (``out_dir/<scenario>/
+            <case>/``; None: not written).
+        model: the scenario's arm, when already loaded.
+    """
+    scenario, case, out_dir = job
+    run = run_case(with_decoupler(scenario, case), model=model)
+    if out_dir is not None:
+        write_case(run, Path(out_dir) / scenario.name / case)
+    return run
+
+
+def write_case(run: RunResult | DivergedRun, folder: Path) -> None:
+    """One run's files: its metrics and log, or its divergence record."""
+    if isinstance(run, DivergedRun):
+        folder.mkdir(parents=True, exist_ok=True)
+        write_diverged(run, run.scenario, folder)
+    else:
+        write_run(run, folder)
 
 
 def run_case(scenario: Scenario, progress=None, model=None) -> RunResult | DivergedRun:
@@ -211,18 +304,24 @@ def paper_summary_markdown(summary: dict) -> str:
     return summary_markdown(summary)
 
 
-def write_paper(results: PaperResults, out_dir: str | Path) -> dict[str, Path]:
-    """Write every run's files and ``summary.json`` / ``summary.md``."""
+def write_paper(
+    results: PaperResults, out_dir: str | Path, runs: bool = True
+) -> dict[str, Path]:
+    """Write every run's files and ``summary.json`` / ``summary.md``.
+
+    Args:
+        results: the runs.
+        out_dir: the output directory.
+        runs: write each run's files (False: the summaries only, the runs
+            having been written by ``run_paper(out_dir=...)``).
+    """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    for name, runs in results.runs.items():
-        for case, run in runs.items():
-            write_run(run, out / name / case)
-    for name, runs in results.diverged.items():
-        for case, run in runs.items():
-            folder = out / name / case
-            folder.mkdir(parents=True, exist_ok=True)
-            write_diverged(run, run.scenario, folder)
+    if runs:
+        for table in (results.runs, results.diverged):
+            for name, cases in table.items():
+                for case, run in cases.items():
+                    write_case(run, out / name / case)
     summary = paper_summary(results)
     paths = {
         "summary_json": out / "summary.json",

@@ -19,10 +19,10 @@ import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
-import yourdfpy
 
 from ..errors import FrameNotFound, InvalidParameter, ModelLoadError
 from ..outputs import write_atomic
@@ -30,6 +30,9 @@ from ..resources import resolve_urdf
 from .inertials import check_urdf_inertials
 from .macro_mini import MacroMiniModel, lock_joints
 from .robots import RobotDescription, resolve_robot
+
+if TYPE_CHECKING:  # imported where used: trimesh and scipy.spatial, about 0.9 s
+    import yourdfpy
 
 _MOVABLE = ("revolute", "continuous", "prismatic")
 
@@ -139,6 +142,8 @@ def compose_urdf(
     out_path: str | Path | None = None,
 ) -> Composition:
     """Write the combined URDF and work out the joint roles (see :func:`assemble`)."""
+    import yourdfpy
+
     placement = placement or Placement()
     macro_desc = resolve_robot(macro)
     mini_path = resolve_urdf(mini)
@@ -239,6 +244,8 @@ def append_with_pinocchio(
 
 
 def _load(path: Path, package_dirs: Sequence[Path]) -> yourdfpy.URDF:
+    import yourdfpy
+
     check_urdf_inertials(path)  # names the link yourdfpy would not
     try:
         return yourdfpy.URDF.load(

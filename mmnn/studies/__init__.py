@@ -7,14 +7,24 @@ local Dask cluster or an existing one, and keeps one row per run in
 ``docs/studies.md``.
 """
 
-from .draws import DISTRIBUTIONS, Distribution
-from .engine import study
-from .errors import StudyError, StudyRunsFailed
-from .plan import RunSpec, plan_runs
-from .run import run_row
-from .schema import study_schema
-from .spec import Study, load_study
-from .store import ResultStore
+from importlib import import_module
+
+#: Where each public name lives: imported on first use, so that a command
+#: reaching for one module (the local cluster) does not import them all.
+_MODULES = {
+    "DISTRIBUTIONS": "draws",
+    "Distribution": "draws",
+    "ResultStore": "store",
+    "RunSpec": "plan",
+    "Study": "spec",
+    "StudyError": "errors",
+    "StudyRunsFailed": "errors",
+    "load_study": "spec",
+    "plan_runs": "plan",
+    "run_row": "run",
+    "study": "engine",
+    "study_schema": "schema",
+}
 
 __all__ = [
     "DISTRIBUTIONS",
@@ -30,3 +40,14 @@ __all__ = [
     "study",
     "study_schema",
 ]
+
+
+def __getattr__(name: str):
+    """The public names of :data:`__all__`, imported on first use."""
+    if name in _MODULES:
+        return getattr(import_module(f".{_MODULES[name]}", __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)

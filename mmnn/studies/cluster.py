@@ -39,6 +39,8 @@ def study_client(
     workers: int | None = None,
     scheduler: str | None = None,
     dashboard: str | None = None,
+    preload: tuple[str, ...] = (),
+    wait: bool = True,
 ) -> Iterator:
     """A Dask client on a new local cluster, or on the cluster at ``scheduler``.
 
@@ -48,6 +50,10 @@ def study_client(
             its workers are used as they are.
         dashboard: the local dashboard's address (default: a free port on
             127.0.0.1, and the workers without the statistical profiler).
+        preload: modules each local worker imports as it starts.
+        wait: wait for the local workers to start (False: the client is
+            returned as soon as the scheduler is up, and the workers join
+            while the caller goes on; see :func:`local_cluster`).
 
     Raises:
         StudyError: ``workers`` < 1, ``workers`` or ``dashboard`` with a
@@ -72,9 +78,10 @@ def study_client(
         finally:
             client.close()
         return
-    cluster = local_cluster(workers, dashboard)
+    cluster = local_cluster(workers, dashboard, preload, wait)
     try:
-        client = Client(cluster)
+        # a client given the cluster itself waits for its workers to start
+        client = Client(cluster if wait else cluster.scheduler_address)
         try:
             yield client
         finally:
@@ -83,13 +90,24 @@ def study_client(
         cluster.close()
 
 
-def local_cluster(workers: int | None = None, dashboard: str | None = None):
+def local_cluster(
+    workers: int | None = None,
+    dashboard: str | None = None,
+    preload: tuple[str, ...] = (),
+    wait: bool = True,
+):
     """A new local Dask cluster as a study runs on it (see the module docstring).
 
     Args:
         workers: worker processes, one thread each (default: the core count).
         dashboard: the dashboard's address (default: a free port on
             127.0.0.1, and the workers without the statistical profiler).
+        preload: modules each worker imports as it starts (those its tasks'
+            functions live in: imported while the caller prepares, rather
+            than by each worker's first task).
+        wait: wait for the workers to start (False: return as soon as the
+            scheduler is up; the workers are started in the background, and
+            tasks submitted before they join wait for them).
 
     Returns:
         The running ``distributed.LocalCluster``; the caller closes it.
@@ -106,12 +124,16 @@ def local_cluster(workers: int | None = None, dashboard: str | None = None):
     config = dask.config.config
     if dashboard is None:  # the profile page is only seen on a dashboard asked for
         config = dask.config.merge(config, NO_PROFILER)
-    return LocalCluster(
-        n_workers=workers,
+    cluster = LocalCluster(
+        n_workers=workers if wait else 0,
         threads_per_worker=1,
         processes=True,
         host=LOCAL_HOST,
         dashboard_address=dashboard or LOCAL_DASHBOARD,
         silence_logs=logging.ERROR,  # a run's own error reaches the caller
         config=config,  # each worker process's Dask configuration
+        preload=list(preload),
     )
+    if not wait:
+        cluster.scale(workers)  # returns at once; the workers start in the background
+    return cluster
