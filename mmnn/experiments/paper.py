@@ -178,8 +178,8 @@ def _in_parallel(
         _after_scenario,
         workers,
         progress,
-        order,
-        client,
+        order=order,
+        client=client,
     )
     for (scenario, case, _), run in zip(jobs, runs, strict=True):
         results.add(scenario.name, case, run)
