@@ -205,22 +205,6 @@ def test_index_shows_the_frequency_sweep_only_when_present(tmp_path):
     assert "<img src='frequency/attenuation.png'" in page
 
 
-def test_figures_drawn_on_two_workers_are_the_files_drawn_here(tmp_path):
-    """paper_figures(workers=2): each scenario's figures on a worker, same PNGs."""
-    results = run_paper(
-        duration=0.3, scenarios=("paper_a", "paper_b"), cases=("none", "rbf")
-    )
-    here = paper_figures(results, tmp_path / "here")
-    spread = paper_figures(results, tmp_path / "spread", workers=2)
-    assert list(spread) == list(here)  # the same keys, in the same order
-    assert len(here) == 12  # Figs. 4-7, and four figures per scenario
-    for key, png in here.items():
-        other = spread[key]
-        assert other == tmp_path / "spread" / png.relative_to(tmp_path / "here")
-        assert other.read_bytes() == png.read_bytes(), key
-        assert other.with_suffix(".svg").is_file()
-
-
 def _files(root: Path) -> dict[str, bytes]:
     return {
         p.relative_to(root).as_posix(): p.read_bytes()
@@ -264,6 +248,7 @@ def test_runs_and_figures_written_as_they_finish_are_the_files_written_after(
         for key, path in part.items()
     }
     assert list(figures) == list(drawn)  # the same keys, in the same order
+    assert len(drawn) == 12  # Figs. 4-7, and four figures per scenario
     write_paper(results, live, runs=False)
     old, new = _files(tmp_path / "after"), _files(live)
     assert sorted(new) == sorted(old)

@@ -154,7 +154,7 @@ def _on_cluster(
             f"no worker joined the cluster within {WORKER_START_TIMEOUT:.0f} s"
         ) from err
     # the items go to the workers as data, not inside the task graph
-    # (mmnn paper's figures take every run's full log)
+    # (an item may be large: Dask warns of a graph over 10 MB)
     scattered = client.scatter([items[i] for i in order], hash=False)
     started = client.map(function, scattered, pure=False)  # Dask keeps the order
     runs: list = [None] * total

@@ -28,33 +28,25 @@ def scenario_title(name: str) -> tuple[str, str]:
     return kind, f"{experiment} ({kind}), {variant_label(variant)}"
 
 
-def paper_figures(
-    results, out_dir: str | Path, workers: int | None = 1
-) -> dict[str, Path]:
-    """Write the figures of ``mmnn paper`` (each as PNG and SVG).
+def paper_figures(results, out_dir: str | Path) -> dict[str, Path]:
+    """Write the figures of ``mmnn paper`` (each as PNG and SVG), here.
+
+    ``mmnn paper`` draws the same files on its cluster while it runs
+    (:func:`scenario_drawings`).
 
     Args:
         results: :class:`mmnn.experiments.paper.PaperResults`.
         out_dir: output directory.
-        workers: processes the scenarios' figures are drawn on, each
-            scenario's on one (1: here, one after another; None: the core
-            count; :func:`mmnn.studies.parallel.map_runs`); the same files
-            either way.
 
     Returns:
         PNG paths by key (``fig4`` ... ``fig7``, ``error_<scenario>``,
         ``network_<scenario>``, ``macro_<scenario>``, ``torques_<scenario>``).
     """
-    from ..studies.parallel import map_runs
-
     out = Path(out_dir) / "figures"
-    jobs = [
-        (name, runs, results.scenarios[name].metrics_window, out)
-        for name, runs in results.runs.items()
-    ]
     paths: dict[str, Path] = {}
-    for drawn in map_runs(scenario_figures, jobs, workers):
-        paths.update(drawn)
+    for name, runs in results.runs.items():
+        window = results.scenarios[name].metrics_window
+        paths.update(scenario_figures((name, runs, window, out)))
     return paths
 
 
