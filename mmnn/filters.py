@@ -11,7 +11,7 @@ second-order sections) do, with one compiled kernel per step.
 from __future__ import annotations
 
 import numpy as np
-import scipy.signal
+import scipy  # scipy.signal loads on first use (tests/test_public_api.py)
 
 from ._jit import kernel
 from .errors import InvalidParameter

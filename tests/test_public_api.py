@@ -13,6 +13,8 @@ import ast
 import importlib
 import pkgutil
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -130,3 +132,31 @@ def test_only_visualization_imports_plotting_libraries():
         if imported_top_modules(path) & {"matplotlib", "meshcat"}
     ]
     assert not offenders
+
+
+#: What the command line and the runs' module leave for first use: each costs
+#: a process (the command, every worker) 0.1-1 s of import, and a command that
+#: does not use it should not pay for it.
+IMPORTED_ON_FIRST_USE = (
+    "distributed",
+    "matplotlib",
+    "meshcat",
+    "pyarrow",
+    "scipy.cluster",
+    "scipy.signal",
+    "scipy.stats",
+    "trimesh",
+    "yourdfpy",
+)
+
+
+def test_the_command_line_imports_heavy_modules_on_first_use():
+    """``import mmnn.cli`` (every command's start) loads none of them."""
+    probe = (
+        "import sys, mmnn.cli, mmnn.experiments.paper; "
+        f"print(sorted(set({IMPORTED_ON_FIRST_USE!r}) & set(sys.modules)))"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", probe], capture_output=True, text=True, check=True
+    )
+    assert done.stdout.strip() == "[]", done.stdout

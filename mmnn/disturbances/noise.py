@@ -6,7 +6,7 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-import scipy.signal
+import scipy  # scipy.signal loads on first use (tests/test_public_api.py)
 
 from .._validation import check_allocation, non_negative, positive
 from .._validation import seed as valid_seed

@@ -38,7 +38,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.signal
+import scipy  # scipy.signal loads on first use (tests/test_public_api.py)
 
 from .._validation import positive
 from ..errors import InvalidParameter

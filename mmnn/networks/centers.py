@@ -18,8 +18,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-import scipy.cluster.vq
-import scipy.stats.qmc
+import scipy  # scipy.cluster and scipy.stats load on first use
 
 from .._validation import seed as valid_seed
 from ..errors import InvalidParameter

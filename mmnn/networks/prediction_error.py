@@ -76,7 +76,7 @@ import math
 from collections import deque
 
 import numpy as np
-import scipy.signal
+import scipy  # scipy.signal loads on first use (tests/test_public_api.py)
 
 from .._validation import non_negative, positive, positive_vector
 from ..estimators.acceleration import AccelerationPredictor

@@ -28,7 +28,7 @@ from __future__ import annotations
 from collections import deque
 
 import numpy as np
-import scipy.signal
+import scipy  # scipy.signal loads on first use (tests/test_public_api.py)
 
 from ..filters import batch_sos_step
 from .ideal import IdealSensor

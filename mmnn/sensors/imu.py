@@ -27,7 +27,7 @@ from collections.abc import Callable
 from typing import NamedTuple
 
 import numpy as np
-import scipy.signal
+import scipy  # scipy.signal loads on first use (tests/test_public_api.py)
 
 from .._validation import non_negative, positive
 from .._validation import seed as valid_seed
