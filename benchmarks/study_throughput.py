@@ -326,8 +326,8 @@ def main(argv=None) -> None:
                 for name in SCENARIOS
             }
         finally:
-            for cluster in clusters.values():
-                cluster.close()
+            for n in (2, 1):  # each restores the log level it found: last in, first out
+                clusters[n].close()
     print(
         f"study throughput, x real time (median of {args.repeats}); runs of "
         f"{args.duration:g} s; one thread per worker"
