@@ -33,9 +33,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from study_throughput import paired_scaling  # the one paired measurement
-
-from mmnn.studies.cluster import local_cluster
+from study_throughput import paired_clusters, paired_scaling  # the one measurement
 
 TARGET = 0.6
 #: The scenario whose runs measure the machine's own scaling (every
@@ -81,14 +79,14 @@ def paper_rate(scenario: str, duration: float) -> float:
 
 
 def machine_scaling(duration: float) -> float:
-    """This machine's 1 -> 2 scaling on the paper's runs (see the module docstring)."""
-    clusters = {n: local_cluster(n) for n in (1, 2)}
-    try:
+    """This machine's 1 -> 2 scaling on the paper's runs (see the module docstring).
+
+    Its clusters are started here and closed before the next command runs,
+    so that their idle workers do not share the machine with it.
+    """
+    with paired_clusters() as clusters:
         paired_scaling(clusters, paper_rate, (FLOOR_SCENARIO, 0.2), 1)  # warm up
         return paired_scaling(clusters, paper_rate, (FLOOR_SCENARIO, duration), 1)
-    finally:
-        for n in (2, 1):  # each restores the log level it found: last in, first out
-            clusters[n].close()
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -48,6 +48,8 @@ import statistics
 import sys
 import tempfile
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -126,6 +128,21 @@ def batched_rate(scenario: str, n: int, duration: float) -> float:
     BatchedLoop(experiments).run()
     wall = time.perf_counter() - t0
     return n * experiments[0].simulator.steps_for(duration) / wall
+
+
+@contextmanager
+def paired_clusters() -> Iterator[dict]:
+    """Local clusters of 1 and 2 workers, started as ``mmnn study`` starts its own.
+
+    Closed last in, first out: each restores the log level it found, so the
+    other order would let Dask's closing messages print.
+    """
+    clusters = {n: local_cluster(n) for n in (1, 2)}
+    try:
+        yield clusters
+    finally:
+        for n in (2, 1):
+            clusters[n].close()
 
 
 def paired_scaling(clusters, task, args: tuple, repeats: int) -> float:
@@ -292,8 +309,7 @@ def main(argv=None) -> None:
     rates: dict[tuple[str, str], list[float]] = {}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        clusters = {n: local_cluster(n) for n in (1, 2)}  # as `mmnn study` starts it
-        try:
+        with paired_clusters() as clusters:
             for n, cluster in clusters.items():  # warm up: imports, compiled kernels
                 for name in SCENARIOS:
                     warm = study_file(tmp, name, 2 * n, 0.2)
@@ -325,9 +341,6 @@ def main(argv=None) -> None:
                 )
                 for name in SCENARIOS
             }
-        finally:
-            for n in (2, 1):  # each restores the log level it found: last in, first out
-                clusters[n].close()
     print(
         f"study throughput, x real time (median of {args.repeats}); runs of "
         f"{args.duration:g} s; one thread per worker"
