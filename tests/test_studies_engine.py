@@ -308,6 +308,23 @@ def _profiler_enabled() -> bool:
     return dask.config.get("distributed.worker.profile.enabled")
 
 
+def _intervals(dask_worker=None, dask_scheduler=None) -> dict:
+    """A server's housekeeping intervals as its timers run them [ms]."""
+    server = dask_worker if dask_scheduler is None else dask_scheduler
+    timers = server.periodic_callbacks
+    names = ("tick", "monitor", "memory_monitor")
+    return {name: timers[name].callback_time for name in names if name in timers}
+
+
+def _cluster_intervals(client) -> list[dict]:
+    """The intervals of the scheduler, every nanny and every worker [ms]."""
+    return [
+        client.run_on_scheduler(_intervals),
+        *client.run(_intervals, nanny=True).values(),
+        *client.run(_intervals).values(),
+    ]
+
+
 def test_the_local_cluster_listens_on_127_0_0_1_only():
     """Scheduler, workers, nannies and dashboard: every listening socket is local."""
     with study_client(workers=2) as client:
@@ -322,7 +339,12 @@ def test_the_local_cluster_listens_on_127_0_0_1_only():
         ]
         workers = client.scheduler_info()["workers"]
         profiler = set(client.run(_profiler_enabled).values())
+        intervals = _cluster_intervals(client)
     assert profiler == {False}  # no dashboard asked for: nobody sees its samples
+    # every server's timers at QUIET_TIMERS: the scheduler, 2 nannies, 2 workers
+    assert len(intervals) == 5
+    assert all(i["tick"] == 1000 and i["monitor"] == 2000 for i in intervals)
+    assert [i["memory_monitor"] for i in intervals[1:]] == [1000] * 4
     assert link.startswith("http://127.0.0.1:")
     assert len(workers) == 2
     assert all(address.startswith("tcp://127.0.0.1:") for address in workers)
@@ -349,7 +371,10 @@ def test_a_cluster_started_in_the_background_preloads_its_workers():
         client.wait_for_workers(2, timeout=120)
         loaded = client.run(_imported, "mmnn.experiments.paper")
         workers = client.scheduler_info()["workers"]
+        intervals = _cluster_intervals(client)
     assert results == [1, 2, 3]
+    # the nannies started in the background read the quiet timers too
+    assert [i["tick"] for i in intervals] == [1000] * 5
     assert len(loaded) == 2 and all(loaded.values())
     assert all(address.startswith("tcp://127.0.0.1:") for address in workers)
 
@@ -358,6 +383,7 @@ def test_the_dashboard_opens_where_asked():
     """--dashboard ADDRESS binds the dashboard there (another loopback address)."""
     with study_client(workers=1, dashboard="127.0.0.2:0") as client:
         profiler = set(client.run(_profiler_enabled).values())
+        intervals = _cluster_intervals(client)
         listening = {
             c.laddr.ip
             for c in psutil.Process().net_connections(kind="inet")
@@ -365,6 +391,9 @@ def test_the_dashboard_opens_where_asked():
         }
     assert listening == {"127.0.0.1", "127.0.0.2"}  # the dashboard, and the rest
     assert profiler == {True}  # Dask's default: the dashboard's profile page
+    # Dask's defaults too, for the dashboard's plots: 20 ms, 500 ms, 100 ms
+    assert all(i["tick"] == 20 and i["monitor"] == 500 for i in intervals)
+    assert [i["memory_monitor"] for i in intervals[1:]] == [100, 100]
 
 
 def test_workers_with_a_scheduler_are_refused():

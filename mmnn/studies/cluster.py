@@ -3,10 +3,17 @@
 The local cluster is one process per worker, one thread each, with the
 scheduler, the workers and the dashboard bound to 127.0.0.1 only (Dask's
 own default dashboard address listens on every interface); a dashboard
-elsewhere is opened on request only. Its workers run without Dask's
-statistical profiler (a sample of the worker thread's stack every 10 ms, for
-the dashboard's profile page) unless a dashboard address is asked for: the
-sampling costs a busy worker a few per cent of its time.
+elsewhere is opened on request only. Unless a dashboard address is asked
+for, its servers keep less house: the workers run without Dask's statistical
+profiler (a sample of the worker thread's stack every 10 ms, for the
+dashboard's profile page), and every server (scheduler, nannies, workers)
+checks its event loop's health every second rather than every 20 ms, its
+system's counters every 2 s rather than 0.5 s, and its memory every second
+rather than every 0.1 s (:data:`QUIET_TIMERS`). A worker's event loop runs
+in the process of its runs and takes the interpreter's lock from them, and
+the scheduler and the nannies run in the caller's process, beside the
+workers on the same cores: together these wake-ups cost a few per cent of
+a study's throughput.
 """
 
 from __future__ import annotations
@@ -24,6 +31,15 @@ LOCAL_HOST = "127.0.0.1"
 LOCAL_DASHBOARD = f"{LOCAL_HOST}:0"
 #: The local workers' configuration unless a dashboard is asked for.
 NO_PROFILER = {"distributed": {"worker": {"profile": {"enabled": False}}}}
+#: Every local server's housekeeping intervals unless a dashboard is asked
+#: for (Dask's defaults: 20 ms, 500 ms, 100 ms). The dashboard's plots are
+#: what reads them more often; the nanny still stops a worker past its memory
+#: limit, within a second.
+QUIET_TIMERS = {
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "2s",
+    "distributed.worker.memory.monitor-interval": "1s",
+}
 
 
 def default_workers() -> int:
@@ -78,16 +94,33 @@ def study_client(
         finally:
             client.close()
         return
-    cluster = local_cluster(workers, dashboard, preload, wait)
-    try:
-        # a client given the cluster itself waits for its workers to start
-        client = Client(cluster if wait else cluster.scheduler_address)
+    # the nannies of workers started in the background read it as they start
+    with quiet_servers(dashboard):
+        cluster = local_cluster(workers, dashboard, preload, wait)
         try:
-            yield client
+            # a client given the cluster itself waits for its workers to start
+            client = Client(cluster if wait else cluster.scheduler_address)
+            try:
+                yield client
+            finally:
+                client.close()
         finally:
-            client.close()
-    finally:
-        cluster.close()
+            cluster.close()
+
+
+def quiet_servers(dashboard: str | None = None):
+    """Dask's configuration in this process for local servers started meanwhile.
+
+    The scheduler and the nannies of a local cluster run in this process and
+    read their intervals as they start; :data:`QUIET_TIMERS` unless a
+    dashboard address is given (then Dask's defaults).
+
+    Returns:
+        A context manager (``dask.config.set``).
+    """
+    import dask
+
+    return dask.config.set(QUIET_TIMERS if dashboard is None else {})
 
 
 def local_cluster(
@@ -121,19 +154,21 @@ def local_cluster(
     workers = default_workers() if workers is None else workers
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise StudyError(f"workers: expected an integer >= 1, got {workers!r}")
-    config = dask.config.config
-    if dashboard is None:  # the profile page is only seen on a dashboard asked for
-        config = dask.config.merge(config, NO_PROFILER)
-    cluster = LocalCluster(
-        n_workers=workers if wait else 0,
-        threads_per_worker=1,
-        processes=True,
-        host=LOCAL_HOST,
-        dashboard_address=dashboard or LOCAL_DASHBOARD,
-        silence_logs=logging.ERROR,  # a run's own error reaches the caller
-        config=config,  # each worker process's Dask configuration
-        preload=list(preload),
-    )
+    # the scheduler, the nannies if waited for, and every worker's configuration
+    with quiet_servers(dashboard):
+        config = dask.config.config
+        if dashboard is None:  # the profile page is seen on a dashboard asked for
+            config = dask.config.merge(config, NO_PROFILER)
+        cluster = LocalCluster(
+            n_workers=workers if wait else 0,
+            threads_per_worker=1,
+            processes=True,
+            host=LOCAL_HOST,
+            dashboard_address=dashboard or LOCAL_DASHBOARD,
+            silence_logs=logging.ERROR,  # a run's own error reaches the caller
+            config=config,  # each worker process's Dask configuration
+            preload=list(preload),
+        )
     if not wait:
         cluster.scale(workers)  # returns at once; the workers start in the background
     return cluster
