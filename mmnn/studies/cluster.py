@@ -29,13 +29,14 @@ from .errors import StudyError
 LOCAL_HOST = "127.0.0.1"
 #: The local dashboard's default address (a free port on this machine).
 LOCAL_DASHBOARD = f"{LOCAL_HOST}:0"
-#: The local workers' configuration unless a dashboard is asked for.
-NO_PROFILER = {"distributed": {"worker": {"profile": {"enabled": False}}}}
-#: Every local server's housekeeping intervals unless a dashboard is asked
-#: for (Dask's defaults: 20 ms, 500 ms, 100 ms). The dashboard's plots are
-#: what reads them more often; the nanny still stops a worker past its memory
-#: limit, within a second.
+#: Every local server's housekeeping unless a dashboard is asked for: no
+#: statistical profiler (Dask's default samples every 10 ms, on workers and,
+#: outside Python 3.11, on every server's event loop), and slower health
+#: checks and monitors (Dask's defaults: 20 ms, 500 ms, 100 ms). The
+#: dashboard's pages are what read them; the nanny still stops a worker past
+#: its memory limit, within a second.
 QUIET_TIMERS = {
+    "distributed.worker.profile.enabled": False,
     "distributed.admin.tick.interval": "1s",
     "distributed.admin.system-monitor.interval": "2s",
     "distributed.worker.memory.monitor-interval": "1s",
@@ -65,7 +66,8 @@ def study_client(
         scheduler: address of a running scheduler (``tcp://HOST:PORT``);
             its workers are used as they are.
         dashboard: the local dashboard's address (default: a free port on
-            127.0.0.1, and the workers without the statistical profiler).
+            127.0.0.1, and every server's housekeeping at
+            :data:`QUIET_TIMERS`).
         preload: modules each local worker imports as it starts.
         wait: wait for the local workers to start (False: the client is
             returned as soon as the scheduler is up, and the workers join
@@ -112,7 +114,7 @@ def quiet_servers(dashboard: str | None = None):
     """Dask's configuration in this process for local servers started meanwhile.
 
     The scheduler and the nannies of a local cluster run in this process and
-    read their intervals as they start; :data:`QUIET_TIMERS` unless a
+    read their housekeeping settings as they start; :data:`QUIET_TIMERS` unless a
     dashboard address is given (then Dask's defaults).
 
     Returns:
@@ -134,7 +136,8 @@ def local_cluster(
     Args:
         workers: worker processes, one thread each (default: the core count).
         dashboard: the dashboard's address (default: a free port on
-            127.0.0.1, and the workers without the statistical profiler).
+            127.0.0.1, and every server's housekeeping at
+            :data:`QUIET_TIMERS`).
         preload: modules each worker imports as it starts (those its tasks'
             functions live in: imported while the caller prepares, rather
             than by each worker's first task).
@@ -156,9 +159,7 @@ def local_cluster(
         raise StudyError(f"workers: expected an integer >= 1, got {workers!r}")
     # the scheduler, the nannies if waited for, and every worker's configuration
     with quiet_servers(dashboard):
-        config = dask.config.config
-        if dashboard is None:  # the profile page is seen on a dashboard asked for
-            config = dask.config.merge(config, NO_PROFILER)
+        config = dask.config.merge(dask.config.config)  # a copy, as set here
         cluster = LocalCluster(
             n_workers=workers if wait else 0,
             threads_per_worker=1,
