@@ -3,63 +3,111 @@
 Design is scipy's (:func:`scipy.signal.butter`, :func:`scipy.signal.bilinear`,
 :func:`scipy.signal.tf2sos`), and so is filtering a whole signal at once
 (:func:`scipy.signal.sosfilt`). What scipy has no form for is one sample of a
-vector of channels at a time, with no Python loop per channel: that is what
-:class:`StreamingFilter` (order <= 2) and :class:`StreamingSOS` (any order,
-second-order sections) do, with one compiled kernel per step.
+vector of channels at a time, for every environment stepped together, with
+no Python loop per channel: that is what :class:`StreamingFilter` (order
+<= 2) and :class:`StreamingSOS` (any order, second-order sections) do, with
+one compiled kernel per step.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import scipy  # scipy.signal loads on first use (tests/test_public_api.py)
 
 from ._jit import kernel
 from .errors import InvalidParameter
+from .stacking import Stacked
 
 
-class StreamingFilter:
-    """A discrete filter of order <= 2 run sample by sample on vectors.
+def butterworth_sections(cutoff: float, dt: float) -> np.ndarray:
+    """A 2nd-order Butterworth low-pass at the control rate, as (1, 6) sections.
 
-    Direct form II transposed, one state pair per channel.
+    The velocity filters of the joint paths (the reporting controller's and
+    the receiver's estimate) and the IMU's anti-alias filter.
 
     Args:
-        b: numerator in powers of z^-1 (length <= 3).
-        a: denominator, ``a[0] = 1`` (length <= 3).
+        cutoff: cut-off [Hz], below the Nyquist frequency.
+        dt: control period [s].
+    """
+    return scipy.signal.butter(2, cutoff, fs=1.0 / dt, output="sos")
+
+
+def butterworth_delay(cutoff: float, dt: float) -> float:
+    r"""Low-frequency group delay of :func:`butterworth_sections` [s].
+
+    :math:`\sqrt{2}/\omega_a`, with the analog prototype's pre-warped
+    cut-off :math:`\omega_a = (2/dt)\tan(\pi f_c\,dt)` of the digital filter.
+    """
+    warped = 2.0 / dt * math.tan(math.pi * cutoff * dt)
+    return math.sqrt(2.0) / warped
+
+
+class StreamingFilter(Stacked):
+    """A discrete filter of order <= 2 run sample by sample on vectors.
+
+    Direct form II transposed, one state pair per channel and environment;
+    each channel may have coefficients of its own, and environments filters
+    of their own (stacked).
+
+    Args:
+        b: numerator in powers of z^-1 (length <= 3), or one per channel
+            (channels, <= 3).
+        a: denominator, ``a[0] = 1`` (length <= 3), or one per channel.
         channels: number of parallel channels.
     """
 
+    shared = ("channels",)
+    env_fields = ("_coefficients", "_s1", "_s2")
+
     def __init__(self, b, a, channels: int):
-        b = np.zeros(3) + np.pad(np.asarray(b, float), (0, 3 - len(b)))
-        a = np.zeros(3) + np.pad(np.asarray(a, float), (0, 3 - len(a)))
-        if not np.isclose(a[0], 1.0):
-            raise InvalidParameter("a[0]", a[0], "must be 1")
-        self._coefficients = np.array([b[0], b[1], b[2], a[1], a[2]])
         self.channels = int(channels)
-        self.reset()
+        b, a = np.asarray(b, dtype=float), np.asarray(a, dtype=float)
+        b = np.tile(b, (self.channels, 1)) if b.ndim == 1 else b
+        a = np.tile(a, (self.channels, 1)) if a.ndim == 1 else a
+        rows = []
+        for bi, ai in zip(b, a, strict=True):
+            bi = np.zeros(3) + np.pad(bi, (0, 3 - len(bi)))
+            ai = np.zeros(3) + np.pad(ai, (0, 3 - len(ai)))
+            if not np.isclose(ai[0], 1.0):
+                raise InvalidParameter("a[0]", ai[0], "must be 1")
+            rows.append([bi[0], bi[1], bi[2], ai[1], ai[2]])
+        self._coefficients = np.array([rows])  # (1, channels, 5)
+        self._s1 = np.zeros((1, self.channels))
+        self._s2 = np.zeros((1, self.channels))
+        self.n_env = 1
+        self._allocate()
+
+    def _allocate(self) -> None:
+        self.out = np.empty((self.n_env, self.channels))
 
     def reset(self) -> None:
         """Zero the state."""
-        self._s1 = np.zeros(self.channels)
-        self._s2 = np.zeros(self.channels)
+        self._s1[:] = 0.0
+        self._s2[:] = 0.0
 
     def step(self, x: np.ndarray) -> np.ndarray:
-        """Filter one sample per channel; returns a new (channels,) array."""
-        y = np.empty(self.channels)
-        _biquad_step(self._coefficients, self._s1, self._s2, x, y)
-        return y
+        """Filter one sample per channel, (N, channels); into :attr:`out`."""
+        batch_biquad_step(self._coefficients, self._s1, self._s2, x, self.out)
+        return self.out
 
 
-class StreamingSOS:
+class StreamingSOS(Stacked):
     """A discrete filter of any order, as second-order sections, run sample by sample.
 
     The sections are those of :func:`scipy.signal.tf2sos` (or any
     ``(n_sections, 6)`` array in :func:`scipy.signal.sosfilt`'s layout);
-    each section is a direct-form-II-transposed biquad per channel.
+    each section is a direct-form-II-transposed biquad per channel and
+    environment; environments may have filters of their own (stacked).
 
     Args:
         sos: ``(n_sections, 6)`` rows ``[b0, b1, b2, 1, a1, a2]``.
         channels: number of parallel channels.
     """
+
+    shared = ("channels", "sections")
+    env_fields = ("_coefficients", "_zi", "_states")
 
     def __init__(self, sos, channels: int):
         sos = np.atleast_2d(np.asarray(sos, dtype=float))
@@ -67,10 +115,17 @@ class StreamingSOS:
             raise InvalidParameter(
                 "sos", sos.shape, "needs rows [b0, b1, b2, 1, a1, a2]"
             )
-        self.sos = sos
-        self._coefficients = np.ascontiguousarray(sos[:, [0, 1, 2, 4, 5]])
+        self.sections = sos.shape[0]
+        self._coefficients = np.ascontiguousarray(sos[:, [0, 1, 2, 4, 5]])[None]
+        # sosfilt_zi's states are those of a unit input through the cascade
+        self._zi = scipy.signal.sosfilt_zi(sos)[None]  # (1, n_sections, 2)
         self.channels = int(channels)
-        self._states = np.zeros((sos.shape[0], 2, self.channels))
+        self._states = np.zeros((1, self.sections, 2, self.channels))
+        self.n_env = 1
+        self._allocate()
+
+    def _allocate(self) -> None:
+        self.out = np.empty((self.n_env, self.channels))
 
     @classmethod
     def from_transfer(cls, b, a, channels: int) -> StreamingSOS:
@@ -78,20 +133,17 @@ class StreamingSOS:
         return cls(scipy.signal.tf2sos(b, a), channels)
 
     def reset(self, x0=None) -> None:
-        """Zero the state, or set it to the steady state of a constant input ``x0``."""
+        """Zero the state, or the steady state of a constant input ``x0`` (N, c)."""
         if x0 is None:
             self._states[:] = 0.0
             return
-        x0 = np.broadcast_to(np.asarray(x0, dtype=float), (self.channels,))
-        zi = scipy.signal.sosfilt_zi(self.sos)  # (n_sections, 2), for a unit step
-        # sosfilt_zi's states are those of a unit input through the cascade
-        self._states[:] = zi[:, :, None] * x0[None, None, :]
+        x0 = np.asarray(x0, dtype=float)
+        self._states[:] = self._zi[:, :, :, None] * x0[:, None, None, :]
 
     def step(self, x: np.ndarray) -> np.ndarray:
-        """Filter one sample per channel; returns a new (channels,) array."""
-        y = np.empty(self.channels)
-        _sos_step(self._coefficients, self._states, x, y)
-        return y
+        """Filter one sample per channel, (N, channels); into :attr:`out`."""
+        batch_sos_step(self._coefficients, self._states, x, self.out)
+        return self.out
 
 
 @kernel
@@ -139,9 +191,21 @@ def batch_sos_step(coefficients, states, x, y):  # pragma: no cover - compiled
 
 @kernel
 def batch_biquad_step(coefficients, s1, s2, x, y):  # pragma: no cover - compiled
-    """:func:`_biquad_step` for each environment of a batch, in place.
+    """:func:`_biquad_step` per environment and channel, in place.
 
-    ``coefficients`` (N, 5), ``s1``, ``s2``, ``x`` and ``y`` (N, c).
+    ``coefficients`` (N, c, 5), one biquad per channel; ``s1``, ``s2``,
+    ``x`` and ``y`` (N, c). Channel i of environment e computes what
+    :func:`_biquad_step` computes with its coefficients.
     """
     for e in range(x.shape[0]):
-        _biquad_step(coefficients[e], s1[e], s2[e], x[e], y[e])
+        for i in range(x.shape[1]):
+            b0 = coefficients[e, i, 0]
+            b1 = coefficients[e, i, 1]
+            b2 = coefficients[e, i, 2]
+            a1 = coefficients[e, i, 3]
+            a2 = coefficients[e, i, 4]
+            xi = x[e, i]
+            out = b0 * xi + s1[e, i]
+            s1[e, i] = b1 * xi - a1 * out + s2[e, i]
+            s2[e, i] = b2 * xi - a2 * out
+            y[e, i] = out

@@ -1,19 +1,21 @@
 r"""The shapes of the pieces a simulation is made of.
 
 The simulator (:class:`mmnn.simulation.Simulator`) uses only what is
-declared here. Each piece sees only what the real one would:
+declared here. Each piece sees only what the real one would, and steps N
+environments at once (its arrays have a leading environment axis):
 
 - :class:`Plant`: the true dynamics. It may differ from the nominal model
   the controllers' knowledge comes from (model error, a payload, friction,
   actuators, a flexible macro) and may carry states of its own; everything
   outside it speaks of the actuated joints only.
-- :class:`Sensor`: turns the true state into the :class:`Measurement` the
-  mini controller reads.
+- :class:`Sensor`: the cell's sensor hardware; delivers samples of the true
+  state as :class:`~mmnn.signals.Readings`.
 - :class:`MacroController`: the macro's closed box; reads its own joints.
-- :class:`MiniController`: the mini's law (eq. 17); reads a measurement and
-  returns a :class:`MiniCommand`.
-- :class:`Decoupler`: the term NN of eq. (17), from the measurement and the
-  task errors the mini's law computed (:class:`TaskErrors`).
+- :class:`MiniSide`: what drives the mini: the :class:`mmnn.Controller`
+  (readings in, torques out), or a privileged reference.
+- :class:`Decoupler`: the term NN of eq. (17), from the controller's
+  :class:`~mmnn.signals.Measurement` and the task errors its law computed
+  (:class:`TaskErrors`).
 - :class:`PlantObserver`: the one hook through which a privileged reference
   (the oracle, the floor) is given the true plant at every step. Nothing
   else sees the plant.
@@ -32,14 +34,14 @@ from typing import TYPE_CHECKING, NamedTuple, Protocol
 
 import numpy as np
 
-from .sensors.measurement import Measurement
+from .signals import PATHS, Measurement, Readings
 
 if TYPE_CHECKING:  # pragma: no cover - annotations only
     from .model.mini import MiniModel
     from .networks.inputs import InputSpace, NetworkInputs
 
-#: Joint accelerations of the plant, ``accel(q, v, tau) -> a``.
-Acceleration = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
+#: Joint accelerations of the plant for every row, ``accel(q, v, tau, out)``.
+Acceleration = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], None]
 
 __all__ = [
     "Acceleration",
@@ -49,61 +51,101 @@ __all__ = [
     "MacroController",
     "Measurement",
     "MiniCommand",
-    "MiniController",
+    "MiniSide",
+    "PathKnowledge",
     "Plant",
     "PlantDynamics",
     "PlantObserver",
     "PlantSnapshot",
+    "Readings",
     "Sensor",
     "TaskErrors",
 ]
 
 
-class TaskErrors(NamedTuple):
-    r"""What the mini's law computed at one step before asking the decoupler.
+class TaskErrors:
+    r"""What the mini's law computed at one tick before asking the decoupler.
+
+    The law's own object, refreshed in place every tick (read it, do not
+    keep it); every array has one row per environment.
 
     Attributes:
         t: time of the readings [s].
-        x_r: task reference :math:`x_r`, (m,) [m].
-        xd_r: reference velocity, (m,) [m/s].
-        xdd_r: reference acceleration, (m,) [m/s^2].
-        error: :math:`e = x_r - \hat x`, from the measurement, (m,) [m].
-        error_rate: :math:`\dot e = \dot x_r - \hat{\dot x}`, (m,) [m/s].
-        filtered_error: :math:`e_v = \dot e + \lambda e` (eqs. 13-14), (m,)
-            [m/s].
+        x_r: task reference :math:`x_r`, (N, m) [m].
+        xd_r: reference velocity, (N, m) [m/s].
+        xdd_r: reference acceleration, (N, m) [m/s^2].
+        error: :math:`e = x_r - \hat x`, from the measurement, (N, m) [m].
+        error_rate: :math:`\dot e = \dot x_r - \hat{\dot x}`, (N, m) [m/s].
+        filtered_error: :math:`e_v = \dot e + \lambda e` (eqs. 13-14),
+            (N, m) [m/s].
         desired_acceleration: :math:`a_{des} = \ddot x_r + K_d\dot e + K_p e`,
-            the task acceleration eq. (17) asks for before NN, (m,) [m/s^2].
+            the task acceleration eq. (17) asks for before NN, (N, m) [m/s^2].
         model_terms: the mini's own model at the readings
-            (:class:`mmnn.MiniTerms`: its inertia, nonlinear effects,
-            Jacobian), as the law evaluated it this step; None when not
-            evaluated. Views into the model's workspace: valid this step only.
+            (:class:`mmnn.MiniTerms` of (N, ...) arrays: its inertia,
+            nonlinear effects, Jacobian, J-dot v).
     """
 
-    t: float
-    x_r: np.ndarray
-    xd_r: np.ndarray
-    xdd_r: np.ndarray
-    error: np.ndarray
-    error_rate: np.ndarray
-    filtered_error: np.ndarray
-    desired_acceleration: np.ndarray
-    model_terms: object = None
+    __slots__ = (
+        "desired_acceleration",
+        "error",
+        "error_rate",
+        "filtered_error",
+        "model_terms",
+        "t",
+        "x_r",
+        "xd_r",
+        "xdd_r",
+    )
+
+    def __init__(
+        self,
+        t,
+        x_r,
+        xd_r,
+        xdd_r,
+        error,
+        error_rate,
+        filtered_error,
+        desired_acceleration,
+        model_terms=None,
+    ):
+        self.t, self.x_r, self.xd_r, self.xdd_r = t, x_r, xd_r, xdd_r
+        self.error, self.error_rate = error, error_rate
+        self.filtered_error = filtered_error
+        self.desired_acceleration = desired_acceleration
+        self.model_terms = model_terms
+
+    def rows(self, start: int, stop: int) -> TaskErrors:
+        """The rows ``start:stop`` (views, not copies)."""
+        part = slice(start, stop)
+        terms = self.model_terms
+        return TaskErrors(
+            self.t,
+            self.x_r[part],
+            self.xd_r[part],
+            self.xdd_r[part],
+            self.error[part],
+            self.error_rate[part],
+            self.filtered_error[part],
+            self.desired_acceleration[part],
+            None if terms is None else type(terms)(*(a[part] for a in terms)),
+        )
 
 
 class MiniCommand(NamedTuple):
-    """One step of the mini controller: the torque and what the log records.
+    """One step of the mini's side: the torque and what the log records.
 
     Attributes:
-        torque: mini joint torques, (n_mini,) [N m].
-        correction: the decoupler's output NN (eq. 17), (m,) [m/s^2].
-        filtered_error: :math:`e_v` from the measurements, (m,) [m/s].
-        condition_number: 2-norm condition number of the task Jacobian.
+        torque: mini joint torques, (N, n_mini) [N m].
+        correction: the decoupler's output NN (eq. 17), (N, m) [m/s^2].
+        filtered_error: :math:`e_v` from the measurements, (N, m) [m/s].
+        condition_number: 2-norm condition number of the task Jacobian, (N,).
     """
 
     torque: np.ndarray
     correction: np.ndarray
     filtered_error: np.ndarray
-    condition_number: float
+    condition_number: np.ndarray
 
 
 class PlantSnapshot(NamedTuple):
@@ -111,13 +153,14 @@ class PlantSnapshot(NamedTuple):
 
     Attributes:
         t: time [s].
-        q: actuated joint positions, (nv,) [rad].
-        v: actuated joint velocities, (nv,) [rad/s].
-        x: true end-point position on the task axes, (m,) [m].
-        xd: true end-point velocity, (m,) [m/s].
+        q: actuated joint positions, (N, nv) [rad].
+        v: actuated joint velocities, (N, nv) [rad/s].
+        x: true end-point position on the task axes, (N, m) [m].
+        xd: true end-point velocity, (N, m) [m/s].
         tau_other: every torque on the actuated joints this step except the
             mini controller's: the macro controller's and the disturbance,
-            (nv,) [N m].
+            (N, nv) [N m].
+        rows: which environments of the plant these rows are.
     """
 
     t: float
@@ -126,6 +169,7 @@ class PlantSnapshot(NamedTuple):
     x: np.ndarray
     xd: np.ndarray
     tau_other: np.ndarray
+    rows: slice = slice(None)
 
 
 class PlantDynamics(NamedTuple):
@@ -147,7 +191,7 @@ class PlantDynamics(NamedTuple):
 
 
 class Integrator(Protocol):
-    r"""One fixed step of :math:`\dot q = v,\ \dot v = a(q, v, \tau)`."""
+    r"""One fixed step of :math:`\dot q = v,\ \dot v = a(q, v, \tau)`, every row."""
 
     name: str
 
@@ -159,32 +203,30 @@ class Integrator(Protocol):
         tau: np.ndarray,
         dt: float,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Advance by ``dt`` with ``tau`` held; ``(q_next, v_next, a_start)``."""
+        """Advance by ``dt`` with ``tau`` held; ``(q_next, v_next, a_start)``, (N, n)."""
 
 
 class Plant(Protocol):
-    """The true dynamics of the arm, and its state.
-
-    The privileged evaluations at the end (the full state, dynamics,
-    forward dynamics, coupling) are for :class:`PlantObserver` references
-    only.
+    """The true dynamics of the arm, and its state, for N environments.
 
     Attributes:
+        n_env: number of environments.
         nv: number of actuated joints (macro first, then mini).
         n_macro: number of macro joints.
         task_dim: task dimension m.
         joint_names: the actuated joints' names, in state order.
-        q: actuated joint positions of the current state, (nv,) [rad].
-        v: actuated joint velocities, (nv,) [rad/s].
+        q: actuated joint positions of the current state, (N, nv) [rad].
+        v: actuated joint velocities, (N, nv) [rad/s].
         tau_applied: what the actuators applied over the last step (its
-            mean), (nv,) [N m].
-        deflection: the passive joints' positions (a flexible macro), (k,)
-            [rad]; empty for a rigid arm.
-        passive_state: their positions and velocities now, (2 k,).
+            mean), (N, nv) [N m].
+        deflection: the passive joints' positions (a flexible macro),
+            (N, k) [rad]; k = 0 for a rigid arm.
+        passive_state: their positions and velocities now, (N, 2 k).
         passive_accel: their accelerations at the start of the last step,
-            (k,) [rad/s^2].
+            (N, k) [rad/s^2].
     """
 
+    n_env: int
     nv: int
     n_macro: int
     task_dim: int
@@ -197,10 +239,10 @@ class Plant(Protocol):
     passive_accel: np.ndarray
 
     def reset(self, q0: np.ndarray, v0: np.ndarray) -> None:
-        """Set the state to (q0, v0)."""
+        """Set the state to (q0, v0), (nv,) or (N, nv)."""
 
     def task_state(self) -> tuple[np.ndarray, np.ndarray]:
-        """True end-point position (m,) [m] and velocity (m,) [m/s]."""
+        """True end-point position (N, m) [m] and velocity (N, m) [m/s]."""
 
     def step(
         self, command: np.ndarray, disturbance: np.ndarray, dt: float
@@ -208,60 +250,57 @@ class Plant(Protocol):
         """Advance by ``dt`` with the controllers' command and the disturbance held.
 
         Args:
-            command: the controllers' torques, (nv,) [N m].
-            disturbance: external torque, (nv,) [N m].
+            command: the controllers' torques, (N, nv) [N m].
+            disturbance: external torque, (N, nv) [N m].
             dt: step [s].
 
         Returns:
             The actuated joints' accelerations at the start of the step,
-            (nv,) [rad/s^2]. The torque the actuators applied is
+            (N, nv) [rad/s^2]. The torque the actuators applied is
             ``tau_applied`` afterwards.
         """
 
-    # privileged evaluations, in the plant's full coordinates (actuated and
-    # passive joints), for the references only
-
-    actuated_indices: np.ndarray
-    mini_indices: np.ndarray
-
-    def full_state(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Actuated (q, v) completed with the plant's current passive state."""
-
-    def dynamics(self, q_full: np.ndarray, v_full: np.ndarray) -> PlantDynamics:
-        """True joint-space terms and task kinematics at the full state."""
-
-    def forward_dynamics(
-        self, q_full: np.ndarray, v_full: np.ndarray, tau_full: np.ndarray
-    ) -> np.ndarray:
-        """True joint accelerations for the full torques ``tau_full``."""
-
-    def coupling_residual(self, q: np.ndarray, v: np.ndarray, a_macro: np.ndarray):
-        """The true task-space coupling at actuated (q, v).
-
-        See :meth:`mmnn.MacroMiniModel.coupling_residual`.
-        """
+    def keep(self, rows: np.ndarray) -> None:
+        """Keep the environments ``rows`` (a run that ended leaves)."""
 
 
 class Sensor(Protocol):
-    """What the mini controller is allowed to read.
+    """The cell's sensor hardware: what the mini's controller is delivered.
 
     Attributes:
-        exact: True when every reading is the true state (the log then does
-            not store them twice).
+        exact: True when every reading is the true state, every step (the
+            log then does not store them twice).
     """
 
     exact: bool
 
     def reset(self) -> None:
-        """Restart noise from its seed and forget held readings."""
+        """Restart noise from its seed and forget the samples in flight."""
+
+    def readings(self) -> Readings:
+        """Empty readings of this hardware's layout."""
 
     def measure(
-        self, t: float, q: np.ndarray, v: np.ndarray, x: np.ndarray, xd: np.ndarray
-    ) -> Measurement:
-        """Readings at time ``t`` [s] of the true joints and end-point."""
+        self,
+        step: int,
+        q: np.ndarray,
+        v: np.ndarray,
+        x: np.ndarray,
+        xd: np.ndarray,
+        out: Readings,
+        plant: Plant | None = None,
+    ) -> None:
+        """Sample the true state (N rows) at control ``step``; deliver into ``out``.
 
-    def describe(self) -> dict:
-        """The suite as used: macro_joints, mini_joints, end_point, imu."""
+        ``plant`` is the true plant, for hardware that senses its motion
+        directly (an IMU): the sensors are part of the simulated world.
+        """
+
+    def describe(self, e: int = 0) -> dict:
+        """Environment ``e``'s hardware: macro_joints, mini_joints, end_point, imu."""
+
+    def keep(self, rows: np.ndarray) -> None:
+        """Keep the environments ``rows``."""
 
 
 class MacroController(Protocol):
@@ -273,16 +312,19 @@ class MacroController(Protocol):
     def compute_torque(
         self, t: float, q_macro: np.ndarray, v_macro: np.ndarray
     ) -> np.ndarray:
-        """Macro joint torques [N m] from the macro's own encoders."""
+        """Macro joint torques (N, n_macro) [N m] from the macro's own encoders."""
+
+    def keep(self, rows: np.ndarray) -> None:
+        """Keep the environments ``rows``."""
 
 
 class Decoupler(Protocol):
-    """The task-space correction NN of eq. (17).
+    """The task-space correction NN of eq. (17), for N environments.
 
     Attributes:
         task_dim: task dimension m.
-        weights: what it learns, (n_features, m), recorded by the log; None
-            for a decoupler that learns no weights.
+        weights: what it learns, (N, n_features, m), recorded by the log;
+            None for a decoupler that learns no weights.
     """
 
     task_dim: int
@@ -291,9 +333,9 @@ class Decoupler(Protocol):
     def compute_correction(
         self, measurement: Measurement, task: TaskErrors
     ) -> np.ndarray:
-        """NN for this step, (m,) [m/s^2].
+        """NN for this tick, (N, m) [m/s^2] (valid until the next call).
 
-        Called exactly once per control step; adaptive decouplers update
+        Called exactly once per control tick; adaptive decouplers update
         their state here.
         """
 
@@ -301,24 +343,36 @@ class Decoupler(Protocol):
         """Return to the initial state."""
 
 
-class MiniController(Protocol):
-    """The mini's controller.
+class MiniSide(Protocol):
+    """What drives the mini's joints: a :class:`mmnn.Controller`, or a reference.
+
+    The simulator ticks it once per control step with the readings the
+    hardware delivered. A privileged reference (the oracle, the floor) also
+    has ``observe_plant``.
 
     Attributes:
-        task_dim: task dimension m.
-        reference: the task reference it tracks.
-        decoupler: its NN term.
+        measurement: this tick's signals (:class:`~mmnn.signals.Measurement`).
+        correction: this tick's NN, (N, m) [m/s^2].
+        condition: the task Jacobian's condition number, (N,).
+        weights: what it learns, (N, n_features, m), or None.
     """
 
-    task_dim: int
-    reference: object
-    decoupler: Decoupler
+    measurement: Measurement
+    correction: np.ndarray
+    condition: np.ndarray
+    weights: np.ndarray | None
 
     def reset(self) -> None:
-        """Forget internal state and reset the decoupler."""
+        """Forget every estimate and learned weight."""
 
-    def compute_torque(self, measurement: Measurement) -> MiniCommand:
-        """Mini torques and the step's logged quantities."""
+    def tick(self, t: float, readings: Readings, strict: bool = True) -> np.ndarray:
+        """The mini torques for this tick, (N, n_mini) [N m]."""
+
+    def singular(self) -> np.ndarray:
+        """Environments whose task Jacobian was singular this tick, (N,) bool."""
+
+    def keep(self, rows: np.ndarray) -> None:
+        """Keep the environments ``rows``."""
 
 
 class PlantObserver(Protocol):
@@ -329,13 +383,30 @@ class PlantObserver(Protocol):
 
 
 @dataclass(frozen=True)
+class PathKnowledge:
+    """What the mini knows of one data path from its specification (data sheet).
+
+    How late each sample arrives it reads from the samples' time stamps.
+
+    Attributes:
+        period: control steps between the path's samples (its rate).
+        delay: how much the signal lags its sample beyond the sample's age
+            [s]: the velocity filter's group delay of a joint path, the
+            anti-alias filter's of an IMU; 0 for an exact signal.
+    """
+
+    period: int = 1
+    delay: float = 0.0
+
+
+@dataclass(frozen=True)
 class DecouplerContext:
     """Everything a decoupler builder is given: the mini's side of the cell.
 
     Nothing here describes the macro's inertia or the true plant: the input
     space (signal names), the selected inputs with their declared ranges,
     the mini's own model and gains, the control period, and what the mini
-    knows of its sensors' timing.
+    knows of its data paths (their rates and filters).
 
     Attributes:
         space: the arm's :class:`~mmnn.networks.InputSpace`.
@@ -347,19 +418,8 @@ class DecouplerContext:
         lam: the mini's filtered-error bandwidth per axis, (m,) [1/s].
         inputs: selected inputs (groups allowed).
         ranges: declared range per single input (ranges and spans resolved).
-        end_point_latency: the end-point sensor's latency [control steps].
-        joint_latency: latency of the macro's joint readings as the mini
-            receives them [control steps].
-        joint_age: mean age of those readings' positions [s]: the latency and
-            half the hold between samples.
-        joint_velocity_delay: how much further their velocity lags [s] (its
-            filter's group delay; 0 for an exact velocity).
-        joint_period: control steps between those readings' samples.
-        imu: whether the measurements carry a base IMU's readings.
-        imu_age: how late those readings are [s]: latency, half the hold,
-            and the anti-alias filter's delay.
-        imu_latency: the IMU's delivery delay [control steps].
-        imu_period: control steps between the IMU's samples.
+        paths: what the mini knows of each data path, by name
+            (:data:`mmnn.signals.PATHS`).
         source_dir: directory relative paths in settings are resolved from.
     """
 
@@ -371,15 +431,9 @@ class DecouplerContext:
     lam: np.ndarray
     inputs: tuple[str, ...]
     ranges: Mapping[str, tuple[float, float]] = field(default_factory=dict)
-    end_point_latency: int = 0
-    joint_latency: int = 0
-    joint_age: float = 0.0
-    joint_velocity_delay: float = 0.0
-    joint_period: int = 1
-    imu: bool = False
-    imu_age: float = 0.0
-    imu_latency: int = 0
-    imu_period: int = 1
+    paths: Mapping[str, PathKnowledge] = field(
+        default_factory=lambda: {p: PathKnowledge() for p in PATHS}
+    )
     source_dir: Path | None = None
 
     @property
@@ -391,6 +445,21 @@ class DecouplerContext:
     def gains(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The mini's ``(kp, kd, lam)``."""
         return self.kp, self.kd, self.lam
+
+    @property
+    def joint_period(self) -> int:
+        """Control steps between the macro's joint samples."""
+        return self.paths["macro_joints"].period
+
+    @property
+    def joint_velocity_delay(self) -> float:
+        """How much the macro's reported velocity lags its positions [s]."""
+        return self.paths["macro_joints"].delay
+
+    @property
+    def imu(self) -> bool:
+        """Whether the cell has a base IMU."""
+        return self.space.imu
 
     def network_inputs(self) -> NetworkInputs:
         """The selected inputs with their normalisation."""

@@ -20,46 +20,55 @@ feedback asks for; what error remains is mostly what the sensors (noise,
 latency, sample rate, velocity estimation) leave. A causal decoupler can
 still come out ahead of it: the floor feeds the same noisy feedback back
 at full gain, and a decoupler that also filters may leave less.
+
+It runs the mini's own :class:`mmnn.Controller` for its processing of the
+readings and its task errors.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from ..controllers import Controller
 from ..controllers._kernels import condition_number
-from ..controllers.decoupler import NoDecoupler
-from ..controllers.mini import MiniTaskSpaceController
 from ..errors import ConfigurationError
-from ..interfaces import MiniCommand, Plant, PlantSnapshot
-from ..sensors import Measurement
+from ..interfaces import Plant, PlantSnapshot
+from ..signals import Readings
+from .reference import PrivilegedReference
 
 
-class SensorLimitedFloor:
-    """Mini controller with exact, non-causal cancellation of the coupling.
+class SensorLimitedFloor(PrivilegedReference):
+    """Mini torques with exact, non-causal cancellation of the coupling.
 
     Args:
-        law: the mini's own task-space law (its model, gains and reference;
-            its decoupler is not used).
+        controller: the mini's controller (its law's model, gains and
+            reference; its decoupler is not used).
         dt: control period [s], for the midpoint prediction.
-
-    Attributes:
-        task_dim: task dimension m.
-        reference: the task reference (the law's).
-        decoupler: a :class:`~mmnn.controllers.NoDecoupler` (the floor
-            cancels by itself).
     """
 
-    def __init__(self, law: MiniTaskSpaceController, dt: float = 1e-3):
-        self.law = law
-        self.task_dim = law.task_dim
-        self.reference = law.reference
-        self.decoupler = NoDecoupler(law.task_dim)
-        self.dt = dt
-        self._plant: Plant | None = None
+    def __init__(self, controller: Controller, dt: float = 1e-3):
+        super().__init__(controller, dt)
         self._truth: PlantSnapshot | None = None
+
+    def _allocate(self) -> None:
+        super()._allocate()
+        n, nv = self.n_env, self.controller.torque.shape[1]
+        self.torque = np.zeros((n, nv))
+        self._condition = np.zeros(n)
+        self._singular = np.zeros(n, dtype=bool)
+
+    @property
+    def condition(self) -> np.ndarray:
+        """The mini's task Jacobian's condition number this tick, (N,)."""
+        return self._condition
+
+    def singular(self) -> np.ndarray:
+        """No environment: the floor solves with the true plant (all False)."""
+        return self._singular
 
     def reset(self) -> None:
         """Forget the last observation."""
+        super().reset()
         self._truth = None
 
     def observe_plant(self, plant: Plant, snapshot: PlantSnapshot) -> None:
@@ -67,46 +76,60 @@ class SensorLimitedFloor:
         self._plant = plant
         self._truth = snapshot
 
-    def _exact_torque(self, q, v, tau_other, a_des) -> np.ndarray:
+    def _exact_torque(self, e, q, v, tau_other, a_des) -> np.ndarray:
         """Mini torque giving the true end-point acceleration a_des at (q, v).
 
         All in the plant's full coordinates (a flexible macro's passive
-        joints included).
+        joints included), for the plant's environment ``e``.
         """
-        terms = self._plant.dynamics(q, v)
+        plant = self._plant
+        terms = plant.dynamics(q, v, e)
         j_minv = np.linalg.solve(terms.mass, terms.jacobian.T).T  # J M^-1
-        gain = j_minv[:, self._plant.mini_indices]  # J M^-1 S
+        gain = j_minv[:, plant.mini_indices]  # J M^-1 S
         rhs = a_des - terms.jacobian_dot_times_v - j_minv @ (tau_other - terms.bias)
         return np.linalg.lstsq(gain, rhs, rcond=None)[0]
 
-    def compute_torque(self, measurement: Measurement) -> MiniCommand:
-        """Mini torque that makes the true end-point follow a_des exactly.
+    def tick(self, t: float, readings: Readings, strict: bool = True) -> np.ndarray:
+        """Mini torques that make the true end-point follow a_des exactly.
 
         Raises:
             ConfigurationError: the simulator did not hand over the plant.
         """
         if self._truth is None:
             raise ConfigurationError(
-                "SensorLimitedFloor needs the true plant: pass it to the Simulator "
-                "as one of its observers"
+                "SensorLimitedFloor needs the true plant: the Simulator hands it "
+                "over (observe_plant) before every step"
             )
-        meas = measurement
+        controller = self.controller
+        meas = controller.measurement
+        controller.processing.process(t, readings, meas)
+        readings.consumed()
+        task = controller.law.task_errors(meas)
         plant, truth = self._plant, self._truth
-        q, v = plant.full_state(truth.q, truth.v)
-        tau_other = np.zeros(v.size)
-        tau_other[plant.actuated_indices] = truth.tau_other
-        task = self.law.task_errors(meas)
-        a_des = task.desired_acceleration
-        tau = self._exact_torque(q, v, tau_other, a_des)
-        # predictor-corrector: the same command at the step's midpoint
-        full = tau_other.copy()
-        full[plant.mini_indices] += tau
-        accel = plant.forward_dynamics(q, v, full)
+        first = truth.rows.start or 0
         half = 0.5 * self.dt
-        tau = self._exact_torque(q + half * v, v + half * accel, tau_other, a_des)
-        # what the standard law (eq. 17) would have needed as NN, for the log
-        terms = self.law.model.evaluate_readings(meas.q, meas.v_mini)
-        accel = np.linalg.solve(terms.mass_matrix, tau - terms.nonlinear_effects)
-        correction = terms.jacobian @ accel + terms.jacobian_dot_times_v - a_des
-        cond = float(condition_number(terms.jacobian))
-        return MiniCommand(tau, correction, task.filtered_error, cond)
+        terms = task.model_terms
+        for e in range(self.n_env):
+            plant_e = first + e
+            q, v = plant.full_state(truth.q[e], truth.v[e], plant_e)
+            tau_other = np.zeros(v.size)
+            tau_other[plant.actuated_indices] = truth.tau_other[e]
+            a_des = task.desired_acceleration[e]
+            tau = self._exact_torque(plant_e, q, v, tau_other, a_des)
+            # predictor-corrector: the same command at the step's midpoint
+            full = tau_other.copy()
+            full[plant.mini_indices] += tau
+            accel = plant.forward_dynamics(q, v, full, plant_e)
+            tau = self._exact_torque(
+                plant_e, q + half * v, v + half * accel, tau_other, a_des
+            )
+            self.torque[e] = tau
+            # what the standard law (eq. 17) would have needed as NN, for the log
+            joint_accel = np.linalg.solve(
+                terms.mass_matrix[e], tau - terms.nonlinear_effects[e]
+            )
+            self.correction[e] = (
+                terms.jacobian[e] @ joint_accel + terms.jacobian_dot_times_v[e] - a_des
+            )
+            self._condition[e] = float(condition_number(terms.jacobian[e]))
+        return self.torque

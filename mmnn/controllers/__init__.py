@@ -1,8 +1,14 @@
-"""Controllers: the macro's closed box and the mini's task-space law."""
+"""Controllers: the macro's closed box, and the mini's controller with its law."""
 
+from .controller import Controller
 from .decoupler import NoDecoupler
 from .macro import MacroComputedTorqueController, MacroPDGravityController
-from .mini import MiniTaskSpaceController, assumption3_rate
+from .mini import MiniTaskSpaceLaw, assumption3_rate
+from .processing import (
+    JointVelocityEstimator,
+    LowPassDifferentiator,
+    ReadingProcessing,
+)
 from .references import (
     ConstantReference,
     CosineBlendReference,
@@ -12,12 +18,16 @@ from .references import (
 
 __all__ = [
     "ConstantReference",
+    "Controller",
     "CosineBlendReference",
     "ExternalReference",
+    "JointVelocityEstimator",
+    "LowPassDifferentiator",
     "MacroComputedTorqueController",
     "MacroPDGravityController",
-    "MiniTaskSpaceController",
+    "MiniTaskSpaceLaw",
     "NoDecoupler",
+    "ReadingProcessing",
     "Reference",
     "assumption3_rate",
 ]

@@ -262,7 +262,7 @@ def joint_torque_into(
         tau[i] = total + offset[i]
 
 
-# -- the same laws over a batch of environments (mmnn.simulation.batch) -----
+# -- the same laws for every environment of a batch (row e of every array) --
 # Row e of every array is environment e; each row goes through the kernel
 # above, so a batched environment computes what its single run computes.
 
@@ -321,3 +321,103 @@ def batch_condition_number(jac, cond):  # pragma: no cover - compiled
     """:func:`condition_number` of each environment's task Jacobian (N, m, n)."""
     for e in range(jac.shape[0]):
         cond[e] = condition_number(jac[e])
+
+
+# -- the processing of the readings (mmnn.controllers.processing) -----------
+
+
+@kernel
+def hold_samples(value, fresh, first, second, split):  # pragma: no cover
+    """Hold each environment's newest sample: where ``fresh``, copy it out.
+
+    Row e of ``value`` (N, w) goes to ``first[e]`` (its first ``split``
+    entries) and ``second[e]`` (the rest, when ``second`` has columns).
+    """
+    for e in range(value.shape[0]):
+        if fresh[e]:
+            for j in range(split):
+                first[e, j] = value[e, j]
+            for j in range(second.shape[1]):
+                second[e, j] = value[e, split + j]
+
+
+@kernel
+def difference_new(q, q_prev, fresh, interval, raw):  # pragma: no cover - compiled
+    """Backward difference between deliveries, where a new sample arrived.
+
+    ``raw[e] = (q[e] - q_prev[e]) / interval`` and ``q_prev[e] = q[e]`` for
+    the environments e that received one; the others keep theirs.
+    """
+    for e in range(q.shape[0]):
+        if fresh[e]:
+            for j in range(q.shape[1]):
+                raw[e, j] = (q[e, j] - q_prev[e, j]) / interval
+                q_prev[e, j] = q[e, j]
+
+
+@kernel
+def low_pass_differentiator(coefficients, state, x, out):  # pragma: no cover
+    r"""One step of the low-pass differentiators, in place.
+
+    Per environment e and axis k, the velocity estimate is the filter's
+    state before the step; then the state (position, velocity) advances
+    with the held reading, exactly discretised for a held input:
+    :math:`s^+ = \Phi s + \Gamma x`.
+
+    Args:
+        coefficients: (N, 6) rows :math:`(\Phi_{00}, \Phi_{01}, \Phi_{10},
+            \Phi_{11}, \Gamma_0, \Gamma_1)`.
+        state: (N, m, 2) position and velocity per axis.
+        x: (N, m) position readings [m].
+        out: (N, m) velocity estimates [m/s].
+    """
+    for e in range(x.shape[0]):
+        p00 = coefficients[e, 0]
+        p01 = coefficients[e, 1]
+        p10 = coefficients[e, 2]
+        p11 = coefficients[e, 3]
+        g0 = coefficients[e, 4]
+        g1 = coefficients[e, 5]
+        for k in range(x.shape[1]):
+            pos = state[e, k, 0]
+            vel = state[e, k, 1]
+            xi = x[e, k]
+            state[e, k, 0] = p00 * pos + p01 * vel + g0 * xi
+            state[e, k, 1] = p10 * pos + p11 * vel + g1 * xi
+            out[e, k] = vel
+
+
+@kernel
+def timing(
+    macro_fresh,
+    macro_t,
+    mini_fresh,
+    mini_t,
+    end_point_fresh,
+    end_point_t,
+    imu_fresh,
+    imu_t,
+    t,
+    fresh,
+    sample_t,
+    arrival_t,
+):  # pragma: no cover - compiled
+    """Each data path's arrival this tick, and when its held sample was taken.
+
+    Columns of ``fresh``, ``sample_t`` and ``arrival_t`` (N, 4): the macro's
+    joints, the mini's, the end-point, the IMU.
+    """
+    for e in range(fresh.shape[0]):
+        for i in range(4):
+            if i == 0:
+                new, taken = macro_fresh[e], macro_t[e]
+            elif i == 1:
+                new, taken = mini_fresh[e], mini_t[e]
+            elif i == 2:
+                new, taken = end_point_fresh[e], end_point_t[e]
+            else:
+                new, taken = imu_fresh[e], imu_t[e]
+            fresh[e, i] = new
+            if new:
+                sample_t[e, i] = taken
+                arrival_t[e, i] = t

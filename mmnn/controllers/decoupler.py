@@ -5,10 +5,11 @@ from __future__ import annotations
 import numpy as np
 
 from ..interfaces import TaskErrors
-from ..sensors import Measurement
+from ..signals import Measurement
+from ..stacking import Stacked
 
 
-class NoDecoupler:
+class NoDecoupler(Stacked):
     """No correction: the mini's controller is eq. (7).
 
     Args:
@@ -19,16 +20,20 @@ class NoDecoupler:
     """
 
     weights = None
+    shared = ("task_dim",)
 
     def __init__(self, task_dim: int):
         self.task_dim = int(task_dim)
-        self._zero = np.zeros(self.task_dim)
-        self._zero.setflags(write=False)
+        self.n_env = 1
+        self._allocate()
+
+    def _allocate(self) -> None:
+        self._zero = np.zeros((self.n_env, self.task_dim))
 
     def compute_correction(
         self, measurement: Measurement, task: TaskErrors
     ) -> np.ndarray:
-        """Zero, (m,)."""
+        """Zero, (N, m)."""
         return self._zero
 
     def reset(self) -> None:

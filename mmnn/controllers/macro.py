@@ -3,7 +3,8 @@ r"""The macro's own controller: a closed box that reads only its encoders.
 These controllers stand for an industrial robot's controller, which the
 user cannot change. Each receives the macro's own model
 (:class:`mmnn.MacroModel`, no knowledge of the mini it carries) and, at run
-time, only the macro's joint readings.
+time, only the macro's joint readings. Every environment has its own gains
+and reference; the law is one compiled call for all.
 """
 
 from __future__ import annotations
@@ -13,31 +14,67 @@ import numpy as np
 from .._validation import as_matrix, positive_vector
 from ..errors import InvalidParameter
 from ..model import MacroModel
-from ._kernels import joint_torque
+from ..stacking import Stacked
+from ._kernels import batch_joint_torque
 from .references import ConstantReference, Reference, check_reference
 
 
-class _MacroJointController:
+class _MacroJointController(Stacked):
     """Shared set-up: gains per joint and a joint reference of the right size."""
+
+    shared = ("nv", "gravity_free", "scale")
+    env_fields = ("kp", "kd", "models", "_inertia")
+    parts = ("reference",)
+
+    #: ``"inertia"`` (eq. 6: scaled by an inertia) or ``"unit"`` (PD + gravity).
+    scale = "unit"
 
     def __init__(self, model: MacroModel, kp, kd, reference: Reference | None):
         n = model.nv
-        self.model = model
-        self.kp = positive_vector(kp, n, "macro kp")
-        self.kd = positive_vector(kd, n, "macro kd")
+        self.nv = n
+        self.models = [model]
+        self.gravity_free = model.gravity_free
+        self.kp = positive_vector(kp, n, "macro kp")[None]
+        self.kd = positive_vector(kd, n, "macro kd")[None]
+        self.n_env = 1
         self.reference = check_reference(
             reference or ConstantReference(np.zeros(n)), n, "macro reference"
         )
-        self._zero_gravity = np.zeros(n)
+        self._inertia = np.eye(n)[None]
+
+    @property
+    def model(self) -> MacroModel:
+        """The macro's own model (first environment)."""
+        return self.models[0]
+
+    def _allocate(self) -> None:
+        self._gravity = np.zeros((self.n_env, self.nv))
+        self._tau = np.empty((self.n_env, self.nv))
 
     def reset(self) -> None:
         """No internal state."""
 
-    def _gravity(self, q_macro: np.ndarray) -> np.ndarray:
-        """Gravity torque of the macro's own links [N m] (zeros when it has none)."""
-        if self.model.gravity_free:
-            return self._zero_gravity
-        return self.model.gravity_unchecked(q_macro)
+    def _offset(self, q_macro: np.ndarray) -> np.ndarray:
+        """Gravity torque of the macro's own links, (N, n) [N m] (zeros without)."""
+        if not self.gravity_free:
+            for e, model in enumerate(self.models):
+                self._gravity[e] = model.gravity_unchecked(q_macro[e])
+        return self._gravity
+
+    def _law(self, scale, a_r, q_r, v_r, q_macro, v_macro) -> np.ndarray:
+        batch_joint_torque(
+            scale,
+            a_r,
+            self.kp,
+            self.kd,
+            q_r,
+            v_r,
+            q_macro,
+            v_macro,
+            self._offset(q_macro),
+            self._tau,
+        )
+        return self._tau
 
 
 class MacroComputedTorqueController(_MacroJointController):
@@ -59,7 +96,14 @@ class MacroComputedTorqueController(_MacroJointController):
         reference: joint reference; a constant set-point by default.
         inertia: fixed inertia matrix :math:`\tilde M` [kg m^2]; by default
             the macro's own mass matrix at the current reading.
+
+    Attributes:
+        inertia: the fixed inertia (first environment), or None when it is
+            evaluated at every reading.
     """
+
+    scale = "inertia"
+    shared = ("nv", "gravity_free", "scale", "varying")
 
     def __init__(
         self,
@@ -72,40 +116,40 @@ class MacroComputedTorqueController(_MacroJointController):
         super().__init__(model, kp, kd, reference)
         n = model.nv
         if inertia is not None:
-            self.inertia = as_matrix(inertia, (n, n), "macro inertia")
-            symmetric = np.allclose(self.inertia, self.inertia.T)
-            if not symmetric or np.linalg.eigvalsh(self.inertia).min() <= 0.0:
+            inertia = as_matrix(inertia, (n, n), "macro inertia")
+            symmetric = np.allclose(inertia, inertia.T)
+            if not symmetric or np.linalg.eigvalsh(inertia).min() <= 0.0:
                 raise InvalidParameter(
                     "macro inertia",
-                    self.inertia.tolist(),
+                    inertia.tolist(),
                     "a mass matrix must be symmetric positive definite [kg m^2]",
                 )
         elif model.constant_inertia:
-            self.inertia = model.mass_matrix(np.zeros(n))
-        else:
-            self.inertia = None  # evaluated at every reading
+            inertia = model.mass_matrix(np.zeros(n))
+        self.varying = inertia is None  # evaluated at every reading
+        if not self.varying:
+            self._inertia = np.array(inertia, dtype=float)[None]
+        self._allocate()
+
+    @property
+    def inertia(self) -> np.ndarray | None:
+        """The fixed inertia of the first environment, or None (evaluated)."""
+        return None if self.varying else self._inertia[0]
 
     def compute_torque(
         self, t: float, q_macro: np.ndarray, v_macro: np.ndarray
     ) -> np.ndarray:
-        """Macro joint torque (eq. 6) from the macro's readings [N m]."""
+        """Macro joint torques (eq. 6) from its readings, (N, n) [N m]."""
         q_r, v_r, a_r = self.reference.evaluate(t)
-        mass = (
-            self.inertia
-            if self.inertia is not None
-            else self.model.mass_matrix_unchecked(q_macro)
-        )
-        return joint_torque(
-            mass,
-            a_r,
-            self.kp,
-            self.kd,
-            q_r,
-            v_r,
-            q_macro,
-            v_macro,
-            self._gravity(q_macro),
-        )
+        if self.varying:
+            for e, model in enumerate(self.models):
+                self._inertia[e] = model.mass_matrix_unchecked(q_macro[e])
+        return self._law(self._inertia, a_r, q_r, v_r, q_macro, v_macro)
+
+    def _allocate(self) -> None:
+        super()._allocate()
+        if self.varying:
+            self._inertia = np.empty((self.n_env, self.nv, self.nv))
 
 
 class MacroPDGravityController(_MacroJointController):
@@ -125,23 +169,18 @@ class MacroPDGravityController(_MacroJointController):
 
     def __init__(self, model: MacroModel, kp, kd, reference: Reference | None = None):
         super().__init__(model, kp, kd, reference)
-        n = model.nv
-        self._identity = np.eye(n)
-        self._no_feedforward = np.zeros(n)
+        self._allocate()
+
+    def _allocate(self) -> None:
+        super()._allocate()
+        self._inertia = np.repeat(np.eye(self.nv)[None], self.n_env, axis=0)
+        self._no_feedforward = np.zeros((self.n_env, self.nv))
 
     def compute_torque(
         self, t: float, q_macro: np.ndarray, v_macro: np.ndarray
     ) -> np.ndarray:
-        """Macro joint torque from the macro's readings [N m]."""
+        """Macro joint torques from its readings, (N, n) [N m]."""
         q_r, v_r, _ = self.reference.evaluate(t)
-        return joint_torque(
-            self._identity,
-            self._no_feedforward,
-            self.kp,
-            self.kd,
-            q_r,
-            v_r,
-            q_macro,
-            v_macro,
-            self._gravity(q_macro),
+        return self._law(
+            self._inertia, self._no_feedforward, q_r, v_r, q_macro, v_macro
         )

@@ -1,8 +1,9 @@
-r"""The mini's task-space computed-torque controller (eqs. 7 and 17).
+r"""The mini's task-space computed-torque law (eqs. 7 and 17).
 
-The controller holds only :class:`mmnn.MiniModel` — the mini's own model
-placed on the flange — and reads only a :class:`mmnn.sensors.Measurement`.
-A decoupler adds the task-space correction NN of eq. (17).
+The law holds only :class:`mmnn.MiniModel` — the mini's own model placed on
+the flange — and reads only the controller's
+:class:`~mmnn.signals.Measurement`. A decoupler adds the task-space
+correction NN of eq. (17).
 """
 
 from __future__ import annotations
@@ -13,20 +14,20 @@ import numpy as np
 
 from .._validation import as_vector, non_negative, positive, positive_vector
 from ..errors import InvalidParameter, ShapeMismatch, SingularJacobian
-from ..interfaces import Decoupler, MiniCommand, TaskErrors
-from ..model import MiniModel
-from ..sensors import Measurement
+from ..interfaces import TaskErrors
+from ..model import MiniModel, MiniModels
+from ..signals import Measurement
+from ..stacking import Stacked
 from ._kernels import (
+    batch_square_task_torque,
+    batch_task_errors,
     singular_values,
-    square_task_torque,
     task_acceleration,
-    task_errors,
 )
-from .decoupler import NoDecoupler
 from .references import Reference, check_reference
 
 
-class MiniTaskSpaceController:
+class MiniTaskSpaceLaw(Stacked):
     r"""Task-space computed torque on the mini's own model (eq. 17).
 
     .. math::
@@ -51,9 +52,8 @@ class MiniTaskSpaceController:
         kd: task damping per axis [1/s].
         lam: filtered-error bandwidth lambda per axis [1/s].
         reference: task reference (position [m], velocity, acceleration).
-        decoupler: the NN term of eq. (17); none by default.
         condition_limit: largest admissible condition number of J when no
-            damping is used; beyond it :class:`SingularJacobian` is raised.
+            damping is used; beyond it the law reports the Jacobian singular.
         damping: largest damping factor mu [m/rad]; 0 disables damping.
         damping_threshold: smallest singular value below which damping
             starts [m/rad].
@@ -61,7 +61,26 @@ class MiniTaskSpaceController:
             (redundant minis only); defaults to zeros.
         posture_kp: null-space stiffness [1/s^2].
         posture_kd: null-space damping [1/s].
+
+    Attributes:
+        condition: the task Jacobian's condition number at the last torque,
+            per environment, (N,).
     """
+
+    shared = ("task_dim", "nv", "square")
+    env_fields = (
+        "kp",
+        "kd",
+        "lam",
+        "_gains",
+        "condition_limit",
+        "damping",
+        "damping_threshold",
+        "posture",
+        "posture_kp",
+        "posture_kd",
+    )
+    parts = ("reference", "models")
 
     def __init__(
         self,
@@ -70,7 +89,6 @@ class MiniTaskSpaceController:
         kd,
         lam,
         reference: Reference,
-        decoupler: Decoupler | None = None,
         condition_limit: float = 1e6,
         damping: float = 0.0,
         damping_threshold: float = 1e-2,
@@ -79,28 +97,42 @@ class MiniTaskSpaceController:
         posture_kd: float = 10.0,
     ):
         m = model.task_dim
-        self.model = model
         self.task_dim = m
-        self.kp = positive_vector(kp, m, "mini kp")
-        self.kd = positive_vector(kd, m, "mini kd")
-        self.lam = positive_vector(lam, m, "mini lam")
+        self.models = MiniModels([model])
+        self.kp = positive_vector(kp, m, "mini kp")[None]
+        self.kd = positive_vector(kd, m, "mini kd")[None]
+        self.lam = positive_vector(lam, m, "mini lam")[None]
+        self.n_env = 1
         self.reference = reference  # checked by the property
-        self.decoupler = decoupler if decoupler is not None else NoDecoupler(m)
-        if self.decoupler.task_dim != m:
-            raise InvalidParameter(
-                "decoupler task_dim", self.decoupler.task_dim, f"the task has {m} axes"
-            )
-        self.condition_limit = positive(condition_limit, "condition_limit")
-        self.damping = non_negative(damping, "damping")
-        self.damping_threshold = positive(damping_threshold, "damping_threshold")
-        n = model.nv
-        self.posture = (
-            np.zeros(n) if posture is None else as_vector(posture, n, "posture")
+        self.condition_limit = np.array([positive(condition_limit, "condition_limit")])
+        damping = non_negative(damping, "damping")
+        self.damping = np.array([damping])
+        self.damping_threshold = np.array(
+            [positive(damping_threshold, "damping_threshold")]
         )
-        self.posture_kp = non_negative(posture_kp, "posture_kp")
-        self.posture_kd = non_negative(posture_kd, "posture_kd")
-        self._square = m == n and self.damping == 0.0
-        self._gains = np.stack((self.kp, self.kd, self.lam))  # for task_errors
+        n = model.nv
+        self.nv = n
+        self.posture = (
+            np.zeros((1, n)) if posture is None else as_vector(posture, n, "posture")[None]
+        )
+        self.posture_kp = np.array([non_negative(posture_kp, "posture_kp")])
+        self.posture_kd = np.array([non_negative(posture_kd, "posture_kd")])
+        self.square = m == n and damping == 0.0
+        self._gains = np.stack((self.kp, self.kd, self.lam), axis=1)  # (N, 3, m)
+        self._allocate()
+
+    def _allocate(self) -> None:
+        n, m, nv = self.n_env, self.task_dim, self.nv
+        self._errors = np.empty((n, 4, m))
+        self._terms = self.models.terms()
+        self.torque_out = np.empty((n, nv))
+        self.condition = np.zeros(n)
+        self._singular = np.zeros(n, dtype=bool)
+        error, rate, filtered, a_des = (self._errors[:, i] for i in range(4))
+        x_r, xd_r, xdd_r = self.reference.evaluate(0.0)
+        self.task = TaskErrors(
+            0.0, x_r, xd_r, xdd_r, error, rate, filtered, a_des, self._terms
+        )
 
     @property
     def reference(self) -> Reference:
@@ -109,94 +141,99 @@ class MiniTaskSpaceController:
 
     @reference.setter
     def reference(self, reference: Reference) -> None:
-        self._reference = check_reference(reference, self.task_dim, "mini reference")
+        self._reference = check_reference(
+            reference, self.task_dim, "mini reference", self.n_env
+        )
+        if hasattr(self, "task"):
+            self._allocate()
 
     def reset(self) -> None:
-        """Reset the decoupler (the law itself has no state)."""
-        self.decoupler.reset()
+        """The law has no state."""
 
-    def task_errors(self, measurement: Measurement, terms=None) -> TaskErrors:
-        """Reference, errors and :math:`a_{des}` from one step's readings.
+    def task_errors(self, measurement: Measurement) -> TaskErrors:
+        """Reference, errors, :math:`a_{des}` and the mini's model at the readings.
 
-        Args:
-            measurement: the readings.
-            terms: the mini's model at the readings, if evaluated (passed on
-                to the decoupler).
+        The returned :class:`~mmnn.interfaces.TaskErrors` is the law's own,
+        refreshed in place at every call.
         """
-        meas = measurement
-        x_r, xd_r, xdd_r = self.reference.evaluate(meas.t)
-        errors = np.empty((4, self.task_dim))
-        task_errors(x_r, xd_r, xdd_r, meas.x, meas.xd, self._gains, errors)
-        error, error_rate, filtered, a_des = errors
-        return TaskErrors(
-            meas.t, x_r, xd_r, xdd_r, error, error_rate, filtered, a_des, terms
-        )
+        meas, task = measurement, self.task
+        self.models.evaluate_readings(meas.q, meas.v, self._terms)
+        x_r, xd_r, xdd_r = self.reference.evaluate(float(meas.t[0]))
+        batch_task_errors(x_r, xd_r, xdd_r, meas.x, meas.xd, self._gains, self._errors)
+        task.t, task.x_r, task.xd_r, task.xdd_r = float(meas.t[0]), x_r, xd_r, xdd_r
+        return task
 
-    def compute_torque(self, measurement: Measurement) -> MiniCommand:
-        """Mini joint torque (eq. 17) from one step's readings [N m].
+    def torque(self, correction: np.ndarray, measurement: Measurement) -> np.ndarray:
+        """Mini joint torques (eq. 17) with the decoupler's NN, (N, n) [N m].
+
+        Uses the task errors and model terms of the last :meth:`task_errors`;
+        :attr:`condition` holds each environment's Jacobian condition number
+        (a singular Jacobian gives NaN torques: see :meth:`singular`).
 
         Raises:
-            SingularJacobian: undamped and the Jacobian's condition number
-                exceeds ``condition_limit``.
-            ShapeMismatch: the decoupler's output is not (m,).
+            ShapeMismatch: the correction is not (N, m).
         """
-        meas = measurement
-        m = self.task_dim
-        terms = self.model.evaluate_readings(meas.q, meas.v_mini)
-        task = self.task_errors(meas, terms)
-        correction = self.decoupler.compute_correction(meas, task)
-        if np.shape(correction) != (m,):  # the compiled law below reads m entries
-            raise ShapeMismatch("decoupler correction", (m,), np.shape(correction))
+        n, m = self.n_env, self.task_dim
+        if np.shape(correction) != (n, m):  # the compiled law reads these entries
+            raise ShapeMismatch("decoupler correction", (n, m), np.shape(correction))
         if not isinstance(correction, np.ndarray) or correction.dtype != np.float64:
             correction = np.asarray(correction, dtype=float)
-        if self._square:
-            tau = np.empty(self.model.nv)
-            cond = square_task_torque(
-                terms.mass_matrix,
-                terms.nonlinear_effects,
-                terms.jacobian,
-                task.desired_acceleration,
-                terms.jacobian_dot_times_v,
-                correction,
-                tau,
+        mass, nle, jac, jdv = self._terms
+        tau = self.torque_out
+        if self.square:
+            batch_square_task_torque(
+                mass, nle, jac, self._errors[:, 3], jdv, correction, tau, self.condition
             )
-            if not cond <= self.condition_limit:
-                raise SingularJacobian(cond, meas.q, self.condition_limit)
-        else:
+            np.less_equal(self.condition, self.condition_limit, out=self._singular)
+            np.logical_not(self._singular, out=self._singular)
+            return tau
+        for e in range(n):
             task_accel = np.empty(m)
-            task_acceleration(
-                task.desired_acceleration,
-                terms.jacobian_dot_times_v,
-                correction,
-                task_accel,
+            task_acceleration(self._errors[e, 3], jdv[e], correction[e], task_accel)
+            accel, self.condition[e], self._singular[e] = self._damped_least_squares(
+                e, jac[e], task_accel, measurement
             )
-            accel, cond = self._damped_least_squares(terms.jacobian, task_accel, meas)
-            tau = terms.mass_matrix @ accel + terms.nonlinear_effects
-        return MiniCommand(tau, correction, task.filtered_error, cond)
+            tau[e] = mass[e] @ accel + nle[e]
+        return tau
+
+    def singular(self) -> np.ndarray:
+        """Environments whose last torque met a singular Jacobian, (N,) bool.
+
+        Undamped (or damped but not near enough to its threshold), a
+        condition number beyond ``condition_limit``; their torques are NaN.
+        """
+        return self._singular
+
+    def singular_error(self, e: int, measurement: Measurement) -> SingularJacobian:
+        """The error that environment ``e``'s singular Jacobian raises."""
+        return SingularJacobian(
+            float(self.condition[e]), measurement.q[e], float(self.condition_limit[e])
+        )
 
     def _damped_least_squares(
-        self, jac: np.ndarray, task_accel: np.ndarray, meas: Measurement
-    ) -> tuple[np.ndarray, float]:
+        self, e: int, jac: np.ndarray, task_accel: np.ndarray, meas: Measurement
+    ) -> tuple[np.ndarray, float, bool]:
         m, n = jac.shape
         sigma = singular_values(jac.T)  # (m,), largest first; J^T is (n, m), n >= m
         sigma_min = float(sigma[-1])
         cond = float(sigma[0] / sigma_min) if sigma_min > 0.0 else math.inf
         mu2 = 0.0
-        if self.damping > 0.0 and sigma_min < self.damping_threshold:
-            ratio = sigma_min / self.damping_threshold
-            mu2 = (1.0 - ratio * ratio) * self.damping * self.damping
-        elif not cond <= self.condition_limit:
-            raise SingularJacobian(cond, meas.q, self.condition_limit)
+        damping, threshold = float(self.damping[e]), float(self.damping_threshold[e])
+        if damping > 0.0 and sigma_min < threshold:
+            ratio = sigma_min / threshold
+            mu2 = (1.0 - ratio * ratio) * damping * damping
+        elif not cond <= self.condition_limit[e]:
+            return np.full(n, np.nan), cond, True
         gram = jac @ jac.T + mu2 * np.eye(m)
         pinv = jac.T @ np.linalg.inv(gram)  # (n, m)
         accel = pinv @ task_accel
         if n > m:
             posture_accel = (
-                self.posture_kp * (self.posture - meas.q_mini)
-                - self.posture_kd * meas.v_mini
+                self.posture_kp[e] * (self.posture[e] - meas.q_mini[e])
+                - self.posture_kd[e] * meas.v_mini[e]
             )
             accel += posture_accel - pinv @ (jac @ posture_accel)
-        return accel, cond
+        return accel, cond, False
 
 
 def assumption3_rate(kp: float, kd: float, lam: float) -> float:

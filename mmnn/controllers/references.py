@@ -1,4 +1,8 @@
-"""Reference trajectories: position, velocity and acceleration at time t."""
+"""Reference trajectories: position, velocity and acceleration at time t.
+
+Every reference gives one row per environment: ``evaluate(t)`` returns
+three (N, size) arrays.
+"""
 
 from __future__ import annotations
 
@@ -8,19 +12,22 @@ import numpy as np
 
 from .._validation import as_vector, finite, positive
 from ..errors import InvalidParameter, ShapeMismatch
+from ..stacking import Stacked
 
 
 class Reference(Protocol):
-    """A reference signal of fixed size."""
+    """A reference signal of fixed size, one row per environment."""
 
     size: int
 
     def evaluate(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Position, velocity and acceleration at time ``t`` [s]."""
+        """Position, velocity and acceleration at time ``t`` [s], (N, size) each."""
 
 
-def check_reference(reference: Reference, size: int, name: str) -> Reference:
-    """Check that ``reference`` has ``size`` coordinates and returns (size,) arrays.
+def check_reference(
+    reference: Reference, size: int, name: str, n_env: int = 1
+) -> Reference:
+    """Check that ``reference`` has ``size`` coordinates and returns (N, size) arrays.
 
     The control loop's compiled kernels read exactly ``size`` entries, so a
     custom reference is checked once, at ``t = 0``, when a controller takes it.
@@ -35,32 +42,34 @@ def check_reference(reference: Reference, size: int, name: str) -> Reference:
         ("position", "velocity", "acceleration"), reference.evaluate(0.0), strict=True
     ):
         shape = np.shape(value)
-        if shape != (size,):
-            raise ShapeMismatch(f"{name} {label}", (size,), shape)
+        if shape != (n_env, size):
+            raise ShapeMismatch(f"{name} {label}", (n_env, size), shape)
     return reference
 
 
-class ConstantReference:
+class ConstantReference(Stacked):
     """A constant set-point: zero velocity and acceleration.
 
     Args:
         value: the set-point, (n,).
     """
 
+    shared = ("size",)
+    env_fields = ("_p", "_zero")
+
     def __init__(self, value):
         value = np.asarray(value, dtype=float)
         self.size = value.size
-        self._p = as_vector(value, self.size, "reference").copy()
-        self._p.setflags(write=False)
-        self._zero = np.zeros(self.size)
-        self._zero.setflags(write=False)
+        self._p = as_vector(value, self.size, "reference")[None].copy()
+        self._zero = np.zeros((1, self.size))
+        self.n_env = 1
 
     def evaluate(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The constant set-point and zero derivatives (read-only arrays)."""
+        """The set-points and zero derivatives, (N, n) each (do not modify)."""
         return self._p, self._zero, self._zero
 
 
-class ExternalReference:
+class ExternalReference(Stacked):
     """A reference set from outside the loop, step by step.
 
     For a simulation driven by :meth:`mmnn.simulation.Simulator.step` from
@@ -74,18 +83,23 @@ class ExternalReference:
         size: number of coordinates n.
     """
 
+    shared = ("size",)
+    env_fields = ("_p", "_v", "_a")
+
     def __init__(self, position):
         position = np.asarray(position, dtype=float)
         self.size = position.size
-        self._p = np.zeros(self.size)
-        self._v = np.zeros(self.size)
-        self._a = np.zeros(self.size)
+        self._p = np.zeros((1, self.size))
+        self._v = np.zeros((1, self.size))
+        self._a = np.zeros((1, self.size))
+        self.n_env = 1
         self.set(position)
 
     def set(self, position, velocity=None, acceleration=None) -> None:
         """Hold a new set-point [m] (and its velocity [m/s], acceleration [m/s^2]).
 
-        Velocity and acceleration are zero unless given.
+        Velocity and acceleration are zero unless given; every environment
+        gets the same values.
 
         Raises:
             ShapeMismatch: a vector of another size.
@@ -104,11 +118,11 @@ class ExternalReference:
         )
 
     def evaluate(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The values last set (at any ``t``)."""
+        """The values last set (at any ``t``), (N, n) each."""
         return self._p, self._v, self._a
 
 
-class CosineBlendReference:
+class CosineBlendReference(Stacked):
     r"""Smooth move from ``start`` to ``goal`` in ``duration`` seconds.
 
     .. math:: p(t) = p_0 + (p_1 - p_0)\,\tfrac{1}{2}(1 - \cos(\pi s)),\quad
@@ -124,23 +138,28 @@ class CosineBlendReference:
         t_start: time the move begins t_0 [s].
     """
 
+    shared = ("size",)
+    env_fields = ("_p0", "_dp", "_T", "_t0")
+
     def __init__(self, start, goal, duration: float, t_start: float = 0.0):
         start = np.asarray(start, dtype=float)
         self.size = start.size
-        self._p0 = as_vector(start, self.size, "start")
-        self._dp = as_vector(goal, self.size, "goal") - self._p0
-        self._T = positive(duration, "duration")
-        self._t0 = finite(t_start, "t_start")
+        self._p0 = as_vector(start, self.size, "start")[None]
+        self._dp = as_vector(goal, self.size, "goal")[None] - self._p0
+        self._T = np.array([[positive(duration, "duration")]])
+        self._t0 = np.array([[finite(t_start, "t_start")]])
+        self.n_env = 1
 
     def evaluate(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Position, velocity and acceleration of the blend at time ``t`` [s]."""
-        s = (t - self._t0) / self._T
-        if s <= 0.0:
-            return self._p0.copy(), np.zeros(self.size), np.zeros(self.size)
-        if s >= 1.0:
-            return self._p0 + self._dp, np.zeros(self.size), np.zeros(self.size)
+        """Position, velocity and acceleration of the blend at ``t`` [s], (N, n)."""
+        s = (t - self._t0) / self._T  # (N, 1)
+        inside = (s > 0.0) & (s < 1.0)
+        phase = np.pi * np.clip(s, 0.0, 1.0)
         w = np.pi / self._T
-        p = self._p0 + self._dp * 0.5 * (1.0 - np.cos(np.pi * s))
-        v = self._dp * 0.5 * w * np.sin(np.pi * s)
-        a = self._dp * 0.5 * w * w * np.cos(np.pi * s)
+        p = np.where(
+            s >= 1.0, self._p0 + self._dp, self._p0 + self._dp * 0.5 * (1.0 - np.cos(phase))
+        )
+        p = np.where(s <= 0.0, self._p0, p)
+        v = np.where(inside, self._dp * 0.5 * w * np.sin(phase), 0.0)
+        a = np.where(inside, self._dp * 0.5 * w * w * np.cos(phase), 0.0)
         return p, v, a

@@ -10,13 +10,15 @@ from ..interfaces import DecouplerContext
 from .registry import (
     DECOUPLERS,
     DEFAULT_DECOUPLER,
+    DEFAULT_INPUTS,
     LEAGUE,
     DecouplerType,
     NoSettings,
     build_decoupler,
+    decoupler_context,
     recorded_inputs,
 )
-from .settings import DEFAULT_INPUTS, DecouplerSettings
+from .settings import DecouplerSettings
 
 __all__ = [
     "DECOUPLERS",
@@ -28,5 +30,6 @@ __all__ = [
     "DecouplerType",
     "NoSettings",
     "build_decoupler",
+    "decoupler_context",
     "recorded_inputs",
 ]

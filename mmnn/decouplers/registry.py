@@ -9,7 +9,6 @@ and add one line to :data:`DECOUPLERS`.
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass, fields
 
@@ -17,10 +16,10 @@ import numpy as np
 
 from .._validation import positive_vector
 from ..baselines import OracleDecoupler, SensorLimitedFloor
-from ..controllers import MiniTaskSpaceController, NoDecoupler
+from ..controllers import NoDecoupler
 from ..errors import MmnnError, ScenarioError
 from ..estimators import dob, eso, feedforward, tde
-from ..interfaces import Decoupler, DecouplerContext, MiniController
+from ..interfaces import Decoupler, DecouplerContext, PathKnowledge
 from ..networks import (
     InputSpace,
     NetworkInputs,
@@ -31,8 +30,12 @@ from ..networks import (
 )
 from ..networks.prediction_error import PredictedSignals
 from ..networks.settings import RBFLayerSettings
+from ..signals import PATHS
 from ..simulation.log import SimulationLog
-from .settings import DEFAULT_INPUTS
+
+#: The inputs a decoupler reads when a scenario names none: the macro's
+#: joint angles and velocities, the coupling's main drivers.
+DEFAULT_INPUTS: tuple[str, ...] = ("q[macro]", "v[macro]")
 
 
 @dataclass(frozen=True)
@@ -50,27 +53,29 @@ class DecouplerType:
         label: how tables and figures name it.
         privileged: it is a reference that needs the true plant (the
             simulator hands it over through the observer hook).
-        controller: for a reference that replaces the mini's law (the
-            floor): ``controller(law, settings, context) -> MiniController``.
+        reference: for a privileged reference (the oracle, the floor),
+            ``reference(settings, controller, context)``: it runs the mini's
+            controller (built with :attr:`build`'s decoupler, unused) on the
+            simulator's side of the knowledge boundary.
     """
 
     settings: type
     build: Callable[[object, DecouplerContext], Decoupler]
     label: str
     privileged: bool = False
-    controller: Callable[..., MiniController] | None = None
+    reference: Callable[..., object] | None = None
 
 
 def _none(settings, context: DecouplerContext) -> Decoupler:
     return NoDecoupler(context.task_dim)
 
 
-def _oracle(settings, context: DecouplerContext) -> Decoupler:
-    return OracleDecoupler(context.task_dim, context.dt)
+def _oracle(settings, controller, context: DecouplerContext):
+    return OracleDecoupler(controller, context.dt)
 
 
-def _floor_controller(law: MiniTaskSpaceController, settings, context):
-    return SensorLimitedFloor(law, context.dt)
+def _floor(settings, controller, context: DecouplerContext):
+    return SensorLimitedFloor(controller, context.dt)
 
 
 def _rbf(settings: RBFSettings, context: DecouplerContext) -> Decoupler:
@@ -88,25 +93,25 @@ def _prediction_error(
     modulators = context.space.select(
         names, {n: context.ranges.get(n, (-1.0, 1.0)) for n in names}, context.dt
     )
+    space = context.space
     return build_prediction_error_decoupler(
         settings,
         inputs,
         modulators,
         context.gains,
         context.dt,
-        latency=context.end_point_latency,
         trajectory_inputs=_trajectory(settings, context),
         predicted=PredictedSignals(
             names,
-            context.space.macro_joints + context.space.mini_joints,
+            space.macro_joints + space.mini_joints,
+            len(space.macro_joints),
             context.dt,
-            [modulator_lag(name, context) for name in names],
             settings.window,
             settings.order,
-            [modulator_timing(name, context) for name in names],
+            context.paths,
         ),
         prior=_prior(settings, context),
-        n_mini=len(context.space.mini_joints),
+        n_mini=len(space.mini_joints),
     )
 
 
@@ -115,39 +120,16 @@ def _prior(settings: PredictionErrorSettings, context: DecouplerContext):
     if settings.prior == "none":
         return None
     if settings.prior == "mini_model":
-        defaults = feedforward.FeedforwardSettings()
-        return feedforward.build(
-            dataclasses.replace(defaults, window=settings.window, order=settings.order),
-            context,
+        prior = feedforward.FeedforwardSettings(
+            prediction=settings.prior_prediction,
+            window=settings.window if settings.prior_window is None else settings.prior_window,
+            order=settings.order if settings.prior_order is None else settings.prior_order,
         )
+        return feedforward.build(prior, context)
     raise ScenarioError(
         f"[decoupler.prediction_error] prior: {settings.prior!r} is not none or "
         "mini_model"
     )
-
-
-def modulator_lag(name: str, context: DecouplerContext) -> float:
-    """How far ahead of its newest reading a modulator is wanted [s].
-
-    A joint acceleration ``a[j]`` comes from velocity readings late by their
-    positions' age and their velocity filter's delay; an IMU channel by the
-    IMU's age; and the command it shapes acts over the coming step (half a
-    step more).
-    """
-    if name.startswith("a["):
-        return context.joint_age + context.joint_velocity_delay + 0.5 * context.dt
-    if name.startswith(("acc[", "gyro[")):
-        return context.imu_age + 0.5 * context.dt
-    return 0.5 * context.dt
-
-
-def modulator_timing(name: str, context: DecouplerContext) -> tuple[int, int]:
-    """The ``(period, latency)`` of a modulator's data path [control steps]."""
-    if name.startswith("a["):
-        return context.joint_period, context.joint_latency
-    if name.startswith(("acc[", "gyro[")):
-        return context.imu_period, context.imu_latency
-    return 1, 0
 
 
 #: Every decoupler, by the name a scenario gives it.
@@ -158,14 +140,18 @@ DECOUPLERS: dict[str, DecouplerType] = {
         PredictionErrorSettings, _prediction_error, "mmnn default (prediction error)"
     ),
     "oracle": DecouplerType(
-        NoSettings, _oracle, "oracle (full model, causal)", privileged=True
+        NoSettings,
+        _none,
+        "oracle (full model, causal)",
+        privileged=True,
+        reference=_oracle,
     ),
     "floor": DecouplerType(
         NoSettings,
         _none,
         "sensor-limited floor (non-causal)",
         privileged=True,
-        controller=_floor_controller,
+        reference=_floor,
     ),
     "dob": DecouplerType(dob.DOBSettings, dob.build, "disturbance observer (DOB)"),
     "tde": DecouplerType(tde.TDESettings, tde.build, "time-delay estimation (TDE)"),
@@ -233,9 +219,55 @@ def recorded_inputs(
             f"{list(joints)}"
         )
     inputs.reset()
-    rows = [inputs.raw(meas, x_ref) for meas, x_ref in log.measurements()]
+    rows = [inputs.raw(meas, x_ref).copy() for meas, x_ref in log.measurements()]
     inputs.reset()
-    return np.array(rows)
+    return np.concatenate(rows) if rows else np.zeros((0, inputs.size))
+
+
+def decoupler_context(
+    space: InputSpace,
+    mini_model,
+    dt: float,
+    kp,
+    kd,
+    lam,
+    inputs=DEFAULT_INPUTS,
+    ranges=None,
+    spans=None,
+    initial=None,
+    paths=None,
+    source_dir=None,
+) -> DecouplerContext:
+    """The one way a :class:`DecouplerContext` is made: checked, ranges resolved.
+
+    Args:
+        space: the arm's input space.
+        mini_model: the mini's own model.
+        dt: control period [s].
+        kp: the mini's task stiffness [1/s^2] (scalar or per axis).
+        kd: the mini's task damping [1/s].
+        lam: the mini's filtered-error bandwidth [1/s].
+        inputs: selected inputs.
+        ranges: declared ranges per input (or group).
+        spans: half-widths around the initial values.
+        initial: every input's value at the start (for the spans).
+        paths: what the mini knows of each data path (ideal paths by
+            default).
+        source_dir: where relative paths in settings are resolved from.
+    """
+    m = space.task_dim
+    return DecouplerContext(
+        space,
+        mini_model,
+        dt,
+        positive_vector(kp, m, "mini kp"),
+        positive_vector(kd, m, "mini kd"),
+        positive_vector(lam, m, "mini lam"),
+        inputs=tuple(inputs),
+        ranges=space.ranges(ranges or {}, spans or {}, initial),
+        paths=dict(paths) if paths is not None else {p: PathKnowledge() for p in PATHS},
+        source_dir=source_dir,
+    )
 
 
 def build_decoupler(
@@ -251,7 +283,6 @@ def build_decoupler(
     inputs=DEFAULT_INPUTS,
     ranges=None,
     spans=None,
-    end_point_latency: int = 0,
 ) -> Decoupler:
     """Build any registered decoupler for an arm, in one call.
 
@@ -263,7 +294,7 @@ def build_decoupler(
         )
 
     Args:
-        kind: a name of :data:`DECOUPLERS`.
+        kind: a name of :data:`DECOUPLERS` (not a privileged reference).
         arm: the :class:`~mmnn.MacroMiniModel` (only its joint names, task
             dimension and initial end-point are read).
         dt: control period [s].
@@ -274,32 +305,33 @@ def build_decoupler(
             there; spans are taken around the inputs' values there).
         settings: the type's settings; its defaults if None.
         inputs: selected inputs.
-        ranges: declared ranges per input.
+        ranges: declared ranges per input (or pass ``spans``).
         spans: half-widths around the initial values.
-        end_point_latency: the end-point sensor's latency [control steps].
 
     Returns:
-        The decoupler. A privileged one (``oracle``) still needs the true
-        plant, which the :class:`~mmnn.simulation.Simulator` hands over when
-        it is listed among its observers.
+        The decoupler, for one environment, with ideal data paths.
     """
     if kind not in DECOUPLERS:
         raise ScenarioError(f"decoupler {kind!r} is not one of {', '.join(DECOUPLERS)}")
     entry = DECOUPLERS[kind]
+    if entry.privileged:
+        raise ScenarioError(
+            f"decoupler {kind!r} is a privileged reference: it needs the true plant "
+            "and is built with a scenario (mmnn.experiments.build_experiment)"
+        )
     space = InputSpace.of(arm)
     q0 = np.asarray(q0, dtype=float)
     x0 = arm.task_position(q0)
-    initial = space.values(q0, np.zeros_like(q0), x0, x0)
-    m = space.task_dim
-    context = DecouplerContext(
+    context = decoupler_context(
         space,
         arm.mini_knowledge(),
         dt,
-        positive_vector(kp, m, "mini kp"),
-        positive_vector(kd, m, "mini kd"),
-        positive_vector(lam, m, "mini lam"),
-        inputs=tuple(inputs),
-        ranges=space.ranges(ranges or {}, spans or {}, initial),
-        end_point_latency=end_point_latency,
+        kp,
+        kd,
+        lam,
+        inputs,
+        ranges,
+        spans,
+        space.values(q0, np.zeros_like(q0), x0, x0),
     )
     return entry.build(settings if settings is not None else entry.settings(), context)

@@ -17,10 +17,7 @@ from dataclasses import dataclass, field
 
 from ..config import coerce, from_table, to_table
 from ..errors import ScenarioError
-
-#: The inputs a decoupler reads when a scenario names none: the macro's
-#: joint angles and velocities, the coupling's main drivers.
-DEFAULT_INPUTS: tuple[str, ...] = ("q[macro]", "v[macro]")
+from .registry import DECOUPLERS, DEFAULT_DECOUPLER, DEFAULT_INPUTS, owner_of
 
 #: Keys of ``[decoupler]`` itself; every other key must name a type's table.
 SHARED_KEYS = ("type", "inputs", "ranges", "spans")
@@ -48,8 +45,6 @@ class DecouplerSettings:
     tables: Mapping[str, object] = field(default_factory=dict)
 
     def __post_init__(self):
-        from .registry import DECOUPLERS
-
         if self.type is not None and self.type not in DECOUPLERS:
             raise ScenarioError(
                 f"[decoupler] type: {self.type!r} is not one of {', '.join(DECOUPLERS)}"
@@ -69,8 +64,6 @@ class DecouplerSettings:
     @property
     def kind(self) -> str:
         """The type that runs: :attr:`type`, or mmnn's default."""
-        from .registry import DEFAULT_DECOUPLER
-
         return self.type or DEFAULT_DECOUPLER
 
     def settings_of(self, kind: str | None = None):
@@ -78,8 +71,6 @@ class DecouplerSettings:
 
         The scenario's ``[decoupler.<kind>]`` table, or the type's defaults.
         """
-        from .registry import DECOUPLERS
-
         kind = kind or self.kind
         if kind not in DECOUPLERS:
             raise ScenarioError(
@@ -104,8 +95,6 @@ class DecouplerSettings:
             ScenarioError: an unknown key or type, a key of one type's table
                 given to another, or a value of the wrong type.
         """
-        from .registry import DECOUPLERS, owner_of
-
         table = dict(table or {})
         values: dict = {}
         tables: dict = {}

@@ -8,76 +8,117 @@ sources, both within what the mini may know:
 - ``"joints"``: the end-point computed from every joint reading through the
   mini's own model, which includes the macro's kinematics
   (:meth:`mmnn.MiniModel.end_point_state`): as precise and as late as the
-  joint readings, exact for a rigid arm with right kinematics.
+  macro's joint readings, exact for a rigid arm with right kinematics.
 
 And it needs what the mini's law commanded, delayed like the measurement it
-is compared with (:class:`CommandHistory`).
+is compared with (:class:`History`); how late the source is, it reads from
+the samples' time stamps.
 """
 
 from __future__ import annotations
-
-from collections import deque
 
 import numpy as np
 
 from .._validation import one_of
 from ..interfaces import DecouplerContext
-from ..sensors import Measurement
+from ..model import MiniModels
+from ..signals import Measurement
+from ..stacking import Stacked
 
 #: Where an estimator reads the end-point.
 SOURCES = ("end_point", "joints")
 
 
-class EndPointSignals:
+class EndPointSignals(Stacked):
     """The end-point position and velocity an estimator reads.
 
     Args:
         source: ``"end_point"`` or ``"joints"``.
-        context: the decoupler's context (the mini's model, the latencies).
-
-    Attributes:
-        latency: delay of the source behind the true end-point [control
-            steps].
+        context: the decoupler's context (the mini's model).
     """
+
+    shared = ("source",)
+    parts = ("_models",)
 
     def __init__(self, source: str, context: DecouplerContext):
         self.source = one_of(source, SOURCES, "source")
-        self._model = context.mini_model
-        self.latency = (
-            context.end_point_latency
-            if self.source == "end_point"
-            else context.joint_latency
+        self._models = (
+            MiniModels([context.mini_model]) if self.source == "joints" else None
         )
+        self.n_env = 1
+        self._allocate()
+
+    def _allocate(self) -> None:
+        if self._models is not None:
+            m = self._models.task_dim
+            self._x = np.empty((self.n_env, m))
+            self._xd = np.empty((self.n_env, m))
+
+    @property
+    def path(self) -> str:
+        """The data path the source is as late as."""
+        return "end_point" if self.source == "end_point" else "macro_joints"
+
+    def latency(self, measurement: Measurement, dt: float) -> int:
+        """How late the source is behind the true end-point [control steps]."""
+        return measurement.latency_steps(self.path, dt)
 
     def read(self, measurement: Measurement) -> tuple[np.ndarray, np.ndarray]:
-        """Position (m,) [m] and velocity (m,) [m/s] of the end-point."""
-        if self.source == "end_point":
+        """Position (N, m) [m] and velocity (N, m) [m/s] of the end-point."""
+        if self._models is None:
             return measurement.x, measurement.xd
-        return self._model.end_point_state(measurement.q, measurement.v)
+        self._models.end_point_states(measurement.q, measurement.v, self._x, self._xd)
+        return self._x, self._xd
 
 
-class CommandHistory:
-    """The task accelerations the mini commanded, :math:`u_k = a_{des,k} + NN_k`.
+class History(Stacked):
+    """The last values of a signal (the past counts as zero before the first).
+
+    A ring buffer that grows when asked for a deeper past
+    (:meth:`ensure`), so that a delay measured at run time fits.
 
     Args:
-        task_dim: task dimension m.
-        depth: how many past steps to keep.
+        width: entries per value.
+        depth: values kept at first.
     """
 
-    def __init__(self, task_dim: int, depth: int):
-        self.task_dim = int(task_dim)
-        self.depth = max(int(depth), 1)
+    shared = ("width",)
+    env_fields = ("_ring",)
+
+    def __init__(self, width: int, depth: int = 1):
+        self.width = int(width)
+        self._ring = np.zeros((1, max(int(depth), 1), self.width))
+        self.n_env = 1
         self.reset()
 
-    def reset(self) -> None:
-        """Forget every command (the past counts as zero)."""
-        zero = np.zeros(self.task_dim)
-        self._past: deque[np.ndarray] = deque([zero] * self.depth, maxlen=self.depth)
+    @property
+    def depth(self) -> int:
+        """How many values it keeps."""
+        return self._ring.shape[1]
 
-    def push(self, u: np.ndarray) -> None:
-        """Record this step's command."""
-        self._past.append(u)
+    def reset(self) -> None:
+        """Forget every value."""
+        self._ring[:] = 0.0
+        self._head = 0  # where the newest value is
+        self.count = 0
+
+    def ensure(self, depth: int) -> None:
+        """Keep at least ``depth`` values from now on (the past kept, in order)."""
+        if depth <= self.depth:
+            return
+        ordered = np.concatenate(
+            (self._ring[:, self._head + 1 :], self._ring[:, : self._head + 1]), axis=1
+        )  # oldest first
+        ring = np.zeros((self._ring.shape[0], depth, self.width))
+        ring[:, depth - ordered.shape[1] :] = ordered
+        self._ring, self._head = ring, depth - 1
+
+    def push(self, value: np.ndarray) -> None:
+        """Record this tick's value, (N, width)."""
+        self._head = (self._head + 1) % self.depth
+        self._ring[:, self._head] = value
+        self.count += 1
 
     def ago(self, steps: int) -> np.ndarray:
-        """The command of ``steps`` steps ago (1: the previous step's)."""
-        return self._past[-steps]
+        """The value of ``steps`` pushes ago (1: the last one), (N, width)."""
+        return self._ring[:, (self._head - steps + 1) % self.depth]

@@ -30,6 +30,8 @@ import numpy as np
 
 from .._validation import non_negative, positive
 from ..errors import InvalidParameter
+from ..signals import PATH_INDEX, Measurement
+from ..stacking import Stacked
 
 
 def predictor_weights(
@@ -66,97 +68,131 @@ def predictor_weights(
     return basis @ fit
 
 
-class AccelerationPredictor:
+class AccelerationPredictor(Stacked):
     """A signal's derivative (or value) at the coming step, from a window of samples.
 
-    The readings come through a data path that samples every ``period``
-    control steps and delivers ``latency`` steps later, holding the last
-    sample in between (:class:`~mmnn.sensors.sampling.SampledChannel`). The
-    fit is over the last ``window`` distinct samples, ``period * dt`` apart,
-    and is evaluated ahead of the newest by its age at this step: a held
-    reading gets one step older at every step of the hold. (A fit over every
-    control step of a held staircase would see two or three distinct values
-    and extrapolate the steps.)
+    The samples come through a data path that samples every ``period``
+    control steps and delivers them some time later; the controller holds
+    the last one in between. The fit is over the last ``window`` distinct
+    samples, ``period * dt`` apart, and is evaluated ahead of the newest by
+    its age at this tick plus ``delay`` (how much further the signal lags
+    its sample: a velocity filter's group delay) plus half a step (the
+    command it shapes acts over the coming step). The age is the path's
+    delivery latency, measured from the samples' time stamps, and the steps
+    since the last delivery: a held sample gets one step older at every
+    step of the hold. (A fit over every control step of a held staircase
+    would see two or three distinct values and extrapolate the steps.)
 
     Args:
         size: number of channels.
         dt: control period [s].
-        lead: how far ahead of the newest reading the estimate is wanted,
-            averaged over a hold [s] (the readings' mean age plus half a
-            step).
+        delay: the signal's lag beyond its sample's age [s].
         window: samples in the fit.
         order: polynomial order.
         derivative: 1 (an acceleration from velocities) or 0 (a value).
-        period: control steps between samples of the data path.
-        latency: the data path's delivery delay [control steps]; with
-            ``period`` it says at which steps a new sample arrives.
+        period: control steps between the path's samples.
+        path: the data path the samples come through (one of
+            :data:`mmnn.signals.PATHS`).
     """
+
+    shared = ("size", "dt", "window", "order", "derivative", "period", "path")
+    env_fields = ("delay", "_history")
 
     def __init__(
         self,
         size: int,
         dt: float,
-        lead: float,
+        delay: float = 0.0,
         window: int = 16,
         order: int = 2,
         derivative: int = 1,
         period: int = 1,
-        latency: int = 0,
+        path: str = "macro_joints",
     ):
         self.size = int(size)
         self.dt = positive(dt, "dt")
-        self.lead = non_negative(lead, "lead")
+        self.delay = np.array([non_negative(delay, "delay")])
         self.window, self.order = int(window), int(order)
+        self.derivative = int(derivative)
         if int(period) != period or period < 1:
             raise InvalidParameter("period", period, "whole control steps >= 1")
-        if int(latency) != latency or latency < 0:
-            raise InvalidParameter("latency", latency, "whole control steps >= 0")
-        self.period, self.latency = int(period), int(latency)
-        # the newest sample is j steps old (j = 0 .. period - 1) within a hold
-        first = self.lead - 0.5 * (self.period - 1) * self.dt
-        self._weights = np.array(
-            [
-                predictor_weights(
-                    self.window,
-                    self.order,
-                    max(first + j * self.dt, 0.0),
-                    self.period * self.dt,
-                    derivative,
-                )
-                for j in range(self.period)
-            ]
-        )
+        self.period = int(period)
+        self.path = path
+        predictor_weights(self.window, self.order, 0.0, self.dt, self.derivative)
+        self.n_env = 1
+        self._allocate()
         self.reset()
 
-    @property
-    def noise_gain(self) -> float:
+    def _allocate(self) -> None:
+        self._out = np.empty((self.n_env, 1, self.size))
+        self._tables: dict[int, np.ndarray] = {}
+
+    def lead(self, latency: int) -> np.ndarray:
+        """How far ahead of the newest sample the estimate is wanted [s], (N,).
+
+        Averaged over a hold, for a path of ``latency`` control steps: the
+        sample's mean age, the signal's delay and half a step.
+        """
+        age = (latency + 0.5 * (self.period - 1)) * self.dt
+        return (age + self.delay) + 0.5 * self.dt
+
+    def weights(self, latency: int) -> np.ndarray:
+        """The fit's weights for each step of a hold, (N, period, window).
+
+        Row j is for a newest sample j steps old beyond the latency.
+        """
+        table = self._tables.get(latency)
+        if table is None:
+            table = np.array(
+                [
+                    [
+                        predictor_weights(
+                            self.window,
+                            self.order,
+                            max(first + j * self.dt, 0.0),
+                            self.period * self.dt,
+                            self.derivative,
+                        )
+                        for j in range(self.period)
+                    ]
+                    for first in self.lead(latency) - 0.5 * (self.period - 1) * self.dt
+                ]
+            )
+            self._tables[latency] = table
+        return table
+
+    def noise_gain(self, latency: int = 0) -> float:
         r"""RMS of the estimate per unit RMS of white sample noise, :math:`\|g\|`.
 
-        Averaged over the steps of a hold.
+        Averaged over the steps of a hold (first environment).
         """
-        return float(math.sqrt(np.mean(np.sum(self._weights**2, axis=1))))
+        weights = self.weights(latency)[0]
+        return float(math.sqrt(np.mean(np.sum(weights**2, axis=1))))
 
     def reset(self) -> None:
         """Forget the samples (the window refills from the next reading)."""
-        self._history: np.ndarray | None = None
-        self._step = 0
+        self._history = None
         self._since = 0
 
-    def update(self, v: np.ndarray) -> np.ndarray:
-        """Take this step's reading; the predicted derivative (or value).
+    def update(self, v: np.ndarray, measurement: Measurement) -> np.ndarray:
+        """Take this tick's held samples (N, size); the predicted derivative (or value).
+
+        The measurement says whether a new sample arrived on the path and
+        how late its samples arrive.
 
         Returns:
-            (size,) [rad/s^2 for velocity readings].
+            (N, size) [rad/s^2 for velocity readings]; a buffer of the
+            predictor's, refreshed every tick.
         """
-        k = self._step
-        self._step = k + 1
         if self._history is None:  # at rest before the first reading
-            self._history = np.repeat(np.asarray(v, float)[None, :], self.window, 0)
+            self._history = np.repeat(np.asarray(v, float)[:, None, :], self.window, 1)
             self._since = 0
-        elif k >= self.period + self.latency and (k - self.latency) % self.period == 0:
-            self._history[1:] = self._history[:-1]  # in place, newest first
-            self._history[0] = v
+        elif measurement.fresh[0, PATH_INDEX[self.path]]:
+            self._history[:, 1:] = self._history[:, :-1]  # in place, newest first
+            self._history[:, 0] = v
             self._since = 0
         else:
             self._since = min(self._since + 1, self.period - 1)
-        return self._weights[self._since] @ self._history
+        table = self.weights(measurement.latency_steps(self.path, self.dt))
+        np.matmul(table[:, self._since][:, None, :], self._history, out=self._out)
+        return self._out[:, 0]

@@ -44,8 +44,9 @@ from .._validation import positive
 from ..errors import InvalidParameter
 from ..filters import StreamingSOS
 from ..interfaces import DecouplerContext, TaskErrors
-from ..sensors import Measurement
-from ._signals import CommandHistory, EndPointSignals
+from ..signals import Measurement
+from ..stacking import Stacked
+from ._signals import EndPointSignals, History
 
 
 @dataclass(frozen=True)
@@ -65,7 +66,7 @@ class DOBSettings:
     source: str = "end_point"
 
 
-class DisturbanceObserver:
+class DisturbanceObserver(Stacked):
     r"""The observer :math:`\hat d = Q_b D_b y - Q_b D_b P z^{-L} u`, per task axis.
 
     Args:
@@ -73,27 +74,28 @@ class DisturbanceObserver:
         dt: control period [s].
         cutoff: Q-filter cut-off [Hz], below the Nyquist frequency.
         order: Q-filter order n >= 2.
-        latency: delay of the measured position [control steps].
     """
 
-    def __init__(
-        self, task_dim: int, dt: float, cutoff: float, order: int = 2, latency: int = 0
-    ):
+    shared = ("task_dim", "dt", "order")
+    env_fields = ("cutoff", "_q")
+    parts = ("_from_y", "_from_u")
+
+    def __init__(self, task_dim: int, dt: float, cutoff: float, order: int = 2):
         self.task_dim = int(task_dim)
         self.dt = positive(dt, "dt")
-        self.cutoff = positive(cutoff, "dob cutoff")
-        if self.cutoff >= 0.5 / self.dt:
+        cutoff = positive(cutoff, "dob cutoff")
+        if cutoff >= 0.5 / self.dt:
             raise InvalidParameter(
                 "dob cutoff", cutoff, f"must be below Nyquist ({0.5 / self.dt:g} Hz)"
             )
+        self.cutoff = np.array([cutoff])
         if int(order) != order or order < 2:
             raise InvalidParameter("dob order", order, "must be an integer >= 2")
         self.order = int(order)
-        self.latency = int(latency)
-        n, w = self.order, 2.0 * math.pi * self.cutoff
+        n, w = self.order, 2.0 * math.pi * cutoff
         b_q, a_q = scipy.signal.bilinear([w**n], np.poly(np.full(n, -w)), 1.0 / dt)
         gain = float(np.sum(b_q)) / 2.0**n  # b_q = gain (1 + z^-1)^n
-        self._q = (b_q, a_q)
+        self._q = [(b_q, a_q)]
         ones = [1.0, 1.0]
         binomial = np.ones(1)
         for _ in range(n - 2):
@@ -104,34 +106,43 @@ class DisturbanceObserver:
         b_u = 2.0 * gain * np.convolve(binomial, ones)
         self._from_y = StreamingSOS.from_transfer(b_y, a_q, self.task_dim)
         self._from_u = StreamingSOS.from_transfer(b_u, a_q, self.task_dim)
+        self.n_env = 1
+        self._allocate()
         self.reset()
+
+    def _allocate(self) -> None:
+        self._estimate = np.empty((self.n_env, self.task_dim))
 
     def reset(self) -> None:
         """Forget the filters' state (they restart at the next reading)."""
         self._started = False
 
     def estimate(self, y: np.ndarray, u_delayed: np.ndarray) -> np.ndarray:
-        r"""The disturbance estimate :math:`\hat d` for this step, (m,) [m/s^2].
+        r"""The disturbance estimate :math:`\hat d` for this tick, (N, m) [m/s^2].
 
         Args:
-            y: the measured position, (m,) [m].
-            u_delayed: the command of ``1 + latency`` steps ago, (m,) [m/s^2].
+            y: the measured position, (N, m) [m].
+            u_delayed: the command of ``1 + latency`` steps ago, (N, m) [m/s^2].
         """
         if not self._started:  # at rest at the first reading
             self._from_y.reset(y)
             self._from_u.reset()
             self._started = True
-        return self._from_y.step(y) - self._from_u.step(u_delayed)
+        np.subtract(self._from_y.step(y), self._from_u.step(u_delayed), out=self._estimate)
+        return self._estimate
 
-    def transfer(self, frequency: float) -> complex:
-        r""":math:`Q_{eff}(e^{j\omega dt})`, from the disturbance to its estimate."""
+    def transfer(self, frequency: float, latency: int = 0) -> complex:
+        r""":math:`Q_{eff}(e^{j\omega dt})`, from the disturbance to its estimate.
+
+        For a source ``latency`` control steps late (first environment).
+        """
         z_inv = np.exp(-2j * math.pi * frequency * self.dt)
-        b_q, a_q = self._q
+        b_q, a_q = self._q[0]
         q = np.polyval(b_q[::-1], z_inv) / np.polyval(a_q[::-1], z_inv)
-        return complex(q * 2.0 * z_inv / (1.0 + z_inv) * z_inv**self.latency)
+        return complex(q * 2.0 * z_inv / (1.0 + z_inv) * z_inv**latency)
 
 
-class DisturbanceObserverDecoupler:
+class DisturbanceObserverDecoupler(Stacked):
     """Cancels the disturbance a :class:`DisturbanceObserver` estimates.
 
     Args:
@@ -143,12 +154,19 @@ class DisturbanceObserverDecoupler:
     """
 
     weights = None
+    parts = ("observer", "signals", "_history")
 
     def __init__(self, observer: DisturbanceObserver, signals: EndPointSignals):
         self.observer = observer
         self.signals = signals
         self.task_dim = observer.task_dim
-        self._history = CommandHistory(self.task_dim, observer.latency + 1)
+        self._history = History(self.task_dim)
+        self.n_env = 1
+        self._allocate()
+
+    def _allocate(self) -> None:
+        self._correction = np.empty((self.n_env, self.task_dim))
+        self._command = np.empty((self.n_env, self.task_dim))
 
     def reset(self) -> None:
         """Forget the observer's state and the commands."""
@@ -158,19 +176,21 @@ class DisturbanceObserverDecoupler:
     def compute_correction(
         self, measurement: Measurement, task: TaskErrors
     ) -> np.ndarray:
-        r""":math:`NN = -\hat d` for this step, (m,) [m/s^2]."""
+        r""":math:`NN = -\hat d` for this tick, (N, m) [m/s^2]."""
         y, _ = self.signals.read(measurement)
-        latency = self.observer.latency
+        latency = self.signals.latency(measurement, self.observer.dt)
+        self._history.ensure(latency + 1)
         d_hat = self.observer.estimate(y, self._history.ago(latency + 1))
-        correction = -d_hat
-        self._history.push(task.desired_acceleration + correction)
-        return correction
+        np.negative(d_hat, out=self._correction)
+        np.add(task.desired_acceleration, self._correction, out=self._command)
+        self._history.push(self._command)
+        return self._correction
 
 
 def build(settings: DOBSettings, context: DecouplerContext):
     """The DOB decoupler of ``settings`` for the context's arm."""
     signals = EndPointSignals(settings.source, context)
     observer = DisturbanceObserver(
-        context.task_dim, context.dt, settings.cutoff, settings.order, signals.latency
+        context.task_dim, context.dt, settings.cutoff, settings.order
     )
     return DisturbanceObserverDecoupler(observer, signals)

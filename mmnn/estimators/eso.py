@@ -40,8 +40,9 @@ import numpy as np
 from .._validation import positive
 from ..errors import InvalidParameter
 from ..interfaces import DecouplerContext, TaskErrors
-from ..sensors import Measurement
-from ._signals import CommandHistory, EndPointSignals
+from ..signals import Measurement
+from ..stacking import Stacked
+from ._signals import EndPointSignals, History
 
 
 @dataclass(frozen=True)
@@ -77,7 +78,7 @@ def observer_matrices(dt: float, bandwidth: float):
     return phi, gamma, gains
 
 
-class ExtendedStateObserver:
+class ExtendedStateObserver(Stacked):
     """One ESO per task axis; cancels the estimated total disturbance.
 
     Args:
@@ -88,10 +89,14 @@ class ExtendedStateObserver:
 
     Attributes:
         weights: None (it learns no weights).
-        state: the estimates, (3, m): rows position, velocity, disturbance.
+        state: the estimates, (N, 3, m): rows position, velocity,
+            disturbance; None before the first reading.
     """
 
     weights = None
+    shared = ("task_dim", "dt")
+    env_fields = ("bandwidth", "_gains", "state")
+    parts = ("signals", "_history")
 
     def __init__(
         self, signals: EndPointSignals, task_dim: int, dt: float, bandwidth: float
@@ -99,43 +104,59 @@ class ExtendedStateObserver:
         self.signals = signals
         self.task_dim = int(task_dim)
         self.dt = positive(dt, "dt")
-        self.bandwidth = positive(bandwidth, "eso bandwidth")
-        if self.bandwidth >= 0.5 / self.dt:
+        bandwidth = positive(bandwidth, "eso bandwidth")
+        if bandwidth >= 0.5 / self.dt:
             raise InvalidParameter(
                 "eso bandwidth",
                 bandwidth,
                 f"must be below Nyquist ({0.5 / self.dt:g} Hz)",
             )
-        self._phi, self._gamma, self._gains = observer_matrices(dt, self.bandwidth)
-        self._history = CommandHistory(self.task_dim, signals.latency + 1)
+        self.bandwidth = np.array([bandwidth])
+        self._phi, self._gamma, gains = observer_matrices(dt, bandwidth)
+        self._gains = gains[None]
+        self._history = History(self.task_dim)
+        self.n_env = 1
+        self._allocate()
         self.reset()
+
+    def _allocate(self) -> None:
+        m = self.task_dim
+        self._correction = np.empty((self.n_env, m))
+        self._command = np.empty((self.n_env, m))
 
     def reset(self) -> None:
         """Forget the estimates and the commands."""
         self._history.reset()
-        self.state: np.ndarray | None = None
+        self.state = None
 
     def update(self, y: np.ndarray, yd: np.ndarray, u_delayed: np.ndarray) -> None:
-        """One predict-correct step with the position ``y`` and the delayed command.
+        """One predict-correct step with the positions ``y`` (N, m) and the delayed command.
 
         The first call starts the estimates at the reading (velocity from the
         source, zero disturbance).
         """
         if self.state is None:
-            self.state = np.vstack((y, yd, np.zeros(self.task_dim)))
+            self.state = np.stack((y, yd, np.zeros_like(y)), axis=1)
             return
-        predicted = self._phi @ self.state + np.outer(self._gamma, u_delayed)
-        self.state = predicted + np.outer(self._gains, y - predicted[0])
+        predicted = np.matmul(self._phi, self.state) + (
+            self._gamma[None, :, None] * u_delayed[:, None, :]
+        )
+        self.state = predicted + self._gains[:, :, None] * (y - predicted[:, 0])[
+            :, None, :
+        ]
 
     def compute_correction(
         self, measurement: Measurement, task: TaskErrors
     ) -> np.ndarray:
-        r""":math:`NN = -\hat f`, (m,) [m/s^2]."""
+        r""":math:`NN = -\hat f`, (N, m) [m/s^2]."""
         y, yd = self.signals.read(measurement)
-        self.update(y, yd, self._history.ago(self.signals.latency + 1))
-        correction = -self.state[2]
-        self._history.push(task.desired_acceleration + correction)
-        return correction
+        latency = self.signals.latency(measurement, self.dt)
+        self._history.ensure(latency + 1)
+        self.update(y, yd, self._history.ago(latency + 1))
+        np.negative(self.state[:, 2], out=self._correction)
+        np.add(task.desired_acceleration, self._correction, out=self._command)
+        self._history.push(self._command)
+        return self._correction
 
 
 def build(settings: ESOSettings, context: DecouplerContext):

@@ -17,15 +17,17 @@ macro make it the nominal prediction only. The decoupler cancels it,
 
 The macro's acceleration comes from its velocity readings, which are
 old: their positions are late by their age :math:`\tau_q` (latency and
-half the hold) and their velocity by its filter's delay :math:`\tau_v`
-beyond that, and the torque the estimate shapes is held over the next step.
+half the hold, read from the samples' time stamps) and their velocity by
+its filter's delay :math:`\tau_v` beyond that, and the torque the
+estimate shapes is held over the next step.
 With ``prediction = "ahead"`` an
 :class:`~mmnn.estimators.acceleration.AccelerationPredictor` fits the last
 ``window`` velocity readings and takes the derivative where the command
 will act, :math:`\tau_q + \tau_v + dt/2` ahead of the newest reading; with
 ``"none"`` the estimate is the backward difference of the last two
-readings, as it arrives (what the oracle uses). The lags are what the mini
-knows of its data paths (the interface's specification), not measured.
+readings, as it arrives (what the oracle uses). The positions' age is
+measured from the samples' time stamps; the velocity filter's delay is what
+the mini knows of its interface (its specification).
 """
 
 from __future__ import annotations
@@ -34,10 +36,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validation import non_negative, one_of, positive
+from .._validation import one_of, positive
 from ..interfaces import DecouplerContext, TaskErrors
-from ..model import MiniModel
-from ..sensors import Measurement
+from ..model import MiniModel, MiniModels
+from ..signals import Measurement
+from ..stacking import Stacked
 from .acceleration import AccelerationPredictor
 
 #: How the acceleration estimate is carried over its lag.
@@ -53,8 +56,6 @@ class FeedforwardSettings:
             ``"none"`` (the backward difference as it arrives).
         window: velocity samples in the fit.
         order: polynomial order of the fit.
-        period: control steps between the readings' samples.
-        latency: the readings' delivery delay [control steps].
     """
 
     prediction: str = "ahead"
@@ -62,78 +63,87 @@ class FeedforwardSettings:
     order: int = 3
 
 
-class ModelFeedforward:
+class ModelFeedforward(Stacked):
     """Cancels the coupling the mini's own model predicts (module docstring).
 
     Args:
         model: the mini's own model.
         dt: control period [s].
-        lag: age of the macro's velocity readings [s] (their positions' age
-            and their velocity filter's delay).
+        delay: how much the macro's velocity readings lag their positions
+            [s] (their velocity filter's delay; the positions' age is read
+            from the samples' time stamps).
         prediction: ``"none"`` or ``"ahead"``.
         window: velocity samples in the fit.
         order: polynomial order of the fit.
         period: control steps between the readings' samples.
-        latency: the readings' delivery delay [control steps].
 
     Attributes:
         weights: None (it learns no weights).
-        lead: how far ahead of the newest reading the acceleration is
-            predicted [s].
     """
 
     weights = None
+    shared = ("task_dim", "n_macro", "dt", "prediction")
+    env_fields = ("_v_prev",)
+    parts = ("models", "_predictor")
 
     def __init__(
         self,
         model: MiniModel,
         dt: float,
-        lag: float = 0.0,
+        delay: float = 0.0,
         prediction: str = "ahead",
         window: int = 16,
         order: int = 3,
         period: int = 1,
-        latency: int = 0,
     ):
-        self.model = model
+        self.models = MiniModels([model])
         self.task_dim = model.task_dim
         self.n_macro = model.n_macro
         self.dt = positive(dt, "dt")
         self.prediction = one_of(prediction, PREDICTIONS, "feedforward prediction")
-        self.lead = non_negative(lag, "lag") + 0.5 * dt
         self._predictor = (
             AccelerationPredictor(
-                self.n_macro, dt, self.lead, window, order, 1, period, latency
+                self.n_macro, dt, delay, window, order, 1, period, "macro_joints"
             )
             if self.prediction == "ahead"
             else None
         )
+        self.n_env = 1
+        self._allocate()
         self.reset()
+
+    def _allocate(self) -> None:
+        self._accel = np.zeros((self.n_env, self.n_macro))
+        self._correction = np.empty((self.n_env, self.task_dim))
 
     def reset(self) -> None:
         """Forget the previous readings."""
-        self._v_prev: np.ndarray | None = None
+        self._v_prev = None
         if self._predictor is not None:
             self._predictor.reset()
 
-    def acceleration(self, v_macro: np.ndarray) -> np.ndarray:
-        """The macro's acceleration estimate for this step [rad/s^2]."""
+    def acceleration(self, measurement: Measurement) -> np.ndarray:
+        """The macro's acceleration estimate for this tick, (N, n_macro) [rad/s^2]."""
+        v_macro = measurement.v_macro
         if self._predictor is not None:
-            return self._predictor.update(v_macro)
+            return self._predictor.update(v_macro, measurement)
         if self._v_prev is None:
-            a = np.zeros(self.n_macro)
+            self._accel[:] = 0.0
+            self._v_prev = np.array(v_macro)
         else:
-            a = (v_macro - self._v_prev) / self.dt
-        self._v_prev = v_macro
-        return a
+            np.subtract(v_macro, self._v_prev, out=self._accel)
+            np.divide(self._accel, self.dt, out=self._accel)
+            self._v_prev[:] = v_macro
+        return self._accel
 
     def compute_correction(
         self, measurement: Measurement, task: TaskErrors
     ) -> np.ndarray:
-        r""":math:`NN = \hat r` at the readings, (m,) [m/s^2]."""
+        r""":math:`NN = \hat r` at the readings, (N, m) [m/s^2]."""
         meas = measurement
-        a_macro = self.acceleration(meas.v_macro)
-        return self.model.coupling_residual(meas.q, meas.v, a_macro).total
+        a_macro = self.acceleration(meas)
+        self.models.coupling_residual(meas.q, meas.v, a_macro, self._correction)
+        return self._correction
 
 
 def build(settings: FeedforwardSettings, context: DecouplerContext):
@@ -141,10 +151,9 @@ def build(settings: FeedforwardSettings, context: DecouplerContext):
     return ModelFeedforward(
         context.mini_model,
         context.dt,
-        context.joint_age + context.joint_velocity_delay,
+        context.joint_velocity_delay,
         settings.prediction,
         settings.window,
         settings.order,
         context.joint_period,
-        context.joint_latency,
     )

@@ -34,8 +34,9 @@ import numpy as np
 from .._validation import non_negative, positive
 from ..errors import InvalidParameter
 from ..interfaces import DecouplerContext, TaskErrors
-from ..sensors import Measurement
-from ._signals import CommandHistory, EndPointSignals
+from ..signals import Measurement
+from ..stacking import Stacked
+from ._signals import EndPointSignals, History
 
 
 @dataclass(frozen=True)
@@ -54,7 +55,7 @@ class TDESettings:
     source: str = "end_point"
 
 
-class TimeDelayEstimator:
+class TimeDelayEstimator(Stacked):
     """Cancels the last step's lumped disturbance (see the module docstring).
 
     Args:
@@ -69,6 +70,9 @@ class TimeDelayEstimator:
     """
 
     weights = None
+    shared = ("task_dim", "dt", "_by_velocity")
+    env_fields = ("gain", "cutoff", "_alpha", "_filtered", "_previous")
+    parts = ("signals", "_history")
 
     def __init__(
         self,
@@ -81,55 +85,71 @@ class TimeDelayEstimator:
         self.signals = signals
         self.task_dim = int(task_dim)
         self.dt = positive(dt, "dt")
-        self.gain = positive(gain, "tde gain")
-        if self.gain > 1.0:
+        gain = positive(gain, "tde gain")
+        if gain > 1.0:
             raise InvalidParameter("tde gain", gain, "must be in (0, 1]")
-        self.cutoff = non_negative(cutoff, "tde cutoff")
-        if self.cutoff >= 0.5 / self.dt:
+        cutoff = non_negative(cutoff, "tde cutoff")
+        if cutoff >= 0.5 / self.dt:
             raise InvalidParameter(
                 "tde cutoff", cutoff, f"must be below Nyquist ({0.5 / self.dt:g} Hz)"
             )
+        self.gain = np.array([[gain]])
+        self.cutoff = np.array([cutoff])
         # exact discretisation of 1/(tau s + 1) for a held input
-        self._alpha = (
-            1.0 - math.exp(-2.0 * math.pi * self.cutoff * self.dt)
-            if self.cutoff > 0.0
-            else 1.0
+        self._alpha = np.array(
+            [[1.0 - math.exp(-2.0 * math.pi * cutoff * self.dt) if cutoff > 0.0 else 1.0]]
         )
         self._by_velocity = signals.source == "joints"
-        self._history = CommandHistory(self.task_dim, signals.latency + 2)
+        self._history = History(self.task_dim)
+        # the last two positions (or the last velocity), newest first
+        self._previous = np.zeros((1, 2, self.task_dim))
+        self._filtered = np.zeros((1, self.task_dim))
+        self.n_env = 1
+        self._allocate()
         self.reset()
+
+    def _allocate(self) -> None:
+        m = self.task_dim
+        self._accel = np.empty((self.n_env, m))
+        self._correction = np.empty((self.n_env, m))
+        self._command = np.empty((self.n_env, m))
 
     def reset(self) -> None:
         """Forget the past readings, commands and the filter."""
         self._history.reset()
-        self._previous: list[np.ndarray] = []
-        self._filtered = np.zeros(self.task_dim)
+        self._seen = 0  # past readings held in _previous
+        self._previous[:] = 0.0
+        self._filtered[:] = 0.0
 
     def compute_correction(
         self, measurement: Measurement, task: TaskErrors
     ) -> np.ndarray:
-        r""":math:`NN_k = -g F[\hat d]_k`, (m,) [m/s^2]."""
+        r""":math:`NN_k = -g F[\hat d]_k`, (N, m) [m/s^2]."""
         y, yd = self.signals.read(measurement)
-        latency, dt, past = self.signals.latency, self.dt, self._previous
+        dt, past, history = self.dt, self._previous, self._history
+        latency = self.signals.latency(measurement, dt)
+        history.ensure(latency + 2)
         d_hat = None
         if self._by_velocity:
-            if past:
-                accel = (yd - past[-1]) / dt
-                d_hat = accel - self._history.ago(latency + 1)
-            self._previous = [yd]
+            if self._seen:
+                accel = (yd - past[:, 0]) / dt
+                d_hat = accel - history.ago(latency + 1)
+            past[:, 0] = yd
+            self._seen = 1
         else:
-            if len(past) == 2:
-                accel = (y - 2.0 * past[-1] + past[-2]) / (dt * dt)
-                mean_u = 0.5 * (
-                    self._history.ago(latency + 1) + self._history.ago(latency + 2)
-                )
+            if self._seen == 2:
+                accel = (y - 2.0 * past[:, 0] + past[:, 1]) / (dt * dt)
+                mean_u = 0.5 * (history.ago(latency + 1) + history.ago(latency + 2))
                 d_hat = accel - mean_u
-            self._previous = [*past[-1:], y]
+            past[:, 1] = past[:, 0]
+            past[:, 0] = y
+            self._seen = min(self._seen + 1, 2)
         if d_hat is not None:
             self._filtered = self._filtered + self._alpha * (d_hat - self._filtered)
-        correction = -self.gain * self._filtered
-        self._history.push(task.desired_acceleration + correction)
-        return correction
+        np.multiply(-self.gain, self._filtered, out=self._correction)
+        np.add(task.desired_acceleration, self._correction, out=self._command)
+        history.push(self._command)
+        return self._correction
 
 
 def build(settings: TDESettings, context: DecouplerContext):

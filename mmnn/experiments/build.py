@@ -9,15 +9,15 @@ from pathlib import Path
 
 import numpy as np
 
-from .._validation import positive_vector
 from ..controllers import (
     ConstantReference,
+    Controller,
     CosineBlendReference,
     MacroComputedTorqueController,
     MacroPDGravityController,
-    MiniTaskSpaceController,
+    MiniTaskSpaceLaw,
 )
-from ..decouplers import DECOUPLERS, DecouplerContext
+from ..decouplers import DECOUPLERS, DecouplerContext, decoupler_context
 from ..disturbances import (
     Disturbance,
     FilteredNoiseDisturbance,
@@ -31,10 +31,9 @@ from ..model import MacroMiniModel
 from ..model.compose import Placement, assemble
 from ..networks import InputSpace
 from ..resources import resolve_urdf
-from ..sensors import SensorSuite
 from ..simulation import ArmPlant, SimulationLog, Simulator
 from .scenario import DisturbanceSettings, Scenario
-from .world import build_plant, build_sensor
+from .world import build_plant, build_processing, build_sensor, path_knowledge
 
 
 @dataclass
@@ -57,6 +56,11 @@ class Experiment:
     simulator: Simulator
     q0: np.ndarray
     v0: np.ndarray
+
+    @property
+    def controller(self):
+        """The mini's side: its :class:`mmnn.Controller`, or a privileged reference."""
+        return self.simulator.controller
 
     def run(self, progress=None) -> SimulationLog:
         """Run the scenario; the log's metadata records the seed and settings."""
@@ -160,103 +164,102 @@ def build_experiment(
         if scenario.initial.v is None
         else _vector(scenario.initial.v, model.nv, "[initial] v")
     )
-    dt = scenario.dt
     macro = _macro_controller(scenario, model, q0)
     plant = build_plant(scenario, model, q0)
     plant.reset(q0, v0)  # at static equilibrium
-    x_r = plant.task_state()[0].copy()  # the reference: the end-point at q0, held
-    sensor = build_sensor(scenario, model, plant)
-    kind = scenario.decoupler.kind
-    entry = DECOUPLERS[kind]
-    settings = scenario.decoupler.settings_of(kind)
-    context = decoupler_context(scenario, model, sensor, q0, v0, x_r)
-    decoupler = entry.build(settings, context)
-    mini_settings = scenario.mini_controller
-    mini = MiniTaskSpaceController(
-        model=model.mini_knowledge(),
-        kp=mini_settings.kp,
-        kd=mini_settings.kd,
-        lam=mini_settings.lam,
-        reference=ConstantReference(x_r),
-        decoupler=decoupler,
-        condition_limit=mini_settings.condition_limit,
-        damping=mini_settings.damping,
-        damping_threshold=mini_settings.damping_threshold,
-        posture=mini_settings.posture
-        if mini_settings.posture is not None
-        else q0[model.n_macro :],
-        posture_kp=mini_settings.posture_kp,
-        posture_kd=mini_settings.posture_kd,
-    )
-    if entry.controller is not None:  # a reference that replaces the mini's law
-        mini = entry.controller(mini, settings, context)
-    observers = ()
-    if entry.privileged:
-        observers = (mini if entry.controller is not None else decoupler,)
+    x_r = plant.task_state()[0][0].copy()  # the reference: the end-point at q0, held
+    sensor = build_sensor(scenario, model)
+    mini = build_mini_side(scenario, model, q0, v0, x_r)
     simulator = Simulator(
         plant,
         macro,
         mini,
-        dt,
+        scenario.dt,
         disturbance=build_disturbance(scenario, model),
         sensor=sensor,
-        observers=observers,
         error_bound=scenario.error_bound,
     )
     return Experiment(scenario, model, plant, simulator, q0, v0)
 
 
-def decoupler_context(
-    scenario: Scenario, model: MacroMiniModel, sensor, q0, v0, x_r
+def build_mini_side(
+    scenario: Scenario, model: MacroMiniModel, q0, v0, x_r
+):
+    """The mini's side of a scenario: its controller, or the privileged reference.
+
+    Args:
+        scenario: the settings.
+        model: the arm (the mini's knowledge is cut from it).
+        q0: initial joint positions [rad].
+        v0: initial joint velocities [rad/s].
+        x_r: the task reference, (m,) [m].
+    """
+    processing = build_processing(scenario, model)
+    kind = scenario.decoupler.kind
+    entry = DECOUPLERS[kind]
+    settings = scenario.decoupler.settings_of(kind)
+    context = scenario_context(scenario, model, processing, q0, v0, x_r)
+    mini = scenario.mini_controller
+    law = MiniTaskSpaceLaw(
+        model=model.mini_knowledge(),
+        kp=mini.kp,
+        kd=mini.kd,
+        lam=mini.lam,
+        reference=ConstantReference(x_r),
+        condition_limit=mini.condition_limit,
+        damping=mini.damping,
+        damping_threshold=mini.damping_threshold,
+        posture=mini.posture if mini.posture is not None else q0[model.n_macro :],
+        posture_kp=mini.posture_kp,
+        posture_kd=mini.posture_kd,
+    )
+    controller = Controller(processing, law, entry.build(settings, context))
+    if entry.reference is not None:  # a privileged reference runs the controller
+        return entry.reference(settings, controller, context)
+    return controller
+
+
+def sensor_record(experiment: Experiment, e: int = 0) -> dict:
+    """The sensors as a run used them (``metrics.json["sensor"]``), environment ``e``.
+
+    The hardware's record, with the controller's own velocity estimates.
+    """
+    record = experiment.simulator.sensor.describe(e)
+    processing = experiment.controller.processing.describe(e)
+    record["end_point"].update(processing["end_point"])
+    for path in ("macro_joints", "mini_joints"):
+        if processing[path] is not None:
+            record[path]["velocity_cutoff_hz"] = processing[path]
+    return record
+
+
+def scenario_context(
+    scenario: Scenario, model: MacroMiniModel, processing, q0, v0, x_r
 ) -> DecouplerContext:
     """What the scenario's decoupler may be built from (the mini's side only).
 
-    The sensors' timing is the mini's own knowledge (the vendors' data
-    sheets): latencies, rates, how old the macro's velocity readings are.
+    What the mini knows of its data paths is their specification (the
+    vendors' data sheets: rates, filters); how late the samples arrive it
+    reads from their time stamps.
     """
-    timing = _sensor_timing(sensor)
-    space = InputSpace.of(model, imu=timing.get("imu", False))
+    space = InputSpace.of(model, imu=processing.imu)
     x0, _ = model.task_state(q0, v0)
     settings = scenario.decoupler
-    ranges = space.ranges(
-        settings.ranges, settings.spans, space.values(q0, v0, x0, x_r)
-    )
     mini = scenario.mini_controller
-    m = model.task_dim
-    return DecouplerContext(
+    return decoupler_context(
         space,
         model.mini_knowledge(),
         scenario.dt,
-        positive_vector(mini.kp, m, "mini kp"),
-        positive_vector(mini.kd, m, "mini kd"),
-        positive_vector(mini.lam, m, "mini lam"),
-        inputs=tuple(settings.inputs),
-        ranges=ranges,
+        mini.kp,
+        mini.kd,
+        mini.lam,
+        inputs=settings.inputs,
+        ranges=settings.ranges,
+        spans=settings.spans,
+        initial=space.values(q0, v0, x0, x_r),
+        paths=path_knowledge(scenario, processing),
         source_dir=Path(scenario.source).parent if scenario.source else None,
-        **timing,
     )
-
-
-def _sensor_timing(sensor) -> dict:
-    """What the mini knows of its data paths' timing (the ideal sensor: none)."""
-    if not isinstance(sensor, SensorSuite):
-        return {}
-    out = {"end_point_latency": sensor.end_point.latency, "imu": sensor.imu is not None}
-    if sensor.imu is not None:
-        out.update(
-            imu_age=sensor.imu.age,
-            imu_latency=sensor.imu.latency,
-            imu_period=sensor.imu.period,
-        )
-    macro = sensor.macro_joints
-    if macro is not None:
-        out.update(
-            joint_latency=macro.latency,
-            joint_age=macro.age,
-            joint_velocity_delay=macro.velocity_delay,
-            joint_period=macro.period,
-        )
-    return out
 
 
 def _macro_controller(scenario: Scenario, model: MacroMiniModel, q0: np.ndarray):

@@ -29,6 +29,7 @@ from .build import (
     build_experiment,
     build_model,
     model_files,
+    sensor_record,
     with_decoupler,
 )
 from .metrics import Metrics, compute_metrics, reduction_factor
@@ -205,9 +206,9 @@ def _run_one(experiment: Experiment, progress) -> RunResult:
         log,
         metrics,
         coupling=coupling,
-        sensor=experiment.simulator.sensor.describe(),
+        sensor=sensor_record(experiment),
     )
-    decoupler = experiment.simulator.mini_controller.decoupler
+    decoupler = experiment.controller.decoupler
     if isinstance(decoupler, AdaptiveDecoupler):
         result.activations = recorded_activations(log, decoupler)
         mini = scenario.mini_controller
@@ -218,8 +219,8 @@ def _run_one(experiment: Experiment, progress) -> RunResult:
                 mini.kp,
                 mini.kd,
                 mini.lam,
-                decoupler.law.sigma,
-                decoupler.law.gain,
+                float(decoupler.law.sigma[0]),
+                decoupler.law.gain[0],
                 scenario.metrics_window,
                 activations=result.activations,
             )
@@ -235,7 +236,8 @@ def recorded_activations(
     out = np.empty((log.steps, decoupler.network.n_units))
     decoupler.inputs.reset()
     for k, (meas, x_ref) in enumerate(log.measurements()):
-        out[k] = decoupler.network.compute_activations(decoupler.inputs(meas, x_ref))
+        out[k] = decoupler.network.compute_activations(decoupler.inputs(meas, x_ref))[0]
+    decoupler.inputs.reset()
     return out
 
 

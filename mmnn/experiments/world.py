@@ -2,9 +2,10 @@
 
 :func:`build_plant` makes the plant from the nominal model and
 ``[plant]`` (model error, payload, a flexible macro, friction, the mini's
-drives); :func:`build_sensor` makes what the mini reads from ``[sensor]``.
-Neither touches what the controllers know: their models are cut from the
-nominal model.
+drives); :func:`build_sensor` makes the sensor hardware from ``[sensor]``,
+and :func:`build_processing` what the mini's controller makes of its
+readings. The plant touches nothing the controllers know: their models are
+cut from the nominal model.
 """
 
 from __future__ import annotations
@@ -19,12 +20,13 @@ from ..model.plant_model import (
     with_passive_joint,
     with_payload,
 )
+from ..controllers import JointVelocityEstimator, LowPassDifferentiator, ReadingProcessing
+from ..filters import butterworth_delay
+from ..interfaces import PathKnowledge
 from ..sensors import (
     BaseImu,
     EndPointSensor,
-    IdealSensor,
-    JointReadings,
-    LowPassDifferentiator,
+    JointPath,
     SensorSuite,
     latency_steps,
     period_steps,
@@ -186,8 +188,8 @@ def _per_joint(values, model: MacroMiniModel, joints, key: str, default: float):
     return array
 
 
-def build_sensor(scenario: Scenario, nominal: MacroMiniModel, plant: ArmPlant):
-    """What the mini reads: the ideal sensor, or a :class:`SensorSuite`.
+def build_sensor(scenario: Scenario, nominal: MacroMiniModel) -> SensorSuite:
+    """The cell's sensor hardware: a :class:`SensorSuite` (exact parts for ideal ones).
 
     Raises:
         MmnnError: a rate that does not divide the control rate, a latency
@@ -205,20 +207,15 @@ def build_sensor(scenario: Scenario, nominal: MacroMiniModel, plant: ArmPlant):
         latency=latency,
         sample_period=period,
         seed=scenario.seed + ep.seed_offset,
+        dt=dt,
+        exact_velocity=ep.velocity == "exact",
     )
-    if ep.velocity == "exact":
-        if not end_point.exact:
-            raise ScenarioError(
-                f"{key} velocity: 'exact' needs an ideal end-point sensor; use "
-                "'low_pass_differentiator' with noise, latency or a slower rate"
-            )
-        estimator = None
-    elif ep.velocity == "low_pass_differentiator":
-        _below_nyquist(ep.velocity_cutoff_hz, dt, f"{key} velocity_cutoff_hz")
-        estimator = LowPassDifferentiator(
-            nominal.task_dim, ep.velocity_cutoff_hz, dt, ep.velocity_damping
+    if ep.velocity == "exact" and not end_point.exact:
+        raise ScenarioError(
+            f"{key} velocity: 'exact' needs an ideal end-point sensor; use "
+            "'low_pass_differentiator' with noise, latency or a slower rate"
         )
-    else:
+    if ep.velocity not in ("exact", "low_pass_differentiator"):
         raise ScenarioError(
             f"{key} velocity: {ep.velocity!r} is not exact or low_pass_differentiator"
         )
@@ -226,9 +223,88 @@ def build_sensor(scenario: Scenario, nominal: MacroMiniModel, plant: ArmPlant):
     mini = _joint_path(s.mini_joints, len(nominal.mini_joints), scenario, "mini_joints")
     imu = None
     if s.imu is not None:
-        imu = _imu(s.imu, scenario, nominal, plant)
-    suite = SensorSuite(nominal.n_macro, dt, end_point, macro, mini, estimator, imu)
-    return IdealSensor(nominal.n_macro, dt) if suite.exact else suite
+        imu = _imu(s.imu, scenario, nominal)
+    return SensorSuite(nominal.n_macro, dt, end_point, macro, mini, imu)
+
+
+def build_processing(scenario: Scenario, nominal: MacroMiniModel) -> ReadingProcessing:
+    """What the mini's controller makes of its readings, from ``[sensor]``.
+
+    The velocity estimates of the paths that send positions only: a joint
+    path's ``"differenced"`` velocity, the end-point's low-pass
+    differentiator.
+    """
+    s, dt = scenario.sensor, scenario.dt
+    estimators = {}
+    for name, settings, n in (
+        ("macro_joints", s.macro_joints, nominal.n_macro),
+        ("mini_joints", s.mini_joints, len(nominal.mini_joints)),
+    ):
+        key = f"[sensor.{name}]"
+        estimators[name] = None
+        if settings.velocity == "differenced":
+            estimators[name] = JointVelocityEstimator(
+                n,
+                dt,
+                period_steps(settings.rate_hz, dt, f"{key} rate_hz"),
+                _below_nyquist(settings.velocity_cutoff_hz, dt, f"{key} velocity_cutoff_hz"),
+            )
+    ep = s.end_point
+    velocity = None
+    if ep.velocity == "low_pass_differentiator":
+        key = "[sensor.end_point] velocity_cutoff_hz"
+        velocity = LowPassDifferentiator(
+            nominal.task_dim,
+            _below_nyquist(ep.velocity_cutoff_hz, dt, key),
+            dt,
+            ep.velocity_damping,
+        )
+    return ReadingProcessing(
+        nominal.n_macro,
+        len(nominal.mini_joints),
+        nominal.task_dim,
+        s.macro_joints.velocity,
+        s.mini_joints.velocity,
+        estimators["macro_joints"],
+        estimators["mini_joints"],
+        velocity,
+        imu=s.imu is not None,
+    )
+
+
+def path_knowledge(scenario: Scenario, processing: ReadingProcessing) -> dict:
+    """What the mini knows of each data path: its rate and its signal's filter delay.
+
+    A reported velocity lags its positions by the reporting controller's
+    filter and half a control step (its backward difference); a
+    differenced one by the controller's own estimate; an IMU's readings by
+    the anti-alias filter. How late the samples arrive the controller reads
+    from their time stamps.
+    """
+    s, dt = scenario.sensor, scenario.dt
+    out = {}
+    for name, settings, estimator in (
+        ("macro_joints", s.macro_joints, processing.macro_estimator),
+        ("mini_joints", s.mini_joints, processing.mini_estimator),
+    ):
+        period = period_steps(settings.rate_hz, dt, f"[sensor.{name}] rate_hz")
+        if settings.velocity == "reported":
+            delay = butterworth_delay(settings.velocity_cutoff_hz, dt) + 0.5 * dt
+        elif settings.velocity == "differenced":
+            delay = estimator.delay
+        else:
+            delay = 0.0
+        out[name] = PathKnowledge(period, delay)
+    ep = s.end_point
+    out["end_point"] = PathKnowledge(period_steps(ep.rate_hz, dt, "[sensor.end_point] rate_hz"))
+    if s.imu is not None:
+        out["imu"] = PathKnowledge(
+            period_steps(s.imu.rate_hz, dt, "[sensor.imu] rate_hz"),
+            butterworth_delay(s.imu.bandwidth_hz, dt),
+        )
+    else:
+        out["imu"] = PathKnowledge()
+    return out
 
 
 def _latency(seconds: float, dt: float, key: str, duration: float) -> int:
@@ -238,20 +314,21 @@ def _latency(seconds: float, dt: float, key: str, duration: float) -> int:
     return steps
 
 
-def _below_nyquist(frequency: float, dt: float, key: str) -> None:
+def _below_nyquist(frequency: float, dt: float, key: str) -> float:
     """A filter running at the control rate must cut below its Nyquist."""
     if not frequency < 0.5 / dt:
         raise ScenarioError(
             f"{key}: {frequency} Hz is not below the Nyquist frequency "
             f"{0.5 / dt:g} Hz of the {1.0 / dt:g} Hz control loop the filter runs in"
         )
+    return frequency
 
 
-def _joint_path(settings, n: int, scenario: Scenario, name: str) -> JointReadings:
+def _joint_path(settings, n: int, scenario: Scenario, name: str) -> JointPath:
     key, dt = f"[sensor.{name}]", scenario.dt
-    if settings.velocity != "exact":
+    if settings.velocity == "reported":
         _below_nyquist(settings.velocity_cutoff_hz, dt, f"{key} velocity_cutoff_hz")
-    return JointReadings(
+    return JointPath(
         n,
         dt,
         period=period_steps(settings.rate_hz, dt, f"{key} rate_hz"),
@@ -262,13 +339,12 @@ def _joint_path(settings, n: int, scenario: Scenario, name: str) -> JointReading
     )
 
 
-def _imu(settings, scenario: Scenario, nominal: MacroMiniModel, plant: ArmPlant):
+def _imu(settings, scenario: Scenario, nominal: MacroMiniModel):
     key, dt = "[sensor.imu]", scenario.dt
     _below_nyquist(settings.bandwidth_hz, dt, f"{key} bandwidth_hz")
-    frame = nominal.mini_base_frame
     return BaseImu(
         dt,
-        lambda: plant.base_motion(frame),
+        nominal.mini_base_frame,
         nominal.gravity,
         settings.accel_noise_density,
         settings.gyro_noise_density,

@@ -36,9 +36,9 @@ TASKS: dict[str, tuple[int, ...]] = {"xy": (0, 1), "xyz": (0, 1, 2)}
 
 
 #: The frame convention of every ABA call on the true arm: world, the one
-#: Pinocchio's batched ``abaInParallel`` uses, so that the single-run and
-#: the batched loop (:mod:`mmnn.simulation.batch`) integrate the same
-#: arithmetic, bit for bit (the two conventions agree to rounding).
+#: Pinocchio's batched ``abaInParallel`` (the simulator's plant) uses, so
+#: that a single evaluation and the plant's integrate the same arithmetic,
+#: bit for bit (the two conventions agree to rounding).
 ABA_CONVENTION = pin.Convention.WORLD
 
 
@@ -527,6 +527,30 @@ class MacroMiniModel:
             v,
             a_macro,
         )
+
+    def coupling_residual_rows(
+        self, q: np.ndarray, v: np.ndarray, a_macro: np.ndarray
+    ) -> np.ndarray:
+        """:meth:`coupling_residual_unchecked`'s total at many states, (T, m) [m/s^2].
+
+        The same numbers row by row, in fewer Python calls.
+
+        Args:
+            q: joint positions, (T, nv) [rad].
+            v: joint velocities, (T, nv) [rad/s].
+            a_macro: macro joint accelerations, (T, n_macro) [rad/s^2].
+        """
+        total, _ = coupling_rows(
+            self._model,
+            self._data,
+            self.n_macro,
+            self.task_dim,
+            self._ee,
+            np.asarray(q, dtype=float),
+            np.asarray(v, dtype=float),
+            np.ascontiguousarray(a_macro, dtype=float),
+        )
+        return total
 
     def coupling_and_flange_rows(
         self, q: np.ndarray, v: np.ndarray, a_macro: np.ndarray

@@ -25,6 +25,7 @@ import pinocchio as pin
 from .._validation import as_vector
 from ..errors import InvalidParameter
 from . import _native
+from ..stacking import Stacked
 from ._coupling import CouplingResidual, coupling_residual, coupling_rows
 
 
@@ -256,18 +257,22 @@ class MiniModel:
         return MiniTerms(*(np.array(term) for term in terms))
 
 
-class MiniModels:
-    """Several runs' mini models, evaluated together: the batched loop's form.
+class MiniModels(Stacked):
+    """The mini's own models of N environments, evaluated together.
 
-    Each run keeps its own model (its own knowledge, e.g. an inertial error);
-    :meth:`evaluate_readings` gives every run's :meth:`MiniModel.evaluate_readings`
-    in one call of the compiled helper (:mod:`mmnn.model._native`) when it is
-    available, else one call per run; the same numbers either way.
+    Each environment keeps its own model (its own knowledge, e.g. an
+    inertial error of its own); the compiled helper of
+    :mod:`mmnn.model._native`, when it is built, evaluates every row in one
+    call, else each row is one call of its model; the same numbers either
+    way.
 
     Args:
-        minis: the runs' mini models, all of one arm layout (macro joints,
-            mini joints, task dimension).
+        minis: one mini model per environment (often the same object), all
+            of one arm layout (macro joints, mini joints, task dimension).
     """
+
+    shared = ("n_macro", "nv", "task_dim")
+    env_fields = ("minis",)
 
     def __init__(self, minis):
         self.minis = list(minis)
@@ -282,35 +287,45 @@ class MiniModels:
                     f"every mini model must have the layout {layout} "
                     "(macro joints, mini joints, task dimension)",
                 )
-        self._lists()
+        self.n_env = len(self.minis)
+        self._allocate()
 
-    def _lists(self) -> None:
+    def _allocate(self) -> None:
         minis = self.minis
         self._models = [mini._model for mini in minis]
         self._datas = [mini._data for mini in minis]
         self._frames = [int(mini._ee) for mini in minis]
         self._full = [mini._full_mass for mini in minis]
+        groups: dict[int, list[int]] = {}
+        for e, mini in enumerate(minis):
+            groups.setdefault(id(mini), []).append(e)
+        # environments sharing one model: one call of the coupling for them
+        self._groups = [
+            (minis[rows[0]], np.array(rows), len(rows) == len(minis))
+            for rows in groups.values()
+        ]
 
-    def keep(self, mask) -> None:
-        """Keep the runs where ``mask`` is true (a run that ended leaves)."""
-        self.minis = [mini for mini, k in zip(self.minis, mask, strict=True) if k]
-        self._lists()
+    def terms(self) -> MiniTerms:
+        """Empty :class:`MiniTerms` of (N, ...) arrays for :meth:`evaluate_readings`."""
+        n, nv, m = self.n_env, self.nv, self.task_dim
+        return MiniTerms(
+            np.empty((n, nv, nv)), np.empty((n, nv)), np.empty((n, m, nv)), np.empty((n, m))
+        )
 
-    def evaluate_readings(self, q: np.ndarray, v_mini: np.ndarray) -> tuple:
-        """Every run's eq. (7) terms from its joint readings.
+    def evaluate_readings(self, q: np.ndarray, v: np.ndarray, out: MiniTerms) -> None:
+        """Every environment's eq. (7) terms from its joint readings, into ``out``.
 
         Args:
             q: macro then mini joint readings, (N, n_macro + n_mini) [rad].
-            v_mini: mini joint velocities, (N, n_mini) [rad/s].
-
-        Returns:
-            ``(mass, nle, jac, jdv)``: (N, n_mini, n_mini) [kg m^2],
-            (N, n_mini) [N m], (N, m, n_mini) [m/rad], (N, m) [m/s^2], as
-            :class:`MiniTerms` per run, copied.
+            v: joint velocity readings, macro then mini, (N, nv) [rad/s]
+                (the macro's are not used: the mini's model is evaluated
+                with the macro still).
+            out: (N, ...) arrays (:meth:`terms`): the mini's inertia
+                [kg m^2], nonlinear effects [N m], task Jacobian [m/rad] and
+                J-dot v with the macro still [m/s^2].
         """
-        n, nv, m = len(self.minis), self.nv, self.task_dim
-        mass, nle = np.empty((n, nv, nv)), np.empty((n, nv))
-        jac, jdv = np.empty((n, m, nv)), np.empty((n, m))
+        mass, nle, jac, jdv = out
+        v_mini = v[:, self.n_macro :]
         rows = _native.ROWS
         if rows is not None:
             rows.mini_terms(
@@ -318,7 +333,7 @@ class MiniModels:
                 self._datas,
                 self._frames,
                 self.n_macro,
-                m,
+                self.task_dim,
                 self._full,
                 np.ascontiguousarray(q, dtype=float),
                 np.ascontiguousarray(v_mini, dtype=float),
@@ -327,7 +342,30 @@ class MiniModels:
                 jac,
                 jdv,
             )
-            return mass, nle, jac, jdv
+            return
         for e, mini in enumerate(self.minis):
             mass[e], nle[e], jac[e], jdv[e] = mini.evaluate_readings(q[e], v_mini[e])
-        return mass, nle, jac, jdv
+
+    def coupling_residual(
+        self, q: np.ndarray, v: np.ndarray, a_macro: np.ndarray, out: np.ndarray
+    ) -> None:
+        r"""Every environment's :meth:`MiniModel.coupling_residual` total, into ``out``.
+
+        Args:
+            q: joint readings, (N, nq) [rad].
+            v: joint velocity readings, (N, nv) [rad/s].
+            a_macro: macro joint accelerations, (N, n_macro) [rad/s^2].
+            out: (N, m) [m/s^2].
+        """
+        for mini, rows, whole in self._groups:
+            if whole:
+                out[:] = mini.coupling_residual_rows(q, v, a_macro)
+            else:
+                out[rows] = mini.coupling_residual_rows(q[rows], v[rows], a_macro[rows])
+
+    def end_point_states(
+        self, q: np.ndarray, v: np.ndarray, x: np.ndarray, xd: np.ndarray
+    ) -> None:
+        """Every environment's :meth:`MiniModel.end_point_state`, into ``x``, ``xd``."""
+        for e, mini in enumerate(self.minis):
+            x[e], xd[e] = mini.end_point_state(q[e], v[e])

@@ -149,15 +149,11 @@ def gather_inputs(q, v, v_prev, x, x_r, imu, index, inv_dt, out):  # pragma: no 
 
 
 @kernel
-def batch_rbf_step(
+def batch_adapt_and_output(
     centers,
     scale2,
     neg_inv_2s2,
-    index,
-    q,
-    v,
-    x,
-    x_r,
+    u,
     weights,
     e_v,
     gain,
@@ -168,28 +164,25 @@ def batch_rbf_step(
     phi,
     output,
 ):  # pragma: no cover - compiled
-    """The paper's decoupler step for each environment (row e of every array).
+    """:func:`adapt_and_output` (eqs. 18-19, 29-30) for each environment (row e).
 
-    Per row: :func:`gather_inputs` of the selected joint and task readings
-    (no acceleration or IMU inputs), then :func:`adapt_and_output`
-    (eqs. 18-19, 29-30), as :class:`~mmnn.networks.AdaptiveDecoupler` does.
+    ``centers`` (N, n, d), ``scale2`` (N, d), ``neg_inv_2s2`` (N, n), ``u``
+    (N, d), ``weights`` (N, n, m), ``e_v`` (N, m), ``gain`` (N, m),
+    ``sigma`` (N,), ``phi`` (N, n) and ``output`` (N, m).
     """
-    no_imu = np.zeros(6)
-    u = np.empty(index.shape[1])
-    for e in range(q.shape[0]):
-        gather_inputs(q[e], v[e], v[e], x[e], x_r[e], no_imu, index[e], 0.0, u)
+    for e in range(u.shape[0]):
         adapt_and_output(
             centers[e],
             scale2[e],
             neg_inv_2s2[e],
-            u,
+            u[e],
             weights[e],
             e_v[e],
             gain[e],
             sigma[e],
-            dt[e],
-            exact[e],
-            update_first[e],
+            dt,
+            exact,
+            update_first,
             phi[e],
             output[e],
         )
@@ -219,7 +212,9 @@ def batch_gather_inputs(
 ):  # pragma: no cover - compiled
     """:func:`gather_inputs` for each environment of a batch (rows of each array)."""
     for e in range(q.shape[0]):
-        gather_inputs(q[e], v[e], v_prev[e], x[e], x_r[e], imu, index, inv_dt, out[e])
+        gather_inputs(
+            q[e], v[e], v_prev[e], x[e], x_r[e], imu[e], index, inv_dt, out[e]
+        )
 
 
 @kernel

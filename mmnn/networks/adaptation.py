@@ -25,12 +25,13 @@ from __future__ import annotations
 import numpy as np
 
 from .._validation import non_negative, one_of, positive, positive_vector
+from ..stacking import Stacked
 from ._kernels import sigma_modification_step
 
 INTEGRATIONS = ("exact", "euler")
 
 
-class SigmaModificationLaw:
+class SigmaModificationLaw(Stacked):
     """Discrete-time form of eqs. (29)-(30), one column of weights per axis.
 
     Args:
@@ -42,8 +43,13 @@ class SigmaModificationLaw:
         integration: ``"exact"`` or ``"euler"`` (see the module docstring).
 
     Attributes:
+        gain: (N, m) per environment.
+        sigma: (N,) per environment.
         exact: True for the exact zero-order-hold solution.
     """
+
+    shared = ("dt", "integration")
+    env_fields = ("gain", "sigma")
 
     def __init__(
         self,
@@ -53,22 +59,23 @@ class SigmaModificationLaw:
         n_outputs: int,
         integration: str = "exact",
     ):
-        self.gain = positive_vector(gain, n_outputs, "adaptation_gain")
-        self.sigma = non_negative(sigma, "sigma")
+        self.gain = positive_vector(gain, n_outputs, "adaptation_gain")[None]
+        self.sigma = np.array([non_negative(sigma, "sigma")])
         self.dt = positive(dt, "dt")
         self.integration = one_of(integration, INTEGRATIONS, "integration")
         self.exact = self.integration == "exact"
+        self.n_env = 1
 
     def update(
         self, weights: np.ndarray, activations: np.ndarray, filtered_error: np.ndarray
     ) -> None:
-        """Advance ``weights`` (n_units, m) by one step, in place (eqs. 29-30)."""
+        """Advance the first environment's ``weights`` (n_units, m) one step (eqs. 29-30)."""
         sigma_modification_step(
             weights,
             activations,
             filtered_error,
-            self.gain,
-            self.sigma,
+            self.gain[0],
+            float(self.sigma[0]),
             self.dt,
             self.exact,
         )

@@ -28,8 +28,9 @@ import numpy as np
 from .._validation import one_of
 from ..errors import InvalidParameter
 from ..interfaces import TaskErrors
-from ..sensors import Measurement
-from ._kernels import adapt_and_output
+from ..signals import Measurement
+from ..stacking import Stacked
+from ._kernels import batch_adapt_and_output
 from .adaptation import SigmaModificationLaw
 from .inputs import NetworkInputs
 from .rbf import RBFNetwork
@@ -42,10 +43,11 @@ def peak_activation_energy(network: RBFNetwork) -> float:
 
     Every unit's activation is 1 at its own centre, so this is at least 1;
     with overlapping units it is more (3.01 at the middle of a 3x3 grid).
+    First environment.
     """
     return max(
         float(np.dot(phi, phi))
-        for phi in map(network.compute_activations, network.centers)
+        for phi in map(network.compute_activations, network.centers[0])
     )
 
 
@@ -79,7 +81,7 @@ def check_adaptation_gain(network: RBFNetwork, law: SigmaModificationLaw) -> Non
         )
 
 
-class AdaptiveDecoupler:
+class AdaptiveDecoupler(Stacked):
     """RBF network with online sigma-modification adaptation.
 
     Args:
@@ -89,8 +91,11 @@ class AdaptiveDecoupler:
         order: ``"update_then_use"`` or ``"use_then_update"``.
 
     Attributes:
-        activations: last activations phi, (n_units,).
+        activations: last activations phi, (N, n_units).
     """
+
+    shared = ("order",)
+    parts = ("network", "law", "inputs")
 
     def __init__(
         self,
@@ -104,31 +109,33 @@ class AdaptiveDecoupler:
         self.inputs = inputs
         check_adaptation_gain(network, law)
         self.order = one_of(order, ORDERS, "order")
-        self._update_first = order == "update_then_use"
         self.task_dim = network.n_outputs
-        self.activations = np.zeros(network.n_units)
         network.bind_inputs(inputs.mid, inputs.inv_half)
+        self.n_env = 1
+        self._allocate()
+
+    def _allocate(self) -> None:
+        self.activations = np.zeros((self.n_env, self.network.n_units))
+        self._output = np.empty((self.n_env, self.task_dim))
 
     @property
     def weights(self) -> np.ndarray:
-        """Output weights, (n_units, m)."""
+        """Output weights, (N, n_units, m)."""
         return self.network.weights
 
     def compute_correction(
         self, measurement: Measurement, task: TaskErrors
     ) -> np.ndarray:
-        """NN of eq. (17) for this step, adapting the weights (eqs. 29-30).
+        """NN of eq. (17) for this tick, adapting the weights (eqs. 29-30), (N, m).
 
-        The layer's activations, the law's update and the layer's output
-        in one compiled call (the kernels of
-        :meth:`RBFNetwork.compute_activations_raw`,
+        The inputs gathered (one compiled call), then the layer's
+        activations, the law's update and the layer's output in one compiled
+        call (the kernels of :meth:`RBFNetwork.compute_activations`,
         :meth:`SigmaModificationLaw.update` and
         :meth:`RBFNetwork.compute_output`).
         """
         network, law = self.network, self.law
-        phi = np.empty(network.n_units)
-        output = np.empty(self.task_dim)
-        adapt_and_output(
+        batch_adapt_and_output(
             network.raw_centers,
             network.raw_scale2,
             network.neg_inv_2s2,
@@ -139,15 +146,14 @@ class AdaptiveDecoupler:
             law.sigma,
             law.dt,
             law.exact,
-            self._update_first,
-            phi,
-            output,
+            self.order == "update_then_use",
+            self.activations,
+            self._output,
         )
-        self.activations = phi
-        return output
+        return self._output
 
     def reset(self) -> None:
         """Zero the weights and the inputs' memory."""
         self.network.reset()
         self.inputs.reset()
-        self.activations = np.zeros(self.network.n_units)
+        self.activations[:] = 0.0

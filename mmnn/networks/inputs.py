@@ -25,8 +25,9 @@ import numpy as np
 
 from .._validation import positive
 from ..errors import InvalidParameter
-from ..sensors import Measurement
-from ._kernels import gather_inputs
+from ..signals import Measurement
+from ..stacking import Stacked
+from ._kernels import batch_gather_inputs
 
 _AXES = ("x", "y", "z")
 
@@ -187,7 +188,7 @@ class InputSpace:
         return NetworkInputs(self.expand(names), self.names, ranges, dt)
 
 
-class NetworkInputs:
+class NetworkInputs(Stacked):
     """Picks the selected signals from a measurement and normalises them.
 
     Built by :meth:`InputSpace.select`.
@@ -199,9 +200,13 @@ class NetworkInputs:
         dt: control period [s]; needed for acceleration inputs ``a[...]``.
 
     Attributes:
-        mid: middle of each declared range.
-        inv_half: inverse half-width of each range (normalisation scale).
+        mid: middle of each declared range, (N, d).
+        inv_half: inverse half-width of each range (normalisation scale),
+            (N, d).
     """
+
+    shared = ("names", "_index", "_with_accel", "_with_imu", "_inv_dt")
+    env_fields = ("lower", "upper", "mid", "inv_half", "_v_prev")
 
     def __init__(
         self,
@@ -233,7 +238,12 @@ class NetworkInputs:
         for name in self.names:
             if name not in ranges:
                 raise InvalidParameter(
-                    "network input ranges", name, "no range declared for this input"
+                    "network input ranges",
+                    name,
+                    "no range declared for this input (declare one in "
+                    "[decoupler] ranges, or a half-width around the start in "
+                    "[decoupler] spans; in Python, build_decoupler(..., ranges=..."
+                    " or spans=...))",
                 )
             bounds = ranges[name]
             try:
@@ -248,54 +258,63 @@ class NetworkInputs:
                 )
             lower.append(low)
             upper.append(high)
-        self.lower = np.array(lower)
-        self.upper = np.array(upper)
+        self.lower = np.array([lower])
+        self.upper = np.array([upper])
         self.mid = 0.5 * (self.upper + self.lower)
         self.inv_half = 2.0 / (self.upper - self.lower)
+        self.n_env = 1
+        self._allocate()
         self.reset()
+
+    def _allocate(self) -> None:
+        self._raw = np.empty((self.n_env, self.size))
+        self._normalised = np.empty((self.n_env, self.size))
+        self._no_imu = np.zeros((self.n_env, 6))
 
     def reset(self) -> None:
         """Forget the previous velocity reading (acceleration inputs)."""
-        self._v_prev: np.ndarray | None = None
+        self._v_prev = None
 
     def raw(self, measurement: Measurement, x_r: np.ndarray) -> np.ndarray:
-        """Selected signals in their own units, (d,).
+        """Selected signals in their own units, (N, d) (a buffer of this object's).
 
-        With acceleration inputs this must be called once per control step.
+        With acceleration inputs this must be called once per control tick.
         """
         m = measurement
         prev = self._v_prev
-        if self._with_accel:
-            self._v_prev = m.v
         if self._with_imu:
             if m.imu is None:
                 raise InvalidParameter(
                     "network inputs", self.names, "read an IMU the measurement lacks"
                 )
-            imu = np.concatenate((m.imu.accel, m.imu.gyro))
+            imu = m.imu
         else:
-            imu = _NO_IMU
-        out = np.empty(self.size)
-        gather_inputs(
+            imu = self._no_imu
+        batch_gather_inputs(
             m.q,
             m.v,
-            m.v if prev is None else prev,  # zero acceleration at the first step
+            m.v if prev is None else prev,  # zero acceleration at the first tick
             m.x,
             x_r,
             imu,
             self._index,
             self._inv_dt,
-            out,
+            self._raw,
         )
-        return out
+        if self._with_accel:
+            if prev is None:
+                self._v_prev = np.array(m.v)
+            else:
+                prev[:] = m.v
+        return self._raw
 
     def normalize(self, raw: np.ndarray) -> np.ndarray:
-        """Map raw values to the normalised box (declared range -> [-1, 1])."""
-        return (raw - self.mid) * self.inv_half
+        """Map raw values (N, d) to the normalised box (declared range -> [-1, 1])."""
+        out = self._normalised
+        np.subtract(raw, self.mid, out=out)
+        np.multiply(out, self.inv_half, out=out)
+        return out
 
     def __call__(self, measurement: Measurement, x_r: np.ndarray) -> np.ndarray:
-        """Normalised inputs for one step, (d,)."""
+        """Normalised inputs for one tick, (N, d)."""
         return self.normalize(self.raw(measurement, x_r))
-
-
-_NO_IMU = np.zeros(6)

@@ -73,22 +73,23 @@ available as ``type = "rbf"``.
 from __future__ import annotations
 
 import math
-from collections import deque
 
 import numpy as np
 import scipy  # scipy.signal loads on first use (tests/test_public_api.py)
 
-from .._validation import non_negative, positive, positive_vector
+from .._validation import below_nyquist, positive, positive_vector
+from ..estimators._signals import History
 from ..estimators.acceleration import AccelerationPredictor
 from ..filters import StreamingFilter
 from ..interfaces import TaskErrors
-from ..sensors import Measurement
+from ..signals import Measurement
+from ..stacking import Stacked
 from .inputs import NetworkInputs
 from .rbf import RBFNetwork
 from .rls import RecursiveLeastSquares
 
 
-class PredictedSignals:
+class PredictedSignals(Stacked):
     """Modulating signals carried from their readings' age to the coming step.
 
     A joint acceleration ``a[j]`` is the derivative, and an IMU channel
@@ -100,65 +101,67 @@ class PredictedSignals:
     Args:
         names: the modulators' single names.
         joints: every joint's name, in the measurement's order.
+        n_macro: how many of them are the macro's.
         dt: control period [s].
-        leads: per modulator, how far ahead of its newest reading it is
-            wanted [s].
         window: samples in each fit.
         order: polynomial order of the fits.
-        timing: per modulator, its data path's ``(period, latency)`` [control
-            steps]; every step, on time, by default.
+        paths: what the mini knows of each data path
+            (:class:`~mmnn.interfaces.PathKnowledge` by path name).
     """
 
+    shared = ("names", "_sources")
+    parts = ("predictors",)
+
     def __init__(
-        self, names, joints, dt: float, leads, window: int, order: int, timing=None
+        self, names, joints, n_macro: int, dt: float, window: int, order: int, paths
     ):
         self.names = tuple(names)
         joints = list(joints)
-        self._sources = []
-        timing = [(1, 0)] * len(self.names) if timing is None else list(timing)
-        for name, lead, (period, latency) in zip(
-            self.names, leads, timing, strict=True
-        ):
+        sources, predictors = [], []
+        for k, name in enumerate(self.names):
             if name.startswith("a["):
-                source = ("v", joints.index(name[2:-1]), 1)
-            elif name.startswith("acc["):
-                source = ("acc", "xyz".index(name[4]), 0)
-            elif name.startswith("gyro["):
-                source = ("gyro", "xyz".index(name[5]), 0)
+                index = joints.index(name[2:-1])
+                path = "macro_joints" if index < n_macro else "mini_joints"
+                source, derivative = ("v", index), 1
+            elif name.startswith(("acc[", "gyro[")):
+                kind = name.split("[")[0]
+                index = "xyz".index(name[len(kind) + 1]) + (3 if kind == "gyro" else 0)
+                path, source, derivative = "imu", ("imu", index), 0
             else:
-                source = None
-            predictor = (
-                None
-                if source is None
-                else AccelerationPredictor(
-                    1, dt, lead, window, order, source[2], period, latency
+                continue
+            known = paths[path]
+            sources.append((k, *source))
+            predictors.append(
+                AccelerationPredictor(
+                    1, dt, known.delay, window, order, derivative, known.period, path
                 )
             )
-            self._sources.append((source, predictor))
+        self._sources = tuple(sources)
+        self.predictors = predictors
+        self.n_env = 1
+        self._allocate()
+
+    def _allocate(self) -> None:
+        self._out = np.empty((self.n_env, len(self.names)))
 
     def reset(self) -> None:
         """Forget every window."""
-        for _, predictor in self._sources:
-            if predictor is not None:
-                predictor.reset()
+        for predictor in self.predictors:
+            predictor.reset()
 
     def predict(self, raw: np.ndarray, measurement: Measurement) -> np.ndarray:
-        """The modulators' raw values with the predicted ones in place, (k,)."""
-        out = raw.copy()
-        for k, (source, predictor) in enumerate(self._sources):
-            if source is None:
-                continue
-            kind, index, _ = source
-            if kind == "v":
-                reading = measurement.v[index]
-            else:
-                imu = measurement.imu
-                reading = (imu.accel if kind == "acc" else imu.gyro)[index]
-            out[k] = predictor.update(np.array([reading]))[0]
+        """The modulators' raw values (N, k) with the predicted ones in place."""
+        out = self._out
+        out[:] = raw
+        for (k, kind, index), predictor in zip(
+            self._sources, self.predictors, strict=True
+        ):
+            signal = measurement.v if kind == "v" else measurement.imu
+            out[:, k] = predictor.update(signal[:, index : index + 1], measurement)[:, 0]
         return out
 
 
-class ModulatedRegressor:
+class ModulatedRegressor(Stacked):
     r"""RBF activations, alone and multiplied by modulating signals.
 
     :math:`\psi = [\phi;\ \phi\, m_1;\ \dots;\ \phi\, m_k]`, size
@@ -176,6 +179,8 @@ class ModulatedRegressor:
         predicted: their predictions, or None to use them as they arrive.
     """
 
+    parts = ("network", "inputs", "modulators", "predicted")
+
     def __init__(
         self,
         network: RBFNetwork,
@@ -188,7 +193,13 @@ class ModulatedRegressor:
         self.modulators = modulators
         self.predicted = predicted
         self.size = network.n_units * (1 + modulators.size)
+        self.n_env = 1
+        self._allocate()
         self.reset()
+
+    def _allocate(self) -> None:
+        n = self.network.n_units
+        self._modulated = np.empty((self.n_env, self.modulators.size, n))
 
     def reset(self) -> None:
         """Reset the inputs' memory (acceleration estimates, windows)."""
@@ -197,17 +208,26 @@ class ModulatedRegressor:
         if self.predicted is not None:
             self.predicted.reset()
 
-    def __call__(self, measurement: Measurement, x_r: np.ndarray) -> np.ndarray:
-        """Regressor psi for one step, (size,)."""
+    def into(self, measurement: Measurement, x_r: np.ndarray, psi: np.ndarray) -> None:
+        """Regressor psi for one tick into ``psi`` (N, size)."""
+        n = self.network.n_units
         phi = self.network.compute_activations(self.inputs(measurement, x_r))
         raw = self.modulators.raw(measurement, x_r)
         if self.predicted is not None:
             raw = self.predicted.predict(raw, measurement)
         gains = self.modulators.normalize(raw)
-        return np.concatenate((phi, np.outer(gains, phi).ravel()))
+        psi[:, :n] = phi
+        np.multiply(gains[:, :, None], phi[:, None, :], out=self._modulated)
+        psi[:, n : self.size] = self._modulated.reshape(psi.shape[0], -1)
+
+    def __call__(self, measurement: Measurement, x_r: np.ndarray) -> np.ndarray:
+        """Regressor psi for one tick, (N, size) (a new array)."""
+        psi = np.empty((measurement.n_env, self.size))
+        self.into(measurement, x_r, psi)
+        return psi
 
 
-class PredictionErrorDecoupler:
+class PredictionErrorDecoupler(Stacked):
     r"""Feedforward decoupler learned by RLS on the reconstructed coupling.
 
     Args:
@@ -216,7 +236,6 @@ class PredictionErrorDecoupler:
         kd: the mini's task damping per axis [1/s].
         lam: the mini's lambda per axis [1/s].
         dt: control period [s].
-        latency: end-point sensor latency [control steps].
         filter_cutoff: cut-off of F [Hz].
         memory: RLS forgetting time [s].
         initial_covariance: RLS p0.
@@ -229,6 +248,7 @@ class PredictionErrorDecoupler:
             and :math:`(J_2 M_{22}^{-1})_{ki}\dot\theta_i` for each axis k and
             mini joint i, so the learned correction can cancel Coulomb and
             viscous friction; None for no friction features.
+        n_mini: number of mini joints (for the friction features).
         command_features: the regressor also carries the law's desired
             task acceleration :math:`a_{des}`, so that the learned correction
             can cancel what an error of the mini's own inertia model makes of
@@ -236,7 +256,26 @@ class PredictionErrorDecoupler:
 
     Attributes:
         rls: the learner (its ``weights`` are W).
+        activations: this tick's regressor psi, (N, n_features).
+
+    The end-point sensor's latency L, by which the learning is delayed, is
+    read from the samples' time stamps.
     """
+
+    shared = ("task_dim", "size", "dt", "friction", "command_features", "n_mini")
+    env_fields = ("friction_velocity", "filter_cutoff", "_kp", "_kd", "_lam", "_origin")
+    parts = (
+        "regressor",
+        "rls",
+        "prior",
+        "_error_filters",
+        "_psi_filter",
+        "_nn_filter",
+        "_reference_filter",
+        "_references",
+        "_psi_delayed",
+        "_nn_delayed",
+    )
 
     def __init__(
         self,
@@ -245,7 +284,6 @@ class PredictionErrorDecoupler:
         kd,
         lam,
         dt: float,
-        latency: int = 0,
         filter_cutoff: float = 1.0,
         memory: float = 10.0,
         initial_covariance: float = 10.0,
@@ -256,91 +294,110 @@ class PredictionErrorDecoupler:
     ):
         m = regressor.network.n_outputs
         self.prior = prior
-        self.friction_velocity = (
-            None
-            if friction_velocity is None
-            else positive(friction_velocity, "friction_velocity")
+        self.friction = friction_velocity is not None
+        self.friction_velocity = np.array(
+            [[positive(friction_velocity, "friction_velocity") if self.friction else 1.0]]
         )
-        n_friction = 2 * m * n_mini if friction_velocity is not None else 0
+        self.n_mini = int(n_mini)
+        n_friction = 2 * m * self.n_mini if self.friction else 0
         self.command_features = bool(command_features)
         self.size = regressor.size + n_friction + (m if self.command_features else 0)
         self.task_dim = m
         self.regressor = regressor
         self.dt = positive(dt, "dt")
-        self.latency = int(non_negative(latency, "latency"))
-        self.filter_cutoff = positive(filter_cutoff, "filter_cutoff")
+        cutoff = below_nyquist(positive(filter_cutoff, "filter_cutoff"), dt, "filter_cutoff")
+        self.filter_cutoff = np.array([cutoff])
         kp, kd, lam = (
             positive_vector(g, m, name)
             for g, name in ((kp, "kp"), (kd, "kd"), (lam, "lam"))
         )
-        tau = 1.0 / (2.0 * math.pi * self.filter_cutoff)
+        tau = 1.0 / (2.0 * math.pi * cutoff)
         # eps = F (s^2 + kd s + kp) / (s + lam) e_v, one biquad per axis
-        self._error_filters = [
-            StreamingFilter(
-                *scipy.signal.bilinear(
-                    [1.0, kd[k], kp[k]],
-                    np.polymul([tau, 1.0], [1.0, lam[k]]),
-                    fs=1.0 / dt,
-                ),
-                1,
+        sections = [
+            scipy.signal.bilinear(
+                [1.0, kd[k], kp[k]],
+                np.polymul([tau, 1.0], [1.0, lam[k]]),
+                fs=1.0 / dt,
             )
             for k in range(m)
         ]
+        self._error_filters = StreamingFilter(
+            [b for b, _ in sections], [a for _, a in sections], m
+        )
         b, a = scipy.signal.bilinear([1.0], [tau, 1.0], fs=1.0 / dt)
         self._psi_filter = StreamingFilter(b, a, self.size)
         self._nn_filter = StreamingFilter(b, a, m)
         self._reference_filter = StreamingFilter(b, a, m)
-        self._kp, self._kd, self._lam = kp, kd, lam
+        self._kp, self._kd, self._lam = kp[None], kd[None], lam[None]
         self.rls = RecursiveLeastSquares(self.size, m, dt, memory, initial_covariance)
+        self._references = History(m)
+        self._psi_delayed = History(self.size)
+        self._nn_delayed = History(m)
+        self._origin = None
+        self.n_env = 1
+        self._allocate()
         self.reset()
+
+    def _allocate(self) -> None:
+        n, m = self.n_env, self.task_dim
+        self.activations = np.zeros((n, self.size))
+        self._learned = np.empty((n, 1, m))
+        self._target = np.empty((n, m))
+        self._output = np.empty((n, m))
 
     @property
     def weights(self) -> np.ndarray:
-        """W, (n_features, m)."""
+        """W, (N, n_features, m)."""
         return self.rls.weights
 
     def reset(self) -> None:
-        """Zero the weights and every filter; empty the delay line."""
+        """Zero the weights and every filter; empty the delay lines."""
         self.rls.reset()
         self.regressor.reset()
-        for f in self._error_filters:
+        for f in (
+            self._error_filters,
+            self._psi_filter,
+            self._nn_filter,
+            self._reference_filter,
+        ):
             f.reset()
-        self._psi_filter.reset()
-        self._nn_filter.reset()
-        self._reference_filter.reset()
-        self._origin: np.ndarray | None = None
-        self._references: deque[np.ndarray] = deque(maxlen=self.latency + 1)
+        for line in (self._references, self._psi_delayed, self._nn_delayed):
+            line.reset()
+        self._origin = None
         if self.prior is not None:
             self.prior.reset()
-        self._delayed: deque[tuple[np.ndarray, np.ndarray]] = deque(
-            maxlen=self.latency + 1
-        )
-        self.activations = np.zeros(self.size)
+        self.activations[:] = 0.0
 
     def compute_correction(
         self, measurement: Measurement, task: TaskErrors
     ) -> np.ndarray:
-        """NN for this step; learns from the error the sensor reports now."""
-        psi = self.regressor(measurement, task.x_r)
-        if self.friction_velocity is not None:
-            psi = np.concatenate((psi, self._friction_features(measurement, task)))
+        """NN for this tick, (N, m); learns from the error the sensor reports now."""
+        psi = self.activations
+        self.regressor.into(measurement, task.x_r, psi)
+        start = self.regressor.size
+        if self.friction:
+            start = self._friction_features(measurement, task, psi, start)
         if self.command_features:
-            psi = np.concatenate((psi, task.desired_acceleration))
-        self.activations = psi
-        eps = self._reconstruct(task)
-        if len(self._delayed) == self.latency + 1:
-            psi_f, nn_f = self._delayed[0]
-            self.rls.update(psi_f, eps + nn_f)
-        learned = psi @ self.rls.weights
-        self._delayed.append(
-            (self._psi_filter.step(psi), self._nn_filter.step(learned))
-        )
+            psi[:, start : start + self.task_dim] = task.desired_acceleration
+        latency = measurement.latency_steps("end_point", self.dt)
+        eps = self._reconstruct(task, latency)
+        for line in (self._psi_delayed, self._nn_delayed):
+            line.ensure(latency + 1)
+        if self._psi_delayed.count >= latency + 1:
+            nn_f = self._nn_delayed.ago(latency + 1)
+            np.add(eps, nn_f, out=self._target)
+            self.rls.update(self._psi_delayed.ago(latency + 1), self._target)
+        np.matmul(psi[:, None, :], self.rls.weights, out=self._learned)
+        learned = self._learned[:, 0]
+        self._psi_delayed.push(self._psi_filter.step(psi))
+        self._nn_delayed.push(self._nn_filter.step(learned))
         if self.prior is None:
             return learned
-        return self.prior.compute_correction(measurement, task) + learned
+        np.add(self.prior.compute_correction(measurement, task), learned, out=self._output)
+        return self._output
 
-    def _reconstruct(self, task: TaskErrors) -> np.ndarray:
-        r"""The coupling the output missed, filtered by F: :math:`\varepsilon`.
+    def _reconstruct(self, task: TaskErrors, latency: int) -> np.ndarray:
+        r"""The coupling the output missed, filtered by F: :math:`\varepsilon`, (N, m).
 
         :math:`\varepsilon = F[\ddot x_r + K_d\dot x_r + K_p x_r]
         - F\frac{s^2 + K_d s + K_p}{s + \lambda}[\dot x + \lambda x]`, the
@@ -354,27 +411,30 @@ class PredictionErrorDecoupler:
         start at rest.
         """
         if self._origin is None:
-            self._origin = task.x_r.copy()
+            self._origin = np.array(task.x_r)
         x_r = task.x_r - self._origin
         # the measured end-point's xd + lam x, from the law's own e_v
         measured = task.xd_r + self._lam * x_r - task.filtered_error
         reference = task.xdd_r + self._kd * task.xd_r + self._kp * x_r
         # the reference as it was when the measurement was taken (L steps ago)
-        self._references.append(self._reference_filter.step(reference))
-        return self._references[0] - np.array(
-            [
-                f.step(x)[0]
-                for f, x in zip(
-                    self._error_filters, measured.reshape(-1, 1), strict=True
-                )
-            ]
-        )
+        references = self._references
+        references.ensure(latency + 1)
+        references.push(self._reference_filter.step(reference))
+        delayed = references.ago(min(references.count, latency + 1))
+        return delayed - self._error_filters.step(measured)
 
-    def _friction_features(self, measurement: Measurement, task: TaskErrors):
-        """The mini's joint friction mapped to the task by its own model."""
+    def _friction_features(self, measurement, task, psi, start: int) -> int:
+        """The mini's joint friction mapped to the task by its own model, into psi."""
         terms = task.model_terms
-        gain = np.linalg.solve(terms.mass_matrix.T, terms.jacobian.T).T  # J M^-1
+        mass, jac = terms.mass_matrix, terms.jacobian
+        n_env = psi.shape[0]
+        gain = np.swapaxes(
+            np.linalg.solve(np.swapaxes(mass, 1, 2), np.swapaxes(jac, 1, 2)), 1, 2
+        )  # J M^-1, (N, m, n)
         v = measurement.v_mini
-        coulomb = gain * np.tanh(v / self.friction_velocity)[None, :]
-        viscous = gain * v[None, :]
-        return np.concatenate((coulomb.ravel(), viscous.ravel()))
+        width = gain.shape[1] * gain.shape[2]
+        coulomb = gain * np.tanh(v / self.friction_velocity)[:, None, :]
+        psi[:, start : start + width] = coulomb.reshape(n_env, -1)
+        viscous = gain * v[:, None, :]
+        psi[:, start + width : start + 2 * width] = viscous.reshape(n_env, -1)
+        return start + 2 * width

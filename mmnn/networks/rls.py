@@ -20,9 +20,10 @@ import numpy as np
 
 from .._jit import kernel
 from .._validation import positive
+from ..stacking import Stacked
 
 
-class RecursiveLeastSquares:
+class RecursiveLeastSquares(Stacked):
     """Shared-covariance RLS for several outputs.
 
     Args:
@@ -35,9 +36,19 @@ class RecursiveLeastSquares:
         trace_max: cap on trace(P); ``n * p0`` by default.
 
     Attributes:
-        weights: W, (n, m).
-        covariance: P, (n, n).
+        weights: W, (N, n, m).
+        covariance: P, (N, n, n).
     """
+
+    shared = ("n_features", "n_outputs")
+    env_fields = (
+        "forgetting",
+        "initial_covariance",
+        "trace_max",
+        "weights",
+        "covariance",
+        "_trace",
+    )
 
     def __init__(
         self,
@@ -50,26 +61,35 @@ class RecursiveLeastSquares:
     ):
         self.n_features = int(n_features)
         self.n_outputs = int(n_outputs)
-        self.forgetting = 1.0 - positive(dt, "dt") / positive(memory, "memory")
-        self.initial_covariance = positive(initial_covariance, "initial_covariance")
-        self.trace_max = (
-            self.n_features * self.initial_covariance
-            if trace_max is None
-            else positive(trace_max, "trace_max")
+        self.forgetting = np.array(
+            [1.0 - positive(dt, "dt") / positive(memory, "memory")]
         )
-        self.weights = np.zeros((self.n_features, self.n_outputs))
+        p0 = positive(initial_covariance, "initial_covariance")
+        self.initial_covariance = np.array([p0])
+        self.trace_max = np.array(
+            [
+                self.n_features * p0
+                if trace_max is None
+                else positive(trace_max, "trace_max")
+            ]
+        )
+        self.weights = np.zeros((1, self.n_features, self.n_outputs))
+        self.covariance = np.zeros((1, self.n_features, self.n_features))
+        self._trace = np.zeros((1, 1))
+        self.n_env = 1
         self.reset()
 
     def reset(self) -> None:
         """Zero the weights, restart the covariance at p0 I."""
         self.weights[:] = 0.0
-        self.covariance = np.eye(self.n_features) * self.initial_covariance
+        eye = np.eye(self.n_features)
+        self.covariance[:] = eye[None] * self.initial_covariance[:, None, None]
         # trace(P), kept by the update without a pass over P
-        self._trace = np.array([self.initial_covariance * self.n_features])
+        self._trace[:, 0] = self.initial_covariance * self.n_features
 
     def update(self, regressor: np.ndarray, target: np.ndarray) -> None:
-        """One RLS step with the pair (psi (n,), y (m,))."""
-        _rls_step(
+        """One RLS step of every environment with the pairs (psi (N, n), y (N, m))."""
+        batch_rls_step(
             self.covariance,
             self.weights,
             self._trace,

@@ -116,9 +116,14 @@ class PredictionErrorSettings(RBFLayerSettings):
         memory: forgetting time of the least squares [s].
         initial_covariance: initial covariance p0 of the least squares.
         prior: ``"mini_model"``: add the coupling the mini's own model
-            predicts from the macro's motion (:mod:`mmnn.estimators.feedforward`,
-            at its defaults) and learn only what it misses; ``"none"``: learn
-            it all.
+            predicts from the macro's motion (:mod:`mmnn.estimators.feedforward`)
+            and learn only what it misses; ``"none"``: learn it all.
+        prior_prediction: how the prior carries the macro's acceleration
+            over its lag (``"ahead"`` or ``"none"``, as the feedforward's
+            ``prediction``).
+        prior_window: velocity samples in the prior's fit; by default the
+            modulators' ``window``.
+        prior_order: polynomial order of that fit; by default ``order``.
         friction_velocity: v_0 of the friction features [rad/s] (see
             :class:`~mmnn.networks.PredictionErrorDecoupler`); 0 for none.
         command_features: also learn what the mini's own inertia error makes
@@ -142,6 +147,9 @@ class PredictionErrorSettings(RBFLayerSettings):
     memory: float = 10.0
     initial_covariance: float = 10.0
     prior: str = "mini_model"
+    prior_prediction: str = "ahead"
+    prior_window: int | None = None
+    prior_order: int | None = None
     friction_velocity: float = 0.01
     command_features: bool = True
     prediction: str = "ahead"
@@ -230,7 +238,6 @@ def build_prediction_error_decoupler(
     modulators: NetworkInputs,
     gains: tuple,
     dt: float,
-    latency: int = 0,
     trajectory_inputs: np.ndarray | None = None,
     predicted=None,
     prior=None,
@@ -245,7 +252,6 @@ def build_prediction_error_decoupler(
             selected with their ranges).
         gains: the mini's ``(kp, kd, lam)`` per axis [1/s^2, 1/s, 1/s].
         dt: control period [s].
-        latency: the end-point sensor's latency [control steps].
         trajectory_inputs: as :func:`build_network`.
         predicted: the modulators' predictions (``prediction = "ahead"``).
         prior: the model-based correction to add (for ``prior =
@@ -269,7 +275,6 @@ def build_prediction_error_decoupler(
         kd,
         lam,
         dt,
-        latency=latency,
         filter_cutoff=settings.filter_cutoff,
         memory=settings.memory,
         initial_covariance=settings.initial_covariance,

@@ -1,23 +1,21 @@
-"""Sensor models: what the controllers are allowed to read."""
+"""Sensor hardware: what the cell's data paths deliver to the mini's controller.
+
+Noise, quantisation, rates, latency and the velocity the macro's own
+controller reports; what the mini makes of the samples is the
+controller's (:class:`mmnn.Controller`).
+"""
 
 from .end_point import EndPointSensor
-from .ideal import IdealSensor
-from .imu import BaseImu, ImuReading
-from .joints import VELOCITY_SOURCES, JointReadings
-from .measurement import Measurement
+from .imu import BaseImu
+from .joints import VELOCITY_SOURCES, JointPath
 from .sampling import SampledChannel, latency_steps, period_steps
 from .suite import SensorSuite
-from .velocity import LowPassDifferentiator
 
 __all__ = [
     "VELOCITY_SOURCES",
     "BaseImu",
     "EndPointSensor",
-    "IdealSensor",
-    "ImuReading",
-    "JointReadings",
-    "LowPassDifferentiator",
-    "Measurement",
+    "JointPath",
     "SampledChannel",
     "SensorSuite",
     "latency_steps",

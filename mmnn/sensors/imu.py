@@ -24,44 +24,32 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import NamedTuple
 
 import numpy as np
-import scipy  # scipy.signal loads on first use (tests/test_public_api.py)
 
 from .._validation import non_negative, positive
 from .._validation import seed as valid_seed
 from ..errors import InvalidParameter
-from ..filters import StreamingSOS
+from ..filters import StreamingSOS, butterworth_delay, butterworth_sections
+from ..signals import Channel
+from ..stacking import Stacked
 from .sampling import SampledChannel
 
-#: ``motion() -> (acceleration (3,) world [m/s^2], angular velocity (3,)
-#: sensor axes [rad/s], rotation (3, 3) sensor to world)``.
-BaseMotion = Callable[[], tuple[np.ndarray, np.ndarray, np.ndarray]]
+#: ``motion(frame) -> (acceleration (N, 3) world [m/s^2], angular velocity
+#: (N, 3) sensor axes [rad/s], rotation (N, 3, 3) sensor to world)``, one
+#: row per environment: the plant's ``base_motion``.
+BaseMotion = Callable[[str], tuple[np.ndarray, np.ndarray, np.ndarray]]
 
 #: Standard gravity [m/s^2], for densities given in g.
 STANDARD_GRAVITY = 9.80665
 
 
-class ImuReading(NamedTuple):
-    """One IMU reading, in the sensor's axes.
-
-    Attributes:
-        accel: specific force, (3,) [m/s^2].
-        gyro: angular velocity, (3,) [rad/s].
-    """
-
-    accel: np.ndarray
-    gyro: np.ndarray
-
-
-class BaseImu:
+class BaseImu(Stacked):
     """A MEMS IMU at the mini's base (see the module docstring).
 
     Args:
         dt: control period [s].
-        motion: the true base motion now (a privileged view of the plant:
-            the sensor is part of the simulated world).
+        frame: the frame it is mounted on (the mini's base).
         gravity: world gravity, (3,) [m/s^2].
         accel_noise_density: [m/s^2/sqrt(Hz)].
         gyro_noise_density: [rad/s/sqrt(Hz)].
@@ -75,10 +63,14 @@ class BaseImu:
         seed: seed of the noise and bias draws.
     """
 
+    shared = ("dt", "frame")
+    env_fields = ("_settings", "seed", "rng", "_bias", "_walk", "_density")
+    parts = ("channel", "_filter")
+
     def __init__(
         self,
         dt: float,
-        motion: BaseMotion,
+        frame: str,
         gravity: np.ndarray,
         accel_noise_density: float,
         gyro_noise_density: float,
@@ -92,83 +84,110 @@ class BaseImu:
         seed: int = 0,
     ):
         self.dt = positive(dt, "dt")
-        self.motion = motion
+        self.frame = str(frame)
         self.gravity = np.asarray(gravity, dtype=float)
-        self.accel_noise_density = non_negative(
-            accel_noise_density, "accel_noise_density"
-        )
-        self.gyro_noise_density = non_negative(gyro_noise_density, "gyro_noise_density")
-        self.accel_bias_std = non_negative(accel_bias_std, "accel_bias_std")
-        self.accel_bias_walk = non_negative(accel_bias_walk, "accel_bias_walk")
-        self.gyro_bias_std = non_negative(gyro_bias_std, "gyro_bias_std")
-        self.gyro_bias_walk = non_negative(gyro_bias_walk, "gyro_bias_walk")
-        self.bandwidth = positive(bandwidth, "imu bandwidth")
-        if self.bandwidth >= 0.5 / dt:
+        settings = {
+            "accel_noise_density": non_negative(
+                accel_noise_density, "accel_noise_density"
+            ),
+            "gyro_noise_density": non_negative(
+                gyro_noise_density, "gyro_noise_density"
+            ),
+            "accel_bias_std": non_negative(accel_bias_std, "accel_bias_std"),
+            "accel_bias_walk": non_negative(accel_bias_walk, "accel_bias_walk"),
+            "gyro_bias_std": non_negative(gyro_bias_std, "gyro_bias_std"),
+            "gyro_bias_walk": non_negative(gyro_bias_walk, "gyro_bias_walk"),
+            "bandwidth_hz": positive(bandwidth, "imu bandwidth"),
+        }
+        if settings["bandwidth_hz"] >= 0.5 / dt:
             raise InvalidParameter(
                 "imu bandwidth", bandwidth, f"must be below Nyquist ({0.5 / dt:g} Hz)"
             )
-        self.seed = valid_seed(seed, "seed")
-        self._channel = SampledChannel(period, latency)
-        self.period, self.latency = self._channel.period, self._channel.latency
-        sos = scipy.signal.butter(2, self.bandwidth, fs=1.0 / dt, output="sos")
-        self._filter = StreamingSOS(sos, 6)
+        self._settings = [settings]
+        self.seed = [valid_seed(seed, "seed")]
+        self.channel = SampledChannel(6, dt, period, latency)
+        self._walk = np.repeat(
+            (settings["accel_bias_walk"], settings["gyro_bias_walk"]), 3
+        )[None]
+        self._density = np.repeat(
+            (settings["accel_noise_density"], settings["gyro_noise_density"]), 3
+        )[None]
+        self._filter = StreamingSOS(butterworth_sections(settings["bandwidth_hz"], dt), 6)
         self._white = math.sqrt(0.5 / dt)  # per-sample std of a unit density
+        self.rng = [np.random.default_rng(self.seed[0])]
+        self._bias = np.zeros((1, 6))
+        self.n_env = 1
+        self._allocate()
         self.reset()
+
+    @property
+    def period(self) -> int:
+        """Control steps between samples."""
+        return self.channel.period
+
+    @property
+    def latency(self) -> int:
+        """Delivery delay [control steps]."""
+        return self.channel.latency
 
     def reset(self) -> None:
         """Draw the constant biases, restart the noise, forget the filter."""
-        self.rng = np.random.default_rng(self.seed)
-        self._bias = np.concatenate(
-            (
-                self.accel_bias_std * self.rng.standard_normal(3),
-                self.gyro_bias_std * self.rng.standard_normal(3),
+        self.rng = [np.random.default_rng(s) for s in self.seed]
+        for e, (rng, settings) in enumerate(
+            zip(self.rng, self._settings, strict=True)
+        ):
+            self._bias[e] = np.concatenate(
+                (
+                    settings["accel_bias_std"] * rng.standard_normal(3),
+                    settings["gyro_bias_std"] * rng.standard_normal(3),
+                )
             )
-        )
-        self._channel.reset()
+        self.channel.reset()
         self._started = False
 
-    def _sample(self) -> np.ndarray:
-        acceleration, omega, rotation = self.motion()
-        truth = np.concatenate((rotation.T @ (acceleration - self.gravity), omega))
-        walk = np.repeat((self.accel_bias_walk, self.gyro_bias_walk), 3)
-        self._bias = self._bias + walk * math.sqrt(self.dt) * self.rng.standard_normal(
-            6
-        )
-        density = np.repeat((self.accel_noise_density, self.gyro_noise_density), 3)
-        raw = truth + self._bias + density * self._white * self.rng.standard_normal(6)
+    def _sample(self, motion: BaseMotion) -> np.ndarray:
+        """The anti-alias filter's output this step, (N, 6)."""
+        acceleration, omega, rotation = motion(self.frame)
+        truth = np.empty((self.n_env, 6))
+        for e in range(self.n_env):
+            truth[e, :3] = rotation[e].T @ (acceleration[e] - self.gravity)
+        truth[:, 3:] = omega
+        step = np.stack([rng.standard_normal(6) for rng in self.rng])
+        self._bias = self._bias + self._walk * math.sqrt(self.dt) * step
+        white = np.stack([rng.standard_normal(6) for rng in self.rng])
+        raw = truth + self._bias + self._density * self._white * white
         if not self._started:
             self._filter.reset(truth + self._bias)
             self._started = True
         return self._filter.step(raw)
 
-    def read(self, step: int) -> ImuReading:
-        """The reading delivered at control step ``step``."""
+    def measure(self, step: int, out: Channel, motion: BaseMotion) -> None:
+        """Sample at control step ``step``; deliver into ``out`` (accel, gyro).
+
+        ``motion`` is the true motion of the frames (the plant's
+        ``base_motion``: the sensor is part of the simulated world).
+        """
         # the anti-alias filter runs at the control rate; the IMU samples it
-        filtered = self._sample()
-        held = self._channel.read(step, lambda: filtered)
-        return ImuReading(held[:3], held[3:])
+        filtered = self._sample(motion)
+        slot = self.channel.sampling(step)
+        if slot is not None:
+            slot[:] = filtered
+        self.channel.deliver(step, out)
 
     @property
     def age(self) -> float:
         r"""How late a reading is [s]: latency, half the hold, the filter.
 
-        The 2nd-order Butterworth's low-frequency group delay is
-        :math:`\sqrt{2}/\omega_a` with its pre-warped cut-off
-        :math:`\omega_a = (2/dt)\tan(\pi f_c dt)`.
+        The anti-alias filter's delay is its low-frequency group delay
+        (:func:`mmnn.filters.butterworth_delay`).
         """
-        warped = 2.0 / self.dt * math.tan(math.pi * self.bandwidth * self.dt)
-        return self._channel.age * self.dt + math.sqrt(2.0) / warped
+        bandwidth = self._settings[0]["bandwidth_hz"]
+        return self.channel.age * self.dt + butterworth_delay(bandwidth, self.dt)
 
-    def describe(self) -> dict:
-        """The IMU as used (for the results' sensor record)."""
+    def describe(self, e: int = 0) -> dict:
+        """Environment ``e``'s IMU as used (for the results' sensor record)."""
         return {
-            "accel_noise_density": self.accel_noise_density,
-            "gyro_noise_density": self.gyro_noise_density,
-            "accel_bias_std": self.accel_bias_std,
-            "accel_bias_walk": self.accel_bias_walk,
-            "gyro_bias_std": self.gyro_bias_std,
-            "gyro_bias_walk": self.gyro_bias_walk,
-            "bandwidth_hz": self.bandwidth,
+            **self._settings[e],
             "rate_hz": 1.0 / (self.period * self.dt),
             "latency_s": self.latency * self.dt,
         }

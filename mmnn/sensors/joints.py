@@ -1,24 +1,22 @@
-r"""Joint readings as the mini receives them: quantised, sampled, late.
+r"""Joint readings as the hardware delivers them: quantised, sampled, late.
 
-One :class:`JointReadings` describes one data path of joint positions and
-velocities — the macro's joints through its real-time interface (a UR's
-RTDE at 125 or 500 Hz, a Franka's FCI at 1 kHz), or the mini's own
-encoders:
+One :class:`JointPath` is one data path of joint positions (and, where the
+sender reports one, velocities) — the macro's joints through its real-time
+interface (a UR's RTDE at 125 or 500 Hz, a Franka's FCI at 1 kHz), or the
+mini's own encoders:
 
 1. positions are quantised to the encoder's counts per revolution;
-2. the velocity is, by ``velocity``:
+2. the velocity sent with them is, by ``velocity``:
 
    - ``"exact"``: the true velocity (ideal scenarios only);
    - ``"reported"``: what the sending controller reports — the backward
      difference of its quantised positions at the control rate, low-passed
-     by a 2nd-order Butterworth filter (cut-off ``velocity_cutoff``), then
-     sent along with the positions;
-   - ``"differenced"``: estimated by the receiver from the delivered
-     positions — the backward difference between deliveries, low-passed by
-     the same kind of filter;
+     by a 2nd-order Butterworth filter (cut-off ``velocity_cutoff``);
+   - ``"differenced"``: none; the receiver estimates it from the positions
+     (:class:`mmnn.controllers.JointVelocityEstimator`);
 
-3. positions and velocities are sampled at the path's rate, delivered after
-   its latency, and held in between (:class:`~.sampling.SampledChannel`).
+3. the samples are taken at the path's rate and delivered after its latency
+   (:class:`~.sampling.SampledChannel`).
 
 The macro's own closed controller does not read this path: it keeps its
 internal encoders.
@@ -29,19 +27,20 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import scipy  # scipy.signal loads on first use (tests/test_public_api.py)
 
 from .._validation import one_of, positive
 from ..errors import InvalidParameter
-from ..filters import StreamingSOS
+from ..filters import StreamingSOS, butterworth_sections
+from ..signals import Channel
+from ..stacking import Stacked
 from .sampling import SampledChannel
 
 #: Where a path's velocity comes from.
 VELOCITY_SOURCES = ("exact", "reported", "differenced")
 
 
-class JointReadings:
-    """Position and velocity readings of some joints through one data path.
+class JointPath(Stacked):
+    """Position and velocity samples of some joints through one data path.
 
     Args:
         n: number of joints.
@@ -50,8 +49,13 @@ class JointReadings:
         latency: delivery delay [control steps].
         counts_per_rev: encoder counts per revolution; 0 for none.
         velocity: ``"exact"``, ``"reported"`` or ``"differenced"``.
-        velocity_cutoff: cut-off of the velocity filter [Hz].
+        velocity_cutoff: cut-off of the reporting controller's velocity
+            filter [Hz] (``"reported"`` only).
     """
+
+    shared = ("n", "dt", "velocity", "quantised")
+    env_fields = ("resolution", "counts_per_rev", "velocity_cutoff", "_q_prev")
+    parts = ("channel", "_filter")
 
     def __init__(
         self,
@@ -70,111 +74,120 @@ class JointReadings:
             raise InvalidParameter(
                 "counts_per_rev", counts_per_rev, "a whole number >= 0 (0: none)"
             )
-        self.counts_per_rev = int(counts_per_rev)
-        self.resolution = (
-            2.0 * math.pi / self.counts_per_rev if self.counts_per_rev else 0.0
-        )
-        self.velocity_cutoff = positive(velocity_cutoff, "velocity_cutoff")
-        if self.velocity != "exact" and self.velocity_cutoff >= 0.5 / self.dt:
+        counts = int(counts_per_rev)
+        self.counts_per_rev = np.array([counts])
+        self.resolution = np.array([[2.0 * math.pi / counts if counts else 0.0]])
+        self.quantised = counts > 0
+        cutoff = positive(velocity_cutoff, "velocity_cutoff")
+        if self.velocity == "reported" and cutoff >= 0.5 / self.dt:
             raise InvalidParameter(
                 "velocity_cutoff",
                 velocity_cutoff,
                 f"must be below Nyquist ({0.5 / self.dt:g} Hz)",
             )
-        self._channel = SampledChannel(period, latency)
-        self.period, self.latency = self._channel.period, self._channel.latency
-        if self.velocity != "exact":
-            sos = scipy.signal.butter(
-                2, self.velocity_cutoff, fs=1.0 / self.dt, output="sos"
-            )
-            self._filter = StreamingSOS(sos, self.n)
+        self.velocity_cutoff = np.array([cutoff])
+        self.channel = SampledChannel(2 * self.n, self.dt, period, latency)
+        self._filter = None
+        if self.velocity == "reported":  # the sender's own filter
+            self._filter = StreamingSOS(butterworth_sections(cutoff, self.dt), self.n)
+        self.n_env = 1
+        self._allocate()
         self.reset()
+
+    def _allocate(self) -> None:
+        n_env = self.n_env
+        self._q_count = np.empty((n_env, self.n))
+        self._raw = np.empty((n_env, self.n))
+        self._no_velocity = np.zeros((n_env, self.n))
+
+    @property
+    def period(self) -> int:
+        """Control steps between samples."""
+        return self.channel.period
+
+    @property
+    def latency(self) -> int:
+        """Delivery delay [control steps]."""
+        return self.channel.latency
 
     @property
     def exact(self) -> bool:
         """Whether the readings are the true joint state, on time, every step."""
         return (
             self.velocity == "exact"
-            and self.counts_per_rev == 0
+            and not self.quantised
             and self.period == 1
             and self.latency == 0
         )
 
     @property
-    def velocity_delay(self) -> float:
-        r"""Low-frequency group delay of the velocity filter [s].
-
-        A 2nd-order Butterworth low-pass delays slow signals by
-        :math:`\sqrt{2}/\omega_a`, with the analog prototype's pre-warped
-        cut-off :math:`\omega_a = (2/dt)\tan(\pi f_c\,dt)` of the digital
-        filter; a backward difference adds half its interval (a control step
-        when reported, the path's period when differenced). Zero for an
-        exact velocity.
-        """
-        if self.velocity == "exact":
-            return 0.0
-        step = self.dt if self.velocity == "reported" else self.period * self.dt
-        warped = 2.0 / self.dt * math.tan(math.pi * self.velocity_cutoff * self.dt)
-        return math.sqrt(2.0) / warped + 0.5 * step
-
-    @property
     def age(self) -> float:
         """Mean age of the delivered positions [s]: latency and half a hold."""
-        return self._channel.age * self.dt
+        return self.channel.age * self.dt
 
     def reset(self) -> None:
-        """Forget the filters and the delivery queue."""
-        self._channel.reset()
-        self._q_prev: np.ndarray | None = None
-        self._raw: np.ndarray | None = None
+        """Forget the filters and the samples in flight."""
+        self.channel.reset()
+        self._q_prev = None
 
     def quantise(self, q: np.ndarray) -> np.ndarray:
-        """Positions rounded to the nearest count [rad]."""
-        if self.resolution == 0.0:
+        """Positions rounded to the nearest count, (N, n) [rad]."""
+        if not self.quantised:
             return q
-        return np.round(q / self.resolution) * self.resolution
+        res = self.resolution
+        np.divide(q, res, out=self._q_count)
+        np.round(self._q_count, out=self._q_count)
+        np.multiply(self._q_count, res, out=self._q_count)
+        return self._q_count
 
-    def read(
-        self, step: int, q: np.ndarray, v: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Readings at control step ``step`` of the true joints (q [rad], v [rad/s])."""
+    def measure(self, step: int, q: np.ndarray, v: np.ndarray, out: Channel) -> None:
+        """Sample the true joints (q (N, n) [rad], v [rad/s]) at ``step``; deliver.
+
+        Writes what arrives at this step into ``out`` (a
+        :class:`~mmnn.signals.Channel` of ``q`` and ``v``).
+        """
         q_count = self.quantise(q)
         if self.velocity == "reported":
-            v_sent = self._differenced(q_count, v, self.dt)
-        else:
+            v_sent = self._reported(q_count, v)
+        elif self.velocity == "exact":
             v_sent = v
-        held = self._channel.read(step, lambda: np.concatenate((q_count, v_sent)))
-        q_read, v_read = held[: self.n], held[self.n :]
-        if self.velocity == "differenced":
-            period_s = self.period * self.dt
-            v_read = self._differenced(q_read, v_read, period_s, self._channel.fresh)
-        return q_read, v_read
+        else:
+            v_sent = self._no_velocity  # the path sends positions only
+        slot = self.channel.sampling(step)
+        if slot is not None:
+            slot[:, : self.n] = q_count
+            slot[:, self.n :] = v_sent
+        self.channel.deliver(step, out)
 
-    def _differenced(
-        self, q: np.ndarray, v_start: np.ndarray, interval: float, new: bool = True
-    ) -> np.ndarray:
-        """Low-passed backward difference of ``q`` over ``interval`` [s].
+    def _reported(self, q: np.ndarray, v_start: np.ndarray) -> np.ndarray:
+        """The sender's low-passed backward difference of ``q`` at the control rate.
 
-        Started at the true velocity ``v_start`` (the path was running before
-        the run); a held difference between new samples.
+        Started at the true velocity ``v_start`` (the sender was running
+        before the run).
         """
+        raw = self._raw
         if self._q_prev is None:
-            self._raw = np.array(v_start, dtype=float)
-            self._filter.reset(self._raw)
-        elif new:
-            self._raw = (q - self._q_prev) / interval
-        if new:
-            self._q_prev = q
-        return self._filter.step(self._raw)
+            raw[:] = v_start
+            self._filter.reset(raw)
+            self._q_prev = q.copy()
+        else:
+            np.subtract(q, self._q_prev, out=raw)
+            np.divide(raw, self.dt, out=raw)
+            self._q_prev[:] = q
+        return self._filter.step(raw)
 
-    def describe(self) -> dict:
-        """The path as used: rate, latency, counts per revolution, velocity source."""
+    def describe(self, e: int = 0) -> dict:
+        """Environment ``e``'s path: rate, latency, counts per rev, velocity source.
+
+        The cut-off is the reporting controller's (None otherwise: a
+        receiver's estimate says its own).
+        """
         return {
             "rate_hz": 1.0 / (self.period * self.dt),
             "latency_s": self.latency * self.dt,
-            "counts_per_rev": self.counts_per_rev,
+            "counts_per_rev": int(self.counts_per_rev[e]),
             "velocity_source": self.velocity,
-            "velocity_cutoff_hz": None
-            if self.velocity == "exact"
-            else self.velocity_cutoff,
+            "velocity_cutoff_hz": float(self.velocity_cutoff[e])
+            if self.velocity == "reported"
+            else None,
         }

@@ -1,20 +1,20 @@
-"""Sample, delay and hold: how a reading reaches the controller.
+"""Sample and delay: how a reading reaches the controller.
 
-Every data path in a cell is sampled at its own rate, delivered some time
-later, and held until the next delivery. Times are whole control steps;
-rates and latencies given in hertz and seconds are converted by
-:func:`period_steps` and :func:`latency_steps`, which refuse what the
-control loop cannot represent.
+Every data path in a cell is sampled at its own rate and delivered some
+time later. Times are whole control steps; rates and latencies given in
+hertz and seconds are converted by :func:`period_steps` and
+:func:`latency_steps`, which refuse what the control loop cannot represent.
+:class:`SampledChannel` is the one delivery rule of every path.
 """
 
 from __future__ import annotations
-
-from collections import deque
 
 import numpy as np
 
 from .._validation import non_negative, positive
 from ..errors import InvalidParameter
+from ..signals import Channel
+from ..stacking import Stacked
 
 
 def period_steps(rate_hz: float | None, dt: float, name: str) -> int:
@@ -59,56 +59,75 @@ def latency_steps(latency_s: float, dt: float, name: str) -> int:
     return steps
 
 
-class SampledChannel:
+class SampledChannel(Stacked):
     """A vector signal sampled every ``period`` steps, delivered ``latency`` later.
 
-    Between deliveries the last delivered sample is held. Before the first
-    delivery the first sample is reported (as a running system would be
-    initialised before the run).
+    The delivery rule of every data path: the sample taken at step ``s``
+    (a multiple of ``period``) arrives at step ``s + latency``. The first
+    sample of a run arrives at once, stamped ``latency`` steps before the
+    start: the path was running before the run, the arm at its initial
+    state. Between arrivals nothing new is delivered (the receiver holds
+    what it has).
 
     Args:
+        width: entries of one sample.
+        dt: control period [s] (for the samples' times).
         period: control steps between samples (1: every step).
         latency: delivery delay [control steps].
+        n_env: number of environments.
     """
 
-    def __init__(self, period: int = 1, latency: int = 0):
+    shared = ("width", "period", "latency", "dt")
+    env_fields = ("_ring",)
+
+    def __init__(
+        self, width: int, dt: float, period: int = 1, latency: int = 0, n_env: int = 1
+    ):
         if int(period) != period or period < 1:
             raise InvalidParameter("period", period, "whole control steps >= 1")
         if int(latency) != latency or latency < 0:
             raise InvalidParameter("latency", latency, "whole control steps >= 0")
+        self.width = int(width)
+        self.dt = float(dt)
         self.period = int(period)
         self.latency = int(latency)
+        self.depth = self.latency // self.period + 2  # samples in flight, at most
+        self.n_env = int(n_env)
+        self._ring = np.zeros((self.n_env, self.depth, self.width))
         self.reset()
 
     def reset(self) -> None:
-        """Empty the delivery queue."""
-        self._queue: deque[tuple[int, int, np.ndarray]] = deque()
-        self._held: np.ndarray | None = None
-        self._held_step = -1
-        self.fresh = False
-
-    def read(self, step: int, sample) -> np.ndarray:
-        """The delivered value at ``step``; ``sample()`` is called when one is taken.
-
-        After the call, :attr:`fresh` is True when this step delivered a
-        sample taken later than the one held before.
-        """
-        if step % self.period == 0:
-            value = sample()
-            self._queue.append((step + self.latency, step, value))
-            if self._held is None:
-                self._held, self._held_step = value, step
-                self.fresh = True
-                return value
-        self.fresh = False
-        while self._queue and self._queue[0][0] <= step:
-            _, taken, value = self._queue.popleft()
-            if taken > self._held_step:
-                self._held, self._held_step = value, taken
-                self.fresh = True
-        return self._held
+        """Forget every sample in flight."""
+        self._delivered = -1  # step of the newest delivered sample (-1: none)
 
     @property
     def age(self) -> float:
-        """Mean age of the held value [control steps]: latency plus half a hold."""
+        """Mean age of the newest delivered sample [control steps].
+
+        The latency, plus half the hold between arrivals.
+        """
         return self.latency + 0.5 * (self.period - 1)
+
+    def sampling(self, step: int) -> np.ndarray | None:
+        """Where this step's sample goes, (N, width), or None if the path takes none."""
+        if step % self.period:
+            return None
+        return self._ring[:, (step // self.period) % self.depth]
+
+    def deliver(self, step: int, channel: Channel) -> bool:
+        """Put the sample arriving at ``step`` into ``channel``; whether one arrived.
+
+        ``channel.value``, ``t`` and ``fresh`` are written for every
+        environment; where nothing arrives, ``fresh`` is False and the rest
+        is left as it was.
+        """
+        first = self._delivered < 0
+        taken = 0 if first else step - self.latency
+        if taken <= self._delivered or taken < 0 or taken % self.period:
+            channel.fresh[:] = False
+            return False
+        self._delivered = taken
+        np.copyto(channel.value, self._ring[:, (taken // self.period) % self.depth])
+        channel.t[:] = (step - self.latency) * self.dt if first else taken * self.dt
+        channel.fresh[:] = True
+        return True

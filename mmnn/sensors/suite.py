@@ -1,50 +1,51 @@
-"""A complete sensor set: joint paths, end-point sensor, velocity estimate, IMU."""
+"""A cell's complete sensor hardware: joint paths, end-point sensor, IMU."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from .._validation import positive
+from ..signals import Readings
+from ..stacking import Stacked
 from .end_point import EndPointSensor
 from .imu import BaseImu
-from .joints import JointReadings
-from .measurement import Measurement
-from .velocity import LowPassDifferentiator
+from .joints import JointPath
 
 
-class SensorSuite:
-    """What a real macro-mini cell measures, composed from its parts.
+class SensorSuite(Stacked):
+    """What a real macro-mini cell's hardware delivers, composed from its parts.
 
-    The macro's joints reach the mini through the robot's real-time interface
-    (:class:`~.joints.JointReadings`: sampled, late, quantised, with the
-    velocity the robot reports or the mini differences); the mini's joints
-    through its own encoders; the end-point through the external sensor
-    (noisy, late, held between samples), its velocity from
-    ``velocity_estimator`` applied to those positions (or exactly, for an
-    ideal end-point sensor only); optionally an IMU at the mini's base.
+    The macro's joints reach the mini through the robot's real-time
+    interface (:class:`~.joints.JointPath`: sampled, late, quantised, with
+    the velocity the robot reports), the mini's joints through its own
+    encoders, the end-point through the external sensor (noisy, late,
+    sampled); optionally an IMU at the mini's base. What the mini's
+    controller makes of these samples (holding them, estimating velocities)
+    is its own work (:class:`mmnn.Controller`).
 
     Args:
         n_macro: number of macro joints.
         dt: control period [s].
         end_point: end-point position sensor.
-        macro_joints: the macro's joint path (exact by default).
-        mini_joints: the mini's encoders (exact by default).
-        velocity_estimator: causal velocity estimate from the position
-            readings; None reports the true end-point velocity.
+        macro_joints: the macro's joint path.
+        mini_joints: the mini's encoders.
         imu: the base IMU, or None.
 
     Attributes:
-        exact: True only when every part is exact (and there is no IMU).
+        exact: True when every part delivers the true state, every step, on
+            time (an ideal suite).
     """
+
+    shared = ("n_macro", "dt", "exact")
+    parts = ("end_point", "macro_joints", "mini_joints", "imu")
 
     def __init__(
         self,
         n_macro: int,
         dt: float,
         end_point: EndPointSensor,
-        macro_joints: JointReadings | None = None,
-        mini_joints: JointReadings | None = None,
-        velocity_estimator: LowPassDifferentiator | None = None,
+        macro_joints: JointPath,
+        mini_joints: JointPath,
         imu: BaseImu | None = None,
     ):
         self.n_macro = int(n_macro)
@@ -52,76 +53,84 @@ class SensorSuite:
         self.end_point = end_point
         self.macro_joints = macro_joints
         self.mini_joints = mini_joints
-        self.velocity_estimator = velocity_estimator
         self.imu = imu
         self.exact = (
             end_point.exact
-            and velocity_estimator is None
-            and (macro_joints is None or macro_joints.exact)
-            and (mini_joints is None or mini_joints.exact)
+            and end_point.exact_velocity
+            and macro_joints.exact
+            and mini_joints.exact
             and imu is None
+        )
+        self.n_env = 1
+
+    @property
+    def n_mini(self) -> int:
+        """Number of mini joints."""
+        return self.mini_joints.n
+
+    @property
+    def task_dim(self) -> int:
+        """Task dimension m."""
+        return self.end_point.task_dim
+
+    def readings(self) -> Readings:
+        """Empty :class:`~mmnn.signals.Readings` of this suite's layout."""
+        return Readings(
+            self.n_macro, self.n_mini, self.task_dim, self.imu is not None, self.n_env
         )
 
     def reset(self) -> None:
         """Reset every part (noise restarts from its seed)."""
-        self.end_point.reset()
-        for part in (self.macro_joints, self.mini_joints, self.imu):
+        for part in (self.end_point, self.macro_joints, self.mini_joints, self.imu):
             if part is not None:
                 part.reset()
-        if self.velocity_estimator is not None:
-            self.velocity_estimator.reset()
 
     def measure(
-        self, t: float, q: np.ndarray, v: np.ndarray, x: np.ndarray, xd: np.ndarray
-    ) -> Measurement:
-        """Readings at time ``t`` [s] of the true joints and end-point."""
-        step = round(t / self.dt)
+        self,
+        step: int,
+        q: np.ndarray,
+        v: np.ndarray,
+        x: np.ndarray,
+        xd: np.ndarray,
+        out: Readings,
+        plant=None,
+    ) -> None:
+        """Sample the true state at control ``step``; deliver what arrives into ``out``.
+
+        Args:
+            step: control step since the start of the run.
+            q: true joint positions, macro first, (N, nv) [rad].
+            v: true joint velocities, (N, nv) [rad/s].
+            x: true end-point position, (N, m) [m].
+            xd: true end-point velocity, (N, m) [m/s].
+            out: the readings to write.
+            plant: the plant, for the IMU's true base motion.
+        """
         nm = self.n_macro
-        q_read, v_read = q, v
-        if self.macro_joints is not None or self.mini_joints is not None:
-            qm, vm = self._path(self.macro_joints, step, q[:nm], v[:nm])
-            qn, vn = self._path(self.mini_joints, step, q[nm:], v[nm:])
-            q_read, v_read = np.concatenate((qm, qn)), np.concatenate((vm, vn))
-        x_read = self.end_point.read(step, x)
-        if self.velocity_estimator is None:
-            xd_read = xd
-        else:
-            xd_read = self.velocity_estimator.update(x_read)
-        imu = None if self.imu is None else self.imu.read(step)
-        return Measurement.from_arrays(t, q_read, v_read, x_read, xd_read, nm, imu)
+        if self.exact:  # the true state, every step
+            t = step * self.dt
+            for channel, values in (
+                (out.macro_joints, (q[:, :nm], v[:, :nm])),
+                (out.mini_joints, (q[:, nm:], v[:, nm:])),
+                (out.end_point, (x, xd)),
+            ):
+                width = values[0].shape[1]
+                channel.value[:, :width] = values[0]
+                channel.value[:, width:] = values[1]
+                channel.t[:] = t
+                channel.fresh[:] = True
+            return
+        self.macro_joints.measure(step, q[:, :nm], v[:, :nm], out.macro_joints)
+        self.mini_joints.measure(step, q[:, nm:], v[:, nm:], out.mini_joints)
+        self.end_point.measure(step, x, xd, out.end_point)
+        if self.imu is not None:
+            self.imu.measure(step, out.imu, plant.base_motion)
 
-    @staticmethod
-    def _path(path, step, q, v):
-        return (q, v) if path is None else path.read(step, q, v)
-
-    def describe(self) -> dict:
-        """The suite as used, for the results (``metrics.json["sensor"]``)."""
-        dt = self.dt
-        exact = {
-            "rate_hz": 1.0 / dt,
-            "latency_s": 0.0,
-            "counts_per_rev": 0,
-            "velocity_source": "exact",
-            "velocity_cutoff_hz": None,
-        }
-        ep = self.end_point
+    def describe(self, e: int = 0) -> dict:
+        """Environment ``e``'s hardware, for the results (see ``metrics.json``)."""
         return {
-            "macro_joints": exact
-            if self.macro_joints is None
-            else self.macro_joints.describe(),
-            "mini_joints": exact
-            if self.mini_joints is None
-            else self.mini_joints.describe(),
-            "end_point": {
-                "noise_m": ep.noise_std,
-                "latency_s": ep.latency * dt,
-                "rate_hz": 1.0 / (ep.sample_period * dt),
-                "velocity": "exact"
-                if self.velocity_estimator is None
-                else "low_pass_differentiator",
-                "velocity_cutoff_hz": None
-                if self.velocity_estimator is None
-                else self.velocity_estimator.cutoff,
-            },
-            "imu": None if self.imu is None else self.imu.describe(),
+            "macro_joints": self.macro_joints.describe(e),
+            "mini_joints": self.mini_joints.describe(e),
+            "end_point": self.end_point.describe(e),
+            "imu": None if self.imu is None else self.imu.describe(e),
         }

@@ -3,7 +3,9 @@ r"""Fixed-step integrators of the plant, torque held over the step (ZOH).
 Each integrator advances :math:`\dot q = v,\ \dot v = a(q, v, \tau)` by one
 step ``dt`` with ``tau`` constant, and returns the acceleration at the start
 of the step too (the simulator logs it; it is exactly the acceleration the
-controller's torque produced at that instant).
+controller's torque produced at that instant). Every environment of a batch
+is advanced at once: states are (N, n), and ``accel(q, v, tau, out)``
+evaluates the dynamics of every row into ``out``.
 
 The stage arithmetic runs in a compiled kernel (:mod:`mmnn._jit`); the
 dynamics evaluations between the stages are the caller's ``accel``
@@ -27,9 +29,9 @@ class RK4Integrator:
         y_3 = y + \tfrac{dt}{2}k_2,\ y_4 = y + dt\,k_3,\qquad
         y^+ = y + \tfrac{dt}{6}(k_1 + 2k_2 + 2k_3 + k_4),
 
-    the textbook stages, each one call of :func:`rk4_stage`. The position
-    part of :math:`k_i` is the stage's velocity, so only the accelerations
-    are evaluated (four dynamics evaluations per step).
+    the textbook stages, each one call of :func:`batch_rk4_stage`. The
+    position part of :math:`k_i` is the stage's velocity, so only the
+    accelerations are evaluated (four dynamics evaluations per step).
     """
 
     name = "rk4"
@@ -39,25 +41,26 @@ class RK4Integrator:
         accel: Acceleration,
         q: np.ndarray,
         v: np.ndarray,
-        tau: np.ndarray,
+        tau,
         dt: float,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """One RK4 step; returns ``(q_next, v_next, a_start)`` (fresh arrays).
+        """One RK4 step of every row; returns ``(q_next, v_next, a_start)`` (new arrays).
 
-        ``tau`` is held over the step, or a triple ``(start, middle, end)``
-        for a torque that moves within it (a drive's first-order lag).
+        ``tau`` (N, n) is held over the step, or a triple ``(start, middle,
+        end)`` for a torque that moves within it (a drive's first-order lag).
         """
         if isinstance(tau, tuple):
             tau_start, tau_mid, tau_end = tau
         else:
             tau_start = tau_mid = tau_end = tau
-        work = np.empty((6, v.size))
-        q_stage, v_stage = work[2], work[3]
-        a_start = accel(q, v, tau_start)
-        rk4_stage(1, q, v, a_start, dt, work)
-        rk4_stage(2, q, v, accel(q_stage, v_stage, tau_mid), dt, work)
-        rk4_stage(3, q, v, accel(q_stage, v_stage, tau_mid), dt, work)
-        rk4_stage(4, q, v, accel(q_stage, v_stage, tau_end), dt, work)
+        n_env, n = v.shape
+        work = np.empty((6, n_env, n))
+        a_start, a = np.empty((n_env, n)), np.empty((n_env, n))
+        accel(q, v, tau_start, a_start)
+        batch_rk4_stage(1, q, v, a_start, dt, work)
+        for stage, torque in ((2, tau_mid), (3, tau_mid), (4, tau_end)):
+            accel(work[2], work[3], torque, a)
+            batch_rk4_stage(stage, q, v, a, dt, work)
         return work[4], work[5], a_start
 
 
@@ -119,25 +122,26 @@ class SemiImplicitEulerIntegrator:
         accel: Acceleration,
         q: np.ndarray,
         v: np.ndarray,
-        tau: np.ndarray,
+        tau,
         dt: float,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """One step; returns ``(q_next, v_next, a_start)`` (fresh arrays).
+        """One step of every row; returns ``(q_next, v_next, a_start)`` (new arrays).
 
         ``tau`` is held, or ``(start, middle, end)`` of which the start is used.
         """
-        a = accel(q, v, tau[0] if isinstance(tau, tuple) else tau)
-        q_next, v_next = _euler_combine(q, v, a, dt)
-        return q_next, v_next, a
+        a = np.empty(v.shape)
+        accel(q, v, tau[0] if isinstance(tau, tuple) else tau, a)
+        out = np.empty((2, *v.shape))
+        _euler_combine(q, v, a, dt, out)
+        return out[0], out[1], a
 
 
 @kernel
-def _euler_combine(q, v, a, dt):  # pragma: no cover - compiled
-    out = np.empty((2, v.size))
-    for i in range(v.size):
-        out[1, i] = v[i] + dt * a[i]
-        out[0, i] = q[i] + dt * out[1, i]
-    return out[0], out[1]
+def _euler_combine(q, v, a, dt, out):  # pragma: no cover - compiled
+    for e in range(v.shape[0]):
+        for i in range(v.shape[1]):
+            out[1, e, i] = v[e, i] + dt * a[e, i]
+            out[0, e, i] = q[e, i] + dt * out[1, e, i]
 
 
 #: Integrators by scenario name.

@@ -13,7 +13,7 @@ import numpy as np
 
 from ..errors import MmnnError
 from ..outputs import write_atomic
-from ..sensors import Measurement
+from ..signals import Measurement
 
 #: Per-step arrays: name -> (column count key, unit, meaning).
 COLUMNS: dict[str, tuple[str, str, str]] = {
@@ -116,19 +116,20 @@ class SimulationLog:
         return window_mask(self.t, self.dt, start, stop)
 
     def measurements(self) -> Iterator[tuple[Measurement, np.ndarray]]:
-        """Replay the logged readings: ``(measurement, x_ref)`` per step."""
+        """Replay the logged signals: ``(measurement, x_ref)`` per step.
+
+        One environment each: the measurement's arrays are (1, n), the
+        reference (1, m); the measurement is refreshed in place from step to
+        step.
+        """
+        n_mini = len(self.joint_names) - self.n_macro
+        meas = Measurement(self.n_macro, n_mini, len(self.task_axes))
         for k in range(self.steps):
-            yield (
-                Measurement.from_arrays(
-                    float(self.t[k]),
-                    self.q_meas[k],
-                    self.v_meas[k],
-                    self.x_meas[k],
-                    self.xd_meas[k],
-                    self.n_macro,
-                ),
-                self.x_ref[k],
-            )
+            meas.t[0] = self.t[k]
+            meas.q[0], meas.v[0] = self.q_meas[k], self.v_meas[k]
+            meas.x[0], meas.xd[0] = self.x_meas[k], self.xd_meas[k]
+            meas.fresh[:] = True
+            yield meas, self.x_ref[k : k + 1]
 
     # -- persistence -----------------------------------------------------------
 

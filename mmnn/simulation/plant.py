@@ -25,7 +25,8 @@ from .._jit import kernel
 from .._validation import as_vector
 from ..errors import InvalidParameter
 from ..interfaces import Integrator, PlantDynamics
-from ..model import CouplingResidual, MacroMiniModel
+from ..model import MacroMiniModel
+from ..stacking import Stacked
 from .integrators import RK4Integrator
 
 
@@ -97,8 +98,12 @@ class MiniDrives:
             raise InvalidParameter("actuators bandwidth_hz", self.bandwidth, "> 0")
 
 
-class ArmPlant:
-    """A macro-mini arm integrated on its true model.
+class ArmPlant(Stacked):
+    """A macro-mini arm integrated on its true model, N environments at once.
+
+    Every environment is the same true arm (one Pinocchio model) in a state
+    of its own, with effects of its own (friction, drive limits, a passive
+    joint's stiffness).
 
     Args:
         model: the true model; its joints are the actuated ones plus any
@@ -117,15 +122,39 @@ class ArmPlant:
         task_dim: task dimension m.
         joint_names: actuated joint names, state order.
         passive_names: passive joint names.
-        q: actuated joint positions, (nv,) [rad] (a fresh array every step).
-        v: actuated joint velocities, (nv,) [rad/s].
-        q_full: every joint's position, the model's order [rad].
-        v_full: every joint's velocity [rad/s].
-        a_prev: every joint's acceleration at the start of the last step
-            [rad/s^2].
+        q: actuated joint positions, (N, nv) [rad] (a fresh array every step).
+        v: actuated joint velocities, (N, nv) [rad/s].
+        q_full: every joint's position, the model's order, (N, nq) [rad].
+        v_full: every joint's velocity, (N, nv_full) [rad/s].
+        a_prev: every joint's acceleration at the start of the last step,
+            (N, nv_full) [rad/s^2].
         tau_applied: the actuated torque the last step applied, its mean over
-            the step [N m].
+            the step, (N, nv) [N m].
     """
+
+    shared = (
+        "model_digest",
+        "passive_names",
+        "_effects",
+        "_drives_lag",
+        "_has_drives",
+        "integrator_name",
+    )
+    env_fields = (
+        "_stiffness",
+        "_damping",
+        "_viscous",
+        "_coulomb",
+        "_smoothing",
+        "_limit",
+        "_bandwidth",
+        "q_full",
+        "v_full",
+        "a_prev",
+        "tau_applied",
+        "_tau_last",
+        "_drive_state",
+    )
 
     def __init__(
         self,
@@ -138,7 +167,9 @@ class ArmPlant:
         drives: MiniDrives | None = None,
     ):
         self.model = model
+        self.model_digest = model.digest()  # environments of one batch: one arm
         self.integrator = integrator or RK4Integrator()
+        self.integrator_name = self.integrator.name
         self.task_dim = model.task_dim
         self.passive_names = tuple(passive)
         for name in self.passive_names:
@@ -152,36 +183,54 @@ class ArmPlant:
         self.n_macro = model.n_macro - len(self.passive_names)
         self._mini = self._act[self.n_macro :]
         n_full = model.nv
-        self._stiffness = np.zeros(n_full)
-        self._damping = np.zeros(n_full)
-        self._stiffness[self._pas] = as_vector(stiffness, len(passive), "stiffness")
-        self._damping[self._pas] = as_vector(damping, len(passive), "damping")
+        self._stiffness = np.zeros((1, n_full))
+        self._damping = np.zeros((1, n_full))
+        self._stiffness[0, self._pas] = as_vector(stiffness, len(passive), "stiffness")
+        self._damping[0, self._pas] = as_vector(damping, len(passive), "damping")
         for name in ("stiffness", "damping"):
             if np.any(getattr(self, f"_{name}") < 0.0):
                 raise InvalidParameter(f"passive {name}", list(stiffness), ">= 0")
-        self._viscous = np.zeros(n_full)
-        self._coulomb = np.zeros(n_full)
-        self._smoothing = 1.0
+        self._viscous = np.zeros((1, n_full))
+        self._coulomb = np.zeros((1, n_full))
+        self._smoothing = np.ones(1)
         if friction is not None:
-            self._viscous[self._act] = as_vector(friction.viscous, self.nv, "viscous")
-            self._coulomb[self._act] = as_vector(friction.coulomb, self.nv, "coulomb")
-            self._smoothing = float(friction.smoothing_velocity)
+            self._viscous[0, self._act] = as_vector(friction.viscous, self.nv, "viscous")
+            self._coulomb[0, self._act] = as_vector(friction.coulomb, self.nv, "coulomb")
+            self._smoothing[0] = float(friction.smoothing_velocity)
         self.friction = friction
         self.drives = drives
+        n_mini = self.nv - self.n_macro
+        self._has_drives = drives is not None
+        self._drives_lag = drives is not None and drives.bandwidth is not None
+        self._limit = np.full((1, n_mini), 1e300)
+        self._bandwidth = np.zeros(1)
         if drives is not None:
-            self._limit = as_vector(
+            self._limit[0] = as_vector(
                 np.where(np.isinf(drives.torque_limit), 1e300, drives.torque_limit),
-                self.nv - self.n_macro,
+                n_mini,
                 "torque_limit",
             )
+            if drives.bandwidth is not None:
+                self._bandwidth[0] = drives.bandwidth
         self._effects = (
             friction is not None or len(self.passive_names) > 0 or drives is not None
         )
-        self._aba = model.forward_dynamics_function()
-        self._accel = self._aba if not self._effects else self._accel_with_effects
-        self._task_state = model.task_state_unchecked
-        self._full_tau = np.zeros(n_full)
+        self.n_env = 1
+        self.q_full = np.zeros((1, model.nq))
+        self.v_full = np.zeros((1, model.nv))
+        self.a_prev = np.zeros((1, model.nv))
+        self.tau_applied = np.zeros((1, self.nv))
+        self._tau_last = np.zeros((1, model.nv))
+        self._drive_state = np.zeros((1, n_mini))
+        self._allocate()
         self.reset(np.zeros(self.nv), np.zeros(self.nv))
+
+    def _allocate(self) -> None:
+        n = self.n_env
+        self._aba = self.model.batch_forward_dynamics_function(n)
+        self._effective = np.empty((n, self.model.nv))
+        self._full_tau = np.zeros((n, self.model.nv))
+        self._split()
 
     # -- state -------------------------------------------------------------
 
@@ -189,38 +238,44 @@ class ArmPlant:
         """Set the actuated state to (q0, v0); passive joints at rest.
 
         Args:
-            q0: actuated joint positions, (nv,) [rad].
-            v0: actuated joint velocities, (nv,) [rad/s].
+            q0: actuated joint positions, (nv,) or (N, nv) [rad].
+            v0: actuated joint velocities, (nv,) or (N, nv) [rad/s].
             passive_q0: passive joint deflections [rad]; their static
                 equilibrium at (q0, v0 = 0) by default.
         """
-        q0 = as_vector(q0, self.nv, "q0")
-        v0 = as_vector(v0, self.nv, "v0")
-        self.q_full = np.zeros(self.model.nq)
-        self.v_full = np.zeros(self.model.nv)
-        self.q_full[self._act] = q0
-        self.v_full[self._act] = v0
+        n = self.n_env
+        q0 = _rows(q0, n, self.nv, "q0")
+        v0 = _rows(v0, n, self.nv, "v0")
+        self.q_full = np.zeros((n, self.model.nq))
+        self.v_full = np.zeros((n, self.model.nv))
+        self.q_full[:, self._act] = q0
+        self.v_full[:, self._act] = v0
         if len(self._pas):
-            self.q_full[self._pas] = (
-                self.equilibrium(q0)
-                if passive_q0 is None
-                else as_vector(passive_q0, len(self._pas), "passive_q0")
-            )
+            for e in range(n):
+                self.q_full[e, self._pas] = (
+                    self.equilibrium(q0[e], e)
+                    if passive_q0 is None
+                    else as_vector(passive_q0, len(self._pas), "passive_q0")
+                )
         self._split()
-        self.tau_applied = np.zeros(self.nv)
-        self._tau_last = np.zeros(self.model.nv)
-        self._drive_state = np.zeros(self.nv - self.n_macro)
-        self.a_prev = np.zeros(self.model.nv)
+        self.tau_applied = np.zeros((n, self.nv))
+        self._tau_last = np.zeros((n, self.model.nv))
+        self._drive_state = np.zeros((n, self.nv - self.n_macro))
+        self.a_prev = np.zeros((n, self.model.nv))
 
-    def equilibrium(self, q0: np.ndarray) -> np.ndarray:
+    def equilibrium(self, q0: np.ndarray, e: int = 0) -> np.ndarray:
         r"""Passive deflections at rest: :math:`k q_p + g_p(q) = 0` (Newton).
+
+        Args:
+            q0: actuated joint positions, (nv,) [rad].
+            e: the environment (its stiffness).
 
         Raises:
             InvalidParameter: no equilibrium within 50 iterations.
         """
         q = np.zeros(self.model.nq)
         q[self._act] = q0
-        pas, k = self._pas, self._stiffness[self._pas]
+        pas, k = self._pas, self._stiffness[e, self._pas]
         for _ in range(50):
             g = self.model.gravity_torque(q)[pas]
             residual = k * q[pas] + g
@@ -234,30 +289,30 @@ class ArmPlant:
 
     def _split(self) -> None:
         if len(self._pas):
-            self.q = self.q_full[self._act]
-            self.v = self.v_full[self._act]
+            self.q = self.q_full[:, self._act]
+            self.v = self.v_full[:, self._act]
         else:
             self.q, self.v = self.q_full, self.v_full
 
     @property
     def deflection(self) -> np.ndarray:
-        """The passive joints' positions, (n_passive,) [rad]."""
-        return self.q_full[self._pas]
+        """The passive joints' positions, (N, n_passive) [rad]."""
+        return self.q_full[:, self._pas]
 
     @property
     def passive_state(self) -> np.ndarray:
-        """Passive joints' positions [rad] and velocities [rad/s] now, (2 k,)."""
+        """Passive joints' positions [rad] and velocities [rad/s] now, (N, 2 k)."""
         pas = self._pas
-        return np.concatenate((self.q_full[pas], self.v_full[pas]))
+        return np.concatenate((self.q_full[:, pas], self.v_full[:, pas]), axis=1)
 
     @property
     def passive_accel(self) -> np.ndarray:
-        """Passive joints' accelerations at the start of the last step [rad/s^2]."""
-        return self.a_prev[self._pas]
+        """Passive joints' accelerations at the start of the last step, (N, k)."""
+        return self.a_prev[:, self._pas]
 
     def task_state(self) -> tuple[np.ndarray, np.ndarray]:
-        """True end-point position (m,) [m] and velocity (m,) [m/s]."""
-        return self._task_state(self.q_full, self.v_full)
+        """True end-point position (N, m) [m] and velocity (N, m) [m/s]."""
+        return self.model.task_states(self.q_full, self.v_full)
 
     # -- one step ------------------------------------------------------------
 
@@ -267,18 +322,18 @@ class ArmPlant:
         """Advance by ``dt`` with the command and the disturbance held.
 
         Args:
-            command: the controllers' torques on the actuated joints, (nv,)
+            command: the controllers' torques on the actuated joints, (N, nv)
                 [N m] (the mini's pass through its drives).
-            disturbance: external torque on the actuated joints, (nv,) [N m].
+            disturbance: external torque on the actuated joints, (N, nv) [N m].
             dt: step [s].
 
         Returns:
             The actuated joints' accelerations at the start of the step,
-            (nv,) [rad/s^2].
+            (N, nv) [rad/s^2].
         """
         if not self._effects:
             tau = command + disturbance
-            self.tau_applied = command
+            self.tau_applied = command.copy()
             self.q_full, self.v_full, a = self.integrator.step(
                 self._aba, self.q_full, self.v_full, tau, dt
             )
@@ -288,50 +343,52 @@ class ArmPlant:
             return a
         taus = self._stage_torques(command, disturbance, dt)
         self.q_full, self.v_full, a = self.integrator.step(
-            self._accel, self.q_full, self.v_full, taus, dt
+            self._accel_with_effects, self.q_full, self.v_full, taus, dt
         )
         self._tau_last = taus[-1] if isinstance(taus, tuple) else taus
         self.a_prev = a
         self._split()
-        return a[self._act] if len(self._pas) else a
+        return a[:, self._act] if len(self._pas) else a
 
     def _stage_torques(self, command, disturbance, dt):
         """Full torque vectors over the step: one, or (start, middle, end)."""
         nm = self.n_macro
         applied = command.copy()
         full = self._full_tau.copy()
-        full[self._act] = disturbance
-        if self.drives is None:
-            full[self._act] += applied
+        full[:, self._act] = disturbance
+        if not self._has_drives:
+            full[:, self._act] += applied
             self.tau_applied = applied
             return full
-        target = np.clip(command[nm:], -self._limit, self._limit)
+        target = np.clip(command[:, nm:], -self._limit, self._limit)
         state = self._drive_state
-        if self.drives.bandwidth is None:
-            applied[nm:] = target
+        if not self._drives_lag:
+            applied[:, nm:] = target
             self._drive_state = target
-            full[self._act] += applied
+            full[:, self._act] += applied
             self.tau_applied = applied
             return full
-        tau_c = 1.0 / (2.0 * math.pi * self.drives.bandwidth)
+        # per environment, in the scalar arithmetic of the drive's equation
+        tau_c = np.array([[1.0 / (2.0 * math.pi * bw)] for bw in self._bandwidth])
+        half = np.array([[math.exp(-0.5 * dt / c)] for c in tau_c[:, 0]])
+        whole = np.array([[math.exp(-dt / c)] for c in tau_c[:, 0]])
         gap = state - target
-        mid = target + gap * math.exp(-0.5 * dt / tau_c)
-        end = target + gap * math.exp(-dt / tau_c)
-        mean = target + gap * tau_c / dt * (1.0 - math.exp(-dt / tau_c))
+        mid = target + gap * half
+        end = target + gap * whole
+        mean = target + gap * tau_c / dt * (1.0 - whole)
         self._drive_state = end
         stages = []
         for mini_torque in (state, mid, end):
             stage = full.copy()
-            stage[self._act[:nm]] += command[:nm]
-            stage[self._mini] += mini_torque
+            stage[:, self._act[:nm]] += command[:, :nm]
+            stage[:, self._mini] += mini_torque
             stages.append(stage)
-        applied[nm:] = mean
+        applied[:, nm:] = mean
         self.tau_applied = applied
         return tuple(stages)
 
-    def _accel_with_effects(self, q, v, tau):
-        out = np.empty(tau.size)
-        effect_torque(
+    def _accel_with_effects(self, q, v, tau, out):
+        batch_effect_torque(
             q,
             v,
             tau,
@@ -340,17 +397,17 @@ class ArmPlant:
             self._smoothing,
             self._stiffness,
             self._damping,
-            out,
+            self._effective,
         )
-        return self._aba(q, v, out)
+        self._aba(q, v, self._effective, out)
 
     # -- privileged evaluations (for the references) ---------------------------
 
-    def bias(self, q_full: np.ndarray, v_full: np.ndarray) -> np.ndarray:
+    def bias(self, q_full: np.ndarray, v_full: np.ndarray, e: int = 0) -> np.ndarray:
         """Every torque but the actuators' and the disturbance's (nv_full,) [N m].
 
         Coriolis, centrifugal and gravity, friction, and the passive joints'
-        springs and dampers.
+        springs and dampers, at one state of environment ``e``.
         """
         zero = np.zeros(self.model.nv)
         effects = np.empty(self.model.nv)
@@ -358,35 +415,45 @@ class ArmPlant:
             q_full,
             v_full,
             zero,
-            self._viscous,
-            self._coulomb,
-            self._smoothing,
-            self._stiffness,
-            self._damping,
+            self._viscous[e],
+            self._coulomb[e],
+            self._smoothing[e],
+            self._stiffness[e],
+            self._damping[e],
             effects,
         )
         return self.model.nonlinear_effects(q_full, v_full) - effects
 
-    def dynamics(self, q_full: np.ndarray, v_full: np.ndarray) -> PlantDynamics:
-        """True M, h, task J and J̇v at the full state (privileged)."""
+    def dynamics(self, q_full: np.ndarray, v_full: np.ndarray, e: int = 0) -> PlantDynamics:
+        """True M, h, task J and J̇v at one full state of environment ``e``."""
         model = self.model
         return PlantDynamics(
             model.mass_matrix(q_full),
-            self.bias(q_full, v_full),
+            self.bias(q_full, v_full, e),
             model.task_jacobian(q_full),
             model.task_jacobian_dot_times_v(q_full, v_full),
         )
 
     def forward_dynamics(
-        self, q_full: np.ndarray, v_full: np.ndarray, tau_full: np.ndarray
+        self, q_full: np.ndarray, v_full: np.ndarray, tau_full: np.ndarray, e: int = 0
     ) -> np.ndarray:
-        """True joint accelerations for the full torques ``tau_full`` (privileged)."""
+        """True joint accelerations of environment ``e`` for full torques (privileged)."""
         tau = as_vector(tau_full, self.model.nv, "tau")
-        return self._accel_with_effects(
-            as_vector(q_full, self.model.nq, "q"),
-            as_vector(v_full, self.model.nv, "v"),
+        q = as_vector(q_full, self.model.nq, "q")
+        v = as_vector(v_full, self.model.nv, "v")
+        effective = np.empty(self.model.nv)
+        effect_torque(
+            q,
+            v,
             tau,
+            self._viscous[e],
+            self._coulomb[e],
+            self._smoothing[e],
+            self._stiffness[e],
+            self._damping[e],
+            effective,
         )
+        return self.model.forward_dynamics_unchecked(q, v, effective)
 
     @property
     def mini_indices(self) -> np.ndarray:
@@ -398,58 +465,90 @@ class ArmPlant:
         """The actuated joints' indices in the full state."""
         return self._act
 
-    def full_state(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Actuated (q, v) completed with the plant's current passive state."""
+    def full_state(
+        self, q: np.ndarray, v: np.ndarray, e: int = 0
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Actuated (q, v) of environment ``e`` completed with its passive state."""
         if not len(self._pas):
             return q, v
-        q_full, v_full = self.q_full.copy(), self.v_full.copy()
+        q_full, v_full = self.q_full[e].copy(), self.v_full[e].copy()
         q_full[self._act], v_full[self._act] = q, v
         return q_full, v_full
 
     def coupling_residual(
-        self, q: np.ndarray, v: np.ndarray, a_macro: np.ndarray
-    ) -> CouplingResidual:
+        self,
+        q: np.ndarray,
+        v: np.ndarray,
+        a_macro: np.ndarray,
+        out: np.ndarray,
+        rows: slice = slice(None),
+    ) -> None:
         """The true coupling at actuated (q, v) and macro accelerations (privileged).
 
-        Passive joints take the plant's current state and last acceleration.
+        Into ``out`` (n, m) [m/s^2], for the environments ``rows`` of the
+        plant; passive joints take their current state and last acceleration.
         """
         if not len(self._pas):
-            return self.model.coupling_residual_unchecked(q, v, a_macro)
-        q_full, v_full = self.full_state(q, v)
-        a_full = self.a_prev.copy()
-        a_full[self._act[: self.n_macro]] = a_macro
-        return self.model.coupling_residual_unchecked(
-            q_full, v_full, a_full[: self.model.n_macro]
-        )
+            out[:] = self.model.coupling_residual_rows(q, v, a_macro)
+            return
+        n = self.model.n_macro
+        for e, plant_e in enumerate(range(self.n_env)[rows]):
+            q_full, v_full = self.full_state(q[e], v[e], plant_e)
+            a_full = self.a_prev[plant_e].copy()
+            a_full[self._act[: self.n_macro]] = a_macro[e]
+            out[e] = self.model.coupling_residual_unchecked(
+                q_full, v_full, a_full[:n]
+            ).total
 
     def base_motion(self, frame: str):
         """Acceleration (world), angular velocity (frame axes), rotation of a frame.
 
-        The motion now, under the torque held over the last step (zero
-        acceleration before the first step: the arm was at rest).
+        The motion now of every environment, under the torque held over the
+        last step (zero acceleration before the first step: the arm was at
+        rest); (N, 3), (N, 3), (N, 3, 3).
         """
-        if np.any(self._tau_last):
-            a = self._aba(self.q_full, self.v_full, self._effective_last())
-        else:
-            a = np.zeros(self.model.nv)
-        return self.model.frame_motion(self.q_full, self.v_full, a, frame)
+        n = self.n_env
+        acc, omega, rot = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3, 3))
+        for e in range(n):
+            if np.any(self._tau_last[e]):
+                a = self.model.forward_dynamics_unchecked(
+                    self.q_full[e], self.v_full[e], self._effective_last(e)
+                )
+            else:
+                a = np.zeros(self.model.nv)
+            acc[e], omega[e], rot[e] = self.model.frame_motion(
+                self.q_full[e], self.v_full[e], a, frame
+            )
+        return acc, omega, rot
 
-    def _effective_last(self) -> np.ndarray:
+    def _effective_last(self, e: int) -> np.ndarray:
         if not self._effects:
-            return self._tau_last
+            return self._tau_last[e]
         out = np.empty(self.model.nv)
         effect_torque(
-            self.q_full,
-            self.v_full,
-            self._tau_last,
-            self._viscous,
-            self._coulomb,
-            self._smoothing,
-            self._stiffness,
-            self._damping,
+            self.q_full[e],
+            self.v_full[e],
+            self._tau_last[e],
+            self._viscous[e],
+            self._coulomb[e],
+            self._smoothing[e],
+            self._stiffness[e],
+            self._damping[e],
             out,
         )
         return out
+
+
+def _rows(value, n_env: int, size: int, name: str) -> np.ndarray:
+    """A (size,) vector for every environment, or (N, size) rows, as (N, size)."""
+    array = np.asarray(value, dtype=float)
+    if array.ndim == 1:
+        return np.repeat(as_vector(array, size, name)[None], n_env, axis=0)
+    if array.shape != (n_env, size) or not np.all(np.isfinite(array)):
+        from ..errors import ShapeMismatch
+
+        raise ShapeMismatch(name, (n_env, size), array.shape)
+    return array.copy()
 
 
 @kernel
@@ -470,4 +569,23 @@ def effect_torque(
             - coulomb[i] * math.tanh(v[i] / smoothing)
             - stiffness[i] * q[i]
             - damping[i] * v[i]
+        )
+
+
+@kernel
+def batch_effect_torque(
+    q, v, tau, viscous, coulomb, smoothing, stiffness, damping, out
+):  # pragma: no cover - compiled
+    """:func:`effect_torque` for each environment (row e of every array)."""
+    for e in range(tau.shape[0]):
+        effect_torque(
+            q[e],
+            v[e],
+            tau[e],
+            viscous[e],
+            coulomb[e],
+            smoothing[e],
+            stiffness[e],
+            damping[e],
+            out[e],
         )

@@ -1,8 +1,10 @@
-"""Writes each control step into preallocated tables; builds the log.
+"""Writes each control step into preallocated tables; builds the logs.
 
-The step's vectors are written as one row by one compiled call instead of
-one numpy call per column. The tables grow (doubling) when a step-by-step
-run goes past its planned length.
+One table per quantity group, one row per step and environment; a step's
+vectors are written for every environment by one compiled call. The
+tables grow (doubling) when a step-by-step run goes past its planned
+length. A recorder may keep only a window of rows (a study's metrics
+window): the steps outside it are not stored.
 """
 
 from __future__ import annotations
@@ -11,7 +13,7 @@ import numpy as np
 
 from .._jit import kernel
 from ..errors import InvalidParameter, ShapeMismatch
-from ..interfaces import MiniCommand, Plant
+from ..interfaces import Plant
 from .log import COLUMNS, SimulationLog
 
 #: Per-step columns written together, in this order, by one compiled call.
@@ -41,7 +43,7 @@ def _layout(plant: Plant) -> tuple[dict[str, slice], dict[str, int]]:
         "": 1,
         "nv": plant.nv,
         "m": plant.task_dim,
-        "passive": len(plant.deflection),
+        "passive": plant.deflection.shape[1],
     }
     slices: dict[str, slice] = {}
     widths: dict[str, int] = {}
@@ -55,39 +57,45 @@ def _layout(plant: Plant) -> tuple[dict[str, slice], dict[str, int]]:
     return slices, widths
 
 
-def _weight_stride(weights: np.ndarray | None) -> int:
-    """Small networks' weights are logged every step, large ones every 10th."""
-    return 1 if weights is None or weights.size <= 256 else 10
+def weight_stride(weights_shape: tuple | None) -> int:
+    """Small networks' weights are logged every step, large ones every 10th.
+
+    Args:
+        weights_shape: one environment's weights' shape, or None.
+    """
+    size = 0 if weights_shape is None else int(np.prod(weights_shape))
+    return 1 if size <= 256 else 10
 
 
 def log_bytes_per_step(
-    plant: Plant, weights: np.ndarray | None, exact_sensor: bool
+    plant: Plant, weights_shape: tuple | None, exact_sensor: bool
 ) -> float:
-    """Memory a run's log takes per control step [bytes].
+    """Memory one environment's log takes per control step [bytes].
 
     Args:
         plant: the plant (its sizes).
-        weights: the decoupler's weights, or None.
+        weights_shape: one environment's weights' shape, or None.
         exact_sensor: the readings are the true state (not stored).
     """
     _, widths = _layout(plant)
     width = widths["state"] + (0 if exact_sensor else widths["meas"])
-    if weights is not None:
-        width += weights.size / _weight_stride(weights)
+    if weights_shape is not None:
+        width += np.prod(weights_shape) / weight_stride(weights_shape)
     return 8.0 * width
 
 
 class Recorder:
-    """The log of one run, filled step by step.
+    """The logs of N environments, filled step by step.
 
     Args:
         plant: the plant (for the sizes and joint names).
-        capacity: rows allocated at first (grows as needed).
+        capacity: steps allocated at first (grows as needed), or the run's
+            length when only a window is kept.
         dt: control period [s].
-        weights: the decoupler's weights array (read at every sample), or
-            None.
-        meta: metadata for the log.
+        weights_shape: per environment, the shape of its weights, or None.
+        meta: per environment, metadata for its log.
         exact_sensor: the readings are the true state (not stored twice).
+        window: ``(first, stop)`` steps to keep, or None for every step.
     """
 
     def __init__(
@@ -95,67 +103,108 @@ class Recorder:
         plant: Plant,
         capacity: int,
         dt: float,
-        weights: np.ndarray | None,
-        meta,
+        weights_shape: list,
+        meta: list[dict],
         exact_sensor: bool,
+        window: tuple[int, int] | None = None,
     ):
         self.plant = plant
+        self.n_env = plant.n_env
         self.exact_sensor = exact_sensor
         self.dt = dt
-        self.weights = weights
-        self.meta = dict(meta or {})
+        self.shapes = [None if w is None else tuple(w) for w in weights_shape]
+        self.strides = [weight_stride(w) for w in self.shapes]
+        self.meta = [dict(m or {}) for m in meta]
+        self.joint_names = plant.joint_names
+        self.n_macro, self.task_dim = plant.n_macro, plant.task_dim
         self._slices, self._widths = _layout(plant)
-        capacity = max(int(capacity), 1)
-        self.stride = _weight_stride(weights)
+        self.first = 0 if window is None else int(window[0])
+        rows = max(int(capacity), 1) if window is None else max(window[1] - window[0], 0)
+        self.growing = window is None
+        n = self.n_env
         try:
-            self._state = np.full((capacity, self._widths["state"]), np.nan)
+            self._state = np.full((n, max(rows, 1), self._widths["state"]), np.nan)
             self._meas = np.full(
-                (capacity if not exact_sensor else 0, self._widths["meas"]), np.nan
+                (n, max(rows, 1) if not exact_sensor else 0, self._widths["meas"]),
+                np.nan,
             )
-            if weights is not None:
-                n_samples = (capacity + self.stride - 1) // self.stride
-                self._weights = np.full((n_samples, *weights.shape), np.nan)
+            self._weights = [
+                np.full(((max(rows, 1) + stride - 1) // stride, *shape), np.nan)
+                if shape is not None and self.growing
+                else None
+                for shape, stride in zip(self.shapes, self.strides, strict=True)
+            ]
         except MemoryError as err:
             raise InvalidParameter(
                 "duration",
-                capacity * dt,
-                f"its log of {capacity} steps needs "
-                f"{self.bytes_per_step * capacity / 2**30:.3g} GiB, which cannot "
+                rows * dt,
+                f"its logs of {rows} steps need "
+                f"{self.bytes_per_step * rows / 2**30:.3g} GiB, which cannot "
                 "be allocated",
             ) from err
-        self._condition_column = self._slices["condition"].start
+        self.rows = 0 if self.growing else rows  # rows a window keeps
+        self.worst = np.full(n, -np.inf)  # the largest condition number so far
+        self.worst_k = np.zeros(n, dtype=np.int64)
+        self.weights_max = np.zeros(n)  # the largest weights norm sampled
+        self._norms = np.empty(n)
 
     @property
     def bytes_per_step(self) -> float:
-        """Memory the log takes per control step [bytes]."""
-        return log_bytes_per_step(self.plant, self.weights, self.exact_sensor)
+        """Memory the logs take per control step [bytes], all environments."""
+        return sum(
+            log_bytes_per_step(self.plant, shape, self.exact_sensor)
+            for shape in self.shapes
+        )
 
     def record(
         self,
         k: int,
-        q: np.ndarray,
-        v: np.ndarray,
-        a: np.ndarray,
-        x: np.ndarray,
-        xd: np.ndarray,
-        x_r: np.ndarray,
-        meas,
-        tau: np.ndarray,
-        tau_dist: np.ndarray,
-        command: MiniCommand,
-        passive: np.ndarray,
+        ids: np.ndarray,
+        q,
+        v,
+        a,
+        x,
+        xd,
+        x_r,
+        tau,
+        tau_dist,
+        passive,
+        tau_applied,
+        passive_accel,
+        side,
+        rows: np.ndarray | None = None,
     ) -> None:
-        """Store step ``k`` (an exact sensor's readings are not copied).
+        """Store step ``k`` of the environments ``ids`` (rows of the arrays, in order).
 
-        ``passive`` is the passive joints' positions and velocities at the
-        start of the step; their acceleration is read from the plant.
+        ``side`` is the mini's side that stepped them (its measurement,
+        correction, filtered error, condition numbers and weights), of which
+        ``rows`` are these environments (None: all). ``passive`` is the
+        passive joints' positions and velocities at the start of the step,
+        ``passive_accel`` their acceleration then.
         """
-        if k >= self._state.shape[0]:
+        condition = _pick(side.condition, rows)
+        better = condition > self.worst[ids]
+        self.worst[ids] = np.where(better, condition, self.worst[ids])
+        self.worst_k[ids] = np.where(better, k, self.worst_k[ids])
+        weights = side.weights
+        stride = self.strides[ids[0]]  # one side: one shape of weights
+        sampled = weights is not None and k % stride == 0
+        if sampled:
+            weights = _pick(weights, rows)
+            norms = self._norms[: ids.size]
+            batch_norms(weights, norms)
+            self.weights_max[ids] = np.maximum(self.weights_max[ids], norms)
+        row = k - self.first
+        if not self.growing and not 0 <= row < self.rows:
+            return
+        if self.growing and row >= self._state.shape[1]:
             self._grow()
-        corr, filtered = command.correction, command.filtered_error
-        plant = self.plant
-        if not _write_row(
-            self._state[k],
+        correction = _pick(side.correction, rows)
+        filtered = _pick(side.filtered_error, rows)
+        if not _write_rows(
+            self._state,
+            ids,
+            row,
             q,
             v,
             a,
@@ -163,56 +212,70 @@ class Recorder:
             xd,
             x_r,
             tau,
-            plant.tau_applied,
+            tau_applied,
             tau_dist,
-            corr,
+            correction,
             filtered,
-            command.condition_number,
+            condition,
             passive,
-            plant.passive_accel,
+            passive_accel,
         ):
-            m = self.plant.task_dim
+            m = self.task_dim
             raise ShapeMismatch(
                 "mini controller correction and filtered error",
                 (m, m),
-                (np.size(corr), np.size(filtered)),
+                (correction.shape[-1], filtered.shape[-1]),
             )
         if not self.exact_sensor:
-            self._meas[k] = np.concatenate((meas.q, meas.v, meas.x, meas.xd))
-        if self.weights is not None and k % self.stride == 0:
-            self._weights[k // self.stride] = self.weights
+            meas = side.measurement
+            _write_measurements(
+                self._meas,
+                ids,
+                row,
+                _pick(meas.q, rows),
+                _pick(meas.v, rows),
+                _pick(meas.x, rows),
+                _pick(meas.xd, rows),
+            )
+        if sampled and self.growing:
+            for e, ident in enumerate(ids):
+                table = self._weights[ident]
+                if k // stride >= table.shape[0]:
+                    table = np.concatenate((table, np.full(table.shape, np.nan)))
+                    self._weights[ident] = table
+                table[k // stride] = weights[e]
+        if self.growing:
+            self.rows = max(self.rows, row + 1)
 
     def _grow(self) -> None:
-        rows = self._state.shape[0]
-
         def doubled(table: np.ndarray) -> np.ndarray:
-            more = np.full((table.shape[0], *table.shape[1:]), np.nan)
-            return np.concatenate((table, more))
+            more = np.full(table.shape, np.nan)
+            return np.concatenate((table, more), axis=1)
 
         self._state = doubled(self._state)
         if not self.exact_sensor:
             self._meas = doubled(self._meas)
-        if self.weights is not None:
-            needed = (2 * rows + self.stride - 1) // self.stride
-            while self._weights.shape[0] < needed:
-                self._weights = doubled(self._weights)
 
-    def worst_condition(self, steps: int) -> tuple[float, float] | None:
-        """Largest Jacobian condition number in the first ``steps`` rows, and when."""
-        if steps == 0:
+    def worst_condition(self, e: int) -> tuple[float, float] | None:
+        """Largest Jacobian condition number of environment ``e`` so far, and when."""
+        if not np.isfinite(self.worst[e]) and self.worst[e] < 0:
             return None
-        column = self._state[:steps, self._condition_column]
-        k = int(np.nanargmax(column)) if np.any(np.isfinite(column)) else 0
-        return float(column[k]), k * self.dt
+        return float(self.worst[e]), int(self.worst_k[e]) * self.dt
 
-    def build(self, steps: int) -> SimulationLog:
-        """The log of the first ``steps`` rows (copies)."""
-        plant, m = self.plant, self.plant.task_dim
+    def build(self, e: int, steps: int) -> SimulationLog:
+        """Environment ``e``'s log of its first ``steps`` steps (copies).
+
+        With a window, the rows of the window the run reached, their times
+        in ``t``; ``weights_norm`` then holds the run's largest norm.
+        """
+        m = self.task_dim
+        rows = min(steps - self.first, self.rows) if not self.growing else steps
+        rows = max(rows, 0)
         arrays = {
-            name: self._state[:steps, self._slices[name]].copy() for name in _PACKED
+            name: self._state[e, :rows, self._slices[name]].copy() for name in _PACKED
         }
         arrays["condition"] = arrays["condition"][:, 0]
-        arrays["t"] = np.arange(steps) * self.dt
+        arrays["t"] = (self.first + np.arange(rows)) * self.dt
         if self.exact_sensor:  # the readings are the true state
             for meas, true in (
                 ("q_meas", "q"),
@@ -223,36 +286,65 @@ class Recorder:
                 arrays[meas] = arrays[true].copy()
         else:
             for name in _PACKED_MEAS:
-                arrays[name] = self._meas[:steps, self._slices[name]].copy()
+                arrays[name] = self._meas[e, :rows, self._slices[name]].copy()
         log = SimulationLog(
             self.dt,
-            plant.joint_names,
-            plant.n_macro,
+            self.joint_names,
+            self.n_macro,
             ("x", "y", "z")[:m],
             arrays,
-            steps,
+            rows,
         )
-        log.meta = dict(self.meta)
-        if self.weights is None:
-            arrays["weights_norm"] = np.zeros((steps, m))
+        log.meta = dict(self.meta[e])
+        log.meta["weights_norm_max"] = float(self.weights_max[e])
+        if not self.growing:
+            log.meta["run_steps"] = int(steps)
+        if self.shapes[e] is None or not self.growing:
+            arrays["weights_norm"] = np.zeros((rows, m))
             return log
-        n_samples = (steps + self.stride - 1) // self.stride
-        log.weights = self._weights[:n_samples].copy()
-        log.weights_t = np.arange(n_samples) * self.stride * self.dt
+        stride = self.strides[e]
+        n_samples = (steps + stride - 1) // stride
+        log.weights = self._weights[e][:n_samples].copy()
+        log.weights_t = np.arange(n_samples) * stride * self.dt
         norms = np.sqrt(np.einsum("kij,kij->kj", log.weights, log.weights))
         # each row holds the norm of the latest sample (every step for small nets)
-        arrays["weights_norm"] = norms[np.arange(steps) // self.stride]
+        arrays["weights_norm"] = norms[np.arange(steps) // stride]
         return log
+
+
+def _pick(array: np.ndarray, rows: np.ndarray | None) -> np.ndarray:
+    """``array`` or its ``rows`` (None: all of them)."""
+    return array if rows is None else array[rows]
+
+
+@kernel
+def batch_norms(weights, out):  # pragma: no cover - compiled
+    """Frobenius norm of each environment's weights (N, n, m), into ``out``.
+
+    The norm over the axes of each axis' weight norm, as the log's
+    ``weights_norm`` columns give it.
+    """
+    for e in range(weights.shape[0]):
+        total = 0.0
+        for k in range(weights.shape[2]):
+            axis = 0.0
+            for j in range(weights.shape[1]):
+                axis += weights[e, j, k] * weights[e, j, k]
+            total += axis
+        out[e] = np.sqrt(total)
 
 
 @kernel
 def squared_distance(a, b):  # pragma: no cover - compiled
-    """Squared Euclidean distance of two vectors (inf or NaN propagate)."""
-    total = 0.0
-    for i in range(a.size):
-        d = a[i] - b[i]
-        total += d * d
-    return total
+    """Squared Euclidean distance of each row of two (N, n) arrays, (N,)."""
+    out = np.empty(a.shape[0])
+    for e in range(a.shape[0]):
+        total = 0.0
+        for i in range(a.shape[1]):
+            d = a[e, i] - b[e, i]
+            total += d * d
+        out[e] = total
+    return out
 
 
 @kernel
@@ -263,8 +355,10 @@ def _put(row, start, values):  # pragma: no cover - compiled
 
 
 @kernel
-def _write_row(
-    row,
+def _write_rows(
+    table,
+    ids,
+    k,
     q,
     v,
     a,
@@ -280,26 +374,42 @@ def _write_row(
     passive,
     passive_accel,
 ):  # pragma: no cover - compiled
-    """Copy one step's vectors into ``row``, in the order of ``_PACKED``.
+    """Copy step ``k``'s vectors of each environment into its table row.
 
-    Returns False, writing nothing, if their sizes do not add up to the row's.
+    Row ``k`` of ``table[ids[e]]``, in the order of ``_PACKED``. Returns
+    False, writing nothing, if their sizes do not add up to the row's.
     """
-    total = q.size + v.size + a.size + x.size + xd.size + x_r.size + tau.size
-    total += tau_applied.size + tau_dist.size + correction.size + filtered.size
-    if total + 1 + passive.size + passive_accel.size != row.size:
+    width = q.shape[1] + v.shape[1] + a.shape[1] + x.shape[1] + xd.shape[1]
+    width += x_r.shape[1] + tau.shape[1] + tau_applied.shape[1] + tau_dist.shape[1]
+    width += correction.shape[1] + filtered.shape[1] + 1
+    width += passive.shape[1] + passive_accel.shape[1]
+    if width != table.shape[2]:
         return False
-    start = _put(row, 0, q)
-    start = _put(row, start, v)
-    start = _put(row, start, a)
-    start = _put(row, start, x)
-    start = _put(row, start, xd)
-    start = _put(row, start, x_r)
-    start = _put(row, start, tau)
-    start = _put(row, start, tau_applied)
-    start = _put(row, start, tau_dist)
-    start = _put(row, start, correction)
-    start = _put(row, start, filtered)
-    row[start] = condition
-    start = _put(row, start + 1, passive)
-    _put(row, start, passive_accel)
+    for e in range(ids.size):
+        row = table[ids[e], k]
+        start = _put(row, 0, q[e])
+        start = _put(row, start, v[e])
+        start = _put(row, start, a[e])
+        start = _put(row, start, x[e])
+        start = _put(row, start, xd[e])
+        start = _put(row, start, x_r[e])
+        start = _put(row, start, tau[e])
+        start = _put(row, start, tau_applied[e])
+        start = _put(row, start, tau_dist[e])
+        start = _put(row, start, correction[e])
+        start = _put(row, start, filtered[e])
+        row[start] = condition[e]
+        start = _put(row, start + 1, passive[e])
+        _put(row, start, passive_accel[e])
     return True
+
+
+@kernel
+def _write_measurements(table, ids, k, q, v, x, xd):  # pragma: no cover - compiled
+    """Copy step ``k``'s readings of each environment into its table row."""
+    for e in range(ids.size):
+        row = table[ids[e], k]
+        start = _put(row, 0, q[e])
+        start = _put(row, start, v[e])
+        start = _put(row, start, x[e])
+        _put(row, start, xd[e])

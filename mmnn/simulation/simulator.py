@@ -1,25 +1,32 @@
 """Closed-loop simulation: sensors -> controllers -> plant, at a fixed step.
 
-Each control step (period ``dt``):
+The one closed loop of mmnn. It steps N environments of one arm at once
+(every piece has a leading environment axis; a single run is N = 1). Each
+control step (period ``dt``):
 
-1. the sensor reports a :class:`~mmnn.sensors.Measurement` of the true state;
+1. the sensor hardware samples the true state and delivers what arrives
+   (:class:`~mmnn.signals.Readings`);
 2. the macro's closed controller computes its torque from the macro's own
-   joints; every privileged reference among the observers is handed the
-   true plant; the mini's controller computes its torque from the
-   measurement;
+   joints; every privileged reference on the mini's side is handed the
+   true plant; the mini's side (a :class:`mmnn.Controller`, or a
+   reference) computes the mini's torque from the readings;
 3. the disturbance is sampled at the start of the step (or supplied by the
    caller of :meth:`Simulator.step`);
 4. the plant is integrated over the step with every torque held.
+
+The mini's side may be several pieces, each stepping a contiguous range of
+the environments (runs of one arm with different decouplers).
 
 A run can be driven step by step (:meth:`Simulator.start`,
 :meth:`Simulator.step`, :meth:`Simulator.advance_to`, :meth:`Simulator.log`)
 to close a loop with the caller's own code, or in one call
 (:meth:`Simulator.run`, built on the same step).
 
-The run stops with :class:`~mmnn.errors.SimulationDiverged` — carrying the
-time, the last finite state and the log up to the last valid step — when
-the state turns non-finite, the true task error exceeds ``error_bound``
-(checked every step), or a controller fails (e.g. a singular mini Jacobian).
+An environment stops — with :class:`~mmnn.errors.SimulationDiverged`,
+carrying the time, the last finite state and the log up to the last valid
+step — when its state turns non-finite, its true task error exceeds its
+``error_bound`` (checked every step), or its mini's side fails (e.g. a
+singular task Jacobian). The others go on.
 """
 
 from __future__ import annotations
@@ -42,13 +49,11 @@ from ..errors import (
 from ..interfaces import (
     MacroController,
     MiniCommand,
-    MiniController,
+    MiniSide,
     Plant,
-    PlantObserver,
     PlantSnapshot,
     Sensor,
 )
-from ..sensors import IdealSensor
 from .recorder import Recorder, log_bytes_per_step, squared_distance
 
 Progress = Callable[[int, int], None]
@@ -72,9 +77,8 @@ _REQUIRED = {
         "passive_accel",
     ),
     "macro_controller": ("reset", "compute_torque"),
-    "mini_controller": ("reset", "compute_torque", "reference", "decoupler"),
-    "sensor": ("reset", "measure", "exact", "describe"),
-    "observer": ("observe_plant",),
+    "mini": ("reset", "tick", "reference", "singular", "measurement", "correction"),
+    "sensor": ("reset", "measure", "exact", "describe", "readings"),
 }
 
 
@@ -88,87 +92,177 @@ def _require(obj, role: str) -> None:
         )
 
 
+class _Part:
+    """One piece of the mini's side and the environments it steps."""
+
+    def __init__(self, side, start: int, stop: int):
+        self.side, self.start, self.stop = side, start, stop
+        self.rows = slice(start, stop)
+        self.observes = hasattr(side, "observe_plant")
+
+
 class Simulator:
-    """Fixed-step closed-loop simulator of a macro-mini arm.
+    """Fixed-step closed-loop simulator of a macro-mini arm, N environments at once.
 
     Args:
-        plant: the true arm (its model, state and integrator).
+        plant: the true arm (its model, state and integrator), N environments.
         macro_controller: the macro's closed controller.
-        mini_controller: the mini's controller.
+        mini: the mini's side (a :class:`mmnn.Controller` or a reference),
+            or several, each stepping the next environments in order.
         dt: control and integration step [s].
-        disturbance: external torque; none by default.
-        sensor: what the mini reads; ideal by default.
-        observers: privileged references handed the true plant before every
-            mini step (the oracle, the floor); none by default.
-        error_bound: true task error norm beyond which the run is declared
-            diverged [m].
+        disturbance: external torque; one per environment or one for all;
+            none by default.
+        sensor: the sensor hardware (:class:`~mmnn.sensors.SensorSuite`).
+        error_bound: true task error norm beyond which a run is declared
+            diverged [m]; one per environment or one for all.
     """
 
     def __init__(
         self,
         plant: Plant,
         macro_controller: MacroController,
-        mini_controller: MiniController,
+        mini: MiniSide | Sequence[MiniSide],
         dt: float,
-        disturbance: Disturbance | None = None,
+        disturbance: Disturbance | Sequence[Disturbance] | None = None,
         sensor: Sensor | None = None,
-        observers: Sequence[PlantObserver] = (),
-        error_bound: float = 0.5,
+        error_bound: float | Sequence[float] = 0.5,
     ):
         _require(plant, "plant")
         _require(macro_controller, "macro_controller")
-        _require(mini_controller, "mini_controller")
+        sides = list(mini) if isinstance(mini, list | tuple) else [mini]
+        for side in sides:
+            _require(side, "mini")
+        if sensor is None:
+            raise ConfigurationError("the simulator needs the sensor hardware")
+        _require(sensor, "sensor")
         self.plant = plant
         self.macro_controller = macro_controller
-        self.mini_controller = mini_controller
         self.dt = positive(dt, "dt")
-        self.disturbance = disturbance or NoDisturbance(plant.nv)
-        band = getattr(self.disturbance, "bandwidth_hz", None)
-        if band is not None:
-            below_nyquist(band, self.dt, "disturbance frequency")
-        self.sensor = sensor or IdealSensor(plant.n_macro)
-        _require(self.sensor, "sensor")
-        for observer in observers:
-            _require(observer, "observer")
-        self.observers = tuple(observers)
-        self.error_bound = positive(error_bound, "error_bound")
-        self._bound2 = self.error_bound**2
+        n = getattr(plant, "n_env", 1)
+        self.parts, start = [], 0
+        for side in sides:
+            self.parts.append(_Part(side, start, start + side.n_env))
+            start += side.n_env
+        if start != n:
+            raise ConfigurationError(
+                f"the mini's side steps {start} environments, the plant {n}"
+            )
+        if disturbance is None:
+            disturbance = NoDisturbance(plant.nv)
+        disturbances = (
+            list(disturbance) if isinstance(disturbance, list | tuple) else [disturbance] * n
+        )
+        if len(disturbances) != n:
+            raise ConfigurationError(f"{len(disturbances)} disturbances for {n} runs")
+        for d in disturbances:
+            band = getattr(d, "bandwidth_hz", None)
+            if band is not None:
+                below_nyquist(band, self.dt, "disturbance frequency")
+        self.disturbances = disturbances
+        self.sensor = sensor
+        bounds = np.broadcast_to(np.asarray(error_bound, dtype=float), (n,)).copy()
+        for bound in bounds:
+            positive(bound, "error_bound")
+        self.error_bound = bounds
         self._recorder: Recorder | None = None
+
+    # -- the parts ---------------------------------------------------------------
+
+    @property
+    def n_env(self) -> int:
+        """Environments still running."""
+        return self.plant.n_env if hasattr(self.plant, "n_env") else 1
+
+    @property
+    def mini(self) -> MiniSide:
+        """The mini's side (with one piece)."""
+        return self.parts[0].side
+
+    @property
+    def controller(self) -> MiniSide:
+        """The mini's side (with one piece): its :class:`mmnn.Controller` or reference."""
+        return self.parts[0].side
 
     # -- a run, step by step ---------------------------------------------------
 
-    def start(self, q0, v0, duration: float | None = None, meta=None) -> None:
+    def start(
+        self,
+        q0,
+        v0,
+        duration: float | None = None,
+        meta=None,
+        window: tuple[float, float] | None = None,
+    ) -> None:
         """Start a run from (q0, v0): reset every piece and the log.
 
         Args:
-            q0: initial joint positions, (nv,) [rad].
-            v0: initial joint velocities, (nv,) [rad/s].
+            q0: initial joint positions, (nv,) or (N, nv) [rad].
+            v0: initial joint velocities, (nv,) or (N, nv) [rad/s].
             duration: planned length [s]; the disturbance is sampled for it
                 and the log sized for it (it grows if the run goes on).
-            meta: metadata stored in the log (seed, scenario name, ...).
+            meta: metadata stored in the log (seed, scenario name, ...), one
+                dict for all or one per environment.
+            window: keep only the steps of ``[start, stop)`` [s] in the logs
+                (a study's metrics window); needs ``duration``.
         """
         plant = self.plant
-        plant.reset(as_vector(q0, plant.nv, "q0"), as_vector(v0, plant.nv, "v0"))
-        for part in (self.sensor, self.macro_controller, self.mini_controller):
+        n = self.n_env
+        plant.reset(q0, v0)
+        for part in (self.sensor, self.macro_controller):
             part.reset()
-        self.disturbance.reset()
+        for part in self.parts:
+            part.side.reset()
+        for d in self.disturbances:
+            d.reset()
         capacity = 1 if duration is None else self.steps_for(duration)
         self._check_memory(capacity)
-        self._tau_dist = self.disturbance.sample(np.arange(capacity) * self.dt)
-        self._tau = np.zeros(plant.nv)  # controller torques, macro then mini
-        self._flexible = len(plant.deflection) > 0
-        self._no_passive = np.zeros(0)
-        self._zero_v = np.zeros(plant.nv)
+        times = np.arange(capacity) * self.dt
+        self._tau_dist = np.stack([d.sample(times) for d in self.disturbances], axis=1)
+        self._tau = np.zeros((n, plant.nv))  # controller torques, macro then mini
+        self._zero_v = np.zeros((n, plant.nv))
+        self._ids = np.arange(n)
+        self._x_r = np.zeros((n, plant.task_dim))
         self._k = 0
         self._wall = 0.0
+        self._outcomes: dict[int, SimulationDiverged] = {}
+        self._readings()
+        metas = list(meta) if isinstance(meta, list | tuple) else [meta] * n
+        rows = None
+        if window is not None:
+            if duration is None:
+                raise ConfigurationError("a window of the log needs the duration")
+            rows = (
+                round(window[0] / self.dt - 1e-9),
+                min(round(window[1] / self.dt - 1e-9), capacity),
+            )
         self._recorder = Recorder(
             plant,
             capacity,
             self.dt,
-            self.mini_controller.decoupler.weights,
-            meta,
+            self._weight_shapes(),
+            metas,
             self.sensor.exact,
+            rows,
         )
+
+    def _weight_shapes(self) -> list:
+        """Per environment, the shape of what its mini's side learns, or None."""
+        shapes = []
+        for part in self.parts:
+            weights = part.side.weights
+            shape = None if weights is None else weights.shape[1:]
+            shapes.extend([shape] * part.side.n_env)
+        return shapes
+
+    def _readings(self) -> None:
+        """The readings the sensors deliver into, and each part's rows of them."""
+        self.readings = self.sensor.readings()
+        for part in self.parts:
+            part.readings = (
+                self.readings
+                if len(self.parts) == 1
+                else self.readings.rows(part.start, part.stop)
+            )
 
     def steps_for(self, duration: float) -> int:
         """Number of control steps in ``duration`` seconds.
@@ -184,21 +278,22 @@ class Simulator:
         return n_steps
 
     def _check_memory(self, n_steps: int) -> None:
-        """Refuse, before allocating, a run whose log would not fit in memory.
+        """Refuse, before allocating, a run whose logs would not fit in memory.
 
         Raises:
-            InvalidParameter: the log and the disturbance table of
+            InvalidParameter: the logs and the disturbance tables of
                 ``n_steps`` steps need more than the memory available now.
         """
-        per_step = log_bytes_per_step(
-            self.plant, self.mini_controller.decoupler.weights, self.sensor.exact
+        per_step = sum(
+            log_bytes_per_step(self.plant, shape, self.sensor.exact)
+            for shape in self._weight_shapes()
         )
-        per_step += 8.0 * (self.plant.nv + 1)  # disturbance table, its times
+        per_step += 8.0 * (self.plant.nv + 1) * self.n_env  # disturbance tables
         check_allocation(
             per_step * n_steps,
             "duration",
             n_steps * self.dt,
-            f"{n_steps} steps of dt = {self.dt} s ({per_step:.0f} bytes a step of log)",
+            f"{n_steps} steps of dt = {self.dt} s ({per_step:.0f} bytes a step of logs)",
         )
 
     @property
@@ -207,65 +302,161 @@ class Simulator:
         return self._k * self.dt
 
     def step(self, disturbance=None) -> MiniCommand:
-        """One control step.
+        """One control step of every environment.
 
         Args:
-            disturbance: torque on the joints over this step, (nv,) [N m];
-                by default the simulator's disturbance at this time.
+            disturbance: torque on the joints over this step, (nv,) or
+                (N, nv) [N m]; by default the simulator's disturbance at this
+                time.
 
         Returns:
-            The mini controller's command of this step.
+            The mini's side's command of this step (the first piece's).
 
         Raises:
-            SimulationDiverged: see the module docstring.
+            SimulationDiverged: a run of a single environment diverged (see
+                the module docstring); with several, the others go on and
+                the diverged ones are in :meth:`outcomes`.
         """
         if self._recorder is None:
             raise ConfigurationError("call Simulator.start(q0, v0) before stepping")
+        if not self.n_env:
+            raise ConfigurationError("every run of this simulator has ended")
+        stopped = self._step(disturbance)
+        if stopped and self._recorder.n_env == 1:
+            raise self._outcomes[0]
+        if not self.parts:
+            return None
+        side = self.parts[0].side
+        return MiniCommand(
+            self._tau[self.parts[0].rows, self.plant.n_macro :],
+            side.correction,
+            side.filtered_error,
+            side.condition,
+        )
+
+    def _step(self, disturbance) -> bool:
+        """One step of every environment; whether some run ended."""
         plant, k = self.plant, self._k
         t = k * self.dt
         nm = plant.n_macro
+        n = self.n_env
         if disturbance is not None:
-            tau_dist = as_vector(disturbance, plant.nv, "disturbance")
+            tau_dist = np.broadcast_to(
+                np.asarray(disturbance, dtype=float), (n, plant.nv)
+            ).copy()
+            if not np.all(np.isfinite(tau_dist)):
+                as_vector(tau_dist[0], plant.nv, "disturbance")
         elif k < self._tau_dist.shape[0]:
             tau_dist = self._tau_dist[k]
         else:
             tau_dist = self._sample_more(k)
         x, xd = plant.task_state()
-        mini = self.mini_controller
-        x_r = mini.reference.evaluate(t)[0]
-        if not squared_distance(x_r, x) <= self._bound2:
-            raise self._diverged(
-                f"true task error {math.sqrt(squared_distance(x_r, x)):.4g} m "
-                f"exceeds the bound {self.error_bound} m"
+        x_r = self._x_r
+        for part in self.parts:
+            x_r[part.rows] = part.side.reference.evaluate(t)[0]
+        # runs that end at this step, and why (the first reason found)
+        failed: dict[int, str] = {}
+        distance = squared_distance(x_r, x)
+        for e in np.flatnonzero(~(distance <= self.error_bound**2)):
+            failed[int(e)] = (
+                f"true task error {math.sqrt(distance[e]):.4g} m exceeds the "
+                f"bound {self.error_bound[e]:g} m"
             )
         q, v = plant.q, plant.v
-        meas = self.sensor.measure(t, q, v, x, xd)
+        self.sensor.measure(k, q, v, x, xd, self.readings, plant)
         tau = self._tau
         try:
-            tau[:nm] = self.macro_controller.compute_torque(t, q[:nm], v[:nm])
-            if self.observers:
-                tau[nm:] = 0.0
-                snapshot = PlantSnapshot(t, q, v, x, xd, tau + tau_dist)
-                for observer in self.observers:
-                    observer.observe_plant(plant, snapshot)
-            command = mini.compute_torque(meas)
-            tau[nm:] = command.torque
+            tau[:, :nm] = self.macro_controller.compute_torque(t, q[:, :nm], v[:, :nm])
         except _NOT_DIVERGENCE:
-            raise  # a wiring or input mistake, not the arm's behaviour
+            raise
         except MmnnError as err:
-            raise self._diverged(str(err)) from err
-        hidden = plant.passive_state if self._flexible else self._no_passive
+            for e in range(n):
+                failed.setdefault(e, str(err))
+        for part in self.parts:
+            rows, side = part.rows, part.side
+            try:
+                if part.observes:
+                    tau[rows, nm:] = 0.0
+                    snapshot = PlantSnapshot(
+                        t,
+                        q[rows],
+                        v[rows],
+                        x[rows],
+                        xd[rows],
+                        tau[rows] + tau_dist[rows],
+                        rows,
+                    )
+                    side.observe_plant(plant, snapshot)
+                tau[rows, nm:] = side.tick(t, part.readings, strict=False)
+            except _NOT_DIVERGENCE:
+                raise  # a wiring or input mistake, not the arm's behaviour
+            except MmnnError as err:
+                for e in range(part.start, part.stop):
+                    failed.setdefault(e, str(err))
+                continue
+            for local in np.flatnonzero(side.singular()):
+                failed.setdefault(
+                    part.start + int(local), str(side.singular_error(int(local)))
+                )
+        ended = np.array(sorted(failed), dtype=np.int64)
+        if ended.size:
+            self._end(ended, [failed[e] for e in ended], q, v, t, t, k)
+            tau[ended] = 0.0  # integrated once more, then dropped
+        passive = plant.passive_state
         a = plant.step(tau, tau_dist, self.dt)
-        self._recorder.record(
-            k, q, v, a, x, xd, x_r, meas, tau, tau_dist, command, hidden
-        )
+        recorder = self._recorder
+        for part in self.parts:
+            rows, side = part.rows, part.side
+            local = None
+            if ended.size:
+                inside = ended[(ended >= part.start) & (ended < part.stop)] - part.start
+                if inside.size == part.stop - part.start:
+                    continue
+                if inside.size:
+                    local = np.setdiff1d(np.arange(part.stop - part.start), inside)
+            recorder.record(
+                k,
+                _pick(self._ids[rows], local),
+                *(
+                    _pick(array[rows], local)
+                    for array in (
+                        q,
+                        v,
+                        a,
+                        x,
+                        xd,
+                        x_r,
+                        tau,
+                        tau_dist,
+                        passive,
+                        plant.tau_applied,
+                        plant.passive_accel,
+                    )
+                ),
+                side,
+                local,
+            )
         self._k = k + 1
-        v_next = plant.v
         # A non-finite q propagates into v within one step, so v alone is
         # checked every step.
-        if not math.isfinite(squared_distance(v_next, self._zero_v)):
-            raise self._diverged(blow_up(v_next), last=(q, v))
-        return command
+        blown = ~np.isfinite(squared_distance(plant.v, self._zero_v))
+        blown[ended] = False
+        if blown.any():
+            rows = np.flatnonzero(blown)
+            self._end(
+                rows,
+                [blow_up(plant.v[e]) for e in rows],
+                q,
+                v,
+                self._k * self.dt,
+                t,
+                self._k,
+            )
+            ended = np.union1d(ended, rows)
+        if ended.size:
+            self._keep(np.setdiff1d(np.arange(n), ended))
+            return True
+        return False
 
     def advance_to(self, t: float, progress: Progress | None = None) -> None:
         """Step until the current time reaches ``t`` [s] (rounded to a step).
@@ -284,7 +475,7 @@ class Simulator:
         # and reported as SimulationDiverged, not as numpy warnings.
         try:
             with np.errstate(over="ignore", invalid="ignore"):
-                while self._k < target:
+                while self._k < target and self.n_env:
                     step()
                     done = self._k - first
                     if progress is not None and done % every == 0:
@@ -292,13 +483,26 @@ class Simulator:
         finally:
             self._wall += time.perf_counter() - wall
 
-    def log(self):
-        """The log of every step taken since :meth:`start`."""
+    def log(self, e: int = 0):
+        """The log of environment ``e`` (of those still running) since :meth:`start`."""
         recorder = self._running()
-        log = recorder.build(self._k)
-        log.q_final, log.v_final = self.plant.q.copy(), self.plant.v.copy()
-        log.meta["wall_time_s"] = self._wall
+        ident = int(self._ids[e])
+        log = recorder.build(ident, self._k)
+        log.q_final, log.v_final = self.plant.q[e].copy(), self.plant.v[e].copy()
+        log.meta["wall_time_s"] = self._wall / max(recorder.n_env, 1)
         return log
+
+    def outcomes(self) -> list:
+        """Every environment's result: its log, or the divergence that stopped it.
+
+        In the order of the environments at :meth:`start`.
+        """
+        out: list = [None] * self._running().n_env
+        for position, ident in enumerate(self._ids):
+            out[int(ident)] = self.log(position)
+        for ident, error in self._outcomes.items():
+            out[ident] = error
+        return out
 
     # -- a run in one call -----------------------------------------------------
 
@@ -309,27 +513,33 @@ class Simulator:
         duration: float,
         progress: Progress | None = None,
         meta: dict | None = None,
+        window: tuple[float, float] | None = None,
     ):
         """Simulate from (q0, v0) for ``duration`` seconds.
 
         Args:
-            q0: initial joint positions, (nv,) [rad].
-            v0: initial joint velocities, (nv,) [rad/s].
+            q0: initial joint positions, (nv,) or (N, nv) [rad].
+            v0: initial joint velocities, (nv,) or (N, nv) [rad/s].
             duration: simulated time [s].
             progress: called as ``progress(step, n_steps)`` about every 1 %.
             meta: metadata stored in the log (seed, scenario name, ...).
+            window: keep only these steps in the logs (see :meth:`start`).
 
         Returns:
-            The complete :class:`~mmnn.simulation.SimulationLog`.
+            With one environment, its :class:`~mmnn.simulation.SimulationLog`;
+            with several, :meth:`outcomes`.
 
         Raises:
-            SimulationDiverged: see the module docstring; ``err.log`` holds
-                the rows computed so far.
+            SimulationDiverged: the run of a single environment diverged;
+                ``err.log`` holds the rows computed so far.
         """
         n_steps = self.steps_for(duration)
-        self.start(q0, v0, duration, meta)
+        self.start(q0, v0, duration, meta, window)
+        single = self.n_env == 1
         self.advance_to(n_steps * self.dt, progress)
-        return self.log()
+        if single:
+            return self.log()
+        return self.outcomes()
 
     # -- helpers ---------------------------------------------------------------
 
@@ -340,34 +550,64 @@ class Simulator:
         return self._recorder
 
     def _sample_more(self, k: int) -> np.ndarray:
-        """Past the sampled length: sample the disturbance up to step ``k``.
+        """Past the sampled length: sample the disturbances up to step ``k``.
 
         The table at least doubles, so that a long step-by-step run samples
         it a logarithmic number of times.
         """
         have = self._tau_dist.shape[0]
         times = np.arange(have, max(k + 1, 2 * have)) * self.dt
-        self._tau_dist = np.vstack((self._tau_dist, self.disturbance.sample(times)))
+        active = [self.disturbances[int(i)] for i in self._ids]
+        more = np.stack([d.sample(times) for d in active], axis=1)
+        self._tau_dist = np.concatenate((self._tau_dist, more), axis=0)
         return self._tau_dist[k]
 
-    def _diverged(self, reason: str, last=None) -> SimulationDiverged:
-        """The error for a run stopped now; the partial log goes with it.
+    def _end(self, rows, reasons, q, v, t: float, state_t: float, steps: int) -> None:
+        """Record the runs at positions ``rows`` as diverged at ``t`` [s].
 
-        ``last`` is the last finite state (q, v), one step back, when the
-        current one is not finite.
+        Their state (q, v) is that at ``state_t`` (the last finite one), their
+        partial log the first ``steps`` steps.
         """
-        plant = self.plant
-        t = self._k * self.dt
-        if last is None:
-            q, v, state_t = plant.q, plant.v, t
-        else:
-            (q, v), state_t = last, t - self.dt
-        reason += condition_note(self._recorder.worst_condition(self._k))
-        partial = self._recorder.build(self._k)
-        partial.q_final, partial.v_final = np.array(q), np.array(v)
-        partial.meta["diverged"] = {"t": t, "reason": reason, "state_t": state_t}
-        partial.meta["wall_time_s"] = self._wall
-        return SimulationDiverged(t, q, v, reason, log=partial, state_t=state_t)
+        recorder = self._recorder
+        for e, reason in zip(rows, reasons, strict=True):
+            ident = int(self._ids[e])
+            reason += condition_note(recorder.worst_condition(ident))
+            partial = recorder.build(ident, steps)
+            partial.q_final, partial.v_final = np.array(q[e]), np.array(v[e])
+            partial.meta["diverged"] = {"t": t, "reason": reason, "state_t": state_t}
+            partial.meta["wall_time_s"] = self._wall / max(recorder.n_env, 1)
+            self._outcomes[ident] = SimulationDiverged(
+                t, q[e], v[e], reason, log=partial, state_t=state_t
+            )
+
+    def _keep(self, keep: np.ndarray) -> None:
+        """Go on with the environments at positions ``keep`` only."""
+        if keep.size == self.n_env:
+            return
+        self.plant.keep(keep)
+        self.sensor.keep(keep)
+        self.macro_controller.keep(keep)
+        parts, start = [], 0
+        for part in self.parts:
+            local = keep[(keep >= part.start) & (keep < part.stop)] - part.start
+            if local.size == 0:
+                continue
+            part.side.keep(local)
+            parts.append(_Part(part.side, start, start + local.size))
+            start += local.size
+        self.parts = parts
+        self._ids = self._ids[keep]
+        self._tau_dist = self._tau_dist[:, keep]
+        self.error_bound = self.error_bound[keep]
+        self._tau = self._tau[keep]
+        self._zero_v = self._zero_v[keep]
+        self._x_r = self._x_r[keep]
+        self._readings()
+
+
+def _pick(array: np.ndarray, rows: np.ndarray | None) -> np.ndarray:
+    """``array`` or its ``rows`` (None: all of them)."""
+    return array if rows is None else array[rows]
 
 
 def condition_note(worst: tuple[float, float] | None) -> str:

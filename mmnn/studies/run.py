@@ -1,15 +1,16 @@
 """One study run on a worker: build it from (scenario, changes), run, reduce.
 
 A study keeps one row per run, so a run computes what the row needs and
-nothing more: no time series (unless the study asks for them:
-``timeseries = true``), no Lyapunov check, no figures, and the true
-coupling and the flange motion only over the metrics window (the only
-rows the metrics read). The metrics are those of ``metrics.json``, bit for
-bit (:func:`mmnn.experiments.metrics.compute_metrics` on the same rows).
+nothing more: only its metrics window's steps are kept (unless the study
+asks for the time series: ``timeseries = true``), no Lyapunov check, no
+figures, and the true coupling and the flange motion only over the window
+(the only rows the metrics read). The metrics are those of
+``metrics.json``, bit for bit
+(:func:`mmnn.experiments.metrics.compute_metrics` on the same rows).
 
-Runs that the batched loop supports (:mod:`mmnn.simulation.batch`) and
-that share a true arm, period and length go through it together
-(:func:`run_batch`); their rows equal the single-run rows bit for bit.
+Runs that share a true arm, period and length are stepped together by the
+one simulator (:func:`run_batch`, :mod:`mmnn.experiments.batch`); a run
+gives the same row alone or in a batch.
 """
 
 from __future__ import annotations
@@ -21,22 +22,12 @@ import numpy as np
 
 from ..analysis.coupling import full_states
 from ..errors import InvalidParameter, MmnnError, SimulationDiverged
-from ..experiments.build import Experiment, build_experiment
-from ..experiments.metrics import (
-    Metrics,
-    compute_metrics,
-    reduction_factor,
-    window_metrics_from_rows,
-)
+from ..experiments.batch import batch_key, run_experiments
+from ..experiments.build import Experiment, build_experiment, sensor_record
+from ..experiments.metrics import Metrics, compute_metrics, reduction_factor
 from ..experiments.scenario import Scenario
 from ..experiments.sweep import patched
 from ..simulation import SimulationLog
-from ..simulation.batch import (
-    BatchedLoop,
-    BatchOutcome,
-    batch_groups,
-    batch_signature,
-)
 from .plan import RunSpec
 from .schema import flatten_sensor
 
@@ -64,7 +55,16 @@ def run_row(
     """
     start = time.perf_counter()
     experiment = build_experiment(patched(base, run.changes))
-    row = _single_row(run, experiment, reference, log)
+    outcome = run_experiments([experiment], window=not log)[0]
+    row = _row(run, experiment, outcome)
+    if not row["diverged"]:
+        row["reduction_factor"] = _reduction_from_rows(row, reference)
+        if run.decoupler == "none":
+            row["reduction_factor"] = reduction_factor(
+                row["rms_error_m"], row["rms_error_m"]
+            )
+    if log:
+        row[LOG] = outcome.log if isinstance(outcome, SimulationDiverged) else outcome
     row["wall_time_s"] = time.perf_counter() - start
     return row
 
@@ -74,31 +74,10 @@ def run_row(
 LOG = "__log"
 
 
-def _single_row(
-    run: RunSpec, experiment: Experiment, reference: dict | None, log: bool = False
-) -> dict:
-    """The row of a built run, through the single-run simulator."""
-    start = time.perf_counter()
-    row = _row_head(run, experiment)
-    try:
-        result = experiment.run()
-    except SimulationDiverged as err:
-        row.update(diverged=True, diverged_t_s=err.t, diverged_reason=err.reason)
-        result = err.log
-    else:
-        metrics = window_metrics(experiment, result)
-        row.update(scalar_metrics(metrics))
-        row["reduction_factor"] = _reduction(run, metrics, reference)
-    if log and result is not None:
-        row[LOG] = result
-    row["wall_time_s"] = time.perf_counter() - start
-    return row
-
-
 def run_batch(
     base: Scenario, runs: list[RunSpec], references: dict | None = None
 ) -> list[dict]:
-    """Run several study runs, those that can together; their rows, in order.
+    """Run several study runs, together where they can; their rows, in order.
 
     Args:
         base: the study's scenario.
@@ -111,63 +90,39 @@ def run_batch(
     """
     start = time.perf_counter()
     experiments = [build_experiment(patched(base, run.changes)) for run in runs]
-    rows: list[dict | None] = [None] * len(runs)
-    batched = set()
-    for members in batch_groups(experiments):
-        outcomes = BatchedLoop([experiments[i] for i in members]).run()
-        for i, outcome in zip(members, outcomes, strict=True):
-            rows[i] = _batched_row(runs[i], experiments[i], outcome)
-            batched.add(i)
-    for i, run in enumerate(runs):
-        if i not in batched:
-            rows[i] = _single_row(run, experiments[i], None)
+    outcomes = run_experiments(experiments, window=True)
+    rows = [
+        _row(run, experiment, outcome)
+        for run, experiment, outcome in zip(runs, experiments, outcomes, strict=True)
+    ]
     nones = dict(references or {})
     for run, row in zip(runs, rows, strict=True):
         if run.decoupler == "none":
             nones[run.pair] = row
     for run, row in zip(runs, rows, strict=True):
-        if not row["diverged"] and run.decoupler != "none":
+        if row["diverged"]:
+            continue
+        if run.decoupler == "none":
+            row["reduction_factor"] = reduction_factor(
+                row["rms_error_m"], row["rms_error_m"]
+            )
+        else:
             row["reduction_factor"] = _reduction_from_rows(row, nones.get(run.pair))
     wall = (time.perf_counter() - start) / max(len(runs), 1)
-    for i in batched:
-        rows[i]["wall_time_s"] = wall
+    for row in rows:
+        row["wall_time_s"] = wall
     return rows
 
 
-def _batched_row(run: RunSpec, experiment: Experiment, outcome: BatchOutcome) -> dict:
-    """The row of a run of the batched loop (reduction against itself for none)."""
+def _row(run: RunSpec, experiment: Experiment, outcome) -> dict:
+    """A run's row from its outcome: its window's metrics, or its divergence."""
     row = _row_head(run, experiment)
-    if outcome.diverged is not None:
-        t, reason = outcome.diverged
-        row.update(diverged=True, diverged_t_s=t, diverged_reason=reason)
-        return row
-    scenario = experiment.scenario
-    model = experiment.plant.model
-    nm = model.n_macro
-    coupling, flange = model.coupling_and_flange_rows(
-        outcome.q, outcome.v, outcome.a[:, :nm]
-    )
-    metrics = window_metrics_from_rows(
-        outcome.error,
-        outcome.q[:, :nm],
-        outcome.correction,
-        outcome.tau[:, nm:],
-        scenario.metrics_window,
-        outcome.weights_norm_max,
-        outcome.steps,
-        {
-            "decoupler": scenario.decoupler.kind,
-            "seed": scenario.seed,
-            "wall_time_s": outcome.wall_time_s,
-        },
-        coupling,
-        flange,
-    )
-    row.update(scalar_metrics(metrics))
-    if run.decoupler == "none":
-        row["reduction_factor"] = reduction_factor(
-            metrics.rms_error_m, metrics.rms_error_m
+    if isinstance(outcome, SimulationDiverged):
+        row.update(
+            diverged=True, diverged_t_s=outcome.t, diverged_reason=outcome.reason
         )
+        return row
+    row.update(scalar_metrics(window_metrics(experiment, outcome)))
     return row
 
 
@@ -180,7 +135,7 @@ def _row_head(run: RunSpec, experiment: Experiment) -> dict:
         "decoupler": run.decoupler,
         **run.values,
         "seed": experiment.scenario.seed,
-        **flatten_sensor(experiment.simulator.sensor.describe()),
+        **flatten_sensor(sensor_record(experiment)),
         "diverged": False,
         "diverged_t_s": None,
         "diverged_reason": None,
@@ -193,9 +148,8 @@ def check_runs(
     """Build each run without running it.
 
     Returns:
-        Per run ``(run_id, batch key or None, failure message or "")``:
-        runs with equal keys can share the batched loop (same true arm,
-        period and length, nothing :func:`batch_obstacle` names).
+        Per run ``(run_id, batch key, failure message or "")``: runs with
+        equal keys can be stepped together (:func:`mmnn.experiments.batch.batch_key`).
     """
     out = []
     for run in runs:
@@ -204,22 +158,15 @@ def check_runs(
         except MmnnError as err:
             out.append((run.run_id, None, str(err)))
             continue
-        out.append((run.run_id, batch_key(experiment), ""))
+        out.append((run.run_id, repr(batch_key(experiment)), ""))
     return out
 
 
-def batch_key(experiment: Experiment) -> str | None:
-    """A run's :func:`~mmnn.simulation.batch.batch_signature` as text, or None."""
-    signature = batch_signature(experiment)
-    return None if signature is None else repr(signature)
-
-
 def window_metrics(experiment: Experiment, log: SimulationLog) -> Metrics:
-    """The run's metrics, the true coupling and flange computed on the window only.
+    """The run's metrics, from the rows of its log inside the metrics window.
 
-    Equal to the metrics of :func:`mmnn.experiments.run_scenario`: the
-    rows outside the window, which :func:`compute_metrics` does not read,
-    are left NaN.
+    Equal to the metrics of :func:`mmnn.experiments.run_scenario`, which
+    computes them from the same rows.
     """
     scenario = experiment.scenario
     window = scenario.metrics_window
@@ -260,10 +207,3 @@ def _reduction_from_rows(row: dict, reference: dict | None):
     if base is None or not math.isfinite(base):
         return None
     return reduction_factor(base, row["rms_error_m"])
-
-
-def _reduction(run: RunSpec, metrics: Metrics, reference: dict | None):
-    """RMS(none) / RMS(run) against the paired none run; None when unknown."""
-    if run.decoupler == "none":
-        return reduction_factor(metrics.rms_error_m, metrics.rms_error_m)
-    return _reduction_from_rows({"rms_error_m": metrics.rms_error_m}, reference)
