@@ -103,7 +103,6 @@ class SensorLimitedFloor(PrivilegedReference):
         controller = self.controller
         meas = controller.measurement
         controller.processing.process(t, readings, meas)
-        readings.consumed()
         task = controller.law.task_errors(meas)
         plant, truth = self._plant, self._truth
         first = truth.rows.start or 0

@@ -58,7 +58,6 @@ class OracleDecoupler(PrivilegedReference):
         controller = self.controller
         meas = controller.measurement
         controller.processing.process(t, readings, meas)
-        readings.consumed()
         controller.law.task_errors(meas)
         v_macro = meas.v_macro
         if self._v_macro_prev is None:

@@ -90,6 +90,11 @@ class PrivilegedReference(Stacked):
         """Environments whose task Jacobian was singular this tick, (N,) bool."""
         return self.controller.singular()
 
+    @property
+    def n_singular(self) -> int:
+        """How many environments' task Jacobians were singular this tick."""
+        return int(self.singular().sum())
+
     def singular_error(self, e: int):
         """The :class:`~mmnn.errors.SingularJacobian` of environment ``e``."""
         return self.controller.singular_error(e)
@@ -98,6 +103,6 @@ class PrivilegedReference(Stacked):
         """The law's torques with this NN (checked as the controller checks them)."""
         controller = self.controller
         tau = controller.law.torque(correction, controller.measurement)
-        if strict and controller.singular().any():
+        if strict and controller.n_singular:
             raise controller.singular_error(int(np.argmax(controller.singular())))
         return tau

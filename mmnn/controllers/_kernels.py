@@ -327,18 +327,78 @@ def batch_condition_number(jac, cond):  # pragma: no cover - compiled
 
 
 @kernel
-def hold_samples(value, fresh, first, second, split):  # pragma: no cover
-    """Hold each environment's newest sample: where ``fresh``, copy it out.
+def hold_readings(
+    macro,
+    macro_fresh,
+    macro_t,
+    mini,
+    mini_fresh,
+    mini_t,
+    end_point,
+    end_point_fresh,
+    end_point_t,
+    imu,
+    imu_fresh,
+    imu_t,
+    sends,
+    t,
+    q,
+    v,
+    x,
+    xd,
+    imu_out,
+    fresh,
+    sample_t,
+    arrival_t,
+):  # pragma: no cover - compiled
+    """Hold every path's newest sample, note its timing, mark the readings read.
 
-    Row e of ``value`` (N, w) goes to ``first[e]`` (its first ``split``
-    entries) and ``second[e]`` (the rest, when ``second`` has columns).
+    Per environment e, where a path's sample arrived (``*_fresh[e]``): its
+    positions go to ``q`` (macro joints first, then the mini's) or ``x``,
+    and its velocity to ``v`` or ``xd`` where the hardware sends one
+    (``sends``: macro joints, mini joints, end-point), the IMU's reading to
+    ``imu_out``; ``fresh``, ``sample_t`` and ``arrival_t`` (N, 4) record
+    the arrival per path (columns: macro joints, mini joints, end-point,
+    IMU). The readings' ``*_fresh`` flags are cleared: they have been read.
     """
-    for e in range(value.shape[0]):
-        if fresh[e]:
-            for j in range(split):
-                first[e, j] = value[e, j]
-            for j in range(second.shape[1]):
-                second[e, j] = value[e, split + j]
+    nm = macro.shape[1] // 2
+    nn = mini.shape[1] // 2
+    m = end_point.shape[1] // 2
+    for e in range(q.shape[0]):
+        if macro_fresh[e]:
+            for j in range(nm):
+                q[e, j] = macro[e, j]
+                if sends[0]:
+                    v[e, j] = macro[e, nm + j]
+            sample_t[e, 0] = macro_t[e]
+            arrival_t[e, 0] = t
+        if mini_fresh[e]:
+            for j in range(nn):
+                q[e, nm + j] = mini[e, j]
+                if sends[1]:
+                    v[e, nm + j] = mini[e, nn + j]
+            sample_t[e, 1] = mini_t[e]
+            arrival_t[e, 1] = t
+        if end_point_fresh[e]:
+            for j in range(m):
+                x[e, j] = end_point[e, j]
+                if sends[2]:
+                    xd[e, j] = end_point[e, m + j]
+            sample_t[e, 2] = end_point_t[e]
+            arrival_t[e, 2] = t
+        if imu_fresh[e]:
+            for j in range(imu_out.shape[1]):
+                imu_out[e, j] = imu[e, j]
+            sample_t[e, 3] = imu_t[e]
+            arrival_t[e, 3] = t
+        fresh[e, 0] = macro_fresh[e]
+        fresh[e, 1] = mini_fresh[e]
+        fresh[e, 2] = end_point_fresh[e]
+        fresh[e, 3] = imu_fresh[e]
+        macro_fresh[e] = False
+        mini_fresh[e] = False
+        end_point_fresh[e] = False
+        imu_fresh[e] = False
 
 
 @kernel
@@ -388,36 +448,11 @@ def low_pass_differentiator(coefficients, state, x, out):  # pragma: no cover
 
 
 @kernel
-def timing(
-    macro_fresh,
-    macro_t,
-    mini_fresh,
-    mini_t,
-    end_point_fresh,
-    end_point_t,
-    imu_fresh,
-    imu_t,
-    t,
-    fresh,
-    sample_t,
-    arrival_t,
-):  # pragma: no cover - compiled
-    """Each data path's arrival this tick, and when its held sample was taken.
-
-    Columns of ``fresh``, ``sample_t`` and ``arrival_t`` (N, 4): the macro's
-    joints, the mini's, the end-point, the IMU.
-    """
-    for e in range(fresh.shape[0]):
-        for i in range(4):
-            if i == 0:
-                new, taken = macro_fresh[e], macro_t[e]
-            elif i == 1:
-                new, taken = mini_fresh[e], mini_t[e]
-            elif i == 2:
-                new, taken = end_point_fresh[e], end_point_t[e]
-            else:
-                new, taken = imu_fresh[e], imu_t[e]
-            fresh[e, i] = new
-            if new:
-                sample_t[e, i] = taken
-                arrival_t[e, i] = t
+def flag_beyond(value, limit, flags):  # pragma: no cover - compiled
+    """``flags[e] = not value[e] <= limit[e]`` (NaN is beyond); how many are."""
+    count = 0
+    for e in range(value.size):
+        flags[e] = not value[e] <= limit[e]
+        if flags[e]:
+            count += 1
+    return count

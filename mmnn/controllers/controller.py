@@ -160,21 +160,23 @@ class Controller(Stacked):
         """
         measurement = self.measurement
         self.processing.process(t, readings, measurement)
-        readings.consumed()
         task = self.law.task_errors(measurement)
         correction = self.decoupler.compute_correction(measurement, task)
         self.law.torque(correction, measurement)
         if correction is not self.correction:
             self.correction[:] = correction
-        if strict:
-            singular = self.law.singular()
-            if singular.any():
-                raise self.singular_error(int(np.argmax(singular)))
+        if strict and self.law.n_singular:
+            raise self.singular_error(int(np.argmax(self.law.singular())))
         return self._single if self._single is not None else self.torque
 
     def singular(self) -> np.ndarray:
         """Environments whose task Jacobian was singular this tick, (N,) bool."""
         return self.law.singular()
+
+    @property
+    def n_singular(self) -> int:
+        """How many environments' task Jacobians were singular this tick."""
+        return self.law.n_singular
 
     def singular_error(self, e: int):
         """The :class:`~mmnn.errors.SingularJacobian` of environment ``e`` this tick."""

@@ -21,6 +21,7 @@ from ..stacking import Stacked
 from ._kernels import (
     batch_square_task_torque,
     batch_task_errors,
+    flag_beyond,
     singular_values,
     task_acceleration,
 )
@@ -128,6 +129,7 @@ class MiniTaskSpaceLaw(Stacked):
         self.torque_out = np.empty((n, nv))
         self.condition = np.zeros(n)
         self._singular = np.zeros(n, dtype=bool)
+        self.n_singular = 0
         error, rate, filtered, a_des = (self._errors[:, i] for i in range(4))
         x_r, xd_r, xdd_r = self.reference.evaluate(0.0)
         self.task = TaskErrors(
@@ -184,8 +186,7 @@ class MiniTaskSpaceLaw(Stacked):
             batch_square_task_torque(
                 mass, nle, jac, self._errors[:, 3], jdv, correction, tau, self.condition
             )
-            np.less_equal(self.condition, self.condition_limit, out=self._singular)
-            np.logical_not(self._singular, out=self._singular)
+            self.n_singular = flag_beyond(self.condition, self.condition_limit, self._singular)
             return tau
         for e in range(n):
             task_accel = np.empty(m)
@@ -194,6 +195,7 @@ class MiniTaskSpaceLaw(Stacked):
                 e, jac[e], task_accel, measurement
             )
             tau[e] = mass[e] @ accel + nle[e]
+        self.n_singular = int(self._singular.sum())
         return tau
 
     def singular(self) -> np.ndarray:

@@ -41,9 +41,9 @@ import scipy.linalg
 
 from .._validation import below_nyquist, one_of, positive
 from ..filters import StreamingSOS, butterworth_delay, butterworth_sections
-from ..signals import Measurement, Readings
+from ..signals import Channel, Measurement, Readings
 from ..stacking import Stacked
-from ._kernels import difference_new, hold_samples, low_pass_differentiator, timing
+from ._kernels import difference_new, hold_readings, low_pass_differentiator
 
 #: What a joint path sends as velocity (the hardware's ``velocity``):
 #: ``"exact"`` and ``"reported"`` send one, ``"differenced"`` does not.
@@ -223,9 +223,16 @@ class ReadingProcessing(Stacked):
         self._allocate()
 
     def _allocate(self) -> None:
-        self._none = np.empty((self.n_env, 0))
-        self._no_fresh = np.zeros(self.n_env, dtype=bool)
-        self._no_time = np.zeros(self.n_env)
+        n = self.n_env
+        self._no_imu = Channel((("accel", 3), ("gyro", 3)), n)
+        self._no_imu_out = np.empty((n, 0))
+        self._sends = np.array(
+            [
+                self.macro_velocity in SENT,
+                self.mini_velocity in SENT,
+                self.end_point_velocity is None,
+            ]
+        )
 
     def measurement(self) -> Measurement:
         """An empty :class:`~mmnn.signals.Measurement` of this layout."""
@@ -244,54 +251,47 @@ class ReadingProcessing(Stacked):
                 part.reset()
 
     def process(self, t: float, readings: Readings, out: Measurement) -> None:
-        """Hold what arrived, estimate the velocities; write ``out`` for this tick."""
-        none = self._none
-        for channel, q, v, source, estimator in (
-            (
-                readings.macro_joints,
-                out.q_macro,
-                out.v_macro,
-                self.macro_velocity,
-                self.macro_estimator,
-            ),
-            (
-                readings.mini_joints,
-                out.q_mini,
-                out.v_mini,
-                self.mini_velocity,
-                self.mini_estimator,
-            ),
-        ):
-            hold_samples(
-                channel.value, channel.fresh, q, v if source in SENT else none, q.shape[1]
-            )
-            if estimator is not None:
-                estimator.update(q, channel.fresh, v)
-        channel = readings.end_point
-        exact = self.end_point_velocity is None
-        hold_samples(
-            channel.value, channel.fresh, out.x, out.xd if exact else none, self.task_dim
+        """Hold what arrived, estimate the velocities; write ``out`` for this tick.
+
+        The readings are marked read (their ``fresh`` flags cleared).
+        """
+        macro, mini, end_point = (
+            readings.macro_joints,
+            readings.mini_joints,
+            readings.end_point,
         )
-        if not exact:
-            self.end_point_velocity.update(out.x, out.xd)
-        if self.imu:
-            channel = readings.imu
-            hold_samples(channel.value, channel.fresh, out.imu, none, 6)
-        out.t[:] = t
-        timing(
-            readings.macro_joints.fresh,
-            readings.macro_joints.t,
-            readings.mini_joints.fresh,
-            readings.mini_joints.t,
-            readings.end_point.fresh,
-            readings.end_point.t,
-            self._no_fresh if readings.imu is None else readings.imu.fresh,
-            self._no_time if readings.imu is None else readings.imu.t,
+        imu = readings.imu if readings.imu is not None else self._no_imu
+        hold_readings(
+            macro.value,
+            macro.fresh,
+            macro.t,
+            mini.value,
+            mini.fresh,
+            mini.t,
+            end_point.value,
+            end_point.fresh,
+            end_point.t,
+            imu.value,
+            imu.fresh,
+            imu.t,
+            self._sends,
             t,
+            out.q,
+            out.v,
+            out.x,
+            out.xd,
+            out.imu if out.imu is not None else self._no_imu_out,
             out.fresh,
             out.sample_t,
             out.arrival_t,
         )
+        if self.macro_estimator is not None:
+            self.macro_estimator.update(out.q_macro, out.fresh[:, 0], out.v_macro)
+        if self.mini_estimator is not None:
+            self.mini_estimator.update(out.q_mini, out.fresh[:, 1], out.v_mini)
+        if self.end_point_velocity is not None:
+            self.end_point_velocity.update(out.x, out.xd)
+        out.t[:] = t
 
     def describe(self, e: int = 0) -> dict:
         """Environment ``e``'s velocity estimates, for the results' sensor record."""

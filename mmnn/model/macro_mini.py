@@ -334,7 +334,14 @@ class MacroMiniModel:
         [rad/s^2]. Each row is the same ABA, bit for bit, as
         :meth:`forward_dynamics_function` (both in :data:`ABA_CONVENTION`).
         """
-        pool = pin.ModelPool(self._model, max(int(size), 1))
+        if int(size) <= 1:  # one environment: the same ABA, without the pool
+            aba, model, data = pin.aba, self._model, self._data
+
+            def one(q, v, tau, out):
+                out[0] = aba(model, data, q[0], v[0], tau[0], ABA_CONVENTION)
+
+            return one
+        pool = pin.ModelPool(self._model, int(size))
         parallel = pin.abaInParallel
 
         def accel(q, v, tau, out):
@@ -363,7 +370,7 @@ class MacroMiniModel:
         return placement.translation[: self.task_dim], velocity.linear[: self.task_dim]
 
     def task_states(
-        self, q: np.ndarray, v: np.ndarray
+        self, q: np.ndarray, v: np.ndarray, out=None
     ) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`task_state_unchecked` at each row: (N, m) [m] and (N, m) [m/s].
 
@@ -371,27 +378,20 @@ class MacroMiniModel:
         available, else one call per row; the same numbers either way.
 
         Args:
-            q: joint positions, (N, nq) [rad].
-            v: joint velocities, (N, nv) [rad/s].
+            q: joint positions, (N, nq) [rad], C-contiguous.
+            v: joint velocities, (N, nv) [rad/s], C-contiguous.
+            out: ``(x, xd)`` (N, 3) buffers to write into (the returned
+                arrays are then their first m columns); new ones by default.
         """
         n, m = q.shape[0], self.task_dim
+        x, xd = out if out is not None else (np.empty((n, 3)), np.empty((n, 3)))
         rows = _native.ROWS
         if rows is not None:
-            x, xd = np.empty((n, 3)), np.empty((n, 3))
-            rows.task_states(
-                self._model,
-                self._data,
-                self._ee,
-                np.ascontiguousarray(q, dtype=float),
-                np.ascontiguousarray(v, dtype=float),
-                x,
-                xd,
-            )
-            return x[:, :m].copy(), xd[:, :m].copy()
-        x, xd = np.empty((n, m)), np.empty((n, m))
-        for e in range(n):
-            x[e], xd[e] = self.task_state_unchecked(q[e], v[e])
-        return x, xd
+            rows.task_states(self._model, self._data, self._ee, q, v, x, xd)
+        else:
+            for e in range(n):
+                x[e, :m], xd[e, :m] = self.task_state_unchecked(q[e], v[e])
+        return x[:, :m], xd[:, :m]
 
     def task_state(self, q, v) -> tuple[np.ndarray, np.ndarray]:
         """End-point position (m,) [m] and velocity (m,) [m/s], world frame."""

@@ -316,16 +316,16 @@ class MiniModels(Stacked):
         """Every environment's eq. (7) terms from its joint readings, into ``out``.
 
         Args:
-            q: macro then mini joint readings, (N, n_macro + n_mini) [rad].
-            v: joint velocity readings, macro then mini, (N, nv) [rad/s]
-                (the macro's are not used: the mini's model is evaluated
-                with the macro still).
+            q: macro then mini joint readings, (N, n_macro + n_mini) [rad],
+                C-contiguous.
+            v: joint velocity readings, macro then mini, (N, nv) [rad/s],
+                C-contiguous (the macro's are not used: the mini's model is
+                evaluated with the macro still).
             out: (N, ...) arrays (:meth:`terms`): the mini's inertia
                 [kg m^2], nonlinear effects [N m], task Jacobian [m/rad] and
                 J-dot v with the macro still [m/s^2].
         """
         mass, nle, jac, jdv = out
-        v_mini = v[:, self.n_macro :]
         rows = _native.ROWS
         if rows is not None:
             rows.mini_terms(
@@ -335,14 +335,15 @@ class MiniModels(Stacked):
                 self.n_macro,
                 self.task_dim,
                 self._full,
-                np.ascontiguousarray(q, dtype=float),
-                np.ascontiguousarray(v_mini, dtype=float),
+                q,
+                v,
                 mass,
                 nle,
                 jac,
                 jdv,
             )
             return
+        v_mini = v[:, self.n_macro :]
         for e, mini in enumerate(self.minis):
             mass[e], nle[e], jac[e], jdv[e] = mini.evaluate_readings(q[e], v_mini[e])
 

@@ -1,9 +1,9 @@
 // Pinocchio's algorithms over many states in one call from Python.
 //
-// The batched closed loop (mmnn/simulation/batch.py) and the window analysis
-// (mmnn/model/_coupling.py) call Pinocchio once per environment or per row
-// and step; from Python each call costs more in the binding than in the
-// algorithm. The functions here make the same Pinocchio calls, in the same
+// The closed loop (its environments: mmnn/simulation/simulator.py, the
+// controller's model terms) and the window analysis (mmnn/model/_coupling.py)
+// call Pinocchio once per environment or per row and step; from Python each
+// call costs more in the binding than in the algorithm. The functions here make the same Pinocchio calls, in the same
 // order, on the same model and data objects, for every row of their inputs:
 // the algorithms themselves are the compiled ones of the installed Pinocchio
 // library (its explicit template instantiations), so the numbers are the
@@ -137,17 +137,18 @@ void task_states(const Model & model, Data & data, long frame, const bp::object 
 }
 
 // The mini's own terms of eq. (7) for each environment, each on its own
-// model: computeAllTerms(q, [0, v_mini]) (as the binding makes it), the frame's classical acceleration
+// model: computeAllTerms(q, [0, v_mini]) (as the binding makes it, v_mini
+// the mini's part of the rows of v), the frame's classical acceleration
 // and Jacobian, as MiniModel.evaluate_readings calls them; the mini block of
 // M (upper triangle mirrored, in numpy's triu + triu(1).T arithmetic unless
 // the model fills M whole), of nle, of J (first m rows) and of J-dot v.
 // mass: (N, n * n), nle: (N, n), jac: (N, m * n), jdv: (N, m), n mini joints.
 void mini_terms(const bp::list & models, const bp::list & datas, const bp::list & frames,
                 long n_macro, long task_dim, const bp::list & full_mass,
-                const bp::object & q_in, const bp::object & v_mini_in,
+                const bp::object & q_in, const bp::object & v_in,
                 const bp::object & mass_out, const bp::object & nle_out,
                 const bp::object & jac_out, const bp::object & jdv_out) {
-  Array q_a(q_in, "q", false), v_a(v_mini_in, "v_mini", false);
+  Array q_a(q_in, "q", false), v_a(v_in, "v", false);
   Array mass_a(mass_out, "mass", true), nle_a(nle_out, "nle", true);
   Array jac_a(jac_out, "jac", true), jdv_a(jdv_out, "jdv", true);
   const Eigen::Index n = bp::len(models);
@@ -158,14 +159,16 @@ void mini_terms(const bp::list & models, const bp::list & datas, const bp::list 
   require(n_macro >= 0, "n_macro must not be negative");
   const long nm = n_macro, m = task_dim;
   const long nq = static_cast<long>(q_a.rows_of(1) / n);
-  const long nv_mini = static_cast<long>(v_a.rows_of(1) / n);
+  const long nv = static_cast<long>(v_a.rows_of(1) / n);
+  const long nv_mini = nv - nm;
+  require(nv_mini >= 1, "v must hold the macro's and the mini's joints");
   q_a.expect(n, nq);
-  v_a.expect(n, nv_mini);
+  v_a.expect(n, nv);
   mass_a.expect(n, nv_mini * nv_mini);
   nle_a.expect(n, nv_mini);
   jac_a.expect(n, m * nv_mini);
   jdv_a.expect(n, m);
-  auto q = q_a.map(), v_mini = v_a.map(), mass = mass_a.map(), nle = nle_a.map();
+  auto q = q_a.map(), v = v_a.map(), mass = mass_a.map(), nle = nle_a.map();
   auto jac = jac_a.map(), jdv = jdv_a.map();
   Eigen::VectorXd qi, vi;
   pinocchio::Data::Matrix6x frame_jac;
@@ -179,8 +182,8 @@ void mini_terms(const bp::list & models, const bp::list & datas, const bp::list 
             "a mini model's size does not match the rows");
     const auto id = static_cast<pinocchio::FrameIndex>(frame);
     qi = q.row(i).transpose();
-    vi = Eigen::VectorXd::Zero(model.nv);
-    vi.tail(nv_mini) = v_mini.row(i).transpose();
+    vi = Eigen::VectorXd::Zero(model.nv);  // the macro still
+    vi.tail(nv_mini) = v.row(i).tail(nv_mini).transpose();
     compute_all_terms(model, data, qi, vi);
     const pinocchio::Motion acc =
         pinocchio::getFrameClassicalAcceleration(model, data, id, kWorld);
@@ -281,7 +284,7 @@ BOOST_PYTHON_MODULE(_pinocchio_rows) {
           bp::args("model", "data", "frame", "q", "v", "x", "xd"));
   bp::def("mini_terms", &mini_terms,
           bp::args("models", "datas", "frames", "n_macro", "task_dim", "full_mass",
-                   "q", "v_mini", "mass", "nle", "jac", "jdv"));
+                   "q", "v", "mass", "nle", "jac", "jdv"));
   bp::def("coupling_terms", &coupling_terms,
           bp::args("model", "data", "frame", "parent", "q", "v", "v_still", "mass",
                    "nle", "nle_still", "jac", "jdv", "jdv_still", "rotation", "origin"));

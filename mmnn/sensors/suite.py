@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._validation import positive
+from ._kernels import deliver_exact
 from ..signals import Readings
 from ..stacking import Stacked
 from .end_point import EndPointSensor
@@ -108,17 +109,23 @@ class SensorSuite(Stacked):
         """
         nm = self.n_macro
         if self.exact:  # the true state, every step
-            t = step * self.dt
-            for channel, values in (
-                (out.macro_joints, (q[:, :nm], v[:, :nm])),
-                (out.mini_joints, (q[:, nm:], v[:, nm:])),
-                (out.end_point, (x, xd)),
-            ):
-                width = values[0].shape[1]
-                channel.value[:, :width] = values[0]
-                channel.value[:, width:] = values[1]
-                channel.t[:] = t
-                channel.fresh[:] = True
+            macro, mini, end_point = out.macro_joints, out.mini_joints, out.end_point
+            deliver_exact(
+                q,
+                v,
+                x,
+                xd,
+                step * self.dt,
+                macro.value,
+                macro.t,
+                macro.fresh,
+                mini.value,
+                mini.t,
+                mini.fresh,
+                end_point.value,
+                end_point.t,
+                end_point.fresh,
+            )
             return
         self.macro_joints.measure(step, q[:, :nm], v[:, :nm], out.macro_joints)
         self.mini_joints.measure(step, q[:, nm:], v[:, nm:], out.mini_joints)

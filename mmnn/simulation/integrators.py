@@ -49,18 +49,21 @@ class RK4Integrator:
         ``tau`` (N, n) is held over the step, or a triple ``(start, middle,
         end)`` for a torque that moves within it (a drive's first-order lag).
         """
-        if isinstance(tau, tuple):
+        if tau.__class__ is tuple:
             tau_start, tau_mid, tau_end = tau
         else:
             tau_start = tau_mid = tau_end = tau
-        n_env, n = v.shape
-        work = np.empty((6, n_env, n))
-        a_start, a = np.empty((n_env, n)), np.empty((n_env, n))
+        work = np.empty((7, *v.shape))  # sums, stage point, next state, a
+        a_start = np.empty(v.shape)
+        a, q_stage, v_stage = work[6], work[2], work[3]
         accel(q, v, tau_start, a_start)
         batch_rk4_stage(1, q, v, a_start, dt, work)
-        for stage, torque in ((2, tau_mid), (3, tau_mid), (4, tau_end)):
-            accel(work[2], work[3], torque, a)
-            batch_rk4_stage(stage, q, v, a, dt, work)
+        accel(q_stage, v_stage, tau_mid, a)
+        batch_rk4_stage(2, q, v, a, dt, work)
+        accel(q_stage, v_stage, tau_mid, a)
+        batch_rk4_stage(3, q, v, a, dt, work)
+        accel(q_stage, v_stage, tau_end, a)
+        batch_rk4_stage(4, q, v, a, dt, work)
         return work[4], work[5], a_start
 
 
@@ -97,9 +100,9 @@ def rk4_stage(stage, q, v, a, dt, work):  # pragma: no cover - compiled
 def batch_rk4_stage(stage, q, v, a, dt, work):  # pragma: no cover - compiled
     """:func:`rk4_stage` for each environment e: row e of (N, n) arrays.
 
-    ``work`` is (6, N, n), so that each stage point ``work[2]``, ``work[3]``
-    is one contiguous (N, n) block (Pinocchio's batched calls read it as
-    (n, N) without a copy).
+    ``work`` is (6 or more, N, n), so that each stage point ``work[2]``,
+    ``work[3]`` is one contiguous (N, n) block (Pinocchio's batched calls
+    read it as (n, N) without a copy).
     """
     for e in range(q.shape[0]):
         rk4_stage(stage, q[e], v[e], a[e], dt, work[:, e, :])

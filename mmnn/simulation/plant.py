@@ -230,6 +230,8 @@ class ArmPlant(Stacked):
         self._aba = self.model.batch_forward_dynamics_function(n)
         self._effective = np.empty((n, self.model.nv))
         self._full_tau = np.zeros((n, self.model.nv))
+        self._task = (np.empty((n, 3)), np.empty((n, 3)))
+        self._no_passive = np.zeros((n, 0))
         self._split()
 
     # -- state -------------------------------------------------------------
@@ -303,16 +305,23 @@ class ArmPlant(Stacked):
     def passive_state(self) -> np.ndarray:
         """Passive joints' positions [rad] and velocities [rad/s] now, (N, 2 k)."""
         pas = self._pas
+        if not len(pas):
+            return self._no_passive
         return np.concatenate((self.q_full[:, pas], self.v_full[:, pas]), axis=1)
 
     @property
     def passive_accel(self) -> np.ndarray:
         """Passive joints' accelerations at the start of the last step, (N, k)."""
+        if not len(self._pas):
+            return self._no_passive
         return self.a_prev[:, self._pas]
 
     def task_state(self) -> tuple[np.ndarray, np.ndarray]:
-        """True end-point position (N, m) [m] and velocity (N, m) [m/s]."""
-        return self.model.task_states(self.q_full, self.v_full)
+        """True end-point position (N, m) [m] and velocity (N, m) [m/s].
+
+        Views of the plant's buffers, refreshed at every call.
+        """
+        return self.model.task_states(self.q_full, self.v_full, self._task)
 
     # -- one step ------------------------------------------------------------
 

@@ -146,7 +146,6 @@ class Recorder:
         self.worst = np.full(n, -np.inf)  # the largest condition number so far
         self.worst_k = np.zeros(n, dtype=np.int64)
         self.weights_max = np.zeros(n)  # the largest weights norm sampled
-        self._norms = np.empty(n)
 
     @property
     def bytes_per_step(self) -> float:
@@ -183,28 +182,28 @@ class Recorder:
         ``passive_accel`` their acceleration then.
         """
         condition = _pick(side.condition, rows)
-        better = condition > self.worst[ids]
-        self.worst[ids] = np.where(better, condition, self.worst[ids])
-        self.worst_k[ids] = np.where(better, k, self.worst_k[ids])
         weights = side.weights
         stride = self.strides[ids[0]]  # one side: one shape of weights
         sampled = weights is not None and k % stride == 0
         if sampled:
             weights = _pick(weights, rows)
-            norms = self._norms[: ids.size]
-            batch_norms(weights, norms)
-            self.weights_max[ids] = np.maximum(self.weights_max[ids], norms)
+            batch_norms(weights, ids, self.weights_max)
         row = k - self.first
-        if not self.growing and not 0 <= row < self.rows:
-            return
-        if self.growing and row >= self._state.shape[1]:
-            self._grow()
+        if self.growing:
+            if row >= self._state.shape[1]:
+                self._grow()
+            self.rows = max(self.rows, row + 1)
+        elif not 0 <= row < self.rows:
+            row = -1  # outside the window: the condition numbers only
         correction = _pick(side.correction, rows)
         filtered = _pick(side.filtered_error, rows)
         if not _write_rows(
             self._state,
             ids,
             row,
+            k,
+            self.worst,
+            self.worst_k,
             q,
             v,
             a,
@@ -226,6 +225,8 @@ class Recorder:
                 (m, m),
                 (correction.shape[-1], filtered.shape[-1]),
             )
+        if row < 0:
+            return
         if not self.exact_sensor:
             meas = side.measurement
             _write_measurements(
@@ -244,8 +245,6 @@ class Recorder:
                     table = np.concatenate((table, np.full(table.shape, np.nan)))
                     self._weights[ident] = table
                 table[k // stride] = weights[e]
-        if self.growing:
-            self.rows = max(self.rows, row + 1)
 
     def _grow(self) -> None:
         def doubled(table: np.ndarray) -> np.ndarray:
@@ -318,11 +317,12 @@ def _pick(array: np.ndarray, rows: np.ndarray | None) -> np.ndarray:
 
 
 @kernel
-def batch_norms(weights, out):  # pragma: no cover - compiled
-    """Frobenius norm of each environment's weights (N, n, m), into ``out``.
+def batch_norms(weights, ids, largest):  # pragma: no cover - compiled
+    """The largest Frobenius norm of each environment's weights so far, in place.
 
-    The norm over the axes of each axis' weight norm, as the log's
-    ``weights_norm`` columns give it.
+    ``largest[ids[e]]`` becomes the larger of itself and the norm of
+    ``weights[e]`` (N, n, m): the norm over the axes of each axis' weight
+    norm.
     """
     for e in range(weights.shape[0]):
         total = 0.0
@@ -331,20 +331,42 @@ def batch_norms(weights, out):  # pragma: no cover - compiled
             for j in range(weights.shape[1]):
                 axis += weights[e, j, k] * weights[e, j, k]
             total += axis
-        out[e] = np.sqrt(total)
+        norm = np.sqrt(total)
+        if norm > largest[ids[e]]:
+            largest[ids[e]] = norm
 
 
 @kernel
-def squared_distance(a, b):  # pragma: no cover - compiled
-    """Squared Euclidean distance of each row of two (N, n) arrays, (N,)."""
-    out = np.empty(a.shape[0])
+def beyond(a, b, bound2, distance):  # pragma: no cover - compiled
+    """How many rows of (N, n) ``a`` and ``b`` are further apart than allowed.
+
+    ``distance[e]`` is the squared Euclidean distance of row e; it is beyond
+    unless it is at most ``bound2[e]`` (so NaN is beyond).
+    """
+    count = 0
     for e in range(a.shape[0]):
         total = 0.0
         for i in range(a.shape[1]):
             d = a[e, i] - b[e, i]
             total += d * d
-        out[e] = total
-    return out
+        distance[e] = total
+        if not total <= bound2[e]:
+            count += 1
+    return count
+
+
+@kernel
+def not_finite(v, bad):  # pragma: no cover - compiled
+    """How many rows of ``v`` (N, n) hold a non-finite value; ``bad[e]`` says which."""
+    count = 0
+    for e in range(v.shape[0]):
+        total = 0.0
+        for i in range(v.shape[1]):
+            total += v[e, i] * v[e, i]
+        bad[e] = not np.isfinite(total)
+        if bad[e]:
+            count += 1
+    return count
 
 
 @kernel
@@ -358,7 +380,10 @@ def _put(row, start, values):  # pragma: no cover - compiled
 def _write_rows(
     table,
     ids,
+    row_index,
     k,
+    worst,
+    worst_k,
     q,
     v,
     a,
@@ -376,8 +401,10 @@ def _write_rows(
 ):  # pragma: no cover - compiled
     """Copy step ``k``'s vectors of each environment into its table row.
 
-    Row ``k`` of ``table[ids[e]]``, in the order of ``_PACKED``. Returns
-    False, writing nothing, if their sizes do not add up to the row's.
+    Row ``row_index`` of ``table[ids[e]]``, in the order of ``_PACKED``
+    (none for a negative index); the largest condition number so far and
+    its step are kept in ``worst``, ``worst_k``. Returns False, writing
+    nothing, if their sizes do not add up to the row's.
     """
     width = q.shape[1] + v.shape[1] + a.shape[1] + x.shape[1] + xd.shape[1]
     width += x_r.shape[1] + tau.shape[1] + tau_applied.shape[1] + tau_dist.shape[1]
@@ -386,7 +413,13 @@ def _write_rows(
     if width != table.shape[2]:
         return False
     for e in range(ids.size):
-        row = table[ids[e], k]
+        ident = ids[e]
+        if condition[e] > worst[ident]:
+            worst[ident] = condition[e]
+            worst_k[ident] = k
+        if row_index < 0:
+            continue
+        row = table[ident, row_index]
         start = _put(row, 0, q[e])
         start = _put(row, start, v[e])
         start = _put(row, start, a[e])

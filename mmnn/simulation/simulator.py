@@ -54,7 +54,7 @@ from ..interfaces import (
     PlantSnapshot,
     Sensor,
 )
-from .recorder import Recorder, log_bytes_per_step, squared_distance
+from .recorder import Recorder, beyond, log_bytes_per_step, not_finite
 
 Progress = Callable[[int, int], None]
 
@@ -219,8 +219,10 @@ class Simulator:
         times = np.arange(capacity) * self.dt
         self._tau_dist = np.stack([d.sample(times) for d in self.disturbances], axis=1)
         self._tau = np.zeros((n, plant.nv))  # controller torques, macro then mini
-        self._zero_v = np.zeros((n, plant.nv))
         self._ids = np.arange(n)
+        self._bound2 = self.error_bound**2
+        self._distance = np.empty(n)
+        self._blown = np.zeros(n, dtype=bool)
         self._x_r = np.zeros((n, plant.task_dim))
         self._k = 0
         self._wall = 0.0
@@ -339,10 +341,9 @@ class Simulator:
         plant, k = self.plant, self._k
         t = k * self.dt
         nm = plant.n_macro
-        n = self.n_env
         if disturbance is not None:
             tau_dist = np.broadcast_to(
-                np.asarray(disturbance, dtype=float), (n, plant.nv)
+                np.asarray(disturbance, dtype=float), (self.n_env, plant.nv)
             ).copy()
             if not np.all(np.isfinite(tau_dist)):
                 as_vector(tau_dist[0], plant.nv, "disturbance")
@@ -351,17 +352,21 @@ class Simulator:
         else:
             tau_dist = self._sample_more(k)
         x, xd = plant.task_state()
-        x_r = self._x_r
-        for part in self.parts:
-            x_r[part.rows] = part.side.reference.evaluate(t)[0]
+        parts = self.parts
+        if len(parts) == 1:
+            x_r = parts[0].side.reference.evaluate(t)[0]
+        else:
+            x_r = self._x_r
+            for part in parts:
+                x_r[part.rows] = part.side.reference.evaluate(t)[0]
         # runs that end at this step, and why (the first reason found)
         failed: dict[int, str] = {}
-        distance = squared_distance(x_r, x)
-        for e in np.flatnonzero(~(distance <= self.error_bound**2)):
-            failed[int(e)] = (
-                f"true task error {math.sqrt(distance[e]):.4g} m exceeds the "
-                f"bound {self.error_bound[e]:g} m"
-            )
+        if beyond(x_r, x, self._bound2, self._distance):
+            for e in np.flatnonzero(~(self._distance <= self._bound2)):
+                failed[int(e)] = (
+                    f"true task error {math.sqrt(self._distance[e]):.4g} m exceeds "
+                    f"the bound {self.error_bound[e]:g} m"
+                )
         q, v = plant.q, plant.v
         self.sensor.measure(k, q, v, x, xd, self.readings, plant)
         tau = self._tau
@@ -370,12 +375,13 @@ class Simulator:
         except _NOT_DIVERGENCE:
             raise
         except MmnnError as err:
-            for e in range(n):
+            for e in range(self.n_env):
                 failed.setdefault(e, str(err))
-        for part in self.parts:
-            rows, side = part.rows, part.side
+        for part in parts:
+            side = part.side
             try:
                 if part.observes:
+                    rows = part.rows
                     tau[rows, nm:] = 0.0
                     snapshot = PlantSnapshot(
                         t,
@@ -387,38 +393,85 @@ class Simulator:
                         rows,
                     )
                     side.observe_plant(plant, snapshot)
-                tau[rows, nm:] = side.tick(t, part.readings, strict=False)
+                tau[part.rows, nm:] = side.tick(t, part.readings, strict=False)
             except _NOT_DIVERGENCE:
                 raise  # a wiring or input mistake, not the arm's behaviour
             except MmnnError as err:
                 for e in range(part.start, part.stop):
                     failed.setdefault(e, str(err))
                 continue
-            for local in np.flatnonzero(side.singular()):
-                failed.setdefault(
-                    part.start + int(local), str(side.singular_error(int(local)))
-                )
-        ended = np.array(sorted(failed), dtype=np.int64)
-        if ended.size:
+            if side.n_singular:
+                for local in np.flatnonzero(side.singular()):
+                    failed.setdefault(
+                        part.start + int(local), str(side.singular_error(int(local)))
+                    )
+        ended = None
+        if failed:
+            ended = np.array(sorted(failed), dtype=np.int64)
             self._end(ended, [failed[e] for e in ended], q, v, t, t, k)
             tau[ended] = 0.0  # integrated once more, then dropped
         passive = plant.passive_state
         a = plant.step(tau, tau_dist, self.dt)
-        recorder = self._recorder
-        for part in self.parts:
-            rows, side = part.rows, part.side
-            local = None
-            if ended.size:
-                inside = ended[(ended >= part.start) & (ended < part.stop)] - part.start
-                if inside.size == part.stop - part.start:
-                    continue
-                if inside.size:
-                    local = np.setdiff1d(np.arange(part.stop - part.start), inside)
+        self._record(k, q, v, a, x, xd, x_r, tau, tau_dist, passive, ended)
+        self._k = k + 1
+        # A non-finite q propagates into v within one step, so v alone is
+        # checked every step.
+        if not_finite(plant.v, self._blown):
+            blown = self._blown.copy()
+            if ended is not None:
+                blown[ended] = False
+            rows = np.flatnonzero(blown)
+            if rows.size:
+                self._end(
+                    rows,
+                    [blow_up(plant.v[e]) for e in rows],
+                    q,
+                    v,
+                    self._k * self.dt,
+                    t,
+                    self._k,
+                )
+                ended = rows if ended is None else np.union1d(ended, rows)
+        if ended is not None:
+            self._keep(np.setdiff1d(np.arange(self.n_env), ended))
+            return True
+        return False
+
+    def _record(self, k, q, v, a, x, xd, x_r, tau, tau_dist, passive, ended) -> None:
+        """Log step ``k`` of every environment that goes on."""
+        recorder, plant = self._recorder, self.plant
+        tau_applied, passive_accel = plant.tau_applied, plant.passive_accel
+        if ended is None and len(self.parts) == 1:
             recorder.record(
                 k,
-                _pick(self._ids[rows], local),
+                self._ids,
+                q,
+                v,
+                a,
+                x,
+                xd,
+                x_r,
+                tau,
+                tau_dist,
+                passive,
+                tau_applied,
+                passive_accel,
+                self.parts[0].side,
+            )
+            return
+        for part in self.parts:
+            local = np.arange(part.stop - part.start)
+            if ended is not None:
+                inside = ended[(ended >= part.start) & (ended < part.stop)] - part.start
+                local = np.setdiff1d(local, inside)
+                if not local.size:
+                    continue
+            rows = local + part.start
+            recorder.record(
+                k,
+                self._ids[rows],
                 *(
-                    _pick(array[rows], local)
+                    array[rows]
                     for array in (
                         q,
                         v,
@@ -429,34 +482,13 @@ class Simulator:
                         tau,
                         tau_dist,
                         passive,
-                        plant.tau_applied,
-                        plant.passive_accel,
+                        tau_applied,
+                        passive_accel,
                     )
                 ),
-                side,
+                part.side,
                 local,
             )
-        self._k = k + 1
-        # A non-finite q propagates into v within one step, so v alone is
-        # checked every step.
-        blown = ~np.isfinite(squared_distance(plant.v, self._zero_v))
-        blown[ended] = False
-        if blown.any():
-            rows = np.flatnonzero(blown)
-            self._end(
-                rows,
-                [blow_up(plant.v[e]) for e in rows],
-                q,
-                v,
-                self._k * self.dt,
-                t,
-                self._k,
-            )
-            ended = np.union1d(ended, rows)
-        if ended.size:
-            self._keep(np.setdiff1d(np.arange(n), ended))
-            return True
-        return False
 
     def advance_to(self, t: float, progress: Progress | None = None) -> None:
         """Step until the current time reaches ``t`` [s] (rounded to a step).
@@ -599,15 +631,12 @@ class Simulator:
         self._ids = self._ids[keep]
         self._tau_dist = self._tau_dist[:, keep]
         self.error_bound = self.error_bound[keep]
+        self._bound2 = self._bound2[keep]
+        self._distance = self._distance[keep]
+        self._blown = self._blown[keep]
         self._tau = self._tau[keep]
-        self._zero_v = self._zero_v[keep]
         self._x_r = self._x_r[keep]
         self._readings()
-
-
-def _pick(array: np.ndarray, rows: np.ndarray | None) -> np.ndarray:
-    """``array`` or its ``rows`` (None: all of them)."""
-    return array if rows is None else array[rows]
 
 
 def condition_note(worst: tuple[float, float] | None) -> str:
