@@ -51,8 +51,9 @@ def bare_rk4_aba(model: pin.Model, q0: np.ndarray, steps: int, dt: float) -> flo
 def mmnn_rk4_aba(experiment, steps: int, dt: float) -> float:
     """Seconds for ``steps`` steps of mmnn's RK4 over ABA, zero torque."""
     model = experiment.model
-    accel, step = model.forward_dynamics_function(), RK4Integrator().step
-    q, v, tau = experiment.q0.copy(), np.zeros(model.nv), np.zeros(model.nv)
+    accel, step = model.batch_forward_dynamics_function(1), RK4Integrator().step
+    q, v = experiment.q0[None].copy(), np.zeros((1, model.nv))
+    tau = np.zeros((1, model.nv))
     start = time.perf_counter()
     for _ in range(steps):
         q, v, _a = step(accel, q, v, tau, dt)

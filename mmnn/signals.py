@@ -181,6 +181,8 @@ class Measurement:
             new sample arrived this tick, (N, 4).
         sample_t: when each path's held sample was taken [s], (N, 4).
         arrival_t: when it arrived [s], (N, 4).
+        latency: how many control steps after it was taken it arrived,
+            (N, 4).
         q_macro, v_macro, q_mini, v_mini: views of ``q`` and ``v``.
     """
 
@@ -205,12 +207,13 @@ class Measurement:
             np.zeros((n_env, paths), dtype=bool),
             np.zeros((n_env, paths)),
             np.zeros((n_env, paths)),
+            np.zeros((n_env, paths), dtype=np.int64),
         )
 
-    def _own(self, t, q, v, x, xd, imu, fresh, sample_t, arrival_t) -> None:
+    def _own(self, t, q, v, x, xd, imu, fresh, sample_t, arrival_t, latency) -> None:
         self.t, self.q, self.v, self.x, self.xd = t, q, v, x, xd
         self.imu, self.fresh = imu, fresh
-        self.sample_t, self.arrival_t = sample_t, arrival_t
+        self.sample_t, self.arrival_t, self.latency = sample_t, arrival_t, latency
         nm = self.n_macro
         self.q_macro, self.q_mini = q[:, :nm], q[:, nm:]
         self.v_macro, self.v_mini = v[:, :nm], v[:, nm:]
@@ -224,15 +227,14 @@ class Measurement:
         """How old each environment's held sample of ``path`` is now, (N,) [s]."""
         return self.t - self.sample_t[:, PATH_INDEX[path]]
 
-    def latency_steps(self, path: str, dt: float) -> int:
+    def latency_steps(self, path: str) -> int:
         """The delivery latency of ``path``'s held sample [control steps].
 
         As it arrived (its arrival time minus its sample time), in the first
         environment: every environment stepped together shares its data
         paths' timing.
         """
-        i = PATH_INDEX[path]
-        return round((self.arrival_t[0, i] - self.sample_t[0, i]) / dt)
+        return int(self.latency[0, PATH_INDEX[path]])
 
     def rows(self, start: int, stop: int) -> Measurement:
         """The rows ``start:stop`` (views, not copies)."""
@@ -249,5 +251,6 @@ class Measurement:
             self.fresh[part],
             self.sample_t[part],
             self.arrival_t[part],
+            self.latency[part],
         )
         return view

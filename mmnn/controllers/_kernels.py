@@ -298,10 +298,15 @@ def batch_task_errors(x_r, xd_r, xdd_r, x, xd, gains, errors):  # pragma: no cov
 
 @kernel
 def batch_square_task_torque(
-    mass, nle, jac, a_des, jdv, correction, tau, cond
+    mass, nle, jac, a_des, jdv, correction, tau, cond, limit, singular
 ):  # pragma: no cover - compiled
-    """:func:`square_task_torque` (eq. 17) for each environment; cond(J) per row."""
+    """:func:`square_task_torque` (eq. 17) for each environment; cond(J) per row.
+
+    ``singular[e]`` says whether ``cond[e]`` is beyond ``limit[e]`` (NaN
+    is); returns how many are.
+    """
     task_accel, joint_accel = np.empty(tau.shape[1]), np.empty(tau.shape[1])
+    count = 0
     for e in range(tau.shape[0]):
         cond[e] = square_task_torque_into(
             mass[e],
@@ -314,6 +319,10 @@ def batch_square_task_torque(
             joint_accel,
             tau[e],
         )
+        singular[e] = not cond[e] <= limit[e]
+        if singular[e]:
+            count += 1
+    return count
 
 
 @kernel
@@ -342,6 +351,7 @@ def hold_readings(
     imu_t,
     sends,
     t,
+    dt,
     q,
     v,
     x,
@@ -350,6 +360,7 @@ def hold_readings(
     fresh,
     sample_t,
     arrival_t,
+    latency,
 ):  # pragma: no cover - compiled
     """Hold every path's newest sample, note its timing, mark the readings read.
 
@@ -357,9 +368,11 @@ def hold_readings(
     positions go to ``q`` (macro joints first, then the mini's) or ``x``,
     and its velocity to ``v`` or ``xd`` where the hardware sends one
     (``sends``: macro joints, mini joints, end-point), the IMU's reading to
-    ``imu_out``; ``fresh``, ``sample_t`` and ``arrival_t`` (N, 4) record
-    the arrival per path (columns: macro joints, mini joints, end-point,
-    IMU). The readings' ``*_fresh`` flags are cleared: they have been read.
+    ``imu_out``; ``fresh``, ``sample_t``, ``arrival_t`` and ``latency`` (N,
+    4: control steps from sample to arrival, at the tick's period ``dt``)
+    record the arrival per path (columns: macro joints, mini joints,
+    end-point, IMU). The readings' ``*_fresh`` flags are cleared: they have
+    been read.
     """
     nm = macro.shape[1] // 2
     nn = mini.shape[1] // 2
@@ -372,6 +385,7 @@ def hold_readings(
                     v[e, j] = macro[e, nm + j]
             sample_t[e, 0] = macro_t[e]
             arrival_t[e, 0] = t
+            latency[e, 0] = int(np.rint((t - macro_t[e]) / dt))
         if mini_fresh[e]:
             for j in range(nn):
                 q[e, nm + j] = mini[e, j]
@@ -379,6 +393,7 @@ def hold_readings(
                     v[e, nm + j] = mini[e, nn + j]
             sample_t[e, 1] = mini_t[e]
             arrival_t[e, 1] = t
+            latency[e, 1] = int(np.rint((t - mini_t[e]) / dt))
         if end_point_fresh[e]:
             for j in range(m):
                 x[e, j] = end_point[e, j]
@@ -386,11 +401,13 @@ def hold_readings(
                     xd[e, j] = end_point[e, m + j]
             sample_t[e, 2] = end_point_t[e]
             arrival_t[e, 2] = t
+            latency[e, 2] = int(np.rint((t - end_point_t[e]) / dt))
         if imu_fresh[e]:
             for j in range(imu_out.shape[1]):
                 imu_out[e, j] = imu[e, j]
             sample_t[e, 3] = imu_t[e]
             arrival_t[e, 3] = t
+            latency[e, 3] = int(np.rint((t - imu_t[e]) / dt))
         fresh[e, 0] = macro_fresh[e]
         fresh[e, 1] = mini_fresh[e]
         fresh[e, 2] = end_point_fresh[e]
@@ -445,14 +462,3 @@ def low_pass_differentiator(coefficients, state, x, out):  # pragma: no cover
             state[e, k, 0] = p00 * pos + p01 * vel + g0 * xi
             state[e, k, 1] = p10 * pos + p11 * vel + g1 * xi
             out[e, k] = vel
-
-
-@kernel
-def flag_beyond(value, limit, flags):  # pragma: no cover - compiled
-    """``flags[e] = not value[e] <= limit[e]`` (NaN is beyond); how many are."""
-    count = 0
-    for e in range(value.size):
-        flags[e] = not value[e] <= limit[e]
-        if flags[e]:
-            count += 1
-    return count

@@ -21,7 +21,6 @@ from ..stacking import Stacked
 from ._kernels import (
     batch_square_task_torque,
     batch_task_errors,
-    flag_beyond,
     singular_values,
     task_acceleration,
 )
@@ -131,6 +130,7 @@ class MiniTaskSpaceLaw(Stacked):
         self._singular = np.zeros(n, dtype=bool)
         self.n_singular = 0
         error, rate, filtered, a_des = (self._errors[:, i] for i in range(4))
+        self._a_des = a_des
         x_r, xd_r, xdd_r = self.reference.evaluate(0.0)
         self.task = TaskErrors(
             0.0, x_r, xd_r, xdd_r, error, rate, filtered, a_des, self._terms
@@ -160,9 +160,10 @@ class MiniTaskSpaceLaw(Stacked):
         """
         meas, task = measurement, self.task
         self.models.evaluate_readings(meas.q, meas.v, self._terms)
-        x_r, xd_r, xdd_r = self.reference.evaluate(float(meas.t[0]))
+        t = float(meas.t[0])
+        x_r, xd_r, xdd_r = self._reference.evaluate(t)
         batch_task_errors(x_r, xd_r, xdd_r, meas.x, meas.xd, self._gains, self._errors)
-        task.t, task.x_r, task.xd_r, task.xdd_r = float(meas.t[0]), x_r, xd_r, xdd_r
+        task.t, task.x_r, task.xd_r, task.xdd_r = t, x_r, xd_r, xdd_r
         return task
 
     def torque(self, correction: np.ndarray, measurement: Measurement) -> np.ndarray:
@@ -176,17 +177,25 @@ class MiniTaskSpaceLaw(Stacked):
             ShapeMismatch: the correction is not (N, m).
         """
         n, m = self.n_env, self.task_dim
-        if np.shape(correction) != (n, m):  # the compiled law reads these entries
-            raise ShapeMismatch("decoupler correction", (n, m), np.shape(correction))
-        if not isinstance(correction, np.ndarray) or correction.dtype != np.float64:
+        if correction.__class__ is not np.ndarray or correction.dtype != np.float64:
             correction = np.asarray(correction, dtype=float)
+        if correction.shape != (n, m):  # the compiled law reads these entries
+            raise ShapeMismatch("decoupler correction", (n, m), correction.shape)
         mass, nle, jac, jdv = self._terms
         tau = self.torque_out
         if self.square:
-            batch_square_task_torque(
-                mass, nle, jac, self._errors[:, 3], jdv, correction, tau, self.condition
+            self.n_singular = batch_square_task_torque(
+                mass,
+                nle,
+                jac,
+                self._a_des,
+                jdv,
+                correction,
+                tau,
+                self.condition,
+                self.condition_limit,
+                self._singular,
             )
-            self.n_singular = flag_beyond(self.condition, self.condition_limit, self._singular)
             return tau
         for e in range(n):
             task_accel = np.empty(m)

@@ -174,6 +174,7 @@ class ReadingProcessing(Stacked):
         n_macro: number of macro joints.
         n_mini: number of mini joints.
         task_dim: task dimension m.
+        dt: control period [s].
         macro_velocity: what the macro's path sends as velocity
             (``"exact"``, ``"reported"`` or ``"differenced"``).
         mini_velocity: the same for the mini's encoders.
@@ -184,7 +185,15 @@ class ReadingProcessing(Stacked):
         imu: whether the cell has a base IMU.
     """
 
-    shared = ("n_macro", "n_mini", "task_dim", "macro_velocity", "mini_velocity", "imu")
+    shared = (
+        "n_macro",
+        "n_mini",
+        "task_dim",
+        "dt",
+        "macro_velocity",
+        "mini_velocity",
+        "imu",
+    )
     parts = ("macro_estimator", "mini_estimator", "end_point_velocity")
 
     def __init__(
@@ -192,6 +201,7 @@ class ReadingProcessing(Stacked):
         n_macro: int,
         n_mini: int,
         task_dim: int,
+        dt: float,
         macro_velocity: str = "exact",
         mini_velocity: str = "exact",
         macro_estimator: JointVelocityEstimator | None = None,
@@ -200,6 +210,7 @@ class ReadingProcessing(Stacked):
         imu: bool = False,
     ):
         self.n_macro, self.n_mini, self.task_dim = int(n_macro), int(n_mini), task_dim
+        self.dt = positive(dt, "dt")
         self.macro_velocity = one_of(
             macro_velocity, ("exact", "reported", "differenced"), "macro velocity"
         )
@@ -276,6 +287,7 @@ class ReadingProcessing(Stacked):
             imu.t,
             self._sends,
             t,
+            self.dt,
             out.q,
             out.v,
             out.x,
@@ -284,6 +296,7 @@ class ReadingProcessing(Stacked):
             out.fresh,
             out.sample_t,
             out.arrival_t,
+            out.latency,
         )
         if self.macro_estimator is not None:
             self.macro_estimator.update(out.q_macro, out.fresh[:, 0], out.v_macro)

@@ -61,7 +61,7 @@ class EndPointSignals(Stacked):
 
     def latency(self, measurement: Measurement, dt: float) -> int:
         """How late the source is behind the true end-point [control steps]."""
-        return measurement.latency_steps(self.path, dt)
+        return measurement.latency_steps(self.path)
 
     def read(self, measurement: Measurement) -> tuple[np.ndarray, np.ndarray]:
         """Position (N, m) [m] and velocity (N, m) [m/s] of the end-point."""

@@ -193,6 +193,6 @@ class AccelerationPredictor(Stacked):
             self._since = 0
         else:
             self._since = min(self._since + 1, self.period - 1)
-        table = self.weights(measurement.latency_steps(self.path, self.dt))
+        table = self.weights(measurement.latency_steps(self.path))
         np.matmul(table[:, self._since][:, None, :], self._history, out=self._out)
         return self._out[:, 0]

@@ -263,6 +263,7 @@ def build_processing(scenario: Scenario, nominal: MacroMiniModel) -> ReadingProc
         nominal.n_macro,
         len(nominal.mini_joints),
         nominal.task_dim,
+        dt,
         s.macro_joints.velocity,
         s.mini_joints.velocity,
         estimators["macro_joints"],

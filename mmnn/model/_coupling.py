@@ -102,6 +102,24 @@ def _pinocchio_terms(model, data, frame, q, v, v_still, zeros) -> tuple:
     return data.M, data.nle, nle_still, jac, jdv, jdv_still
 
 
+class CouplingWorkspace:
+    """Arrays :func:`coupling_rows` works in for ``rows`` states, allocated once.
+
+    Args:
+        rows: number of states.
+        nv: the model's velocity size.
+        task_dim: task dimension m.
+    """
+
+    def __init__(self, rows: int, nv: int, task_dim: int):
+        self.rows = int(rows)
+        self.zeros = np.zeros(nv)
+        self.v_still = np.empty((rows, nv))
+        self.terms = tuple(np.empty((rows, *shape)) for shape in _shapes(nv))
+        self.dynamic = np.empty((rows, task_dim))
+        self.kinematic = np.empty((rows, task_dim))
+
+
 def coupling_rows(
     model: pin.Model,
     data: pin.Data,
@@ -112,6 +130,8 @@ def coupling_rows(
     v: np.ndarray,
     a_macro: np.ndarray,
     flange_joint: int | None = None,
+    work: CouplingWorkspace | None = None,
+    out: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray | None]:
     r""":func:`coupling_residual`'s total at many states, and a flange position.
 
@@ -132,20 +152,24 @@ def coupling_rows(
         a_macro: macro joint accelerations, (T, n_macro) [rad/s^2].
         flange_joint: with a joint id, also the world position of that
             joint's origin on its parent (the flange) per row [m].
+        work: arrays to work in (T rows); new ones by default.
+        out: where the total goes, (T, m); a new array by default.
 
     Returns:
         ``(total, flange)``: (T, m) [m/s^2] and (T, 3) [m] or None.
     """
     rows, nv = q.shape
-    zeros = np.zeros(nv)
-    v_still = np.array(v, dtype=float)
+    if work is None:
+        work = CouplingWorkspace(rows, nv, task_dim)
+    v_still = work.v_still
+    v_still[:] = v
     v_still[:, :n_macro] = 0.0
     if flange_joint is not None:
         parent = model.parents[flange_joint]
         offset = np.array(model.jointPlacements[flange_joint].translation)
         rotation, origin = np.empty((rows, 3, 3)), np.empty((rows, 3))
         placements = data.oMi
-    terms = tuple(np.empty((rows, *shape)) for shape in _shapes(nv))
+    terms = work.terms
     native = _native.ROWS
     if native is not None and rows:  # the same calls, rows in one compiled call
         carrier = _NO_FLANGE if flange_joint is None else (parent, rotation, origin)
@@ -164,18 +188,20 @@ def coupling_rows(
         mass, nle, nle_still, jac, jdv, jdv_still = terms
         for r in range(rows):
             mass[r], nle[r], nle_still[r], jac[r], jdv[r], jdv_still[r] = (
-                _pinocchio_terms(model, data, frame, q[r], v[r], v_still[r], zeros)
+                _pinocchio_terms(
+                    model, data, frame, q[r], v[r], v_still[r], work.zeros
+                )
             )
             if flange_joint is not None:
                 carrier = placements[parent]  # placed by computeAllTerms
                 rotation[r], origin[r] = carrier.rotation, carrier.translation
-    dynamic, kinematic = np.empty((rows, task_dim)), np.empty((rows, task_dim))
+    dynamic, kinematic = work.dynamic, work.kinematic
     batch_residual_terms(*terms, a_macro, n_macro, dynamic, kinematic)
     flange = None
     if flange_joint is not None:
         flange = np.empty((rows, 3))
         batch_carried_point(rotation, origin, offset, flange)
-    return dynamic + kinematic, flange
+    return np.add(dynamic, kinematic, out=out), flange
 
 
 @kernel

@@ -26,7 +26,12 @@ from .._validation import as_vector
 from ..errors import InvalidParameter
 from . import _native
 from ..stacking import Stacked
-from ._coupling import CouplingResidual, coupling_residual, coupling_rows
+from ._coupling import (
+    CouplingResidual,
+    CouplingWorkspace,
+    coupling_residual,
+    coupling_rows,
+)
 
 
 class MiniTerms(NamedTuple):
@@ -220,7 +225,12 @@ class MiniModel:
         )
 
     def coupling_residual_rows(
-        self, q: np.ndarray, v: np.ndarray, a_macro: np.ndarray
+        self,
+        q: np.ndarray,
+        v: np.ndarray,
+        a_macro: np.ndarray,
+        work: CouplingWorkspace | None = None,
+        out: np.ndarray | None = None,
     ) -> np.ndarray:
         r""":meth:`coupling_residual`'s total at many readings, (T, m) [m/s^2].
 
@@ -231,6 +241,8 @@ class MiniModel:
             q: joint readings, (T, nq) [rad].
             v: joint velocity readings, (T, nv) [rad/s].
             a_macro: macro joint accelerations, (T, n_macro) [rad/s^2].
+            work: arrays to work in (:class:`~._coupling.CouplingWorkspace`).
+            out: where the result goes, (T, m).
         """
         total, _ = coupling_rows(
             self._model,
@@ -241,6 +253,8 @@ class MiniModel:
             q,
             v,
             a_macro,
+            work=work,
+            out=out,
         )
         return total
 
@@ -300,8 +314,14 @@ class MiniModels(Stacked):
         for e, mini in enumerate(minis):
             groups.setdefault(id(mini), []).append(e)
         # environments sharing one model: one call of the coupling for them
+        nv = self.n_macro + self.nv
         self._groups = [
-            (minis[rows[0]], np.array(rows), len(rows) == len(minis))
+            (
+                minis[rows[0]],
+                np.array(rows),
+                len(rows) == len(minis),
+                CouplingWorkspace(len(rows), nv, self.task_dim),
+            )
             for rows in groups.values()
         ]
 
@@ -358,11 +378,13 @@ class MiniModels(Stacked):
             a_macro: macro joint accelerations, (N, n_macro) [rad/s^2].
             out: (N, m) [m/s^2].
         """
-        for mini, rows, whole in self._groups:
+        for mini, rows, whole, work in self._groups:
             if whole:
-                out[:] = mini.coupling_residual_rows(q, v, a_macro)
+                mini.coupling_residual_rows(q, v, a_macro, work, out)
             else:
-                out[rows] = mini.coupling_residual_rows(q[rows], v[rows], a_macro[rows])
+                out[rows] = mini.coupling_residual_rows(
+                    q[rows], v[rows], a_macro[rows], work
+                )
 
     def end_point_states(
         self, q: np.ndarray, v: np.ndarray, x: np.ndarray, xd: np.ndarray

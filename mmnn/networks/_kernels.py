@@ -222,3 +222,31 @@ def batch_gaussians(centers, scale2, neg_inv_2s2, x, phi):  # pragma: no cover
     """:func:`gaussians` for each environment of a batch (rows of each array)."""
     for e in range(x.shape[0]):
         gaussians(centers[e], scale2[e], neg_inv_2s2[e], x[e], phi[e])
+
+
+@kernel
+def friction_features(gain, v, tanh_v, psi, start):  # pragma: no cover - compiled
+    r"""The mini's joint friction mapped to the task, into ``psi`` from column ``start``.
+
+    Per environment e: :math:`(J M^{-1})_{ki}\tanh(\dot\theta_i/v_0)` for each
+    axis k and mini joint i (``tanh_v`` holds the tanh), then
+    :math:`(J M^{-1})_{ki}\dot\theta_i`, each in (k, i) order.
+
+    Args:
+        gain: :math:`J M^{-1}` per environment, (N, m, n).
+        v: the mini's joint velocities, (N, n) [rad/s].
+        tanh_v: :math:`\tanh(\dot\theta/v_0)`, (N, n).
+        psi: the regressor, (N, size).
+        start: its first column written.
+    """
+    m, n = gain.shape[1], gain.shape[2]
+    for e in range(gain.shape[0]):
+        column = start
+        for k in range(m):
+            for i in range(n):
+                psi[e, column] = gain[e, k, i] * tanh_v[e, i]
+                column += 1
+        for k in range(m):
+            for i in range(n):
+                psi[e, column] = gain[e, k, i] * v[e, i]
+                column += 1

@@ -84,6 +84,7 @@ from ..filters import StreamingFilter
 from ..interfaces import TaskErrors
 from ..signals import Measurement
 from ..stacking import Stacked
+from ._kernels import friction_features
 from .inputs import NetworkInputs
 from .rbf import RBFNetwork
 from .rls import RecursiveLeastSquares
@@ -344,6 +345,7 @@ class PredictionErrorDecoupler(Stacked):
         self._learned = np.empty((n, 1, m))
         self._target = np.empty((n, m))
         self._output = np.empty((n, m))
+        self._tanh = np.empty((n, self.n_mini))
 
     @property
     def weights(self) -> np.ndarray:
@@ -379,7 +381,7 @@ class PredictionErrorDecoupler(Stacked):
             start = self._friction_features(measurement, task, psi, start)
         if self.command_features:
             psi[:, start : start + self.task_dim] = task.desired_acceleration
-        latency = measurement.latency_steps("end_point", self.dt)
+        latency = measurement.latency_steps("end_point")
         eps = self._reconstruct(task, latency)
         for line in (self._psi_delayed, self._nn_delayed):
             line.ensure(latency + 1)
@@ -427,14 +429,11 @@ class PredictionErrorDecoupler(Stacked):
         """The mini's joint friction mapped to the task by its own model, into psi."""
         terms = task.model_terms
         mass, jac = terms.mass_matrix, terms.jacobian
-        n_env = psi.shape[0]
         gain = np.swapaxes(
             np.linalg.solve(np.swapaxes(mass, 1, 2), np.swapaxes(jac, 1, 2)), 1, 2
         )  # J M^-1, (N, m, n)
         v = measurement.v_mini
-        width = gain.shape[1] * gain.shape[2]
-        coulomb = gain * np.tanh(v / self.friction_velocity)[:, None, :]
-        psi[:, start : start + width] = coulomb.reshape(n_env, -1)
-        viscous = gain * v[:, None, :]
-        psi[:, start + width : start + 2 * width] = viscous.reshape(n_env, -1)
-        return start + 2 * width
+        np.divide(v, self.friction_velocity, out=self._tanh)
+        np.tanh(self._tanh, out=self._tanh)
+        friction_features(gain, v, self._tanh, psi, start)
+        return start + 2 * gain.shape[1] * gain.shape[2]

@@ -15,6 +15,7 @@ from .._validation import non_negative
 from .._validation import seed as valid_seed
 from ..signals import Channel
 from ..stacking import Stacked
+from ._kernels import put_noisy, put_sample
 from .sampling import SampledChannel
 
 #: Noise samples drawn ahead per environment (numpy's generators give the
@@ -67,6 +68,7 @@ class EndPointSensor(Stacked):
     def _allocate(self) -> None:
         # environments without noise in a batch with noise add 0 x noise = 0
         self.noisy = bool(np.any(self.noise_std > 0.0))
+        self._no_velocity = np.zeros((self.n_env, self.task_dim))
 
     @property
     def latency(self) -> int:
@@ -103,14 +105,11 @@ class EndPointSensor(Stacked):
         """Sample the true end-point (x (N, m) [m], xd [m/s]) at ``step``; deliver."""
         slot = self.channel.sampling(step)
         if slot is not None:
-            m = self.task_dim
+            second = xd if self.exact_velocity else self._no_velocity
             if self.noisy:
-                np.multiply(self.noise_std, self._draw(), out=slot[:, :m])
-                np.add(x, slot[:, :m], out=slot[:, :m])
+                put_noisy(slot, x, self.noise_std, self._draw(), second)
             else:
-                slot[:, :m] = x
-            if self.exact_velocity:
-                slot[:, m:] = xd
+                put_sample(slot, x, second)
         self.channel.deliver(step, out)
 
     def describe(self, e: int = 0) -> dict:

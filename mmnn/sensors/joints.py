@@ -33,6 +33,7 @@ from ..errors import InvalidParameter
 from ..filters import StreamingSOS, butterworth_sections
 from ..signals import Channel
 from ..stacking import Stacked
+from ._kernels import difference_rows, put_sample, quantise_rows
 from .sampling import SampledChannel
 
 #: Where a path's velocity comes from.
@@ -134,10 +135,7 @@ class JointPath(Stacked):
         """Positions rounded to the nearest count, (N, n) [rad]."""
         if not self.quantised:
             return q
-        res = self.resolution
-        np.divide(q, res, out=self._q_count)
-        np.round(self._q_count, out=self._q_count)
-        np.multiply(self._q_count, res, out=self._q_count)
+        quantise_rows(q, self.resolution, self._q_count)
         return self._q_count
 
     def measure(self, step: int, q: np.ndarray, v: np.ndarray, out: Channel) -> None:
@@ -155,8 +153,7 @@ class JointPath(Stacked):
             v_sent = self._no_velocity  # the path sends positions only
         slot = self.channel.sampling(step)
         if slot is not None:
-            slot[:, : self.n] = q_count
-            slot[:, self.n :] = v_sent
+            put_sample(slot, q_count, v_sent)
         self.channel.deliver(step, out)
 
     def _reported(self, q: np.ndarray, v_start: np.ndarray) -> np.ndarray:
@@ -171,9 +168,7 @@ class JointPath(Stacked):
             self._filter.reset(raw)
             self._q_prev = q.copy()
         else:
-            np.subtract(q, self._q_prev, out=raw)
-            np.divide(raw, self.dt, out=raw)
-            self._q_prev[:] = q
+            difference_rows(q, self._q_prev, self.dt, raw)
         return self._filter.step(raw)
 
     def describe(self, e: int = 0) -> dict:

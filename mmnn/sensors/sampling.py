@@ -15,6 +15,7 @@ from .._validation import non_negative, positive
 from ..errors import InvalidParameter
 from ..signals import Channel
 from ..stacking import Stacked
+from ._kernels import deliver_sample
 
 
 def period_steps(rate_hz: float | None, dt: float, name: str) -> int:
@@ -118,16 +119,19 @@ class SampledChannel(Stacked):
         """Put the sample arriving at ``step`` into ``channel``; whether one arrived.
 
         ``channel.value``, ``t`` and ``fresh`` are written for every
-        environment; where nothing arrives, ``fresh`` is False and the rest
-        is left as it was.
+        environment; where nothing arrives, the channel is left as it was
+        (its ``fresh`` flags are cleared by whoever reads it).
         """
         first = self._delivered < 0
         taken = 0 if first else step - self.latency
         if taken <= self._delivered or taken < 0 or taken % self.period:
-            channel.fresh[:] = False
-            return False
+            return False  # the channel's fresh flags: cleared when it was read
         self._delivered = taken
-        np.copyto(channel.value, self._ring[:, (taken // self.period) % self.depth])
-        channel.t[:] = (step - self.latency) * self.dt if first else taken * self.dt
-        channel.fresh[:] = True
+        deliver_sample(
+            self._ring[:, (taken // self.period) % self.depth],
+            (step - self.latency) * self.dt if first else taken * self.dt,
+            channel.value,
+            channel.t,
+            channel.fresh,
+        )
         return True

@@ -181,12 +181,19 @@ class Recorder:
         passive joints' positions and velocities at the start of the step,
         ``passive_accel`` their acceleration then.
         """
-        condition = _pick(side.condition, rows)
-        weights = side.weights
+        condition, weights = side.condition, side.weights
+        correction, filtered = side.correction, side.filtered_error
+        if rows is not None:
+            condition, correction, filtered = (
+                condition[rows],
+                correction[rows],
+                filtered[rows],
+            )
         stride = self.strides[ids[0]]  # one side: one shape of weights
         sampled = weights is not None and k % stride == 0
         if sampled:
-            weights = _pick(weights, rows)
+            if rows is not None:
+                weights = weights[rows]
             batch_norms(weights, ids, self.weights_max)
         row = k - self.first
         if self.growing:
@@ -195,8 +202,6 @@ class Recorder:
             self.rows = max(self.rows, row + 1)
         elif not 0 <= row < self.rows:
             row = -1  # outside the window: the condition numbers only
-        correction = _pick(side.correction, rows)
-        filtered = _pick(side.filtered_error, rows)
         if not _write_rows(
             self._state,
             ids,

@@ -171,7 +171,7 @@ class Simulator:
     @property
     def n_env(self) -> int:
         """Environments still running."""
-        return self.plant.n_env if hasattr(self.plant, "n_env") else 1
+        return self.plant.n_env
 
     @property
     def mini(self) -> MiniSide:
