@@ -1,6 +1,7 @@
 """mmnn: model-based control of macro-mini manipulators."""
 
 from ._version import __version__
+from .controllers import Controller
 from .errors import MmnnError
 from .model import (
     MacroMiniModel,
@@ -12,6 +13,7 @@ from .model import (
 )
 
 __all__ = [
+    "Controller",
     "MacroMiniModel",
     "MacroModel",
     "MiniModel",

@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import dataclasses
+from functools import partial
 import logging
 import math
 import os
@@ -233,14 +234,14 @@ def _paper(args, out: Path, client):
     from .experiments.paper import PAPER_CASES, PAPER_SCENARIOS
     from .outputs import OutputDirectory
     from .visualization.figures import scenario_drawings
-    from .visualization.report import write_paper_report
+    from .visualization.report import ANIMATION, animation_part, write_paper_report
 
-    total = len(PAPER_SCENARIOS) * len(PAPER_CASES)
+    total = len(PAPER_SCENARIOS)
     settings = {"command": "paper", "duration": args.duration}
     with OutputDirectory(out, settings, last=("summary.json", "index.html")) as staged:
         # each run's files and each scenario's figures are written into the
         # staging directory by the worker that ran them, as they are done
-        with _bar(args, total, "run", "mmnn paper") as bar:
+        with _bar(args, total, "scenario", "mmnn paper") as bar:
             results = run_paper(
                 progress=bar.runs,
                 duration=args.duration,
@@ -248,18 +249,27 @@ def _paper(args, out: Path, client):
                 cases=PAPER_CASES,
                 workers=1 if client is None else None,
                 out_dir=staged.staging,
-                after=scenario_drawings(staged.staging),
+                after=(
+                    *scenario_drawings(staged.staging),
+                    partial(animation_part, staged.staging),
+                ),
                 client=client,
+                timeseries=args.timeseries,
+                keep_logs=False,
             )
-        figures = {
+        drawn = {
             key: path
-            for drawn in results.after.values()
-            for part in drawn
+            for parts in results.after.values()
+            for part in parts
             for key, path in part.items()
         }
+        recording = drawn.pop(ANIMATION, None)
         summary = paper_summary(results)
         write_paper(results, staged.staging, runs=False)
-        report = write_paper_report(results, staged.staging, figures, summary)
+        report = write_paper_report(
+            results, staged.staging, drawn, summary, animation=recording
+        )
+        figures = drawn
     return summary, figures, report
 
 
@@ -450,6 +460,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     paper.add_argument(
         "--workers", type=_count, help="processes (default: core count; 1: here)"
+    )
+    paper.add_argument(
+        "--timeseries",
+        action="store_true",
+        help="also write every run's full time series (timeseries.npz, about 6 MB "
+        "a run)",
     )
     _add_output_options(paper)
     paper.set_defaults(func=cmd_paper)

@@ -218,6 +218,43 @@ class Measurement:
         self.q_macro, self.q_mini = q[:, :nm], q[:, nm:]
         self.v_macro, self.v_mini = v[:, :nm], v[:, nm:]
 
+    @classmethod
+    def from_arrays(
+        cls,
+        t: float,
+        q: np.ndarray,
+        v: np.ndarray,
+        x: np.ndarray,
+        xd: np.ndarray,
+        n_macro: int,
+        imu: np.ndarray | None = None,
+    ) -> Measurement:
+        """One environment's measurement from unbatched arrays (copied).
+
+        Every path reads as new this tick, on time.
+
+        Args:
+            t: time [s].
+            q: joint positions, macro first, (nv,) [rad].
+            v: joint velocities, (nv,) [rad/s].
+            x: end-point position, (m,) [m].
+            xd: end-point velocity, (m,) [m/s].
+            n_macro: number of macro joints.
+            imu: the IMU's (accel, gyro), (6,), or None.
+        """
+        q = np.asarray(q, dtype=float)
+        x = np.asarray(x, dtype=float)
+        out = cls(n_macro, q.size - n_macro, x.size, imu is not None)
+        out.t[0] = t
+        out.q[0], out.v[0], out.x[0], out.xd[0] = q, v, x, xd
+        if imu is not None:
+            out.imu[0] = imu
+        paths = len(PATHS) if imu is not None else PATH_INDEX["imu"]
+        out.fresh[:, :paths] = True
+        out.sample_t[:, :paths] = t
+        out.arrival_t[:, :paths] = t
+        return out
+
     @property
     def n_env(self) -> int:
         """Number of environments."""

@@ -18,8 +18,11 @@ import pytest
 
 from mmnn.controllers import (
     ConstantReference,
+    Controller,
+    LowPassDifferentiator,
     MacroComputedTorqueController,
-    MiniTaskSpaceController,
+    MiniTaskSpaceLaw,
+    ReadingProcessing,
 )
 from mmnn.disturbances import (
     FilteredNoiseDisturbance,
@@ -39,7 +42,7 @@ from mmnn.networks import decoupler as rbf_decoupler
 from mmnn.networks.centers import grid_centers, grid_width
 from mmnn.networks.rbf import RBFNetwork
 from mmnn.resources import scenario_dir
-from mmnn.sensors import LowPassDifferentiator
+from mmnn.sensors import EndPointSensor, JointPath, SensorSuite
 from mmnn.simulation import ArmPlant, SimulationLog, Simulator
 from mmnn.simulation.recorder import log_bytes_per_step
 
@@ -152,9 +155,9 @@ def test_zero_width_is_refused_not_replaced_by_the_default(tmp_path):
 
 def test_an_explicit_width_is_used_as_given(tmp_path):
     path = appended(tmp_path, "[decoupler.rbf]\nwidth = 0.37\n")
-    network = build_experiment(load_scenario(path)).simulator.mini_controller
-    widths = network.decoupler.network.widths
-    np.testing.assert_array_equal(widths, np.full(9, 0.37))
+    controller = build_experiment(load_scenario(path)).simulator.controller
+    widths = controller.decoupler.network.widths
+    np.testing.assert_array_equal(widths, np.full((1, 9), 0.37))  # one environment
 
 
 def test_a_macro_inertia_must_be_a_mass_matrix(model):
@@ -272,11 +275,30 @@ def test_the_limit_is_where_the_loop_breaks(monkeypatch):
 # -- memory, files, shapes ---------------------------------------------------
 
 
+def ideal_sensor(model) -> SensorSuite:
+    """Exact hardware: the true joint state and end-point, every step, on time."""
+    n_mini = len(model.mini_joints)
+    return SensorSuite(
+        model.n_macro,
+        DT,
+        EndPointSensor(model.task_dim, dt=DT, exact_velocity=True),
+        JointPath(model.n_macro, DT),
+        JointPath(n_mini, DT),
+    )
+
+
 def simulator_with(model, q0, **kwargs) -> Simulator:
+    """The mini's controller (eq. 7, no decoupler) on ideal sensors, one run."""
     reference = ConstantReference(model.task_position(q0))
-    mini = MiniTaskSpaceController(model.mini_knowledge(), 400.0, 40.0, 20.0, reference)
+    law = MiniTaskSpaceLaw(model.mini_knowledge(), 400.0, 40.0, 20.0, reference)
+    processing = ReadingProcessing(
+        model.n_macro, len(model.mini_joints), model.task_dim, DT
+    )
+    mini = Controller(processing, law)
     macro = MacroComputedTorqueController(model.macro_knowledge(), 100.0, 20.0)
-    return Simulator(ArmPlant(model), macro, mini, DT, **kwargs)
+    sensor = ideal_sensor(model)
+    assert sensor.exact
+    return Simulator(ArmPlant(model), macro, mini, DT, sensor=sensor, **kwargs)
 
 
 def test_a_run_too_large_for_memory_is_refused_before_allocating(model, q0):
@@ -312,23 +334,33 @@ def test_a_corrupt_time_series_is_an_mmnn_error(tmp_path, model, q0, damage):
 
 
 class WrongShapeDecoupler:
-    """Returns three numbers for a two-axis task."""
+    """Claims the two task axes, returns three numbers (of the given shape)."""
 
     weights = None
+    task_dim = 2
+
+    def __init__(self, shape):
+        self.shape = shape
 
     def compute_correction(self, measurement, task):
-        """Three zeros [m/s^2]."""
-        return np.zeros(3)
+        """Three zeros [m/s^2]: unbatched (3,) or one environment's (1, 3)."""
+        return np.zeros(self.shape)
 
     def reset(self):
         """No state."""
 
 
-def test_a_decoupler_of_the_wrong_shape_is_a_shape_mismatch(model, q0):
-    """Not a divergence of the run: the wiring is wrong."""
+@pytest.mark.parametrize(
+    ("shape", "pattern"), [((3,), r"\(3,\)"), ((1, 3), r"\(1, 3\)")]
+)
+def test_a_decoupler_of_the_wrong_shape_is_a_shape_mismatch(model, q0, shape, pattern):
+    """Not a divergence of the run: the wiring is wrong (the task needs (1, 2))."""
     simulator = simulator_with(model, q0)
-    simulator.mini_controller.decoupler = WrongShapeDecoupler()
-    with pytest.raises(ShapeMismatch, match=r"decoupler correction has shape \(3,\)"):
+    simulator.controller.decoupler = WrongShapeDecoupler(shape)
+    with pytest.raises(
+        ShapeMismatch,
+        match=rf"decoupler correction has shape {pattern}, expected \(1, 2\)",
+    ):
         simulator.run(q0, np.zeros(3), 0.01)
 
 

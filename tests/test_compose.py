@@ -17,11 +17,11 @@ import pytest
 import yourdfpy
 
 import mmnn
-from mmnn.controllers import ConstantReference, MiniTaskSpaceController
+from mmnn.controllers import ConstantReference, MiniTaskSpaceLaw
 from mmnn.errors import FrameNotFound, InvalidParameter, RobotNotFound
 from mmnn.model import Placement, append_with_pinocchio, assemble, compose_urdf
 from mmnn.model.robots import resolve_robot
-from mmnn.sensors import Measurement
+from mmnn.signals import Measurement
 
 # Relative agreement of two Pinocchio models of the same tree: both evaluate
 # the same recursions on the same numbers (only the joint placements are
@@ -213,10 +213,11 @@ def test_mini_controller_ignores_the_macro_masses(tmp_path, ur5):
     for arm in (ur5, heavy):
         x, xd = arm.task_state(q, v)
         meas = Measurement.from_arrays(0.0, q, v, x, xd, arm.n_macro)
-        controller = MiniTaskSpaceController(
+        law = MiniTaskSpaceLaw(
             arm.mini_knowledge(), 400.0, 40.0, 20.0, ConstantReference(x_r)
         )
-        torques.append(controller.compute_torque(meas).torque)
+        law.task_errors(meas)
+        torques.append(law.torque(np.zeros((1, law.task_dim)), meas)[0].copy())
     np.testing.assert_array_equal(torques[0], torques[1])
 
 

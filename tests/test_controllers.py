@@ -5,6 +5,11 @@ independently from the full model (which the controllers never see), at
 seeded random states. Agreement is to 1e-10 relative: one 2x2 solve with a
 condition number below ~1e2 (states keep |sin q3| >= 0.29) and a CRBA/RNEA
 evaluation, each accurate to ~1e-14.
+
+The mini's side is one object, :class:`mmnn.Controller` (processing of the
+readings, the law :class:`MiniTaskSpaceLaw`, a decoupler); it is fed here
+with ideal readings (the true joints and end-point, fresh, on time), so its
+measurement is the true state.
 """
 
 from __future__ import annotations
@@ -15,23 +20,29 @@ import numpy as np
 import pytest
 
 import mmnn
-from mmnn.baselines import OracleDecoupler
+from mmnn.baselines import OracleDecoupler, SensorLimitedFloor
 from mmnn.controllers import (
     ConstantReference,
+    Controller,
     CosineBlendReference,
+    ExternalReference,
     MacroComputedTorqueController,
     MacroPDGravityController,
-    MiniTaskSpaceController,
+    MiniTaskSpaceLaw,
     NoDecoupler,
+    ReadingProcessing,
     assumption3_rate,
 )
 from mmnn.errors import ConfigurationError, InvalidParameter, SingularJacobian
+from mmnn.interfaces import PlantSnapshot
 from mmnn.model.planar import PLANAR_LENGTHS
-from mmnn.sensors import Measurement
+from mmnn.signals import Measurement, Readings
 from mmnn.simulation import ArmPlant
+from mmnn.stacking import stack_pieces
 
 KP, KD, LAM = 400.0, 40.0, 20.0  # mini gains [1/s^2], [1/s], [1/s]
 M11_OWN = 20.0 / 3.0  # macro's own inertia m1 l1^2 / 3 [kg m^2]
+DT = 1e-3  # control period [s]
 
 
 def random_states(seed: int, n: int = 40):
@@ -43,16 +54,53 @@ def random_states(seed: int, n: int = 40):
     return q, v, rng
 
 
-def measure(model, q, v, t=0.0) -> Measurement:
-    """Ideal readings of the state (q, v)."""
+def task_state(model, q, v):
+    """The true end-point position and velocity at (q, v), copies."""
     x, xd = model.task_state(q, v)
-    return Measurement.from_arrays(t, q.copy(), v.copy(), x.copy(), xd.copy(), 1)
+    return x.copy(), xd.copy()
 
 
-def mini_controller(model, reference, decoupler=None, **kwargs):
-    return MiniTaskSpaceController(
-        model.mini_knowledge(), KP, KD, LAM, reference, decoupler=decoupler, **kwargs
+def measure(model, q, v, t=0.0) -> Measurement:
+    """A one-environment measurement of the true state (q, v)."""
+    x, xd = task_state(model, q, v)
+    return Measurement.from_arrays(t, q, v, x, xd, model.n_macro)
+
+
+def deliver(readings: Readings, model, q, v, t=0.0, e=0) -> Readings:
+    """Ideal hardware: environment ``e``'s true joints and end-point, fresh at t."""
+    nm = model.n_macro
+    x, xd = task_state(model, q, v)
+    for channel, parts in (
+        (readings.macro_joints, (q[:nm], v[:nm])),
+        (readings.mini_joints, (q[nm:], v[nm:])),
+        (readings.end_point, (x, xd)),
+    ):
+        channel.value[e] = np.concatenate(parts)
+        channel.t[e] = t
+        channel.fresh[e] = True
+    return readings
+
+
+def ideal_processing(model, dt=DT) -> ReadingProcessing:
+    """The controller's processing of ideal readings: every velocity sent."""
+    return ReadingProcessing(model.n_macro, model.n_mini, model.task_dim, dt)
+
+
+def mini_law(model, reference, **kwargs) -> MiniTaskSpaceLaw:
+    return MiniTaskSpaceLaw(model.mini_knowledge(), KP, KD, LAM, reference, **kwargs)
+
+
+def mini_controller(model, reference, decoupler=None, **kwargs) -> Controller:
+    """The mini's controller (eq. 17) on ideal readings."""
+    return Controller(
+        ideal_processing(model), mini_law(model, reference, **kwargs), decoupler
     )
+
+
+def tick(controller, model, q, v, t=0.0, strict=True) -> np.ndarray:
+    """One tick of ``controller`` on ideal readings of (q, v); a copy of its torque."""
+    readings = deliver(controller.readings(), model, q, v, t)
+    return np.array(controller.tick(t, readings, strict=strict))
 
 
 # -- the macro's closed controller (eq. 6) ----------------------------------------
@@ -70,12 +118,12 @@ def test_macro_computed_torque_is_eq_6(model):
     )
     rng = np.random.default_rng(21)
     for t in (0.0, 0.7, 1.3, 2.4, 3.0):
-        q, v = rng.normal(0.0, 0.2, size=1), rng.normal(0.0, 1.0, size=1)
+        q, v = rng.normal(0.0, 0.2, size=(1, 1)), rng.normal(0.0, 1.0, size=(1, 1))
         q_r, v_r, a_r = reference.evaluate(t)
         expected = M11_OWN * (a_r + 20.0 * (v_r - v) + 100.0 * (q_r - q))
-        np.testing.assert_allclose(
-            controller.compute_torque(t, q, v), expected, rtol=1e-14, atol=1e-12
-        )
+        tau = controller.compute_torque(t, q, v)
+        assert tau.shape == (1, 1)
+        np.testing.assert_allclose(tau, expected, rtol=1e-14, atol=1e-12)
 
 
 def test_macro_computed_torque_uses_a_fixed_inertia_when_given(model):
@@ -83,8 +131,8 @@ def test_macro_computed_torque_uses_a_fixed_inertia_when_given(model):
     controller = MacroComputedTorqueController(
         model.macro_knowledge(), 100.0, 20.0, ConstantReference([0.1]), inertia=[[9.0]]
     )
-    tau = controller.compute_torque(0.0, np.array([0.05]), np.array([-0.3]))
-    np.testing.assert_allclose(tau, 9.0 * (100.0 * 0.05 + 20.0 * 0.3), rtol=1e-14)
+    tau = controller.compute_torque(0.0, np.array([[0.05]]), np.array([[-0.3]]))
+    np.testing.assert_allclose(tau, [[9.0 * (100.0 * 0.05 + 20.0 * 0.3)]], rtol=1e-14)
 
 
 def test_macro_pd_gravity_is_pd_plus_zero_gravity(model):
@@ -92,19 +140,43 @@ def test_macro_pd_gravity_is_pd_plus_zero_gravity(model):
     controller = MacroPDGravityController(
         model.macro_knowledge(), 500.0, 50.0, ConstantReference([0.2])
     )
-    tau = controller.compute_torque(1.0, np.array([0.1]), np.array([0.4]))
-    np.testing.assert_allclose(tau, 500.0 * 0.1 - 50.0 * 0.4, rtol=1e-14)
+    tau = controller.compute_torque(1.0, np.array([[0.1]]), np.array([[0.4]]))
+    np.testing.assert_allclose(tau, [[500.0 * 0.1 - 50.0 * 0.4]], rtol=1e-14)
+
+
+def test_stacked_macro_controller_steps_each_environment_as_alone(model):
+    """Three macro controllers stacked: each row is that one's torque, bit for bit."""
+    rng = np.random.default_rng(31)
+    singles = [
+        MacroComputedTorqueController(
+            model.macro_knowledge(),
+            kp,
+            20.0,
+            CosineBlendReference([0.0], [goal], duration=2.0, t_start=0.1),
+        )
+        for kp, goal in ((100.0, 0.4), (150.0, -0.2), (80.0, 0.1))
+    ]
+    q, v = rng.normal(0.0, 0.2, size=(3, 1)), rng.normal(0.0, 1.0, size=(3, 1))
+    alone = [
+        c.compute_torque(0.8, q[e : e + 1], v[e : e + 1]).copy()
+        for e, c in enumerate(singles)
+    ]
+    stacked = stack_pieces(singles)
+    assert stacked.n_env == 3
+    np.testing.assert_array_equal(stacked.compute_torque(0.8, q, v), np.vstack(alone))
 
 
 # -- the mini's task-space law (eqs. 7, 9-12, 17) ----------------------------------
 
 
 class _Reference:
-    """A task reference with given position, velocity, acceleration."""
+    """A task reference with given position, velocity, acceleration (one env)."""
 
     def __init__(self, x_r, xd_r, xdd_r):
-        self.values = (np.asarray(x_r), np.asarray(xd_r), np.asarray(xdd_r))
-        self.size = self.values[0].size
+        self.values = tuple(
+            np.asarray(a, dtype=float)[None] for a in (x_r, xd_r, xdd_r)
+        )
+        self.size = self.values[0].shape[1]
 
     def evaluate(self, t):
         return self.values
@@ -119,14 +191,14 @@ def test_mini_law_gives_the_commanded_task_acceleration_on_its_own_model(model):
     """
     q, v, rng = random_states(22)
     for qi, vi in zip(q, v, strict=True):
-        x = model.task_position(qi)
+        x, xd = task_state(model, qi, vi)
         x_r = x + rng.normal(0.0, 0.01, size=2)
         xd_r, xdd_r = rng.normal(0.0, 0.1, size=2), rng.normal(0.0, 1.0, size=2)
         controller = mini_controller(
             model, _Reference(x_r, xd_r, xdd_r), NoDecoupler(2)
         )
-        meas = measure(model, qi, vi)
-        tau = controller.compute_torque(meas).torque
+        tau = tick(controller, model, qi, vi)
+        assert tau.shape == (2,)
         still = np.concatenate(([0.0], vi[1:]))
         m22 = model.mass_matrix(qi)[1:, 1:]
         c_tilde = model.nonlinear_effects(qi, still)[1:]
@@ -134,7 +206,7 @@ def test_mini_law_gives_the_commanded_task_acceleration_on_its_own_model(model):
         achieved = model.task_jacobian(qi)[
             :, 1:
         ] @ qdd + model.task_jacobian_dot_times_v(qi, still)
-        a_des = xdd_r + KD * (xd_r - meas.xd) + KP * (x_r - meas.x)
+        a_des = xdd_r + KD * (xd_r - xd) + KP * (x_r - x)
         assert np.linalg.norm(achieved - a_des) <= 1e-10 * np.linalg.norm(a_des)
 
 
@@ -149,7 +221,7 @@ class _Spy:
 
     def compute_correction(self, measurement, task):
         self.seen.append(task)
-        return np.zeros(2)
+        return np.zeros((1, 2))
 
     def reset(self):
         pass
@@ -158,27 +230,28 @@ class _Spy:
 def test_mini_controller_reports_the_errors_of_eqs_13_14(model):
     """E = x_r - x, its rate, e_v = rate + lam e (eq. 13) and a_des, as computed.
 
-    The decoupler receives them (TaskErrors); the command returns e_v.
+    The decoupler receives them (TaskErrors, one row per environment); the
+    controller reports e_v.
     """
     q, v, rng = random_states(23, n=5)
     for qi, vi in zip(q, v, strict=True):
-        x_r = model.task_position(qi) + rng.normal(0.0, 0.01, size=2)
+        x, xd = task_state(model, qi, vi)
+        x_r = x + rng.normal(0.0, 0.01, size=2)
         xd_r, xdd_r = rng.normal(0.0, 0.1, size=2), rng.normal(0.0, 1.0, size=2)
         spy = _Spy()
         controller = mini_controller(model, _Reference(x_r, xd_r, xdd_r), spy)
-        meas = measure(model, qi, vi)
-        command = controller.compute_torque(meas)
+        tick(controller, model, qi, vi)
         (task,) = spy.seen
-        np.testing.assert_array_equal(task.error, x_r - meas.x)
-        np.testing.assert_array_equal(task.error_rate, xd_r - meas.xd)
-        expected = (xd_r - meas.xd) + LAM * (x_r - meas.x)
+        np.testing.assert_array_equal(task.error, [x_r - x])
+        np.testing.assert_array_equal(task.error_rate, [xd_r - xd])
+        expected = (xd_r - xd) + LAM * (x_r - x)
         np.testing.assert_allclose(
-            task.filtered_error, expected, rtol=1e-15, atol=1e-15
+            task.filtered_error, [expected], rtol=1e-15, atol=1e-15
         )
-        np.testing.assert_array_equal(command.filtered_error, task.filtered_error)
-        a_des = xdd_r + KD * (xd_r - meas.xd) + KP * (x_r - meas.x)
+        np.testing.assert_array_equal(controller.filtered_error, task.filtered_error)
+        a_des = xdd_r + KD * (xd_r - xd) + KP * (x_r - x)
         np.testing.assert_allclose(
-            task.desired_acceleration, a_des, rtol=1e-15, atol=1e-13
+            task.desired_acceleration, [a_des], rtol=1e-15, atol=1e-13
         )
 
 
@@ -190,16 +263,17 @@ def test_decoupler_output_enters_the_task_acceleration(model, q0):
         weights = None
 
         def compute_correction(self, measurement, task):
-            return np.array([0.5, -0.25])
+            return np.array([[0.5, -0.25]])
 
         def reset(self):
             pass
 
     v = np.array([0.0, 0.3, -0.2])
     reference = ConstantReference(model.task_position(q0) + np.array([0.01, 0.0]))
-    meas = measure(model, q0, v)
-    plain = mini_controller(model, reference).compute_torque(meas).torque
-    shifted = mini_controller(model, reference, Constant()).compute_torque(meas).torque
+    plain = tick(mini_controller(model, reference), model, q0, v)
+    shifted_controller = mini_controller(model, reference, Constant())
+    shifted = tick(shifted_controller, model, q0, v)
+    np.testing.assert_array_equal(shifted_controller.correction, [[0.5, -0.25]])
     m22 = model.mass_matrix(q0)[1:, 1:]
     j2 = model.task_jacobian(q0)[:, 1:]
     delta = j2 @ np.linalg.solve(m22, shifted - plain)
@@ -226,13 +300,63 @@ def test_singular_jacobian_raises_with_the_condition_number(model):
     q = np.array([0.3, 0.6, 0.0])
     controller = mini_controller(model, ConstantReference(model.task_position(q)))
     with pytest.raises(SingularJacobian) as info:
-        controller.compute_torque(measure(model, q, np.zeros(3)))
+        tick(controller, model, q, np.zeros(3))
     err = info.value
     assert err.condition_number > 1e6
     assert err.limit == 1e6
     np.testing.assert_array_equal(err.q, q)
     assert "condition number" in str(err)
     assert "exceeds 1e+06" in str(err)
+
+
+def test_singular_law_reports_the_environment_and_its_error(model):
+    """The law itself does not raise: singular() names the environment.
+
+    Its singular_error is the SingularJacobian a strict tick raises; the
+    controller's non-strict tick (what the simulator runs) returns and
+    reports the environment with the same error.
+    """
+    q = np.array([0.3, 0.6, 0.0])
+    law = mini_law(model, ConstantReference(model.task_position(q)))
+    meas = measure(model, q, np.zeros(3))
+    law.task_errors(meas)
+    assert law.torque(np.zeros((1, 2)), meas).shape == (1, 2)
+    np.testing.assert_array_equal(law.singular(), [True])
+    assert law.n_singular == 1 and law.condition[0] > 1e6
+    err = law.singular_error(0, meas)
+    assert isinstance(err, SingularJacobian) and err.condition_number > 1e6
+    np.testing.assert_array_equal(err.q, q)
+
+    controller = mini_controller(model, ConstantReference(model.task_position(q)))
+    assert tick(controller, model, q, np.zeros(3), strict=False).shape == (2,)
+    np.testing.assert_array_equal(controller.singular(), [True])
+    assert controller.n_singular == 1
+    assert controller.singular_error(0).condition_number == err.condition_number
+    with pytest.raises(SingularJacobian) as info:
+        tick(controller, model, q, np.zeros(3))
+    assert info.value.condition_number == err.condition_number
+
+
+@pytest.mark.parametrize("q3", [0.0, 1e-8])
+def test_singular_jacobian_gives_nan_torques(model, q3):
+    """Past the condition limit the law's torques are NaN, never a finite command.
+
+    The documented contract of MiniTaskSpaceLaw.torque / singular(): "a
+    singular Jacobian gives NaN torques". Checked with a 1 cm task error,
+    so that a finite command would be the ill-conditioned solve's (huge or
+    meaningless) torque, on the law and on the controller's non-strict tick.
+    """
+    q = np.array([0.3, 0.6, q3])
+    reference = ConstantReference(model.task_position(q) + np.array([0.01, 0.0]))
+    law = mini_law(model, reference)
+    meas = measure(model, q, np.zeros(3))
+    law.task_errors(meas)
+    tau = law.torque(np.zeros((1, 2)), meas)
+    np.testing.assert_array_equal(law.singular(), [True])
+    assert np.all(np.isnan(tau)), tau
+    controller = mini_controller(model, reference)
+    torque = tick(controller, model, q, np.zeros(3), strict=False)
+    assert np.all(np.isnan(torque)), torque
 
 
 @pytest.mark.parametrize(
@@ -253,14 +377,15 @@ def test_singular_jacobian_is_raised_exactly_past_the_condition_limit(
     expected = np.linalg.cond(j2, 2)
     assert bool(expected > 1e6) is singular
     controller = mini_controller(model, ConstantReference(model.task_position(q)))
-    meas = measure(model, q, np.zeros(3))
     if singular:
         with pytest.raises(SingularJacobian) as info:
-            controller.compute_torque(meas)
+            tick(controller, model, q, np.zeros(3))
         assert info.value.condition_number == pytest.approx(expected, rel=1e-6)
     else:
-        command = controller.compute_torque(meas)
-        assert command.condition_number == pytest.approx(expected, rel=1e-8)
+        tau = tick(controller, model, q, np.zeros(3))
+        assert np.all(np.isfinite(tau))
+        assert controller.condition[0] == pytest.approx(expected, rel=1e-8)
+    np.testing.assert_array_equal(controller.singular(), [singular])
 
 
 def test_assumption3_rate_of_the_paper_gains():
@@ -294,7 +419,7 @@ def test_invalid_mini_gains_raise_invalid_parameter(model, q0, kwargs, name):
     extra = {k: v for k, v in kwargs.items() if k not in gains}
     gains.update({k: v for k, v in kwargs.items() if k in gains})
     with pytest.raises(InvalidParameter) as info:
-        MiniTaskSpaceController(
+        MiniTaskSpaceLaw(
             model.mini_knowledge(),
             reference=ConstantReference(model.task_position(q0)),
             **gains,
@@ -313,42 +438,206 @@ def test_invalid_macro_gains_raise_invalid_parameter(model, cls, kp, kd):
         cls(model.macro_knowledge(), kp, kd)
 
 
+# -- the Controller: readings in, torques out --------------------------------------
+
+
+def test_controller_tick_on_one_environment_is_the_law_on_its_measurement(model):
+    """Controller.tick on one environment: (n_mini,) torques, the law's bit for bit.
+
+    The law alone, evaluated on a measurement of the same true state, gives
+    the same torques; the controller's measurement is the ideal readings,
+    each path fresh with latency 0, and the readings are marked read.
+    """
+    q, v, rng = random_states(25, n=8)
+    for k, (qi, vi) in enumerate(zip(q, v, strict=True)):
+        t = k * DT
+        x, xd = task_state(model, qi, vi)
+        reference = _Reference(
+            x + rng.normal(0.0, 0.01, 2), rng.normal(0.0, 0.1, 2), rng.normal(0.0, 1, 2)
+        )
+        controller = mini_controller(model, reference)
+        readings = deliver(controller.readings(), model, qi, vi, t)
+        tau = controller.tick(t, readings)
+        assert tau.shape == (2,)
+        assert np.shares_memory(tau, controller.torque)  # its own buffer
+        law = mini_law(model, reference)
+        meas = measure(model, qi, vi, t)
+        law.task_errors(meas)
+        np.testing.assert_array_equal(tau, law.torque(np.zeros((1, 2)), meas)[0])
+        assert controller.condition[0] == law.condition[0]
+        got = controller.measurement
+        for name, value in (("q", qi), ("v", vi), ("x", x), ("xd", xd)):
+            np.testing.assert_array_equal(getattr(got, name), [value], err_msg=name)
+        assert got.t[0] == t
+        np.testing.assert_array_equal(got.fresh[0, :3], True)
+        np.testing.assert_array_equal(got.latency[0, :3], 0)
+        np.testing.assert_array_equal(controller.correction, 0.0)
+        for channel in readings.channels():
+            assert not channel.fresh.any()
+
+
+def test_stacked_controllers_tick_each_environment_as_alone(model):
+    """Three controllers stacked: one tick gives (3, n_mini), each row bit for bit."""
+    q, v, rng = random_states(26, n=3)
+    targets = [
+        task_state(model, qi, vi)[0] + rng.normal(0.0, 0.01, 2)
+        for qi, vi in zip(q, v, strict=True)
+    ]
+    alone = [
+        tick(mini_controller(model, ConstantReference(x_r)), model, qi, vi)
+        for x_r, qi, vi in zip(targets, q, v, strict=True)
+    ]
+    stacked = stack_pieces(
+        [mini_controller(model, ConstantReference(x_r)) for x_r in targets]
+    )
+    assert isinstance(stacked, Controller) and stacked.n_env == 3
+    readings = stacked.readings()
+    for e in range(3):
+        deliver(readings, model, q[e], v[e], 0.0, e)
+    tau = stacked.tick(0.0, readings)
+    assert tau.shape == (3, 2)
+    np.testing.assert_array_equal(tau, np.vstack(alone))
+
+
+def test_a_new_reference_is_what_the_next_tick_tracks(model, q0):
+    """Controller.reference = ...: the next tick is the law's torque for it.
+
+    The torque returned (the controller's own buffer) is bit for bit the
+    torque of a controller built with that reference, and differs from the
+    old reference's (the target moved 1 cm).
+    """
+    x0 = model.task_position(q0)
+    v = np.array([0.0, 0.3, -0.2])
+    controller = mini_controller(model, ConstantReference(x0))
+    before = tick(controller, model, q0, v)
+    target = ExternalReference(x0)
+    controller.reference = target
+    assert controller.reference is target
+    target.set(x0 + np.array([0.01, 0.0]))
+    readings = deliver(controller.readings(), model, q0, v, DT)
+    tau = controller.tick(DT, readings)
+    expected = tick(
+        mini_controller(model, ConstantReference(x0 + np.array([0.01, 0.0]))),
+        model,
+        q0,
+        v,
+        DT,
+    )
+    np.testing.assert_array_equal(controller.torque[0], expected)
+    np.testing.assert_array_equal(tau, expected)
+    assert np.abs(tau - before).max() > 1e-3
+
+
+def test_controller_reset_returns_it_to_its_initial_state(model):
+    """After reset() a controller repeats, bit for bit, what it did when new.
+
+    The controller of the realistic experiment A (differenced mini joint
+    velocities, the end-point's low-pass differentiator, the adaptive
+    prediction-error decoupler: state in each) is ticked through 300 steps
+    of a moving arm; a second pass without reset differs (the state is
+    there), a pass after reset() and one of a new controller repeat the
+    first exactly.
+    """
+    scenario = "paper_a_realistic"
+    controller = Controller.from_scenario(scenario)
+    q0 = np.array([0.0, 0.6, -1.2])
+    steps = np.arange(300) * DT
+    amplitude, omega = np.array([0.02, 0.01, -0.01]), 2 * np.pi * np.array([1, 2, 3])
+    path = [
+        (
+            q0 + amplitude * np.sin(omega * t),
+            amplitude * omega * np.cos(omega * t),
+        )
+        for t in steps
+    ]
+
+    def run(c):
+        out = []
+        for t, (q, v) in zip(steps, path, strict=True):
+            readings = deliver(c.readings(), model, q, v, t)
+            c.tick(t, readings)
+            weights = None if c.weights is None else c.weights.copy()
+            out.append((c.torque.copy(), c.correction.copy(), weights))
+        return out
+
+    def same(a, b):
+        for (tau_a, nn_a, w_a), (tau_b, nn_b, w_b) in zip(a, b, strict=True):
+            np.testing.assert_array_equal(tau_a, tau_b)
+            np.testing.assert_array_equal(nn_a, nn_b)
+            if w_a is not None or w_b is not None:
+                np.testing.assert_array_equal(w_a, w_b)
+
+    first = run(controller)
+    assert first[-1][2] is not None and np.any(first[-1][2] != first[0][2])  # it learns
+    again = run(controller)  # no reset: its estimates and weights carry on
+    assert any(
+        not np.array_equal(a[0], b[0]) for a, b in zip(first, again, strict=True)
+    )
+    controller.reset()
+    same(first, run(controller))
+    same(first, run(Controller.from_scenario(scenario)))
+
+
 # -- the oracle decoupler ------------------------------------------------------------
+
+
+def _observed(reference, model):
+    """The oracle on the mini's controller, handed the true plant (one env)."""
+    oracle = OracleDecoupler(mini_controller(model, reference), DT)
+    plant = ArmPlant(model)
+    x, xd = plant.task_state()
+    snapshot = PlantSnapshot(
+        0.0, plant.q, plant.v, x, xd, np.zeros((1, model.nv)), slice(0, 1)
+    )
+    oracle.observe_plant(plant, snapshot)
+    return oracle
 
 
 def test_oracle_returns_the_coupling_with_backward_difference_acceleration(model):
     """The oracle's NN is coupling_residual at a_macro = (v1[k] - v1[k-1]) / dt.
 
-    At its first call (no previous velocity) the acceleration estimate is 0.
+    At its first call (no previous velocity) the acceleration estimate is 0,
+    and again after reset(). Its torque is eq. (17) with that NN.
     """
-    dt = 1e-3
-    oracle = OracleDecoupler(2, dt)
-    oracle.observe_plant(ArmPlant(model), None)
     q, v, _ = random_states(24, n=6)
+    reference = ConstantReference(model.task_position(q[0]))
+    oracle = _observed(reference, model)
+    law = mini_law(model, reference)
     previous = None
-    for qi, vi in zip(q, v, strict=True):
-        meas = measure(model, qi, vi)
-        nn = oracle.compute_correction(meas, None)
-        a_macro = [0.0] if previous is None else (vi[:1] - previous) / dt
+    for k, (qi, vi) in enumerate(zip(q, v, strict=True)):
+        t = k * DT
+        tau = oracle.tick(t, deliver(oracle.readings(), model, qi, vi, t))
+        nn = oracle.correction
+        a_macro = [0.0] if previous is None else (vi[:1] - previous) / DT
         np.testing.assert_allclose(
-            nn, model.coupling_residual(qi, vi, a_macro).total, rtol=1e-14, atol=1e-14
+            nn[0],
+            model.coupling_residual(qi, vi, a_macro).total,
+            rtol=1e-14,
+            atol=1e-14,
         )
+        meas = measure(model, qi, vi, t)
+        law.task_errors(meas)
+        np.testing.assert_array_equal(tau, law.torque(nn, meas))
         previous = vi[:1].copy()
     oracle.reset()
-    meas = measure(model, q[0], v[0])
+    oracle.tick(0.0, deliver(oracle.readings(), model, q[0], v[0]))
     np.testing.assert_allclose(
-        oracle.compute_correction(meas, None),
+        oracle.correction[0],
         model.coupling_residual(q[0], v[0], [0.0]).total,
         rtol=1e-14,
         atol=1e-14,
     )
 
 
-def test_oracle_without_the_plant_is_a_configuration_error(model, q0):
+@pytest.mark.parametrize("cls", [OracleDecoupler, SensorLimitedFloor])
+def test_reference_without_the_plant_is_a_configuration_error(model, q0, cls):
     """A privileged reference that was not given the plant says so."""
-    oracle = OracleDecoupler(2, 1e-3)
-    with pytest.raises(ConfigurationError, match="observers"):
-        oracle.compute_correction(measure(model, q0, np.zeros(3)), None)
+    reference = cls(
+        mini_controller(model, ConstantReference(model.task_position(q0))), DT
+    )
+    readings = deliver(reference.readings(), model, q0, np.zeros(3))
+    with pytest.raises(ConfigurationError, match="observe_plant"):
+        reference.tick(0.0, readings)
 
 
 # -- references -----------------------------------------------------------------------
@@ -359,20 +648,21 @@ def test_cosine_blend_derivatives_match_central_differences():
 
     Central differences with h = 1e-6 s: truncation h^2/6 |p'''| ~ 1e-12 *
     (pi/T)^3 |dp| and rounding eps |p| / h ~ 2e-10 (position), eps |v| / h
-    (velocity); tolerances 1e-8 and 1e-7.
+    (velocity); tolerances 1e-8 and 1e-7. Each array is one row (N = 1).
     """
     reference = CosineBlendReference([0.0, 1.0], [0.5, -1.0], duration=1.5, t_start=0.2)
     h = 1e-6
     for t in np.linspace(0.25, 1.65, 15):
-        _, v, a = reference.evaluate(t)
+        p, v, a = reference.evaluate(t)
+        assert p.shape == v.shape == a.shape == (1, 2)
         (p_plus, v_plus, _), (p_minus, v_minus, _) = (
             reference.evaluate(t + h),
             reference.evaluate(t - h),
         )
         np.testing.assert_allclose(v, (p_plus - p_minus) / (2 * h), rtol=0, atol=1e-8)
         np.testing.assert_allclose(a, (v_plus - v_minus) / (2 * h), rtol=0, atol=1e-7)
-    np.testing.assert_array_equal(reference.evaluate(0.0)[0], [0.0, 1.0])
-    np.testing.assert_allclose(reference.evaluate(2.0)[0], [0.5, -1.0], rtol=1e-15)
+    np.testing.assert_array_equal(reference.evaluate(0.0)[0], [[0.0, 1.0]])
+    np.testing.assert_allclose(reference.evaluate(2.0)[0], [[0.5, -1.0]], rtol=1e-15)
 
 
 def test_cosine_blend_rejects_a_non_finite_start_time():
@@ -403,13 +693,12 @@ def redundant_arm(tmp_path_factory):
 
 def _mini_accel(arm, controller, q, v):
     """Torque from the controller, then the mini's accelerations by its own model."""
-    x, xd = arm.task_state(q, v)
-    meas = Measurement.from_arrays(0.0, q, v, x, xd, arm.n_macro)
-    command = controller.compute_torque(meas)
-    tau = command.torque
-    terms = arm.mini_knowledge().evaluate(meas.q_macro, meas.q_mini, meas.v_mini)
+    x, xd = task_state(arm, q, v)
+    tau = tick(controller, arm, q, v)
+    nm = arm.n_macro
+    terms = arm.mini_knowledge().evaluate(q[:nm], q[nm:], v[nm:])
     accel = np.linalg.solve(terms.mass_matrix, tau - terms.nonlinear_effects)
-    return accel, terms, x, xd, command.condition_number
+    return accel, terms, x, xd, float(controller.condition[0])
 
 
 def test_redundant_mini_tracks_the_task_and_uses_the_null_space(redundant_arm):
@@ -420,11 +709,8 @@ def test_redundant_mini_tracks_the_task_and_uses_the_null_space(redundant_arm):
     x_r = arm.task_position(q) + np.array([0.002, -0.001])
     results = []
     for posture_kp in (0.0, 50.0):
-        controller = MiniTaskSpaceController(
-            arm.mini_knowledge(),
-            400.0,
-            40.0,
-            20.0,
+        controller = mini_controller(
+            arm,
             ConstantReference(x_r),
             posture=np.zeros(3),
             posture_kp=posture_kp,
@@ -438,7 +724,7 @@ def test_redundant_mini_tracks_the_task_and_uses_the_null_space(redundant_arm):
             rtol=0,
             atol=1e-10,
         )
-        results.append((accel, terms.jacobian))
+        results.append((accel, terms.jacobian.copy()))
     (a0, jac), (a1, _) = results
     assert np.linalg.norm(a1 - a0) > 1e-3  # the posture term acts...
     np.testing.assert_allclose(jac @ (a1 - a0), 0.0, atol=1e-10)  # ...in the null space
@@ -450,28 +736,19 @@ def test_damping_near_a_singularity_keeps_the_controller_finite(redundant_arm):
     q = np.array([0.0, 0.0, 0.0, 0.0])  # pitch_2 = 0 and the arm in the plane
     v = np.zeros(4)
     x_r = arm.task_position(q)
-    x, xd = arm.task_state(q, v)
-    meas = Measurement.from_arrays(0.0, q, v, x, xd, arm.n_macro)
     knowledge = arm.mini_knowledge()
-    undamped = MiniTaskSpaceController(
-        knowledge, 400.0, 40.0, 20.0, ConstantReference(x_r)
-    )
+    undamped = mini_controller(arm, ConstantReference(x_r))
     cond = np.linalg.cond(knowledge.task_jacobian(q[:1], q[1:]))
-    if cond > undamped.condition_limit:
+    if cond > undamped.law.condition_limit[0]:
         with pytest.raises(SingularJacobian):
-            undamped.compute_torque(meas)
-    damped = MiniTaskSpaceController(
-        knowledge,
-        400.0,
-        40.0,
-        20.0,
-        ConstantReference(x_r),
-        damping=0.05,
-        damping_threshold=0.05,
+            tick(undamped, arm, q, v)
+    damped = mini_controller(
+        arm, ConstantReference(x_r), damping=0.05, damping_threshold=0.05
     )
-    command = damped.compute_torque(meas)
-    assert np.all(np.isfinite(command.torque))
-    assert command.condition_number == pytest.approx(cond, rel=1e-6)
+    tau = tick(damped, arm, q, v)
+    assert np.all(np.isfinite(tau))
+    assert damped.condition[0] == pytest.approx(cond, rel=1e-6)
+    np.testing.assert_array_equal(damped.singular(), [False])
 
 
 @pytest.fixture(scope="module")
@@ -499,6 +776,7 @@ def test_square_3x3_mini_law_gives_the_commanded_task_acceleration(spatial_arm):
         xd_r, xdd_r = rng.normal(0.0, 0.1, 3), rng.normal(0.0, 1.0, 3)
         nn = rng.normal(0.0, 0.5, 3)
         controller = mini_controller(arm, _Reference(x_r, xd_r, xdd_r), _Constant(nn))
+        assert controller.law.square
         terms = arm.mini_knowledge().evaluate(q[:1], q[1:], v[1:])
         cond = np.linalg.cond(terms.jacobian)
         if cond > 1e3:
@@ -513,13 +791,13 @@ def test_square_3x3_mini_law_gives_the_commanded_task_acceleration(spatial_arm):
 
 
 class _Constant:
-    """A decoupler returning a fixed NN (declaring the task's own size)."""
+    """A decoupler returning a fixed NN (declaring the task's own size), one env."""
 
     weights = None
 
     def __init__(self, nn, task_dim=None):
-        self.nn = np.asarray(nn, float)
-        self.task_dim = self.nn.size if task_dim is None else task_dim
+        self.nn = np.asarray(nn, float)[None]
+        self.task_dim = self.nn.shape[1] if task_dim is None else task_dim
 
     def compute_correction(self, measurement, task):
         return self.nn.copy()
@@ -537,7 +815,7 @@ def test_decoupler_output_of_the_wrong_size_raises_shape_mismatch(model, q0):
         model, _Reference(x, np.zeros(2), np.zeros(2)), _Constant(np.zeros(3), 2)
     )
     with pytest.raises(ShapeMismatch, match="decoupler correction"):
-        controller.compute_torque(measure(model, q0, np.zeros(3)))
+        tick(controller, model, q0, np.zeros(3))
 
 
 def test_reference_returning_the_wrong_shape_is_rejected_when_taken(model, q0):
@@ -546,4 +824,4 @@ def test_reference_returning_the_wrong_shape_is_rejected_when_taken(model, q0):
 
     bad = _Reference(np.zeros(2), np.zeros(3), np.zeros(2))
     with pytest.raises(ShapeMismatch, match="mini reference velocity"):
-        mini_controller(model, bad)
+        mini_law(model, bad)

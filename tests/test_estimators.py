@@ -2,7 +2,11 @@
 
 Each estimator is run on the system it is designed for: the sampled double
 integrator ``x'' = u + d`` with the command held over each step (the task
-dynamics the mini's computed torque leaves), with a known disturbance.
+dynamics the mini's computed torque leaves), with a known disturbance. It
+reads the end-point through real readings (an exact sensor, ``latency``
+steps late) held by the controller's processing: how late they are, the
+estimators read from the measurement's time stamps. A stacked estimator of
+three environments is three single ones, bit for bit.
 """
 
 from __future__ import annotations
@@ -13,62 +17,95 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from mmnn.controllers import ReadingProcessing
 from mmnn.decouplers import DECOUPLERS, build_decoupler
-from mmnn.errors import InvalidParameter
+from mmnn.errors import InvalidParameter, ScenarioError
 from mmnn.estimators import (
     AccelerationPredictor,
     DisturbanceObserver,
+    DisturbanceObserverDecoupler,
     ExtendedStateObserver,
     ModelFeedforward,
     TimeDelayEstimator,
     observer_matrices,
 )
+from mmnn.estimators._signals import EndPointSignals
 from mmnn.interfaces import TaskErrors
-from mmnn.sensors import Measurement
-from mmnn.sensors.sampling import SampledChannel
+from mmnn.sensors import EndPointSensor, JointPath
+from mmnn.signals import Measurement
+from mmnn.stacking import stack_pieces
 
 KP, KD = 400.0, 40.0  # stabilising task gains of the test loop [1/s^2], [1/s]
 
 
 def task(a_des: np.ndarray) -> TaskErrors:
+    """The law's task errors with the desired acceleration ``a_des`` (N, m)."""
     zero = np.zeros_like(a_des)
     return TaskErrors(0.0, zero, zero, zero, zero, zero, zero, a_des)
 
 
-def reading(x: np.ndarray, xd: np.ndarray) -> Measurement:
-    """A measurement whose end-point is (x, xd); its joints are unused here."""
-    q = np.zeros(3)
-    return Measurement.from_arrays(0.0, q, q, x, xd, 1)
+def source(kind: str):
+    """Reads the measurement's end-point (what both sources give when exact).
 
-
-def source(kind: str, latency: int = 0):
-    """Reads the measurement's end-point (what both sources give when exact)."""
+    As late as the source's data path: the end-point sensor's, or the macro
+    joints' for ``"joints"``.
+    """
+    path = "end_point" if kind == "end_point" else "macro_joints"
     return SimpleNamespace(
-        source=kind, latency=latency, read=lambda meas: (meas.x, meas.xd)
+        source=kind,
+        path=path,
+        read=lambda meas: (meas.x, meas.xd),
+        latency=lambda meas, dt: meas.latency_steps(path),
     )
 
 
-def double_integrator(decoupler, disturbance, steps, dt, latency=0):
+def end_point_source():
+    """The real end-point source (the sensor's readings; needs no model)."""
+    return EndPointSignals("end_point", None)
+
+
+def loop(decoupler, disturbance, steps, dt, latency=0):
     """Run x'' = u + d (ZOH) with u = a_des + NN, a_des = -kp x - kd v (exact).
 
-    The decoupler reads the position and velocity ``latency`` steps late.
-    Returns the disturbance and its cancelled part per step, (steps, m).
+    Every environment of the decoupler runs its own double integrator; the
+    decoupler reads the position and velocity through an exact end-point
+    sensor (and a macro joint path) ``latency`` steps late, held by the
+    controller's processing. ``disturbance(t)`` is (m,) or (N, m).
+
+    Returns the disturbance and its cancelled part per step, (steps, N, m).
     """
-    m = decoupler.task_dim
-    x, v = np.zeros(m), np.zeros(m)
-    past = [(x.copy(), v.copy())] * (latency + 1)
+    n, m = decoupler.n_env, decoupler.task_dim
+    sensor = stack_pieces(
+        [
+            EndPointSensor(m, latency=latency, dt=dt, exact_velocity=True)
+            for _ in range(n)
+        ]
+    )
+    joints = stack_pieces([JointPath(1, dt, latency=latency) for _ in range(n)])
+    processing = stack_pieces([ReadingProcessing(1, 1, m, dt) for _ in range(n)])
+    readings, meas = processing.readings(), processing.measurement()
+    x, v, still = np.zeros((n, m)), np.zeros((n, m)), np.zeros((n, 1))
     d_seq, nn_seq = [], []
     for k in range(steps):
-        d = disturbance(k * dt)
-        past.append((x.copy(), v.copy()))
-        y, yd = past[-1 - latency]
+        d = np.broadcast_to(disturbance(k * dt), (n, m))
+        sensor.measure(k, x, v, readings.end_point)
+        joints.measure(k, still, still, readings.macro_joints)
+        processing.process(k * dt, readings, meas)
+        assert meas.latency_steps("end_point") == latency
+        assert meas.latency_steps("macro_joints") == latency
         a_des = -KP * x - KD * v
-        nn = decoupler.compute_correction(reading(y, yd), task(a_des))
+        nn = decoupler.compute_correction(meas, task(a_des))
         total = a_des + nn + d
         x, v = x + dt * v + 0.5 * dt * dt * total, v + dt * total
-        d_seq.append(d)
+        d_seq.append(d.copy())
         nn_seq.append(nn.copy())
     return np.array(d_seq), np.array(nn_seq)
+
+
+def double_integrator(decoupler, disturbance, steps, dt, latency=0):
+    """:func:`loop` of one environment: the disturbance and NN, (steps, m)."""
+    d, nn = loop(decoupler, disturbance, steps, dt, latency)
+    return d[:, 0], nn[:, 0]
 
 
 def amplitude(signal: np.ndarray, frequency: float, dt: float, start: int) -> float:
@@ -83,22 +120,6 @@ def amplitude(signal: np.ndarray, frequency: float, dt: float, start: int) -> fl
 # -- the disturbance observer -------------------------------------------------------
 
 
-class _DOB:
-    """The observer as a decoupler, for the double integrator."""
-
-    weights = None
-
-    def __init__(self, observer):
-        self.observer, self.task_dim = observer, observer.task_dim
-        self.past = [np.zeros(self.task_dim)] * (observer.latency + 1)
-
-    def compute_correction(self, meas, task_errors):
-        lat = self.observer.latency
-        nn = -self.observer.estimate(meas.x, self.past[-1 - lat])
-        self.past.append(task_errors.desired_acceleration + nn)
-        return nn
-
-
 @pytest.mark.parametrize("latency", [0, 2])
 @pytest.mark.parametrize("frequency", [1.0, 5.0, 20.0])
 def test_dob_residual_is_one_minus_its_discrete_q(frequency, latency):
@@ -107,12 +128,13 @@ def test_dob_residual_is_one_minus_its_discrete_q(frequency, latency):
     Q_eff = Q_b(z) 2 z^-1 / (1 + z^-1) z^-L, evaluated from the filter's
     coefficients; the estimate is linear in d and the command cancels
     exactly, so the steady state agrees to the projection's accuracy
-    (1e-6 over 2 s of a 1-20 Hz sinusoid).
+    (1e-6 over 2 s of a 1-20 Hz sinusoid). The latency L is what the
+    readings' time stamps say.
     """
     dt = 1e-3
-    observer = DisturbanceObserver(1, dt, cutoff=20.0, order=2, latency=latency)
+    observer = DisturbanceObserver(1, dt, cutoff=20.0, order=2)
     d, nn = double_integrator(
-        _DOB(observer),
+        DisturbanceObserverDecoupler(observer, end_point_source()),
         lambda t: np.array([0.3 * math.sin(2 * math.pi * frequency * t)]),
         4000,
         dt,
@@ -122,7 +144,8 @@ def test_dob_residual_is_one_minus_its_discrete_q(frequency, latency):
     ratio = amplitude(residual, frequency, dt, 2000) / amplitude(
         d[:, 0], frequency, dt, 2000
     )
-    assert ratio == pytest.approx(abs(1 - observer.transfer(frequency)), rel=1e-6)
+    expected = abs(1 - observer.transfer(frequency, latency))
+    assert ratio == pytest.approx(expected, rel=1e-6)
 
 
 @pytest.mark.parametrize("frequency", [1.0, 5.0, 20.0])
@@ -163,9 +186,13 @@ def test_tde_with_exact_velocity_cancels_a_constant_disturbance_after_one_step()
 
 
 def test_tde_from_positions_cancels_a_constant_disturbance_after_two_steps():
-    """From positions alone (second differences) the estimate is exact from step 2."""
+    """From positions alone (second differences) the estimate is exact from step 2.
+
+    The sensor is one step late (read from the time stamps): the estimate
+    is exact from step 3 on, and nothing is cancelled before two readings.
+    """
     dt, d0 = 1e-3, np.array([0.7, -0.4])
-    tde = TimeDelayEstimator(source("end_point", latency=1), 2, dt)
+    tde = TimeDelayEstimator(source("end_point"), 2, dt)
     d, nn = double_integrator(tde, lambda t: d0, 50, dt, latency=1)
     np.testing.assert_allclose(nn[3:], -d[3:], rtol=0, atol=1e-6)
     assert np.abs(nn[:2]).max() == 0.0
@@ -232,12 +259,13 @@ def test_feedforward_is_the_true_coupling_at_the_estimated_acceleration(model, q
 
     Without prediction the acceleration is the backward difference of the
     macro velocity readings (1e-13); with prediction ahead it is the
-    predictor's, fitted to the same readings (1e-12).
+    predictor's, fitted to the same readings (1e-12), 2 ms of the
+    velocity filter's delay and half a step ahead of on-time readings.
     """
     dt = 1e-3
     plain = ModelFeedforward(model.mini_knowledge(), dt, prediction="none")
-    ahead = ModelFeedforward(model.mini_knowledge(), dt, lag=2 * dt)
-    twin = AccelerationPredictor(1, dt, ahead.lead, 16, 3)
+    ahead = ModelFeedforward(model.mini_knowledge(), dt, delay=2 * dt)
+    twin = AccelerationPredictor(1, dt, 2 * dt, 16, 3)
     rng = np.random.default_rng(3)
     history = []
     for k in range(20):
@@ -248,34 +276,44 @@ def test_feedforward_is_the_true_coupling_at_the_estimated_acceleration(model, q
         history.append(v[0])
         a = [0.0] if k == 0 else [(history[-1] - history[-2]) / dt]
         expected = model.coupling_residual(q, v, a).total
-        got = plain.compute_correction(meas, task(np.zeros(2)))
-        np.testing.assert_allclose(got, expected, rtol=1e-13, atol=1e-13)
-        predicted = model.coupling_residual(q, v, twin.update(v[:1])).total
+        got = plain.compute_correction(meas, task(np.zeros((1, 2))))
+        np.testing.assert_allclose(got[0], expected, rtol=1e-13, atol=1e-13)
+        predicted = model.coupling_residual(q, v, twin.update(v[None, :1], meas)[0])
         np.testing.assert_allclose(
-            ahead.compute_correction(meas, task(np.zeros(2))), predicted, rtol=1e-12
+            ahead.compute_correction(meas, task(np.zeros((1, 2))))[0],
+            predicted.total,
+            rtol=1e-12,
         )
-    assert ahead.lead == pytest.approx(2.5 * dt)  # the lag and half a step
+    lead = twin.lead(meas.latency_steps("macro_joints"))
+    assert lead[0] == pytest.approx(2.5 * dt)  # the lag and half a step
 
 
-@pytest.mark.parametrize(("order", "lead"), [(2, 0.0), (2, 3e-3), (3, 3e-3), (3, 8e-3)])
-def test_acceleration_predictor_is_exact_on_polynomials_of_its_order(order, lead):
+@pytest.mark.parametrize(
+    ("order", "delay"), [(2, 0.0), (2, 3e-3), (3, 3e-3), (3, 8e-3)]
+)
+def test_acceleration_predictor_is_exact_on_polynomials_of_its_order(order, delay):
     """A velocity that is a polynomial of the fit's order is differentiated exactly.
 
-    v(t) = 0.3 + 2 t - 5 t^2 (+ 40 t^3), sampled every 1 ms: the predictor's
-    estimate equals v'(t_now + lead) to 1e-9 (the fit is exact; rounding in
-    the pseudo-inverse of a 16 x 4 Vandermonde matrix), and a value
-    predictor (derivative 0) gives v(t_now + lead).
+    v(t) = 0.3 + 2 t - 5 t^2 (+ 40 t^3), sampled every 1 ms on time: the
+    predictor's estimate equals v'(t_now + lead), lead = delay + dt/2, to
+    1e-9 (the fit is exact; rounding in the pseudo-inverse of a 16 x 4
+    Vandermonde matrix), and a value predictor (derivative 0) gives
+    v(t_now + lead).
     """
     dt, window = 1e-3, 16
     coefficients = [0.3, 2.0, -5.0, 40.0][: order + 1]
     velocity = np.polynomial.Polynomial(coefficients)
     slope = velocity.deriv()
-    rate = AccelerationPredictor(1, dt, lead, window, order)
-    value = AccelerationPredictor(1, dt, lead, window, order, derivative=0)
+    rate = AccelerationPredictor(1, dt, delay, window, order)
+    value = AccelerationPredictor(1, dt, delay, window, order, derivative=0)
+    zero = np.zeros(3)
     for k in range(40):
         t = k * dt
-        a = rate.update(np.array([velocity(t)]))[0]
-        v = value.update(np.array([velocity(t)]))[0]
+        meas = Measurement.from_arrays(t, zero, zero, zero[:2], zero[:2], 1)
+        a = rate.update(np.array([[velocity(t)]]), meas)[0, 0]
+        v = value.update(np.array([[velocity(t)]]), meas)[0, 0]
+    lead = float(rate.lead(meas.latency_steps("macro_joints"))[0])
+    assert lead == pytest.approx(delay + 0.5 * dt, rel=1e-12)
     assert a == pytest.approx(slope(t + lead), abs=1e-9)
     assert v == pytest.approx(velocity(t + lead), abs=1e-9)
 
@@ -284,24 +322,28 @@ def test_acceleration_predictor_is_exact_on_polynomials_of_its_order(order, lead
 def test_acceleration_predictor_fits_the_samples_of_a_held_path(period, latency):
     """Readings held between samples: the fit is over the samples, at their age.
 
-    A cubic velocity through a data path that samples every ``period``
-    steps and delivers ``latency`` steps later (the joints' SampledChannel):
-    at every step of a hold the estimate is v' half a step ahead of now, to
+    A cubic velocity through a joint path that samples every ``period``
+    steps and delivers ``latency`` steps later, held by the controller: at
+    every step of a hold the estimate is v' half a step ahead of now, to
     1e-8 (a fit over every control step would see a staircase and
-    extrapolate its steps).
+    extrapolate its steps). The latency is read from the time stamps.
     """
     dt, window, order = 1e-3, 6, 3
     velocity = np.polynomial.Polynomial([0.3, 2.0, -5.0, 40.0])
     slope = velocity.deriv()
-    channel = SampledChannel(period, latency)
+    path = JointPath(1, dt, period=period, latency=latency)
+    processing = ReadingProcessing(1, 1, 1, dt)
+    readings, meas = processing.readings(), processing.measurement()
     mean_age = (latency + 0.5 * (period - 1)) * dt
-    rate = AccelerationPredictor(
-        1, dt, mean_age + 0.5 * dt, window, order, 1, period, latency
-    )
+    rate = AccelerationPredictor(1, dt, 0.0, window, order, 1, period, "macro_joints")
+    assert rate.lead(latency)[0] == pytest.approx(mean_age + 0.5 * dt, rel=1e-12)
     errors = []
     for k in range(window * period + latency + 3 * period):
-        reading = channel.read(k, lambda k=k: np.array([velocity(k * dt)]))
-        estimate = rate.update(reading)[0]
+        v = np.array([[velocity(k * dt)]])
+        path.measure(k, np.zeros((1, 1)), v, readings.macro_joints)
+        processing.process(k * dt, readings, meas)
+        assert meas.latency_steps("macro_joints") == latency
+        estimate = rate.update(meas.v_macro, meas)[0, 0]
         if k >= (window + 1) * period + latency:  # the window holds real samples
             errors.append(estimate - slope((k + 0.5) * dt))
     assert len(errors) >= 2 * period
@@ -310,17 +352,91 @@ def test_acceleration_predictor_fits_the_samples_of_a_held_path(period, latency)
 
 def test_acceleration_predictor_noise_gain_falls_with_its_window():
     """A longer window averages the readings' noise: ||g|| shrinks with N."""
-    gains = [AccelerationPredictor(1, 1e-3, 3e-3, n, 3).noise_gain for n in (8, 16, 32)]
+    gains = [
+        AccelerationPredictor(1, 1e-3, 3e-3, n, 3).noise_gain() for n in (8, 16, 32)
+    ]
     assert gains[0] > gains[1] > gains[2]
+
+
+# -- stacking: N environments in one piece -------------------------------------------
+
+
+def dob(cutoff):
+    return DisturbanceObserverDecoupler(
+        DisturbanceObserver(2, 1e-3, cutoff, order=3), end_point_source()
+    )
+
+
+def tde(cutoff):
+    return TimeDelayEstimator(end_point_source(), 2, 1e-3, 0.5 + cutoff / 200, cutoff)
+
+
+def eso(bandwidth):
+    return ExtendedStateObserver(end_point_source(), 2, 1e-3, bandwidth)
+
+
+@pytest.mark.parametrize("make", [dob, tde, eso], ids=["dob", "tde", "eso"])
+def test_three_stacked_estimators_are_three_single_ones_bit_for_bit(make):
+    """A stacked N = 3 estimator in its loop is three single ones, bit for bit.
+
+    Each environment with its own cut-off (or bandwidth, gain) and its own
+    disturbance, the readings 2 steps late.
+    """
+    dt, settings = 1e-3, [10.0, 25.0, 60.0]
+    stacked = stack_pieces([make(s) for s in settings])
+    assert type(stacked) is type(make(settings[0])) and stacked.n_env == 3
+    frequencies = np.array([[1.0, 3.0], [5.0, 2.0], [8.0, 13.0]])
+
+    def disturbance(t):
+        return np.sin(2 * math.pi * frequencies * t) + (t >= 0.1)
+
+    d, nn = loop(stacked, disturbance, 400, dt, latency=2)
+    assert np.abs(nn).max() > 0.1  # they do cancel something
+    for e, s in enumerate(settings):
+        d1, nn1 = loop(make(s), lambda t, e=e: disturbance(t)[e], 400, dt, latency=2)
+        np.testing.assert_array_equal(d[:, e], d1[:, 0])
+        np.testing.assert_array_equal(nn[:, e], nn1[:, 0])
+
+
+def test_three_stacked_feedforwards_are_three_single_ones_bit_for_bit(model, q0):
+    """Stacked N = 3 feedforwards (and their predictors) equal three singles.
+
+    Each with its own velocity-filter delay, on the readings of a macro
+    path sampled every 4 steps and 2 steps late (held in between).
+    """
+    dt, delays = 1e-3, [0.0, 1e-3, 2.5e-3]
+
+    def make(delay):
+        return ModelFeedforward(model.mini_knowledge(), dt, delay, window=8, period=4)
+
+    stacked = stack_pieces([make(s) for s in delays])
+    singles = [make(s) for s in delays]
+    assert isinstance(stacked, ModelFeedforward) and stacked.n_env == 3
+    meas = Measurement(1, 2, 2, n_env=3)
+    meas.latency[:] = 2
+    rng = np.random.default_rng(8)
+    for k in range(80):
+        meas.t[:] = k * dt
+        meas.fresh[:] = k % 4 == 0
+        if k % 4 == 0:
+            meas.q[:] = q0 + rng.normal(0.0, 0.01, (3, 3))
+            meas.v[:] = rng.normal(0.0, 0.3, (3, 3))
+        got = stacked.compute_correction(meas, task(np.zeros((3, 2)))).copy()
+        assert np.all(np.isfinite(got))
+        for e, single in enumerate(singles):
+            one = single.compute_correction(meas.rows(e, e + 1), task(np.zeros((1, 2))))
+            np.testing.assert_array_equal(got[e], one[0])
 
 
 # -- every registered type -----------------------------------------------------------
 
 
-@pytest.mark.parametrize("kind", sorted(DECOUPLERS))
-def test_every_registered_decoupler_builds_from_its_defaults(kind, model, q0):
-    """build_decoupler(kind, model, ...) gives a decoupler of the task's size."""
-    decoupler = build_decoupler(
+BUILDABLE = sorted(kind for kind, entry in DECOUPLERS.items() if not entry.privileged)
+PRIVILEGED = sorted(kind for kind, entry in DECOUPLERS.items() if entry.privileged)
+
+
+def build_kind(kind, model, q0):
+    return build_decoupler(
         kind,
         model,
         dt=1e-3,
@@ -330,6 +446,20 @@ def test_every_registered_decoupler_builds_from_its_defaults(kind, model, q0):
         q0=q0,
         ranges={"q[macro]": (-0.05, 0.05), "v[macro]": (-0.3, 0.3)},
     )
+
+
+@pytest.mark.parametrize("kind", BUILDABLE)
+def test_every_registered_decoupler_builds_from_its_defaults(kind, model, q0):
+    """build_decoupler(kind, model, ...): a one-environment decoupler of size m."""
+    decoupler = build_kind(kind, model, q0)
     assert decoupler.task_dim == 2
-    assert decoupler.weights is None or decoupler.weights.shape[1] == 2
+    weights = decoupler.weights
+    assert weights is None or (weights.shape[0] == 1 and weights.shape[-1] == 2)
     decoupler.reset()
+
+
+@pytest.mark.parametrize("kind", PRIVILEGED)
+def test_privileged_references_are_not_built_as_decouplers(kind, model, q0):
+    """The oracle and the floor need the true plant: build_decoupler refuses them."""
+    with pytest.raises(ScenarioError, match="privileged"):
+        build_kind(kind, model, q0)

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from mmnn import MacroMiniModel
-from mmnn.controllers import MiniTaskSpaceController
+from mmnn.controllers import MiniTaskSpaceLaw
 from mmnn.errors import (
     FrameNotFound,
     InvalidParameter,
@@ -26,7 +26,7 @@ from mmnn.errors import (
     NonFiniteValue,
     ShapeMismatch,
 )
-from mmnn.sensors import Measurement
+from mmnn.signals import Measurement
 
 EPS = np.finfo(float).eps
 #: Central-difference step [rad, or s along v].
@@ -155,30 +155,14 @@ def test_forward_dynamics_satisfies_equation_of_motion(model):
 
 
 class _FixedReference:
-    """A task reference with given position, velocity and acceleration."""
+    """A task reference with given position, velocity and acceleration (one run)."""
 
     def __init__(self, x_r, xd_r, xdd_r):
         self.size = 2
-        self.values = (np.asarray(x_r), np.asarray(xd_r), np.asarray(xdd_r))
+        self.values = tuple(np.asarray(a, dtype=float)[None] for a in (x_r, xd_r, xdd_r))
 
     def evaluate(self, t):
         return self.values
-
-
-class _FixedDecoupler:
-    """A decoupler whose NN term is a given vector."""
-
-    task_dim = 2
-    weights = None
-
-    def __init__(self, nn):
-        self.nn = np.asarray(nn)
-
-    def compute_correction(self, measurement, task):
-        return self.nn
-
-    def reset(self):
-        pass
 
 
 KP, KD, LAM = 400.0, 40.0, 20.0  # [1/s^2], [1/s], [1/s]: the paper's gains
@@ -187,16 +171,13 @@ KP, KD, LAM = 400.0, 40.0, 20.0  # [1/s^2], [1/s], [1/s]: the paper's gains
 def closed_loop_instant(model, q, v, tau_macro, x_r, xd_r, xdd_r, nn):
     """Apply eq. (17) at one instant; return the plant's true xdd and a_des."""
     x, xd = model.task_state(q, v)
-    controller = MiniTaskSpaceController(
-        model.mini_knowledge(),
-        KP,
-        KD,
-        LAM,
-        _FixedReference(x_r, xd_r, xdd_r),
-        decoupler=_FixedDecoupler(nn),
+    law = MiniTaskSpaceLaw(
+        model.mini_knowledge(), KP, KD, LAM, _FixedReference(x_r, xd_r, xdd_r)
     )
-    meas = Measurement.from_arrays(0.0, q.copy(), v.copy(), x.copy(), xd.copy(), 1)
-    tau = np.concatenate(([tau_macro], controller.compute_torque(meas).torque))
+    meas = Measurement.from_arrays(0.0, q, v, x, xd, 1)
+    law.task_errors(meas)
+    mini_tau = law.torque(np.asarray(nn, dtype=float)[None], meas)[0]
+    tau = np.concatenate(([tau_macro], mini_tau))
     a = model.forward_dynamics(q, v, tau)  # ABA: the plant, eq. (1)
     xdd = model.task_jacobian(q) @ a + model.task_jacobian_dot_times_v(q, v)
     a_des = xdd_r + KD * (xd_r - xd) + KP * (x_r - x)

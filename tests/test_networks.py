@@ -29,7 +29,8 @@ from mmnn.networks import (
     trajectory_centers,
 )
 from mmnn.networks.settings import RBFSettings, build_rbf_decoupler
-from mmnn.sensors import Measurement
+from mmnn.signals import Measurement
+from mmnn.stacking import stack_pieces
 
 MACRO = ["macro_joint"]
 MINI = ["mini_joint_1", "mini_joint_2"]
@@ -38,8 +39,12 @@ DT = 1e-3  # [s]
 
 
 def task_errors(x_r, filtered_error) -> TaskErrors:
-    """What the mini's law hands a decoupler; only x_r and e_v matter here."""
-    x_r, e_v = np.asarray(x_r, float), np.asarray(filtered_error, float)
+    """What the mini's law hands a decoupler; only x_r and e_v matter here.
+
+    One environment: every array is (1, m).
+    """
+    x_r = np.atleast_2d(np.asarray(x_r, float))
+    e_v = np.atleast_2d(np.asarray(filtered_error, float))
     zero = np.zeros_like(x_r)
     return TaskErrors(0.0, x_r, zero, zero, zero, zero, e_v, zero)
 
@@ -103,14 +108,17 @@ def test_output_is_w_transpose_phi_per_axis():
     z = rng.uniform(-1.0, 1.0, size=2)
     phi = network.compute_activations(z)
     for k in range(2):
-        expected = math.fsum(network.weights[j, k] * phi[j] for j in range(7))
+        expected = math.fsum(network.weights[0, j, k] * phi[j] for j in range(7))
         assert network.compute_output(phi)[k] == pytest.approx(expected, rel=1e-14)
 
 
 def test_bias_unit_has_activation_one():
-    """With bias = True the last activation is the constant 1."""
+    """With bias = True the last activation is the constant 1.
+
+    The weights have the environment axis first: (N = 1, n_units, m).
+    """
     network = RBFNetwork(grid_centers([2, 2]), 1.0, n_outputs=2, bias=True)
-    assert network.n_units == 5 and network.weights.shape == (5, 2)
+    assert network.n_units == 5 and network.weights.shape == (1, 5, 2)
     assert network.compute_activations(np.array([5.0, -5.0]))[-1] == 1.0
 
 
@@ -250,21 +258,72 @@ def test_update_and_use_order(order):
     """update_then_use returns w_new^T phi; use_then_update returns w_old^T phi.
 
     Two steps from zero weights at different inputs; the returned NN is
-    compared with the weights held before and after each call.
+    compared with the weights held before and after each call. One
+    environment: NN (1, m), phi (1, n_units), weights (1, n_units, m).
     """
     decoupler = _decoupler(order)
     e_v = np.array([0.02, -0.01])
     for q1, v1 in ((0.01, 0.1), (-0.02, 0.05)):
         meas = _measurement([q1, 0.6, -1.2], [v1, 0.0, 0.0])
         w_old = decoupler.weights.copy()
-        nn = decoupler.compute_correction(meas, task_errors(np.zeros(2), e_v))
+        nn = decoupler.compute_correction(meas, task_errors(np.zeros(2), e_v)).copy()
         w_new = decoupler.weights.copy()
         phi = decoupler.activations
+        assert nn.shape == (1, 2) and phi.shape == (1, 9)
         assert not np.array_equal(w_old, w_new)
         used = w_new if order == "update_then_use" else w_old
-        np.testing.assert_allclose(nn, phi @ used, rtol=1e-14, atol=1e-300)
+        np.testing.assert_allclose(nn[0], phi[0] @ used[0], rtol=1e-14, atol=1e-300)
     decoupler.reset()
     np.testing.assert_array_equal(decoupler.weights, 0.0)
+
+
+def test_stacked_adaptive_decouplers_equal_each_single_one_bit_for_bit():
+    """N = 3 paper decouplers stacked step each environment exactly as it alone.
+
+    The environments differ in Gamma (per axis), sigma, the units' widths
+    and the inputs' ranges (the law's gain (N, m) and sigma (N,), the
+    layer's widths (N, n)); each gets its own readings and e_v. Over 200
+    steps every NN, activation and weight of the stack equals the single
+    decoupler's.
+    """
+    envs = [
+        (1e4, 0.1, 0.5, 0.05, 0.3),
+        ([2e4, 5e3], 0.0, 0.9, 0.1, 0.6),
+        (3e3, 2.0, 0.7, 0.02, 0.2),
+    ]
+
+    def build(gain, sigma, width, q_half, v_half):
+        names = ["q[macro_joint]", "v[macro_joint]"]
+        ranges = {names[0]: (-q_half, q_half), names[1]: (-v_half, v_half)}
+        inputs = NetworkInputs(names, SPACE.names, ranges)
+        network = RBFNetwork(grid_centers([3, 3]), width, 2)
+        return AdaptiveDecoupler(
+            network, SigmaModificationLaw(gain, sigma, DT, 2), inputs
+        )
+
+    singles = [build(*env) for env in envs]
+    stacked = stack_pieces([build(*env) for env in envs])
+    assert isinstance(stacked, AdaptiveDecoupler) and stacked.n_env == 3
+    assert stacked.law.gain.shape == (3, 2) and stacked.law.sigma.shape == (3,)
+    rng = seeded(40)
+    together = Measurement(1, 2, 2, n_env=3)
+    for k in range(200):
+        q = np.column_stack(
+            (0.03 * np.sin(0.02 * k + np.arange(3)), np.tile([0.6, -1.2], (3, 1)))
+        )
+        v = np.column_stack((0.2 * np.cos(0.02 * k + np.arange(3)), np.zeros((3, 2))))
+        e_v = 0.01 * rng.normal(size=(3, 2))
+        together.q[:], together.v[:] = q, v
+        out = stacked.compute_correction(together, task_errors(np.zeros((3, 2)), e_v))
+        for e, single in enumerate(singles):
+            alone = single.compute_correction(
+                _measurement(q[e], v[e]), task_errors(np.zeros(2), e_v[e])
+            )
+            np.testing.assert_array_equal(out[e], alone[0], err_msg=f"env {e}")
+            np.testing.assert_array_equal(stacked.activations[e], single.activations[0])
+    for e, single in enumerate(singles):
+        np.testing.assert_array_equal(stacked.weights[e], single.weights[0])
+    assert not np.array_equal(stacked.weights[0], stacked.weights[1])
 
 
 def test_invalid_order_is_rejected():
@@ -334,15 +393,19 @@ def test_trajectory_centers_are_deterministic_and_find_the_clusters():
 
 
 def test_normalisation_maps_the_declared_range_to_unit_box():
-    """Each input's [low, high] maps to [-1, 1] and its midpoint to 0."""
+    """Each input's [low, high] maps to [-1, 1] and its midpoint to 0.
+
+    Raw values are (N = 1, d), as :meth:`NetworkInputs.raw` gives them.
+    """
     names = ["q[macro_joint]", "v[mini_joint_2]", "y_r"]
     ranges = {names[0]: (-0.05, 0.05), names[1]: (-2.0, 6.0), names[2]: (0.5, 1.5)}
     inputs = NetworkInputs(names, SPACE.names, ranges)
-    lows = np.array([r[0] for r in ranges.values()])
-    highs = np.array([r[1] for r in ranges.values()])
-    np.testing.assert_allclose(inputs.normalize(lows), -1.0, rtol=0, atol=1e-15)
-    np.testing.assert_allclose(inputs.normalize(highs), 1.0, rtol=0, atol=1e-15)
-    np.testing.assert_allclose(inputs.normalize((lows + highs) / 2), 0.0, atol=1e-15)
+    lows = np.array([[r[0] for r in ranges.values()]])
+    highs = np.array([[r[1] for r in ranges.values()]])
+    for raw, expected in ((lows, -1.0), (highs, 1.0), ((lows + highs) / 2, 0.0)):
+        z = inputs.normalize(raw)
+        assert z.shape == (1, 3)
+        np.testing.assert_allclose(z, expected, rtol=0, atol=1e-15)
 
 
 def test_inputs_pick_the_named_signals_from_a_measurement():
@@ -352,7 +415,7 @@ def test_inputs_pick_the_named_signals_from_a_measurement():
     q, v = np.array([0.1, 0.2, 0.3]), np.array([-1.0, -2.0, -3.0])
     meas = Measurement.from_arrays(0.0, q, v, np.array([1.1, 1.2]), np.zeros(2), 1)
     np.testing.assert_array_equal(
-        inputs.raw(meas, np.array([2.1, 2.2])), [2.2, -1.0, 0.3, 1.1]
+        inputs.raw(meas, np.array([[2.1, 2.2]])), [[2.2, -1.0, 0.3, 1.1]]
     )
 
 
@@ -362,8 +425,10 @@ def test_acceleration_inputs_are_backward_differences_of_the_velocity_readings()
     inputs = NetworkInputs(names, SPACE.names, {n: (-1.0, 1.0) for n in names}, DT)
     x_r = np.array([2.1, 2.2])
     readings = [np.array([0.5, -1.0, 2.0]), np.array([0.6, -1.5, 2.0])]
-    raw = [
-        inputs.raw(Measurement.from_arrays(0.0, np.zeros(3), v, x_r, x_r, 1), x_r)
+    raw = [  # raw() returns a buffer of the inputs': copy each tick's row
+        inputs.raw(
+            Measurement.from_arrays(0.0, np.zeros(3), v, x_r, x_r, 1), x_r[None]
+        )[0].copy()
         for v in readings
     ]
     np.testing.assert_array_equal(raw[0], [0.0, 2.1, 0.0])
@@ -371,7 +436,7 @@ def test_acceleration_inputs_are_backward_differences_of_the_velocity_readings()
     np.testing.assert_allclose(raw[1], [diff[1], 2.1, diff[0]], rtol=1e-15)
     inputs.reset()
     meas = Measurement.from_arrays(0.0, np.zeros(3), readings[1], x_r, x_r, 1)
-    np.testing.assert_array_equal(inputs.raw(meas, x_r), [0.0, 2.1, 0.0])
+    np.testing.assert_array_equal(inputs.raw(meas, x_r[None]), [[0.0, 2.1, 0.0]])
 
 
 def test_paper_inputs_are_the_ten_signals_of_section_iv():
@@ -418,8 +483,9 @@ def test_settings_factory_expands_groups_into_a_grid_network():
     decoupler = build_rbf_decoupler(RBFSettings(), inputs, 2, DT)
     assert decoupler.inputs.names == ("q[macro_joint]", "v[macro_joint]")
     assert decoupler.network.n_units == 9
+    assert decoupler.network.widths.shape == (1, 9)
     np.testing.assert_array_equal(decoupler.network.widths, 1.0)
-    np.testing.assert_array_equal(decoupler.law.gain, [1e4, 1e4])
+    np.testing.assert_array_equal(decoupler.law.gain, [[1e4, 1e4]])
 
 
 def test_range_with_three_bounds_raises_invalid_parameter():
@@ -435,17 +501,35 @@ def test_widths_of_the_wrong_length_raise_an_mmnn_error():
 
 
 def test_raw_activations_equal_normalised_ones():
-    """Folding the normalisation into the layer changes nothing (1e-14)."""
-    centers = grid_centers((3, 3))
-    net = RBFNetwork(centers, 0.8, 2, bias=True)
+    """Folding the normalisation into the layer changes nothing (1e-14).
+
+    The decoupler binds its inputs' normalisation (mid, inverse half-width)
+    into the layer and computes phi from the raw readings; the layer's
+    activations of the normalised inputs are the same, for raw inputs up to
+    1.5 half-widths outside the declared ranges. (e_v = 0: the weights stay
+    zero, only phi is compared.)
+    """
+    names = ["q[macro_joint]", "v[macro_joint]"]
     mid, inv_half = np.array([0.1, -0.2]), np.array([20.0, 3.0])
-    net.bind_inputs(mid, inv_half)
+    ranges = {
+        name: (m - 1.0 / s, m + 1.0 / s)
+        for name, m, s in zip(names, mid, inv_half, strict=True)
+    }
+    inputs = NetworkInputs(names, SPACE.names, ranges)
+    net = RBFNetwork(grid_centers((3, 3)), 0.8, 2, bias=True)
+    law = SigmaModificationLaw(1e4, 0.1, DT, 2)
+    decoupler = AdaptiveDecoupler(net, law, inputs)  # binds the inputs
+    np.testing.assert_allclose(inputs.mid, [mid], rtol=1e-15)
+    np.testing.assert_allclose(inputs.inv_half, [inv_half], rtol=1e-14)
     rng = np.random.default_rng(11)
     for _ in range(20):
         raw = mid + rng.uniform(-1.5, 1.5, 2) / inv_half
+        meas = _measurement([raw[0], 0.6, -1.2], [raw[1], 0.0, 0.0])
+        decoupler.compute_correction(meas, task_errors(np.zeros(2), np.zeros(2)))
         np.testing.assert_allclose(
-            net.compute_activations_raw(raw),
+            decoupler.activations[0],
             net.compute_activations((raw - mid) * inv_half),
             rtol=1e-13,
             atol=1e-15,
         )
+    np.testing.assert_array_equal(decoupler.weights, 0.0)

@@ -10,17 +10,22 @@ import pytest
 import scipy.signal
 
 from mmnn.analysis import coupling_series
+from mmnn.controllers import ConstantReference, MiniTaskSpaceLaw
+from mmnn.decouplers import DECOUPLERS, decoupler_context
 from mmnn.experiments import build_experiment, load_scenario, with_decoupler
 from mmnn.experiments.metrics import compute_metrics
 from mmnn.filters import StreamingFilter
+from mmnn.interfaces import PathKnowledge, TaskErrors
 from mmnn.networks import (
     InputSpace,
+    PredictionErrorDecoupler,
     PredictionErrorSettings,
     RBFNetwork,
     RecursiveLeastSquares,
 )
 from mmnn.networks.prediction_error import ModulatedRegressor
-from mmnn.sensors import Measurement
+from mmnn.signals import PATH_INDEX, Measurement
+from mmnn.stacking import stack_pieces
 
 
 def test_rls_recovers_weights_of_noiseless_data():
@@ -33,9 +38,10 @@ def test_rls_recovers_weights_of_noiseless_data():
     w_star = rng.normal(size=(6, 2))
     rls = RecursiveLeastSquares(6, 2, dt=1e-3, memory=5.0, initial_covariance=1e8)
     for _ in range(200):
-        psi = rng.normal(size=6)
+        psi = rng.normal(size=(1, 6))  # one environment
         rls.update(psi, psi @ w_star)
-    np.testing.assert_allclose(rls.weights, w_star, atol=1e-8)
+    assert rls.weights.shape == (1, 6, 2)
+    np.testing.assert_allclose(rls.weights[0], w_star, atol=1e-8)
 
 
 def test_rls_step_is_the_textbook_update_with_the_trace_cap():
@@ -47,21 +53,23 @@ def test_rls_step_is_the_textbook_update_with_the_trace_cap():
     """
     rng = np.random.default_rng(3)
     rls = RecursiveLeastSquares(5, 2, dt=1e-3, memory=0.05, initial_covariance=2.0)
-    p, w, lam = rls.covariance.copy(), rls.weights.copy(), rls.forgetting
+    # one environment: W (1, n, m), P (1, n, n), forgetting and trace_max (1,)
+    p, w = rls.covariance[0].copy(), rls.weights[0].copy()
+    lam, trace_max = float(rls.forgetting[0]), float(rls.trace_max[0])
     capped = 0
     for _ in range(400):
         psi = np.concatenate((rng.normal(size=2), 1e-3 * rng.normal(size=3)))
         y = rng.normal(size=2)
-        rls.update(psi, y)
+        rls.update(psi[None], y[None])
         p_psi = p @ psi
         g = p_psi / (lam + psi @ p_psi)
         w = w + np.outer(g, y - psi @ w)
         p = (p - np.outer(g, p_psi)) / lam
-        if np.trace(p) > rls.trace_max:
-            p *= rls.trace_max / np.trace(p)
+        if np.trace(p) > trace_max:
+            p *= trace_max / np.trace(p)
             capped += 1
-        np.testing.assert_allclose(rls.weights, w, rtol=1e-9, atol=1e-12)
-        np.testing.assert_allclose(rls.covariance, p, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(rls.weights[0], w, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(rls.covariance[0], p, rtol=1e-9, atol=1e-12)
     assert capped > 0
 
 
@@ -72,22 +80,22 @@ def test_rls_trace_is_capped_without_excitation():
     too; it still converges (to 1e-4 after 50 memories here).
     """
     rls = RecursiveLeastSquares(4, 1, dt=1e-3, memory=0.1, initial_covariance=10.0)
-    psi = np.array([1.0, 0.0, 0.0, 0.0])
+    psi = np.array([[1.0, 0.0, 0.0, 0.0]])  # one environment
     for _ in range(5000):
-        rls.update(psi, np.array([2.0]))
-        assert np.trace(rls.covariance) <= rls.trace_max * (1 + 1e-9)
-    assert rls.weights[0, 0] == pytest.approx(2.0, rel=1e-4)
+        rls.update(psi, np.array([[2.0]]))
+        assert np.trace(rls.covariance[0]) <= rls.trace_max[0] * (1 + 1e-9)
+    assert rls.weights[0, 0, 0] == pytest.approx(2.0, rel=1e-4)
 
 
 def test_rls_forgets_old_data():
     """After a jump of the true weight, the estimate follows within a few memories."""
     rls = RecursiveLeastSquares(1, 1, dt=1e-3, memory=0.05)
-    psi = np.ones(1)
+    psi = np.ones((1, 1))  # one environment
     for _ in range(500):
-        rls.update(psi, np.array([1.0]))
+        rls.update(psi, np.array([[1.0]]))
     for _ in range(500):  # 10 memories
-        rls.update(psi, np.array([3.0]))
-    assert rls.weights[0, 0] == pytest.approx(3.0, abs=1e-3)
+        rls.update(psi, np.array([[3.0]]))
+    assert rls.weights[0, 0, 0] == pytest.approx(3.0, abs=1e-3)
 
 
 def test_streaming_filter_matches_lfilter():
@@ -95,7 +103,8 @@ def test_streaming_filter_matches_lfilter():
     b, a = scipy.signal.bilinear([1.0, 40.0, 400.0], [0.08, 2.6, 20.0], fs=1e3)
     x = np.random.default_rng(1).normal(size=(400, 2))
     f = StreamingFilter(b, a, 2)
-    y = np.array([f.step(row) for row in x])
+    # one environment: step takes (1, 2) and returns its own (1, 2) buffer
+    y = np.array([f.step(row[None])[0].copy() for row in x])
     np.testing.assert_allclose(y, scipy.signal.lfilter(b, a, x, axis=0), atol=1e-12)
 
 
@@ -118,11 +127,190 @@ def test_modulated_regressor_is_phi_then_phi_times_acceleration():
     net = RBFNetwork(np.array([[0.0, 0.0], [1.0, 0.0]]), 1.0, 2)
     reg = ModulatedRegressor(net, gate, accel)
     assert reg.size == 4
-    reg(_measurement(0.0, 0.10), np.zeros(2))
-    psi = reg(_measurement(0.0, 0.12), np.zeros(2))
+    reg(_measurement(0.0, 0.10), np.zeros((1, 2)))
+    psi = reg(_measurement(0.0, 0.12), np.zeros((1, 2)))
+    assert psi.shape == (1, 4)  # one environment
     phi = net.compute_activations(np.array([0.0, 0.12 / 0.3]))
-    np.testing.assert_allclose(psi[:2], phi, rtol=1e-12)
-    np.testing.assert_allclose(psi[2:], phi * (0.02 / dt), rtol=1e-9)
+    np.testing.assert_allclose(psi[0, :2], phi, rtol=1e-12)
+    np.testing.assert_allclose(psi[0, 2:], phi * (0.02 / dt), rtol=1e-9)
+
+
+#: Three environments of the default decoupler that differ in everything an
+#: environment may hold on its own: the mini's gains, the filter F's cut-off,
+#: the least squares' memory and prior, the units' width, the friction
+#: features' v_0, the inputs' ranges, the velocity filter's delay, and the
+#: noise seed of the readings they are fed.
+STACKED_ENVS = (
+    {
+        "seed": 21,
+        "gains": (400.0, 40.0, 20.0),
+        "settings": PredictionErrorSettings(),
+        "spans": {"q[macro]": 0.1, "v[macro]": 0.5},
+        "ranges": {},
+        "delay": 0.0,
+    },
+    {
+        "seed": 22,
+        "gains": (300.0, 35.0, 15.0),
+        "settings": PredictionErrorSettings(
+            width=0.8,
+            filter_cutoff=2.0,
+            memory=4.0,
+            initial_covariance=3.0,
+            friction_velocity=0.02,
+        ),
+        "spans": {"q[macro]": 0.05, "v[macro]": 0.3},
+        "ranges": {"a[macro]": (-3.0, 3.0)},
+        "delay": 0.002,
+    },
+    {
+        "seed": 23,
+        "gains": ([500.0, 450.0], [45.0, 42.0], [22.0, 21.0]),
+        "settings": PredictionErrorSettings(
+            width=1.3,
+            filter_cutoff=0.5,
+            memory=20.0,
+            initial_covariance=40.0,
+            friction_velocity=0.004,
+        ),
+        "spans": {"q[macro]": 0.2, "v[macro]": 1.0},
+        "ranges": {"a[macro]": (-0.5, 1.5)},
+        "delay": 0.0045,
+    },
+)
+DT = 1e-3  # [s]
+JOINT_PERIOD = 2  # joint samples every other step (the held ticks too)
+LATENCY = {"macro_joints": 3, "mini_joints": 3, "end_point": 5}  # [steps]
+
+
+def _single_env(model, q0, env: dict):
+    """One environment's default decoupler and the mini law that feeds it."""
+    space = InputSpace.of(model)
+    x0 = model.task_position(q0)
+    kp, kd, lam = env["gains"]
+    joints = PathKnowledge(JOINT_PERIOD, env["delay"])
+    context = decoupler_context(
+        space,
+        model.mini_knowledge(),
+        DT,
+        kp,
+        kd,
+        lam,
+        spans=env["spans"],
+        ranges=env["ranges"],
+        initial=space.values(q0, np.zeros_like(q0), x0, x0),
+        paths={
+            "macro_joints": joints,
+            "mini_joints": joints,
+            "end_point": PathKnowledge(),
+            "imu": PathKnowledge(),
+        },
+    )
+    decoupler = DECOUPLERS["prediction_error"].build(env["settings"], context)
+    law = MiniTaskSpaceLaw(model.mini_knowledge(), kp, kd, lam, ConstantReference(x0))
+    return decoupler, law
+
+
+def _readings_at(model, q0, k: int, rng: np.random.Generator, scale: float):
+    """Joint and end-point readings at step k: a shaken macro, noisy sensors."""
+    t = k * DT
+    w = 2 * math.pi * np.array([1.3, 2.1, 0.7]) * scale
+    amp = np.array([0.04, 0.01, 0.015]) * scale
+    q = q0 + amp * np.sin(w * t)
+    v = amp * w * np.cos(w * t)
+    x, xd = model.task_state(q, v)
+    noisy = (
+        q + 1e-5 * rng.normal(size=3),
+        v + 1e-3 * rng.normal(size=3),
+        x + 2e-5 * rng.normal(size=2),
+        xd + 1e-3 * rng.normal(size=2),
+    )
+    return t, *noisy
+
+
+def _fill(meas: Measurement, row: int, t, q, v, x, xd, fresh_joints: bool) -> None:
+    """Write one environment's row of a measurement (joints held when not fresh)."""
+    meas.t[row] = t
+    if fresh_joints:
+        meas.q[row], meas.v[row] = q, v
+    meas.x[row], meas.xd[row] = x, xd
+    for path in ("macro_joints", "mini_joints"):
+        meas.fresh[row, PATH_INDEX[path]] = fresh_joints
+    meas.fresh[row, PATH_INDEX["end_point"]] = True
+    for path, steps in LATENCY.items():
+        meas.latency[row, PATH_INDEX[path]] = steps
+        meas.sample_t[row, PATH_INDEX[path]] = t - steps * DT
+        meas.arrival_t[row, PATH_INDEX[path]] = t
+
+
+def _stacked_task(tasks: list[TaskErrors]) -> TaskErrors:
+    """The N-row TaskErrors of several one-row ones (their rows in order)."""
+    rows = {
+        name: np.concatenate([getattr(task, name) for task in tasks])
+        for name in (
+            "x_r",
+            "xd_r",
+            "xdd_r",
+            "error",
+            "error_rate",
+            "filtered_error",
+            "desired_acceleration",
+        )
+    }
+    terms = tasks[0].model_terms
+    terms = type(terms)(
+        *(
+            np.concatenate([task.model_terms[i] for task in tasks])
+            for i in range(len(terms))
+        )
+    )
+    return TaskErrors(tasks[0].t, **rows, model_terms=terms)
+
+
+def test_stacked_decoupler_equals_each_single_one_bit_for_bit(model, q0):
+    """N = 3 default decouplers stacked compute each one's NN exactly as it alone.
+
+    The environments differ in gains, F's cut-off, the least squares'
+    memory and prior, the units' width, the friction features, the ranges
+    and the velocity delay; each is fed its own noisy readings (its own
+    seed), late (joints 3 steps, end-point 5) and held every other step.
+    Over 0.6 s (the RLS learning, the prior and the friction features all
+    active) every step's correction of the stack equals the single
+    decoupler's, and so do the learned weights at the end.
+    """
+    n = len(STACKED_ENVS)
+    singles = [_single_env(model, q0, env) for env in STACKED_ENVS]
+    stacked = stack_pieces([_single_env(model, q0, env)[0] for env in STACKED_ENVS])
+    assert isinstance(stacked, PredictionErrorDecoupler)  # not run one by one
+    assert stacked.n_env == n and stacked.weights.shape[0] == n
+    stacked.reset()
+    for decoupler, _ in singles:
+        decoupler.reset()
+    rngs = [np.random.default_rng(env["seed"]) for env in STACKED_ENVS]
+    together = Measurement(1, 2, 2, n_env=n)
+    alone = [Measurement(1, 2, 2) for _ in range(n)]
+    largest = np.zeros(n)
+    for k in range(600):
+        fresh = k % JOINT_PERIOD == 0
+        tasks, expected = [], []
+        for e, ((decoupler, law), rng) in enumerate(zip(singles, rngs, strict=True)):
+            reading = _readings_at(model, q0, k, rng, 1.0 + 0.3 * e)
+            _fill(together, e, *reading, fresh)
+            _fill(alone[e], 0, *reading, fresh)
+            task = law.task_errors(alone[e])
+            expected.append(decoupler.compute_correction(alone[e], task)[0].copy())
+            tasks.append(task)
+        out = stacked.compute_correction(together, _stacked_task(tasks))
+        assert out.shape == (n, 2)
+        for e in range(n):
+            np.testing.assert_array_equal(out[e], expected[e], err_msg=f"env {e}, {k}")
+        largest = np.maximum(largest, np.abs(out).max(axis=1))
+    for e, (decoupler, _) in enumerate(singles):
+        np.testing.assert_array_equal(stacked.weights[e], decoupler.weights[0])
+        np.testing.assert_array_equal(stacked.activations[e], decoupler.activations[0])
+        assert np.any(decoupler.weights != 0.0)  # it learned
+    assert np.all(largest > 0.0)
+    assert not np.array_equal(stacked.weights[0], stacked.weights[1])
 
 
 def test_prediction_error_filter_reconstructs_the_coupling():
@@ -209,9 +397,9 @@ def test_a_set_point_jump_is_not_learned_as_coupling():
 
     experiment = build_experiment(load_scenario("paper_a_realistic").with_duration(3.0))
     simulator, plant = experiment.simulator, experiment.plant
-    x0 = plant.task_state()[0].copy()
+    x0 = plant.task_state()[0][0].copy()  # environment 0's end-point, (m,)
     target = ExternalReference(x0)
-    simulator.mini_controller.reference = target
+    simulator.controller.reference = target
     simulator.start(experiment.q0, experiment.v0)
     simulator.advance_to(1.5)
     target.set(x0 + np.array([0.005, 0.0]))

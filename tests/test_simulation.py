@@ -4,6 +4,9 @@ The centrepiece is the locked-macro test: with no coupling the mini's task
 error must obey eqs. (11)-(12), e'' + K_d e' + K_p e = 0, and the simulated
 error is compared with the analytic solution of that linear system, both
 in its sampled (zero-order-hold) form and in continuous time.
+
+Every piece has a leading environment axis (a single run is N = 1): the
+integrators step (N, n) states with ``accel(q, v, tau, out)``.
 """
 
 from __future__ import annotations
@@ -13,11 +16,14 @@ import math
 import numpy as np
 import pytest
 
+from mmnn.baselines import OracleDecoupler
 from mmnn.controllers import (
     ConstantReference,
+    Controller,
     ExternalReference,
     MacroComputedTorqueController,
-    MiniTaskSpaceController,
+    MiniTaskSpaceLaw,
+    ReadingProcessing,
 )
 from mmnn.disturbances import SinusoidalDisturbance, StepDisturbance
 from mmnn.errors import (
@@ -28,6 +34,9 @@ from mmnn.errors import (
     SimulationDiverged,
     SingularJacobian,
 )
+from mmnn.experiments import build_experiment, load_scenario
+from mmnn.experiments.batch import batch_groups, run_experiments, stacked_simulator
+from mmnn.sensors import EndPointSensor, JointPath, SensorSuite
 from mmnn.simulation import (
     ArmPlant,
     RK4Integrator,
@@ -49,14 +58,23 @@ def kinetic_energy(model, q, v) -> float:
 
 def free_motion_energy_error(model, integrator, dt, q0, v0, duration=2.0) -> float:
     """Largest |E(t) / E(0) - 1| of the unactuated arm over ``duration``."""
-    q, v = q0.copy(), v0.copy()
-    e0 = kinetic_energy(model, q, v)
+    q, v = q0[None].copy(), v0[None].copy()  # one environment
+    e0 = kinetic_energy(model, q[0], v[0])
     worst = 0.0
-    zero = np.zeros(model.nv)
+    zero = np.zeros((1, model.nv))
+    accel = model.batch_forward_dynamics_function(1)
     for _ in range(round(duration / dt)):
-        q, v, _ = integrator.step(model.forward_dynamics_unchecked, q, v, zero, dt)
-        worst = max(worst, abs(kinetic_energy(model, q, v) / e0 - 1.0))
+        q, v, _ = integrator.step(accel, q, v, zero, dt)
+        worst = max(worst, abs(kinetic_energy(model, q[0], v[0]) / e0 - 1.0))
     return worst
+
+
+def rk4_step(model, q, v, tau, dt=DT):
+    """One RK4 step of one environment on the model's ABA: unbatched (q, v, a)."""
+    q_next, v_next, a = RK4Integrator().step(
+        model.batch_forward_dynamics_function(1), q[None], v[None], tau[None], dt
+    )
+    return q_next[0], v_next[0], a[0]
 
 
 # -- integrators -----------------------------------------------------------------------
@@ -68,15 +86,20 @@ def test_rk4_step_is_the_textbook_runge_kutta_step(model):
     The package substitutes the position stages; the two forms differ only
     by rounding: a handful of additions of terms of size <= |y| in each,
     at most ~4 eps |y| apart; tolerance 8 eps |y|. The returned a_start is
-    a(q, v) bit for bit.
+    a(q, v) bit for bit. One environment, (1, n) arrays.
     """
     rng = np.random.default_rng(51)
     accel = model.forward_dynamics_unchecked
+    batch = model.batch_forward_dynamics_function(1)
     for _ in range(100):
         q = rng.uniform(-np.pi, np.pi, 3)
         v = rng.normal(0.0, 2.0, 3)
         tau = rng.normal(0.0, 10.0, 3)
-        q_next, v_next, a_start = RK4Integrator().step(accel, q, v, tau, DT)
+        q_next, v_next, a_start = RK4Integrator().step(
+            batch, q[None], v[None], tau[None], DT
+        )
+        assert q_next.shape == v_next.shape == a_start.shape == (1, 3)
+        q_next, v_next, a_start = q_next[0], v_next[0], a_start[0]
         k1q, k1v = v, accel(q, v, tau)
         k2q, k2v = v + DT / 2 * k1v, accel(q + DT / 2 * k1q, v + DT / 2 * k1v, tau)
         k3q, k3v = v + DT / 2 * k2v, accel(q + DT / 2 * k2q, v + DT / 2 * k2v, tau)
@@ -94,9 +117,13 @@ def test_rk4_step_is_the_textbook_runge_kutta_step(model):
 
 def test_semi_implicit_euler_step_is_v_then_q():
     """v+ = v + dt a(q, v), q+ = q + dt v+ (on a linear oscillator a = -4 q)."""
-    q, v = np.array([0.3, -0.1]), np.array([1.0, 2.0])
+    q, v = np.array([[0.3, -0.1]]), np.array([[1.0, 2.0]])
+
+    def accel(q, v, tau, out):
+        out[:] = -4.0 * q + tau
+
     q_next, v_next, a = SemiImplicitEulerIntegrator().step(
-        lambda q, v, tau: -4.0 * q + tau, q, v, np.zeros(2), 0.01
+        accel, q, v, np.zeros((1, 2)), 0.01
     )
     np.testing.assert_array_equal(a, -4.0 * q)
     np.testing.assert_allclose(v_next, v + 0.01 * (-4.0 * q), rtol=1e-15)
@@ -141,13 +168,35 @@ def test_semi_implicit_euler_energy_error_is_first_order(model, q0):
 # -- the simulator's loop --------------------------------------------------------------
 
 
-def build_simulator(model, q0, x_r=None, **kwargs) -> Simulator:
-    """The paper's loop: eq. (6) on the macro, eq. (7) on the mini, 1 kHz."""
+def ideal_sensor(model, dt=DT) -> SensorSuite:
+    """The ideal hardware: the true joints and end-point, every step, on time."""
+    nm = model.n_macro
+    return SensorSuite(
+        nm,
+        dt,
+        EndPointSensor(model.task_dim, dt=dt, exact_velocity=True),
+        JointPath(nm, dt),
+        JointPath(model.n_mini, dt),
+    )
+
+
+def mini_controller(model, reference) -> Controller:
+    """Eq. (7) on the mini's own model, reading the ideal hardware."""
+    processing = ReadingProcessing(model.n_macro, model.n_mini, model.task_dim, DT)
+    law = MiniTaskSpaceLaw(model.mini_knowledge(), KP, KD, LAM, reference)
+    return Controller(processing, law)
+
+
+def build_simulator(model, q0, x_r=None, mini=None, **kwargs) -> Simulator:
+    """The paper's loop: eq. (6) on the macro, eq. (7) on the mini, 1 kHz, ideal."""
     plant = ArmPlant(kwargs.pop("plant", model))
     reference = ConstantReference(model.task_position(q0) if x_r is None else x_r)
-    mini = MiniTaskSpaceController(model.mini_knowledge(), KP, KD, LAM, reference)
+    if mini is None:
+        mini = mini_controller(model, reference)
     macro = MacroComputedTorqueController(model.macro_knowledge(), 100.0, 20.0)
-    return Simulator(plant, macro, mini, DT, **kwargs)
+    sensor = ideal_sensor(model)
+    assert sensor.exact
+    return Simulator(plant, macro, mini, DT, sensor=sensor, **kwargs)
 
 
 def test_log_rows_are_consistent_with_the_plant(model, q0):
@@ -162,14 +211,11 @@ def test_log_rows_are_consistent_with_the_plant(model, q0):
     assert log.steps == 200
     np.testing.assert_allclose(log.t, np.arange(200) * DT, rtol=0, atol=1e-15)
     np.testing.assert_array_equal(log.tau_dist, dist.sample(log.t))
-    integrator = RK4Integrator()
     for k in range(log.steps):
         tau = log.tau[k] + log.tau_dist[k]
         a = model.forward_dynamics(log.q[k], log.v[k], tau)
         np.testing.assert_allclose(log.a[k], a, rtol=1e-14, atol=1e-14)
-        q_next, v_next, _ = integrator.step(
-            model.forward_dynamics_unchecked, log.q[k], log.v[k], tau, DT
-        )
+        q_next, v_next, _ = rk4_step(model, log.q[k], log.v[k], tau)
         expected_q = log.q[k + 1] if k + 1 < log.steps else log.q_final
         expected_v = log.v[k + 1] if k + 1 < log.steps else log.v_final
         np.testing.assert_allclose(q_next, expected_q, rtol=1e-14, atol=1e-15)
@@ -177,9 +223,20 @@ def test_log_rows_are_consistent_with_the_plant(model, q0):
         x, xd = model.task_state(log.q[k], log.v[k])
         np.testing.assert_array_equal(log.x[k], x)
         np.testing.assert_array_equal(log.xd[k], xd)
-    # ideal sensor: what the controllers read is the true state
+    # ideal sensor: what the controllers read is the true state (the log of
+    # an exact suite does not store it twice: checked on the controller's
+    # measurement, step by step)
     np.testing.assert_array_equal(log.q_meas, log.q)
     np.testing.assert_array_equal(log.x_meas, log.x)
+    simulator = build_simulator(model, q0, disturbance=dist)
+    simulator.start(q0, np.zeros(3))
+    for k in range(20):
+        simulator.step()
+        meas = simulator.controller.measurement
+        for name in ("q", "v", "x", "xd"):
+            np.testing.assert_array_equal(
+                getattr(meas, name), log.arrays[name][k : k + 1], err_msg=name
+            )
 
 
 def test_log_save_and_load_round_trip(model, q0, tmp_path):
@@ -231,9 +288,14 @@ class LockedMacroPlant:
         a[nm:] = np.linalg.solve(mass[nm:, nm:], tau[nm:] - nle[nm:])
         return a
 
-    def forward_dynamics_function(self):
-        """What the simulator integrates: the braked accelerations."""
-        return self.forward_dynamics_unchecked
+    def batch_forward_dynamics_function(self, size):
+        """What the plant integrates: the braked accelerations of every row."""
+
+        def accel(q, v, tau, out):
+            for e in range(q.shape[0]):
+                out[e] = self.forward_dynamics_unchecked(q[e], v[e], tau[e])
+
+        return accel
 
 
 #: Initial task error e0 = x_r - x(0) [m]; the arm starts at rest (e0' = 0).
@@ -341,9 +403,7 @@ def test_error_bound_divergence_keeps_time_state_and_partial_log(model, q0):
         assert np.all(np.isfinite(log.arrays[name])), name
     assert np.all(log.error_norm <= 0.5)
     tau = log.tau[-1] + log.tau_dist[-1]
-    q_next, v_next, _ = RK4Integrator().step(
-        model.forward_dynamics_unchecked, log.q[-1], log.v[-1], tau, DT
-    )
+    q_next, v_next, _ = rk4_step(model, log.q[-1], log.v[-1], tau)
     np.testing.assert_allclose(err.q, q_next, rtol=1e-14)
     np.testing.assert_allclose(err.v, v_next, rtol=1e-14)
     assert np.linalg.norm(log.x_ref[-1] - model.task_position(err.q)) > 0.5
@@ -379,10 +439,10 @@ def test_controller_failure_becomes_divergence_with_its_cause(model):
     with pytest.raises(SimulationDiverged) as info:
         simulator.run(q_stretched, np.zeros(3), 0.1)
     err = info.value
-    assert isinstance(err.__cause__, SingularJacobian)
     assert err.t == 0.0 and err.log.steps == 0
     assert "condition number" in str(err)
     np.testing.assert_array_equal(err.q, q_stretched)
+    assert isinstance(err.__cause__, SingularJacobian)
 
 
 def test_divergence_names_the_condition_number_it_passed_through(model):
@@ -420,7 +480,11 @@ def test_non_positive_step_is_rejected(model, q0, dt):
     simulator = build_simulator(model, q0)
     with pytest.raises(InvalidParameter, match="dt"):
         Simulator(
-            simulator.plant, simulator.macro_controller, simulator.mini_controller, dt
+            simulator.plant,
+            simulator.macro_controller,
+            simulator.controller,
+            dt,
+            sensor=simulator.sensor,
         )
 
 
@@ -482,7 +546,7 @@ def test_an_external_reference_moves_the_target_mid_run(model, q0):
     simulator = build_simulator(model, q0)
     x0 = model.task_position(q0)
     target = ExternalReference(x0)
-    simulator.mini_controller.reference = target
+    simulator.controller.reference = target
     simulator.start(q0, np.zeros(3))
     simulator.advance_to(0.1)
     target.set(x0 + np.array([0.002, -0.001]))
@@ -503,9 +567,73 @@ def test_step_by_step_misuse_is_an_mmnn_error(model, q0):
     with pytest.raises(ConfigurationError, match="before stepping"):
         simulator.step()
     simulator.start(q0, np.zeros(3))
-    with pytest.raises(ShapeMismatch, match="disturbance"):
-        simulator.step(disturbance=[1.0, 2.0])
     with pytest.raises(InvalidParameter, match="mini reference"):
-        simulator.mini_controller.reference = ExternalReference([0.0, 0.0, 0.0])
+        simulator.controller.reference = ExternalReference([0.0, 0.0, 0.0])
     with pytest.raises(NonFiniteValue):
         ExternalReference([0.0, 0.0]).set([np.nan, 0.0])
+    with pytest.raises(ShapeMismatch, match="disturbance"):
+        simulator.step(disturbance=[1.0, 2.0])
+
+
+# -- the mini's side: a privileged reference, and N environments ----------------
+
+
+def test_a_privileged_reference_is_the_mini_side_and_is_handed_the_plant(model, q0):
+    """The oracle wraps the mini's controller and runs as the mini's side.
+
+    The simulator hands it the true plant before every tick: its logged NN
+    at step k is the true coupling at the logged state (ideal sensors: the
+    measured one) with a_macro the backward difference of the logged macro
+    velocity, 0 at the first step (to 1e-14, as the oracle's own test).
+    """
+    reference = ConstantReference(model.task_position(q0))
+    oracle = OracleDecoupler(mini_controller(model, reference), DT)
+    dist = SinusoidalDisturbance(3, [0], 20.0, 1.0)
+    simulator = build_simulator(model, q0, mini=oracle, disturbance=dist)
+    assert simulator.controller is oracle
+    log = simulator.run(q0, np.zeros(3), 0.2)
+    assert log.steps == 200
+    a_macro = np.zeros((log.steps, 1))
+    a_macro[1:] = (log.v[1:, :1] - log.v[:-1, :1]) / DT
+    for k in range(log.steps):
+        np.testing.assert_allclose(
+            log.correction[k],
+            model.coupling_residual(log.q[k], log.v[k], a_macro[k]).total,
+            rtol=1e-14,
+            atol=1e-14,
+            err_msg=f"step {k}",
+        )
+    assert np.abs(log.correction).max() > 1e-3  # the coupling is there to cancel
+
+
+def test_one_environment_run_equals_its_row_of_a_stacked_batch():
+    """A run alone (N = 1) and the same run stacked with two others (N = 3) agree.
+
+    Realistic experiment A (noisy, late, quantised sensors; the controller's
+    velocity estimates; the adaptive prediction-error decoupler) with three
+    noise seeds, 0.3 s each: every logged array of each run is bit for bit
+    the same alone and as one environment of the stacked simulator.
+    """
+    base = load_scenario("paper_a_realistic").with_duration(0.3)
+    scenarios = [base.replace(seed=seed) for seed in (1, 2, 3)]
+    alone = [build_experiment(s).run() for s in scenarios]
+    experiments = [build_experiment(s) for s in scenarios]
+    assert batch_groups(experiments) == [[0, 1, 2]]
+    simulator, _ = stacked_simulator(experiments)
+    assert simulator.n_env == 3 and len(simulator.parts) == 1  # one stacked side
+    stacked = run_experiments(experiments)
+    for seed, one, row in zip((1, 2, 3), alone, stacked, strict=True):
+        assert isinstance(row, SimulationLog), row
+        assert row.steps == one.steps == 300
+        assert row.arrays.keys() == one.arrays.keys()
+        for name, array in one.arrays.items():
+            np.testing.assert_array_equal(
+                row.arrays[name], array, err_msg=f"seed {seed}: {name}"
+            )
+        np.testing.assert_array_equal(row.q_final, one.q_final)
+        np.testing.assert_array_equal(row.v_final, one.v_final)
+        if one.weights is not None or row.weights is not None:
+            np.testing.assert_array_equal(row.weights, one.weights)
+    # the runs differ (their noise), so a mix-up of rows would show
+    assert not np.array_equal(alone[0].x_meas, alone[1].x_meas)
+    assert not np.array_equal(alone[1].tau, alone[2].tau)

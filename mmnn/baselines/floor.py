@@ -49,6 +49,7 @@ class SensorLimitedFloor(PrivilegedReference):
     def __init__(self, controller: Controller, dt: float = 1e-3):
         super().__init__(controller, dt)
         self._truth: PlantSnapshot | None = None
+        self._terms = None
 
     def _allocate(self) -> None:
         super()._allocate()
@@ -76,18 +77,26 @@ class SensorLimitedFloor(PrivilegedReference):
         self._plant = plant
         self._truth = snapshot
 
-    def _exact_torque(self, e, q, v, tau_other, a_des) -> np.ndarray:
-        """Mini torque giving the true end-point acceleration a_des at (q, v).
+    def _exact_torque(self, q, v, tau_other, a_des) -> np.ndarray:
+        """Mini torques giving the true end-point acceleration a_des at (q, v).
 
         All in the plant's full coordinates (a flexible macro's passive
-        joints included), for the plant's environment ``e``.
+        joints included), (n, ...) rows of this reference's environments;
+        the least-squares (minimum-norm) torques when the mini has more
+        joints than task axes.
         """
-        plant = self._plant
-        terms = plant.dynamics(q, v, e)
-        j_minv = np.linalg.solve(terms.mass, terms.jacobian.T).T  # J M^-1
-        gain = j_minv[:, plant.mini_indices]  # J M^-1 S
-        rhs = a_des - terms.jacobian_dot_times_v - j_minv @ (tau_other - terms.bias)
-        return np.linalg.lstsq(gain, rhs, rcond=None)[0]
+        plant, terms = self._plant, self._terms
+        plant.dynamics_rows(q, v, self._rows, terms)
+        mass, bias, jac, jdv = terms
+        j_minv = np.swapaxes(np.linalg.solve(mass, np.swapaxes(jac, 1, 2)), 1, 2)
+        gain = j_minv[:, :, plant.mini_indices]  # J M^-1 S, (n, m, n_mini)
+        rhs = a_des - jdv - np.einsum("eij,ej->ei", j_minv, tau_other - bias)
+        if gain.shape[1] == gain.shape[2]:
+            return np.linalg.solve(gain, rhs[:, :, None])[:, :, 0]
+        gram = np.matmul(gain, np.swapaxes(gain, 1, 2))
+        return np.einsum(
+            "eji,ej->ei", gain, np.linalg.solve(gram, rhs[:, :, None])[:, :, 0]
+        )
 
     def tick(self, t: float, readings: Readings, strict: bool = True) -> np.ndarray:
         """Mini torques that make the true end-point follow a_des exactly.
@@ -105,30 +114,39 @@ class SensorLimitedFloor(PrivilegedReference):
         controller.processing.process(t, readings, meas)
         task = controller.law.task_errors(meas)
         plant, truth = self._plant, self._truth
-        first = truth.rows.start or 0
+        self._rows = truth.rows
+        q, v = plant.full_states(truth.q, truth.v, truth.rows)
+        n = q.shape[0]
+        if self._terms is None or self._terms[0].shape[0] != n:
+            nv, m = v.shape[1], self.task_dim
+            self._terms = (
+                np.empty((n, nv, nv)),
+                np.empty((n, nv)),
+                np.empty((n, m, nv)),
+                np.empty((n, m)),
+            )
+        tau_other = np.zeros(v.shape)
+        tau_other[:, plant.actuated_indices] = truth.tau_other
+        a_des = task.desired_acceleration
+        tau = self._exact_torque(q, v, tau_other, a_des)
+        # predictor-corrector: the same command at the step's midpoint
+        full = tau_other.copy()
+        full[:, plant.mini_indices] += tau
+        accel = np.empty(v.shape)
+        plant.forward_dynamics_rows(q, v, full, truth.rows, accel)
         half = 0.5 * self.dt
+        tau = self._exact_torque(q + half * v, v + half * accel, tau_other, a_des)
+        self.torque[:] = tau
+        # what the standard law (eq. 17) would have needed as NN, for the log
         terms = task.model_terms
-        for e in range(self.n_env):
-            plant_e = first + e
-            q, v = plant.full_state(truth.q[e], truth.v[e], plant_e)
-            tau_other = np.zeros(v.size)
-            tau_other[plant.actuated_indices] = truth.tau_other[e]
-            a_des = task.desired_acceleration[e]
-            tau = self._exact_torque(plant_e, q, v, tau_other, a_des)
-            # predictor-corrector: the same command at the step's midpoint
-            full = tau_other.copy()
-            full[plant.mini_indices] += tau
-            accel = plant.forward_dynamics(q, v, full, plant_e)
-            tau = self._exact_torque(
-                plant_e, q + half * v, v + half * accel, tau_other, a_des
-            )
-            self.torque[e] = tau
-            # what the standard law (eq. 17) would have needed as NN, for the log
-            joint_accel = np.linalg.solve(
-                terms.mass_matrix[e], tau - terms.nonlinear_effects[e]
-            )
-            self.correction[e] = (
-                terms.jacobian[e] @ joint_accel + terms.jacobian_dot_times_v[e] - a_des
-            )
+        joint_accel = np.linalg.solve(
+            terms.mass_matrix, (tau - terms.nonlinear_effects)[:, :, None]
+        )[:, :, 0]
+        self.correction[:] = (
+            np.einsum("eij,ej->ei", terms.jacobian, joint_accel)
+            + terms.jacobian_dot_times_v
+            - a_des
+        )
+        for e in range(n):
             self._condition[e] = float(condition_number(terms.jacobian[e]))
         return self.torque

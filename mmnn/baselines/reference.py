@@ -78,6 +78,10 @@ class PrivilegedReference(Stacked):
         """The task Jacobian's condition number this tick, (N,)."""
         return self.controller.condition
 
+    def weight_groups(self) -> list[tuple[int, int, None]]:
+        """A reference learns nothing: ``[(0, N, None)]``."""
+        return [(0, self.n_env, None)]
+
     def readings(self):
         """Empty readings of the controller's layout."""
         return self.controller.readings()

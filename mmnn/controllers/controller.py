@@ -30,8 +30,9 @@ import numpy as np
 from ..errors import InvalidParameter
 from ..interfaces import Decoupler
 from ..signals import Measurement, Readings
-from ..stacking import Stacked
+from ..stacking import Stacked, stack_key, stack_pieces
 from .decoupler import NoDecoupler
+from .grouped import group_decouplers
 from .mini import MiniTaskSpaceLaw
 from .processing import ReadingProcessing
 
@@ -54,6 +55,27 @@ class Controller(Stacked):
     """
 
     parts = ("processing", "law", "decoupler")
+
+    def stack_key(self) -> tuple:
+        """What controllers must share to be stacked: processing and law.
+
+        Their decouplers may differ: consecutive ones of one structure are
+        stacked, and groups of different ones are stepped side by side
+        (:class:`~.grouped.GroupedDecoupler`).
+        """
+        return (Controller, stack_key(self.processing), stack_key(self.law))
+
+    @classmethod
+    def stack(cls, pieces) -> Controller:
+        """One controller for every environment of ``pieces``, in their order."""
+        pieces = list(pieces)
+        if len(pieces) == 1:
+            return pieces[0]
+        return cls(
+            stack_pieces([p.processing for p in pieces]),
+            stack_pieces([p.law for p in pieces]),
+            group_decouplers([p.decoupler for p in pieces]),
+        )
 
     def __init__(
         self,
@@ -85,8 +107,8 @@ class Controller(Stacked):
 
         Args:
             scenario: the scenario.
-            **changes: settings to change first, as dotted paths
-                (``{"decoupler.type": "dob"}``).
+            **changes: settings to change first, by dotted path (``__``
+                for the dots: ``decoupler__type="dob"``).
         """
         from importlib import import_module  # the builder holds the full model
 
@@ -128,6 +150,17 @@ class Controller(Stacked):
     def weights(self) -> np.ndarray | None:
         """What the decoupler learns, (N, n_features, m), or None."""
         return self.decoupler.weights
+
+    def weight_groups(self) -> list[tuple[int, int, np.ndarray | None]]:
+        """``(start, stop, weights)`` for consecutive environments learning alike.
+
+        One entry for one kind of decoupler; one per group of a
+        :class:`~.grouped.GroupedDecoupler`.
+        """
+        groups = getattr(self.decoupler, "weight_groups", None)
+        if groups is not None:
+            return groups()
+        return [(0, self.n_env, self.decoupler.weights)]
 
     def readings(self) -> Readings:
         """Empty readings of this controller's layout, to fill and :meth:`tick` with."""

@@ -80,7 +80,7 @@ class MiniTaskSpaceLaw(Stacked):
         "posture_kp",
         "posture_kd",
     )
-    parts = ("reference", "models")
+    parts = ("_reference", "models")
 
     def __init__(
         self,
@@ -146,8 +146,8 @@ class MiniTaskSpaceLaw(Stacked):
         self._reference = check_reference(
             reference, self.task_dim, "mini reference", self.n_env
         )
-        if hasattr(self, "task"):
-            self._allocate()
+        if hasattr(self, "task"):  # the task's reference rows, until the next tick
+            self.task.x_r, self.task.xd_r, self.task.xdd_r = reference.evaluate(0.0)
 
     def reset(self) -> None:
         """The law has no state."""

@@ -58,10 +58,15 @@ def stacked_simulator(experiments: Sequence[Experiment]) -> tuple[Simulator, lis
     """
     sims = [e.simulator for e in experiments]
     keys = [stack_key(s.controller) for s in sims]
-    first = {}
-    for i, key in enumerate(keys):
+    # within one mini side, decouplers of one kind next to each other
+    kinds = [stack_key(getattr(s.controller, "decoupler", None)) for s in sims]
+    first: dict = {}
+    for i, key in enumerate(zip(keys, kinds)):
+        first.setdefault(key[0], i)
         first.setdefault(key, i)
-    order = sorted(range(len(sims)), key=lambda i: (first[keys[i]], i))
+    order = sorted(
+        range(len(sims)), key=lambda i: (first[keys[i]], first[(keys[i], kinds[i])], i)
+    )
     sims = [sims[i] for i in order]
     sides, i = [], 0
     while i < len(sims):

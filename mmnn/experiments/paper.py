@@ -22,10 +22,9 @@ from pathlib import Path
 from .._version import __version__
 from ..config import json_safe
 from ..decouplers import DEFAULT_DECOUPLER, LEAGUE
-from ..errors import SimulationDiverged
 from ..outputs import write_text_atomic
 from .build import build_model, with_decoupler
-from .runner import DivergedRun, RunResult, run_scenario, write_diverged, write_run
+from .runner import DivergedRun, RunResult, run_cases, write_diverged, write_run
 from .scenario import Scenario, load_scenario
 from .tables import (
     scenario_variant,
@@ -57,10 +56,16 @@ HARDWARE_SCENARIOS = (
 PAPER_SCENARIOS = REPRODUCTION_SCENARIOS + HARDWARE_SCENARIOS
 #: Every decoupler ``mmnn paper`` runs on each scenario.
 PAPER_CASES = LEAGUE
-#: The cases a scenario's runs start with on the cluster: the longest (4 s
-#: runs, one after another: the floor 2.3-3.9 s, mmnn's default 1.3-1.6 s,
-#: the others 0.4-1.4 s), so that none is left running alone at the end.
-START_FIRST = ("floor", DEFAULT_DECOUPLER)
+#: The scenarios that take longest (a base IMU, the stress sensors' slow
+#: paths), started first on the cluster so that none is left running alone
+#: at the end.
+START_FIRST = (
+    "paper_a_realistic_imu",
+    "paper_b_realistic_imu",
+    "paper_a_flexible",
+    "paper_a_robust",
+    "paper_b_robust",
+)
 
 
 @dataclass
@@ -69,10 +74,11 @@ class PaperResults:
 
     Attributes:
         scenarios: scenario settings by name.
-        runs: ``runs[scenario][case]``, the runs that completed.
+        runs: ``runs[scenario][case]``, the runs that completed (their logs
+            kept when :func:`run_paper` is asked to).
         diverged: ``diverged[scenario][case]``, the runs that stopped as
-            diverged (their partial logs kept); a diverged case is a result
-            of the table, not a failure of the command.
+            diverged; a diverged case is a result of the table, not a
+            failure of the command.
         after: by scenario name, what each of :func:`run_paper`'s ``after``
             functions returned for it, in their order.
     """
@@ -88,6 +94,29 @@ class PaperResults:
         table.setdefault(name, {})[case] = run
 
 
+@dataclass(frozen=True)
+class PaperJob:
+    """One scenario of :func:`run_paper`: its runs, files and ``after`` functions.
+
+    Attributes:
+        scenario: the scenario as loaded.
+        cases: the decoupler types to run.
+        out_dir: where each run's files go (``out_dir/<scenario>/<case>/``),
+            or None.
+        timeseries: also write each run's ``timeseries.npz``.
+        after: functions ``f(scenario, runs)`` computed once the runs are
+            done (figures, say).
+        keep_logs: return the runs with their logs.
+    """
+
+    scenario: Scenario
+    cases: tuple[str, ...]
+    out_dir: Path | None = None
+    timeseries: bool = False
+    after: tuple[Callable, ...] = ()
+    keep_logs: bool = True
+
+
 def run_paper(
     progress=None,
     duration: float | None = None,
@@ -97,150 +126,118 @@ def run_paper(
     out_dir: str | Path | None = None,
     after: Sequence[Callable] = (),
     client=None,
+    timeseries: bool = False,
+    keep_logs: bool | None = None,
 ) -> PaperResults:
     """Run every scenario with every decoupler.
 
+    The decouplers of one scenario run together, as the environments of one
+    simulator (:func:`mmnn.experiments.batch.run_experiments`); each
+    scenario is one task.
+
     Args:
-        progress: called as ``progress(done, total)`` after each run.
+        progress: called as ``progress(done, total)`` after each scenario.
         duration: override the scenarios' duration [s] (the metrics window
             is scaled with it); for quick looks, not for the reported numbers.
         scenarios: scenario names or paths.
         cases: decoupler types.
-        workers: processes the runs are spread over (1: here, one after
+        workers: processes the scenarios are spread over (1: here, one after
             another; None: the core count; see
-            :func:`mmnn.studies.parallel.map_grouped`); the results are the
-            same.
+            :func:`mmnn.studies.parallel.map_runs`); the results are the same.
         out_dir: when given, each run's files are written to
             ``out_dir/<scenario>/<case>/`` as soon as it is done, by the
             process that ran it (then ``write_paper(..., runs=False)``).
         after: functions ``f(scenario, runs)``, each computed for each
             scenario as soon as its runs are done, with its completed runs by
-            case (on the cluster, each as its own task: module-level
-            functions or partials of them); their results are kept in
-            :attr:`PaperResults.after`.
+            case, in the same task (module-level functions or partials of
+            them); their results are kept in :attr:`PaperResults.after`.
         client: a Dask client to run on (then ``workers`` is not used), e.g.
             one whose workers started while the scenarios were loaded.
+        timeseries: also write each run's ``timeseries.npz`` (with
+            ``out_dir``).
+        keep_logs: keep each run's log in the results (default: when the
+            runs are computed here).
     """
+    from ..studies.parallel import map_runs
+
     results = PaperResults()
+    jobs = []
+    parallel = workers != 1 or client is not None
+    keep = (not parallel) if keep_logs is None else keep_logs
     for name in scenarios:
         scenario = load_scenario(name)
         if duration is not None:
             scenario = scenario.with_duration(duration)
         results.scenarios[scenario.name] = scenario
         results.runs[scenario.name] = {}
-    if workers != 1 or client is not None:
-        return _in_parallel(results, cases, workers, progress, out_dir, after, client)
-    total, done = len(results.scenarios) * len(cases), 0
-    for scenario in results.scenarios.values():
-        model = build_model(scenario)
-        for case in cases:
-            run = run_paper_case((scenario, case, out_dir), model=model)
-            results.add(scenario.name, case, run)
-            done += 1
-            if progress is not None:
-                progress(done, total)
-        runs = results.runs[scenario.name]
-        results.after[scenario.name] = [f(scenario, runs) for f in after]
-    return results
-
-
-def _in_parallel(
-    results: PaperResults, cases, workers, progress, out_dir, after, client
-) -> PaperResults:
-    """Every (scenario, case) run on the study engine's cluster, full logs kept.
-
-    The scenarios' runs are started one scenario after another, each
-    scenario's longest first (:data:`START_FIRST`); each of its ``after``
-    functions is started as soon as its runs are done, while the other
-    scenarios' runs go on.
-    """
-    from ..studies.parallel import map_grouped
-
-    jobs = [
-        (scenario, case, out_dir)
-        for scenario in results.scenarios.values()
-        for case in cases
-    ]
-    n = len(cases)
-    groups = [
-        ((f, scenario, tuple(cases)), range(k * n, (k + 1) * n))
-        for k, scenario in enumerate(results.scenarios.values())
-        for f in after
-    ]
-    first = {case: rank for rank, case in enumerate(START_FIRST)}
+        jobs.append(
+            PaperJob(
+                scenario,
+                tuple(cases),
+                None if out_dir is None else Path(out_dir),
+                timeseries,
+                tuple(after),
+                keep,
+            )
+        )
+    first = {name: rank for rank, name in enumerate(START_FIRST)}
     order = sorted(
-        range(len(jobs)), key=lambda i: (i // n, first.get(jobs[i][1], len(first)))
+        range(len(jobs)), key=lambda i: (first.get(jobs[i].scenario.name, len(first)), i)
     )
-    runs, followed = map_grouped(
-        run_paper_case,
+    done = map_runs(
+        run_paper_scenario,
         jobs,
-        groups,
-        _after_scenario,
-        workers,
-        progress,
+        workers=workers if not parallel or client is None else None,
+        progress=progress,
         order=order,
         client=client,
     )
-    for (scenario, case, _), run in zip(jobs, runs, strict=True):
-        results.add(scenario.name, case, run)
-    for name in results.scenarios:
-        results.after[name] = []
-    for ((_, scenario, _), _), value in zip(groups, followed, strict=True):
-        results.after[scenario.name].append(value)
+    for job, (runs, followed) in zip(jobs, done, strict=True):
+        name = job.scenario.name
+        for case, run in runs.items():
+            results.add(name, case, run)
+        results.after[name] = followed
     return results
 
 
-def _after_scenario(key, runs: list):
-    """``f(scenario, completed runs by case)`` from a scenario's runs.
+def run_paper_scenario(job: PaperJob) -> tuple[dict, list]:
+    """One scenario of :func:`run_paper`: every case, files, ``after`` functions.
 
-    Args:
-        key: ``(f, scenario, cases)``.
-        runs: the scenario's runs, in the order of ``cases``.
+    Returns:
+        ``(runs, followed)``: each case's :class:`RunResult` or
+        :class:`DivergedRun` (their logs dropped unless ``job.keep_logs``),
+        and what each ``after`` function returned.
     """
-    after, scenario, cases = key
+    scenario = job.scenario
+    model = build_model(scenario)
+    runs = dict(
+        zip(
+            job.cases,
+            run_cases([with_decoupler(scenario, case) for case in job.cases], model),
+            strict=True,
+        )
+    )
+    if job.out_dir is not None:
+        for case, run in runs.items():
+            write_case(run, job.out_dir / scenario.name / case, job.timeseries)
     completed = {
-        case: run
-        for case, run in zip(cases, runs, strict=True)
-        if not isinstance(run, DivergedRun)
+        case: run for case, run in runs.items() if not isinstance(run, DivergedRun)
     }
-    return after(scenario, completed)
+    followed = [f(scenario, completed) for f in job.after]
+    if not job.keep_logs:
+        runs = {case: run.without_log() for case, run in runs.items()}
+    return runs, followed
 
 
-def run_paper_case(job, model=None) -> RunResult | DivergedRun:
-    """One run of :func:`run_paper`, its files written if asked.
-
-    Args:
-        job: ``(scenario, case, out_dir)``: the scenario as loaded, the
-            decoupler type, and where its files go (``out_dir/<scenario>/
-            <case>/``; None: not written).
-        model: the scenario's arm, when already loaded.
-    """
-    scenario, case, out_dir = job
-    run = run_case(with_decoupler(scenario, case), model=model)
-    if out_dir is not None:
-        write_case(run, Path(out_dir) / scenario.name / case)
-    return run
-
-
-def write_case(run: RunResult | DivergedRun, folder: Path) -> None:
-    """One run's files: its metrics and log, or its divergence record."""
+def write_case(
+    run: RunResult | DivergedRun, folder: Path, timeseries: bool = True
+) -> None:
+    """One run's files: its metrics (and its log), or its divergence record."""
     if isinstance(run, DivergedRun):
         folder.mkdir(parents=True, exist_ok=True)
-        write_diverged(run, run.scenario, folder)
+        write_diverged(run, run.scenario, folder, log=timeseries)
     else:
-        write_run(run, folder)
-
-
-def run_case(scenario: Scenario, progress=None, model=None) -> RunResult | DivergedRun:
-    """One run of the reproduction: analysed, without its no-decoupler twin.
-
-    A run that diverges is returned as its :class:`DivergedRun` (with the
-    partial log), so that one unstable case does not lose the others.
-    """
-    try:
-        return run_scenario(scenario, progress, baseline=False, model=model)
-    except SimulationDiverged as err:
-        return DivergedRun.from_error(scenario, err)
+        write_run(run, folder, timeseries=timeseries)
 
 
 def paper_summary(results: PaperResults) -> dict:
@@ -305,7 +302,10 @@ def paper_summary_markdown(summary: dict) -> str:
 
 
 def write_paper(
-    results: PaperResults, out_dir: str | Path, runs: bool = True
+    results: PaperResults,
+    out_dir: str | Path,
+    runs: bool = True,
+    timeseries: bool = True,
 ) -> dict[str, Path]:
     """Write every run's files and ``summary.json`` / ``summary.md``.
 
@@ -314,6 +314,7 @@ def write_paper(
         out_dir: the output directory.
         runs: write each run's files (False: the summaries only, the runs
             having been written by ``run_paper(out_dir=...)``).
+        timeseries: with ``runs``, also each run's log (``timeseries.npz``).
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -321,7 +322,7 @@ def write_paper(
         for table in (results.runs, results.diverged):
             for name, cases in table.items():
                 for case, run in cases.items():
-                    write_case(run, out / name / case)
+                    write_case(run, out / name / case, timeseries)
     summary = paper_summary(results)
     paths = {
         "summary_json": out / "summary.json",

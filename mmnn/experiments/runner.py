@@ -24,6 +24,7 @@ from ..errors import MmnnError, SimulationDiverged
 from ..networks import AdaptiveDecoupler
 from ..outputs import OutputDirectory, write_text_atomic
 from ..simulation import SimulationLog
+from .batch import run_experiments
 from .build import (
     Experiment,
     build_experiment,
@@ -48,12 +49,13 @@ class RunResult:
         activations: network activations per step (adaptive runs only).
         lyapunov: per-axis bound checks (adaptive runs only).
         lyapunov_error: why the check could not be made, if it could not.
-        sensor: the sensor suite as used (``metrics.json["sensor"]``).
+        sensor: the suite as used (``metrics.json["sensor"]``).
         baseline: the same scenario without decoupler, if it was run.
+        baseline_diverged: the twin's divergence, when it diverged.
     """
 
     scenario: Scenario
-    log: SimulationLog
+    log: SimulationLog | None
     metrics: Metrics
     coupling: np.ndarray | None = None
     activations: np.ndarray | None = None
@@ -61,6 +63,11 @@ class RunResult:
     lyapunov_error: str | None = None
     sensor: dict = field(default_factory=dict)
     baseline: RunResult | None = None
+    baseline_diverged: DivergedRun | None = None
+
+    def without_log(self) -> RunResult:
+        """The same result without its per-step arrays (log, coupling, activations)."""
+        return dataclasses.replace(self, log=None, coupling=None, activations=None)
 
     @property
     def reduction(self) -> float | None:
@@ -82,6 +89,7 @@ class DivergedRun:
         reason: what was detected.
         state_t: time of the last finite state [s].
         log: the partial log (up to the last valid step), or None.
+        error: the :class:`~mmnn.errors.SimulationDiverged` it came from.
     """
 
     scenario: Scenario
@@ -89,11 +97,16 @@ class DivergedRun:
     reason: str
     state_t: float
     log: SimulationLog | None = None
+    error: SimulationDiverged | None = field(default=None, repr=False)
 
     @classmethod
     def from_error(cls, scenario: Scenario, err: SimulationDiverged) -> DivergedRun:
         """The record of ``err``, raised by a run of ``scenario``."""
-        return cls(scenario, err.t, err.reason, err.state_t, err.log)
+        return cls(scenario, err.t, err.reason, err.state_t, err.log, err)
+
+    def without_log(self) -> DivergedRun:
+        """The same record without its partial log."""
+        return dataclasses.replace(self, log=None, error=None)
 
     def to_dict(self) -> dict:
         """``{"t": ..., "reason": ..., "state_t": ...}``."""
@@ -145,14 +158,59 @@ def run_scenario(
 
 
 def compute_run(scenario: Scenario, progress=None, baseline: bool = True, model=None):
-    """Run a scenario (and its twin) and analyse it; write nothing."""
-    model = model or build_model(scenario)
-    experiment = build_experiment(scenario, model)
-    result = _run_one(experiment, progress)
+    """Run a scenario (and its twin, together) and analyse it; write nothing.
+
+    Raises:
+        SimulationDiverged: the scenario's run diverged (a twin that
+            diverged is recorded in ``baseline_diverged``).
+    """
+    cases = [scenario]
     if baseline and scenario.decoupler.kind != "none":
-        twin = build_experiment(with_decoupler(scenario, "none"), model)
-        result.baseline = _run_one(twin, progress)
+        cases.append(with_decoupler(scenario, "none"))
+    runs = run_cases(cases, model or build_model(scenario), progress)
+    result = runs[0]
+    if isinstance(result, DivergedRun):
+        raise result.error
+    if len(runs) > 1:
+        if isinstance(runs[1], DivergedRun):
+            result.baseline_diverged = runs[1]
+        else:
+            result.baseline = runs[1]
     return result
+
+
+def run_cases(
+    scenarios, model, progress=None, window: bool = False
+) -> list[RunResult | DivergedRun]:
+    """Run scenarios of one arm together (:mod:`.batch`) and analyse each.
+
+    Args:
+        scenarios: the scenarios (e.g. one scenario's decouplers).
+        model: their arm, loaded once.
+        progress: a factory ``progress(label) -> callback(step, n_steps)``,
+            or None; the steps of every run are counted.
+        window: keep only the metrics windows' steps in the logs.
+
+    Returns:
+        Per scenario, its analysed run or the record of its divergence.
+    """
+    experiments = [build_experiment(s, model) for s in scenarios]
+    callback = None
+    if progress is not None:
+        names = ", ".join(f"{s.name} [{s.decoupler.kind}]" for s in scenarios)
+        report = progress(names)
+        count = len(experiments)
+
+        def callback(step, n_steps):
+            report(step * count, n_steps * count)
+
+    outcomes = run_experiments(experiments, window, callback)
+    return [
+        DivergedRun.from_error(e.scenario, outcome)
+        if isinstance(outcome, SimulationDiverged)
+        else analyse(e, outcome)
+        for e, outcome in zip(experiments, outcomes, strict=True)
+    ]
 
 
 def write_diverged(
@@ -160,6 +218,7 @@ def write_diverged(
     scenario: Scenario,
     directory: Path,
     shown: Path | None = None,
+    log: bool = True,
 ) -> None:
     """The partial log and a ``metrics.json`` that records the divergence.
 
@@ -169,11 +228,12 @@ def write_diverged(
         directory: where to write.
         shown: the directory the user will find them in; the error's message
             is extended to say so (when ``err`` is the error).
+        log: write the partial log.
     """
     record = (
         err if isinstance(err, DivergedRun) else DivergedRun.from_error(scenario, err)
     )
-    if record.log is not None:
+    if log and record.log is not None:
         record.log.save(directory / "timeseries_partial.npz")
     content = {
         "scenario": scenario.name,
@@ -193,11 +253,9 @@ def write_diverged(
         )
 
 
-def _run_one(experiment: Experiment, progress) -> RunResult:
+def analyse(experiment: Experiment, log: SimulationLog) -> RunResult:
+    """A completed run's result: its metrics, true coupling, Lyapunov check."""
     scenario = experiment.scenario
-    label = f"{scenario.name} [{scenario.decoupler.kind}]"
-    callback = progress(label) if progress is not None else None
-    log = experiment.run(progress=callback)
     plant = experiment.plant  # the truth, effects included
     coupling, flange = coupling_and_flange_series(plant.model, log, plant.passive_names)
     metrics = compute_metrics(log, scenario.metrics_window, coupling, flange)
@@ -246,6 +304,9 @@ def result_summary(result: RunResult) -> dict:
     out = result.metrics.to_dict()
     out["scenario"] = result.scenario.name
     out["mmnn_version"] = __version__
+    if result.baseline_diverged is not None:
+        out["reduction_factor"] = None
+        out["baseline_diverged"] = result.baseline_diverged.to_dict()
     if result.baseline is not None:
         base = result.baseline.metrics
         out["baseline_rms_error_m"] = base.rms_error_m
@@ -272,18 +333,28 @@ def _settings(scenario: Scenario) -> dict:
     return settings
 
 
-def write_run(result: RunResult, out_dir: str | Path) -> dict[str, Path]:
-    """Write ``metrics.json`` and ``timeseries.npz`` (and the baseline's)."""
+def write_run(
+    result: RunResult, out_dir: str | Path, timeseries: bool = True
+) -> dict[str, Path]:
+    """Write ``metrics.json`` and ``timeseries.npz`` (and the baseline's).
+
+    Args:
+        result: the run.
+        out_dir: where.
+        timeseries: also the logs (``timeseries.npz``).
+    """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    paths = {"metrics": out / "metrics.json", "timeseries": out / "timeseries.npz"}
+    paths = {"metrics": out / "metrics.json"}
     write_text_atomic(
         paths["metrics"], json.dumps(result_summary(result), indent=2) + "\n"
     )
-    result.log.save(paths["timeseries"], _extras(result))
-    if result.baseline is not None:
-        paths["baseline"] = out / "baseline_timeseries.npz"
-        result.baseline.log.save(paths["baseline"], _extras(result.baseline))
+    if timeseries:
+        paths["timeseries"] = out / "timeseries.npz"
+        result.log.save(paths["timeseries"], _extras(result))
+        if result.baseline is not None:
+            paths["baseline"] = out / "baseline_timeseries.npz"
+            result.baseline.log.save(paths["baseline"], _extras(result.baseline))
     return paths
 
 

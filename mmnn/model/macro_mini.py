@@ -397,6 +397,29 @@ class MacroMiniModel:
         """End-point position (m,) [m] and velocity (m,) [m/s], world frame."""
         return self.task_state_unchecked(self._q(q), self._v(v))
 
+    def dynamics_rows(self, q: np.ndarray, v: np.ndarray, out: tuple) -> None:
+        r"""M, the nonlinear effects, the task Jacobian and :math:`\dot J v` at many states.
+
+        One pass of Pinocchio's ``computeAllTerms`` per row (M, nle and the
+        joint Jacobians; the bias accelerations give :math:`\dot J v`).
+
+        Args:
+            q: joint positions, (T, nq) [rad].
+            v: joint velocities, (T, nv) [rad/s].
+            out: ``(mass (T, nv, nv) [kg m^2], nle (T, nv) [N m], jacobian
+                (T, m, nv) [m/rad], jdv (T, m) [m/s^2])``, written.
+        """
+        model, data, frame, m = self._model, self._data, self._ee, self.task_dim
+        mass, nle, jac, jdv = out
+        world = pin.LOCAL_WORLD_ALIGNED
+        for r in range(q.shape[0]):
+            pin.computeAllTerms(model, data, q[r], v[r])
+            upper = data.M
+            mass[r] = np.triu(upper) + np.triu(upper, 1).T
+            nle[r] = data.nle
+            jac[r] = pin.getFrameJacobian(model, data, frame, world)[:m]
+            jdv[r] = pin.getFrameClassicalAcceleration(model, data, frame, world).linear[:m]
+
     def task_jacobian(self, q) -> np.ndarray:
         """World-aligned task Jacobian, (m, nv) [m/rad]."""
         q = self._q(q)

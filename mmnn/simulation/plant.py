@@ -464,6 +464,62 @@ class ArmPlant(Stacked):
         )
         return self.model.forward_dynamics_unchecked(q, v, effective)
 
+    def full_states(
+        self, q: np.ndarray, v: np.ndarray, rows: slice = slice(None)
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Actuated (q, v) (n, nv) of the environments ``rows``, with their passive state."""
+        if not len(self._pas):
+            return q, v
+        q_full, v_full = self.q_full[rows].copy(), self.v_full[rows].copy()
+        q_full[:, self._act], v_full[:, self._act] = q, v
+        return q_full, v_full
+
+    def dynamics_rows(self, q_full, v_full, rows: slice, out: tuple) -> None:
+        """True M, h, task J and J̇v of the environments ``rows`` (privileged).
+
+        Args:
+            q_full: their full states' positions, (n, nq) [rad].
+            v_full: velocities, (n, nv_full) [rad/s].
+            rows: which environments of the plant they are.
+            out: ``(mass, bias, jacobian, jdv)`` (n, ...) arrays, written; the
+                bias is every torque but the actuators' and the disturbance's
+                (the nonlinear effects, friction, passive springs and dampers).
+        """
+        self.model.dynamics_rows(q_full, v_full, out)
+        bias = out[1]
+        effects = np.empty(bias.shape)
+        batch_effect_torque(
+            q_full,
+            v_full,
+            np.zeros(bias.shape),
+            self._viscous[rows],
+            self._coulomb[rows],
+            self._smoothing[rows],
+            self._stiffness[rows],
+            self._damping[rows],
+            effects,
+        )
+        np.subtract(bias, effects, out=bias)
+
+    def forward_dynamics_rows(self, q_full, v_full, tau_full, rows: slice, out) -> None:
+        """True joint accelerations of the environments ``rows`` for full torques."""
+        effective = np.empty(tau_full.shape)
+        batch_effect_torque(
+            q_full,
+            v_full,
+            tau_full,
+            self._viscous[rows],
+            self._coulomb[rows],
+            self._smoothing[rows],
+            self._stiffness[rows],
+            self._damping[rows],
+            effective,
+        )
+        for e in range(q_full.shape[0]):
+            out[e] = self.model.forward_dynamics_unchecked(
+                q_full[e], v_full[e], effective[e]
+            )
+
     @property
     def mini_indices(self) -> np.ndarray:
         """The mini joints' indices in the full state."""

@@ -181,7 +181,7 @@ class Recorder:
         passive joints' positions and velocities at the start of the step,
         ``passive_accel`` their acceleration then.
         """
-        condition, weights = side.condition, side.weights
+        condition = side.condition
         correction, filtered = side.correction, side.filtered_error
         if rows is not None:
             condition, correction, filtered = (
@@ -189,12 +189,20 @@ class Recorder:
                 correction[rows],
                 filtered[rows],
             )
-        stride = self.strides[ids[0]]  # one side: one shape of weights
-        sampled = weights is not None and k % stride == 0
-        if sampled:
-            if rows is not None:
-                weights = weights[rows]
-            batch_norms(weights, ids, self.weights_max)
+        sampled = []  # (environments, their weights) sampled this step
+        for start, stop, weights in side.weight_groups():
+            if weights is None:
+                continue
+            if rows is None:
+                group_ids = ids[start:stop]
+            else:
+                inside = (rows >= start) & (rows < stop)
+                if not inside.any():
+                    continue
+                group_ids, weights = ids[inside], weights[rows[inside] - start]
+            if k % self.strides[group_ids[0]] == 0:
+                batch_norms(weights, group_ids, self.weights_max)
+                sampled.append((group_ids, weights))
         row = k - self.first
         if self.growing:
             if row >= self._state.shape[1]:
@@ -243,13 +251,15 @@ class Recorder:
                 _pick(meas.x, rows),
                 _pick(meas.xd, rows),
             )
-        if sampled and self.growing:
-            for e, ident in enumerate(ids):
-                table = self._weights[ident]
-                if k // stride >= table.shape[0]:
-                    table = np.concatenate((table, np.full(table.shape, np.nan)))
-                    self._weights[ident] = table
-                table[k // stride] = weights[e]
+        if self.growing:
+            for group_ids, weights in sampled:
+                stride = self.strides[group_ids[0]]
+                for e, ident in enumerate(group_ids):
+                    table = self._weights[ident]
+                    if k // stride >= table.shape[0]:
+                        table = np.concatenate((table, np.full(table.shape, np.nan)))
+                        self._weights[ident] = table
+                    table[k // stride] = weights[e]
 
     def _grow(self) -> None:
         def doubled(table: np.ndarray) -> np.ndarray:

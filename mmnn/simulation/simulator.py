@@ -251,9 +251,9 @@ class Simulator:
         """Per environment, the shape of what its mini's side learns, or None."""
         shapes = []
         for part in self.parts:
-            weights = part.side.weights
-            shape = None if weights is None else weights.shape[1:]
-            shapes.extend([shape] * part.side.n_env)
+            for start, stop, weights in part.side.weight_groups():
+                shape = None if weights is None else weights.shape[1:]
+                shapes.extend([shape] * (stop - start))
         return shapes
 
     def _readings(self) -> None:
@@ -460,32 +460,28 @@ class Simulator:
             )
             return
         for part in self.parts:
-            local = np.arange(part.stop - part.start)
+            rows, local = part.rows, None
             if ended is not None:
                 inside = ended[(ended >= part.start) & (ended < part.stop)] - part.start
-                local = np.setdiff1d(local, inside)
-                if not local.size:
+                if inside.size == part.stop - part.start:
                     continue
-            rows = local + part.start
+                if inside.size:  # the part's runs that go on
+                    local = np.setdiff1d(np.arange(part.stop - part.start), inside)
+                    rows = local + part.start
             recorder.record(
                 k,
                 self._ids[rows],
-                *(
-                    array[rows]
-                    for array in (
-                        q,
-                        v,
-                        a,
-                        x,
-                        xd,
-                        x_r,
-                        tau,
-                        tau_dist,
-                        passive,
-                        tau_applied,
-                        passive_accel,
-                    )
-                ),
+                q[rows],
+                v[rows],
+                a[rows],
+                x[rows],
+                xd[rows],
+                x_r[rows],
+                tau[rows],
+                tau_dist[rows],
+                passive[rows],
+                tau_applied[rows],
+                passive_accel[rows],
                 part.side,
                 local,
             )

@@ -32,6 +32,8 @@ def map_runs(
     items: Iterable,
     workers: int | None = None,
     progress: Callable[[int, int], None] | None = None,
+    order: Sequence[int] | None = None,
+    client=None,
 ) -> list:
     """``function(item)`` for each item, on ``workers`` processes.
 
@@ -40,6 +42,9 @@ def map_runs(
         items: its arguments, one per run.
         workers: processes (default: the core count; 1 runs here).
         progress: called as ``progress(done, total)`` after each run.
+        order: the order the items are given to the cluster in (see
+            :func:`map_grouped`).
+        client: a Dask client to run on (see :func:`map_grouped`).
 
     Returns:
         The results, in the items' order.
@@ -49,7 +54,9 @@ def map_runs(
         Exception: the first run that raised, as it raised (the others are
             cancelled).
     """
-    results, _ = map_grouped(function, items, (), None, workers, progress)
+    results, _ = map_grouped(
+        function, items, (), None, workers, progress, order=order, client=client
+    )
     return results
 
 

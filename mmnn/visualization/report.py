@@ -64,7 +64,7 @@ def record_paper_animation(
     Writes ``out_dir/animation_<scenario>.html``.
 
     Args:
-        results: :class:`mmnn.experiments.paper.PaperResults`.
+        results: :class:`mmnn.experiments.paper.PaperResults` (with logs).
         out_dir: the paper's output directory.
         scenario: which experiment.
         case: which decoupler; ``"none"`` is shown as its twin.
@@ -73,15 +73,36 @@ def record_paper_animation(
     Returns:
         The recording, or None when that scenario or case was not run.
     """
+    if scenario not in results.scenarios:
+        return None
+    drawn = animation_part(out_dir, results.scenarios[scenario], results.runs[scenario], scenario, case, fps)
+    return drawn.get(ANIMATION)
+
+
+#: The key of the animation among a scenario's drawings.
+ANIMATION = "animation"
+
+
+def animation_part(
+    out_dir: str | Path,
+    scenario,
+    runs,
+    name: str = "paper_a",
+    case: str = "rbf",
+    fps: float = 30.0,
+) -> dict:
+    """``run_paper``'s ``after`` for the animation: ``{ANIMATION: recording}`` or {}.
+
+    Records ``case`` against its no-decoupler run when ``scenario`` is
+    ``name`` (``out_dir/animation_<name>.html``), in the task that ran it.
+    """
     from ..experiments import build_model
 
-    runs = results.runs.get(scenario, {})
-    if case not in runs:
-        return None
+    if scenario.name != name or case not in runs or runs[case].log is None:
+        return {}
     twin = runs["none"].log if "none" in runs and case != "none" else None
-    model = build_model(results.scenarios[scenario])
-    path = Path(out_dir) / f"animation_{scenario}.html"
-    return record_html(model, runs[case].log, path, twin, fps=fps)
+    path = Path(out_dir) / f"animation_{name}.html"
+    return {ANIMATION: record_html(build_model(scenario), runs[case].log, path, twin, fps=fps)}
 
 
 def write_paper_report(
@@ -89,9 +110,9 @@ def write_paper_report(
     out_dir: str | Path,
     figures: Mapping[str, Path],
     summary: dict | None = None,
-    animation: bool = True,
+    animation: bool | Recording | None = True,
 ) -> PaperReport:
-    """Record the animation of experiment A and write ``out_dir/index.html``.
+    """Write ``out_dir/index.html``, with the animation of experiment A.
 
     Args:
         results: :class:`mmnn.experiments.paper.PaperResults`.
@@ -99,12 +120,18 @@ def write_paper_report(
         figures: the figures of :func:`mmnn.visualization.paper_figures`.
         summary: :func:`mmnn.experiments.paper_summary` of ``results``
             (computed when not given).
-        animation: record ``animation_paper_a.html``.
+        animation: True to record ``animation_paper_a.html`` here (the
+            results need their logs), a recording already made, or
+            None/False for none.
     """
     from ..experiments import paper_summary
 
     summary = summary if summary is not None else paper_summary(results)
-    recording = record_paper_animation(results, out_dir) if animation else None
+    recording = animation
+    if animation is True:
+        recording = record_paper_animation(results, out_dir)
+    elif animation is False:
+        recording = None
     index = write_index(out_dir, summary, figures, recording)
     return PaperReport(index, recording)
 
