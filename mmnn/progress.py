@@ -27,6 +27,7 @@ class ProgressBar:
     """
 
     def __init__(self, total: int, unit: str, description: str, enabled: bool = True):
+        self._owned = True
         self._bar = (
             tqdm(
                 total=total,
@@ -40,6 +41,13 @@ class ProgressBar:
             if enabled
             else None
         )
+
+    @classmethod
+    def wrapping(cls, bar) -> ProgressBar:
+        """A bar feeding the caller's own tqdm ``bar`` (left open when done)."""
+        out = cls(0, "", "", enabled=False)
+        out._bar, out._owned = bar, False
+        return out
 
     def runs(self, done: int, total: int) -> None:
         """``callback(done, total)``: that many runs are done."""
@@ -64,8 +72,8 @@ class ProgressBar:
         return report
 
     def close(self) -> None:
-        """End the bar (its line stays)."""
-        if self._bar is not None:
+        """End the bar (its line stays); a caller's own bar is left open."""
+        if self._bar is not None and self._owned:
             self._bar.close()
 
     def __enter__(self) -> ProgressBar:

@@ -99,10 +99,11 @@ def test_experiment_a_builds_the_papers_loop(model):
     experiment = build_experiment(load_scenario("paper_a"), model)
     np.testing.assert_array_equal(experiment.q0, [0.0, 0.6, -1.2])
     np.testing.assert_array_equal(experiment.v0, 0.0)
-    x_r, xd_r, _ = experiment.simulator.mini_controller.reference.evaluate(3.0)
-    np.testing.assert_allclose(x_r, model.task_position(experiment.q0), rtol=1e-15)
+    x_r, xd_r, _ = experiment.simulator.controller.reference.evaluate(3.0)
+    assert x_r.shape == xd_r.shape == (1, model.task_dim)  # one environment
+    np.testing.assert_allclose(x_r[0], model.task_position(experiment.q0), rtol=1e-15)
     np.testing.assert_array_equal(xd_r, 0.0)
-    dist = experiment.simulator.disturbance
+    (dist,) = experiment.simulator.disturbances
     assert isinstance(dist, SinusoidalDisturbance)
     np.testing.assert_allclose(dist.torque(0.25), [20.0, 0.0, 0.0], rtol=1e-15)
 

@@ -85,7 +85,7 @@ def test_mini_terms_equal_each_mini_model_alone(helper, name):
     """Every run's eq. (7) terms, each on its own (differing) mini model."""
     _, python_path = helper
     _, experiment = _arm(name)
-    base = experiment.simulator.mini_controller.model
+    (base,) = experiment.simulator.controller.law.models.minis
     minis = [base]
     for scale in (1.3, 0.7):  # a mini that believes in other inertias
         mounted = base._model.copy()
@@ -99,10 +99,14 @@ def test_mini_terms_equal_each_mini_model_alone(helper, name):
     rng = np.random.default_rng(5)
     q, v = _states(base._model, rng, n=len(minis))
     batch = MiniModels(minis)
-    terms = batch.evaluate_readings(q, v[:, base.n_macro :])
+    terms, expected = batch.terms(), batch.terms()
+    for out in (*terms, *expected):
+        out.fill(np.nan)  # every entry must be written
+    batch.evaluate_readings(q, v, terms)  # the full velocity rows, macro's included
     python_path()
-    expected = batch.evaluate_readings(q, v[:, base.n_macro :])
+    batch.evaluate_readings(q, v, expected)
     for got, want in zip(terms, expected, strict=True):
+        assert got.shape[0] == len(minis) and np.isfinite(got).all()
         np.testing.assert_array_equal(got, want)
     np.testing.assert_array_equal(terms[0], np.swapaxes(terms[0], 1, 2))
     assert not np.array_equal(terms[0][0], terms[0][1])  # the models differ

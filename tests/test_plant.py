@@ -49,16 +49,18 @@ class Braked:
     def __getattr__(self, name):
         return getattr(self._model, name)
 
-    def forward_dynamics_function(self):
-        """The braked accelerations."""
+    def batch_forward_dynamics_function(self, size):
+        """The braked accelerations of every row: ``accel(q, v, tau, out)``."""
         model, free = self._model, self._free
 
-        def accel(q, v, tau):
-            mass = model.mass_matrix(q)
-            bias = model.nonlinear_effects(q, v)
-            a = np.zeros(model.nv)
-            a[free] = np.linalg.solve(mass[np.ix_(free, free)], (tau - bias)[free])
-            return a
+        def accel(q, v, tau, out):
+            for e in range(q.shape[0]):
+                mass = model.mass_matrix(q[e])
+                bias = model.nonlinear_effects(q[e], v[e])
+                out[e] = 0.0
+                out[e, free] = np.linalg.solve(
+                    mass[np.ix_(free, free)], (tau[e] - bias)[free]
+                )
 
         return accel
 
@@ -103,11 +105,9 @@ def test_plant_effects_never_reach_the_controllers_knowledge():
     robust = build_experiment(load_scenario("paper_a_robust"))
     plain = build_experiment(load_scenario("paper_a_realistic"))
     q = np.array([0.1, 0.6, -1.2])
-    mini = robust.simulator.mini_controller.model
-    assert np.array_equal(
-        mini.mass_matrix(q[1:]),
-        plain.simulator.mini_controller.model.mass_matrix(q[1:]),
-    )
+    (mini,) = robust.simulator.controller.law.models.minis
+    (plain_mini,) = plain.simulator.controller.law.models.minis
+    assert np.array_equal(mini.mass_matrix(q[1:]), plain_mini.mass_matrix(q[1:]))
     assert not np.allclose(
         robust.plant.model.mass_matrix(q), plain.plant.model.mass_matrix(q)
     )
@@ -149,11 +149,11 @@ def _decay(model, friction, v0, seconds):
     """The macro joint's velocity after ``seconds`` of free motion, mini braked."""
     plant = ArmPlant(Braked(model, [0]), friction=friction)
     plant.reset(np.array([0.0, 0.6, -1.2]), np.array([v0, 0.0, 0.0]))
-    zero = np.zeros(3)
+    zero = np.zeros((1, 3))
     out = []
     for _ in range(round(seconds / DT)):
         plant.step(zero, zero, DT)
-        out.append(plant.v[0])
+        out.append(plant.v[0, 0])
     return np.array(out)
 
 
@@ -196,8 +196,8 @@ def test_saturation_caps_every_applied_torque(model):
     drives = MiniDrives(np.array([0.5, 0.3]))
     plant = ArmPlant(model, drives=drives)
     plant.reset(np.array([0.0, 0.6, -1.2]), np.zeros(3))
-    plant.step(np.array([10.0, 2.0, -4.0]), np.zeros(3), DT)
-    np.testing.assert_array_equal(plant.tau_applied, [10.0, 0.5, -0.3])
+    plant.step(np.array([[10.0, 2.0, -4.0]]), np.zeros((1, 3)), DT)
+    np.testing.assert_array_equal(plant.tau_applied, [[10.0, 0.5, -0.3]])
     scenario = patched(
         load_scenario("paper_a_realistic"),
         {
@@ -224,8 +224,8 @@ def test_drive_bandwidth_gives_the_first_order_step_response(model):
     command = np.array([0.0, 1.0, -0.5])
     means = []
     for _ in range(20):
-        plant.step(command, np.zeros(3), DT)
-        means.append(plant.tau_applied[1:].copy())
+        plant.step(command[None], np.zeros((1, 3)), DT)
+        means.append(plant.tau_applied[0, 1:].copy())
     k = np.arange(20)[:, None]
     exact = 1.0 - tau_c / DT * np.exp(-k * DT / tau_c) * (1.0 - np.exp(-DT / tau_c))
     np.testing.assert_allclose(np.array(means), exact * command[1:], rtol=1e-12)
@@ -280,11 +280,11 @@ def test_flexible_macro_first_mode_is_the_requested_one(model, frequency, zeta):
     k, d = passive_joint_stiffness(pin_model, q0, "flex", frequency, zeta)
     plant = ArmPlant(Braked(flex, [1]), passive=("flex",), stiffness=(k,), damping=(d,))
     plant.reset(q0[[0, 2, 3]], np.zeros(3), passive_q0=[1e-3])
-    zero = np.zeros(3)
+    zero = np.zeros((1, 3))
     trace = []
     for _ in range(2000):
         plant.step(zero, zero, DT)
-        trace.append(plant.deflection[0])
+        trace.append(plant.deflection[0, 0])
     trace = np.array(trace)
     crossings = np.nonzero(np.diff(np.sign(trace)))[0]
     period = 2 * np.mean(np.diff(crossings)) * DT
@@ -323,7 +323,7 @@ def test_series_elastic_ur5_elbow_rests_at_its_gravity_deflection():
     k, d = passive_joint_stiffness(pin_model, full, "elbow_flex", 5.0, 0.02)
     plant = ArmPlant(flex, passive=("elbow_flex",), stiffness=(k,), damping=(d,))
     plant.reset(q0, np.zeros(9))
-    q_full = plant.q_full
+    (q_full,) = plant.q_full
     gravity = flex.gravity_torque(q_full)[3]
     assert k * q_full[3] + gravity == pytest.approx(0.0, abs=1e-9 * abs(gravity))
     assert abs(q_full[3]) > 1e-4  # the forearm sags

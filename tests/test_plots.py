@@ -133,7 +133,33 @@ def test_an_interrupted_save_leaves_the_previous_figure(tmp_path, monkeypatch):
     with pytest.raises(KeyboardInterrupt):
         save_figure(fig, path)
     assert (path.read_bytes(), path.with_suffix(".svg").read_bytes()) == before
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["f.png", "f.svg"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "f.parquet",
+        "f.png",
+        "f.svg",
+    ]
+
+
+def test_each_figure_keeps_the_data_it_draws(run, figures):
+    """``<stem>.parquet`` holds each labelled curve's points as drawn."""
+    import json
+
+    import pyarrow.parquet as pq
+
+    out, paths = figures
+    for path in paths:
+        assert path.with_suffix(".parquet").is_file(), path
+    table = pq.read_table(out / "error_norm.parquet")
+    axes = json.loads(table.schema.metadata[b"axes"])
+    assert axes[0]["y"] == "|x_r - x| [µm]"
+    rows = table.to_pydict()
+    curves = np.array(rows["curve"])
+    assert set(curves) == {CASE_LABELS["none"], CASE_LABELS["rbf"]}
+    for case, log in (("none", run.baseline.log), ("rbf", run.log)):
+        mine = curves == CASE_LABELS[case]
+        t, y = envelope(log.t, np.maximum(log.error_norm, 1e-12) * 1e6)
+        np.testing.assert_array_equal(np.array(rows["x"])[mine], t)
+        np.testing.assert_array_equal(np.array(rows["y"])[mine], y)
 
 
 def test_attenuation_figure_names_the_cases_and_has_its_svg(tmp_path):

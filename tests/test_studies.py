@@ -236,10 +236,11 @@ def test_the_sensor_record_fits_the_declared_columns(model):
     """Every key of a full suite's record (IMU included) has its column."""
     scenario = load_scenario("paper_a_realistic_imu")
     from mmnn.experiments import build_experiment
+    from mmnn.experiments.build import sensor_record
 
-    sensor = build_experiment(scenario).simulator.sensor
-    assert isinstance(sensor.imu, BaseImu)
-    record = sensor.describe()
+    experiment = build_experiment(scenario)
+    assert isinstance(experiment.simulator.sensor.imu, BaseImu)
+    record = sensor_record(experiment)  # hardware + the controller's estimates
     assert set(record) == set(SENSOR_RECORD)
     for group, keys in SENSOR_RECORD.items():
         assert set(record[group]) == set(keys), group

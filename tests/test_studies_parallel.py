@@ -114,7 +114,7 @@ def test_the_paper_on_two_workers_equals_one_worker():
         "cases": ("none", "rbf"),
     }
     one = run_paper(workers=1, **kwargs)
-    two = run_paper(workers=2, **kwargs)
+    two = run_paper(workers=2, keep_logs=True, **kwargs)
     assert list(two.runs) == list(one.runs) == ["paper_a", "paper_b"]
     for name, runs in one.runs.items():
         assert list(two.runs[name]) == list(runs)

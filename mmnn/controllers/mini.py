@@ -196,6 +196,8 @@ class MiniTaskSpaceLaw(Stacked):
                 self.condition_limit,
                 self._singular,
             )
+            if self.n_singular:
+                tau[self._singular] = np.nan
             return tau
         for e in range(n):
             task_accel = np.empty(m)

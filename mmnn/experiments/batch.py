@@ -127,7 +127,10 @@ def run_experiments(
             meta,
             window=tuple(scenario.metrics_window) if window else None,
         )
-        simulator.advance_to(n_steps * simulator.dt, progress)
+        try:
+            simulator.advance_to(n_steps * simulator.dt, progress)
+        except SimulationDiverged:  # a run alone: its outcome is kept all the same
+            pass
         for position, outcome in enumerate(simulator.outcomes()):
             out[members[order[position]]] = outcome
     return out

@@ -87,13 +87,13 @@ def compute_metrics(
             list(window),
             f"holds no step of the run (0 to {log.duration:g} s)",
         )
-    if log.weights is not None or "weights_norm_max" not in log.meta:
+    if "weights_norm_max" in log.meta:  # as recorded over the whole run
+        weights_max = float(log.meta["weights_norm_max"])
+    else:  # a log read back from its arrays
         weights_norm = (
             np.linalg.norm(log.weights_norm, axis=1) if log.steps else np.zeros(0)
         )
         weights_max = float(weights_norm.max()) if weights_norm.size else 0.0
-    else:  # a window's log: the largest norm of the whole run, as recorded
-        weights_max = float(log.meta["weights_norm_max"])
     return window_metrics_from_rows(
         log.error[mask],
         log.q[mask, : log.n_macro],

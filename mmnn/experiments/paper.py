@@ -230,7 +230,7 @@ def run_paper_scenario(job: PaperJob) -> tuple[dict, list]:
 
 
 def write_case(
-    run: RunResult | DivergedRun, folder: Path, timeseries: bool = True
+    run: RunResult | DivergedRun, folder: Path, timeseries: bool = False
 ) -> None:
     """One run's files: its metrics (and its log), or its divergence record."""
     if isinstance(run, DivergedRun):
@@ -305,7 +305,7 @@ def write_paper(
     results: PaperResults,
     out_dir: str | Path,
     runs: bool = True,
-    timeseries: bool = True,
+    timeseries: bool = False,
 ) -> dict[str, Path]:
     """Write every run's files and ``summary.json`` / ``summary.md``.
 

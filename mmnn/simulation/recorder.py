@@ -337,7 +337,9 @@ def batch_norms(weights, ids, largest):  # pragma: no cover - compiled
 
     ``largest[ids[e]]`` becomes the larger of itself and the norm of
     ``weights[e]`` (N, n, m): the norm over the axes of each axis' weight
-    norm.
+    norm, in the order the metrics reduce a full log's ``weights_norm``
+    (each axis' norm rounded first), so a window log's maximum is the
+    full log's to the last bit.
     """
     for e in range(weights.shape[0]):
         total = 0.0
@@ -345,7 +347,8 @@ def batch_norms(weights, ids, largest):  # pragma: no cover - compiled
             axis = 0.0
             for j in range(weights.shape[1]):
                 axis += weights[e, j, k] * weights[e, j, k]
-            total += axis
+            axis = np.sqrt(axis)
+            total += axis * axis
         norm = np.sqrt(total)
         if norm > largest[ids[e]]:
             largest[ids[e]] = norm

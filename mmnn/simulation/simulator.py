@@ -171,7 +171,7 @@ class Simulator:
     @property
     def n_env(self) -> int:
         """Environments still running."""
-        return self.plant.n_env
+        return self.plant.n_env if self._recorder is None else self._ids.size
 
     @property
     def mini(self) -> MiniSide:
@@ -206,7 +206,7 @@ class Simulator:
                 (a study's metrics window); needs ``duration``.
         """
         plant = self.plant
-        n = self.n_env
+        n = plant.n_env
         plant.reset(q0, v0)
         for part in (self.sensor, self.macro_controller):
             part.reset()
@@ -342,10 +342,10 @@ class Simulator:
         t = k * self.dt
         nm = plant.n_macro
         if disturbance is not None:
-            tau_dist = np.broadcast_to(
-                np.asarray(disturbance, dtype=float), (self.n_env, plant.nv)
-            ).copy()
-            if not np.all(np.isfinite(tau_dist)):
+            tau_dist = np.asarray(disturbance, dtype=float)
+            if tau_dist.shape != (self.n_env, plant.nv):
+                tau_dist = np.tile(as_vector(tau_dist, plant.nv, "disturbance"), (self.n_env, 1))
+            elif not np.all(np.isfinite(tau_dist)):
                 as_vector(tau_dist[0], plant.nv, "disturbance")
         elif k < self._tau_dist.shape[0]:
             tau_dist = self._tau_dist[k]
@@ -359,13 +359,15 @@ class Simulator:
             x_r = self._x_r
             for part in parts:
                 x_r[part.rows] = part.side.reference.evaluate(t)[0]
-        # runs that end at this step, and why (the first reason found)
-        failed: dict[int, str] = {}
+        # runs that end at this step, and why (the first reason found, and the
+        # error it came from)
+        failed: dict[int, tuple[str, Exception | None]] = {}
         if beyond(x_r, x, self._bound2, self._distance):
             for e in np.flatnonzero(~(self._distance <= self._bound2)):
                 failed[int(e)] = (
                     f"true task error {math.sqrt(self._distance[e]):.4g} m exceeds "
-                    f"the bound {self.error_bound[e]:g} m"
+                    f"the bound {self.error_bound[e]:g} m",
+                    None,
                 )
         q, v = plant.q, plant.v
         self.sensor.measure(k, q, v, x, xd, self.readings, plant)
@@ -376,7 +378,7 @@ class Simulator:
             raise
         except MmnnError as err:
             for e in range(self.n_env):
-                failed.setdefault(e, str(err))
+                failed.setdefault(e, (str(err), err))
         for part in parts:
             side = part.side
             try:
@@ -398,13 +400,12 @@ class Simulator:
                 raise  # a wiring or input mistake, not the arm's behaviour
             except MmnnError as err:
                 for e in range(part.start, part.stop):
-                    failed.setdefault(e, str(err))
+                    failed.setdefault(e, (str(err), err))
                 continue
             if side.n_singular:
                 for local in np.flatnonzero(side.singular()):
-                    failed.setdefault(
-                        part.start + int(local), str(side.singular_error(int(local)))
-                    )
+                    error = side.singular_error(int(local))
+                    failed.setdefault(part.start + int(local), (str(error), error))
         ended = None
         if failed:
             ended = np.array(sorted(failed), dtype=np.int64)
@@ -424,7 +425,7 @@ class Simulator:
             if rows.size:
                 self._end(
                     rows,
-                    [blow_up(plant.v[e]) for e in rows],
+                    [(blow_up(plant.v[e]), None) for e in rows],
                     q,
                     v,
                     self._k * self.dt,
@@ -593,24 +594,28 @@ class Simulator:
     def _end(self, rows, reasons, q, v, t: float, state_t: float, steps: int) -> None:
         """Record the runs at positions ``rows`` as diverged at ``t`` [s].
 
-        Their state (q, v) is that at ``state_t`` (the last finite one), their
+        ``reasons`` are ``(reason, the error it came from or None)``; their
+        state (q, v) is that at ``state_t`` (the last finite one), their
         partial log the first ``steps`` steps.
         """
         recorder = self._recorder
-        for e, reason in zip(rows, reasons, strict=True):
+        for e, (reason, cause) in zip(rows, reasons, strict=True):
             ident = int(self._ids[e])
             reason += condition_note(recorder.worst_condition(ident))
             partial = recorder.build(ident, steps)
             partial.q_final, partial.v_final = np.array(q[e]), np.array(v[e])
             partial.meta["diverged"] = {"t": t, "reason": reason, "state_t": state_t}
             partial.meta["wall_time_s"] = self._wall / max(recorder.n_env, 1)
-            self._outcomes[ident] = SimulationDiverged(
-                t, q[e], v[e], reason, log=partial, state_t=state_t
-            )
+            error = SimulationDiverged(t, q[e], v[e], reason, log=partial, state_t=state_t)
+            error.__cause__ = cause
+            self._outcomes[ident] = error
 
     def _keep(self, keep: np.ndarray) -> None:
         """Go on with the environments at positions ``keep`` only."""
         if keep.size == self.n_env:
+            return
+        if keep.size == 0:  # all ended: the pieces stay as they were
+            self._ids = self._ids[keep]
             return
         self.plant.keep(keep)
         self.sensor.keep(keep)

@@ -1,0 +1,39 @@
+"""What the ``mmnn`` command does, as library functions.
+
+Each command of the CLI is one call here, with its files written the same
+way (staged and committed atomically) and a result that says what was
+done:
+
+- :func:`run`: one scenario (and its no-decoupler twin), its figures and
+  animation;
+- :func:`paper`: the paper's experiments with every decoupler, the figures,
+  the summary and the report;
+- :func:`study_report`: a study file's runs on Dask, its figures and index;
+- :func:`sweep_frequency`: attenuation against the disturbance's frequency;
+- :func:`view`: a result directory as a meshcat animation, or live.
+
+This package is a leaf beside the CLI: the library's core never imports it.
+"""
+
+from importlib import import_module
+
+_MODULES = {
+    "PaperOutcome": "paper",
+    "RunOutcome": "run",
+    "StudyOutcome": "study",
+    "SweepOutcome": "sweep",
+    "paper": "paper",
+    "run": "run",
+    "study_report": "study",
+    "sweep_frequency": "sweep",
+    "view": "view",
+}
+
+__all__ = sorted(_MODULES)
+
+
+def __getattr__(name: str):
+    """Each workflow imported on first use (they bring in plotting, Dask)."""
+    if name in _MODULES:
+        return getattr(import_module(f".{_MODULES[name]}", __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

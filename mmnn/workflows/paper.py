@@ -1,0 +1,137 @@
+"""``mmnn paper``: the paper's experiments with every decoupler, on one cluster.
+
+Everything is written into a staging directory and moved into the output
+when complete, ``summary.json`` and ``index.html`` last; an interrupted
+command leaves the previous output as it was. With more than one worker
+the cluster is started first: its workers start (and import their tasks'
+modules) while this process loads the scenarios.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import time
+from dataclasses import dataclass
+from functools import partial
+from pathlib import Path
+
+from ..experiments import paper_summary, run_paper, write_paper
+from ..experiments.paper import PAPER_CASES, PAPER_SCENARIOS, paper_summary_markdown
+from ..outputs import OutputDirectory, check_output_directory
+from ._progress import progress_bar
+
+#: What ``mmnn paper``'s workers import as they start: the modules of their
+#: tasks (the runs, and the figures).
+WORKER_MODULES = ("mmnn.experiments.paper", "mmnn.visualization.figures")
+
+
+@dataclass
+class PaperOutcome:
+    """What :func:`paper` did.
+
+    Attributes:
+        out: the output directory.
+        summary: the content of ``summary.json``.
+        figures: the figures by key.
+        report: the report (:class:`~mmnn.visualization.report.PaperReport`).
+        wall_time_s: the whole command's time [s].
+    """
+
+    out: Path
+    summary: dict
+    figures: dict
+    report: object
+    wall_time_s: float
+
+    def summary_lines(self) -> list[str]:
+        """What the command prints: the tables, the files, the time."""
+        lines = [
+            paper_summary_markdown(self.summary),
+            f"{len(self.figures)} figures in {self.out / 'figures'}/; summary in "
+            f"{self.out}/summary.md",
+        ]
+        animation = self.report.animation
+        if animation is not None:
+            lines.append(
+                f"animation: {self.out / animation.path.name} "
+                f"({animation.size_mb:.2f} MB, {animation.frames} frames)"
+            )
+        lines += [
+            f"report: {self.out / self.report.index.name}",
+            f"total {self.wall_time_s:.1f} s",
+        ]
+        return lines
+
+
+def paper(
+    out: str | Path = "results/paper",
+    *,
+    duration: float | None = None,
+    workers: int | None = None,
+    timeseries: bool = False,
+    progress=False,
+) -> PaperOutcome:
+    """Reproduce the paper's experiments A and B with every decoupler.
+
+    Args:
+        out: the output directory.
+        duration: shorter runs for a quick look [s] (not the reported
+            numbers).
+        workers: processes (default: the core count; 1: here).
+        timeseries: also write every run's ``timeseries.npz``.
+        progress: True for a bar on stderr, a tqdm bar, or a callback
+            ``(done, total)`` of the scenarios.
+    """
+    from ..studies.cluster import default_workers, study_client
+
+    out = check_output_directory(out)
+    start = time.perf_counter()
+    workers = default_workers() if workers is None else workers
+    with contextlib.ExitStack() as stack:
+        client = None
+        if workers > 1:  # its workers start while this process loads the scenarios
+            client = stack.enter_context(
+                study_client(workers, preload=WORKER_MODULES, wait=False)
+            )
+        summary, figures, report = _write(out, duration, client, timeseries, progress)
+    return PaperOutcome(out, summary, figures, report, time.perf_counter() - start)
+
+
+def _write(out: Path, duration, client, timeseries: bool, progress):
+    """The runs, files, figures and report into a staged ``out``."""
+    from ..visualization.figures import scenario_drawings
+    from ..visualization.report import ANIMATION, animation_part, write_paper_report
+
+    settings = {"command": "paper", "duration": duration}
+    with OutputDirectory(out, settings, last=("summary.json", "index.html")) as staged:
+        # each run's files and each scenario's figures are written into the
+        # staging directory by the worker that ran them, as they are done
+        with progress_bar(progress, len(PAPER_SCENARIOS), "scenario", "mmnn paper") as bar:
+            results = run_paper(
+                progress=bar.runs,
+                duration=duration,
+                scenarios=PAPER_SCENARIOS,
+                cases=PAPER_CASES,
+                workers=1 if client is None else None,
+                out_dir=staged.staging,
+                after=(
+                    *scenario_drawings(staged.staging),
+                    partial(animation_part, staged.staging),
+                ),
+                client=client,
+                timeseries=timeseries,
+                keep_logs=False,
+            )
+        drawn = {
+            key: path
+            for parts in results.after.values()
+            for part in parts
+            for key, path in part.items()
+        }
+        recording = drawn.pop(ANIMATION, None)
+        summary = paper_summary(results)
+        write_paper(results, staged.staging, runs=False)
+        report = write_paper_report(
+            results, staged.staging, drawn, summary, animation=recording
+        )
+    return summary, drawn, report
