@@ -21,15 +21,30 @@ __all__ = [
     "Placement",
     "__version__",
     "assemble",
+    "paper",
     "planar_macro_mini",
+    "run",
     "study",
+    "study_report",
+    "sweep_frequency",
+    "view",
 ]
+
+#: The workflows of the ``mmnn`` command (:mod:`mmnn.workflows`), and the study.
+_LAZY = {"paper", "run", "study_report", "sweep_frequency", "view"}
 
 
 def __getattr__(name: str):
-    """``mmnn.study``, imported on first use (it brings in pyarrow and Dask)."""
+    """The workflows and ``mmnn.study``, imported on first use.
+
+    They bring in plotting, pyarrow and Dask, which the core does not need.
+    """
     if name == "study":
         from .studies import study
 
         return study
+    if name in _LAZY:
+        from . import workflows
+
+        return getattr(workflows, name)
     raise AttributeError(f"module 'mmnn' has no attribute {name!r}")

@@ -169,9 +169,10 @@ def stack_pieces(pieces: Sequence):
     pieces = list(pieces)
     if len(pieces) == 1:
         return pieces[0]
-    if all(isinstance(p, Stacked) for p in pieces) and len(
-        {p.stack_key() for p in pieces}
-    ) == 1:
+    if (
+        all(isinstance(p, Stacked) for p in pieces)
+        and len({p.stack_key() for p in pieces}) == 1
+    ):
         return type(pieces[0]).stack(pieces)
     singles = []
     for piece in pieces:

@@ -159,7 +159,9 @@ class _FixedReference:
 
     def __init__(self, x_r, xd_r, xdd_r):
         self.size = 2
-        self.values = tuple(np.asarray(a, dtype=float)[None] for a in (x_r, xd_r, xdd_r))
+        self.values = tuple(
+            np.asarray(a, dtype=float)[None] for a in (x_r, xd_r, xdd_r)
+        )
 
     def evaluate(self, t):
         return self.values

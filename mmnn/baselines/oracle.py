@@ -41,7 +41,9 @@ class OracleDecoupler(PrivilegedReference):
 
     def _allocate(self) -> None:
         super()._allocate()
-        self._a_macro = np.zeros((self.n_env, self.controller.measurement.q_macro.shape[1]))
+        self._a_macro = np.zeros(
+            (self.n_env, self.controller.measurement.q_macro.shape[1])
+        )
 
     def reset(self) -> None:
         """Forget the previous macro velocity."""

@@ -85,8 +85,8 @@ class Controller(Stacked):
     ):
         self.processing = processing
         self.law = law
-        self.decoupler = decoupler if decoupler is not None else NoDecoupler(
-            law.task_dim
+        self.decoupler = (
+            decoupler if decoupler is not None else NoDecoupler(law.task_dim)
         )
         if self.decoupler.task_dim != law.task_dim:
             raise InvalidParameter(

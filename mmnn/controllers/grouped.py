@@ -85,10 +85,7 @@ class GroupedDecoupler:
             views = self._views = (
                 measurement,
                 task,
-                [
-                    (measurement.rows(a, b), task.rows(a, b))
-                    for a, b in self.spans
-                ],
+                [(measurement.rows(a, b), task.rows(a, b)) for a, b in self.spans],
             )
         out = self._out
         for (start, stop), group, (rows, task_rows) in zip(

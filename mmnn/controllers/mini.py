@@ -113,7 +113,9 @@ class MiniTaskSpaceLaw(Stacked):
         n = model.nv
         self.nv = n
         self.posture = (
-            np.zeros((1, n)) if posture is None else as_vector(posture, n, "posture")[None]
+            np.zeros((1, n))
+            if posture is None
+            else as_vector(posture, n, "posture")[None]
         )
         self.posture_kp = np.array([non_negative(posture_kp, "posture_kp")])
         self.posture_kd = np.array([non_negative(posture_kd, "posture_kd")])

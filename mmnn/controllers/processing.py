@@ -257,7 +257,11 @@ class ReadingProcessing(Stacked):
 
     def reset(self) -> None:
         """Forget every estimate."""
-        for part in (self.macro_estimator, self.mini_estimator, self.end_point_velocity):
+        for part in (
+            self.macro_estimator,
+            self.mini_estimator,
+            self.end_point_velocity,
+        ):
             if part is not None:
                 part.reset()
 

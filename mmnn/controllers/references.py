@@ -157,7 +157,9 @@ class CosineBlendReference(Stacked):
         phase = np.pi * np.clip(s, 0.0, 1.0)
         w = np.pi / self._T
         p = np.where(
-            s >= 1.0, self._p0 + self._dp, self._p0 + self._dp * 0.5 * (1.0 - np.cos(phase))
+            s >= 1.0,
+            self._p0 + self._dp,
+            self._p0 + self._dp * 0.5 * (1.0 - np.cos(phase)),
         )
         p = np.where(s <= 0.0, self._p0, p)
         v = np.where(inside, self._dp * 0.5 * w * np.sin(phase), 0.0)

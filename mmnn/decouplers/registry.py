@@ -122,8 +122,12 @@ def _prior(settings: PredictionErrorSettings, context: DecouplerContext):
     if settings.prior == "mini_model":
         prior = feedforward.FeedforwardSettings(
             prediction=settings.prior_prediction,
-            window=settings.window if settings.prior_window is None else settings.prior_window,
-            order=settings.order if settings.prior_order is None else settings.prior_order,
+            window=settings.window
+            if settings.prior_window is None
+            else settings.prior_window,
+            order=settings.order
+            if settings.prior_order is None
+            else settings.prior_order,
         )
         return feedforward.build(prior, context)
     raise ScenarioError(

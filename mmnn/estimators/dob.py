@@ -128,7 +128,9 @@ class DisturbanceObserver(Stacked):
             self._from_y.reset(y)
             self._from_u.reset()
             self._started = True
-        np.subtract(self._from_y.step(y), self._from_u.step(u_delayed), out=self._estimate)
+        np.subtract(
+            self._from_y.step(y), self._from_u.step(u_delayed), out=self._estimate
+        )
         return self._estimate
 
     def transfer(self, frequency: float, latency: int = 0) -> complex:

@@ -141,9 +141,9 @@ class ExtendedStateObserver(Stacked):
         predicted = np.matmul(self._phi, self.state) + (
             self._gamma[None, :, None] * u_delayed[:, None, :]
         )
-        self.state = predicted + self._gains[:, :, None] * (y - predicted[:, 0])[
-            :, None, :
-        ]
+        self.state = (
+            predicted + self._gains[:, :, None] * (y - predicted[:, 0])[:, None, :]
+        )
 
     def compute_correction(
         self, measurement: Measurement, task: TaskErrors

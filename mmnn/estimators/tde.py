@@ -97,7 +97,13 @@ class TimeDelayEstimator(Stacked):
         self.cutoff = np.array([cutoff])
         # exact discretisation of 1/(tau s + 1) for a held input
         self._alpha = np.array(
-            [[1.0 - math.exp(-2.0 * math.pi * cutoff * self.dt) if cutoff > 0.0 else 1.0]]
+            [
+                [
+                    1.0 - math.exp(-2.0 * math.pi * cutoff * self.dt)
+                    if cutoff > 0.0
+                    else 1.0
+                ]
+            ]
         )
         self._by_velocity = signals.source == "joints"
         self._history = History(self.task_dim)

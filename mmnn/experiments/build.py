@@ -182,9 +182,7 @@ def build_experiment(
     return Experiment(scenario, model, plant, simulator, q0, v0)
 
 
-def build_mini_side(
-    scenario: Scenario, model: MacroMiniModel, q0, v0, x_r
-):
+def build_mini_side(scenario: Scenario, model: MacroMiniModel, q0, v0, x_r):
     """The mini's side of a scenario: its controller, or the privileged reference.
 
     Args:

@@ -182,7 +182,8 @@ def run_paper(
         )
     first = {name: rank for rank, name in enumerate(START_FIRST)}
     order = sorted(
-        range(len(jobs)), key=lambda i: (first.get(jobs[i].scenario.name, len(first)), i)
+        range(len(jobs)),
+        key=lambda i: (first.get(jobs[i].scenario.name, len(first)), i),
     )
     done = map_runs(
         run_paper_scenario,

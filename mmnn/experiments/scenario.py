@@ -345,6 +345,13 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     return scenario_from_table(table, str(path))
 
 
+def shipped_scenarios() -> list[Scenario]:
+    """Every scenario shipped with mmnn, loaded, in the order of their names."""
+    from ..resources import scenario_dir
+
+    return [load_scenario(path) for path in sorted(scenario_dir().glob("*.toml"))]
+
+
 def _read_with_bases(path: Path, seen: tuple[Path, ...]) -> dict:
     if path in seen:
         raise ScenarioError(f"extends: cycle through {' -> '.join(map(str, seen))}")

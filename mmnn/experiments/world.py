@@ -20,7 +20,11 @@ from ..model.plant_model import (
     with_passive_joint,
     with_payload,
 )
-from ..controllers import JointVelocityEstimator, LowPassDifferentiator, ReadingProcessing
+from ..controllers import (
+    JointVelocityEstimator,
+    LowPassDifferentiator,
+    ReadingProcessing,
+)
 from ..filters import butterworth_delay
 from ..interfaces import PathKnowledge
 from ..sensors import (
@@ -247,7 +251,9 @@ def build_processing(scenario: Scenario, nominal: MacroMiniModel) -> ReadingProc
                 n,
                 dt,
                 period_steps(settings.rate_hz, dt, f"{key} rate_hz"),
-                _below_nyquist(settings.velocity_cutoff_hz, dt, f"{key} velocity_cutoff_hz"),
+                _below_nyquist(
+                    settings.velocity_cutoff_hz, dt, f"{key} velocity_cutoff_hz"
+                ),
             )
     ep = s.end_point
     velocity = None
@@ -297,7 +303,9 @@ def path_knowledge(scenario: Scenario, processing: ReadingProcessing) -> dict:
             delay = 0.0
         out[name] = PathKnowledge(period, delay)
     ep = s.end_point
-    out["end_point"] = PathKnowledge(period_steps(ep.rate_hz, dt, "[sensor.end_point] rate_hz"))
+    out["end_point"] = PathKnowledge(
+        period_steps(ep.rate_hz, dt, "[sensor.end_point] rate_hz")
+    )
     if s.imu is not None:
         out["imu"] = PathKnowledge(
             period_steps(s.imu.rate_hz, dt, "[sensor.imu] rate_hz"),

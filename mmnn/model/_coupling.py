@@ -188,9 +188,7 @@ def coupling_rows(
         mass, nle, nle_still, jac, jdv, jdv_still = terms
         for r in range(rows):
             mass[r], nle[r], nle_still[r], jac[r], jdv[r], jdv_still[r] = (
-                _pinocchio_terms(
-                    model, data, frame, q[r], v[r], v_still[r], work.zeros
-                )
+                _pinocchio_terms(model, data, frame, q[r], v[r], v_still[r], work.zeros)
             )
             if flange_joint is not None:
                 carrier = placements[parent]  # placed by computeAllTerms

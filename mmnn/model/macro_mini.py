@@ -418,7 +418,9 @@ class MacroMiniModel:
             mass[r] = np.triu(upper) + np.triu(upper, 1).T
             nle[r] = data.nle
             jac[r] = pin.getFrameJacobian(model, data, frame, world)[:m]
-            jdv[r] = pin.getFrameClassicalAcceleration(model, data, frame, world).linear[:m]
+            jdv[r] = pin.getFrameClassicalAcceleration(
+                model, data, frame, world
+            ).linear[:m]
 
     def task_jacobian(self, q) -> np.ndarray:
         """World-aligned task Jacobian, (m, nv) [m/rad]."""

@@ -329,7 +329,10 @@ class MiniModels(Stacked):
         """Empty :class:`MiniTerms` of (N, ...) arrays for :meth:`evaluate_readings`."""
         n, nv, m = self.n_env, self.nv, self.task_dim
         return MiniTerms(
-            np.empty((n, nv, nv)), np.empty((n, nv)), np.empty((n, m, nv)), np.empty((n, m))
+            np.empty((n, nv, nv)),
+            np.empty((n, nv)),
+            np.empty((n, m, nv)),
+            np.empty((n, m)),
         )
 
     def evaluate_readings(self, q: np.ndarray, v: np.ndarray, out: MiniTerms) -> None:

@@ -158,7 +158,9 @@ class PredictedSignals(Stacked):
             self._sources, self.predictors, strict=True
         ):
             signal = measurement.v if kind == "v" else measurement.imu
-            out[:, k] = predictor.update(signal[:, index : index + 1], measurement)[:, 0]
+            out[:, k] = predictor.update(signal[:, index : index + 1], measurement)[
+                :, 0
+            ]
         return out
 
 
@@ -297,7 +299,13 @@ class PredictionErrorDecoupler(Stacked):
         self.prior = prior
         self.friction = friction_velocity is not None
         self.friction_velocity = np.array(
-            [[positive(friction_velocity, "friction_velocity") if self.friction else 1.0]]
+            [
+                [
+                    positive(friction_velocity, "friction_velocity")
+                    if self.friction
+                    else 1.0
+                ]
+            ]
         )
         self.n_mini = int(n_mini)
         n_friction = 2 * m * self.n_mini if self.friction else 0
@@ -306,7 +314,9 @@ class PredictionErrorDecoupler(Stacked):
         self.task_dim = m
         self.regressor = regressor
         self.dt = positive(dt, "dt")
-        cutoff = below_nyquist(positive(filter_cutoff, "filter_cutoff"), dt, "filter_cutoff")
+        cutoff = below_nyquist(
+            positive(filter_cutoff, "filter_cutoff"), dt, "filter_cutoff"
+        )
         self.filter_cutoff = np.array([cutoff])
         kp, kd, lam = (
             positive_vector(g, m, name)
@@ -395,7 +405,9 @@ class PredictionErrorDecoupler(Stacked):
         self._nn_delayed.push(self._nn_filter.step(learned))
         if self.prior is None:
             return learned
-        np.add(self.prior.compute_correction(measurement, task), learned, out=self._output)
+        np.add(
+            self.prior.compute_correction(measurement, task), learned, out=self._output
+        )
         return self._output
 
     def _reconstruct(self, task: TaskErrors, latency: int) -> np.ndarray:

@@ -9,8 +9,20 @@ from .._jit import kernel
 
 @kernel
 def deliver_exact(
-    q, v, x, xd, t, macro, macro_t, macro_fresh, mini, mini_t, mini_fresh, end_point,
-    end_point_t, end_point_fresh,
+    q,
+    v,
+    x,
+    xd,
+    t,
+    macro,
+    macro_t,
+    macro_fresh,
+    mini,
+    mini_t,
+    mini_fresh,
+    end_point,
+    end_point_t,
+    end_point_fresh,
 ):  # pragma: no cover - compiled
     """An ideal suite's delivery: the true state, every step, on time.
 

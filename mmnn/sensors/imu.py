@@ -112,7 +112,9 @@ class BaseImu(Stacked):
         self._density = np.repeat(
             (settings["accel_noise_density"], settings["gyro_noise_density"]), 3
         )[None]
-        self._filter = StreamingSOS(butterworth_sections(settings["bandwidth_hz"], dt), 6)
+        self._filter = StreamingSOS(
+            butterworth_sections(settings["bandwidth_hz"], dt), 6
+        )
         self._white = math.sqrt(0.5 / dt)  # per-sample std of a unit density
         self.rng = [np.random.default_rng(self.seed[0])]
         self._bias = np.zeros((1, 6))
@@ -133,9 +135,7 @@ class BaseImu(Stacked):
     def reset(self) -> None:
         """Draw the constant biases, restart the noise, forget the filter."""
         self.rng = [np.random.default_rng(s) for s in self.seed]
-        for e, (rng, settings) in enumerate(
-            zip(self.rng, self._settings, strict=True)
-        ):
+        for e, (rng, settings) in enumerate(zip(self.rng, self._settings, strict=True)):
             self._bias[e] = np.concatenate(
                 (
                     settings["accel_bias_std"] * rng.standard_normal(3),

@@ -194,8 +194,12 @@ class ArmPlant(Stacked):
         self._coulomb = np.zeros((1, n_full))
         self._smoothing = np.ones(1)
         if friction is not None:
-            self._viscous[0, self._act] = as_vector(friction.viscous, self.nv, "viscous")
-            self._coulomb[0, self._act] = as_vector(friction.coulomb, self.nv, "coulomb")
+            self._viscous[0, self._act] = as_vector(
+                friction.viscous, self.nv, "viscous"
+            )
+            self._coulomb[0, self._act] = as_vector(
+                friction.coulomb, self.nv, "coulomb"
+            )
             self._smoothing[0] = float(friction.smoothing_velocity)
         self.friction = friction
         self.drives = drives
@@ -433,7 +437,9 @@ class ArmPlant(Stacked):
         )
         return self.model.nonlinear_effects(q_full, v_full) - effects
 
-    def dynamics(self, q_full: np.ndarray, v_full: np.ndarray, e: int = 0) -> PlantDynamics:
+    def dynamics(
+        self, q_full: np.ndarray, v_full: np.ndarray, e: int = 0
+    ) -> PlantDynamics:
         """True M, h, task J and J̇v at one full state of environment ``e``."""
         model = self.model
         return PlantDynamics(

@@ -119,7 +119,9 @@ class Recorder:
         self.n_macro, self.task_dim = plant.n_macro, plant.task_dim
         self._slices, self._widths = _layout(plant)
         self.first = 0 if window is None else int(window[0])
-        rows = max(int(capacity), 1) if window is None else max(window[1] - window[0], 0)
+        rows = (
+            max(int(capacity), 1) if window is None else max(window[1] - window[0], 0)
+        )
         self.growing = window is None
         n = self.n_env
         try:

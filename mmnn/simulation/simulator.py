@@ -150,7 +150,9 @@ class Simulator:
         if disturbance is None:
             disturbance = NoDisturbance(plant.nv)
         disturbances = (
-            list(disturbance) if isinstance(disturbance, list | tuple) else [disturbance] * n
+            list(disturbance)
+            if isinstance(disturbance, list | tuple)
+            else [disturbance] * n
         )
         if len(disturbances) != n:
             raise ConfigurationError(f"{len(disturbances)} disturbances for {n} runs")
@@ -344,7 +346,9 @@ class Simulator:
         if disturbance is not None:
             tau_dist = np.asarray(disturbance, dtype=float)
             if tau_dist.shape != (self.n_env, plant.nv):
-                tau_dist = np.tile(as_vector(tau_dist, plant.nv, "disturbance"), (self.n_env, 1))
+                tau_dist = np.tile(
+                    as_vector(tau_dist, plant.nv, "disturbance"), (self.n_env, 1)
+                )
             elif not np.all(np.isfinite(tau_dist)):
                 as_vector(tau_dist[0], plant.nv, "disturbance")
         elif k < self._tau_dist.shape[0]:
@@ -606,7 +610,9 @@ class Simulator:
             partial.q_final, partial.v_final = np.array(q[e]), np.array(v[e])
             partial.meta["diverged"] = {"t": t, "reason": reason, "state_t": state_t}
             partial.meta["wall_time_s"] = self._wall / max(recorder.n_env, 1)
-            error = SimulationDiverged(t, q[e], v[e], reason, log=partial, state_t=state_t)
+            error = SimulationDiverged(
+                t, q[e], v[e], reason, log=partial, state_t=state_t
+            )
             error.__cause__ = cause
             self._outcomes[ident] = error
 

@@ -24,10 +24,9 @@ FIGURE_DPI = 200
 
 
 def save_figure(fig: Figure, path: str | Path, dpi: int = FIGURE_DPI) -> Path:
-    """Save ``fig`` as ``path`` (PNG, ``dpi``), as the SVG of the same stem,
-    and the curves it draws as the Parquet table of that stem.
+    """Save ``fig`` as ``path`` (PNG, ``dpi``), SVG and its data (Parquet).
 
-    The SVG keeps its text as text (editable, searchable); the table
+    The SVG and the table are the files of the same stem. The SVG keeps its text as text (editable, searchable); the table
     (:func:`figure_data`) lets a figure be redrawn or read without the
     runs' full time series. Each file is written atomically.
 
@@ -76,8 +75,9 @@ def figure_data(fig: Figure) -> pa.Table:
     table = pa.table(
         {
             "panel": pa.array(np.concatenate(panels) if panels else [], pa.int16()),
-            "curve": pa.array([c for part in curves for c in part], pa.string())
-            .dictionary_encode(),
+            "curve": pa.array(
+                [c for part in curves for c in part], pa.string()
+            ).dictionary_encode(),
             "x": pa.array(np.concatenate(xs) if xs else [], pa.float64()),
             "y": pa.array(np.concatenate(ys) if ys else [], pa.float64()),
         }

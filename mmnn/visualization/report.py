@@ -75,7 +75,14 @@ def record_paper_animation(
     """
     if scenario not in results.scenarios:
         return None
-    drawn = animation_part(out_dir, results.scenarios[scenario], results.runs[scenario], scenario, case, fps)
+    drawn = animation_part(
+        out_dir,
+        results.scenarios[scenario],
+        results.runs[scenario],
+        scenario,
+        case,
+        fps,
+    )
     return drawn.get(ANIMATION)
 
 
@@ -102,7 +109,11 @@ def animation_part(
         return {}
     twin = runs["none"].log if "none" in runs and case != "none" else None
     path = Path(out_dir) / f"animation_{name}.html"
-    return {ANIMATION: record_html(build_model(scenario), runs[case].log, path, twin, fps=fps)}
+    return {
+        ANIMATION: record_html(
+            build_model(scenario), runs[case].log, path, twin, fps=fps
+        )
+    }
 
 
 def write_paper_report(

@@ -195,7 +195,7 @@ def read_result_dir(
     if found is None:
         raise MmnnError(
             f"{folder} holds no timeseries.npz (is it the --out directory of "
-            "`mmnn run`?)"
+            "`mmnn run`, or a case of `mmnn paper --timeseries`?)"
         )
     log = SimulationLog.load(found)
     metrics = folder / "metrics.json"

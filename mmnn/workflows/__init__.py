@@ -18,15 +18,15 @@ This package is a leaf beside the CLI: the library's core never imports it.
 from importlib import import_module
 
 _MODULES = {
-    "PaperOutcome": "paper",
-    "RunOutcome": "run",
-    "StudyOutcome": "study",
-    "SweepOutcome": "sweep",
-    "paper": "paper",
-    "run": "run",
-    "study_report": "study",
-    "sweep_frequency": "sweep",
-    "view": "view",
+    "PaperOutcome": "_paper",
+    "RunOutcome": "_run",
+    "StudyOutcome": "_study",
+    "SweepOutcome": "_sweep",
+    "paper": "_paper",
+    "run": "_run",
+    "study_report": "_study",
+    "sweep_frequency": "_sweep",
+    "view": "_view",
 }
 
 __all__ = sorted(_MODULES)

@@ -8,7 +8,7 @@ from pathlib import Path
 from ..experiments.frequency import DEFAULT_CASES, frequency_sweep
 from ..outputs import OutputDirectory, check_output_directory
 from ._progress import progress_bar
-from .run import default_out, scenario_with
+from ._run import default_out, scenario_with
 
 
 @dataclass

@@ -128,7 +128,9 @@ def run(
             diverged (its partial log written).
     """
     scenario = scenario_with(scenario, decoupler, seed, duration)
-    out = check_output_directory(out if out is not None else default_out("run", scenario.name))
+    out = check_output_directory(
+        out if out is not None else default_out("run", scenario.name)
+    )
     if html is not None:
         html = check_output_file(html, "--html")
         if html.resolve() == out.resolve() or _inside(html, out) in _OWN_FILES:
@@ -158,7 +160,11 @@ def run(
 
     with progress_bar(progress, steps, "step", scenario.name) as bar:
         result = run_scenario(
-            scenario, bar.steps, baseline=baseline, out_dir=out, model=model,
+            scenario,
+            bar.steps,
+            baseline=baseline,
+            out_dir=out,
+            model=model,
             extra=figures,
         )
     recording = None

@@ -15,8 +15,9 @@ from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
 
+from ..experiments import paper as experiments
 from ..experiments import paper_summary, run_paper, write_paper
-from ..experiments.paper import PAPER_CASES, PAPER_SCENARIOS, paper_summary_markdown
+from ..experiments.paper import paper_summary_markdown
 from ..outputs import OutputDirectory, check_output_directory
 from ._progress import progress_bar
 
@@ -69,6 +70,8 @@ def paper(
     duration: float | None = None,
     workers: int | None = None,
     timeseries: bool = False,
+    scenarios=None,
+    cases=None,
     progress=False,
 ) -> PaperOutcome:
     """Reproduce the paper's experiments A and B with every decoupler.
@@ -79,6 +82,10 @@ def paper(
             numbers).
         workers: processes (default: the core count; 1: here).
         timeseries: also write every run's ``timeseries.npz``.
+        scenarios: scenario names or files (default: the paper's,
+            :data:`~mmnn.experiments.paper.PAPER_SCENARIOS`).
+        cases: decoupler types (default:
+            :data:`~mmnn.experiments.paper.PAPER_CASES`).
         progress: True for a bar on stderr, a tqdm bar, or a callback
             ``(done, total)`` of the scenarios.
     """
@@ -93,11 +100,19 @@ def paper(
             client = stack.enter_context(
                 study_client(workers, preload=WORKER_MODULES, wait=False)
             )
-        summary, figures, report = _write(out, duration, client, timeseries, progress)
+        summary, figures, report = _write(
+            out,
+            duration,
+            client,
+            timeseries,
+            tuple(experiments.PAPER_SCENARIOS if scenarios is None else scenarios),
+            tuple(experiments.PAPER_CASES if cases is None else cases),
+            progress,
+        )
     return PaperOutcome(out, summary, figures, report, time.perf_counter() - start)
 
 
-def _write(out: Path, duration, client, timeseries: bool, progress):
+def _write(out: Path, duration, client, timeseries: bool, scenarios, cases, progress):
     """The runs, files, figures and report into a staged ``out``."""
     from ..visualization.figures import scenario_drawings
     from ..visualization.report import ANIMATION, animation_part, write_paper_report
@@ -106,12 +121,12 @@ def _write(out: Path, duration, client, timeseries: bool, progress):
     with OutputDirectory(out, settings, last=("summary.json", "index.html")) as staged:
         # each run's files and each scenario's figures are written into the
         # staging directory by the worker that ran them, as they are done
-        with progress_bar(progress, len(PAPER_SCENARIOS), "scenario", "mmnn paper") as bar:
+        with progress_bar(progress, len(scenarios), "scenario", "mmnn paper") as bar:
             results = run_paper(
                 progress=bar.runs,
                 duration=duration,
-                scenarios=PAPER_SCENARIOS,
-                cases=PAPER_CASES,
+                scenarios=scenarios,
+                cases=cases,
                 workers=1 if client is None else None,
                 out_dir=staged.staging,
                 after=(

@@ -62,7 +62,7 @@ def study_report(
     from ..studies.index import study_index_html, write_index
     from ..studies.summary import percentile_table
     from ..visualization.study_figures import study_figures
-    from .run import default_out
+    from ._run import default_out
 
     start = time.perf_counter()
     spec = load_study(study_file) if not hasattr(study_file, "identity") else study_file
