@@ -68,13 +68,19 @@ def timed_paper(workers: int, duration: float, out: Path) -> tuple[float, float]
 
 
 def paper_rate(scenario: str, duration: float) -> float:
-    """Simulated seconds per wall second: the scenario's run of every decoupler."""
-    from mmnn.experiments.paper import PAPER_CASES, load_scenario, run_paper_case
+    """Simulated seconds per wall second: the scenario's task of ``mmnn paper``.
+
+    Every decoupler of the paper on the scenario, run together as the
+    command runs them (:func:`mmnn.experiments.paper.run_paper_scenario`),
+    no files written.
+    """
+    from mmnn.experiments import load_scenario
+    from mmnn.experiments.paper import PAPER_CASES, PaperJob, run_paper_scenario
 
     loaded = load_scenario(scenario).with_duration(duration)
+    job = PaperJob(loaded, tuple(PAPER_CASES), None, False, (), False)
     start = time.perf_counter()
-    for case in PAPER_CASES:
-        run_paper_case((loaded, case, None))
+    run_paper_scenario(job)
     return len(PAPER_CASES) * duration / (time.perf_counter() - start)
 
 

@@ -1,13 +1,15 @@
 """Study throughput on Dask vs a bare RK4 + ABA loop, measured in one run.
 
 Throughput is simulated seconds per wall-clock second (x real time). For
-each scenario, a study of ``--points`` runs of ``--duration`` simulated
-seconds (the scenario's own decoupler; grid points differ by the
-disturbance frequency) is timed on a warmed-up local cluster of 1 worker
-and of 2 workers (one thread each), with the engine as ``mmnn study`` uses
-it: build check, runs, one Parquet part per run. The bare loop is
-``benchmarks/step_time.py``'s textbook RK4 over Pinocchio's ABA on the
-scenario's arm, one core. The three are measured back to back,
+each scenario, a study of about ``--points`` runs of ``--duration``
+simulated seconds that mixes every non-privileged decoupler (none, rbf,
+prediction_error, dob, tde, eso, feedforward: grid points differ by the
+disturbance frequency, each point runs every decoupler) is timed on a
+warmed-up local cluster of 1 worker and of 2 workers (one thread each),
+with the engine as ``mmnn study`` uses it: build check, runs batched on the
+one engine (:mod:`mmnn.experiments.batch`), one Parquet part per batch. The
+bare loop is ``benchmarks/step_time.py``'s textbook RK4 over Pinocchio's
+ABA on the scenario's arm, one core. The three are measured back to back,
 ``--repeats`` times in turn (the 1-worker study first in one round, the
 2-worker study first in the next: the machine's clock follows its load);
 each round's ratios are printed, and their medians (the machine's speed
@@ -19,26 +21,19 @@ ratio of the separate medians is printed beside it):
 - scaling efficiency, throughput(2 workers) / (2 x throughput(1 worker))
   (target: >= 0.85), beside the machine's own: two bare loops run at once
   on the 2-worker cluster against one alone (what two busy processes lose
-  to each other here, the ceiling of a study's scaling), and the batched
-  loop's own: one batch of 32 runs on each worker at once against one alone,
-  without the study around it (what its arithmetic loses to the other
-  worker's; the study's engine costs the rest).
+  to each other here, the ceiling of a study's scaling), and the engine's
+  own: one batch of the mixed runs on each worker at once against one
+  alone, without the study around it.
 
-Both scenarios' runs go through the batched loop (:mod:`mmnn.simulation.batch`,
-batches of up to 32 runs, one per worker for 64 runs; paper_a_realistic's
-with its sensor models and mmnn's default decoupler in their batched forms).
-Whether the compiled helper
-(:mod:`mmnn.model._native`) makes Pinocchio's per-environment calls is printed
-first; ``MMNN_NATIVE=0`` measures without it.
+The privileged references (the oracle, the floor) are a study of their own,
+timed on 2 workers in each round and reported separately. Whether the
+compiled helper (:mod:`mmnn.model._native`) makes Pinocchio's
+per-environment calls is printed first; ``MMNN_NATIVE=0`` measures without
+it. Then what one run's time is made of (build, the closed loop per step
+and its plant share, the window analysis) and the engine's cost per
+environment-step by batch size.
 
-Then what one study run's time is made of (build, the closed loop per
-step and its plant share, the window analysis, writing the part), the
-batched loop's cost per environment-step, and what Pinocchio's
-``abaInParallel`` over a ``ModelPool`` costs alone (RK4, per
-environment-step, on 1 and 2 threads) and whether the pool's copies can
-carry different parameters.
-
-    python benchmarks/study_throughput.py [--duration 20] [--points 64 64] [--repeats 4]
+    python benchmarks/study_throughput.py [--duration 20] [--points 63 63] [--repeats 4]
 """
 
 from __future__ import annotations
@@ -53,7 +48,6 @@ from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
-import pinocchio as pin
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from step_time import bare_rk4_aba, mmnn_rk4_aba  # the one bare loop
@@ -64,22 +58,39 @@ from mmnn.studies import study
 from mmnn.studies.cluster import local_cluster
 
 SCENARIOS = ("paper_a", "paper_a_realistic")
+#: The mixed study's decouplers: every non-privileged one.
+MIXED = ("none", "rbf", "prediction_error", "dob", "tde", "eso", "feedforward")
+#: The privileged references, timed apart.
+PRIVILEGED = ("oracle", "floor")
 TARGETS = {"paper_a": 2.2, "paper_a_realistic": 1.1}
 EFFICIENCY_TARGET = 0.85
 
 
-def study_file(directory: Path, scenario: str, points: int, duration: float) -> Path:
-    """A study of ``points`` runs of ``duration`` s, the scenario's own decoupler."""
-    frequencies = ", ".join(f"{f:.4f}" for f in np.linspace(0.8, 1.2, points))
+def study_file(
+    directory: Path, scenario: str, points: int, duration: float, decouplers=MIXED
+) -> Path:
+    """A study of about ``points`` runs of ``duration`` s: frequencies x decouplers."""
+    count = max(1, round(points / len(decouplers)))
+    frequencies = ", ".join(f"{f:.4f}" for f in np.linspace(0.8, 1.2, count))
     start, stop = load_scenario(scenario).metrics_window
     scale = duration / load_scenario(scenario).duration
-    path = directory / f"{scenario}_{points}.toml"
+    listed = ", ".join(f'"{d}"' for d in decouplers)
+    path = directory / f"{scenario}_{points}_{len(decouplers)}.toml"
     path.write_text(
-        f'scenario = "{scenario}"\n[set]\n"duration" = {duration}\n'
+        f'scenario = "{scenario}"\ndecouplers = [{listed}]\n[set]\n'
+        f'"duration" = {duration}\n'
         f'"metrics_window" = [{start * scale}, {stop * scale}]\n'
         f'[grid]\n"disturbance.0.frequency" = [{frequencies}]\n'
     )
     return path
+
+
+def runs_of(path: Path) -> int:
+    """How many runs the study file holds."""
+    from mmnn.studies import load_study
+    from mmnn.studies.plan import plan_runs
+
+    return len(plan_runs(load_study(path)))
 
 
 def timed_study(path: Path, address: str, out: Path) -> float:
@@ -101,31 +112,36 @@ def bare_throughput(scenario: str, seconds: float) -> float:
     return steps * dt / bare_rk4_aba(model, experiment.q0, steps, dt)
 
 
-def batched_rate(scenario: str, n: int, duration: float) -> float:
-    """The batched loop's environment-steps per second: ``n`` runs of ``duration`` s.
+def batched_rate(scenario: str, n: int, duration: float, decouplers=MIXED) -> float:
+    """The engine's environment-steps per second: ``n`` runs of ``duration`` s.
 
-    The runs differ by their disturbance frequency; no study around them
-    (no check, no rows, no window analysis).
+    The runs differ by their disturbance frequency and cycle through the
+    decouplers; all in one :func:`~mmnn.experiments.batch.run_experiments`
+    (no study around them: no check, no rows, no window analysis).
     """
+    from mmnn.experiments import with_decoupler
+    from mmnn.experiments.batch import run_experiments
     from mmnn.experiments.sweep import patched
-    from mmnn.simulation.batch import BatchedLoop
 
     start, stop = load_scenario(scenario).metrics_window
     scale = duration / load_scenario(scenario).duration
     runs = [
-        patched(
-            load_scenario(scenario),
-            {
-                "duration": duration,
-                "metrics_window": (start * scale, stop * scale),
-                "disturbance.0.frequency": float(f),
-            },
+        with_decoupler(
+            patched(
+                load_scenario(scenario),
+                {
+                    "duration": duration,
+                    "metrics_window": (start * scale, stop * scale),
+                    "disturbance.0.frequency": float(f),
+                },
+            ),
+            decouplers[k % len(decouplers)],
         )
-        for f in np.linspace(0.8, 1.2, n)
+        for k, f in enumerate(np.linspace(0.8, 1.2, n))
     ]
     experiments = [build_experiment(r) for r in runs]
     t0 = time.perf_counter()
-    BatchedLoop(experiments).run()
+    run_experiments(experiments, window=True)
     wall = time.perf_counter() - t0
     return n * experiments[0].simulator.steps_for(duration) / wall
 
@@ -211,73 +227,12 @@ def run_breakdown(scenario: str, duration: float) -> None:
     )
 
 
-def batched_loop(scenario: str, duration: float, sizes=(1, 8, 16, 32)) -> None:
-    """The batched loop's wall time per environment-step, by batch size."""
-    print(f"batched loop ({scenario}, runs of {duration:g} s, analysis excluded):")
+def batched_loop(scenario: str, duration: float, sizes=(1, 7, 14, 28)) -> None:
+    """The engine's wall time per environment-step, by batch size (mixed runs)."""
+    print(f"one engine ({scenario}, mixed runs of {duration:g} s, analysis excluded):")
     for n in sizes:
         us = 1e6 / batched_rate(scenario, n, duration)
         print(f"  {n:3d} environments: {us:6.1f} us per env-step")
-
-
-def batched_plant(scenario: str = "paper_a") -> None:
-    """Per environment-step cost of abaInParallel; per-copy parameters in a pool."""
-    experiment = build_experiment(load_scenario(scenario))
-    model = experiment.model.pinocchio_model
-    nv, dt = model.nv, experiment.scenario.dt
-
-    def rk4(pool, n, threads, steps):
-        q = np.tile(experiment.q0[:, None], (1, n))
-        v, tau = np.zeros((nv, n)), np.zeros((nv, n))
-
-        def aba(q_, v_):
-            return pin.abaInParallel(threads, pool, q_, v_, tau).reshape(nv, n)
-
-        start = time.perf_counter()
-        for _ in range(steps):
-            a1 = aba(q, v)
-            v2 = v + 0.5 * dt * a1
-            a2 = aba(q + 0.5 * dt * v, v2)
-            v3 = v + 0.5 * dt * a2
-            a3 = aba(q + 0.5 * dt * v2, v3)
-            v4 = v + dt * a3
-            a4 = aba(q + dt * v3, v4)
-            q = q + dt / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4)
-            v = v + dt / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-        return (time.perf_counter() - start) / (steps * n) * 1e6
-
-    bare = statistics.median(
-        bare_rk4_aba(model, experiment.q0, 2000, dt) / 2000 * 1e6 for _ in range(5)
-    )
-    print(f"batched plant ({scenario}'s arm, RK4 = 4 ABA per step):")
-    print(f"  bare loop, one environment      : {bare:7.2f} us/step")
-    for n in (1, 64, 1024):
-        pool = pin.ModelPool(model, max(n, 2))
-        steps = max(20, 20000 // n)
-        for threads in (1, 2):
-            us = statistics.median(rk4(pool, n, threads, steps) for _ in range(3))
-            print(
-                f"  abaInParallel, {n:4d} envs, {threads} thread(s): {us:7.3f} us per "
-                "environment-step"
-            )
-    # Per-copy parameters: copy 1 of a pool of 4 gets a heavier last link; with a
-    # torque applied, which of 4 identical environments see it?
-    pool = pin.ModelPool(model, 4)
-    edited = pool.getModel(1)
-    last = model.nbodies - 1
-    inertia = edited.inertias[last]
-    edited.inertias[last] = pin.Inertia(
-        2.0 * inertia.mass, inertia.lever, 2.0 * inertia.inertia
-    )
-    q = np.tile(experiment.q0[:, None], (1, 4))
-    v, tau = np.zeros((nv, 4)), np.ones((nv, 4))
-    for threads in (1, 2):
-        a = pin.abaInParallel(threads, pool, q, v, tau).reshape(nv, 4)
-        changed = [k for k in range(4) if not np.allclose(a[:, k], a[:, 0])]
-        print(
-            f"  per-copy parameters, copy 1 of 4 edited, {threads} thread(s): "
-            f"environments computed on it: {changed or 'none'} (the copies are the "
-            "threads', not the environments')"
-        )
 
 
 def _listed(values) -> str:
@@ -292,9 +247,9 @@ def main(argv=None) -> None:
         "--points",
         type=int,
         nargs=2,
-        default=(64, 64),
-        help="runs per study for paper_a and paper_a_realistic (batched: "
-        "enough for batches of 16-32)",
+        default=(63, 63),
+        help="runs per mixed study for paper_a and paper_a_realistic (a "
+        "multiple of 7: each frequency runs every decoupler)",
     )
     parser.add_argument(
         "--repeats",
@@ -321,7 +276,7 @@ def main(argv=None) -> None:
                 order = (1, 2) if repeat % 2 == 0 else (2, 1)
                 for name in SCENARIOS:
                     file = study_file(tmp, name, points[name], args.duration)
-                    simulated = points[name] * args.duration
+                    simulated = runs_of(file) * args.duration
                     rates.setdefault((name, "bare"), []).append(
                         bare_throughput(name, args.bare_seconds)
                     )
@@ -329,15 +284,20 @@ def main(argv=None) -> None:
                         address = clusters[n].scheduler_address
                         wall = timed_study(file, address, tmp / "o")
                         rates.setdefault((name, f"{n}w"), []).append(simulated / wall)
+                    file = study_file(tmp, name, 8, args.duration, PRIVILEGED)
+                    wall = timed_study(file, clusters[2].scheduler_address, tmp / "p")
+                    rates.setdefault((name, "privileged"), []).append(
+                        runs_of(file) * args.duration / wall
+                    )
             machine = paired_scaling(
                 clusters,
                 bare_throughput,
                 ("paper_a", 4.0 * args.bare_seconds),
                 args.repeats,
             )
-            loops = {  # one batch of 32 per worker, as the studies above
+            loops = {  # one batch of mixed runs per worker, as the studies above
                 name: paired_scaling(
-                    clusters, batched_rate, (name, 32, 4.0), args.repeats
+                    clusters, batched_rate, (name, 28, 4.0), args.repeats
                 )
                 for name in SCENARIOS
             }
@@ -359,7 +319,7 @@ def main(argv=None) -> None:
             w2 / (2.0 * w1) for w2, w1 in zip(rounds["2w"], rounds["1w"], strict=True)
         ]
         ratio, efficiency = statistics.median(ratios), statistics.median(scaling)
-        print(f"{name} ({points[name]} runs per study):")
+        print(f"{name} (mixed study of {points[name]} runs: {', '.join(MIXED)}):")
         print(f"  bare RK4 + ABA loop, 1 core : {med['bare']:7.1f} x")
         print(f"  study, 1 worker             : {med['1w']:7.1f} x")
         print(f"  study, 2 workers            : {med['2w']:7.1f} x")
@@ -381,14 +341,18 @@ def main(argv=None) -> None:
             "closed loop's cost per process)"
         )
         print(
-            f"  the batched loop's own 1 -> 2 scaling (32 runs of 4 s on each "
+            f"  the engine's own 1 -> 2 scaling (28 mixed runs of 4 s on each "
             f"worker at once / one alone, no study): {loops[name]:.2f}"
+        )
+        privileged = statistics.median(rates[(name, "privileged")])
+        print(
+            f"  oracle + floor study, 2 workers: {privileged:7.1f} x = "
+            f"{privileged / med['bare']:.2f} x the bare loop (reported apart)"
         )
     for name in SCENARIOS:
         run_breakdown(name, args.duration)
     for name in SCENARIOS:
         batched_loop(name, min(args.duration, 4.0))
-    batched_plant()
 
 
 if __name__ == "__main__":

@@ -3,7 +3,9 @@
 Bisects Gamma on the paper's experiment A (6 s runs, sigma = 0 so the loop is
 linear in the weights) for ``use_then_update`` and ``update_then_use``, and
 prints the two limits and their ratio. A run counts as stable when it does
-not diverge and its RMS error over 3-6 s stays below 1 mm.
+not diverge and its RMS error over 3-6 s stays below 1 mm. A gain the library
+refuses to build (its one-step adaptation loop is unstable at a centre,
+Gamma dt^2 phi^T phi >= 4) counts as unstable.
 
     python examples/admissible_gain.py
 """
@@ -13,6 +15,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+from mmnn.errors import InvalidParameter
 from mmnn.experiments import load_scenario
 from mmnn.experiments.sweep import patched, run_point
 
@@ -24,7 +27,12 @@ def stable(scenario, order: str, gain: float) -> bool:
         "decoupler.rbf.order": order,
         "decoupler.rbf.sigma": 0.0,
     }
-    result = run_point(patched(scenario, point))
+    try:
+        result = run_point(patched(scenario, point))
+    except InvalidParameter as err:
+        if err.name != "adaptation_gain":
+            raise
+        return False  # refused: unstable by the one-step bound
     return not result["diverged"] and result["rms_error_m"] < 1e-3
 
 

@@ -1,9 +1,10 @@
 """Attach the spatial mini to a macro of your choice, entirely from Python.
 
 Composes the arm with :func:`mmnn.assemble`, builds the macro's closed
-controller, the mini's controller with the adaptive RBF decoupler and a
-disturbance by hand (no scenario file), runs 10 s with and without the
-network, and prints the RMS error of each.
+controller, the mini's controller (a :class:`mmnn.Controller`: the processing
+of its readings, the task-space law and the adaptive RBF decoupler), ideal
+sensor hardware and a disturbance by hand (no scenario file), runs 10 s with
+and without the network, and prints the RMS error of each.
 
     python examples/bring_your_own_macro.py [--macro ur5] [--attach tool0]
 """
@@ -18,12 +19,28 @@ import mmnn
 from mmnn.controllers import (
     ConstantReference,
     MacroPDGravityController,
-    MiniTaskSpaceController,
+    MiniTaskSpaceLaw,
+    ReadingProcessing,
 )
 from mmnn.decouplers import build_decoupler
 from mmnn.disturbances import SinusoidalDisturbance
 from mmnn.experiments import compute_metrics
+from mmnn.sensors import EndPointSensor, JointPath, SensorSuite
 from mmnn.simulation import ArmPlant, Simulator
+
+DT = 1e-3  # control period [s]
+KP, KD, LAM = 400.0, 40.0, 20.0  # the mini's task-space gains
+
+
+def ideal_sensors(arm) -> SensorSuite:
+    """The ideal hardware: the true joints and end-point, every step, on time."""
+    return SensorSuite(
+        arm.n_macro,
+        DT,
+        EndPointSensor(arm.task_dim, dt=DT, exact_velocity=True),
+        JointPath(arm.n_macro, DT),
+        JointPath(arm.n_mini, DT),
+    )
 
 
 def main() -> None:
@@ -53,26 +70,28 @@ def main() -> None:
         decoupler = build_decoupler(
             kind,
             arm,
-            dt=1e-3,
-            kp=400.0,
-            kd=40.0,
-            lam=20.0,
+            dt=DT,
+            kp=KP,
+            kd=KD,
+            lam=LAM,
             q0=q0,
             spans={"q[macro]": 0.1, "v[macro]": 0.5},
+        )
+        # the mini's controller knows only the mini, and reads the ideal sensors
+        mini = mmnn.Controller(
+            ReadingProcessing(n, arm.n_mini, arm.task_dim, DT),
+            MiniTaskSpaceLaw(
+                arm.mini_knowledge(), KP, KD, LAM, ConstantReference(x_ref)
+            ),
+            decoupler,
         )
         sim = Simulator(
             ArmPlant(arm),
             MacroPDGravityController(own, kp, kd, ConstantReference(q0[:n])),
-            MiniTaskSpaceController(
-                arm.mini_knowledge(),
-                400.0,
-                40.0,
-                20.0,
-                ConstantReference(x_ref),
-                decoupler,
-            ),
-            dt=1e-3,
+            mini,
+            dt=DT,
             disturbance=shake,
+            sensor=ideal_sensors(arm),
         )
         log = sim.run(q0, np.zeros(arm.nv), 10.0)
         metrics = compute_metrics(log, (5.0, 10.0))

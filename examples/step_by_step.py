@@ -38,18 +38,17 @@ def main() -> None:
 
     experiment = build_experiment(load_scenario(args.scenario))
     simulator, plant = experiment.simulator, experiment.plant
-    mini = simulator.mini_controller
-    x0 = plant.task_state()[0].copy()
+    x0 = plant.task_state()[0][0].copy()  # the end-point of environment 0 [m]
     target = ExternalReference(x0)
-    mini.reference = target
+    experiment.controller.reference = target  # the mini's set-point
 
     simulator.start(experiment.q0, experiment.v0)
     n_macro = plant.n_macro
-    grab = plant.q[:n_macro] + 0.02  # where the hand pulls the macro to [rad]
+    grab = plant.q[0, :n_macro] + 0.02  # where the hand pulls the macro to [rad]
     while simulator.t < 2.5 - 1e-9:
         torque = np.zeros(plant.nv)
         if 1.0 <= simulator.t < 2.0:  # the hand holds the macro
-            q, v = plant.q[:n_macro], plant.v[:n_macro]
+            q, v = plant.q[0, :n_macro], plant.v[0, :n_macro]  # environment 0
             torque[:n_macro] = HAND_STIFFNESS * (grab - q) - HAND_DAMPING * v
         simulator.step(disturbance=torque)
     target.set(x0 + np.array([0.005, 0.0]))  # 5 mm along x

@@ -66,6 +66,14 @@ def test_status_names_the_pinocchio_it_was_built_against():
     assert pin.__version__ in _native.native_status()
 
 
+def test_a_pinocchio_upgrade_turns_it_off_with_a_warning():
+    """Built against another Pinocchio: refused, and said so (not quietly)."""
+    _require_helper()
+    with pytest.warns(_native.NativeHelperDisabled, match="but 99.0.0 is installed"):
+        rows, status = _native._load("99.0.0")
+    assert rows is None and "reinstall mmnn" in status
+
+
 @pytest.mark.parametrize("name", ["paper_a", "ur5_spatial_sinusoid"])
 def test_task_states_equal_the_python_calls(helper, name):
     """The true end-point of many states: compiled == task_state_unchecked."""
@@ -78,6 +86,49 @@ def test_task_states_equal_the_python_calls(helper, name):
     np.testing.assert_array_equal(x, x_py)
     np.testing.assert_array_equal(xd, xd_py)
     assert x.shape == (N_STATES, model.task_dim) and np.ptp(x, axis=0).min() > 0.1
+
+
+@pytest.mark.parametrize("name", ["paper_a", "ur5_spatial_sinusoid"])
+@pytest.mark.parametrize("n", [1, N_STATES])
+def test_forward_dynamics_rows_equal_the_python_calls(helper, name, n):
+    """The plant's ABA of many states (and of one): compiled == pin.aba's."""
+    _, python_path = helper
+    model, _ = _arm(name)
+    rng = np.random.default_rng(5)
+    q, v = _states(model, rng, n)
+    tau = rng.normal(0.0, 20.0, size=(n, model.nv))
+    native = np.full((n, model.nv), np.nan)
+    model.batch_forward_dynamics_function(n)(q, v, tau, native)
+    python_path()
+    python = np.full((n, model.nv), np.nan)
+    model.batch_forward_dynamics_function(n)(q, v, tau, python)
+    np.testing.assert_array_equal(native, python)
+    assert np.isfinite(native).all()
+    assert n == 1 or np.ptp(native, axis=0).min() > 0.0  # distinct states
+
+
+@pytest.mark.parametrize("name", ["paper_a", "ur5_spatial_sinusoid"])
+def test_dynamics_rows_equal_the_python_calls(helper, name):
+    """M, nle, J and J-dot v of many states (the floor's): compiled == Python."""
+    _, python_path = helper
+    model, _ = _arm(name)
+    q, v = _states(model, np.random.default_rng(7))
+    n, nv, m = N_STATES, model.nv, model.task_dim
+
+    def terms():
+        out = tuple(
+            np.full(shape, np.nan)
+            for shape in ((n, nv, nv), (n, nv), (n, m, nv), (n, m))
+        )
+        model.dynamics_rows(q, v, out)
+        return out
+
+    native = terms()
+    python_path()
+    for a, b in zip(native, terms(), strict=True):
+        assert np.isfinite(a).all()
+        np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(native[0], np.swapaxes(native[0], 1, 2))
 
 
 @pytest.mark.parametrize("name", ["paper_a", "ur5_spatial_sinusoid"])

@@ -29,8 +29,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._jit import kernel
 from ..controllers import Controller
-from ..controllers._kernels import condition_number
+from ..controllers._kernels import batch_condition_number, lu_solve
 from ..errors import ConfigurationError
 from ..interfaces import Plant, PlantSnapshot
 from ..signals import Readings
@@ -77,26 +78,17 @@ class SensorLimitedFloor(PrivilegedReference):
         self._plant = plant
         self._truth = snapshot
 
-    def _exact_torque(self, q, v, tau_other, a_des) -> np.ndarray:
+    def _exact_torque(self, q, v, tau_other, a_des, out) -> None:
         """Mini torques giving the true end-point acceleration a_des at (q, v).
 
         All in the plant's full coordinates (a flexible macro's passive
         joints included), (n, ...) rows of this reference's environments;
         the least-squares (minimum-norm) torques when the mini has more
-        joints than task axes.
+        joints than task axes. Written into ``out`` (n, n_mini) [N m].
         """
         plant, terms = self._plant, self._terms
         plant.dynamics_rows(q, v, self._rows, terms)
-        mass, bias, jac, jdv = terms
-        j_minv = np.swapaxes(np.linalg.solve(mass, np.swapaxes(jac, 1, 2)), 1, 2)
-        gain = j_minv[:, :, plant.mini_indices]  # J M^-1 S, (n, m, n_mini)
-        rhs = a_des - jdv - np.einsum("eij,ej->ei", j_minv, tau_other - bias)
-        if gain.shape[1] == gain.shape[2]:
-            return np.linalg.solve(gain, rhs[:, :, None])[:, :, 0]
-        gram = np.matmul(gain, np.swapaxes(gain, 1, 2))
-        return np.einsum(
-            "eji,ej->ei", gain, np.linalg.solve(gram, rhs[:, :, None])[:, :, 0]
-        )
+        exact_torques(*terms, tau_other, a_des, plant.mini_indices, out)
 
     def tick(self, t: float, readings: Readings, strict: bool = True) -> np.ndarray:
         """Mini torques that make the true end-point follow a_des exactly.
@@ -128,25 +120,99 @@ class SensorLimitedFloor(PrivilegedReference):
         tau_other = np.zeros(v.shape)
         tau_other[:, plant.actuated_indices] = truth.tau_other
         a_des = task.desired_acceleration
-        tau = self._exact_torque(q, v, tau_other, a_des)
+        tau = self.torque
+        self._exact_torque(q, v, tau_other, a_des, tau)
         # predictor-corrector: the same command at the step's midpoint
         full = tau_other.copy()
         full[:, plant.mini_indices] += tau
         accel = np.empty(v.shape)
         plant.forward_dynamics_rows(q, v, full, truth.rows, accel)
         half = 0.5 * self.dt
-        tau = self._exact_torque(q + half * v, v + half * accel, tau_other, a_des)
-        self.torque[:] = tau
+        self._exact_torque(q + half * v, v + half * accel, tau_other, a_des, tau)
         # what the standard law (eq. 17) would have needed as NN, for the log
         terms = task.model_terms
-        joint_accel = np.linalg.solve(
-            terms.mass_matrix, (tau - terms.nonlinear_effects)[:, :, None]
-        )[:, :, 0]
-        self.correction[:] = (
-            np.einsum("eij,ej->ei", terms.jacobian, joint_accel)
-            + terms.jacobian_dot_times_v
-            - a_des
+        law_correction(
+            terms.mass_matrix,
+            terms.nonlinear_effects,
+            terms.jacobian,
+            terms.jacobian_dot_times_v,
+            tau,
+            a_des,
+            self.correction,
         )
-        for e in range(n):
-            self._condition[e] = float(condition_number(terms.jacobian[e]))
-        return self.torque
+        batch_condition_number(terms.jacobian, self._condition)
+        return tau
+
+
+@kernel
+def exact_torques(mass, bias, jac, jdv, tau_other, a_des, mini, out):  # pragma: no cover
+    r"""Per row e: the mini torques :math:`\tau` with :math:`J M^{-1}(S\tau +
+    \tau_{other} - h) + \dot J v = a_{des}` (the module's equation).
+
+    :math:`J M^{-1}` row by row from :math:`M x = J_r^T` (M symmetric), then
+    :math:`(J M^{-1} S)\tau = a_{des} - \dot J v - J M^{-1}(\tau_{other} - h)`,
+    solved directly when square, else for the minimum-norm torques
+    :math:`\tau = G^T (G G^T)^{-1} rhs`.
+
+    Args:
+        mass: (N, nv, nv) true joint-space inertia [kg m^2].
+        bias: (N, nv) every torque but the actuators' and the disturbance's [N m].
+        jac: (N, m, nv) true task Jacobian [m/rad].
+        jdv: (N, m) :math:`\dot J v` [m/s^2].
+        tau_other: (N, nv) the torques on the other joints [N m].
+        a_des: (N, m) desired end-point acceleration [m/s^2].
+        mini: (k,) the mini joints' indices in the full state.
+        out: (N, k) mini torques [N m], written.
+    """
+    n, nv = mass.shape[0], mass.shape[1]
+    m, k = jac.shape[1], mini.size
+    row = np.empty(nv)
+    gain = np.empty((m, k))
+    rhs = np.empty(m)
+    for e in range(n):
+        for r in range(m):
+            lu_solve(mass[e], jac[e, r], row)  # row r of J M^-1
+            total = a_des[e, r] - jdv[e, r]
+            for j in range(nv):
+                total -= row[j] * (tau_other[e, j] - bias[e, j])
+            rhs[r] = total
+            for c in range(k):
+                gain[r, c] = row[mini[c]]
+        if m == k:
+            lu_solve(gain, rhs, out[e])
+            continue
+        gram = np.empty((m, m))
+        for r in range(m):
+            for c in range(m):
+                total = 0.0
+                for j in range(k):
+                    total += gain[r, j] * gain[c, j]
+                gram[r, c] = total
+        y = np.empty(m)
+        lu_solve(gram, rhs, y)
+        for c in range(k):
+            total = 0.0
+            for r in range(m):
+                total += gain[r, c] * y[r]
+            out[e, c] = total
+
+
+@kernel
+def law_correction(mass, nle, jac, jdv, tau, a_des, out):  # pragma: no cover
+    r"""Per row: the NN that eq. (17) would have needed for these torques.
+
+    :math:`J \ddot q + \dot J v - a_{des}` with the mini model's
+    :math:`\ddot q = M^{-1}(\tau - n)` (N, m) [m/s^2], into ``out``.
+    """
+    nn, m = mass.shape[1], jac.shape[1]
+    accel = np.empty(nn)
+    rhs = np.empty(nn)
+    for e in range(mass.shape[0]):
+        for j in range(nn):
+            rhs[j] = tau[e, j] - nle[e, j]
+        lu_solve(mass[e], rhs, accel)
+        for r in range(m):
+            total = 0.0
+            for j in range(nn):
+                total += jac[e, r, j] * accel[j]
+            out[e, r] = total + jdv[e, r] - a_des[e, r]

@@ -113,7 +113,15 @@ def solve_square(jac, rhs, out):  # pragma: no cover - compiled
         out[0] = (d * rhs[0] - b * rhs[1]) / det
         out[1] = (a * rhs[1] - c * rhs[0]) / det
         return cond
-    lu = jac.copy()
+    lu_solve(jac, rhs, out)
+    return cond
+
+
+@kernel
+def lu_solve(a, rhs, out):  # pragma: no cover - compiled
+    """Solve ``a @ out = rhs`` (square, nonsingular) by LU with partial pivoting."""
+    n = rhs.size
+    lu = a.copy()
     x = rhs.copy()
     for k in range(n):  # elimination with partial pivoting
         pivot = k
@@ -134,7 +142,6 @@ def solve_square(jac, rhs, out):  # pragma: no cover - compiled
         for j in range(k + 1, n):
             total -= lu[k, j] * out[j]
         out[k] = total / lu[k, k]
-    return cond
 
 
 @kernel

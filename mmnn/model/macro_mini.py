@@ -23,7 +23,12 @@ import pinocchio as pin
 from .._validation import as_vector
 from ..errors import FrameNotFound, InvalidParameter, JointNotFound
 from . import _native, _submodels
-from ._coupling import CouplingResidual, coupling_residual, coupling_rows
+from ._coupling import (
+    CouplingResidual,
+    CouplingWorkspace,
+    coupling_residual,
+    coupling_rows,
+)
 from .loading import load_urdf_model
 from .macro import MacroModel
 from .mini import MiniModel
@@ -111,6 +116,7 @@ class MacroMiniModel:
         self._macro_knowledge: MacroModel | None = None
         self._mini_knowledge: MiniModel | None = None
         self._zeros = np.zeros(self.nv)
+        self._coupling_work: CouplingWorkspace | None = None
 
     # -- construction --------------------------------------------------------
 
@@ -325,15 +331,32 @@ class MacroMiniModel:
             pin.aba, self._model, self._data, convention=ABA_CONVENTION
         )
 
+    def forward_dynamics_rows(self, q, v, tau, out) -> None:
+        """ABA (eq. 1) at each row of (N, nq) ``q``, (N, nv) ``v``, ``tau`` into ``out``.
+
+        One call of the compiled helper when it is available, else one
+        :meth:`forward_dynamics_unchecked` per row; the same numbers.
+        """
+        rows = _native.ROWS
+        if rows is not None:
+            rows.aba_rows(self._model, self._data, q, v, tau, out)
+            return
+        for e in range(q.shape[0]):
+            out[e] = self.forward_dynamics_unchecked(q[e], v[e], tau[e])
+
     def batch_forward_dynamics_function(self, size: int):
         """``accel(q, v, tau, out)`` for a batch of up to ``size`` environments.
 
-        Pinocchio's ``abaInParallel`` (one thread) over a ``ModelPool`` of
-        this model: row e of the (N, nv) arrays ``q``, ``v``, ``tau`` is
+        The compiled helper's ``aba_rows`` when it is available (see
+        :mod:`mmnn.model._native`), else Pinocchio's ``abaInParallel`` (one
+        thread) over a ``ModelPool`` of this model: row e of the (N, nv) arrays ``q``, ``v``, ``tau`` is
         environment e, its accelerations go to row e of ``out``
         [rad/s^2]. Each row is the same ABA, bit for bit, as
         :meth:`forward_dynamics_function` (both in :data:`ABA_CONVENTION`).
         """
+        rows = _native.ROWS
+        if rows is not None:  # every row in one call of the compiled helper
+            return functools.partial(rows.aba_rows, self._model, self._data)
         if int(size) <= 1:  # one environment: the same ABA, without the pool
             aba, model, data = pin.aba, self._model, self._data
 
@@ -401,7 +424,8 @@ class MacroMiniModel:
         r"""M, the nonlinear effects, the task Jacobian and :math:`\dot J v` at many states.
 
         One pass of Pinocchio's ``computeAllTerms`` per row (M, nle and the
-        joint Jacobians; the bias accelerations give :math:`\dot J v`).
+        joint Jacobians; the bias accelerations give :math:`\dot J v`): all
+        rows in one call of the compiled helper when it is available.
 
         Args:
             q: joint positions, (T, nq) [rad].
@@ -411,6 +435,10 @@ class MacroMiniModel:
         """
         model, data, frame, m = self._model, self._data, self._ee, self.task_dim
         mass, nle, jac, jdv = out
+        rows = _native.ROWS
+        if rows is not None:  # the same calls, every row in one
+            rows.dynamics_rows(model, data, frame, m, q, v, mass, nle, jac, jdv)
+            return
         world = pin.LOCAL_WORLD_ALIGNED
         for r in range(q.shape[0]):
             pin.computeAllTerms(model, data, q[r], v[r])
@@ -554,26 +582,35 @@ class MacroMiniModel:
         )
 
     def coupling_residual_rows(
-        self, q: np.ndarray, v: np.ndarray, a_macro: np.ndarray
+        self, q: np.ndarray, v: np.ndarray, a_macro: np.ndarray, out=None
     ) -> np.ndarray:
         """:meth:`coupling_residual_unchecked`'s total at many states, (T, m) [m/s^2].
 
-        The same numbers row by row, in fewer Python calls.
+        The same numbers row by row (eqs. 5, 20), in fewer Python calls; the
+        workspace is kept between calls of the same number of rows (a
+        loop's every step).
 
         Args:
             q: joint positions, (T, nv) [rad].
             v: joint velocities, (T, nv) [rad/s].
             a_macro: macro joint accelerations, (T, n_macro) [rad/s^2].
+            out: where the total goes, (T, m); a new array by default.
         """
+        q = np.asarray(q, dtype=float)
+        work = self._coupling_work
+        if work is None or work.v_still.shape != q.shape:
+            work = self._coupling_work = CouplingWorkspace(*q.shape, self.task_dim)
         total, _ = coupling_rows(
             self._model,
             self._data,
             self.n_macro,
             self.task_dim,
             self._ee,
-            np.asarray(q, dtype=float),
+            q,
             np.asarray(v, dtype=float),
             np.ascontiguousarray(a_macro, dtype=float),
+            work=work,
+            out=out,
         )
         return total
 

@@ -12,6 +12,7 @@
 // This file holds no physics of its own: no equation of the paper is here.
 
 #include <pinocchio/multibody.hpp>
+#include <pinocchio/algorithm/aba.hpp>
 #include <pinocchio/algorithm/compute-all-terms.hpp>
 #include <pinocchio/algorithm/frames.hpp>
 #include <pinocchio/algorithm/kinematics.hpp>
@@ -276,12 +277,91 @@ void coupling_terms(const Model & model, Data & data, long frame, long parent,
   }
 }
 
+// Forward dynamics at each row: aba(q, v, tau) in the WORLD convention, as
+// MacroMiniModel.batch_forward_dynamics_function calls it from Python, through
+// the library's instantiation for Eigen::Ref arguments (the binding's).
+// q: (N, nq), v, tau, out: (N, nv).
+void aba_rows(const Model & model, Data & data, const bp::object & q_in,
+              const bp::object & v_in, const bp::object & tau_in,
+              const bp::object & out) {
+  using Vector = Eigen::VectorXd;
+  using Ref = Eigen::Ref<const Vector>;
+  Array q_a(q_in, "q", false), v_a(v_in, "v", false), t_a(tau_in, "tau", false);
+  Array out_a(out, "out", true);
+  const Eigen::Index n = q_a.rows_of(model.nq);
+  q_a.expect(n, model.nq);
+  v_a.expect(n, model.nv);
+  t_a.expect(n, model.nv);
+  out_a.expect(n, model.nv);
+  auto q = q_a.map(), v = v_a.map(), tau = t_a.map(), ddq = out_a.map();
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const Eigen::Map<const Vector> qi(q.row(i).data(), model.nq);
+    const Eigen::Map<const Vector> vi(v.row(i).data(), model.nv);
+    const Eigen::Map<const Vector> ti(tau.row(i).data(), model.nv);
+    ddq.row(i) = pinocchio::aba<double, 0, pinocchio::JointCollectionDefaultTpl, Ref, Ref, Ref>(
+                     model, data, Ref(qi), Ref(vi), Ref(ti), pinocchio::Convention::WORLD)
+                     .transpose();
+  }
+}
+
+// M, the nonlinear effects, the task Jacobian and J-dot v at each row, as
+// MacroMiniModel.dynamics_rows calls them from Python: computeAllTerms(q, v),
+// M's upper triangle mirrored in numpy's triu(M) + triu(M, 1).T arithmetic,
+// the frame's Jacobian (first m rows) and classical acceleration.
+// mass: (N, nv * nv), nle: (N, nv), jac: (N, m * nv), jdv: (N, m).
+void dynamics_rows(const Model & model, Data & data, long frame, long task_dim,
+                   const bp::object & q_in, const bp::object & v_in,
+                   const bp::object & mass_out, const bp::object & nle_out,
+                   const bp::object & jac_out, const bp::object & jdv_out) {
+  require_frame(model, frame);
+  require(task_dim >= 1 && task_dim <= 3, "task_dim must be 1, 2 or 3");
+  Array q_a(q_in, "q", false), v_a(v_in, "v", false);
+  Array mass_a(mass_out, "mass", true), nle_a(nle_out, "nle", true);
+  Array jac_a(jac_out, "jac", true), jdv_a(jdv_out, "jdv", true);
+  const Eigen::Index n = q_a.rows_of(model.nq);
+  const long nv = model.nv, m = task_dim;
+  q_a.expect(n, model.nq);
+  v_a.expect(n, nv);
+  mass_a.expect(n, nv * nv);
+  nle_a.expect(n, nv);
+  jac_a.expect(n, m * nv);
+  jdv_a.expect(n, m);
+  auto q = q_a.map(), v = v_a.map(), mass = mass_a.map(), nle = nle_a.map();
+  auto jac = jac_a.map(), jdv = jdv_a.map();
+  const auto id = static_cast<pinocchio::FrameIndex>(frame);
+  Eigen::VectorXd qi(model.nq), vi(nv);
+  pinocchio::Data::Matrix6x frame_jac;
+  for (Eigen::Index i = 0; i < n; ++i) {
+    qi = q.row(i).transpose();
+    vi = v.row(i).transpose();
+    pinocchio::computeAllTerms(model, data, qi, vi);
+    for (long r = 0; r < nv; ++r) {
+      for (long c = 0; c < nv; ++c) {
+        const double upper = data.M(std::min(r, c), std::max(r, c));
+        mass(i, r * nv + c) = r <= c ? upper + 0.0 : 0.0 + upper;
+      }
+    }
+    nle.row(i) = data.nle.transpose();
+    frame_jac.setZero(6, nv);
+    pinocchio::getFrameJacobian(model, data, id, kWorld, frame_jac);
+    for (long r = 0; r < m; ++r)
+      for (long c = 0; c < nv; ++c) jac(i, r * nv + c) = frame_jac(r, c);
+    const pinocchio::Motion acc =
+        pinocchio::getFrameClassicalAcceleration(model, data, id, kWorld);
+    for (long r = 0; r < m; ++r) jdv(i, r) = acc.linear()(r);
+  }
+}
+
 }  // namespace
 
 BOOST_PYTHON_MODULE(_pinocchio_rows) {
   bp::scope().attr("PINOCCHIO_VERSION") = std::string(PINOCCHIO_VERSION);
   bp::def("task_states", &task_states,
           bp::args("model", "data", "frame", "q", "v", "x", "xd"));
+  bp::def("aba_rows", &aba_rows, bp::args("model", "data", "q", "v", "tau", "out"));
+  bp::def("dynamics_rows", &dynamics_rows,
+          bp::args("model", "data", "frame", "task_dim", "q", "v", "mass", "nle", "jac",
+                   "jdv"));
   bp::def("mini_terms", &mini_terms,
           bp::args("models", "datas", "frames", "n_macro", "task_dim", "full_mass",
                    "q", "v", "mass", "nle", "jac", "jdv"));

@@ -521,10 +521,7 @@ class ArmPlant(Stacked):
             self._damping[rows],
             effective,
         )
-        for e in range(q_full.shape[0]):
-            out[e] = self.model.forward_dynamics_unchecked(
-                q_full[e], v_full[e], effective[e]
-            )
+        self.model.forward_dynamics_rows(q_full, v_full, effective, out)
 
     @property
     def mini_indices(self) -> np.ndarray:
@@ -560,7 +557,7 @@ class ArmPlant(Stacked):
         plant; passive joints take their current state and last acceleration.
         """
         if not len(self._pas):
-            out[:] = self.model.coupling_residual_rows(q, v, a_macro)
+            self.model.coupling_residual_rows(q, v, a_macro, out)
             return
         n = self.model.n_macro
         for e, plant_e in enumerate(range(self.n_env)[rows]):

@@ -1,0 +1,121 @@
+"""The controller's tick: p50, p99, p99.9 and max of ``Controller.tick`` [us].
+
+For each scenario, the readings the hardware delivers are recorded from one
+closed-loop run of the scenario (its own decoupler, its sensors: values,
+sample times and which paths are new at each tick). Each non-privileged
+decoupler's :class:`mmnn.Controller` (``Controller.from_scenario`` with
+that decoupler) is then fed those readings tick after tick, as a real cell
+would feed it, and every ``tick`` is timed on its own
+(``time.perf_counter_ns`` around the call; copying the readings in is not
+timed). The controller runs open loop here, its torques go nowhere: the
+cost of a tick does not depend on what it commands.
+
+The percentiles are of all ticks after a warm-up (the first
+``--warmup`` ticks, numba's loading among them). This machine is shared:
+compare the percentiles of one run with each other, and p50 across runs.
+
+    python benchmarks/tick.py [--scenarios paper_a_realistic ur5_rtde]
+        [--ticks 100000] [--json FILE]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from mmnn import Controller
+from mmnn.decouplers import DECOUPLERS
+from mmnn.experiments import build_experiment, load_scenario
+from mmnn.outputs import write_text_atomic
+
+
+def record_readings(scenario, ticks: int) -> list[tuple]:
+    """What the hardware delivered at each of ``ticks`` ticks of one closed-loop run.
+
+    Per tick, per channel: ``(value, t, fresh)`` copies of environment 0.
+    """
+    experiment = build_experiment(scenario.with_duration(ticks * scenario.dt))
+    sim = experiment.simulator
+    sim.start(experiment.q0, experiment.v0, ticks * scenario.dt)
+    readings = sim.readings
+    recorded = []
+    for _ in range(ticks):
+        snapshot = [
+            (c.value[0].copy(), float(c.t[0]), bool(c.fresh[0]))
+            for c in readings.channels()
+        ]
+        sim.step()
+        recorded.append(snapshot)
+    return recorded
+
+
+def time_ticks(controller: Controller, recorded: list, dt: float) -> np.ndarray:
+    """Each tick's time [us] with the recorded readings fed in order."""
+    readings = controller.readings()
+    channels = readings.channels()
+    times = np.empty(len(recorded))
+    clock = time.perf_counter_ns
+    for k, snapshot in enumerate(recorded):
+        for channel, (value, t, fresh) in zip(channels, snapshot, strict=True):
+            channel.value[0] = value
+            channel.t[0] = t
+            channel.fresh[0] = fresh
+        start = clock()
+        controller.tick(k * dt, readings, strict=False)
+        times[k] = clock() - start
+    return times / 1e3
+
+
+def percentiles(times: np.ndarray) -> dict[str, float]:
+    """p50, p99, p99.9 and max [us]."""
+    p50, p99, p999 = np.percentile(times, [50.0, 99.0, 99.9])
+    return {
+        "p50": float(p50),
+        "p99": float(p99),
+        "p99_9": float(p999),
+        "max": float(times.max()),
+    }
+
+
+def main(argv=None) -> None:
+    """Record, replay, print (and write) the percentiles."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument(
+        "--scenarios", nargs="+", default=["paper_a_realistic", "ur5_rtde"]
+    )
+    parser.add_argument("--ticks", type=int, default=100_000)
+    parser.add_argument("--warmup", type=int, default=2_000)
+    parser.add_argument("--json", type=Path, help="also write the table here")
+    args = parser.parse_args(argv)
+    kinds = [kind for kind, entry in DECOUPLERS.items() if not entry.privileged]
+    table: dict[str, dict[str, dict[str, float]]] = {}
+    for name in args.scenarios:
+        scenario = load_scenario(name)
+        recorded = record_readings(scenario, args.warmup + args.ticks)
+        print(
+            f"{scenario.name}: {args.ticks} ticks (after {args.warmup} warm-up) "
+            f"at {1.0 / scenario.dt:g} Hz, readings of a closed-loop run with "
+            f"{scenario.decoupler.kind}"
+        )
+        header = ("p50", "p99", "p99.9")
+        print(f"  {'decoupler':18s}", *(f"{h:>8s}" for h in header), f"{'max':>9s} us")
+        table[scenario.name] = {}
+        for kind in kinds:
+            controller = Controller.from_scenario(scenario, decoupler__type=kind)
+            times = time_ticks(controller, recorded, scenario.dt)[args.warmup :]
+            row = table[scenario.name][kind] = percentiles(times)
+            print(
+                f"  {kind:18s} {row['p50']:8.1f} {row['p99']:8.1f} "
+                f"{row['p99_9']:8.1f} {row['max']:9.1f}"
+            )
+    if args.json is not None:
+        write_text_atomic(args.json, json.dumps(table, indent=2) + "\n")
+        print(f"written to {args.json}")
+
+
+if __name__ == "__main__":
+    main()
