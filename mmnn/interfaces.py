@@ -203,7 +203,7 @@ class Integrator(Protocol):
         tau: np.ndarray,
         dt: float,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Advance by ``dt`` with ``tau`` held; ``(q_next, v_next, a_start)``, (N, n)."""
+        """Advance by ``dt``, ``tau`` held: ``(q_next, v_next, a_start)``, (N, n)."""
 
 
 class Plant(Protocol):

@@ -102,7 +102,8 @@ class Stacked:
         for name in first.parts:
             members = [getattr(p, name) for p in pieces]
             if isinstance(members[0], list):  # a list of pieces, stacked by position
-                setattr(out, name, [stack_pieces(list(m)) for m in zip(*members)])
+                stacked = [stack_pieces(list(m)) for m in zip(*members, strict=True)]
+                setattr(out, name, stacked)
             elif members[0] is not None:
                 setattr(out, name, stack_pieces(members))
         out.n_env = sum(p.n_env for p in pieces)

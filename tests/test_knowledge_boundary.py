@@ -98,3 +98,45 @@ def test_the_simulator_uses_only_the_interfaces():
     }
     modules = {module for module, _ in _imports(path)}
     assert modules <= allowed, modules - allowed
+
+
+@pytest.mark.parametrize("name", ["paper_a_realistic", "ur5_rtde"])
+def test_a_deployed_controller_holds_only_the_minis_model(name):
+    """Controller.from_scenario: nothing reachable from it is the full arm.
+
+    Every object reachable through the controller's attributes (lists,
+    tuples, dicts included) is walked: no MacroMiniModel, no plant, and
+    every Pinocchio model in it is the mini's own (the macro's joints as
+    massless kinematics, the mini's links: the mini's mass, not the arm's).
+    """
+    import numpy as np
+    import pinocchio as pin
+
+    from mmnn import Controller, MacroMiniModel
+    from mmnn.experiments import build_model, load_scenario
+    from mmnn.simulation import ArmPlant
+
+    def mass(model) -> float:
+        return sum(inertia.mass for inertia in model.inertias)
+
+    controller = Controller.from_scenario(name)
+    seen, stack, models = set(), [controller], []
+    while stack:
+        obj = stack.pop()
+        if id(obj) in seen or isinstance(obj, np.ndarray | str | bytes | int | float):
+            continue
+        seen.add(id(obj))
+        assert not isinstance(obj, MacroMiniModel | ArmPlant), type(obj)
+        if isinstance(obj, pin.Model):
+            models.append(obj)
+            continue
+        if isinstance(obj, dict):
+            stack.extend(obj.values())
+        elif isinstance(obj, list | tuple | set):
+            stack.extend(obj)
+        elif hasattr(obj, "__dict__"):
+            stack.extend(vars(obj).values())
+    assert models, "the controller holds the mini's model"
+    arm = mass(build_model(load_scenario(name)).pinocchio_model)
+    masses = {mass(model) for model in models}
+    assert len(masses) == 1 and 0.0 < masses.pop() < 0.5 * arm

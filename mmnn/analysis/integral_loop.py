@@ -63,8 +63,9 @@ K_p e = u`). :math:`r_k` is the coupling at the start of the step, as
     \ \text{or}\ \dot e_k \ \text{(exact)},
 
 with latency :math:`L` steps, white position noise :math:`n` [m] and the
-differentiator of :mod:`mmnn.sensors.velocity` discretised exactly as the
-sensor does. What the prediction neglects: how :math:`r` itself changes when
+differentiator of the controller's processing
+(:func:`mmnn.controllers.processing.discretise_differentiator`), the same
+matrices. What the prediction neglects: how :math:`r` itself changes when
 the mini moves differently (through the macro's reaction, eq. 5), the
 variation of the task-acceleration map within a step, and the leakage
 :math:`\sigma`.
@@ -80,9 +81,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 
 from .._validation import non_negative, one_of, positive
+from ..controllers.processing import discretise_differentiator
 from ..errors import InvalidParameter, ShapeMismatch
 from ..networks.decoupler import ORDERS
 from ..sensors.sampling import latency_steps
@@ -228,7 +229,7 @@ class IntegralLoop:
             for j in range(1, self.latency):
                 rows[i_line + j] = unit(i_line + j - 1)
         if self.velocity_cutoff is not None:
-            phi, gamma = _differentiator(
+            phi, gamma = discretise_differentiator(
                 self.velocity_cutoff, self.velocity_damping, dt
             )
             state = (unit(i_est), unit(i_est + 1))
@@ -321,19 +322,6 @@ class IntegralLoop:
         q = np.outer(b[:, 1], b[:, 1])
         p = np.linalg.solve(np.eye(nx * nx) - np.kron(a, a), q.ravel())
         return float(math.sqrt(max(c @ p.reshape(nx, nx) @ c, 0.0)))
-
-
-def _differentiator(cutoff: float, damping: float, dt: float):
-    """Exact ZOH discretisation of the low-pass differentiator's state filter.
-
-    The same matrices as :class:`~mmnn.sensors.LowPassDifferentiator`.
-    """
-    w = 2.0 * math.pi * cutoff
-    a = np.array([[0.0, 1.0], [-w * w, -2.0 * damping * w]])
-    b = np.array([0.0, w * w])
-    phi = scipy.linalg.expm(a * dt)
-    gamma = np.linalg.solve(a, (phi - np.eye(2)) @ b)
-    return phi, gamma
 
 
 def effective_gain(adaptation_gain: float, activations) -> float:

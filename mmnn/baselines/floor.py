@@ -145,9 +145,13 @@ class SensorLimitedFloor(PrivilegedReference):
 
 
 @kernel
-def exact_torques(mass, bias, jac, jdv, tau_other, a_des, mini, out):  # pragma: no cover
-    r"""Per row e: the mini torques :math:`\tau` with :math:`J M^{-1}(S\tau +
-    \tau_{other} - h) + \dot J v = a_{des}` (the module's equation).
+def exact_torques(
+    mass, bias, jac, jdv, tau_other, a_des, mini, out
+):  # pragma: no cover
+    r"""Per row e: the mini torques that give the true end-point a_des.
+
+    :math:`J M^{-1}(S\tau + \tau_{other} - h) + \dot J v = a_{des}`, the
+    module's equation, solved for :math:`\tau`.
 
     :math:`J M^{-1}` row by row from :math:`M x = J_r^T` (M symmetric), then
     :math:`(J M^{-1} S)\tau = a_{des} - \dot J v - J M^{-1}(\tau_{other} - h)`,

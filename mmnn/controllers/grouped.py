@@ -65,7 +65,7 @@ class GroupedDecoupler:
         self._views = None  # each group's rows of the measurement and task
 
     def weight_groups(self) -> list[tuple[int, int, np.ndarray | None]]:
-        """``(start, stop, weights)`` of each group (weights (n, features, m) or None)."""
+        """``(start, stop, weights)`` per group; weights (n, features, m) or None."""
         return [
             (start, stop, group.weights)
             for (start, stop), group in zip(self.spans, self.groups, strict=True)

@@ -160,7 +160,7 @@ class LowPassDifferentiator(Stacked):
         self._state = None
 
     def update(self, x: np.ndarray, out: np.ndarray) -> None:
-        """Advance one step with the position readings ``x`` (N, m); velocity into ``out``."""
+        """One step with the positions ``x`` (N, m); the velocity into ``out``."""
         if self._state is None:
             self._state = np.zeros((x.shape[0], self.task_dim, 2))
             self._state[:, :, 0] = x

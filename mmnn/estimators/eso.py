@@ -130,7 +130,7 @@ class ExtendedStateObserver(Stacked):
         self.state = None
 
     def update(self, y: np.ndarray, yd: np.ndarray, u_delayed: np.ndarray) -> None:
-        """One predict-correct step with the positions ``y`` (N, m) and the delayed command.
+        """One predict-correct step with positions ``y`` (N, m), the delayed command.
 
         The first call starts the estimates at the reading (velocity from the
         source, zero disturbance).

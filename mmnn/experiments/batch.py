@@ -1,4 +1,4 @@
-"""Many runs of one arm on the one simulator: which runs share a batch, and running them.
+"""Many runs of one arm on the one simulator: which share a batch, and running them.
 
 Runs built from scenarios (:class:`~mmnn.experiments.Experiment`) that share
 their true arm, control period, length and the structure of their plant,
@@ -61,7 +61,7 @@ def stacked_simulator(experiments: Sequence[Experiment]) -> tuple[Simulator, lis
     # within one mini side, decouplers of one kind next to each other
     kinds = [stack_key(getattr(s.controller, "decoupler", None)) for s in sims]
     first: dict = {}
-    for i, key in enumerate(zip(keys, kinds)):
+    for i, key in enumerate(zip(keys, kinds, strict=True)):
         first.setdefault(key[0], i)
         first.setdefault(key, i)
     order = sorted(

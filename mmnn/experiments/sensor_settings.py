@@ -41,8 +41,10 @@ class EndPointSettings:
         noise_m: white noise standard deviation per axis [m].
         latency_s: delivery delay [s].
         rate_hz: sample rate [Hz]; None for the control rate.
-        velocity: ``"low_pass_differentiator"`` (estimated from the readings,
-            :mod:`mmnn.sensors.velocity`) or ``"exact"`` (ideal sensor only).
+        velocity: ``"low_pass_differentiator"`` (estimated from the readings
+            by the controller's
+            :class:`~mmnn.controllers.processing.LowPassDifferentiator`) or
+            ``"exact"`` (ideal sensor only).
         velocity_cutoff_hz: the estimator's cut-off [Hz].
         velocity_damping: the estimator's damping ratio.
         seed_offset: the noise seed is the scenario seed plus this.

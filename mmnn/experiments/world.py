@@ -12,7 +12,14 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..controllers import (
+    JointVelocityEstimator,
+    LowPassDifferentiator,
+    ReadingProcessing,
+)
 from ..errors import InvalidParameter, ScenarioError
+from ..filters import butterworth_delay
+from ..interfaces import PathKnowledge
 from ..model import MacroMiniModel
 from ..model.plant_model import (
     passive_joint_stiffness,
@@ -20,13 +27,6 @@ from ..model.plant_model import (
     with_passive_joint,
     with_payload,
 )
-from ..controllers import (
-    JointVelocityEstimator,
-    LowPassDifferentiator,
-    ReadingProcessing,
-)
-from ..filters import butterworth_delay
-from ..interfaces import PathKnowledge
 from ..sensors import (
     BaseImu,
     EndPointSensor,

@@ -332,7 +332,7 @@ class MacroMiniModel:
         )
 
     def forward_dynamics_rows(self, q, v, tau, out) -> None:
-        """ABA (eq. 1) at each row of (N, nq) ``q``, (N, nv) ``v``, ``tau`` into ``out``.
+        """ABA (eq. 1) at each row of ``q`` (N, nq), ``v``, ``tau`` (N, nv).
 
         One call of the compiled helper when it is available, else one
         :meth:`forward_dynamics_unchecked` per row; the same numbers.
@@ -349,9 +349,9 @@ class MacroMiniModel:
 
         The compiled helper's ``aba_rows`` when it is available (see
         :mod:`mmnn.model._native`), else Pinocchio's ``abaInParallel`` (one
-        thread) over a ``ModelPool`` of this model: row e of the (N, nv) arrays ``q``, ``v``, ``tau`` is
-        environment e, its accelerations go to row e of ``out``
-        [rad/s^2]. Each row is the same ABA, bit for bit, as
+        thread) over a ``ModelPool`` of this model: row e of the (N, nv)
+        arrays ``q``, ``v``, ``tau`` is environment e, its accelerations go
+        to row e of ``out`` [rad/s^2]. Each row is the same ABA, bit for bit, as
         :meth:`forward_dynamics_function` (both in :data:`ABA_CONVENTION`).
         """
         rows = _native.ROWS
@@ -421,7 +421,7 @@ class MacroMiniModel:
         return self.task_state_unchecked(self._q(q), self._v(v))
 
     def dynamics_rows(self, q: np.ndarray, v: np.ndarray, out: tuple) -> None:
-        r"""M, the nonlinear effects, the task Jacobian and :math:`\dot J v` at many states.
+        r"""M, the nonlinear effects, task Jacobian and :math:`\dot J v` at many states.
 
         One pass of Pinocchio's ``computeAllTerms`` per row (M, nle and the
         joint Jacobians; the bias accelerations give :math:`\dot J v`): all

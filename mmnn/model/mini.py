@@ -24,8 +24,8 @@ import pinocchio as pin
 
 from .._validation import as_vector
 from ..errors import InvalidParameter
-from . import _native
 from ..stacking import Stacked
+from . import _native
 from ._coupling import (
     CouplingResidual,
     CouplingWorkspace,

@@ -11,8 +11,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from .._jit import kernel
 
 
@@ -226,7 +224,7 @@ def batch_gaussians(centers, scale2, neg_inv_2s2, x, phi):  # pragma: no cover
 
 @kernel
 def friction_features(gain, v, tanh_v, psi, start):  # pragma: no cover - compiled
-    r"""The mini's joint friction mapped to the task, into ``psi`` from column ``start``.
+    r"""The mini's joint friction mapped to the task, into ``psi`` from ``start``.
 
     Per environment e: :math:`(J M^{-1})_{ki}\tanh(\dot\theta_i/v_0)` for each
     axis k and mini joint i (``tanh_v`` holds the tanh), then

@@ -69,7 +69,7 @@ class SigmaModificationLaw(Stacked):
     def update(
         self, weights: np.ndarray, activations: np.ndarray, filtered_error: np.ndarray
     ) -> None:
-        """Advance the first environment's ``weights`` (n_units, m) one step (eqs. 29-30)."""
+        """Advance environment 0's ``weights`` (n_units, m) one step (eqs. 29-30)."""
         sigma_modification_step(
             weights,
             activations,

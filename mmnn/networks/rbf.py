@@ -122,7 +122,7 @@ class RBFNetwork(Stacked):
         self.raw_scale2 = inv_half * inv_half
 
     def compute_output(self, activations: np.ndarray) -> np.ndarray:
-        r"""Network output :math:`w^T\phi` (eqs. 18-19) of the first environment, (m,)."""
+        r"""Network output :math:`w^T\phi` (eqs. 18-19) of environment 0, (m,)."""
         out = np.empty(self.n_outputs)
         weighted_sum(self.weights[0], activations, out)
         return out

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._jit import kernel
+from ..filters import _sos_step
 
 
 @kernel
@@ -95,10 +96,143 @@ def put_noisy(slot, x, std, noise, second):  # pragma: no cover - compiled
 
 
 @kernel
-def deliver_sample(slot, t, value, times, fresh):  # pragma: no cover - compiled
-    """A delivered sample (N, w) taken at ``t`` [s] into a channel, marked new."""
-    for e in range(slot.shape[0]):
-        for j in range(slot.shape[1]):
-            value[e, j] = slot[e, j]
+def deliver_due(
+    ring, period, latency, dt, delivered, step, value, times, fresh
+):  # pragma: no cover - compiled
+    """The delivery rule of every path (:class:`~.sampling.SampledChannel`).
+
+    The sample taken at step ``s`` (a multiple of ``period``, in the ring
+    (N, depth, w) at slot ``(s // period) % depth``) arrives at step ``s +
+    latency``; the first sample of a run arrives at once, stamped ``latency``
+    steps before the start. ``delivered[0]`` is the step of the newest
+    delivered sample (-1: none), updated. Where a sample arrives, it goes
+    into the channel's ``value`` (N, w), its time [s] into ``times`` and
+    ``fresh`` is set; else the channel is left as it was. Returns whether
+    one arrived.
+    """
+    first = delivered[0] < 0
+    taken = 0 if first else step - latency
+    if taken <= delivered[0] or taken < 0 or taken % period:
+        return False
+    delivered[0] = taken
+    t = (step - latency) * dt if first else taken * dt
+    slot = (taken // period) % ring.shape[1]
+    for e in range(ring.shape[0]):
+        for j in range(ring.shape[2]):
+            value[e, j] = ring[e, slot, j]
         times[e] = t
         fresh[e] = True
+    return True
+
+
+@kernel
+def joint_path_step(
+    step,
+    q,
+    v,
+    resolution,
+    mode,
+    q_count,
+    raw,
+    q_prev,
+    started,
+    coefficients,
+    zi,
+    states,
+    sent,
+    ring,
+    period,
+    latency,
+    dt,
+    delivered,
+    value,
+    times,
+    fresh,
+):  # pragma: no cover - compiled
+    """One step of a joint path (:class:`~.joints.JointPath`), in place.
+
+    Quantise ``q`` (N, n) to the counts (``resolution`` (N, 1) [rad], 0:
+    none) into ``q_count``; the velocity sent with them by ``mode``: 0 the
+    true ``v``, 1 the reporting controller's (the backward difference of
+    ``q_count`` at the control rate into ``raw``, through its low-pass
+    sections ``coefficients`` (N, k, 5) with ``states`` (N, k, 2, n); the
+    first step starts them at rest at the true velocity, ``zi`` (N, k, 2)
+    the filter's unit steady state; ``started[0]`` says it has), 2 none
+    (zeros); into ``sent``. On a sampling step the sample goes into the
+    ring; then what arrives is delivered (:func:`deliver_due`).
+    """
+    n = q.shape[1]
+    for e in range(q.shape[0]):
+        res = resolution[e, 0]
+        for j in range(n):
+            q_count[e, j] = np.rint(q[e, j] / res) * res if res != 0.0 else q[e, j]
+    if mode == 0:
+        for e in range(q.shape[0]):
+            for j in range(n):
+                sent[e, j] = v[e, j]
+    elif mode == 1:
+        for e in range(q.shape[0]):
+            if started[0] == 0:
+                for j in range(n):
+                    raw[e, j] = v[e, j]
+                for k in range(states.shape[1]):
+                    for i in range(2):
+                        for j in range(n):
+                            states[e, k, i, j] = zi[e, k, i] * raw[e, j]
+                for j in range(n):
+                    q_prev[e, j] = q_count[e, j]
+            else:
+                for j in range(n):
+                    raw[e, j] = (q_count[e, j] - q_prev[e, j]) / dt
+                    q_prev[e, j] = q_count[e, j]
+            _sos_step(coefficients[e], states[e], raw[e], sent[e])
+        started[0] = 1
+    else:
+        for e in range(q.shape[0]):
+            for j in range(n):
+                sent[e, j] = 0.0
+    if step % period == 0:
+        slot = (step // period) % ring.shape[1]
+        for e in range(q.shape[0]):
+            for j in range(n):
+                ring[e, slot, j] = q_count[e, j]
+                ring[e, slot, n + j] = sent[e, j]
+    deliver_due(ring, period, latency, dt, delivered, step, value, times, fresh)
+
+
+@kernel
+def end_point_step(
+    step,
+    x,
+    second,
+    noisy,
+    std,
+    noise,
+    ring,
+    period,
+    latency,
+    dt,
+    delivered,
+    value,
+    times,
+    fresh,
+):  # pragma: no cover - compiled
+    """One step of the end-point sensor (:class:`~.end_point.EndPointSensor`).
+
+    On a sampling step the sample ``x + std * noise`` (N, m) [m] (``std``
+    (N, 1), ``noise`` (N, m) this sample's draws; ``x`` itself when no
+    environment is ``noisy``), then ``second`` (the velocity it reports, or
+    zeros), goes into the ring; then what arrives
+    is delivered (:func:`deliver_due`).
+    """
+    m = x.shape[1]
+    if step % period == 0:
+        slot = (step // period) % ring.shape[1]
+        for e in range(x.shape[0]):
+            for j in range(m):
+                if noisy:
+                    ring[e, slot, j] = x[e, j] + std[e, 0] * noise[e, j]
+                else:
+                    ring[e, slot, j] = x[e, j]
+                ring[e, slot, m + j] = second[e, j]
+    deliver_due(ring, period, latency, dt, delivered, step, value, times, fresh)

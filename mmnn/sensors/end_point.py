@@ -15,7 +15,7 @@ from .._validation import non_negative
 from .._validation import seed as valid_seed
 from ..signals import Channel
 from ..stacking import Stacked
-from ._kernels import put_noisy, put_sample
+from ._kernels import end_point_step
 from .sampling import SampledChannel
 
 #: Noise samples drawn ahead per environment (numpy's generators give the
@@ -103,17 +103,29 @@ class EndPointSensor(Stacked):
 
     def measure(self, step: int, x: np.ndarray, xd: np.ndarray, out: Channel) -> None:
         """Sample the true end-point (x (N, m) [m], xd [m/s]) at ``step``; deliver."""
-        slot = self.channel.sampling(step)
-        if slot is not None:
-            second = xd if self.exact_velocity else self._no_velocity
-            if self.noisy:
-                put_noisy(slot, x, self.noise_std, self._draw(), second)
-            else:
-                put_sample(slot, x, second)
-        self.channel.deliver(step, out)
+        channel = self.channel
+        noise = self._no_velocity  # zeros: no draw on a step without a sample
+        if self.noisy and step % channel.period == 0:
+            noise = self._draw()
+        end_point_step(
+            step,
+            x,
+            xd if self.exact_velocity else self._no_velocity,
+            self.noisy,
+            self.noise_std,
+            noise,
+            channel.ring,
+            channel.period,
+            channel.latency,
+            channel.dt,
+            channel.delivered,
+            out.value,
+            out.t,
+            out.fresh,
+        )
 
     def describe(self, e: int = 0) -> dict:
-        """Environment ``e``'s sensor: noise, latency, rate (velocity: the receiver's)."""
+        """Environment ``e``'s sensor: noise, latency, rate (not the velocity)."""
         dt = self.channel.dt
         return {
             "noise_m": float(self.noise_std[e, 0]),

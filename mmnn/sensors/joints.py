@@ -33,7 +33,7 @@ from ..errors import InvalidParameter
 from ..filters import StreamingSOS, butterworth_sections
 from ..signals import Channel
 from ..stacking import Stacked
-from ._kernels import difference_rows, put_sample, quantise_rows
+from ._kernels import joint_path_step
 from .sampling import SampledChannel
 
 #: Where a path's velocity comes from.
@@ -88,6 +88,7 @@ class JointPath(Stacked):
             )
         self.velocity_cutoff = np.array([cutoff])
         self.channel = SampledChannel(2 * self.n, self.dt, period, latency)
+        self._q_prev = np.zeros((1, self.n))  # the sender's last positions
         self._filter = None
         if self.velocity == "reported":  # the sender's own filter
             self._filter = StreamingSOS(butterworth_sections(cutoff, self.dt), self.n)
@@ -96,10 +97,17 @@ class JointPath(Stacked):
         self.reset()
 
     def _allocate(self) -> None:
-        n_env = self.n_env
-        self._q_count = np.empty((n_env, self.n))
-        self._raw = np.empty((n_env, self.n))
-        self._no_velocity = np.zeros((n_env, self.n))
+        n_env, n = self.n_env, self.n
+        self._q_count = np.empty((n_env, n))
+        self._raw = np.empty((n_env, n))
+        self._sent = np.zeros((n_env, n))
+        self._mode = VELOCITY_SOURCES.index(self.velocity)
+        if self._filter is None:  # nothing to filter: empty cascades
+            self._sections = (
+                np.empty((n_env, 0, 5)),
+                np.empty((n_env, 0, 2)),
+                np.empty((n_env, 0, 2, n)),
+            )
 
     @property
     def period(self) -> int:
@@ -129,47 +137,42 @@ class JointPath(Stacked):
     def reset(self) -> None:
         """Forget the filters and the samples in flight."""
         self.channel.reset()
-        self._q_prev = None
-
-    def quantise(self, q: np.ndarray) -> np.ndarray:
-        """Positions rounded to the nearest count, (N, n) [rad]."""
-        if not self.quantised:
-            return q
-        quantise_rows(q, self.resolution, self._q_count)
-        return self._q_count
+        self._started = np.zeros(1, dtype=np.int64)  # the sender's filter
 
     def measure(self, step: int, q: np.ndarray, v: np.ndarray, out: Channel) -> None:
         """Sample the true joints (q (N, n) [rad], v [rad/s]) at ``step``; deliver.
 
         Writes what arrives at this step into ``out`` (a
-        :class:`~mmnn.signals.Channel` of ``q`` and ``v``).
+        :class:`~mmnn.signals.Channel` of ``q`` and ``v``): quantisation,
+        the velocity sent (for ``"reported"``, the sender's low-passed
+        backward difference of its quantised positions at the control rate,
+        started at the true velocity: the sender was running before the
+        run), sampling and delivery in one compiled step
+        (:func:`~._kernels.joint_path_step`).
         """
-        q_count = self.quantise(q)
-        if self.velocity == "reported":
-            v_sent = self._reported(q_count, v)
-        elif self.velocity == "exact":
-            v_sent = v
-        else:
-            v_sent = self._no_velocity  # the path sends positions only
-        slot = self.channel.sampling(step)
-        if slot is not None:
-            put_sample(slot, q_count, v_sent)
-        self.channel.deliver(step, out)
-
-    def _reported(self, q: np.ndarray, v_start: np.ndarray) -> np.ndarray:
-        """The sender's low-passed backward difference of ``q`` at the control rate.
-
-        Started at the true velocity ``v_start`` (the sender was running
-        before the run).
-        """
-        raw = self._raw
-        if self._q_prev is None:
-            raw[:] = v_start
-            self._filter.reset(raw)
-            self._q_prev = q.copy()
-        else:
-            difference_rows(q, self._q_prev, self.dt, raw)
-        return self._filter.step(raw)
+        channel = self.channel
+        sections = self._sections if self._filter is None else self._filter.arrays
+        joint_path_step(
+            step,
+            q,
+            v,
+            self.resolution,
+            self._mode,
+            self._q_count,
+            self._raw,
+            self._q_prev,
+            self._started,
+            *sections,
+            self._sent,
+            channel.ring,
+            channel.period,
+            channel.latency,
+            self.dt,
+            channel.delivered,
+            out.value,
+            out.t,
+            out.fresh,
+        )
 
     def describe(self, e: int = 0) -> dict:
         """Environment ``e``'s path: rate, latency, counts per rev, velocity source.

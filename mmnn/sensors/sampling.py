@@ -15,7 +15,7 @@ from .._validation import non_negative, positive
 from ..errors import InvalidParameter
 from ..signals import Channel
 from ..stacking import Stacked
-from ._kernels import deliver_sample
+from ._kernels import deliver_due
 
 
 def period_steps(rate_hz: float | None, dt: float, name: str) -> int:
@@ -76,10 +76,15 @@ class SampledChannel(Stacked):
         period: control steps between samples (1: every step).
         latency: delivery delay [control steps].
         n_env: number of environments.
+
+    Attributes:
+        ring: the samples in flight, (N, depth, width): the sample taken at
+            step s in slot ``(s // period) % depth``.
+        delivered: (1,) the step of the newest delivered sample (-1: none).
     """
 
     shared = ("width", "period", "latency", "dt")
-    env_fields = ("_ring",)
+    env_fields = ("ring",)
 
     def __init__(
         self, width: int, dt: float, period: int = 1, latency: int = 0, n_env: int = 1
@@ -94,12 +99,14 @@ class SampledChannel(Stacked):
         self.latency = int(latency)
         self.depth = self.latency // self.period + 2  # samples in flight, at most
         self.n_env = int(n_env)
-        self._ring = np.zeros((self.n_env, self.depth, self.width))
+        self.ring = np.zeros((self.n_env, self.depth, self.width))
         self.reset()
 
     def reset(self) -> None:
         """Forget every sample in flight."""
-        self._delivered = -1  # step of the newest delivered sample (-1: none)
+        # the step of the newest delivered sample (-1: none), shared by the
+        # environments (they sample alike)
+        self.delivered = np.full(1, -1, dtype=np.int64)
 
     @property
     def age(self) -> float:
@@ -113,25 +120,25 @@ class SampledChannel(Stacked):
         """Where this step's sample goes, (N, width), or None if the path takes none."""
         if step % self.period:
             return None
-        return self._ring[:, (step // self.period) % self.depth]
+        return self.ring[:, (step // self.period) % self.depth]
 
     def deliver(self, step: int, channel: Channel) -> bool:
         """Put the sample arriving at ``step`` into ``channel``; whether one arrived.
 
         ``channel.value``, ``t`` and ``fresh`` are written for every
         environment; where nothing arrives, the channel is left as it was
-        (its ``fresh`` flags are cleared by whoever reads it).
+        (its ``fresh`` flags are cleared by whoever reads it). The rule is
+        :func:`~._kernels.deliver_due`'s, which the paths' compiled steps
+        call too.
         """
-        first = self._delivered < 0
-        taken = 0 if first else step - self.latency
-        if taken <= self._delivered or taken < 0 or taken % self.period:
-            return False  # the channel's fresh flags: cleared when it was read
-        self._delivered = taken
-        deliver_sample(
-            self._ring[:, (taken // self.period) % self.depth],
-            (step - self.latency) * self.dt if first else taken * self.dt,
+        return deliver_due(
+            self.ring,
+            self.period,
+            self.latency,
+            self.dt,
+            self.delivered,
+            step,
             channel.value,
             channel.t,
             channel.fresh,
         )
-        return True

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 
 from .._validation import positive
-from ._kernels import deliver_exact
 from ..signals import Readings
 from ..stacking import Stacked
+from ._kernels import deliver_exact
 from .end_point import EndPointSensor
 from .imu import BaseImu
 from .joints import JointPath

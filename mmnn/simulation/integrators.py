@@ -44,7 +44,7 @@ class RK4Integrator:
         tau,
         dt: float,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """One RK4 step of every row; returns ``(q_next, v_next, a_start)`` (new arrays).
+        """One RK4 step of every row: ``(q_next, v_next, a_start)`` (new arrays).
 
         ``tau`` (N, n) is held over the step, or a triple ``(start, middle,
         end)`` for a torque that moves within it (a drive's first-order lag).

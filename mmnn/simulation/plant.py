@@ -452,7 +452,7 @@ class ArmPlant(Stacked):
     def forward_dynamics(
         self, q_full: np.ndarray, v_full: np.ndarray, tau_full: np.ndarray, e: int = 0
     ) -> np.ndarray:
-        """True joint accelerations of environment ``e`` for full torques (privileged)."""
+        """True joint accelerations of environment ``e``, full torques (privileged)."""
         tau = as_vector(tau_full, self.model.nv, "tau")
         q = as_vector(q_full, self.model.nq, "q")
         v = as_vector(v_full, self.model.nv, "v")
@@ -473,7 +473,7 @@ class ArmPlant(Stacked):
     def full_states(
         self, q: np.ndarray, v: np.ndarray, rows: slice = slice(None)
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Actuated (q, v) (n, nv) of the environments ``rows``, with their passive state."""
+        """Actuated (q, v) (n, nv) of the environments ``rows``, with passive state."""
         if not len(self._pas):
             return q, v
         q_full, v_full = self.q_full[rows].copy(), self.v_full[rows].copy()

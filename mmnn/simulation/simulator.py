@@ -182,7 +182,7 @@ class Simulator:
 
     @property
     def controller(self) -> MiniSide:
-        """The mini's side (with one piece): its :class:`mmnn.Controller` or reference."""
+        """The mini's side (one piece): its :class:`mmnn.Controller` or reference."""
         return self.parts[0].side
 
     # -- a run, step by step ---------------------------------------------------
@@ -297,7 +297,8 @@ class Simulator:
             per_step * n_steps,
             "duration",
             n_steps * self.dt,
-            f"{n_steps} steps of dt = {self.dt} s ({per_step:.0f} bytes a step of logs)",
+            f"{n_steps} steps of dt = {self.dt} s "
+            f"({per_step:.0f} bytes a step of logs)",
         )
 
     @property

@@ -26,7 +26,8 @@ FIGURE_DPI = 200
 def save_figure(fig: Figure, path: str | Path, dpi: int = FIGURE_DPI) -> Path:
     """Save ``fig`` as ``path`` (PNG, ``dpi``), SVG and its data (Parquet).
 
-    The SVG and the table are the files of the same stem. The SVG keeps its text as text (editable, searchable); the table
+    The SVG and the table are the files of the same stem. The SVG keeps its
+    text as text (editable, searchable); the table
     (:func:`figure_data`) lets a figure be redrawn or read without the
     runs' full time series. Each file is written atomically.
 
