@@ -44,7 +44,7 @@ from mmnn.analysis import (
     sensor_lag,
     stable_gain_limit,
 )
-from mmnn.controllers.mini import assumption3_rate
+from mmnn.controllers import assumption3_rate
 from mmnn.experiments import load_scenario, run_scenario
 from mmnn.experiments.sweep import patched, run_sweep
 from mmnn.visualization.study_plots import plot_gain_sweep

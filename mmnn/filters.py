@@ -145,16 +145,6 @@ class StreamingSOS(Stacked):
         batch_sos_step(self._coefficients, self._states, x, self.out)
         return self.out
 
-    @property
-    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(coefficients, zi, states)`` for a compiled caller of :func:`_sos_step`.
-
-        ``coefficients`` (N, k, 5) rows (b0, b1, b2, a1, a2), ``zi`` (N, k,
-        2) the cascade's steady state for a unit input (what :meth:`reset`
-        scales), ``states`` (N, k, 2, channels), updated in place.
-        """
-        return self._coefficients, self._zi, self._states
-
 
 @kernel
 def _sos_step(coefficients, states, x, y):  # pragma: no cover - compiled

@@ -29,9 +29,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._jit import kernel
 from ..controllers import Controller
-from ..controllers._kernels import batch_condition_number, lu_solve
+from ..controllers._kernels import (
+    batch_condition_number,
+    exact_torques,
+    law_correction,
+)
 from ..errors import ConfigurationError
 from ..interfaces import Plant, PlantSnapshot
 from ..signals import Readings
@@ -142,81 +145,3 @@ class SensorLimitedFloor(PrivilegedReference):
         )
         batch_condition_number(terms.jacobian, self._condition)
         return tau
-
-
-@kernel
-def exact_torques(
-    mass, bias, jac, jdv, tau_other, a_des, mini, out
-):  # pragma: no cover
-    r"""Per row e: the mini torques that give the true end-point a_des.
-
-    :math:`J M^{-1}(S\tau + \tau_{other} - h) + \dot J v = a_{des}`, the
-    module's equation, solved for :math:`\tau`.
-
-    :math:`J M^{-1}` row by row from :math:`M x = J_r^T` (M symmetric), then
-    :math:`(J M^{-1} S)\tau = a_{des} - \dot J v - J M^{-1}(\tau_{other} - h)`,
-    solved directly when square, else for the minimum-norm torques
-    :math:`\tau = G^T (G G^T)^{-1} rhs`.
-
-    Args:
-        mass: (N, nv, nv) true joint-space inertia [kg m^2].
-        bias: (N, nv) every torque but the actuators' and the disturbance's [N m].
-        jac: (N, m, nv) true task Jacobian [m/rad].
-        jdv: (N, m) :math:`\dot J v` [m/s^2].
-        tau_other: (N, nv) the torques on the other joints [N m].
-        a_des: (N, m) desired end-point acceleration [m/s^2].
-        mini: (k,) the mini joints' indices in the full state.
-        out: (N, k) mini torques [N m], written.
-    """
-    n, nv = mass.shape[0], mass.shape[1]
-    m, k = jac.shape[1], mini.size
-    row = np.empty(nv)
-    gain = np.empty((m, k))
-    rhs = np.empty(m)
-    for e in range(n):
-        for r in range(m):
-            lu_solve(mass[e], jac[e, r], row)  # row r of J M^-1
-            total = a_des[e, r] - jdv[e, r]
-            for j in range(nv):
-                total -= row[j] * (tau_other[e, j] - bias[e, j])
-            rhs[r] = total
-            for c in range(k):
-                gain[r, c] = row[mini[c]]
-        if m == k:
-            lu_solve(gain, rhs, out[e])
-            continue
-        gram = np.empty((m, m))
-        for r in range(m):
-            for c in range(m):
-                total = 0.0
-                for j in range(k):
-                    total += gain[r, j] * gain[c, j]
-                gram[r, c] = total
-        y = np.empty(m)
-        lu_solve(gram, rhs, y)
-        for c in range(k):
-            total = 0.0
-            for r in range(m):
-                total += gain[r, c] * y[r]
-            out[e, c] = total
-
-
-@kernel
-def law_correction(mass, nle, jac, jdv, tau, a_des, out):  # pragma: no cover
-    r"""Per row: the NN that eq. (17) would have needed for these torques.
-
-    :math:`J \ddot q + \dot J v - a_{des}` with the mini model's
-    :math:`\ddot q = M^{-1}(\tau - n)` (N, m) [m/s^2], into ``out``.
-    """
-    nn, m = mass.shape[1], jac.shape[1]
-    accel = np.empty(nn)
-    rhs = np.empty(nn)
-    for e in range(mass.shape[0]):
-        for j in range(nn):
-            rhs[j] = tau[e, j] - nle[e, j]
-        lu_solve(mass[e], rhs, accel)
-        for r in range(m):
-            total = 0.0
-            for j in range(nn):
-                total += jac[e, r, j] * accel[j]
-            out[e, r] = total + jdv[e, r] - a_des[e, r]

@@ -233,10 +233,14 @@ def run_paper_scenario(job: PaperJob) -> tuple[dict, list]:
 def write_case(
     run: RunResult | DivergedRun, folder: Path, timeseries: bool = False
 ) -> None:
-    """One run's files: its metrics (and its log), or its divergence record."""
+    """One run's files: its metrics (and its log), or its divergence record.
+
+    A run that diverged always keeps what it computed up to then
+    (``timeseries_partial.npz``): it is the evidence of where it went wrong.
+    """
     if isinstance(run, DivergedRun):
         folder.mkdir(parents=True, exist_ok=True)
-        write_diverged(run, run.scenario, folder, log=timeseries)
+        write_diverged(run, run.scenario, folder, log=True)
     else:
         write_run(run, folder, timeseries=timeseries)
 

@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 
 from .._jit import kernel
-from ..filters import _sos_step
 
 
 @kernel
@@ -126,78 +125,55 @@ def deliver_due(
 
 
 @kernel
-def joint_path_step(
-    step,
-    q,
-    v,
-    resolution,
-    mode,
-    q_count,
-    raw,
-    q_prev,
-    started,
-    coefficients,
-    zi,
-    states,
-    sent,
-    ring,
-    period,
-    latency,
-    dt,
-    delivered,
-    value,
-    times,
-    fresh,
+def joint_path_send(
+    q, v, resolution, mode, q_count, raw, q_prev, started, dt
 ):  # pragma: no cover - compiled
-    """One step of a joint path (:class:`~.joints.JointPath`), in place.
+    """What a joint path sends this step, before the sender's velocity filter.
 
     Quantise ``q`` (N, n) to the counts (``resolution`` (N, 1) [rad], 0:
-    none) into ``q_count``; the velocity sent with them by ``mode``: 0 the
-    true ``v``, 1 the reporting controller's (the backward difference of
-    ``q_count`` at the control rate into ``raw``, through its low-pass
-    sections ``coefficients`` (N, k, 5) with ``states`` (N, k, 2, n); the
-    first step starts them at rest at the true velocity, ``zi`` (N, k, 2)
-    the filter's unit steady state; ``started[0]`` says it has), 2 none
-    (zeros); into ``sent``. On a sampling step the sample goes into the
-    ring; then what arrives is delivered (:func:`deliver_due`).
+    none) into ``q_count``; the velocity into ``raw`` by ``mode``: 0 the true
+    ``v``, 1 the reporting controller's backward difference of ``q_count``
+    at the control rate (the first step: the true velocity, the sender was
+    running before the run; ``started[0]`` says it has, ``q_prev`` holds the
+    last positions), 2 none (zeros). Returns whether this was mode 1's
+    first step (its filter then starts at rest at ``raw``).
     """
     n = q.shape[1]
+    first = mode == 1 and started[0] == 0
     for e in range(q.shape[0]):
         res = resolution[e, 0]
         for j in range(n):
             q_count[e, j] = np.rint(q[e, j] / res) * res if res != 0.0 else q[e, j]
-    if mode == 0:
-        for e in range(q.shape[0]):
-            for j in range(n):
-                sent[e, j] = v[e, j]
-    elif mode == 1:
-        for e in range(q.shape[0]):
-            if started[0] == 0:
-                for j in range(n):
-                    raw[e, j] = v[e, j]
-                for k in range(states.shape[1]):
-                    for i in range(2):
-                        for j in range(n):
-                            states[e, k, i, j] = zi[e, k, i] * raw[e, j]
-                for j in range(n):
-                    q_prev[e, j] = q_count[e, j]
+            if mode == 0 or first:
+                raw[e, j] = v[e, j]
+            elif mode == 1:
+                raw[e, j] = (q_count[e, j] - q_prev[e, j]) / dt
             else:
-                for j in range(n):
-                    raw[e, j] = (q_count[e, j] - q_prev[e, j]) / dt
-                    q_prev[e, j] = q_count[e, j]
-            _sos_step(coefficients[e], states[e], raw[e], sent[e])
+                raw[e, j] = 0.0
+            q_prev[e, j] = q_count[e, j]
+    if mode == 1:
         started[0] = 1
-    else:
-        for e in range(q.shape[0]):
-            for j in range(n):
-                sent[e, j] = 0.0
+    return first
+
+
+@kernel
+def sample_and_deliver(
+    step, first, second, ring, period, latency, dt, delivered, value, times, fresh
+):  # pragma: no cover - compiled
+    """On a sampling step, ``first`` then ``second`` (N, ·) into the ring; deliver.
+
+    The path's sample and the delivery rule (:func:`deliver_due`) in one
+    call.
+    """
     if step % period == 0:
         slot = (step // period) % ring.shape[1]
-        for e in range(q.shape[0]):
+        n = first.shape[1]
+        for e in range(first.shape[0]):
             for j in range(n):
-                ring[e, slot, j] = q_count[e, j]
-                ring[e, slot, n + j] = sent[e, j]
-    deliver_due(ring, period, latency, dt, delivered, step, value, times, fresh)
+                ring[e, slot, j] = first[e, j]
+            for j in range(second.shape[1]):
+                ring[e, slot, n + j] = second[e, j]
+    return deliver_due(ring, period, latency, dt, delivered, step, value, times, fresh)
 
 
 @kernel

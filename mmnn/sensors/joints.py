@@ -33,7 +33,7 @@ from ..errors import InvalidParameter
 from ..filters import StreamingSOS, butterworth_sections
 from ..signals import Channel
 from ..stacking import Stacked
-from ._kernels import joint_path_step
+from ._kernels import joint_path_send, sample_and_deliver
 from .sampling import SampledChannel
 
 #: Where a path's velocity comes from.
@@ -100,14 +100,7 @@ class JointPath(Stacked):
         n_env, n = self.n_env, self.n
         self._q_count = np.empty((n_env, n))
         self._raw = np.empty((n_env, n))
-        self._sent = np.zeros((n_env, n))
         self._mode = VELOCITY_SOURCES.index(self.velocity)
-        if self._filter is None:  # nothing to filter: empty cascades
-            self._sections = (
-                np.empty((n_env, 0, 5)),
-                np.empty((n_env, 0, 2)),
-                np.empty((n_env, 0, 2, n)),
-            )
 
     @property
     def period(self) -> int:
@@ -143,27 +136,33 @@ class JointPath(Stacked):
         """Sample the true joints (q (N, n) [rad], v [rad/s]) at ``step``; deliver.
 
         Writes what arrives at this step into ``out`` (a
-        :class:`~mmnn.signals.Channel` of ``q`` and ``v``): quantisation,
-        the velocity sent (for ``"reported"``, the sender's low-passed
-        backward difference of its quantised positions at the control rate,
-        started at the true velocity: the sender was running before the
-        run), sampling and delivery in one compiled step
-        (:func:`~._kernels.joint_path_step`).
+        :class:`~mmnn.signals.Channel` of ``q`` and ``v``): the quantised
+        positions and the velocity sent (for ``"reported"``, the sender's
+        low-passed backward difference of its quantised positions at the
+        control rate, started at the true velocity: the sender was running
+        before the run), sampled and delivered by the path's rule.
         """
-        channel = self.channel
-        sections = self._sections if self._filter is None else self._filter.arrays
-        joint_path_step(
-            step,
+        sent = self._raw
+        first = joint_path_send(
             q,
             v,
             self.resolution,
             self._mode,
             self._q_count,
-            self._raw,
+            sent,
             self._q_prev,
             self._started,
-            *sections,
-            self._sent,
+            self.dt,
+        )
+        if self._filter is not None:  # the sender's own filter
+            if first:
+                self._filter.reset(sent)
+            sent = self._filter.step(sent)
+        channel = self.channel
+        sample_and_deliver(
+            step,
+            self._q_count,
+            sent,
             channel.ring,
             channel.period,
             channel.latency,
