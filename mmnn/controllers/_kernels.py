@@ -187,8 +187,8 @@ def task_acceleration(a_des, jdv, correction, out):  # pragma: no cover - compil
 
 
 @kernel
-def square_task_torque(
-    mass, nle, jac, a_des, jdv, correction, tau
+def square_task_torque_into(
+    mass, nle, jac, a_des, jdv, correction, task_accel, joint_accel, tau
 ):  # pragma: no cover - compiled
     r"""Eq. (17) for a square task Jacobian: ``tau`` in place; returns cond(J).
 
@@ -202,19 +202,10 @@ def square_task_torque(
         a_des: (n,) desired task acceleration [m/s^2].
         jdv: (n,) :math:`\dot J\dot\theta` [m/s^2].
         correction: (n,) NN [m/s^2].
+        task_accel: (n,) scratch.
+        joint_accel: (n,) scratch.
         tau: (n,) output torque [N m]; NaN if J is singular.
     """
-    n = tau.size
-    return square_task_torque_into(
-        mass, nle, jac, a_des, jdv, correction, np.empty(n), np.empty(n), tau
-    )
-
-
-@kernel
-def square_task_torque_into(
-    mass, nle, jac, a_des, jdv, correction, task_accel, joint_accel, tau
-):  # pragma: no cover - compiled
-    """:func:`square_task_torque` (eq. 17) with (n,) scratch arrays; returns cond(J)."""
     n = tau.size
     task_acceleration(a_des, jdv, correction, task_accel)
     cond = solve_square(jac, task_accel, joint_accel)
@@ -227,7 +218,9 @@ def square_task_torque_into(
 
 
 @kernel
-def joint_torque(scale, a_r, kp, kd, q_r, v_r, q, v, offset):  # pragma: no cover
+def joint_torque_into(
+    scale, a_r, kp, kd, q_r, v_r, q, v, offset, accel, tau
+):  # pragma: no cover - compiled
     r"""Joint-space law :math:`S(\ddot q_r + K_d\dot e + K_p e) + g`, e = q_r - q.
 
     The macro's closed laws: eq. (6) with :math:`S = \tilde M` (gains in
@@ -244,21 +237,9 @@ def joint_torque(scale, a_r, kp, kd, q_r, v_r, q, v, offset):  # pragma: no cove
         q: (n,) joint readings [rad].
         v: (n,) joint velocity readings [rad/s].
         offset: (n,) added torque (gravity compensation, or zeros) [N m].
-
-    Returns:
-        A new (n,) array of torques [N m].
+        accel: (n,) scratch.
+        tau: (n,) output torques [N m].
     """
-    n = q.size
-    tau = np.empty(n)
-    joint_torque_into(scale, a_r, kp, kd, q_r, v_r, q, v, offset, np.empty(n), tau)
-    return tau
-
-
-@kernel
-def joint_torque_into(
-    scale, a_r, kp, kd, q_r, v_r, q, v, offset, accel, tau
-):  # pragma: no cover - compiled
-    """:func:`joint_torque` (eq. 6) into ``tau``, with ``accel`` (n,) as scratch."""
     n = q.size
     for j in range(n):
         accel[j] = a_r[j] + kd[j] * (v_r[j] - v[j]) + kp[j] * (q_r[j] - q[j])
@@ -278,7 +259,7 @@ def joint_torque_into(
 def batch_joint_torque(
     scale, a_r, kp, kd, q_r, v_r, q, v, offset, tau
 ):  # pragma: no cover - compiled
-    """:func:`joint_torque` (eq. 6) for each environment (row), into ``tau`` (N, n)."""
+    """:func:`joint_torque_into` (eq. 6) per environment (row), into ``tau`` (N, n)."""
     accel = np.empty(q.shape[1])
     for e in range(q.shape[0]):
         joint_torque_into(
@@ -307,7 +288,7 @@ def batch_task_errors(x_r, xd_r, xdd_r, x, xd, gains, errors):  # pragma: no cov
 def batch_square_task_torque(
     mass, nle, jac, a_des, jdv, correction, tau, cond, limit, singular
 ):  # pragma: no cover - compiled
-    """:func:`square_task_torque` (eq. 17) for each environment; cond(J) per row.
+    """:func:`square_task_torque_into` (eq. 17) for each environment; cond(J) per row.
 
     ``singular[e]`` says whether ``cond[e]`` is beyond ``limit[e]`` (NaN
     is); returns how many are.

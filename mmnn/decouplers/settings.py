@@ -83,10 +83,6 @@ class DecouplerSettings:
         """The same settings running ``kind`` (its table kept, or defaults)."""
         return dataclasses.replace(self, type=kind)
 
-    def with_table(self, kind: str, table) -> DecouplerSettings:
-        """The same settings with ``kind``'s table replaced."""
-        return dataclasses.replace(self, tables={**self.tables, kind: table})
-
     @classmethod
     def from_table(cls, table: Mapping | None, where: str) -> DecouplerSettings:
         """Read ``[decoupler]`` and its per-type sub-tables.

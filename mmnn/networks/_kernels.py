@@ -187,24 +187,6 @@ def batch_adapt_and_output(
 
 
 @kernel
-def batch_weights_norm(weights, out):  # pragma: no cover - compiled
-    """Norm of each environment's weights (N, n, m), as the log keeps it, into ``out``.
-
-    The norm over the axes of each axis' weight norm (the Frobenius norm):
-    what :class:`~mmnn.simulation.SimulationLog` records as ``weights_norm``
-    and the metrics reduce.
-    """
-    for e in range(weights.shape[0]):
-        total = 0.0
-        for k in range(weights.shape[2]):
-            axis = 0.0
-            for j in range(weights.shape[1]):
-                axis += weights[e, j, k] * weights[e, j, k]
-            total += axis
-        out[e] = math.sqrt(total)
-
-
-@kernel
 def batch_gather_inputs(
     q, v, v_prev, x, x_r, imu, index, inv_dt, out
 ):  # pragma: no cover - compiled

@@ -52,49 +52,6 @@ def deliver_exact(
 
 
 @kernel
-def quantise_rows(q, resolution, out):  # pragma: no cover - compiled
-    """Positions rounded to the nearest count: ``rint(q / res) * res`` per row.
-
-    ``resolution`` (N, 1) [rad per count]; a row with resolution 0 is copied.
-    """
-    for e in range(q.shape[0]):
-        res = resolution[e, 0]
-        for j in range(q.shape[1]):
-            out[e, j] = np.rint(q[e, j] / res) * res if res != 0.0 else q[e, j]
-
-
-@kernel
-def difference_rows(q, q_prev, dt, raw):  # pragma: no cover - compiled
-    """The backward difference ``(q - q_prev) / dt`` into ``raw``; ``q_prev = q``."""
-    for e in range(q.shape[0]):
-        for j in range(q.shape[1]):
-            raw[e, j] = (q[e, j] - q_prev[e, j]) / dt
-            q_prev[e, j] = q[e, j]
-
-
-@kernel
-def put_sample(slot, first, second):  # pragma: no cover - compiled
-    """A sample into its slot (N, w): ``first`` then ``second`` side by side."""
-    n = first.shape[1]
-    for e in range(slot.shape[0]):
-        for j in range(n):
-            slot[e, j] = first[e, j]
-        for j in range(second.shape[1]):
-            slot[e, n + j] = second[e, j]
-
-
-@kernel
-def put_noisy(slot, x, std, noise, second):  # pragma: no cover - compiled
-    """A noisy position sample ``x + std * noise`` (then ``second``) into its slot."""
-    m = x.shape[1]
-    for e in range(slot.shape[0]):
-        for j in range(m):
-            slot[e, j] = x[e, j] + std[e, 0] * noise[e, j]
-        for j in range(second.shape[1]):
-            slot[e, m + j] = second[e, j]
-
-
-@kernel
 def deliver_due(
     ring, period, latency, dt, delivered, step, value, times, fresh
 ):  # pragma: no cover - compiled
