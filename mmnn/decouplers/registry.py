@@ -28,7 +28,8 @@ from ..networks import (
     build_prediction_error_decoupler,
     build_rbf_decoupler,
 )
-from ..networks.prediction_error import PredictedSignals
+from ..networks.model_regressor import ModelRegressor
+from ..networks.prediction_error import PredictedSignals, PredictionErrorDecoupler
 from ..networks.settings import RBFLayerSettings
 from ..signals import PATHS
 from ..simulation.log import SimulationLog
@@ -88,6 +89,13 @@ def _rbf(settings: RBFSettings, context: DecouplerContext) -> Decoupler:
 def _prediction_error(
     settings: PredictionErrorSettings, context: DecouplerContext
 ) -> Decoupler:
+    if settings.regressor == "model":
+        return _model_prediction_error(settings, context)
+    if settings.regressor != "rbf":
+        raise ScenarioError(
+            f"[decoupler.prediction_error] regressor: {settings.regressor!r} is not "
+            "model or rbf"
+        )
     inputs = context.network_inputs()
     names = context.space.expand(settings.modulators)
     modulators = context.space.select(
@@ -112,6 +120,45 @@ def _prediction_error(
         ),
         prior=_prior(settings, context),
         n_mini=len(space.mini_joints),
+    )
+
+
+def _model_prediction_error(
+    settings: PredictionErrorSettings, context: DecouplerContext
+) -> Decoupler:
+    """The default decoupler on the model regressor: no input space to declare."""
+    if settings.prior not in ("mini_model", "none"):
+        raise ScenarioError(
+            f"[decoupler.prediction_error] prior: {settings.prior!r} is not none or "
+            "mini_model"
+        )
+    regressor = ModelRegressor(
+        context.mini_model,
+        context.dt,
+        context.joint_velocity_delay,
+        settings.window,
+        settings.order,
+        context.joint_period,
+        settings.lead,
+        settings.lead_cutoff,
+        settings.lead_window,
+    )
+    kp, kd, lam = context.gains
+    return PredictionErrorDecoupler(
+        regressor,
+        kp,
+        kd,
+        lam,
+        context.dt,
+        filter_cutoff=settings.filter_cutoff,
+        memory=settings.memory,
+        initial_covariance=settings.initial_covariance,
+        friction_velocity=settings.friction_velocity or None,
+        n_mini=len(context.space.mini_joints),
+        command_features=settings.command_features,
+        prior_weights=regressor.prior_weights()
+        if settings.prior == "mini_model"
+        else None,
     )
 
 

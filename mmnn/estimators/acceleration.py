@@ -44,10 +44,12 @@ def predictor_weights(
         order: polynomial order p >= 1.
         lead: where it is evaluated, ahead of the newest reading [s].
         dt: reading interval [s].
-        derivative: 1 for the derivative, 0 for the value.
+        derivative: 0 for the value, 1 for the derivative, 2 for the second
+            derivative.
 
     Returns:
-        (N,) weights, newest reading first ([1/s] for the derivative).
+        (N,) weights, newest reading first ([1/s] for the derivative,
+        [1/s^2] for the second).
     """
     if int(order) != order or order < 1:
         raise InvalidParameter("order", order, "must be an integer >= 1")
@@ -63,8 +65,14 @@ def predictor_weights(
         basis = np.where(powers > 0, powers * lead ** np.maximum(powers - 1, 0), 0.0)
     elif derivative == 0:
         basis = lead**powers
+    elif derivative == 2:
+        basis = np.where(
+            powers > 1,
+            powers * (powers - 1) * lead ** np.maximum(powers - 2, 0),
+            0.0,
+        )
     else:
-        raise InvalidParameter("derivative", derivative, "must be 0 or 1")
+        raise InvalidParameter("derivative", derivative, "must be 0, 1 or 2")
     return basis @ fit
 
 
@@ -89,7 +97,8 @@ class AccelerationPredictor(Stacked):
         delay: the signal's lag beyond its sample's age [s].
         window: samples in the fit.
         order: polynomial order.
-        derivative: 1 (an acceleration from velocities) or 0 (a value).
+        derivative: 1 (an acceleration from velocities), 2 (its rate: the
+            jerk) or 0 (a value).
         period: control steps between the path's samples.
         path: the data path the samples come through (one of
             :data:`mmnn.signals.PATHS`).

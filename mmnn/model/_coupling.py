@@ -161,14 +161,39 @@ def coupling_rows(
     rows, nv = q.shape
     if work is None:
         work = CouplingWorkspace(rows, nv, task_dim)
+    flange = None
+    if flange_joint is not None:
+        offset = np.array(model.jointPlacements[flange_joint].translation)
+        rotation, origin = np.empty((rows, 3, 3)), np.empty((rows, 3))
+        fill_terms(
+            model, data, n_macro, frame, q, v, work, (flange_joint, rotation, origin)
+        )
+        flange = np.empty((rows, 3))
+        batch_carried_point(rotation, origin, offset, flange)
+    else:
+        fill_terms(model, data, n_macro, frame, q, v, work)
+    dynamic, kinematic = work.dynamic, work.kinematic
+    batch_residual_terms(*work.terms, a_macro, n_macro, dynamic, kinematic)
+    return np.add(dynamic, kinematic, out=out), flange
+
+
+def fill_terms(model, data, n_macro, frame, q, v, work, flange=None) -> None:
+    """Pinocchio's part of :math:`r` at every row of (q, v), into ``work.terms``.
+
+    The same calls per row as :func:`coupling_residual` (all rows in one
+    call of the compiled helper, :mod:`mmnn.model._native`, when it is
+    available). With ``flange = (joint, rotation (T, 3, 3), origin (T, 3))``
+    also that joint's parent's world placement per row.
+    """
+    rows = q.shape[0]
     v_still = work.v_still
     v_still[:] = v
     v_still[:, :n_macro] = 0.0
-    if flange_joint is not None:
-        parent = model.parents[flange_joint]
-        offset = np.array(model.jointPlacements[flange_joint].translation)
-        rotation, origin = np.empty((rows, 3, 3)), np.empty((rows, 3))
+    if flange is not None:
+        parent = model.parents[flange[0]]
+        rotation, origin = flange[1], flange[2]
         placements = data.oMi
+    flange_joint = None if flange is None else flange[0]
     terms = work.terms
     native = _native.ROWS
     if native is not None and rows:  # the same calls, rows in one compiled call
@@ -193,13 +218,6 @@ def coupling_rows(
             if flange_joint is not None:
                 carrier = placements[parent]  # placed by computeAllTerms
                 rotation[r], origin[r] = carrier.rotation, carrier.translation
-    dynamic, kinematic = work.dynamic, work.kinematic
-    batch_residual_terms(*terms, a_macro, n_macro, dynamic, kinematic)
-    flange = None
-    if flange_joint is not None:
-        flange = np.empty((rows, 3))
-        batch_carried_point(rotation, origin, offset, flange)
-    return np.add(dynamic, kinematic, out=out), flange
 
 
 @kernel
@@ -304,3 +322,91 @@ def residual_terms(
         for j in range(nm):
             total += jac[r, j] * a_macro[j]
         kinematic[r] = -total - (jdv[r] - jdv_still[r])
+
+
+def sensitivity_rows(
+    model, data, n_macro, frame, q, v, work, sensitivity, bias, carried
+) -> None:
+    r""":math:`r` at every row as an affine function of the macro's acceleration.
+
+    :math:`r = A\,\ddot\theta_1 + b` (eq. 20's residual, :func:`coupling_residual`),
+    with :math:`A = J_2 M_{22}^{-1} M_{21} - J_1` (T, m, n_macro) [m/rad] and
+    :math:`b = J_2 M_{22}^{-1}\Delta C - (\dot J\dot\theta - \dot J\dot\theta|_0)`
+    (T, m) [m/s^2]: the coupling's part per macro joint acceleration, and
+    what the velocities make, from the same Pinocchio calls
+    (:func:`fill_terms`).
+
+    Args:
+        model: the arm's Pinocchio model (full, or the mini's own).
+        data: its data (scratch).
+        n_macro: number of macro joints.
+        frame: the task frame's id.
+        q: joint positions, (T, nv) [rad].
+        v: joint velocities, (T, nv) [rad/s].
+        work: a :class:`CouplingWorkspace` of T rows.
+        sensitivity: A, (T, m, n_macro), written.
+        bias: b, (T, m), written.
+        carried: :math:`J_1\dot\theta_1` (T, m) [m/s], the end-point's
+            velocity that the macro's joints alone give it, written.
+    """
+    fill_terms(model, data, n_macro, frame, q, v, work)
+    batch_residual_sensitivity(*work.terms, v, n_macro, sensitivity, bias, carried)
+
+
+@kernel
+def batch_residual_sensitivity(
+    mass, nle, nle_still, jac, jdv, jdv_still, v, n_macro, sensitivity, bias, carried
+):  # pragma: no cover - compiled
+    r""":math:`A` and :math:`b` of :func:`sensitivity_rows` per row, in place.
+
+    The arithmetic of :func:`residual_terms` with the macro's acceleration
+    left as a unit vector per column: :math:`M_{22}` by its Cholesky
+    factors, then :math:`A_{:,j} = J_2 M_{22}^{-1} M_{21,:,j} - J_{1,:,j}`
+    and :math:`b = J_2 M_{22}^{-1}\Delta C - (\dot J v - \dot J v|_0)`;
+    ``carried`` is :math:`J_1\dot\theta_1` at the rows' velocities ``v``.
+    """
+    nv, nm, m = nle.shape[1], n_macro, bias.shape[1]
+    n = nv - nm
+    low = np.zeros((n, n))
+    rhs = np.empty(n)
+    for r in range(nle.shape[0]):
+        low[:] = 0.0
+        for j in range(n):  # M22 = L L^T
+            d = mass[r, nm + j, nm + j]
+            for k in range(j):
+                d -= low[j, k] * low[j, k]
+            low[j, j] = math.sqrt(d)
+            for i in range(j + 1, n):
+                s = mass[r, nm + j, nm + i]
+                for k in range(j):
+                    s -= low[i, k] * low[j, k]
+                low[i, j] = s / low[j, j]
+        for col in range(nm + 1):  # macro joint col, then Delta C
+            for i in range(n):  # M21[:, col] (upper triangle), or Delta C
+                if col < nm:
+                    rhs[i] = mass[r, col, nm + i]
+                else:
+                    rhs[i] = nle[r, nm + i] - nle_still[r, nm + i]
+            for i in range(n):  # forward, then backward substitution
+                s = rhs[i]
+                for k in range(i):
+                    s -= low[i, k] * rhs[k]
+                rhs[i] = s / low[i, i]
+            for i in range(n - 1, -1, -1):
+                s = rhs[i]
+                for k in range(i + 1, n):
+                    s -= low[k, i] * rhs[k]
+                rhs[i] = s / low[i, i]
+            for a in range(m):
+                total = 0.0
+                for i in range(n):
+                    total += jac[r, a, nm + i] * rhs[i]
+                if col < nm:
+                    sensitivity[r, a, col] = total - jac[r, a, col]
+                else:
+                    bias[r, a] = total - (jdv[r, a] - jdv_still[r, a])
+        for a in range(m):
+            total = 0.0
+            for j in range(nm):
+                total += jac[r, a, j] * v[r, j]
+            carried[r, a] = total

@@ -31,6 +31,7 @@ from ._coupling import (
     CouplingWorkspace,
     coupling_residual,
     coupling_rows,
+    sensitivity_rows,
 )
 
 
@@ -258,6 +259,44 @@ class MiniModel:
         )
         return total
 
+    def coupling_sensitivity_rows(
+        self,
+        q: np.ndarray,
+        v: np.ndarray,
+        work: CouplingWorkspace,
+        sensitivity: np.ndarray,
+        bias: np.ndarray,
+        carried: np.ndarray,
+    ) -> None:
+        r"""The predicted coupling as :math:`r = A\,\ddot\theta_1 + b` at many readings.
+
+        :math:`A` (T, m, n_macro) [m/rad] is what each macro joint's
+        acceleration adds, :math:`b` (T, m) [m/s^2] what the velocities
+        make (eqs. 5, 20; :func:`~._coupling.sensitivity_rows`), on the
+        mini's own model.
+
+        Args:
+            q: joint readings, (T, nq) [rad].
+            v: joint velocity readings, (T, nv) [rad/s].
+            work: arrays to work in (:class:`~._coupling.CouplingWorkspace`).
+            sensitivity: A, written.
+            bias: b, written.
+            carried: the end-point velocity the macro's joints give it,
+                :math:`J_1\dot\theta_1` (T, m) [m/s], written.
+        """
+        sensitivity_rows(
+            self._model,
+            self._coupling_data,
+            self.n_macro,
+            self._ee,
+            q,
+            v,
+            work,
+            sensitivity,
+            bias,
+            carried,
+        )
+
     def digest(self) -> str:
         """SHA-256 of the serialised Pinocchio model: equal knowledge, equal digests."""
         return hashlib.sha256(pickle.dumps(self._model)).hexdigest()
@@ -388,6 +427,35 @@ class MiniModels(Stacked):
                 out[rows] = mini.coupling_residual_rows(
                     q[rows], v[rows], a_macro[rows], work
                 )
+
+    def coupling_sensitivity(
+        self,
+        q: np.ndarray,
+        v: np.ndarray,
+        sensitivity: np.ndarray,
+        bias: np.ndarray,
+        carried: np.ndarray,
+    ) -> None:
+        r"""Every environment's :meth:`MiniModel.coupling_sensitivity_rows`.
+
+        Args:
+            q: joint readings, (N, nq) [rad].
+            v: joint velocity readings, (N, nv) [rad/s].
+            sensitivity: :math:`A`, (N, m, n_macro) [m/rad], written.
+            bias: :math:`b`, (N, m) [m/s^2], written.
+            carried: :math:`J_1\dot\theta_1`, (N, m) [m/s], written.
+        """
+        for mini, rows, whole, work in self._groups:
+            if whole:
+                mini.coupling_sensitivity_rows(q, v, work, sensitivity, bias, carried)
+            else:
+                parts = (
+                    np.empty((rows.size, *sensitivity.shape[1:])),
+                    np.empty((rows.size, bias.shape[1])),
+                    np.empty((rows.size, carried.shape[1])),
+                )
+                mini.coupling_sensitivity_rows(q[rows], v[rows], work, *parts)
+                sensitivity[rows], bias[rows], carried[rows] = parts
 
     def end_point_states(
         self, q: np.ndarray, v: np.ndarray, x: np.ndarray, xd: np.ndarray

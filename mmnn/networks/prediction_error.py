@@ -196,6 +196,7 @@ class ModulatedRegressor(Stacked):
         self.modulators = modulators
         self.predicted = predicted
         self.size = network.n_units * (1 + modulators.size)
+        self.task_dim = network.n_outputs
         self.n_env = 1
         self._allocate()
         self.reset()
@@ -256,6 +257,10 @@ class PredictionErrorDecoupler(Stacked):
             task acceleration :math:`a_{des}`, so that the learned correction
             can cancel what an error of the mini's own inertia model makes of
             it (module docstring, 4.).
+        prior_weights: where the weights of the regressor's own columns
+            start (the rest start at zero): a regressor that spells out a
+            model's prediction (:meth:`~.model_regressor.ModelRegressor.prior_weights`)
+            starts at that prediction.
 
     Attributes:
         rls: the learner (its ``weights`` are W).
@@ -265,8 +270,22 @@ class PredictionErrorDecoupler(Stacked):
     read from the samples' time stamps.
     """
 
-    shared = ("task_dim", "size", "dt", "friction", "command_features", "n_mini")
-    env_fields = ("friction_velocity", "filter_cutoff", "_kp", "_kd", "_lam", "_origin")
+    shared = (
+        "task_dim",
+        "size",
+        "dt",
+        "friction",
+        "command_features",
+        "n_mini",
+    )
+    env_fields = (
+        "friction_velocity",
+        "filter_cutoff",
+        "_kp",
+        "_kd",
+        "_lam",
+        "_origin",
+    )
     parts = (
         "regressor",
         "rls",
@@ -294,8 +313,9 @@ class PredictionErrorDecoupler(Stacked):
         friction_velocity: float | None = None,
         n_mini: int = 0,
         command_features: bool = False,
+        prior_weights: np.ndarray | None = None,
     ):
-        m = regressor.network.n_outputs
+        m = regressor.task_dim
         self.prior = prior
         self.friction = friction_velocity is not None
         self.friction_velocity = np.array(
@@ -340,7 +360,13 @@ class PredictionErrorDecoupler(Stacked):
         self._nn_filter = StreamingFilter(b, a, m)
         self._reference_filter = StreamingFilter(b, a, m)
         self._kp, self._kd, self._lam = kp[None], kd[None], lam[None]
-        self.rls = RecursiveLeastSquares(self.size, m, dt, memory, initial_covariance)
+        initial = None
+        if prior_weights is not None:  # the regressor's own rows, zeros after
+            initial = np.zeros((self.size, m))
+            initial[: prior_weights.shape[0]] = prior_weights
+        self.rls = RecursiveLeastSquares(
+            self.size, m, dt, memory, initial_covariance, initial_weights=initial
+        )
         self._references = History(m)
         self._psi_delayed = History(self.size)
         self._nn_delayed = History(m)

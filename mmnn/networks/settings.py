@@ -109,15 +109,23 @@ class PredictionErrorSettings(RBFLayerSettings):
     See :mod:`.prediction_error`.
 
     Attributes:
-        modulators: signals multiplying the RBF units; default the macro's
-            joint accelerations. Scaled by their declared range or span if
+        regressor: ``"model"`` (the coupling as the mini's own model shapes
+            it, term by term: :mod:`.model_regressor`; needs no declared
+            input range) or ``"rbf"`` (RBF units on declared inputs, times
+            the modulators).
+        lead: with the model regressor, also the acceleration rate's terms
+            (a learned correction of the prediction's timing).
+        modulators: signals multiplying the RBF units (``"rbf"``); default
+            the macro's joint accelerations. Scaled by their declared range or span if
             one is given, else used in their own units.
         filter_cutoff: cut-off of the prediction-error filter F [Hz].
         memory: forgetting time of the least squares [s].
         initial_covariance: initial covariance p0 of the least squares.
-        prior: ``"mini_model"``: add the coupling the mini's own model
-            predicts from the macro's motion (:mod:`mmnn.estimators.feedforward`)
-            and learn only what it misses; ``"none"``: learn it all.
+        prior: ``"mini_model"``: start from the coupling the mini's own
+            model predicts from the macro's motion and learn what it misses
+            (with the model regressor its weights start at that prediction;
+            with ``"rbf"`` it is added, :mod:`mmnn.estimators.feedforward`);
+            ``"none"``: learn it all.
         prior_prediction: how the prior carries the macro's acceleration
             over its lag (``"ahead"`` or ``"none"``, as the feedforward's
             ``prediction``).
@@ -142,6 +150,10 @@ class PredictionErrorSettings(RBFLayerSettings):
     noise seed 1, reported on seed 2; ``docs/results.md``).
     """
 
+    regressor: str = "model"
+    lead: bool = True
+    lead_cutoff: float = 50.0
+    lead_window: int | None = None
     modulators: tuple[str, ...] = ("a[macro]",)
     filter_cutoff: float = 1.0
     memory: float = 10.0

@@ -1,0 +1,182 @@
+r"""The default decoupler's regressor: the coupling as the mini's own model shapes it.
+
+The coupling the mini's law leaves is affine in the macro's joint
+accelerations (eqs. 5, 20):
+
+.. math::
+
+    r = A(q)\,\ddot\theta_1 + b(q, \dot q),\qquad
+    A = J_2 M_{22}^{-1} M_{21} - J_1,\quad
+    b = J_2 M_{22}^{-1}\Delta C - (\dot J\dot q - \dot J\dot q|_{\dot\theta_1 = 0}),
+
+and the mini's own model (its inertias, the macro's kinematics) gives
+:math:`A` and :math:`b` at the joint readings
+(:meth:`mmnn.MiniModels.coupling_sensitivity`). The regressor holds each
+term of that prediction separately, one per task axis k and macro joint j,
+
+.. math::
+
+    \psi = [\,A_{kj}\,\hat a_j\ (k, j);\ \ b_k\ (k);\ \
+        A_{kj}\,\hat{\dot a}_j\,\tau_\ell\ (k, j)\,],
+
+with :math:`\hat a` the macro's acceleration carried over the readings' age
+to the coming step (:class:`~mmnn.estimators.acceleration.AccelerationPredictor`)
+and, with ``lead``, its rate :math:`\hat{\dot a}` scaled by a time
+:math:`\tau_\ell`: a weight on it moves the term's timing by a fraction of
+:math:`\tau_\ell` (what the acceleration's prediction over its lag gets
+wrong). Every entry is an acceleration at the end-point [m/s^2], in the
+units of the coupling it predicts; the weights that turn it back into the
+prediction are ones and zeros (:meth:`ModelRegressor.prior_weights`). So a
+least squares on it starts at the mini-model feedforward and learns
+dimensionless corrections of it: per axis and joint, what the model gets
+wrong of that joint's part (a payload, an inertia error, a flexible
+mount) and of its timing. Nothing in it depends on the arm's scale or on
+declared input ranges.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._jit import kernel
+from ..estimators.acceleration import AccelerationPredictor
+from ..filters import StreamingSOS, butterworth_sections
+from ..model import MiniModel, MiniModels
+from ..signals import Measurement
+from ..stacking import Stacked
+
+#: The time scale of the lead features [s]: a weight of 1 on one moves its
+#: term 10 ms earlier.
+LEAD_SCALE = 0.01
+
+
+class ModelRegressor(Stacked):
+    """The mini model's coupling prediction, term by term (module docstring).
+
+    Args:
+        model: the mini's own model.
+        dt: control period [s].
+        delay: how much the macro's reported velocities lag their positions
+            [s] (their filter's delay, from the interface's specification).
+        window: velocity samples in the acceleration's fit.
+        order: polynomial order of that fit.
+        period: control steps between the macro's joint samples.
+        lead: also carry the lead features (the acceleration's rate).
+    """
+
+    shared = ("task_dim", "n_macro", "lead")
+    parts = ("models", "predictor", "rate", "_rate_filter")
+
+    def __init__(
+        self,
+        model: MiniModel,
+        dt: float,
+        delay: float = 0.0,
+        window: int = 16,
+        order: int = 3,
+        period: int = 1,
+        lead: bool = True,
+        lead_cutoff: float = 50.0,
+        lead_window: int | None = None,
+    ):
+        self.models = MiniModels([model])
+        self.task_dim, self.n_macro = model.task_dim, model.n_macro
+        self.lead = bool(lead)
+        path = "macro_joints"
+        self.predictor = AccelerationPredictor(
+            self.n_macro, dt, delay, window, order, 1, period, path
+        )
+        self.rate = (
+            AccelerationPredictor(
+                self.n_macro,
+                dt,
+                delay,
+                window if lead_window is None else lead_window,
+                order,
+                2,
+                period,
+                path,
+            )
+            if self.lead
+            else None
+        )
+        self._rate_filter = (
+            StreamingSOS(butterworth_sections(lead_cutoff, dt), self.n_macro)
+            if self.lead
+            else None
+        )
+        m, nm = self.task_dim, self.n_macro
+        self.size = m * nm * (2 if self.lead else 1) + m
+        self.n_env = 1
+        self._allocate()
+
+    def _allocate(self) -> None:
+        n, m, nm = self.n_env, self.task_dim, self.n_macro
+        self.sensitivity = np.zeros((n, m, nm))
+        self.bias = np.zeros((n, m))
+        self.carried = np.zeros((n, m))
+        self._no_rate = np.zeros((n, nm))
+
+    def reset(self) -> None:
+        """Forget the acceleration fits' windows."""
+        self.predictor.reset()
+        if self.rate is not None:
+            self.rate.reset()
+            self._rate_filter.reset()
+
+    def prior_weights(self) -> np.ndarray:
+        r"""The weights (size, m) whose output is the model's prediction itself.
+
+        Ones on each axis' own joint terms and bias, zeros on the lead
+        features: :math:`W^T\\psi = A\\hat a + b`.
+        """
+        m, nm = self.task_dim, self.n_macro
+        weights = np.zeros((self.size, m))
+        for k in range(m):
+            weights[k * nm : (k + 1) * nm, k] = 1.0
+            weights[m * nm + k, k] = 1.0
+        return weights
+
+    def into(self, measurement: Measurement, x_r: np.ndarray, psi: np.ndarray) -> None:
+        """This tick's regressor into the first :attr:`size` columns of ``psi``."""
+        meas = measurement
+        accel = self.predictor.update(meas.v_macro, meas)
+        rate = self._no_rate
+        if self.rate is not None:
+            rate = self._rate_filter.step(self.rate.update(meas.v_macro, meas))
+        self.models.coupling_sensitivity(
+            meas.q, meas.v, self.sensitivity, self.bias, self.carried
+        )
+        model_features(
+            self.sensitivity, self.bias, accel, rate, LEAD_SCALE, self.lead, psi
+        )
+
+
+@kernel
+def model_features(
+    sensitivity, bias, accel, rate, scale, lead, psi
+):  # pragma: no cover
+    r"""The regressor of the module docstring, per environment, into ``psi``.
+
+    Columns: :math:`A_{kj}\hat a_j` (k-major), then :math:`b_k`, then with
+    ``lead`` :math:`A_{kj}\hat{\dot a}_j\tau_\ell` (k-major).
+
+    Args:
+        sensitivity: (N, m, n_macro) :math:`A` [m/rad].
+        bias: (N, m) :math:`b` [m/s^2].
+        accel: (N, n_macro) :math:`\hat a` [rad/s^2].
+        rate: (N, n_macro) :math:`\hat{\dot a}` [rad/s^3].
+        scale: :math:`\tau_\ell` [s].
+        lead: whether the lead columns are written.
+        psi: (N, >= size) output [m/s^2].
+    """
+    m, nm = bias.shape[1], accel.shape[1]
+    for e in range(psi.shape[0]):
+        for k in range(m):
+            for j in range(nm):
+                psi[e, k * nm + j] = sensitivity[e, k, j] * accel[e, j]
+            psi[e, m * nm + k] = bias[e, k]
+            if lead:
+                for j in range(nm):
+                    column = m * nm + m + k * nm + j
+                    psi[e, column] = sensitivity[e, k, j] * rate[e, j] * scale
