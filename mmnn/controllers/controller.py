@@ -166,6 +166,16 @@ class Controller(Stacked):
         """Empty readings of this controller's layout, to fill and :meth:`tick` with."""
         return self.processing.readings()
 
+    def report(self, e: int = 0) -> dict:
+        """What the controller records of environment ``e`` for its results.
+
+        ``{"supervisor": ...}`` when its decoupler supervises itself (the
+        default decoupler; ``metrics.json["supervisor"]``), else ``{}``.
+        """
+        report = getattr(self.decoupler, "report", None)
+        record = None if report is None else report(e)
+        return {} if record is None else {"supervisor": record}
+
     def reset(self) -> None:
         """Forget every estimate, filter and learned weight."""
         self.processing.reset()

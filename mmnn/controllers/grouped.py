@@ -71,6 +71,14 @@ class GroupedDecoupler:
             for (start, stop), group in zip(self.spans, self.groups, strict=True)
         ]
 
+    def report(self, e: int = 0) -> dict | None:
+        """Environment ``e``'s group's record (its ``report``), or None."""
+        for (start, stop), group in zip(self.spans, self.groups, strict=True):
+            if start <= e < stop:
+                report = getattr(group, "report", None)
+                return None if report is None else report(e - start)
+        return None
+
     def reset(self) -> None:
         """Reset every group."""
         for group in self.groups:

@@ -28,9 +28,11 @@ from ..networks import (
     build_prediction_error_decoupler,
     build_rbf_decoupler,
 )
+from ..networks.adaptive_feedforward import AdaptiveFeedforward, weight_torque
 from ..networks.model_regressor import ModelRegressor
-from ..networks.prediction_error import PredictedSignals, PredictionErrorDecoupler
+from ..networks.prediction_error import PredictedSignals
 from ..networks.settings import RBFLayerSettings
+from ..networks.supervisor import Supervisor
 from ..signals import PATHS
 from ..simulation.log import SimulationLog
 
@@ -127,10 +129,11 @@ def _model_prediction_error(
     settings: PredictionErrorSettings, context: DecouplerContext
 ) -> Decoupler:
     """The default decoupler on the model regressor: no input space to declare."""
-    if settings.prior not in ("mini_model", "none"):
+    if settings.prior != "mini_model":
         raise ScenarioError(
-            f"[decoupler.prediction_error] prior: {settings.prior!r} is not none or "
-            "mini_model"
+            "[decoupler.prediction_error] prior: the model regressor starts from "
+            f"the mini model's prediction (mini_model), not {settings.prior!r}; "
+            'regressor = "rbf" learns it all'
         )
     regressor = ModelRegressor(
         context.mini_model,
@@ -144,7 +147,7 @@ def _model_prediction_error(
         settings.lead_window,
     )
     kp, kd, lam = context.gains
-    return PredictionErrorDecoupler(
+    return AdaptiveFeedforward(
         regressor,
         kp,
         kd,
@@ -154,11 +157,10 @@ def _model_prediction_error(
         memory=settings.memory,
         initial_covariance=settings.initial_covariance,
         friction_velocity=settings.friction_velocity or None,
+        torque_scale=weight_torque(context.mini_model),
         n_mini=len(context.space.mini_joints),
         command_features=settings.command_features,
-        prior_weights=regressor.prior_weights()
-        if settings.prior == "mini_model"
-        else None,
+        supervisor=Supervisor(kp, kd, lam, context.dt) if settings.supervisor else None,
     )
 
 

@@ -52,6 +52,8 @@ class RunResult:
         sensor: the suite as used (``metrics.json["sensor"]``).
         baseline: the same scenario without decoupler, if it was run.
         baseline_diverged: the twin's divergence, when it diverged.
+        supervisor: what the default decoupler's supervisor did
+            (``metrics.json["supervisor"]``), or None for another decoupler.
     """
 
     scenario: Scenario
@@ -64,6 +66,7 @@ class RunResult:
     sensor: dict = field(default_factory=dict)
     baseline: RunResult | None = None
     baseline_diverged: DivergedRun | None = None
+    supervisor: dict | None = None
 
     def without_log(self) -> RunResult:
         """The same result without its per-step arrays (log, coupling, activations)."""
@@ -265,6 +268,7 @@ def analyse(experiment: Experiment, log: SimulationLog) -> RunResult:
         metrics,
         coupling=coupling,
         sensor=sensor_record(experiment),
+        supervisor=log.meta.get("supervisor"),
     )
     decoupler = experiment.controller.decoupler
     if isinstance(decoupler, AdaptiveDecoupler):
@@ -318,6 +322,8 @@ def result_summary(result: RunResult) -> dict:
         out["lyapunov"] = [check.to_dict() for check in result.lyapunov]
     if result.lyapunov_error is not None:
         out["lyapunov_error"] = result.lyapunov_error
+    if result.supervisor is not None:
+        out["supervisor"] = result.supervisor
     out["sensor"] = result.sensor
     out["scenario_file"] = result.scenario.source
     out["model_files"] = model_files(result.scenario)

@@ -297,6 +297,11 @@ class MiniModel:
             carried,
         )
 
+    @property
+    def pinocchio_model(self):
+        """The mini's own Pinocchio model (the macro's joints massless)."""
+        return self._model
+
     def digest(self) -> str:
         """SHA-256 of the serialised Pinocchio model: equal knowledge, equal digests."""
         return hashlib.sha256(pickle.dumps(self._model)).hexdigest()

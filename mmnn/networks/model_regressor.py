@@ -16,8 +16,8 @@ term of that prediction separately, one per task axis k and macro joint j,
 
 .. math::
 
-    \psi = [\,A_{kj}\,\hat a_j\ (k, j);\ \ b_k\ (k);\ \
-        A_{kj}\,\hat{\dot a}_j\,\tau_\ell\ (k, j)\,],
+    \psi_k = [\,A_{kj}\,\hat a_j\ (j);\ \ b_k;\ \
+        A_{kj}\,\hat{\dot a}_j\,\tau_\ell\ (j)\,]\quad\text{for axis } k,
 
 with :math:`\hat a` the macro's acceleration carried over the readings' age
 to the coming step (:class:`~mmnn.estimators.acceleration.AccelerationPredictor`)
@@ -26,7 +26,7 @@ and, with ``lead``, its rate :math:`\hat{\dot a}` scaled by a time
 :math:`\tau_\ell` (what the acceleration's prediction over its lag gets
 wrong). Every entry is an acceleration at the end-point [m/s^2], in the
 units of the coupling it predicts; the weights that turn it back into the
-prediction are ones and zeros (:meth:`ModelRegressor.prior_weights`). So a
+prediction are ones on the model's terms and zeros on the lead terms. So a
 least squares on it starts at the mini-model feedforward and learns
 dimensionless corrections of it: per axis and joint, what the model gets
 wrong of that joint's part (a payload, an inertia error, a flexible
@@ -105,8 +105,11 @@ class ModelRegressor(Stacked):
             if self.lead
             else None
         )
-        m, nm = self.task_dim, self.n_macro
-        self.size = m * nm * (2 if self.lead else 1) + m
+        nm = self.n_macro
+        #: the model's terms per axis (its prediction: weights one)
+        self.model_terms = nm + 1
+        #: every term per axis, with the lead terms
+        self.terms_per_axis = nm * (2 if self.lead else 1) + 1
         self.n_env = 1
         self._allocate()
 
@@ -124,21 +127,8 @@ class ModelRegressor(Stacked):
             self.rate.reset()
             self._rate_filter.reset()
 
-    def prior_weights(self) -> np.ndarray:
-        r"""The weights (size, m) whose output is the model's prediction itself.
-
-        Ones on each axis' own joint terms and bias, zeros on the lead
-        features: :math:`W^T\\psi = A\\hat a + b`.
-        """
-        m, nm = self.task_dim, self.n_macro
-        weights = np.zeros((self.size, m))
-        for k in range(m):
-            weights[k * nm : (k + 1) * nm, k] = 1.0
-            weights[m * nm + k, k] = 1.0
-        return weights
-
-    def into(self, measurement: Measurement, x_r: np.ndarray, psi: np.ndarray) -> None:
-        """This tick's regressor into the first :attr:`size` columns of ``psi``."""
+    def into(self, measurement: Measurement, psi: np.ndarray) -> None:
+        """This tick's terms into ``psi[:, k, :terms_per_axis]`` for each axis k."""
         meas = measurement
         accel = self.predictor.update(meas.v_macro, meas)
         rate = self._no_rate
@@ -155,11 +145,11 @@ class ModelRegressor(Stacked):
 @kernel
 def model_features(
     sensitivity, bias, accel, rate, scale, lead, psi
-):  # pragma: no cover
-    r"""The regressor of the module docstring, per environment, into ``psi``.
+):  # pragma: no cover - compiled
+    r"""The terms of the module docstring, per environment and axis, into ``psi``.
 
-    Columns: :math:`A_{kj}\hat a_j` (k-major), then :math:`b_k`, then with
-    ``lead`` :math:`A_{kj}\hat{\dot a}_j\tau_\ell` (k-major).
+    ``psi[e, k]``: :math:`A_{kj}\hat a_j` (j), then :math:`b_k`, then with
+    ``lead`` :math:`A_{kj}\hat{\dot a}_j\tau_\ell` (j).
 
     Args:
         sensitivity: (N, m, n_macro) :math:`A` [m/rad].
@@ -168,15 +158,14 @@ def model_features(
         rate: (N, n_macro) :math:`\hat{\dot a}` [rad/s^3].
         scale: :math:`\tau_\ell` [s].
         lead: whether the lead columns are written.
-        psi: (N, >= size) output [m/s^2].
+        psi: (N, m, >= terms) output [m/s^2].
     """
     m, nm = bias.shape[1], accel.shape[1]
     for e in range(psi.shape[0]):
         for k in range(m):
             for j in range(nm):
-                psi[e, k * nm + j] = sensitivity[e, k, j] * accel[e, j]
-            psi[e, m * nm + k] = bias[e, k]
+                psi[e, k, j] = sensitivity[e, k, j] * accel[e, j]
+            psi[e, k, nm] = bias[e, k]
             if lead:
                 for j in range(nm):
-                    column = m * nm + m + k * nm + j
-                    psi[e, column] = sensitivity[e, k, j] * rate[e, j] * scale
+                    psi[e, k, nm + 1 + j] = sensitivity[e, k, j] * rate[e, j] * scale

@@ -72,10 +72,7 @@ available as ``type = "rbf"``.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
-import scipy  # scipy.signal loads on first use (tests/test_public_api.py)
 
 from .._validation import below_nyquist, positive, positive_vector
 from ..estimators._signals import History
@@ -87,6 +84,7 @@ from ..stacking import Stacked
 from ._kernels import friction_features
 from .inputs import NetworkInputs
 from .rbf import RBFNetwork
+from .reconstruction import Reconstruction, low_pass
 from .rls import RecursiveLeastSquares
 
 
@@ -278,23 +276,14 @@ class PredictionErrorDecoupler(Stacked):
         "command_features",
         "n_mini",
     )
-    env_fields = (
-        "friction_velocity",
-        "filter_cutoff",
-        "_kp",
-        "_kd",
-        "_lam",
-        "_origin",
-    )
+    env_fields = ("friction_velocity", "filter_cutoff")
     parts = (
         "regressor",
         "rls",
         "prior",
-        "_error_filters",
+        "_reconstruction",
         "_psi_filter",
         "_nn_filter",
-        "_reference_filter",
-        "_references",
         "_psi_delayed",
         "_nn_delayed",
     )
@@ -313,7 +302,6 @@ class PredictionErrorDecoupler(Stacked):
         friction_velocity: float | None = None,
         n_mini: int = 0,
         command_features: bool = False,
-        prior_weights: np.ndarray | None = None,
     ):
         m = regressor.task_dim
         self.prior = prior
@@ -342,35 +330,13 @@ class PredictionErrorDecoupler(Stacked):
             positive_vector(g, m, name)
             for g, name in ((kp, "kp"), (kd, "kd"), (lam, "lam"))
         )
-        tau = 1.0 / (2.0 * math.pi * cutoff)
-        # eps = F (s^2 + kd s + kp) / (s + lam) e_v, one biquad per axis
-        sections = [
-            scipy.signal.bilinear(
-                [1.0, kd[k], kp[k]],
-                np.polymul([tau, 1.0], [1.0, lam[k]]),
-                fs=1.0 / dt,
-            )
-            for k in range(m)
-        ]
-        self._error_filters = StreamingFilter(
-            [b for b, _ in sections], [a for _, a in sections], m
-        )
-        b, a = scipy.signal.bilinear([1.0], [tau, 1.0], fs=1.0 / dt)
+        self._reconstruction = Reconstruction(kp, kd, lam, dt, cutoff)
+        b, a = low_pass(cutoff, dt)
         self._psi_filter = StreamingFilter(b, a, self.size)
         self._nn_filter = StreamingFilter(b, a, m)
-        self._reference_filter = StreamingFilter(b, a, m)
-        self._kp, self._kd, self._lam = kp[None], kd[None], lam[None]
-        initial = None
-        if prior_weights is not None:  # the regressor's own rows, zeros after
-            initial = np.zeros((self.size, m))
-            initial[: prior_weights.shape[0]] = prior_weights
-        self.rls = RecursiveLeastSquares(
-            self.size, m, dt, memory, initial_covariance, initial_weights=initial
-        )
-        self._references = History(m)
+        self.rls = RecursiveLeastSquares(self.size, m, dt, memory, initial_covariance)
         self._psi_delayed = History(self.size)
         self._nn_delayed = History(m)
-        self._origin = None
         self.n_env = 1
         self._allocate()
         self.reset()
@@ -392,16 +358,14 @@ class PredictionErrorDecoupler(Stacked):
         """Zero the weights and every filter; empty the delay lines."""
         self.rls.reset()
         self.regressor.reset()
-        for f in (
-            self._error_filters,
+        self._reconstruction.reset()
+        for part in (
             self._psi_filter,
             self._nn_filter,
-            self._reference_filter,
+            self._psi_delayed,
+            self._nn_delayed,
         ):
-            f.reset()
-        for line in (self._references, self._psi_delayed, self._nn_delayed):
-            line.reset()
-        self._origin = None
+            part.reset()
         if self.prior is not None:
             self.prior.reset()
         self.activations[:] = 0.0
@@ -418,7 +382,7 @@ class PredictionErrorDecoupler(Stacked):
         if self.command_features:
             psi[:, start : start + self.task_dim] = task.desired_acceleration
         latency = measurement.latency_steps("end_point")
-        eps = self._reconstruct(task, latency)
+        eps = self._reconstruction.missed(task, latency)
         for line in (self._psi_delayed, self._nn_delayed):
             line.ensure(latency + 1)
         if self._psi_delayed.count >= latency + 1:
@@ -435,33 +399,6 @@ class PredictionErrorDecoupler(Stacked):
             self.prior.compute_correction(measurement, task), learned, out=self._output
         )
         return self._output
-
-    def _reconstruct(self, task: TaskErrors, latency: int) -> np.ndarray:
-        r"""The coupling the output missed, filtered by F: :math:`\varepsilon`, (N, m).
-
-        :math:`\varepsilon = F[\ddot x_r + K_d\dot x_r + K_p x_r]
-        - F\frac{s^2 + K_d s + K_p}{s + \lambda}[\dot x + \lambda x]`, the
-        measured end-point's part through the filter of the module docstring
-        and the reference's part from its own derivatives (as the law uses
-        them), taken L steps back to meet the measurement it is compared
-        with. For a constant reference it is that filter applied to
-        :math:`e_v`; a reference that jumps (a set-point moved at once) is
-        not differentiated, so the jump is not mistaken for coupling.
-        Positions are taken from the first reference, so that the filters
-        start at rest.
-        """
-        if self._origin is None:
-            self._origin = np.array(task.x_r)
-        x_r = task.x_r - self._origin
-        # the measured end-point's xd + lam x, from the law's own e_v
-        measured = task.xd_r + self._lam * x_r - task.filtered_error
-        reference = task.xdd_r + self._kd * task.xd_r + self._kp * x_r
-        # the reference as it was when the measurement was taken (L steps ago)
-        references = self._references
-        references.ensure(latency + 1)
-        references.push(self._reference_filter.step(reference))
-        delayed = references.ago(min(references.count, latency + 1))
-        return delayed - self._error_filters.step(measured)
 
     def _friction_features(self, measurement, task, psi, start: int) -> int:
         """The mini's joint friction mapped to the task by its own model, into psi."""

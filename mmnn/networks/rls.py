@@ -34,8 +34,6 @@ class RecursiveLeastSquares(Stacked):
         initial_covariance: :math:`P_0 = p_0 I` (in units of weight^2 per
             output^2; sets how fast the first samples move the weights).
         trace_max: cap on trace(P); ``n * p0`` by default.
-        initial_weights: :math:`W_0` (n, m), where a reset starts (a prior
-            the data then corrects); zeros by default.
 
     Attributes:
         weights: W, (N, n, m).
@@ -50,7 +48,6 @@ class RecursiveLeastSquares(Stacked):
         "weights",
         "covariance",
         "_trace",
-        "initial_weights",
     )
 
     def __init__(
@@ -61,7 +58,6 @@ class RecursiveLeastSquares(Stacked):
         memory: float = 5.0,
         initial_covariance: float = 10.0,
         trace_max: float | None = None,
-        initial_weights: np.ndarray | None = None,
     ):
         self.n_features = int(n_features)
         self.n_outputs = int(n_outputs)
@@ -78,17 +74,14 @@ class RecursiveLeastSquares(Stacked):
             ]
         )
         self.weights = np.zeros((1, self.n_features, self.n_outputs))
-        self.initial_weights = np.zeros_like(self.weights)
-        if initial_weights is not None:
-            self.initial_weights[0] = initial_weights
         self.covariance = np.zeros((1, self.n_features, self.n_features))
         self._trace = np.zeros((1, 1))
         self.n_env = 1
         self.reset()
 
     def reset(self) -> None:
-        """Restart the weights at W0 and the covariance at p0 I."""
-        self.weights[:] = self.initial_weights
+        """Zero the weights, restart the covariance at p0 I."""
+        self.weights[:] = 0.0
         eye = np.eye(self.n_features)
         self.covariance[:] = eye[None] * self.initial_covariance[:, None, None]
         # trace(P), kept by the update without a pass over P

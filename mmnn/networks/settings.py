@@ -113,6 +113,10 @@ class PredictionErrorSettings(RBFLayerSettings):
             it, term by term: :mod:`.model_regressor`; needs no declared
             input range) or ``"rbf"`` (RBF units on declared inputs, times
             the modulators).
+        supervisor: with the model regressor, apply the learned
+            correction, the model's prediction alone or none, whichever the
+            readings say leaves the least (:mod:`.supervisor`); False: always
+            the learned one.
         lead: with the model regressor, also the acceleration rate's terms
             (a learned correction of the prediction's timing).
         modulators: signals multiplying the RBF units (``"rbf"``); default
@@ -151,6 +155,7 @@ class PredictionErrorSettings(RBFLayerSettings):
     """
 
     regressor: str = "model"
+    supervisor: bool = True
     lead: bool = True
     lead_cutoff: float = 50.0
     lead_window: int | None = None

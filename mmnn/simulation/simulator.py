@@ -524,7 +524,16 @@ class Simulator:
         log = recorder.build(ident, self._k)
         log.q_final, log.v_final = self.plant.q[e].copy(), self.plant.v[e].copy()
         log.meta["wall_time_s"] = self._wall / max(recorder.n_env, 1)
+        log.meta.update(self._side_record(e))
         return log
+
+    def _side_record(self, e: int) -> dict:
+        """What the mini's side records of environment ``e`` (its ``report``)."""
+        for part in self.parts:
+            if part.start <= e < part.stop:
+                report = getattr(part.side, "report", None)
+                return {} if report is None else report(e - part.start)
+        return {}
 
     def outcomes(self) -> list:
         """Every environment's result: its log, or the divergence that stopped it.
@@ -608,6 +617,7 @@ class Simulator:
             ident = int(self._ids[e])
             reason += condition_note(recorder.worst_condition(ident))
             partial = recorder.build(ident, steps)
+            partial.meta.update(self._side_record(int(e)))
             partial.q_final, partial.v_final = np.array(q[e]), np.array(v[e])
             partial.meta["diverged"] = {"t": t, "reason": reason, "state_t": state_t}
             partial.meta["wall_time_s"] = self._wall / max(recorder.n_env, 1)

@@ -1,0 +1,341 @@
+r"""mmnn's default decoupler: the mini model's feedforward, corrected online.
+
+The output is the coupling the mini's own model predicts from the macro's
+motion, term by term, each term weighted per task axis:
+
+.. math::
+
+    NN_k = \sum_i \theta_{ki}\,\psi_{ki},\qquad
+    \psi_k = [\,A_{kj}\hat a_j\ (j);\ b_k;\ A_{kj}\hat{\dot a}_j\tau_\ell\ (j);
+        \ a_{des};\ \tau_s (J_2 M_{22}^{-1})_{ki}\tanh(\dot\theta_i/v_0),\
+        \tau_s (J_2 M_{22}^{-1})_{ki}\dot\theta_i\ (i)\,]
+
+(the model's terms and their timing, :mod:`.model_regressor`; what the
+mini's inertia error makes of its commanded acceleration :math:`a_{des}`;
+the mini's joint friction mapped to the task by its model, scaled by the
+mini's weight torque :math:`\tau_s` so that every entry is an acceleration
+[m/s^2]). The weights start at the model's prediction (ones on its terms,
+zeros elsewhere) and are dimensionless, so one initial covariance serves
+every arm.
+
+**Learning.** As the former default, from the prediction error: the
+coupling the applied correction missed, read back from the measured error
+through a slow filter F (:class:`~.reconstruction.Reconstruction`),
+:math:`\varepsilon \approx F[r - NN](t - L)`, so that
+:math:`y_k = \varepsilon_k + F[NN_k](t - L) \approx F[\psi_k](t - L)^T
+\theta_k`: one recursive least squares per axis on its own regressor
+(exponential forgetting over ``memory``, the covariance's trace capped),
+fed the regressor filtered by the same F and delayed by the same L.
+
+**Supervision.** Which correction is applied — the learned one, the
+model's prediction alone, or none — is chosen from what each would have
+left (:class:`~.supervisor.Supervisor`): a correction that makes the
+end-point worse than doing nothing is backed off within a fraction of a
+second, and the learning goes on meanwhile.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from .._jit import kernel
+from .._validation import positive
+from ..controllers._kernels import lu_solve
+from ..estimators._signals import History
+from ..filters import StreamingFilter
+from ..interfaces import TaskErrors
+from ..signals import Measurement
+from ..stacking import Stacked
+from .model_regressor import ModelRegressor
+from .reconstruction import Reconstruction, low_pass
+from .rls import _rls_step
+from .supervisor import Supervisor
+
+#: Standard gravity, for the mini's weight torque [m/s^2].
+GRAVITY = 9.81
+
+
+def weight_torque(model) -> float:
+    r"""The mini's weight torque :math:`\tau_s` [N m]: its scale of torques.
+
+    :math:`\sum_b m_b\,g\,\lVert c_b - o\rVert` over the mini's bodies, with
+    :math:`c_b` their centres of mass and o the first mini joint, every joint
+    at zero: the torque the mini's weight would need at its base, whatever
+    the direction of gravity (:class:`mmnn.MiniModel`'s own inertias).
+    """
+    pinocchio_model = model.pinocchio_model
+    data = pinocchio_model.createData()
+    pin.forwardKinematics(pinocchio_model, data, pin.neutral(pinocchio_model))
+    first = model.n_macro + 1  # the universe is joint 0
+    origin = data.oMi[first].translation
+    total = 0.0
+    for joint in range(first, pinocchio_model.njoints):
+        inertia = pinocchio_model.inertias[joint]
+        centre = data.oMi[joint].act(inertia.lever)
+        total += inertia.mass * GRAVITY * float(np.linalg.norm(centre - origin))
+    return total
+
+
+class AdaptiveFeedforward(Stacked):
+    r"""The default decoupler (module docstring).
+
+    Args:
+        regressor: the model's terms (:class:`~.model_regressor.ModelRegressor`).
+        kp: the mini's task stiffness per axis [1/s^2].
+        kd: its damping per axis [1/s].
+        lam: its filtered-error bandwidth per axis [1/s].
+        dt: control period [s].
+        filter_cutoff: F's cut-off [Hz].
+        memory: the least squares' forgetting time [s].
+        initial_covariance: :math:`P_0 = p_0 I` of each axis' weights
+            (dimensionless: the weights are corrections of the model).
+        friction_velocity: :math:`v_0` of the friction terms [rad/s]; None
+            for none.
+        torque_scale: :math:`\tau_s` [N m] (:func:`weight_torque`).
+        n_mini: the mini's joints.
+        command_features: carry :math:`a_{des}`.
+        supervisor: the :class:`~.supervisor.Supervisor`, or None to always
+            apply the learned correction.
+
+    Attributes:
+        theta: :math:`\theta`, (N, m, size, 1).
+    """
+
+    shared = ("task_dim", "size", "dt", "friction", "command_features", "n_mini")
+    env_fields = (
+        "friction_velocity",
+        "torque_scale",
+        "forgetting",
+        "initial_covariance",
+        "trace_max",
+        "theta",
+        "covariance",
+        "_trace",
+    )
+    parts = (
+        "regressor",
+        "supervisor",
+        "_reconstruction",
+        "_psi_filter",
+        "_nn_filter",
+        "_psi_delayed",
+        "_nn_delayed",
+    )
+
+    def __init__(
+        self,
+        regressor: ModelRegressor,
+        kp,
+        kd,
+        lam,
+        dt: float,
+        filter_cutoff: float = 1.0,
+        memory: float = 10.0,
+        initial_covariance: float = 1.0,
+        friction_velocity: float | None = 0.01,
+        torque_scale: float = 1.0,
+        n_mini: int = 0,
+        command_features: bool = True,
+        supervisor: Supervisor | None = None,
+    ):
+        m = regressor.task_dim
+        self.task_dim, self.regressor, self.supervisor = m, regressor, supervisor
+        self.dt = positive(dt, "dt")
+        self.friction = friction_velocity is not None
+        self.friction_velocity = np.array(
+            [
+                [
+                    positive(friction_velocity, "friction_velocity")
+                    if self.friction
+                    else 1.0
+                ]
+            ]
+        )
+        self.torque_scale = np.array([positive(torque_scale, "torque_scale")])
+        self.n_mini = int(n_mini)
+        self.command_features = bool(command_features)
+        self.terms = regressor.terms_per_axis
+        self.size = (
+            self.terms
+            + (m if self.command_features else 0)
+            + (2 * self.n_mini if self.friction else 0)
+        )
+        self._reconstruction = Reconstruction(kp, kd, lam, dt, filter_cutoff)
+        b, a = low_pass(filter_cutoff, dt)
+        self._psi_filter = StreamingFilter(b, a, m * self.size)
+        self._nn_filter = StreamingFilter(b, a, m)
+        self._psi_delayed = History(m * self.size)
+        self._nn_delayed = History(m)
+        self.forgetting = np.array([1.0 - self.dt / positive(memory, "memory")])
+        p0 = positive(initial_covariance, "initial_covariance")
+        self.initial_covariance = np.array([p0])
+        self.trace_max = np.array([self.size * p0])
+        self.theta = np.zeros((1, m, self.size, 1))
+        self.covariance = np.zeros((1, m, self.size, self.size))
+        self._trace = np.zeros((1, m, 1))
+        self.n_env = 1
+        self._allocate()
+        self.reset()
+
+    def _allocate(self) -> None:
+        n, m = self.n_env, self.task_dim
+        self.activations = np.zeros((n, m, self.size))
+        self._learned = np.zeros((n, m))
+        self._model = np.zeros((n, m))
+        self._target = np.zeros((n, m))
+        self._tanh = np.zeros((n, max(self.n_mini, 1)))
+
+    def reset(self) -> None:
+        """Weights at the model's prediction, covariance at p0 I; filters at rest."""
+        self.theta[:] = 0.0
+        self.theta[:, :, : self.regressor.model_terms, 0] = 1.0
+        eye = np.eye(self.size)
+        self.covariance[:] = eye * self.initial_covariance[:, None, None, None]
+        self._trace[:] = (self.initial_covariance * self.size)[:, None, None]
+        self.regressor.reset()
+        self._reconstruction.reset()
+        for part in (
+            self._psi_filter,
+            self._nn_filter,
+            self._psi_delayed,
+            self._nn_delayed,
+        ):
+            part.reset()
+        if self.supervisor is not None:
+            self.supervisor.reset()
+
+    def compute_correction(
+        self, measurement: Measurement, task: TaskErrors
+    ) -> np.ndarray:
+        """NN for this tick, (N, m) [m/s^2]; learns from what the sensor reports now."""
+        psi = self.activations
+        self.regressor.into(measurement, psi)
+        if self.friction:
+            terms = task.model_terms
+            np.divide(measurement.v_mini, self.friction_velocity, out=self._tanh)
+            np.tanh(self._tanh, out=self._tanh)
+            friction_terms(
+                terms.mass_matrix,
+                terms.jacobian,
+                measurement.v_mini,
+                self._tanh,
+                self.torque_scale,
+                psi,
+                self.size - 2 * self.n_mini,
+            )
+        if self.command_features:
+            start = self.terms
+            psi[:, :, start : start + self.task_dim] = task.desired_acceleration[
+                :, None, :
+            ]
+        latency = measurement.latency_steps("end_point")
+        missed = self._reconstruction.missed(task, latency)
+        for line in (self._psi_delayed, self._nn_delayed):
+            line.ensure(latency + 1)
+        learn = self._psi_delayed.count >= latency + 1
+        output(
+            psi,
+            self.theta,
+            self.regressor.model_terms,
+            missed,
+            self._nn_delayed.ago(latency + 1),
+            self._psi_delayed.ago(latency + 1),
+            learn,
+            self.covariance,
+            self._trace,
+            self.forgetting,
+            self.trace_max,
+            self._target,
+            self._learned,
+            self._model,
+        )
+        applied = self._learned
+        if self.supervisor is not None:
+            applied = self.supervisor.choose(
+                float(task.t), task, latency, self._learned, self._model
+            )
+        self._psi_delayed.push(self._psi_filter.step(psi.reshape(self.n_env, -1)))
+        self._nn_delayed.push(self._nn_filter.step(applied))
+        return applied
+
+    @property
+    def weights(self) -> np.ndarray:
+        """The weights as the log keeps them: (N, size, m) (a view of theta)."""
+        return self.theta[:, :, :, 0].transpose(0, 2, 1)
+
+    def report(self, e: int = 0) -> dict | None:
+        """What environment ``e``'s supervisor did, or None without one."""
+        return None if self.supervisor is None else self.supervisor.report(e)
+
+
+@kernel
+def friction_terms(
+    mass, jac, v, tanh_v, scale, psi, start
+):  # pragma: no cover - compiled
+    r"""The mini's friction through its model into ``psi[:, k, start:]``.
+
+    :math:`\tau_s (J M^{-1})_{ki}\tanh(\dot\theta_i/v_0)` then
+    :math:`\tau_s (J M^{-1})_{ki}\dot\theta_i`, i over the mini's joints,
+    with :math:`J M^{-1}` from the mini model's inertia ``mass`` (N, n, n)
+    and task Jacobian ``jac`` (N, m, n) (M symmetric: row k of
+    :math:`J M^{-1}` solves :math:`M x = J_k^T`).
+    """
+    n, m = mass.shape[1], jac.shape[1]
+    row = np.empty(n)
+    for e in range(mass.shape[0]):
+        s = scale[e]
+        for k in range(m):
+            lu_solve(mass[e], jac[e, k], row)
+            for i in range(n):
+                psi[e, k, start + i] = s * row[i] * tanh_v[e, i]
+                psi[e, k, start + n + i] = s * row[i] * v[e, i]
+
+
+@kernel
+def output(
+    psi,
+    weights,
+    model_terms,
+    missed,
+    nn_past,
+    psi_past,
+    learn,
+    covariance,
+    trace,
+    forgetting,
+    trace_max,
+    target,
+    learned,
+    model,
+):  # pragma: no cover - compiled
+    r"""Learn from the delayed regressor, then this tick's outputs, per axis.
+
+    With ``learn``: :math:`y_k = \varepsilon_k + F[NN_k](t-L)` and one
+    forgetting RLS step of axis k on :math:`F[\psi_k](t-L)` (``psi_past``
+    (N, m size), ``nn_past`` (N, m)). Then ``learned`` :math:`= \sum_i
+    \theta_{ki}\psi_{ki}` and ``model`` :math:`= \sum_{i < t}\psi_{ki}`
+    (the first ``model_terms`` columns: the model's prediction).
+    """
+    n_env, m, size = psi.shape[0], psi.shape[1], psi.shape[2]
+    for e in range(n_env):
+        for k in range(m):
+            if learn:
+                target[e, k] = missed[e, k] + nn_past[e, k]
+                _rls_step(
+                    covariance[e, k],
+                    weights[e, k],
+                    trace[e, k],
+                    psi_past[e, k * size : (k + 1) * size],
+                    target[e, k : k + 1],
+                    forgetting[e],
+                    trace_max[e],
+                )
+            total = 0.0
+            prior = 0.0
+            for i in range(size):
+                total += weights[e, k, i, 0] * psi[e, k, i]
+                if i < model_terms:
+                    prior += psi[e, k, i]
+            learned[e, k] = total
+            model[e, k] = prior

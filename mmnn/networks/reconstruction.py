@@ -1,0 +1,117 @@
+r"""The coupling a correction missed, read back from the measured error.
+
+With the mini's own gains the task error obeys
+:math:`\ddot e + K_d\dot e + K_p e = r - NN` (eq. 17 closed on the mini's
+model), i.e. :math:`r - NN = \frac{s^2 + K_d s + K_p}{s + \lambda}\,e_v`.
+Filtering both sides by :math:`F(s) = 1/(\tau s + 1)` makes that a proper
+filter of what the sensor reports:
+
+.. math::
+
+    \varepsilon = F[\ddot x_r + K_d\dot x_r + K_p x_r]
+        - F\frac{s^2 + K_d s + K_p}{s + \lambda}[\dot x + \lambda x]
+        \approx F[r - NN](t - L),
+
+the measured end-point's part through the filter and the reference's part
+from its own derivatives (as the law uses them), taken L steps back to meet
+the measurement (L the end-point sensor's latency, read from the samples'
+time stamps). For a constant reference it is F applied to :math:`e_v`; a
+reference that jumps (a set-point moved at once) is not differentiated, so
+the jump is not mistaken for coupling. Positions are taken from the first
+reference, so that the filters start at rest.
+
+The default decoupler learns from it with F slow (about 1 Hz: the noise
+averages); its supervisor watches it with F fast (about 10 Hz: a harmful
+correction shows within a fraction of a second).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy  # scipy.signal loads on first use (tests/test_public_api.py)
+
+from .._validation import below_nyquist, positive, positive_vector
+from ..estimators._signals import History
+from ..filters import StreamingFilter
+from ..interfaces import TaskErrors
+from ..stacking import Stacked
+
+
+def low_pass(cutoff: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """F(s) = 1/(tau s + 1) at ``cutoff`` [Hz], bilinear at ``dt``: ``(b, a)``."""
+    tau = 1.0 / (2.0 * math.pi * cutoff)
+    return scipy.signal.bilinear([1.0], [tau, 1.0], fs=1.0 / dt)
+
+
+class Reconstruction(Stacked):
+    r""":math:`\varepsilon`, the coupling the applied correction missed (see above).
+
+    Args:
+        kp: the mini's task stiffness per axis [1/s^2].
+        kd: its damping per axis [1/s].
+        lam: its filtered-error bandwidth per axis [1/s].
+        dt: control period [s].
+        cutoff: F's cut-off [Hz], below Nyquist.
+    """
+
+    shared = ("task_dim", "dt")
+    env_fields = ("cutoff", "_kp", "_kd", "_lam", "_origin")
+    parts = ("_error_filters", "_reference_filter", "_references")
+
+    def __init__(self, kp, kd, lam, dt: float, cutoff: float):
+        m = np.size(kp)
+        kp, kd, lam = (
+            positive_vector(g, m, name)
+            for g, name in ((kp, "kp"), (kd, "kd"), (lam, "lam"))
+        )
+        self.task_dim = m
+        self.dt = positive(dt, "dt")
+        cutoff = below_nyquist(positive(cutoff, "filter_cutoff"), dt, "filter_cutoff")
+        self.cutoff = np.array([cutoff])
+        tau = 1.0 / (2.0 * math.pi * cutoff)
+        # eps's measured part: F (s^2 + kd s + kp) / (s + lam), one biquad per axis
+        sections = [
+            scipy.signal.bilinear(
+                [1.0, kd[k], kp[k]],
+                np.polymul([tau, 1.0], [1.0, lam[k]]),
+                fs=1.0 / dt,
+            )
+            for k in range(m)
+        ]
+        self._error_filters = StreamingFilter(
+            [b for b, _ in sections], [a for _, a in sections], m
+        )
+        self._reference_filter = StreamingFilter(*low_pass(cutoff, dt), m)
+        self._references = History(m)
+        self._kp, self._kd, self._lam = kp[None], kd[None], lam[None]
+        self._origin = None
+        self.n_env = 1
+
+    def reset(self) -> None:
+        """Zero the filters; forget the references and their origin."""
+        self._error_filters.reset()
+        self._reference_filter.reset()
+        self._references.reset()
+        self._origin = None
+
+    def missed(self, task: TaskErrors, latency: int) -> np.ndarray:
+        r""":math:`\varepsilon` this tick, (N, m) [m/s^2] (a filter's buffer).
+
+        Args:
+            task: the law's task errors this tick.
+            latency: the end-point sensor's latency [control steps].
+        """
+        if self._origin is None:
+            self._origin = np.array(task.x_r)
+        x_r = task.x_r - self._origin
+        # the measured end-point's xd + lam x, from the law's own e_v
+        measured = task.xd_r + self._lam * x_r - task.filtered_error
+        reference = task.xdd_r + self._kd * task.xd_r + self._kp * x_r
+        # the reference as it was when the measurement was taken (L steps ago)
+        references = self._references
+        references.ensure(latency + 1)
+        references.push(self._reference_filter.step(reference))
+        delayed = references.ago(min(references.count, latency + 1))
+        return delayed - self._error_filters.step(measured)

@@ -1,0 +1,358 @@
+r"""Whether the default decoupler's correction helps, watched from the readings.
+
+The coupling the mini feels does not depend on what the mini commands (to
+first order: the macro barely notices the mini's torque), so one
+measurement tells what every candidate correction would have left. With
+:math:`\varepsilon_s` the coupling the applied correction missed, read back
+from the measured error through a fast filter :math:`F_s`
+(:class:`~.reconstruction.Reconstruction`), the coupling itself is
+
+.. math:: c = \varepsilon_s + F_s[NN_{applied}](t - L),
+
+and a candidate :math:`NN_x` would have left :math:`c - F_s[NN_x](t - L)`.
+The candidates are the learned correction, the mini model's prediction
+alone (the least squares' starting point) and none (:math:`NN = 0`, which
+leaves :math:`c`). The supervisor keeps running mean squares of what each
+leaves, over a short window (safety) and a longer one (selection), and
+applies one of them:
+
+- **back off at once** when the applied candidate leaves more than
+  ``fast_factor`` times what none would (over the short window): it makes
+  the end-point worse than doing nothing; or when it is more than
+  ``effort_factor`` times the coupling itself (a correction running away);
+- **step back** (to the model's prediction, or to none) when the applied
+  candidate has left ``back_ratio`` times the other's (over the longer
+  window) for ``hold`` seconds;
+- **step forward** (the learned correction is the one meant to run) when
+  the other has left at most ``forward_ratio`` times the applied one's for
+  ``recover`` seconds: the estimates carry the sensor's noise, so a
+  correction that is no worse is taken back. Each back-off doubles the
+  wait before that candidate is trusted again (up to ``recover_max``).
+
+The learning goes on whatever is applied: its regression does not depend
+on the applied correction. Every switch is recorded with its time and its
+reason (:meth:`Supervisor.report`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .._jit import kernel
+from .._validation import positive
+from ..estimators._signals import History
+from ..filters import StreamingFilter
+from ..interfaces import TaskErrors
+from ..stacking import Stacked
+from .reconstruction import Reconstruction, low_pass
+
+#: The candidates, by index: what each applies.
+CANDIDATES = ("learned", "model", "none")
+
+
+class Supervisor(Stacked):
+    """Chooses which correction to apply, from what each would have left.
+
+    Args:
+        kp: the mini's task stiffness per axis [1/s^2].
+        kd: its damping per axis [1/s].
+        lam: its filtered-error bandwidth per axis [1/s].
+        dt: control period [s].
+        cutoff: the fast reconstruction's cut-off [Hz].
+        fast_window: the safety window [s].
+        window: the selection window [s].
+        fast_factor: the back-off threshold (a ratio of mean squares).
+        back_ratio: a step back is taken when the applied candidate leaves
+            this many times the mean square of the other.
+        forward_ratio: a step forward is taken when the other leaves at most
+            this many times the applied one's.
+        hold: how long it must have left less for a step back [s].
+        recover: the same for a step forward [s].
+        recover_max: the longest wait after repeated back-offs [s].
+        warm_up: no selection before [s] (the estimates settle).
+        safety_warm_up: no back-off before [s].
+        effort_factor: a correction larger than this many times the
+            coupling's RMS (over the safety window) is backed off at once.
+    """
+
+    shared = ("task_dim", "dt")
+    env_fields = (
+        "_mode",
+        "_powers",
+        "_better",
+        "_wait",
+        "_time",
+        "actions",
+    )
+    parts = ("reconstruction", "_filter", "_delayed")
+
+    def __init__(
+        self,
+        kp,
+        kd,
+        lam,
+        dt: float,
+        cutoff: float = 30.0,
+        fast_window: float = 0.05,
+        window: float = 0.5,
+        fast_factor: float = 4.0,
+        back_ratio: float = 2.0,
+        forward_ratio: float = 1.05,
+        hold: float = 0.2,
+        recover: float = 1.0,
+        recover_max: float = 30.0,
+        warm_up: float = 0.5,
+        safety_warm_up: float = 0.05,
+        effort_factor: float = 10.0,
+    ):
+        self.reconstruction = Reconstruction(kp, kd, lam, dt, cutoff)
+        m = self.reconstruction.task_dim
+        self.task_dim, self.dt = m, positive(dt, "dt")
+        self._filter = StreamingFilter(*low_pass(cutoff, dt), 3 * m)
+        self._delayed = History(3 * m)
+        self._settings = np.array(
+            [
+                math.exp(-dt / positive(fast_window, "fast_window")),
+                math.exp(-dt / positive(window, "window")),
+                positive(fast_factor, "fast_factor"),
+                positive(back_ratio, "back_ratio"),
+                positive(hold, "hold"),
+                positive(recover, "recover"),
+                positive(recover_max, "recover_max"),
+                positive(warm_up, "warm_up"),
+                positive(forward_ratio, "forward_ratio"),
+                positive(safety_warm_up, "safety_warm_up"),
+                positive(effort_factor, "effort_factor"),
+            ]
+        )
+        self.n_env = 1
+        self._mode = np.zeros(1, dtype=np.int64)
+        self._powers = np.zeros((1, 2, 3))
+        self._better = np.zeros((1, 3))
+        self._wait = np.zeros((1, 3))
+        self._time = np.zeros((1, 3))
+        self.actions: list[list[dict]] = [[]]
+        self._allocate()
+        self.reset()
+
+    def _allocate(self) -> None:
+        n, m = self.n_env, self.task_dim
+        self._candidates = np.zeros((n, 3, m))
+        self._left = np.empty((n, 3, m))
+        self._events = np.zeros(n, dtype=np.int64)
+        self.applied = np.zeros((n, m))
+
+    def reset(self) -> None:
+        """Start applying the learned correction; forget the estimates and actions."""
+        self.reconstruction.reset()
+        self._filter.reset()
+        self._delayed.reset()
+        self._mode[:] = 0
+        self._powers[:] = 0.0
+        self._better[:] = 0.0
+        self._wait[:] = self._settings[5]
+        self._time[:] = 0.0
+        self.actions = [[] for _ in range(self.n_env)]
+
+    @property
+    def mode(self) -> np.ndarray:
+        """What each environment applies now: an index of :data:`CANDIDATES`, (N,)."""
+        return self._mode
+
+    def choose(
+        self,
+        t: float,
+        task: TaskErrors,
+        latency: int,
+        learned: np.ndarray,
+        model: np.ndarray,
+    ) -> np.ndarray:
+        """The correction to apply this tick, (N, m) [m/s^2]; records any switch.
+
+        Args:
+            t: the controller's clock [s].
+            task: the law's task errors this tick.
+            latency: the end-point sensor's latency [control steps].
+            learned: the learned correction, (N, m).
+            model: the mini model's prediction alone, (N, m).
+        """
+        missed = self.reconstruction.missed(task, latency)
+        delayed = self._delayed
+        delayed.ensure(latency + 1)
+        past = delayed.ago(min(delayed.count, latency + 1))
+        candidates = self._candidates
+        candidates[:, 0] = learned
+        candidates[:, 1] = model
+        supervise(
+            missed,
+            past,
+            self._powers,
+            self._mode,
+            self._better,
+            self._wait,
+            self._time,
+            self._settings,
+            t,
+            self.dt,
+            delayed.count > latency,
+            candidates,
+            self.applied,
+            self._left,
+            self._events,
+        )
+        if self._events.any():
+            self._record(t)
+        candidates[:, 2] = self.applied  # filtered and delayed with the others
+        delayed.push(self._filter.step(candidates.reshape(self.n_env, -1)))
+        candidates[:, 2] = 0.0
+        return self.applied
+
+    def _record(self, t: float) -> None:
+        for e in np.flatnonzero(self._events):
+            new = int(self._mode[e])
+            old = int(self._events[e] - 1)
+            rms = np.sqrt(self._powers[e])  # (windows, candidates) [m/s^2]
+            window = 0 if self._events[e] > 3 else 1
+            old = old % 3
+            self.actions[e].append(
+                {
+                    "t": round(float(t), 6),
+                    "action": f"{CANDIDATES[old]} -> {CANDIDATES[new]}",
+                    "reason": (
+                        f"residual coupling {rms[window, old]:.3g} m/s^2 with "
+                        f"{CANDIDATES[old]}, {rms[window, new]:.3g} with "
+                        f"{CANDIDATES[new]}, {rms[window, 2]:.3g} with none "
+                        f"({'safety' if window == 0 else 'selection'} window)"
+                    ),
+                }
+            )
+
+    def report(self, e: int = 0) -> dict:
+        """Environment ``e``'s record: its actions and the time without correction.
+
+        ``{"actions": [{"t", "action", "reason"}], "backed_off_s": s,
+        "model_only_s": s}``: the time spent applying none, and the mini
+        model's prediction alone.
+        """
+        return {
+            "actions": list(self.actions[e]),
+            "backed_off_s": float(self._time[e, 2]),
+            "model_only_s": float(self._time[e, 1]),
+        }
+
+
+@kernel
+def supervise(
+    missed,
+    past,
+    powers,
+    mode,
+    better,
+    wait,
+    time,
+    settings,
+    t,
+    dt,
+    ready,
+    candidates,
+    applied,
+    left,
+    events,
+):  # pragma: no cover - compiled
+    r"""One tick of the supervisor of the module docstring, per environment.
+
+    Args:
+        missed: (N, m) :math:`\varepsilon_s`.
+        past: (N, 3m) the candidates (learned, model, applied) as filtered
+            and delayed to meet it.
+        powers: (N, 2, 3) mean squares of what each candidate leaves, over
+            the safety and the selection windows (updated).
+        mode: (N,) the applied candidate (updated).
+        better: (N, 3) how long each has left less than the applied [s].
+        wait: (N, 3) how long a step forward must wait [s].
+        time: (N, 3) time spent applying each [s].
+        settings: the decays, thresholds and times of :class:`Supervisor`.
+        t: this tick's time [s].
+        dt: the tick [s].
+        ready: whether the delayed candidates are filled.
+        candidates: (N, 3, m) this tick's learned, model and (unused) none.
+        applied: (N, m) the correction to apply, written.
+        left: (N, 3, m) scratch.
+        events: (N,) 0, or 1 + the old candidate (+3 for a back-off), written.
+    """
+    fast_decay, decay = settings[0], settings[1]
+    fast_factor, back_ratio, hold = settings[2], settings[3], settings[4]
+    recover_max, warm_up, forward_ratio = settings[6], settings[7], settings[8]
+    safety_warm_up, effort_factor = settings[9], settings[10]
+    m = missed.shape[1]
+    for e in range(missed.shape[0]):
+        events[e] = 0
+        current = mode[e]
+        if ready:
+            for k in range(m):  # the coupling, then what each would leave
+                c = missed[e, k] + past[e, 2 * m + k]
+                left[e, 0, k] = c - past[e, k]
+                left[e, 1, k] = c - past[e, m + k]
+                left[e, 2, k] = c
+            for x in range(3):
+                square = 0.0
+                for k in range(m):
+                    square += left[e, x, k] * left[e, x, k]
+                powers[e, 0, x] *= fast_decay
+                powers[e, 0, x] += (1.0 - fast_decay) * square
+                powers[e, 1, x] = decay * powers[e, 1, x] + (1.0 - decay) * square
+        effort = 0.0
+        limit = effort_factor * effort_factor * powers[e, 0, 2]
+        if current < 2:
+            for k in range(m):
+                effort += candidates[e, current, k] * candidates[e, current, k]
+        harmful = current < 2 and (
+            powers[e, 0, current] > fast_factor * powers[e, 0, 2] or effort > limit
+        )
+        if not (ready and t >= safety_warm_up):
+            pass
+        elif harmful:
+            best = 2
+            if current == 0 and powers[e, 0, 1] < powers[e, 0, 2]:
+                model_effort = 0.0
+                for k in range(m):
+                    model_effort += candidates[e, 1, k] * candidates[e, 1, k]
+                if model_effort <= limit:
+                    best = 1
+            wait[e, current] = min(2.0 * wait[e, current], recover_max)
+            events[e] = 1 + current + 3
+            mode[e] = best
+            for x in range(3):
+                better[e, x] = 0.0
+        elif t >= warm_up:
+            chosen = current
+            for x in range(3):
+                if x > current:  # a step back: the applied one is clearly worse
+                    ok = powers[e, 1, current] > back_ratio * powers[e, 1, x]
+                elif x < current:  # a step forward: the other is no worse
+                    ok = powers[e, 1, x] <= forward_ratio * powers[e, 1, current]
+                else:
+                    ok = False
+                better[e, x] = better[e, x] + dt if ok else 0.0
+            for x in range(3):  # the most preferred ready step forward first
+                if x < current and better[e, x] >= wait[e, x]:
+                    chosen = x
+                    break
+            if chosen == current:
+                for x in range(current + 1, 3):
+                    if better[e, x] >= hold:
+                        chosen = x
+                        break
+            if chosen != current:
+                if chosen > current:
+                    wait[e, current] = min(2.0 * wait[e, current], recover_max)
+                events[e] = 1 + current
+                mode[e] = chosen
+                for x in range(3):
+                    better[e, x] = 0.0
+        chosen = mode[e]
+        time[e, chosen] += dt
+        for k in range(m):
+            applied[e, k] = candidates[e, chosen, k] if chosen < 2 else 0.0
