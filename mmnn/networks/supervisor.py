@@ -303,13 +303,17 @@ def supervise(
                 powers[e, 0, x] *= fast_decay
                 powers[e, 0, x] += (1.0 - fast_decay) * square
                 powers[e, 1, x] = decay * powers[e, 1, x] + (1.0 - decay) * square
+        # differences below a hundredth of the coupling's mean square (over
+        # the longer window) are not differences
+        floor = 0.01 * powers[e, 1, 2] + 1e-12
         effort = 0.0
-        limit = effort_factor * effort_factor * powers[e, 0, 2]
+        limit = effort_factor * effort_factor * max(powers[e, 0, 2], powers[e, 1, 2])
         if current < 2:
             for k in range(m):
                 effort += candidates[e, current, k] * candidates[e, current, k]
         harmful = current < 2 and (
-            powers[e, 0, current] > fast_factor * powers[e, 0, 2] or effort > limit
+            powers[e, 0, current] > fast_factor * (powers[e, 0, 2] + floor)
+            or effort > limit + floor
         )
         if not (ready and t >= safety_warm_up):
             pass
@@ -319,7 +323,7 @@ def supervise(
                 model_effort = 0.0
                 for k in range(m):
                     model_effort += candidates[e, 1, k] * candidates[e, 1, k]
-                if model_effort <= limit:
+                if model_effort <= limit + floor:
                     best = 1
             wait[e, current] = min(2.0 * wait[e, current], recover_max)
             events[e] = 1 + current + 3
@@ -330,9 +334,11 @@ def supervise(
             chosen = current
             for x in range(3):
                 if x > current:  # a step back: the applied one is clearly worse
-                    ok = powers[e, 1, current] > back_ratio * powers[e, 1, x]
+                    ok = powers[e, 1, current] > back_ratio * (powers[e, 1, x] + floor)
                 elif x < current:  # a step forward: the other is no worse
-                    ok = powers[e, 1, x] <= forward_ratio * powers[e, 1, current]
+                    ok = (
+                        powers[e, 1, x] <= forward_ratio * powers[e, 1, current] + floor
+                    )
                 else:
                     ok = False
                 better[e, x] = better[e, x] + dt if ok else 0.0
