@@ -21,6 +21,7 @@ __all__ = [
     "Placement",
     "__version__",
     "assemble",
+    "cell",
     "paper",
     "planar_macro_mini",
     "run",
@@ -31,7 +32,7 @@ __all__ = [
 ]
 
 #: The workflows of the ``mmnn`` command (:mod:`mmnn.workflows`), and the study.
-_LAZY = {"paper", "run", "study_report", "sweep_frequency", "view"}
+_LAZY = {"cell", "paper", "run", "study_report", "sweep_frequency", "view"}
 
 
 def __getattr__(name: str):

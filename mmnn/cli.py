@@ -10,6 +10,8 @@ Sub-commands:
 - ``mmnn sweep-frequency SCENARIO --out DIR``: attenuation vs frequency;
 - ``mmnn study STUDY.toml --out DIR``: a grid and Monte Carlo study on Dask;
 - ``mmnn compare OLD NEW``: two ``mmnn paper`` directories, case by case;
+- ``mmnn cell --macro NAME --attach FRAME --interface I --out FILE.toml``: a
+  complete scenario for a mini on any serial macro;
 - ``mmnn scenarios``: the shipped scenarios.
 
 A command is its parser entry and one call: a script does the same with
@@ -25,7 +27,7 @@ import os
 import sys
 import textwrap
 
-from . import workflows
+from . import interrupts, workflows
 from ._version import __version__
 from .decouplers import DECOUPLERS
 from .errors import MmnnError
@@ -51,6 +53,7 @@ _positive = _argument(
     float, lambda x: math.isfinite(x) and x > 0, "a finite number > 0"
 )
 _count = _argument(int, lambda n: n >= 1, "an integer >= 1")
+_tolerance = _argument(float, lambda x: math.isfinite(x) and x >= 0, "a number >= 0")
 
 
 def _say(args, lines) -> None:
@@ -122,9 +125,9 @@ def _live(args, play, *inputs, **options) -> int:
     options.setdefault("magnify", args.magnify)
     try:
         play(*inputs, ready=announce, **options)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as err:
         print("live viewer stopped", file=sys.stderr)
-        return 130
+        return interrupts.exit_code(err)
     return 0
 
 
@@ -142,21 +145,20 @@ def cmd_sweep_frequency(args) -> int:
 
 def cmd_study(args) -> int:
     """``mmnn study``: a study file's runs on Dask, then its figures and index."""
-    try:
-        outcome = workflows.study_report(
-            args.study,
-            args.out,
-            progress=_progress(args),
-            **_given(args, "workers", "scheduler", "restart", "dashboard"),
-        )
-    except KeyboardInterrupt:
-        print(
-            f"mmnn: interrupted; the finished runs are in {args.out}/results.parquet; "
-            "run the same command again to finish",
-            file=sys.stderr,
-        )
-        return 130
+    outcome = workflows.study_report(
+        args.study,
+        args.out,
+        progress=_progress(args),
+        **_given(args, "workers", "scheduler", "restart", "dashboard", "force"),
+    )
     _say(args, outcome.summary_lines())
+    return 0
+
+
+def cmd_cell(args) -> int:
+    """``mmnn cell``: a complete scenario for a mini on your macro, to ``--out``."""
+    names = [flag[2:] for flag, _ in _COMMANDS["cell"][2] if flag != "--quiet"]
+    _say(args, workflows.cell(**_given(args, *names)).summary_lines())
     return 0
 
 
@@ -218,7 +220,7 @@ _ANIMATION = [
 _COMMANDS = {
     "run": (cmd_run, "run one scenario", [
         ("scenario", {"help": "scenario file, or the name of a shipped one"}),
-        ("--out", {"required": True, "help": "output directory"}),
+        ("--out", {"help": "output directory (default: results/run/<scenario>)"}),
         ("--decoupler", {"choices": DECOUPLERS, "help": "run this decoupler with the "
                          "scenario's table for it (default: the scenario's type; a "
                          "scenario without one runs mmnn's default)"}),
@@ -249,7 +251,8 @@ _COMMANDS = {
     "sweep-frequency": (
         cmd_sweep_frequency, "attenuation of a sinusoidal disturbance vs frequency", [
         ("scenario", {"help": "scenario with a sinusoidal disturbance"}),
-        ("--out", {"required": True, "help": "output directory"}),
+        ("--out", {"help": "output directory (default: "
+                   "results/sweep-frequency/<scenario>)"}),
         ("--frequencies", {"type": _positive, "nargs": "+", "help": "frequencies "
                            "[Hz] (default: 12 log-spaced from 0.2 to 10)"}),
         ("--cases", {"nargs": "+", "default": list(DEFAULT_CASES),
@@ -260,7 +263,7 @@ _COMMANDS = {
     ]),
     "study": (cmd_study, "a grid / Monte Carlo study on Dask", [
         ("study", {"help": "study file (see docs/studies.md)"}),
-        ("--out", {"required": True, "help": "results directory"}),
+        ("--out", {"help": "results directory (default: results/study/<study>)"}),
         ("--workers", {"type": int,
                        "help": "local worker processes (default: core count)"}),
         ("--scheduler", {"help": "run on the Dask cluster at this address "
@@ -269,15 +272,38 @@ _COMMANDS = {
                          "a free port on 127.0.0.1)"}),
         ("--restart", {"action": "store_true",
                        "help": "discard the results of a different study in --out"}),
+        ("--force", {"action": "store_true", "help": "run a study larger than the "
+                     "limits of mmnn.studies.limits (runs, time, disk)"}),
         *_OUTPUT,
     ]),
     "compare": (cmd_compare, "compare two `mmnn paper` output directories", [
         ("old", {"help": "reference output directory"}),
         ("new", {"help": "output directory to check"}),
-        ("--rtol", {"type": float, "default": 1e-9,
+        ("--rtol", {"type": _tolerance, "default": 1e-9,
                     "help": "largest relative difference accepted"}),
-        ("--atol", {"type": float, "default": 0.0, "help": "absolute difference "
-                    "accepted on the errors besides [m]"}),
+        ("--atol", {"type": _tolerance, "default": 0.0, "help": "absolute "
+                    "difference accepted on the errors besides [m]"}),
+    ]),
+    "cell": (cmd_cell, "write a complete scenario for a mini on your macro", [
+        ("--macro", {"required": True, "help": "example-robot-data name or URDF"}),
+        ("--attach", {"required": True, "help": "the macro link carrying the mini"}),
+        ("--mini", {"default": "mini_spatial_3dof.urdf", "help": "the mini's URDF"}),
+        ("--interface", {"required": True, "help": "the macro's joint path",
+                         "choices": ("fci", "rtde-e", "rtde-cb3", "ideal")}),
+        ("--disturbance", {"choices": ("sine", "random"), "default": "sine"}),
+        ("--frequency", {"type": _positive, "help": "the sine's, or the noise's "
+                         "cut-off [Hz] (default: 1, 5)"}),
+        ("--amplitude", {"type": _positive, "help": "on each joint (a sine's, the "
+                         "noise's RMS) [N m] (default: for 10 mm at the flange)"}),
+        ("--joints", {"nargs": "+", "help": "the macro joints shaken (default: the "
+                      "two that move the flange most)"}),
+        ("--q0", {"type": float, "nargs": "+", "help": "the macro's angles, or all "
+                  "[rad] (default: searched away from singularities)"}),
+        ("--seed", {"type": int, "default": 1, "help": "the scenario's seed"}),
+        ("--bandwidth", {"type": _positive, "default": 8.0, "help": "macro PD [Hz]"}),
+        ("--damping", {"type": _positive, "default": 0.7, "help": "its damping ratio"}),
+        ("--out", {"required": True, "help": "the scenario file to write (.toml)"}),
+        _OUTPUT[1],
     ]),
     "scenarios": (cmd_scenarios, "list the shipped scenarios", [
         ("--brief", {"action": "store_true", "help": "names and decouplers only"}),
@@ -318,8 +344,10 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``mmnn`` command."""
     args = build_parser().parse_args(argv)
     _configure_logging(quiet=getattr(args, "quiet", False))
+    interrupts.reset()
     try:
-        return args.func(args)
+        with interrupts.terminate_as_interrupt():  # SIGTERM unwinds as Ctrl-C
+            return args.func(args)
     except MmnnError as err:
         print(f"mmnn: error: {err}", file=sys.stderr)
         return 1
@@ -332,14 +360,9 @@ def main(argv: list[str] | None = None) -> int:
         where = f" ({err.filename})" if getattr(err, "filename", None) else ""
         print(f"mmnn: error: {err.strerror or err}{where}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
-        # output directories are replaced as a whole on success only
-        # (mmnn.outputs): an interrupted command leaves the previous files
-        print(
-            "mmnn: interrupted; output directories hold their previous files",
-            file=sys.stderr,
-        )
-        return 130
+    except KeyboardInterrupt as err:  # what the files hold: mmnn.interrupts
+        print(interrupts.message(err), file=sys.stderr)
+        return interrupts.exit_code(err)
 
 
 if __name__ == "__main__":  # pragma: no cover

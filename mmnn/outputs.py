@@ -1,14 +1,32 @@
 """Output directories that never hold a mix of old and new files.
 
 A command writes everything into a hidden staging directory inside its
-output directory; when it completes, :class:`OutputDirectory` moves each
-file into place (``os.replace``: atomic per file), removes the files of the
-previous run that this one did not write again (only those its manifest
-lists — nothing else in the directory is touched), and writes
-``manifest.json`` last: every file with its size and sha256, the mmnn
-version, and a hash of the settings that produced it. If the command is
-interrupted or fails, the staging directory is removed and the previous
-output stays as it was.
+output directory, ``.mmnn-staging-<pid>-<random>/`` (locked by its process
+while it lives, :mod:`mmnn.locks`). When it completes,
+:class:`OutputDirectory` commits it as a whole, in renames within one file
+system:
+
+1. a journal in the staging directory lists the steps: the previous
+   output's files (those its ``manifest.json`` lists, the manifest first,
+   and any file the new output replaces) and the new files;
+2. the previous files are moved aside into the staging directory, the new
+   files into place;
+3. the new ``manifest.json`` (every file with its size and sha256, the
+   mmnn version, a hash of the settings) is moved in last: the commit
+   point. The staging directory, with the previous files, is removed.
+
+Files that mmnn did not write (not in a manifest) are never moved. A
+failure or a signal (SIGINT, SIGTERM: held back during the commit) before
+the commit point puts the previous files back, so the directory holds the
+previous output or the new one, each whole; a command interrupted before
+its commit only removes its staging directory. A process killed during a
+commit (SIGKILL, power loss) leaves the journal: the next command writing
+to the directory, or a reader (:func:`reading`), restores the previous
+output from it (or completes the commit, past its commit point), and
+removes staging directories whose process is gone
+(:func:`recover_output`). While a commit runs there is no
+``manifest.json``: a directory with a manifest holds exactly the files it
+lists (and files that are not mmnn's).
 
 :func:`write_atomic` writes one file by temporary name and rename, for
 files outside such a directory.
@@ -19,15 +37,20 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import json
+import logging
 import os
 import shutil
 import tempfile
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
+from . import interrupts
 from ._version import __version__
 from .errors import MmnnError
+from .locks import directory_held, fcntl, hold_directory, pid_alive, wait_flock
+
+logger = logging.getLogger(__name__)
 
 #: Name of the manifest in an output directory.
 MANIFEST = "manifest.json"
@@ -154,16 +177,20 @@ class OutputDirectory:
         self.settings = settings
         self.last = tuple(last)
         self.staging: Path | None = None
+        self._held: int | None = None  # the staging directory's lock
 
     def __enter__(self) -> OutputDirectory:
         try:
             self.path.mkdir(parents=True, exist_ok=True)
+            recover_output(self.path, self.option)
             self.staging = Path(
                 tempfile.mkdtemp(
                     prefix=f"{_STAGING_PREFIX}{os.getpid()}-", dir=self.path
                 )
             )
+            self._held = hold_directory(self.staging)
         except OSError as err:
+            self.discard()
             raise OutputError(
                 f"{self.option} {self.path}: cannot be written ({err.strerror or err})"
             ) from err
@@ -179,19 +206,33 @@ class OutputDirectory:
     def discard(self) -> None:
         """Remove what was staged; the previous output stays as it was."""
         if self.staging is not None:
-            shutil.rmtree(self.staging, ignore_errors=True)
+            _remove_tree(self.staging)
             self.staging = None
+            had = (self.path / MANIFEST).is_file()
+            interrupts.record_output(self.path, "previous" if had else "empty")
+        self._release()
+
+    def _release(self) -> None:
+        if self._held is not None:
+            os.close(self._held)
+            self._held = None
 
     def previous_files(self) -> set[str]:
         """Files the previous manifest lists (relative paths)."""
-        try:
-            manifest = json.loads((self.path / MANIFEST).read_text())
-            return set(manifest.get("files", {}))
-        except (OSError, ValueError, AttributeError):
-            return set()
+        return _manifest_files(self.path)
 
     def commit(self, last: tuple[str, ...] = ()) -> dict:
-        """Move the staged files into place, drop stale ones, write the manifest.
+        """Swap the staged output for the previous one, as a whole.
+
+        The previous output's files (those its manifest lists, and any file
+        the new output replaces) are moved aside into the staging directory,
+        the new files moved into place, and the new manifest last: the
+        commit point. A journal in the staging directory lists every step
+        first. Any failure or signal before the commit point moves the
+        previous files back (SIGINT and SIGTERM are held back meanwhile and
+        raised after); a process killed meanwhile leaves the journal, from
+        which the next command writing here (or a reader,
+        :func:`reading`) restores the previous output.
 
         Args:
             last: files moved after every other, in this order (e.g.
@@ -201,40 +242,275 @@ class OutputDirectory:
             The manifest written.
         """
         staging = self.staging
-        written = sorted(
-            (
-                p.relative_to(staging).as_posix()
-                for p in staging.rglob("*")
-                if p.is_file()
-            ),
-            key=lambda name: (
-                name in last,
-                last.index(name) if name in last else 0,
-                name,
-            ),
-        )
-        files = {}
-        for name in written:
-            source = staging / name
-            files[name] = {"size": source.stat().st_size, "sha256": sha256_of(source)}
-            target = self.path / name
-            target.parent.mkdir(parents=True, exist_ok=True)
-            os.replace(source, target)
-        for name in sorted(self.previous_files() - set(written)):
-            stale = self.path / name
-            if stale.is_file() and name != MANIFEST:
-                stale.unlink()
-                _remove_empty_parents(stale.parent, self.path)
-        manifest = {
-            "mmnn_version": __version__,
-            "written_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-            "settings_sha256": _settings_hash(self.settings),
-            "files": files,
-        }
-        write_text_atomic(self.path / MANIFEST, json.dumps(manifest, indent=2) + "\n")
-        shutil.rmtree(staging, ignore_errors=True)
-        self.staging = None
+        try:
+            written = _staged_files(staging, last)
+            files = {}
+            for name in written:
+                source = staging / name
+                files[name] = {
+                    "size": source.stat().st_size,
+                    "sha256": sha256_of(source),
+                }
+            manifest = {
+                "mmnn_version": __version__,
+                "written_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+                "settings_sha256": _settings_hash(self.settings),
+                "files": files,
+            }
+            text = json.dumps(manifest, indent=2) + "\n"
+            write_text_atomic(staging / _NEW_MANIFEST, text)
+        except BaseException:
+            self.discard()
+            raise
+        with interrupts.deferred() as pending, _directory_lock(self.path):
+            journal = _plan(self.path, written)
+            try:
+                _apply(self.path, staging, journal, pending)
+            except BaseException as err:
+                try:
+                    _roll_back(self.path, staging, journal)
+                except OSError as undo:
+                    self.staging = None  # kept, with its journal, for the next run
+                    self._release()
+                    interrupts.record_output(self.path, "incomplete")
+                    raise OutputError(
+                        f"{self.option} {self.path}: the commit failed ({err!r}) and "
+                        f"its previous files could not be put back ({undo}); the next "
+                        "mmnn command writing to it restores them"
+                    ) from err
+                self.discard()
+                raise
+            _finish(self.path, staging, journal)
+            self.staging = None
+            self._release()
+            interrupts.record_output(self.path, "new")
         return manifest
+
+
+def recover_output(path: str | Path, option: str = "--out") -> list[str]:
+    """Clean the staging directories that their processes left in ``path``.
+
+    A staging directory whose owner is alive is left alone. One whose owner
+    is gone is removed; when it holds the journal of an interrupted
+    commit, the output is first restored: to the previous files if the
+    commit had not reached its commit point (the new manifest), else
+    completed.
+
+    Returns:
+        What was done, one sentence per staging directory.
+
+    Raises:
+        OutputError: a previous output that cannot be put back.
+    """
+    path = Path(path)
+    done = []
+    try:
+        entries = [
+            e
+            for e in path.iterdir()
+            if e.name.startswith(_STAGING_PREFIX) and e.is_dir() and not e.is_symlink()
+        ]
+    except OSError:
+        return done
+    for entry in entries:
+        pid = _owner_pid(entry)
+        if directory_held(entry, pid) or (
+            pid is not None and pid != os.getpid() and pid_alive(pid)
+        ):
+            continue  # its command is still running
+        with _directory_lock(path):
+            if not entry.is_dir():
+                continue  # another process cleaned it meanwhile
+            journal = _read_journal(entry)
+            try:
+                if journal is None:
+                    what = "removed"
+                elif _committed(entry, journal):
+                    _finish(path, entry, journal)
+                    what = "completed its interrupted commit"
+                else:
+                    _roll_back(path, entry, journal)
+                    what = "restored the previous output of its interrupted commit"
+            except OSError as err:
+                raise OutputError(
+                    f"{option} {path}: {entry.name} holds an interrupted commit that "
+                    f"cannot be undone ({err.strerror or err})"
+                ) from err
+            _remove_tree(entry)
+        done.append(f"{entry.name}: {what}")
+        logger.info("%s: %s (left by process %s)", path, done[-1], pid)
+    return done
+
+
+@contextlib.contextmanager
+def reading(path: str | Path) -> Iterator[Path]:
+    """Read an output directory whole: no commit into it meanwhile.
+
+    An interrupted commit that its process left is settled first
+    (:func:`recover_output`, where the directory can be written).
+    """
+    path = Path(path)
+    if os.access(path, os.W_OK):
+        recover_output(path)
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        yield path  # a missing directory: the reader says so
+        return
+    try:
+        if fcntl is not None:
+            with contextlib.suppress(OSError):
+                fcntl.flock(fd, fcntl.LOCK_SH)
+        yield path
+    finally:
+        os.close(fd)
+
+
+#: Inside a staging directory: the commit's journal, the new manifest, and
+#: the previous files moved aside during the commit.
+_JOURNAL = ".mmnn-journal.json"
+_NEW_MANIFEST = ".mmnn-manifest.json"
+_PREVIOUS = ".mmnn-previous"
+_RESERVED = (_JOURNAL, _NEW_MANIFEST, _PREVIOUS)
+
+
+def _staged_files(staging: Path, last: tuple[str, ...]) -> list[str]:
+    """The files a command staged, in the order they are moved (``last`` last)."""
+    names = [
+        p.relative_to(staging).as_posix()
+        for p in staging.rglob("*")
+        if (p.is_file() or p.is_symlink()) and not p.is_dir()
+    ]
+    names = [name for name in names if name.split("/")[0] not in _RESERVED]
+    return sorted(
+        names,
+        key=lambda name: (
+            name in last,
+            last.index(name) if name in last else 0,
+            name,
+        ),
+    )
+
+
+def _plan(root: Path, written: list[str]) -> dict:
+    """The commit's steps: files moved aside (the manifest first), placed, dirs made."""
+    previous = _manifest_files(root) | set(written)
+    displaced = [
+        name
+        for name in [MANIFEST, *sorted(previous - {MANIFEST})]
+        if (root / name).is_symlink() or (root / name).is_file()
+    ]
+    created = set()
+    for name in written:
+        for parent in Path(name).parents:
+            if parent != Path() and not (root / parent).is_dir():
+                created.add(parent.as_posix())
+    return {
+        "pid": os.getpid(),
+        "phase": "planned",
+        "displaced": displaced,
+        "new": written,
+        "created": sorted(created, key=lambda p: (p.count("/"), p)),
+    }
+
+
+def _apply(root: Path, staging: Path, journal: dict, pending: list[int]) -> None:
+    """Move the previous files aside, the new ones into place, the manifest last."""
+    _write_journal(staging, journal, "displacing")
+    previous = staging / _PREVIOUS
+    for name in journal["displaced"]:
+        interrupts.raise_pending(pending)
+        target = previous / name
+        target.parent.mkdir(parents=True, exist_ok=True)
+        os.rename(root / name, target)
+    _write_journal(staging, journal, "placing")
+    for name in journal["new"]:
+        interrupts.raise_pending(pending)
+        (root / name).parent.mkdir(parents=True, exist_ok=True)
+        os.rename(staging / name, root / name)
+    interrupts.raise_pending(pending)
+    os.rename(staging / _NEW_MANIFEST, root / MANIFEST)  # the commit point
+
+
+def _committed(staging: Path, journal: dict) -> bool:
+    """Whether the new manifest was placed (the commit point passed)."""
+    return journal["phase"] == "placing" and not (staging / _NEW_MANIFEST).exists()
+
+
+def _roll_back(root: Path, staging: Path, journal: dict) -> None:
+    """Undo an unfinished commit: the new files out, the previous ones back."""
+    if journal["phase"] not in ("displacing", "placing"):
+        return  # nothing was moved
+    for name in reversed(journal["new"]):
+        placed = root / name
+        if not (staging / name).exists() and (placed.is_file() or placed.is_symlink()):
+            placed.unlink()
+    for folder in reversed(journal["created"]):
+        with contextlib.suppress(OSError):
+            (root / folder).rmdir()  # only if empty: what the commit made
+    previous = staging / _PREVIOUS
+    for name in reversed(journal["displaced"]):  # the manifest back last
+        source = previous / name
+        if source.is_file() or source.is_symlink():
+            (root / name).parent.mkdir(parents=True, exist_ok=True)
+            os.replace(source, root / name)
+
+
+def _finish(root: Path, staging: Path, journal: dict) -> None:
+    """After the commit point: drop the folders the previous files leave empty."""
+    kept = set(journal["new"]) | {MANIFEST}
+    for name in journal["displaced"]:
+        if name not in kept:
+            _remove_empty_parents((root / name).parent, root)
+    _remove_tree(staging)
+
+
+def _write_journal(staging: Path, journal: dict, phase: str) -> None:
+    journal["phase"] = phase
+    write_text_atomic(staging / _JOURNAL, json.dumps(journal) + "\n")
+
+
+def _read_journal(staging: Path) -> dict | None:
+    try:
+        journal = json.loads((staging / _JOURNAL).read_text())
+        for key in ("phase", "displaced", "new", "created"):
+            journal[key]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None  # none (nothing was moved), or not complete (neither)
+    return journal
+
+
+def _manifest_files(root: Path) -> set[str]:
+    try:
+        manifest = json.loads((root / MANIFEST).read_text())
+        return set(manifest.get("files", {}))
+    except (OSError, ValueError, AttributeError):
+        return set()
+
+
+def _owner_pid(staging: Path) -> int | None:
+    """The pid a staging directory's name carries (``.mmnn-staging-<pid>-...``)."""
+    head = staging.name[len(_STAGING_PREFIX) :].split("-", 1)[0]
+    return int(head) if head.isdigit() else None
+
+
+@contextlib.contextmanager
+def _directory_lock(path: Path) -> Iterator[None]:
+    """One commit (or recovery) at a time in ``path``; readers wait for it."""
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        wait_flock(fd)
+        yield
+    finally:
+        os.close(fd)
+
+
+def _remove_tree(path: Path) -> None:
+    """Remove a directory, again if a late writer added to it meanwhile."""
+    for _ in range(3):
+        shutil.rmtree(path, ignore_errors=True)
+        if not path.exists():
+            return
 
 
 def _settings_hash(settings) -> str | None:

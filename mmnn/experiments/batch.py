@@ -25,13 +25,14 @@ from .build import Experiment
 def batch_key(experiment: Experiment) -> tuple:
     """What runs stepped together must share.
 
-    The control period, the number of steps, the metrics window, and the
-    structure of the plant (its arm's digest, its effects), of the sensor
-    hardware and of the macro controller.
+    The control period, the number of steps, the metrics window, the
+    actuation delay, and the structure of the plant (its arm's digest, its
+    effects), of the sensor hardware and of the macro controller.
     """
     sim, scenario = experiment.simulator, experiment.scenario
     return (
         sim.dt,
+        sim.actuation_delay,
         sim.steps_for(scenario.duration),
         tuple(scenario.metrics_window),
         stack_key(sim.plant),
@@ -83,6 +84,7 @@ def stacked_simulator(experiments: Sequence[Experiment]) -> tuple[Simulator, lis
         disturbance=[d for s in sims for d in s.disturbances],
         sensor=stack_pieces([s.sensor for s in sims]),
         error_bound=np.concatenate([s.error_bound for s in sims]),
+        actuation_delay=sims[0].actuation_delay,
     )
     return simulator, order
 

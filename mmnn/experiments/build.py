@@ -178,6 +178,7 @@ def build_experiment(
         disturbance=build_disturbance(scenario, model),
         sensor=sensor,
         error_bound=scenario.error_bound,
+        actuation_delay=scenario.mini_controller.actuation_delay_steps,
     )
     return Experiment(scenario, model, plant, simulator, q0, v0)
 

@@ -144,6 +144,10 @@ class MiniControllerSettings:
         posture: null-space posture of a redundant mini [rad].
         posture_kp: null-space stiffness [1/s^2].
         posture_kd: null-space damping [1/s].
+        actuation_delay_steps: control steps between a tick and the step
+            its torque is applied over: 0 (the same step, the paper's loop)
+            or more (1: a served robot's one-step actuation delay,
+            ``docs/real-loop.md``).
     """
 
     kp: float | tuple[float, ...] = 400.0
@@ -155,6 +159,15 @@ class MiniControllerSettings:
     posture: tuple[float, ...] | None = None
     posture_kp: float = 25.0
     posture_kd: float = 10.0
+    actuation_delay_steps: int = 0
+
+    def __post_init__(self):
+        delay = self.actuation_delay_steps
+        if isinstance(delay, bool) or not isinstance(delay, int) or delay < 0:
+            raise ScenarioError(
+                f"[mini_controller] actuation_delay_steps: {delay!r} must be an "
+                "integer >= 0"
+            )
 
 
 @dataclass(frozen=True)

@@ -8,6 +8,18 @@ other tool loads it offline. Joint roles come from the composition: the
 macro joints are the movable joints on the chain from the macro's root to
 the attach frame, the mini joints are the mini's movable joints, and any
 other movable macro joint (a gripper's fingers) is locked.
+
+A ``continuous`` joint (an unbounded revolute joint: Pinocchio gives it
+nq = 2, a cosine and a sine, and nv = 1) is written into the combined URDF
+as a ``revolute`` joint (nq = nv = 1) about the same axis, with the same
+origin, dynamics, effort and velocity limits (see
+:func:`revolute_for_continuous`). The dynamics are identical; only the
+angle's representation differs (one number instead of a point on the unit
+circle), which is what every joint vector in mmnn is. mmnn enforces no
+joint's position limits, so the angle stays unbounded in a simulation.
+A joint named like a link (the SO-100's ``gripper``) is written as
+``<name>_joint``: Pinocchio cannot reduce a model with two frames of one
+name.
 """
 
 from __future__ import annotations
@@ -17,7 +29,7 @@ import hashlib
 import os
 import sys
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -35,6 +47,11 @@ if TYPE_CHECKING:  # imported where used: trimesh and scipy.spatial, about 0.9 s
     import yourdfpy
 
 _MOVABLE = ("revolute", "continuous", "prismatic")
+
+#: Position limits written for a ``continuous`` joint made ``revolute`` when
+#: its URDF states none [rad]: one turn either way (Kinova's URDF states the
+#: same); informative only, since mmnn enforces no position limit.
+CONTINUOUS_LIMIT = 2.0 * np.pi
 
 
 @dataclass(frozen=True)
@@ -74,6 +91,10 @@ class Composition:
         mini_urdf: the mini's URDF.
         attach_frame: the macro link the mini is attached to.
         placement: pose of the mini's root in the attach frame.
+        continuous_joints: the joints that were ``continuous`` in their URDF,
+            written as ``revolute`` (see :func:`revolute_for_continuous`).
+        renamed_joints: joints renamed because a link has their name
+            (``{old: new}``; see :func:`_rename_link_named_joints`).
     """
 
     urdf: Path
@@ -85,6 +106,8 @@ class Composition:
     mini_urdf: Path
     attach_frame: str
     placement: Placement
+    continuous_joints: tuple[str, ...] = ()
+    renamed_joints: dict = field(default_factory=dict)
 
 
 def assemble(
@@ -162,6 +185,10 @@ def compose_urdf(
             "mini", str(mini_path), "the mini URDF has no movable joint"
         )
     _rename_clashes(macro_robot, mini_robot)
+    continuous = revolute_for_continuous(macro_robot) + revolute_for_continuous(
+        mini_robot
+    )
+    renamed = _rename_link_named_joints(macro_robot, mini_robot)
     mini_joints = [j.name for j in mini_robot.joints if j.type in _MOVABLE]
     end_effector = end_effector or _leaf_link(mini_robot, mini_path)
     if end_effector not in [link.name for link in mini_robot.links]:
@@ -216,6 +243,8 @@ def compose_urdf(
         mini_urdf=mini_path,
         attach_frame=attach_frame,
         placement=placement,
+        continuous_joints=tuple(continuous),
+        renamed_joints=renamed,
     )
 
 
@@ -238,6 +267,39 @@ def append_with_pinocchio(
     if locked_joints:
         model = lock_joints(model, locked_joints)
     return model
+
+
+def revolute_for_continuous(robot) -> list[str]:
+    """Make every ``continuous`` joint of a yourdfpy robot ``revolute``, in place.
+
+    A continuous joint is a revolute joint without position limits;
+    Pinocchio represents its angle by (cos, sin) (nq = 2, nv = 1), while
+    every joint vector of mmnn holds one angle per joint (nq = nv = 1). The
+    joint keeps its axis, origin, dynamics, effort and velocity limits; its
+    position limits are the URDF's own when it states an interval (they are
+    ignored for a continuous joint), else +-:data:`CONTINUOUS_LIMIT`. Both
+    models have the same mass matrix, bias forces and kinematics at equal
+    angles; mmnn enforces no position limit, so nothing else changes.
+
+    Returns:
+        The names of the joints changed.
+    """
+    import yourdfpy
+
+    changed = []
+    for joint in robot.joints:
+        if joint.type != "continuous":
+            continue
+        old = joint.limit or yourdfpy.Limit()
+        lower, upper = old.lower, old.upper
+        if lower is None or upper is None or not lower < upper:
+            lower, upper = -CONTINUOUS_LIMIT, CONTINUOUS_LIMIT
+        effort = 0.0 if old.effort is None else old.effort
+        velocity = 0.0 if old.velocity is None else old.velocity
+        joint.type = "revolute"
+        joint.limit = yourdfpy.Limit(effort, velocity, float(lower), float(upper))
+        changed.append(joint.name)
+    return changed
 
 
 # -- helpers -----------------------------------------------------------------
@@ -329,6 +391,36 @@ def _hold_position(joint) -> float:
         else 0.0
     )
     return float(min(max(0.0, lower), upper)) if upper >= lower else 0.0
+
+
+def _rename_link_named_joints(*robots, suffix: str = "_joint") -> dict[str, str]:
+    """Rename each joint that has a link's name: ``NAME`` becomes ``NAME_joint``.
+
+    URDF allows a joint and a link of the same name (the SO-100's
+    ``gripper``), but Pinocchio then has two frames of that name and its
+    ``buildReducedModel`` (locked joints, the macro's and the mini's own
+    models) refuses them. Mimic references follow the new names.
+
+    Returns:
+        ``{old: new}`` for the joints renamed.
+    """
+    links = {link.name for robot in robots for link in robot.links}
+    taken = links | {j.name for robot in robots for j in robot.joints}
+    renamed = {}
+    for robot in robots:
+        for joint in robot.joints:
+            if joint.name in links:
+                new = joint.name + suffix
+                while new in taken:
+                    new += "_"
+                taken.add(new)
+                renamed[joint.name] = new
+                joint.name = new
+    for robot in robots:
+        for joint in robot.joints:
+            if joint.mimic is not None and joint.mimic.joint in renamed:
+                joint.mimic.joint = renamed[joint.mimic.joint]
+    return renamed
 
 
 def _rename_clashes(macro_robot, mini_robot, prefix: str = "mini_") -> None:

@@ -14,6 +14,13 @@ control step (period ``dt``):
    caller of :meth:`Simulator.step`);
 4. the plant is integrated over the step with every torque held.
 
+With an actuation delay of d steps (``actuation_delay``), the mini's
+torque computed at step k is applied over step k + d (zero before the
+first command arrives): d = 1 is a controller that reads a step's samples
+at its boundary and whose command the drive takes at the next boundary,
+as a served robot over a network (``docs/real-loop.md``). The log's mini
+torque is the one applied.
+
 The mini's side may be several pieces, each stepping a contiguous range of
 the environments (runs of one arm with different decouplers).
 
@@ -115,6 +122,8 @@ class Simulator:
         sensor: the sensor hardware (:class:`~mmnn.sensors.SensorSuite`).
         error_bound: true task error norm beyond which a run is declared
             diverged [m]; one per environment or one for all.
+        actuation_delay: control steps between the mini's tick and the
+            step its torque is applied over (0: the same step).
     """
 
     def __init__(
@@ -126,6 +135,7 @@ class Simulator:
         disturbance: Disturbance | Sequence[Disturbance] | None = None,
         sensor: Sensor | None = None,
         error_bound: float | Sequence[float] = 0.5,
+        actuation_delay: int = 0,
     ):
         _require(plant, "plant")
         _require(macro_controller, "macro_controller")
@@ -166,6 +176,15 @@ class Simulator:
         for bound in bounds:
             positive(bound, "error_bound")
         self.error_bound = bounds
+        if (
+            isinstance(actuation_delay, bool)
+            or not isinstance(actuation_delay, int | np.integer)
+            or actuation_delay < 0
+        ):
+            raise InvalidParameter(
+                "actuation_delay", actuation_delay, "must be an integer >= 0 [steps]"
+            )
+        self.actuation_delay = int(actuation_delay)
         self._recorder: Recorder | None = None
 
     # -- the parts ---------------------------------------------------------------
@@ -221,6 +240,9 @@ class Simulator:
         times = np.arange(capacity) * self.dt
         self._tau_dist = np.stack([d.sample(times) for d in self.disturbances], axis=1)
         self._tau = np.zeros((n, plant.nv))  # controller torques, macro then mini
+        # the mini's commands on their way to the drives: slot k % d holds the
+        # command of step k - d until step k takes it
+        self._in_flight = np.zeros((self.actuation_delay, n, plant.nv - plant.n_macro))
         self._ids = np.arange(n)
         self._bound2 = self.error_bound**2
         self._distance = np.empty(n)
@@ -332,8 +354,14 @@ class Simulator:
         if not self.parts:
             return None
         side = self.parts[0].side
+        rows = self.parts[0].rows
+        torque = (
+            self._in_flight[(self._k - 1) % self.actuation_delay, rows]
+            if self.actuation_delay
+            else self._tau[rows, self.plant.n_macro :]
+        )
         return MiniCommand(
-            self._tau[self.parts[0].rows, self.plant.n_macro :],
+            torque,
             side.correction,
             side.filtered_error,
             side.condition,
@@ -411,6 +439,11 @@ class Simulator:
                 for local in np.flatnonzero(side.singular()):
                     error = side.singular_error(int(local))
                     failed.setdefault(part.start + int(local), (str(error), error))
+        if self.actuation_delay:  # this step's commands in flight, older ones applied
+            slot = self._in_flight[k % self.actuation_delay]
+            commanded = tau[:, nm:].copy()
+            tau[:, nm:] = slot
+            slot[:] = commanded
         ended = None
         if failed:
             ended = np.array(sorted(failed), dtype=np.int64)
@@ -653,6 +686,7 @@ class Simulator:
         self._distance = self._distance[keep]
         self._blown = self._blown[keep]
         self._tau = self._tau[keep]
+        self._in_flight = self._in_flight[:, keep]
         self._x_r = self._x_r[keep]
         self._readings()
 

@@ -10,7 +10,8 @@ done:
   the summary and the report;
 - :func:`study_report`: a study file's runs on Dask, its figures and index;
 - :func:`sweep_frequency`: attenuation against the disturbance's frequency;
-- :func:`view`: a result directory as a meshcat animation, or live.
+- :func:`view`: a result directory as a meshcat animation, or live;
+- :func:`cell`: a complete scenario for a mini on any serial macro.
 
 This package is a leaf beside the CLI: the library's core never imports it.
 """
@@ -18,10 +19,12 @@ This package is a leaf beside the CLI: the library's core never imports it.
 from importlib import import_module
 
 _MODULES = {
+    "CellOutcome": "_cell",
     "PaperOutcome": "_paper",
     "RunOutcome": "_run",
     "StudyOutcome": "_study",
     "SweepOutcome": "_sweep",
+    "cell": "_cell",
     "paper": "_paper",
     "run": "_run",
     "study_report": "_study",
