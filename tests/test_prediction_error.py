@@ -17,6 +17,7 @@ from mmnn.experiments.metrics import compute_metrics
 from mmnn.filters import StreamingFilter
 from mmnn.interfaces import PathKnowledge, TaskErrors
 from mmnn.networks import (
+    AdaptiveFeedforward,
     InputSpace,
     PredictionErrorDecoupler,
     PredictionErrorSettings,
@@ -267,8 +268,17 @@ def _stacked_task(tasks: list[TaskErrors]) -> TaskErrors:
     return TaskErrors(tasks[0].t, **rows, model_terms=terms)
 
 
-def test_stacked_decoupler_equals_each_single_one_bit_for_bit(model, q0):
+@pytest.mark.parametrize(
+    ("regressor", "kind"),
+    [("model", AdaptiveFeedforward), ("rbf", PredictionErrorDecoupler)],
+)
+def test_stacked_decoupler_equals_each_single_one_bit_for_bit(
+    model, q0, regressor, kind
+):
     """N = 3 default decouplers stacked compute each one's NN exactly as it alone.
+
+    Both regressors: the model's terms under the supervisor (the default),
+    and the RBF units times the modulators.
 
     The environments differ in gains, F's cut-off, the least squares'
     memory and prior, the units' width, the friction features, the ranges
@@ -278,15 +288,19 @@ def test_stacked_decoupler_equals_each_single_one_bit_for_bit(model, q0):
     active) every step's correction of the stack equals the single
     decoupler's, and so do the learned weights at the end.
     """
-    n = len(STACKED_ENVS)
-    singles = [_single_env(model, q0, env) for env in STACKED_ENVS]
-    stacked = stack_pieces([_single_env(model, q0, env)[0] for env in STACKED_ENVS])
-    assert isinstance(stacked, PredictionErrorDecoupler)  # not run one by one
+    envs = [
+        {**env, "settings": dataclasses.replace(env["settings"], regressor=regressor)}
+        for env in STACKED_ENVS
+    ]
+    n = len(envs)
+    singles = [_single_env(model, q0, env) for env in envs]
+    stacked = stack_pieces([_single_env(model, q0, env)[0] for env in envs])
+    assert isinstance(stacked, kind)  # not run one by one
     assert stacked.n_env == n and stacked.weights.shape[0] == n
     stacked.reset()
     for decoupler, _ in singles:
         decoupler.reset()
-    rngs = [np.random.default_rng(env["seed"]) for env in STACKED_ENVS]
+    rngs = [np.random.default_rng(env["seed"]) for env in envs]
     together = Measurement(1, 2, 2, n_env=n)
     alone = [Measurement(1, 2, 2) for _ in range(n)]
     largest = np.zeros(n)
@@ -308,7 +322,8 @@ def test_stacked_decoupler_equals_each_single_one_bit_for_bit(model, q0):
     for e, (decoupler, _) in enumerate(singles):
         np.testing.assert_array_equal(stacked.weights[e], decoupler.weights[0])
         np.testing.assert_array_equal(stacked.activations[e], decoupler.activations[0])
-        assert np.any(decoupler.weights != 0.0)  # it learned
+        start = _single_env(model, q0, envs[e])[0].weights[0]
+        assert np.any(decoupler.weights[0] != start)  # it learned
     assert np.all(largest > 0.0)
     assert not np.array_equal(stacked.weights[0], stacked.weights[1])
 
@@ -412,13 +427,15 @@ def test_a_set_point_jump_is_not_learned_as_coupling():
     assert settled.max() < 1e-4
 
 
-def test_command_features_learn_the_minis_own_inertia_error():
+@pytest.mark.parametrize(("regressor", "factor"), [("model", 1.2), ("rbf", 1.5)])
+def test_command_features_learn_the_minis_own_inertia_error(regressor, factor):
     """On the robust A (mini inertias x1.2 / x0.8, a payload, friction), 8 s.
 
     The mini's law turns a_des into torques with the wrong inertia; with
     a_des among the regressors the least squares learns what that does
-    (module docstring, 4.) and the RMS error over 4-8 s is at least 1.5
-    times smaller than without (measured: 2.4 vs 5.1 um).
+    (module docstring, 4.) and the RMS error over 4-8 s is at least
+    ``factor`` times smaller than without (measured: the model regressor
+    22.2 vs 30.2 um, 1.36; the RBF one 21.6 vs 48.9 um, 2.26).
     """
     from mmnn.experiments.runner import run_scenario
     from mmnn.experiments.sweep import patched
@@ -426,9 +443,15 @@ def test_command_features_learn_the_minis_own_inertia_error():
     scenario = load_scenario("paper_a_robust").with_duration(8.0)
     rms = {
         flag: run_scenario(
-            patched(scenario, {"decoupler.prediction_error.command_features": flag}),
+            patched(
+                scenario,
+                {
+                    "decoupler.prediction_error.command_features": flag,
+                    "decoupler.prediction_error.regressor": regressor,
+                },
+            ),
             baseline=False,
         ).metrics.rms_error_m
         for flag in (False, True)
     }
-    assert rms[True] * 1.5 < rms[False]
+    assert rms[True] * factor < rms[False]

@@ -28,7 +28,7 @@ from ..networks import (
     build_prediction_error_decoupler,
     build_rbf_decoupler,
 )
-from ..networks.adaptive_feedforward import AdaptiveFeedforward, weight_torque
+from ..networks.adaptive_feedforward import AdaptiveFeedforward
 from ..networks.model_regressor import ModelRegressor
 from ..networks.prediction_error import PredictedSignals
 from ..networks.settings import RBFLayerSettings
@@ -157,7 +157,7 @@ def _model_prediction_error(
         memory=settings.memory,
         initial_covariance=settings.initial_covariance,
         friction_velocity=settings.friction_velocity or None,
-        torque_scale=weight_torque(context.mini_model),
+        torque_scale=context.mini_model.weight_torque(),
         n_mini=len(context.space.mini_joints),
         command_features=settings.command_features,
         supervisor=Supervisor(kp, kd, lam, context.dt) if settings.supervisor else None,

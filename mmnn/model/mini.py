@@ -302,6 +302,29 @@ class MiniModel:
         """The mini's own Pinocchio model (the macro's joints massless)."""
         return self._model
 
+    def weight_torque(self, gravity: float = 9.81) -> float:
+        r"""The mini's weight torque :math:`\tau_s` [N m]: its scale of torques.
+
+        :math:`\sum_b m_b\,g\,\lVert c_b - o\rVert` over the mini's bodies,
+        with :math:`c_b` their centres of mass and o the first mini joint,
+        every joint at zero: the torque its weight would need at its base,
+        whatever the direction of gravity.
+
+        Args:
+            gravity: the acceleration g [m/s^2].
+        """
+        model = self._model
+        data = model.createData()
+        pin.forwardKinematics(model, data, pin.neutral(model))
+        first = self.n_macro + 1  # the universe is joint 0
+        origin = data.oMi[first].translation
+        total = 0.0
+        for joint in range(first, model.njoints):
+            inertia = model.inertias[joint]
+            centre = data.oMi[joint].act(inertia.lever)
+            total += inertia.mass * gravity * float(np.linalg.norm(centre - origin))
+        return total
+
     def digest(self) -> str:
         """SHA-256 of the serialised Pinocchio model: equal knowledge, equal digests."""
         return hashlib.sha256(pickle.dumps(self._model)).hexdigest()

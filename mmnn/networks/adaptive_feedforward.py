@@ -37,7 +37,6 @@ second, and the learning goes on meanwhile.
 from __future__ import annotations
 
 import numpy as np
-import pinocchio as pin
 
 from .._jit import kernel
 from .._validation import positive
@@ -51,30 +50,6 @@ from .model_regressor import ModelRegressor
 from .reconstruction import Reconstruction, low_pass
 from .rls import _rls_step
 from .supervisor import Supervisor
-
-#: Standard gravity, for the mini's weight torque [m/s^2].
-GRAVITY = 9.81
-
-
-def weight_torque(model) -> float:
-    r"""The mini's weight torque :math:`\tau_s` [N m]: its scale of torques.
-
-    :math:`\sum_b m_b\,g\,\lVert c_b - o\rVert` over the mini's bodies, with
-    :math:`c_b` their centres of mass and o the first mini joint, every joint
-    at zero: the torque the mini's weight would need at its base, whatever
-    the direction of gravity (:class:`mmnn.MiniModel`'s own inertias).
-    """
-    pinocchio_model = model.pinocchio_model
-    data = pinocchio_model.createData()
-    pin.forwardKinematics(pinocchio_model, data, pin.neutral(pinocchio_model))
-    first = model.n_macro + 1  # the universe is joint 0
-    origin = data.oMi[first].translation
-    total = 0.0
-    for joint in range(first, pinocchio_model.njoints):
-        inertia = pinocchio_model.inertias[joint]
-        centre = data.oMi[joint].act(inertia.lever)
-        total += inertia.mass * GRAVITY * float(np.linalg.norm(centre - origin))
-    return total
 
 
 class AdaptiveFeedforward(Stacked):
@@ -92,7 +67,7 @@ class AdaptiveFeedforward(Stacked):
             (dimensionless: the weights are corrections of the model).
         friction_velocity: :math:`v_0` of the friction terms [rad/s]; None
             for none.
-        torque_scale: :math:`\tau_s` [N m] (:func:`weight_torque`).
+        torque_scale: :math:`\tau_s` [N m] (:meth:`mmnn.MiniModel.weight_torque`).
         n_mini: the mini's joints.
         command_features: carry :math:`a_{des}`.
         supervisor: the :class:`~.supervisor.Supervisor`, or None to always

@@ -1,0 +1,101 @@
+"""The default decoupler's supervisor: never worse than no correction."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mmnn.errors import SimulationDiverged
+from mmnn.experiments import build_experiment, load_scenario
+from mmnn.experiments.batch import run_experiments
+from mmnn.experiments.runner import RunResult
+from mmnn.experiments.sweep import patched
+from mmnn.networks import Supervisor
+from mmnn.studies.run import window_metrics
+
+#: A learning that runs away: a huge initial covariance and a memory of 50
+#: ms make the least squares chase the sensor's noise (measured: without the
+#: supervisor the run diverges at 1.6 s).
+RUNAWAY = {
+    "decoupler.type": "prediction_error",
+    "decoupler.prediction_error.initial_covariance": 1e4,
+    "decoupler.prediction_error.memory": 0.05,
+}
+
+
+def _runs(cases: list[dict], duration: float = 3.0):
+    scenario = load_scenario("paper_a_realistic").with_duration(duration)
+    scenario = scenario.replace(metrics_window=(duration / 2, duration))
+    experiments = [build_experiment(patched(scenario, case)) for case in cases]
+    return experiments, run_experiments(experiments, window=True)
+
+
+def test_a_runaway_correction_is_backed_off_and_never_worse_than_none():
+    """Realistic A, 3 s: unsupervised the runaway learning diverges; supervised
+    the correction is backed off within the first second and the error over
+    1.5-3 s is within 2 % of no decoupler's (measured: equal to 1e-5).
+    """
+    cases = [
+        {"decoupler.type": "none"},
+        {**RUNAWAY, "decoupler.prediction_error.supervisor": False},
+        RUNAWAY,
+    ]
+    experiments, outcomes = _runs(cases)
+    none, unsupervised, supervised = outcomes
+    assert isinstance(unsupervised, SimulationDiverged)
+    assert not isinstance(supervised, SimulationDiverged)
+    rms_none = window_metrics(experiments[0], none).rms_error_m
+    rms = window_metrics(experiments[2], supervised).rms_error_m
+    assert rms <= 1.02 * rms_none
+    record = supervised.meta["supervisor"]
+    first = record["actions"][0]
+    assert first["action"].startswith("learned -> ")
+    assert first["t"] < 1.0
+    assert "residual coupling" in first["reason"]
+    assert record["backed_off_s"] + record["model_only_s"] > 1.0
+
+
+def test_a_helpful_correction_is_left_alone():
+    """Realistic A, 3 s, the default as shipped: the supervisor never acts,
+    and the run equals the unsupervised one bit for bit (it only chooses)."""
+    experiments, (supervised, unsupervised) = _runs(
+        [
+            {"decoupler.type": "prediction_error"},
+            {
+                "decoupler.type": "prediction_error",
+                "decoupler.prediction_error.supervisor": False,
+            },
+        ]
+    )
+    assert supervised.meta["supervisor"]["actions"] == []
+    assert supervised.meta["supervisor"]["backed_off_s"] == 0.0
+    np.testing.assert_array_equal(
+        supervised.arrays["correction"], unsupervised.arrays["correction"]
+    )
+
+
+def test_the_record_reaches_metrics_json():
+    """metrics.json's dict holds the record:
+    {"actions": [{"t", "action", "reason"}], "backed_off_s": s}."""
+    from mmnn.experiments.runner import result_summary, run_scenario
+
+    scenario = patched(
+        load_scenario("paper_a_realistic").with_duration(1.0), RUNAWAY
+    ).replace(metrics_window=(0.5, 1.0))
+    result = run_scenario(scenario, baseline=False)
+    assert isinstance(result, RunResult)
+    record = result_summary(result)["supervisor"]
+    assert set(record) >= {"actions", "backed_off_s"}
+    for action in record["actions"]:
+        assert set(action) == {"t", "action", "reason"}
+    assert record["actions"], "the runaway correction must be acted on"
+
+
+@pytest.mark.parametrize(
+    "bad", [{"window": 0.0}, {"fast_factor": -1.0}, {"recover": float("nan")}]
+)
+def test_bad_settings_are_refused(bad):
+    from mmnn.errors import MmnnError
+
+    with pytest.raises(MmnnError):
+        Supervisor(400.0, 40.0, 20.0, 1e-3, **bad)
