@@ -186,11 +186,21 @@ LATENCY = {"macro_joints": 3, "mini_joints": 3, "end_point": 5}  # [steps]
 
 def _single_env(model, q0, env: dict):
     """One environment's default decoupler and the mini law that feeds it."""
+    context = _context(model, q0, env)
+    decoupler = DECOUPLERS["prediction_error"].build(env["settings"], context)
+    kp, kd, lam = env["gains"]
+    x0 = model.task_position(q0)
+    law = MiniTaskSpaceLaw(model.mini_knowledge(), kp, kd, lam, ConstantReference(x0))
+    return decoupler, law
+
+
+def _context(model, q0, env: dict):
+    """The decoupler context of one environment of :data:`STACKED_ENVS`."""
     space = InputSpace.of(model)
     x0 = model.task_position(q0)
     kp, kd, lam = env["gains"]
     joints = PathKnowledge(JOINT_PERIOD, env["delay"])
-    context = decoupler_context(
+    return decoupler_context(
         space,
         model.mini_knowledge(),
         DT,
@@ -207,9 +217,42 @@ def _single_env(model, q0, env: dict):
             "imu": PathKnowledge(),
         },
     )
-    decoupler = DECOUPLERS["prediction_error"].build(env["settings"], context)
-    law = MiniTaskSpaceLaw(model.mini_knowledge(), kp, kd, lam, ConstantReference(x0))
-    return decoupler, law
+
+
+def test_the_model_terms_sum_to_the_mini_model_feedforward(model, q0):
+    """Before it learns, the default's model candidate is the feedforward.
+
+    The model regressor's terms A_kj a_j and b_k (weights one) add up to the
+    coupling the mini-model feedforward predicts from the same readings with
+    the same acceleration fit: one is A a + b, the other the residual of
+    eq. (5) evaluated whole, so they agree to rounding (1e-9 of the largest).
+    """
+    from mmnn.estimators.feedforward import FeedforwardSettings
+
+    env = STACKED_ENVS[1]
+    settings = dataclasses.replace(env["settings"], supervisor=False, lead=False)
+    context = _context(model, q0, env)
+    default = DECOUPLERS["prediction_error"].build(settings, context)
+    feedforward = DECOUPLERS["feedforward"].build(
+        FeedforwardSettings(window=settings.window, order=settings.order), context
+    )
+    kp, kd, lam = env["gains"]
+    law = MiniTaskSpaceLaw(
+        model.mini_knowledge(), kp, kd, lam, ConstantReference(model.task_position(q0))
+    )
+    rng = np.random.default_rng(5)
+    meas = Measurement(1, 2, 2)
+    largest = 0.0
+    for k in range(300):
+        _fill(meas, 0, *_readings_at(model, q0, k, rng, 2.0), k % JOINT_PERIOD == 0)
+        task = law.task_errors(meas)
+        default.compute_correction(meas, task)
+        expected = feedforward.compute_correction(meas, task)[0]
+        largest = max(largest, float(np.abs(expected).max()))
+        np.testing.assert_allclose(
+            default._model[0], expected, rtol=0, atol=1e-9 * max(largest, 1e-3)
+        )
+    assert largest > 1e-2  # the macro's motion predicts a coupling
 
 
 def _readings_at(model, q0, k: int, rng: np.random.Generator, scale: float):

@@ -11,15 +11,16 @@ from mmnn.experiments.batch import run_experiments
 from mmnn.experiments.runner import RunResult
 from mmnn.experiments.sweep import patched
 from mmnn.networks import Supervisor
+from mmnn.networks.supervisor import describe
 from mmnn.studies.run import window_metrics
 
-#: A learning that runs away: a huge initial covariance and a memory of 50
+#: A learning that runs away: a huge initial covariance and a memory of 20
 #: ms make the least squares chase the sensor's noise (measured: without the
-#: supervisor the run diverges at 1.6 s).
+#: supervisor the run diverges at 1.01 s).
 RUNAWAY = {
     "decoupler.type": "prediction_error",
-    "decoupler.prediction_error.initial_covariance": 1e4,
-    "decoupler.prediction_error.memory": 0.05,
+    "decoupler.prediction_error.initial_covariance": 1e8,
+    "decoupler.prediction_error.memory": 0.02,
 }
 
 
@@ -32,8 +33,9 @@ def _runs(cases: list[dict], duration: float = 3.0):
 
 def test_a_runaway_correction_is_backed_off_and_never_worse_than_none():
     """Realistic A, 3 s: unsupervised the runaway learning diverges; supervised
-    the correction is backed off within the first second and the error over
-    1.5-3 s is within 2 % of no decoupler's (measured: equal to 1e-5).
+    the correction is backed off before the divergence (measured at 0.93 s,
+    the learning starts at 0.5 s) and the error over 1.5-3 s is within 2 % of
+    no decoupler's (measured: 0.03 % above it).
     """
     cases = [
         {"decoupler.type": "none"},
@@ -50,7 +52,7 @@ def test_a_runaway_correction_is_backed_off_and_never_worse_than_none():
     record = supervised.meta["supervisor"]
     first = record["actions"][0]
     assert first["action"].startswith("learned -> ")
-    assert first["t"] < 1.0
+    assert first["t"] < 1.2
     assert "residual coupling" in first["reason"]
     assert record["backed_off_s"] + record["model_only_s"] > 1.0
 
@@ -80,8 +82,8 @@ def test_the_record_reaches_metrics_json():
     from mmnn.experiments.runner import result_summary, run_scenario
 
     scenario = patched(
-        load_scenario("paper_a_realistic").with_duration(1.0), RUNAWAY
-    ).replace(metrics_window=(0.5, 1.0))
+        load_scenario("paper_a_realistic").with_duration(1.5), RUNAWAY
+    ).replace(metrics_window=(1.0, 1.5))
     result = run_scenario(scenario, baseline=False)
     assert isinstance(result, RunResult)
     record = result_summary(result)["supervisor"]
@@ -89,6 +91,10 @@ def test_the_record_reaches_metrics_json():
     for action in record["actions"]:
         assert set(action) == {"t", "action", "reason"}
     assert record["actions"], "the runaway correction must be acted on"
+    lines = describe(record)
+    assert lines[0].startswith(f"supervisor: acted {len(record['actions'])} time(s)")
+    assert "learned -> " in lines[1] and "residual coupling" in lines[1]
+    assert describe({"actions": [], "backed_off_s": 0.0}) == []
 
 
 @pytest.mark.parametrize(

@@ -25,7 +25,12 @@ through a slow filter F (:class:`~.reconstruction.Reconstruction`),
 :math:`y_k = \varepsilon_k + F[NN_k](t - L) \approx F[\psi_k](t - L)^T
 \theta_k`: one recursive least squares per axis on its own regressor
 (exponential forgetting over ``memory``, the covariance's trace capped),
-fed the regressor filtered by the same F and delayed by the same L.
+fed the regressor filtered by the same F and delayed by the same L. Both
+sides of each axis' regression are divided by the regressor's running RMS
+:math:`s_k` (over the memory), so the least squares sees data of unit size
+on every arm: its initial covariance and the cap on its trace mean the
+same on a planar arm and on a UR10. It learns from ``LEARN_AFTER`` on, once
+that scale is measured; until then the output is the model's prediction.
 
 **Supervision.** Which correction is applied — the learned one, the
 model's prediction alone, or none — is chosen from what each would have
@@ -35,6 +40,8 @@ second, and the learning goes on meanwhile.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -50,6 +57,14 @@ from .model_regressor import ModelRegressor
 from .reconstruction import Reconstruction, low_pass
 from .rls import _rls_step
 from .supervisor import Supervisor
+
+#: Added to the regressor's mean square before it divides the least squares'
+#: data [(m/s^2)^2]: below 1 um/s^2 RMS (the macro at rest) nothing is magnified.
+SCALE_FLOOR = 1e-12
+
+#: The least squares learns from this time on [s]; before, only the
+#: regressor's scale is measured (the weights stay at the model's prediction).
+LEARN_AFTER = 0.5
 
 
 class AdaptiveFeedforward(Stacked):
@@ -87,6 +102,8 @@ class AdaptiveFeedforward(Stacked):
         "theta",
         "covariance",
         "_trace",
+        "_scale2",
+        "_samples",
     )
     parts = (
         "regressor",
@@ -149,6 +166,9 @@ class AdaptiveFeedforward(Stacked):
         self.theta = np.zeros((1, m, self.size, 1))
         self.covariance = np.zeros((1, m, self.size, self.size))
         self._trace = np.zeros((1, m, 1))
+        self._scale2 = np.zeros((1, m))
+        self._samples = np.zeros(1, dtype=np.int64)
+        self._learn_after = round(LEARN_AFTER / self.dt)
         self.n_env = 1
         self._allocate()
         self.reset()
@@ -159,6 +179,7 @@ class AdaptiveFeedforward(Stacked):
         self._learned = np.zeros((n, m))
         self._model = np.zeros((n, m))
         self._target = np.zeros((n, m))
+        self._psi_scaled = np.zeros(self.size)
         self._tanh = np.zeros((n, max(self.n_mini, 1)))
 
     def reset(self) -> None:
@@ -168,6 +189,8 @@ class AdaptiveFeedforward(Stacked):
         eye = np.eye(self.size)
         self.covariance[:] = eye * self.initial_covariance[:, None, None, None]
         self._trace[:] = (self.initial_covariance * self.size)[:, None, None]
+        self._scale2[:] = 0.0
+        self._samples[:] = 0
         self.regressor.reset()
         self._reconstruction.reset()
         for part in (
@@ -221,6 +244,10 @@ class AdaptiveFeedforward(Stacked):
             self._trace,
             self.forgetting,
             self.trace_max,
+            self._scale2,
+            self._samples,
+            self._learn_after,
+            self._psi_scaled,
             self._target,
             self._learned,
             self._model,
@@ -280,15 +307,23 @@ def output(
     trace,
     forgetting,
     trace_max,
+    scale2,
+    samples,
+    learn_after,
+    scaled,
     target,
     learned,
     model,
 ):  # pragma: no cover - compiled
     r"""Learn from the delayed regressor, then this tick's outputs, per axis.
 
-    With ``learn``: :math:`y_k = \varepsilon_k + F[NN_k](t-L)` and one
-    forgetting RLS step of axis k on :math:`F[\psi_k](t-L)` (``psi_past``
-    (N, m size), ``nn_past`` (N, m)). Then ``learned`` :math:`= \sum_i
+    With ``learn``: the running mean square :math:`s_k^2` of
+    :math:`\lVert F[\psi_k](t-L)\rVert` (``scale2``, forgetting as the
+    least squares, unbiased by the ``samples`` count) is updated; after
+    ``learn_after`` samples, one forgetting RLS step of axis k on
+    :math:`F[\psi_k](t-L)/s_k` with target
+    :math:`(\varepsilon_k + F[NN_k](t-L))/s_k` (``psi_past`` (N, m size),
+    ``nn_past`` (N, m)). Then ``learned`` :math:`= \sum_i
     \theta_{ki}\psi_{ki}` and ``model`` :math:`= \sum_{i < t}\psi_{ki}`
     (the first ``model_terms`` columns: the model's prediction).
     """
@@ -296,16 +331,29 @@ def output(
     for e in range(n_env):
         for k in range(m):
             if learn:
-                target[e, k] = missed[e, k] + nn_past[e, k]
-                _rls_step(
-                    covariance[e, k],
-                    weights[e, k],
-                    trace[e, k],
-                    psi_past[e, k * size : (k + 1) * size],
-                    target[e, k : k + 1],
-                    forgetting[e],
-                    trace_max[e],
-                )
+                row = psi_past[e, k * size : (k + 1) * size]
+                norm2 = 0.0
+                for i in range(size):
+                    norm2 += row[i] * row[i]
+                lam = forgetting[e]
+                scale2[e, k] = lam * scale2[e, k] + (1.0 - lam) * norm2
+                if k == 0:
+                    samples[e] += 1
+                if samples[e] > learn_after:
+                    mean = scale2[e, k] / (1.0 - lam ** samples[e])  # unbiased
+                    inverse = 1.0 / math.sqrt(mean + SCALE_FLOOR)
+                    for i in range(size):
+                        scaled[i] = row[i] * inverse
+                    target[e, k] = (missed[e, k] + nn_past[e, k]) * inverse
+                    _rls_step(
+                        covariance[e, k],
+                        weights[e, k],
+                        trace[e, k],
+                        scaled,
+                        target[e, k : k + 1],
+                        lam,
+                        trace_max[e],
+                    )
             total = 0.0
             prior = 0.0
             for i in range(size):

@@ -124,7 +124,9 @@ class PredictionErrorSettings(RBFLayerSettings):
             one is given, else used in their own units.
         filter_cutoff: cut-off of the prediction-error filter F [Hz].
         memory: forgetting time of the least squares [s].
-        initial_covariance: initial covariance p0 of the least squares.
+        initial_covariance: initial covariance p0 of the least squares;
+            by default 1000 with the model regressor (on data normalised to
+            unit size: one value for every arm) and 10 with ``"rbf"``.
         prior: ``"mini_model"``: start from the coupling the mini's own
             model predicts from the macro's motion and learn what it misses
             (with the model regressor its weights start at that prediction;
@@ -162,7 +164,7 @@ class PredictionErrorSettings(RBFLayerSettings):
     modulators: tuple[str, ...] = ("a[macro]",)
     filter_cutoff: float = 1.0
     memory: float = 10.0
-    initial_covariance: float = 10.0
+    initial_covariance: float | None = None
     prior: str = "mini_model"
     prior_prediction: str = "ahead"
     prior_window: int | None = None
@@ -172,6 +174,11 @@ class PredictionErrorSettings(RBFLayerSettings):
     prediction: str = "ahead"
     window: int = 16
     order: int = 3
+
+
+#: The default p0 of each regressor (``initial_covariance = None``).
+RBF_INITIAL_COVARIANCE = 10.0
+MODEL_INITIAL_COVARIANCE = 1000.0
 
 
 def build_network(
@@ -294,7 +301,11 @@ def build_prediction_error_decoupler(
         dt,
         filter_cutoff=settings.filter_cutoff,
         memory=settings.memory,
-        initial_covariance=settings.initial_covariance,
+        initial_covariance=(
+            RBF_INITIAL_COVARIANCE
+            if settings.initial_covariance is None
+            else settings.initial_covariance
+        ),
         prior=prior,
         friction_velocity=settings.friction_velocity or None,
         n_mini=n_mini,

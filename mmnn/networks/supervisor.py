@@ -362,3 +362,26 @@ def supervise(
         time[e, chosen] += dt
         for k in range(m):
             applied[e, k] = candidates[e, chosen, k] if chosen < 2 else 0.0
+
+
+def describe(record: dict, limit: int = 5) -> list[str]:
+    """A supervisor's record (:meth:`Supervisor.report`) as summary lines.
+
+    One line of totals, then the first ``limit`` actions with their time
+    and reason; none when it never acted.
+    """
+    actions = record.get("actions", [])
+    if not actions:
+        return []
+    lines = [
+        f"supervisor: acted {len(actions)} time(s); no correction for "
+        f"{record.get('backed_off_s', 0.0):.3g} s, the model's prediction alone "
+        f"for {record.get('model_only_s', 0.0):.3g} s"
+    ]
+    for action in actions[:limit]:
+        lines.append(
+            f"  t = {action['t']:.4g} s: {action['action']} ({action['reason']})"
+        )
+    if len(actions) > limit:
+        lines.append(f"  ... and {len(actions) - limit} more (metrics.json)")
+    return lines

@@ -10,6 +10,7 @@ from ..errors import InvalidParameter
 from ..experiments import build_model, load_scenario, run_scenario, with_decoupler
 from ..experiments.runner import RunResult
 from ..experiments.scenario import Scenario
+from ..networks.supervisor import describe
 from ..outputs import check_output_directory, check_output_file
 from ._progress import progress_bar
 
@@ -53,6 +54,8 @@ class RunOutcome:
                 f"  the no-decoupler twin diverged at t = {twin.t:.4g} s "
                 "(no reduction factor)"
             )
+        if result.supervisor is not None:
+            lines += [f"  {line}" for line in describe(result.supervisor)]
         for check in result.lyapunov:
             lines.append(
                 f"  Lyapunov ({check.axis}): |e_v| max {check.max_filtered_error:.3g} "
