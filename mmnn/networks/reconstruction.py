@@ -89,6 +89,11 @@ class Reconstruction(Stacked):
         self._origin = None
         self.n_env = 1
 
+    @property
+    def gains(self) -> tuple[np.ndarray, np.ndarray]:
+        """The mini's task stiffness and damping per axis, (m,) each."""
+        return self._kp[0], self._kd[0]
+
     def reset(self) -> None:
         """Zero the filters; forget the references and their origin."""
         self._error_filters.reset()

@@ -12,8 +12,12 @@ from the measured error through a fast filter :math:`F_s`
 and a candidate :math:`NN_x` would have left :math:`c - F_s[NN_x](t - L)`.
 The candidates are the learned correction, the mini model's prediction
 alone (the least squares' starting point) and none (:math:`NN = 0`, which
-leaves :math:`c`). The supervisor keeps running mean squares of what each
-leaves, over a short window (safety) and a longer one (selection), and
+leaves :math:`c`). What counts is what each would do to the end-point, so
+what each leaves goes through the mini's error dynamics
+:math:`k_p/(s^2 + k_d s + k_p)` per axis (unit gain at rest): for none that
+is the error the mini's own model predicts without correction, from the
+measured one. The supervisor keeps running mean squares of those, over a
+short window (safety) and a longer one (selection), and
 applies one of them:
 
 - **back off at once** when the applied candidate leaves more than
@@ -39,6 +43,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import scipy.signal
 
 from .._jit import kernel
 from .._validation import positive
@@ -81,12 +86,13 @@ class Supervisor(Stacked):
     env_fields = (
         "_mode",
         "_powers",
+        "_raw",
         "_better",
         "_wait",
         "_time",
         "actions",
     )
-    parts = ("reconstruction", "_filter", "_delayed")
+    parts = ("reconstruction", "_filter", "_delayed", "_error")
 
     def __init__(
         self,
@@ -112,6 +118,16 @@ class Supervisor(Stacked):
         self.task_dim, self.dt = m, positive(dt, "dt")
         self._filter = StreamingFilter(*low_pass(cutoff, dt), 3 * m)
         self._delayed = History(3 * m)
+        # what a residual coupling does to the end-point: the mini's error
+        # dynamics kp / (s^2 + kd s + kp) per axis (unit gain at rest)
+        kp_, kd_ = self.reconstruction.gains
+        sections = [
+            scipy.signal.bilinear([kp_[k]], [1.0, kd_[k], kp_[k]], fs=1.0 / dt)
+            for k in range(m)
+        ]
+        self._error = StreamingFilter(
+            [b for b, _ in sections] * 3, [a for _, a in sections] * 3, 3 * m
+        )
         self._settings = np.array(
             [
                 math.exp(-dt / positive(fast_window, "fast_window")),
@@ -130,6 +146,7 @@ class Supervisor(Stacked):
         self.n_env = 1
         self._mode = np.zeros(1, dtype=np.int64)
         self._powers = np.zeros((1, 2, 3))
+        self._raw = np.zeros((1, 2))
         self._better = np.zeros((1, 3))
         self._wait = np.zeros((1, 3))
         self._time = np.zeros((1, 3))
@@ -141,6 +158,7 @@ class Supervisor(Stacked):
         n, m = self.n_env, self.task_dim
         self._candidates = np.zeros((n, 3, m))
         self._left = np.empty((n, 3, m))
+        self._coupling = np.zeros((n, m))
         self._events = np.zeros(n, dtype=np.int64)
         self.applied = np.zeros((n, m))
 
@@ -149,8 +167,10 @@ class Supervisor(Stacked):
         self.reconstruction.reset()
         self._filter.reset()
         self._delayed.reset()
+        self._error.reset()
         self._mode[:] = 0
         self._powers[:] = 0.0
+        self._raw[:] = 0.0
         self._better[:] = 0.0
         self._wait[:] = self._settings[5]
         self._time[:] = 0.0
@@ -179,15 +199,23 @@ class Supervisor(Stacked):
             model: the mini model's prediction alone, (N, m).
         """
         missed = self.reconstruction.missed(task, latency)
+        m = self.task_dim
         delayed = self._delayed
         delayed.ensure(latency + 1)
         past = delayed.ago(min(delayed.count, latency + 1))
         candidates = self._candidates
         candidates[:, 0] = learned
         candidates[:, 1] = model
+        left, coupling = self._left, self._coupling
+        if delayed.count > latency:  # the coupling, then what each would leave
+            np.add(missed, past[:, 2 * m :], out=coupling)
+            np.subtract(coupling[:, None, :], past.reshape(-1, 3, m), out=left)
+            left[:, 2] = coupling
+            left[:] = self._error.step(left.reshape(self.n_env, -1)).reshape(left.shape)
         supervise(
-            missed,
-            past,
+            left,
+            coupling,
+            self._raw,
             self._powers,
             self._mode,
             self._better,
@@ -199,7 +227,6 @@ class Supervisor(Stacked):
             delayed.count > latency,
             candidates,
             self.applied,
-            self._left,
             self._events,
         )
         if self._events.any():
@@ -245,8 +272,9 @@ class Supervisor(Stacked):
 
 @kernel
 def supervise(
-    missed,
-    past,
+    left,
+    coupling,
+    raw,
     powers,
     mode,
     better,
@@ -258,15 +286,15 @@ def supervise(
     ready,
     candidates,
     applied,
-    left,
     events,
 ):  # pragma: no cover - compiled
     r"""One tick of the supervisor of the module docstring, per environment.
 
     Args:
-        missed: (N, m) :math:`\varepsilon_s`.
-        past: (N, 3m) the candidates (learned, model, applied) as filtered
-            and delayed to meet it.
+        left: (N, 3, m) what each candidate would leave, through the mini's
+            error dynamics (:meth:`Supervisor.choose`).
+        coupling: (N, m) the coupling c itself, for the effort bound.
+        raw: (N, 2) its mean squares over the two windows (updated).
         powers: (N, 2, 3) mean squares of what each candidate leaves, over
             the safety and the selection windows (updated).
         mode: (N,) the applied candidate (updated).
@@ -279,23 +307,22 @@ def supervise(
         ready: whether the delayed candidates are filled.
         candidates: (N, 3, m) this tick's learned, model and (unused) none.
         applied: (N, m) the correction to apply, written.
-        left: (N, 3, m) scratch.
         events: (N,) 0, or 1 + the old candidate (+3 for a back-off), written.
     """
     fast_decay, decay = settings[0], settings[1]
     fast_factor, back_ratio, hold = settings[2], settings[3], settings[4]
     recover_max, warm_up, forward_ratio = settings[6], settings[7], settings[8]
     safety_warm_up, effort_factor = settings[9], settings[10]
-    m = missed.shape[1]
-    for e in range(missed.shape[0]):
+    m = left.shape[2]
+    for e in range(left.shape[0]):
         events[e] = 0
         current = mode[e]
         if ready:
-            for k in range(m):  # the coupling, then what each would leave
-                c = missed[e, k] + past[e, 2 * m + k]
-                left[e, 0, k] = c - past[e, k]
-                left[e, 1, k] = c - past[e, m + k]
-                left[e, 2, k] = c
+            square = 0.0
+            for k in range(m):
+                square += coupling[e, k] * coupling[e, k]
+            raw[e, 0] = fast_decay * raw[e, 0] + (1.0 - fast_decay) * square
+            raw[e, 1] = decay * raw[e, 1] + (1.0 - decay) * square
             for x in range(3):
                 square = 0.0
                 for k in range(m):
@@ -307,7 +334,7 @@ def supervise(
         # the longer window) are not differences
         floor = 0.01 * powers[e, 1, 2] + 1e-12
         effort = 0.0
-        limit = effort_factor * effort_factor * max(powers[e, 0, 2], powers[e, 1, 2])
+        limit = effort_factor * effort_factor * max(raw[e, 0], raw[e, 1])
         if current < 2:
             for k in range(m):
                 effort += candidates[e, current, k] * candidates[e, current, k]
