@@ -8,6 +8,7 @@ inside Pinocchio or numpy.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Sequence
 
 import numpy as np
@@ -169,4 +170,70 @@ class SimulationDiverged(MmnnError):
             f"simulation diverged at t = {self.t:.4f} s: {reason}; last finite "
             f"state{where}: q = {np.array2string(self.q, precision=4)}, "
             f"v = {np.array2string(self.v, precision=4)}"
+        )
+
+
+class UnsupportedMacro(InvalidParameter):
+    """A macro ``mmnn cell`` cannot carry a mini on: not a serial arm.
+
+    The message says which rule of
+    :func:`mmnn.experiments.cell.check_serial_macro` refused it.
+
+    Attributes:
+        macro: the macro as given (an example-robot-data name or a URDF).
+        reason: the rule that refused it.
+    """
+
+    def __init__(self, macro: str, reason: str):
+        self.macro = macro
+        self.reason = reason
+        super().__init__("--macro", macro, f"not a serial arm: {reason}")
+
+
+class CellError(MmnnError):
+    """A cell that cannot be designed (its sizing runs diverged, no posture)."""
+
+
+class MacroLoopUnstable(ScenarioError):
+    """The macro's own controller cannot hold it: its sampled loop is unstable.
+
+    Found before the run, with the mini's torque zero (see
+    :func:`mmnn.experiments.macro_check.check_macro_loop`).
+
+    Attributes:
+        joint: the macro joint that leads the fastest-growing mode (the
+            first to blow up).
+        growth_per_step: that mode's amplification per control step (> 1).
+        dt: the control step [s].
+        kp: that joint's stiffness [N m/rad].
+        kd: that joint's damping [N m s/rad].
+        inertia: that joint's effective inertia with the mini free
+            [kg m^2].
+    """
+
+    def __init__(
+        self,
+        joint: str,
+        growth_per_step: float,
+        dt: float,
+        kp: float,
+        kd: float,
+        inertia: float,
+    ):
+        self.joint = joint
+        self.growth_per_step = float(growth_per_step)
+        self.dt = float(dt)
+        self.kp, self.kd, self.inertia = float(kp), float(kd), float(inertia)
+        tenfold = math.log(10.0) / math.log(self.growth_per_step) * self.dt
+        super().__init__(
+            f"[macro_controller] does not hold the macro: with no torque from the "
+            f"mini, its loop sampled every {self.dt * 1e3:g} ms is unstable and "
+            f"joint {joint!r} blows up first (its motion grows "
+            f"{self.growth_per_step:.4g}x per step, tenfold every "
+            f"{tenfold * 1e3:.3g} ms). That joint: kp = {self.kp:.4g} N m/rad, "
+            f"kd = {self.kd:.4g} N m s/rad on an effective inertia of "
+            f"{self.inertia:.4g} kg m^2 (kd dt / m = "
+            f"{self.kd * self.dt / self.inertia:.3g}, kp dt^2 / m = "
+            f"{self.kp * self.dt**2 / self.inertia:.3g}; a sampled PD needs both "
+            "well below 2 and 4). Lower [macro_controller] kp / kd for it, or dt"
         )

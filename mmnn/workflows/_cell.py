@@ -11,7 +11,7 @@ import numpy as np
 from ..errors import InvalidParameter
 from ..outputs import check_output_file, write_text_atomic
 
-#: The shipped mini (:data:`mmnn.experiments.cell.DEFAULT_MINI`; that module
+#: The shipped mini (:data:`mmnn.experiments.cell.request.DEFAULT_MINI`; that module
 #: is imported on first use, it brings in the engine).
 DEFAULT_MINI = "mini_spatial_3dof.urdf"
 
