@@ -54,6 +54,26 @@ class _MacroJointController(Stacked):
     def reset(self) -> None:
         """No internal state."""
 
+    def feedback_gains(self, q_macro: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        r"""The law's linear feedback at ``q_macro`` (first environment).
+
+        :math:`\partial\tau/\partial\theta = -K` and
+        :math:`\partial\tau/\partial\dot\theta = -D` at zero tracking error,
+        the gravity term's gradient left out.
+
+        Args:
+            q_macro: the macro's joint positions, (n,) [rad].
+
+        Returns:
+            ``(K [N m/rad], D [N m s/rad])``, each (n, n).
+        """
+        scale = self._scale(np.asarray(q_macro, dtype=float))
+        return scale * self.kp[0], scale * self.kd[0]
+
+    def _scale(self, q_macro: np.ndarray) -> np.ndarray:
+        """The matrix the PD terms are multiplied by, (n, n)."""
+        return np.eye(self.nv)
+
     def _offset(self, q_macro: np.ndarray) -> np.ndarray:
         """Gravity torque of the macro's own links, (N, n) [N m] (zeros without)."""
         if not self.gravity_free:
@@ -135,6 +155,12 @@ class MacroComputedTorqueController(_MacroJointController):
     def inertia(self) -> np.ndarray | None:
         """The fixed inertia of the first environment, or None (evaluated)."""
         return None if self.varying else self._inertia[0]
+
+    def _scale(self, q_macro: np.ndarray) -> np.ndarray:
+        """The macro's own inertia at ``q_macro``, or the fixed one [kg m^2]."""
+        if self.varying:
+            return self.model.mass_matrix(q_macro)
+        return self._inertia[0].copy()
 
     def compute_torque(
         self, t: float, q_macro: np.ndarray, v_macro: np.ndarray

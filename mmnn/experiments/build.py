@@ -32,6 +32,7 @@ from ..model.compose import Placement, assemble
 from ..networks import InputSpace
 from ..resources import resolve_urdf
 from ..simulation import ArmPlant, SimulationLog, Simulator
+from .macro_check import check_macro_loop
 from .scenario import DisturbanceSettings, Scenario
 from .world import build_plant, build_processing, build_sensor, path_knowledge
 
@@ -155,6 +156,8 @@ def build_experiment(
         model: reuse an already loaded model of the same arm.
 
     Raises:
+        MacroLoopUnstable: the macro's controller cannot hold the macro
+            (:func:`~mmnn.experiments.macro_check.check_macro_loop`).
         MmnnError: any inconsistency, with a message naming it.
     """
     model = model or build_model(scenario)
@@ -165,6 +168,15 @@ def build_experiment(
         else _vector(scenario.initial.v, model.nv, "[initial] v")
     )
     macro = _macro_controller(scenario, model, q0)
+    check_macro_loop(
+        macro,
+        model.mass_matrix(q0),
+        q0,
+        model.macro_joints,
+        scenario.dt,
+        scenario.duration,
+        scenario.integrator,
+    )
     plant = build_plant(scenario, model, q0)
     plant.reset(q0, v0)  # at static equilibrium
     x_r = plant.task_state()[0][0].copy()  # the reference: the end-point at q0, held
