@@ -169,13 +169,7 @@ def build_experiment(
     )
     macro = _macro_controller(scenario, model, q0)
     check_macro_loop(
-        macro,
-        model.mass_matrix(q0),
-        q0,
-        model.macro_joints,
-        scenario.dt,
-        scenario.duration,
-        scenario.integrator,
+        macro, model, q0, v0, scenario.dt, scenario.duration, scenario.integrator
     )
     plant = build_plant(scenario, model, q0)
     plant.reset(q0, v0)  # at static equilibrium

@@ -32,7 +32,9 @@ linear map
 and a run is refused when its spectral radius :math:`\rho` exceeds 1 by so
 much that the mode grows :data:`GROWTH_LIMIT` times within the run
 (:math:`\rho^{N} \ge` that, N steps): a 1 µrad offset becomes a radian.
-The joint named is the largest component of that mode's positions. Gravity
+The joint named is the one a run sees blow up first
+(:func:`first_to_blow_up`: the loop driven from rest by the arm's
+acceleration at the start until a joint is a radian away). Gravity
 is left out on both sides (the controller compensates the macro's own; its
 gradient is orders of magnitude below the PD's at the sampling scale), as
 are the plant's effects (friction, flexibility) and the macro's sensors
@@ -88,11 +90,16 @@ def sampled_loop(
     )
 
 
+def grows_too_much(rho: float, steps: int) -> bool:
+    """Whether ``rho`` per step grows :data:`GROWTH_LIMIT` times in ``steps``."""
+    return rho > 1.0 and steps * math.log(rho) >= math.log(GROWTH_LIMIT)
+
+
 def check_macro_loop(
     controller,
-    mass_matrix: np.ndarray,
+    model,
     q0: np.ndarray,
-    joint_names,
+    v0: np.ndarray,
     dt: float,
     duration: float,
     integrator: str = "rk4",
@@ -100,11 +107,12 @@ def check_macro_loop(
     """Refuse a macro controller that cannot hold the macro (see the module).
 
     Args:
-        controller: the macro's controller (its ``feedback_gains``).
-        mass_matrix: the whole arm's mass matrix at ``q0``, (nv, nv)
-            [kg m^2], macro joints first.
+        controller: the macro's controller (its ``feedback_gains``, and its
+            torque at the start, read only when the loop is unstable).
+        model: the whole arm (its mass matrix, forward dynamics, joint
+            names).
         q0: the initial joint positions, macro first [rad].
-        joint_names: the macro joints' names, in order.
+        v0: the initial joint velocities [rad/s].
         dt: the control step [s].
         duration: the run's length [s].
         integrator: the plant's integrator's name.
@@ -115,24 +123,68 @@ def check_macro_loop(
     Raises:
         MacroLoopUnstable: the loop's fastest mode grows
             :data:`GROWTH_LIMIT` times within the run; it names the joint
-            that leads it, and that joint's gains and effective inertia.
+            that blows up first (:func:`first_to_blow_up`), and that joint's
+            gains and effective inertia.
     """
-    n = len(joint_names)
+    n = model.n_macro
     stiffness, damping = controller.feedback_gains(np.asarray(q0)[:n])
-    mobility = np.linalg.inv(mass_matrix)[:n, :n]
+    mass = model.mass_matrix(q0)
+    mobility = np.linalg.inv(mass)[:n, :n]
     loop = sampled_loop(stiffness, damping, mobility, dt, integrator)
-    values, vectors = np.linalg.eig(loop)
-    k = int(np.argmax(np.abs(values)))
-    rho = float(np.abs(values[k]))
+    rho = float(np.abs(np.linalg.eigvals(loop)).max())
     steps = max(1, round(duration / dt))
-    if rho <= 1.0 or steps * math.log(rho) < math.log(GROWTH_LIMIT):
+    if not grows_too_much(rho, steps):
         return rho
-    j = int(np.argmax(np.abs(vectors[:n, k])))
+    tau = np.zeros(model.nv)  # the mini's torque zero
+    tau[:n] = controller.compute_torque(0.0, q0[None, :n], v0[None, :n])[0]
+    start = model.forward_dynamics(q0, v0, tau)[:n]
+    j = first_to_blow_up(loop, start, dt, steps, integrator)
     raise MacroLoopUnstable(
-        joint_names[j],
+        model.macro_joints[j],
         rho,
         dt,
         stiffness[j, j],
         damping[j, j],
         1.0 / mobility[j, j],
     )
+
+
+#: The excursion from q0 at which :func:`first_to_blow_up` stops [rad].
+BLOW_UP_RAD = 1.0
+
+
+def first_to_blow_up(
+    loop: np.ndarray, start: np.ndarray, dt: float, steps: int, integrator: str
+) -> int:
+    """The joint whose velocity leads when the linear loop leaves q0 by a radian.
+
+    The sampled loop ``loop`` driven, from rest at q0, by the acceleration
+    the arm has at the start (``start``: the controller's torque at q0, the
+    mini's zero, gravity on), step by step until a joint is
+    :data:`BLOW_UP_RAD` away (or the run ends); the fastest joint then is
+    the one a run sees blow up first: the growing modes as the start
+    excites them, not the fastest mode alone (a mode shared by joints names
+    the one it moves most in the run).
+
+    Args:
+        loop: the sampled loop, (2n, 2n) (:func:`sampled_loop`).
+        start: the macro joints' acceleration at the start, (n,) [rad/s^2].
+        dt: the control step [s].
+        steps: the run's steps.
+        integrator: the plant's integrator's name.
+
+    Returns:
+        The joint's index among the macro joints.
+    """
+    n = start.shape[0]
+    c = _POSITION_COEFFICIENT[integrator]
+    forcing = np.concatenate([c * dt**2 * start, dt * start])
+    state = np.zeros(2 * n)
+    if not np.any(forcing):  # nothing pushes: the fastest mode alone
+        values, vectors = np.linalg.eig(loop)
+        return int(np.argmax(np.abs(vectors[:n, np.argmax(np.abs(values))])))
+    for _ in range(steps):
+        state = loop @ state + forcing
+        if np.abs(state[:n]).max() > BLOW_UP_RAD:
+            break
+    return int(np.argmax(np.abs(state[n:])))
