@@ -1,0 +1,378 @@
+"""A suite of generated cells: ``mmnn cell`` on many arms, every decoupler on each.
+
+Each cell of :data:`CELLS` is written by :func:`mmnn.cell` (a mini on an
+example-robot-data arm, a vendor's joint interface, a realistic end-point,
+a posture searched or given, the shaking sized to move the flange 10 mm
+peak to peak) and run, as a study on the Dask engine (:func:`mmnn.study`,
+one local cluster for all), with the decouplers of :data:`DECOUPLERS` that
+the cell can build, over its scenario's metrics window (the second half of
+the run). The output directory holds:
+
+- ``scenarios/<cell>.toml``: the cells' scenarios, as ``mmnn cell`` wrote
+  them (run one with ``mmnn run``);
+- ``studies/<cell>/``: each cell's study (its file, ``results.parquet``);
+- ``cells.parquet``: one row per (cell, decoupler): the cell's arm,
+  interface, shaking, seed, the run's RMS error [m], its reduction
+  RMS(none) / RMS, whether and when it diverged;
+- ``cells.md``: per cell, the RMS with no decoupler [um], each decoupler's
+  reduction, and the default's share of the floor in decibels,
+  f = log(reduction of prediction_error) / log(reduction of the floor).
+
+Every file is written atomically; every seed is in the scenarios and the
+table. The default decoupler (``prediction_error``) is whatever mmnn ships.
+
+    python benchmarks/cells.py --out DIR [--workers 2] [--quick]
+
+``--quick`` runs three cells for 2 s (a smoke test); the suite is 13 cells
+of 10 s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+import mmnn
+from mmnn.experiments import (
+    build_experiment,
+    build_model,
+    load_scenario,
+    with_decoupler,
+)
+from mmnn.outputs import write_text_atomic
+
+#: The decouplers each cell runs, if it can build them (none first, then the
+#: default, the alternatives, and the sensor-limited floor).
+DECOUPLERS = ("none", "prediction_error", "feedforward", "dob", "tde", "eso", "rbf")
+FLOOR = "floor"
+DEFAULT = "prediction_error"
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One cell of the suite: the arguments of :func:`mmnn.cell`.
+
+    Attributes:
+        name: the cell's (and its scenario's) name.
+        macro: the example-robot-data arm.
+        attach: the link carrying the mini.
+        interface: the macro's joint path (``fci``, ``rtde-e``, ...).
+        disturbance: ``"sine"`` or ``"random"`` (filtered noise).
+        frequency: the sine's frequency or the noise's cut-off [Hz].
+        q0: the macro's angles [rad]; None: searched by ``mmnn cell``.
+        seed: the scenario's seed (noise of the sensors and the shaking).
+    """
+
+    name: str
+    macro: str
+    attach: str
+    interface: str
+    disturbance: str
+    frequency: float
+    q0: tuple[float, ...] | None = None
+    seed: int = 1
+
+
+#: The suite: 8 arms (two with continuous joints: kinova, bravo7), four
+#: interfaces, sines and filtered noise, searched and given postures.
+CELLS = (
+    Cell("panda_fci_sine2", "panda", "panda_link8", "fci", "sine", 2.0, seed=11),
+    Cell("ur10_rtde_noise5", "ur10", "tool0", "rtde-e", "random", 5.0, seed=12),
+    Cell("ur5_fci_noise5", "ur5", "tool0", "fci", "random", 5.0, seed=13),
+    Cell("ur3_rtde_sine1.2", "ur3", "tool0", "rtde-e", "sine", 1.2, seed=14),
+    Cell(
+        "kinova_rtde_sine1",
+        "kinova",
+        "j2s6s200_end_effector",
+        "rtde-e",
+        "sine",
+        1.0,
+        seed=15,
+    ),
+    Cell("z1_rtde_noise5", "z1", "link06", "rtde-e", "random", 5.0, seed=16),
+    Cell("xarm7_fci_sine1.5", "xarm7", "link_eef", "fci", "sine", 1.5, seed=17),
+    Cell(
+        "ur5_cb3_sine1_posed",
+        "ur5",
+        "tool0",
+        "rtde-cb3",
+        "sine",
+        1.0,
+        q0=(0.0, -1.2, 1.6, -1.9, -1.57, 0.0),
+        seed=18,
+    ),
+    Cell(
+        "panda_ideal_noise3_posed",
+        "panda",
+        "panda_link8",
+        "ideal",
+        "random",
+        3.0,
+        q0=(0.0, -0.5, 0.0, -2.2, 0.0, 1.8, 0.8),
+        seed=19,
+    ),
+    Cell(
+        "bravo7_rtde_sine1",
+        "bravo7_no_ee",
+        "end_effector_ball",
+        "rtde-e",
+        "sine",
+        1.0,
+        seed=20,
+    ),
+    Cell(
+        "so101_rtde_sine1",
+        "so101",
+        "gripper_frame_link",
+        "rtde-e",
+        "sine",
+        1.0,
+        seed=21,
+    ),
+    Cell(
+        "ur10_fci_sine2_posed",
+        "ur10",
+        "tool0",
+        "fci",
+        "sine",
+        2.0,
+        q0=(0.5, -1.0, 1.3, -1.8, -1.57, 0.3),
+        seed=22,
+    ),
+    Cell(
+        "kinova_fci_noise4",
+        "kinova",
+        "j2s6s200_end_effector",
+        "fci",
+        "random",
+        4.0,
+        seed=23,
+    ),
+)
+#: ``--quick``: a Panda, a continuous-joint Kinova, a slow-interface UR3.
+QUICK = ("panda_fci_sine2", "kinova_rtde_sine1", "ur3_rtde_sine1.2")
+
+
+def write_cells(cells, out: Path, duration: float) -> dict[str, Path]:
+    """Each cell's scenario, by :func:`mmnn.cell`; ``{name: path}``."""
+    paths = {}
+    for cell in cells:
+        path = out / "scenarios" / f"{cell.name}.toml"
+        start = time.perf_counter()
+        outcome = mmnn.cell(
+            cell.macro,
+            cell.attach,
+            path,
+            interface=cell.interface,
+            disturbance=cell.disturbance,
+            frequency=cell.frequency,
+            q0=cell.q0,
+            seed=cell.seed,
+            duration=duration,
+        )
+        print(
+            f"{cell.name}: {outcome.amplitude:.4g} N m on {', '.join(outcome.joints)}"
+            f" ({time.perf_counter() - start:.1f} s)",
+            flush=True,
+        )
+        paths[cell.name] = path
+    return paths
+
+
+def buildable(scenario_path: Path) -> tuple[list[str], dict[str, str]]:
+    """The decouplers (and the floor) the cell can build; why the others cannot."""
+    scenario = load_scenario(scenario_path)
+    model = build_model(scenario)
+    kept, refused = [], {}
+    for kind in (*DECOUPLERS, FLOOR):
+        try:
+            build_experiment(with_decoupler(scenario, kind), model)
+        except mmnn.MmnnError as err:
+            refused[kind] = str(err)
+            continue
+        kept.append(kind)
+    return kept, refused
+
+
+def study_text(scenario_path: Path, decouplers: list[str]) -> str:
+    """A study of one point: the cell's scenario with each decoupler."""
+    listed = ", ".join(f'"{d}"' for d in decouplers)
+    return f'scenario = "{scenario_path.resolve()}"\ndecouplers = [{listed}]\n'
+
+
+def run_cells(paths: dict[str, Path], cells, out: Path, scheduler: str) -> list[dict]:
+    """Each cell's study on the cluster at ``scheduler``; the table's rows."""
+    rows = []
+    for cell in cells:
+        path = paths[cell.name]
+        kinds, refused = buildable(path)
+        for kind, reason in refused.items():
+            print(f"{cell.name}: {kind} not run: {reason}", flush=True)
+        directory = out / "studies" / cell.name
+        directory.mkdir(parents=True, exist_ok=True)
+        study_file = directory / "study.toml"
+        write_text_atomic(study_file, study_text(path, kinds))
+        table = mmnn.study(
+            study_file, directory, scheduler=scheduler, restart=True, progress=False
+        )
+        head = _identity(cell, load_scenario(path))
+        for row in table.to_pylist():
+            rows.append(
+                {
+                    **head,
+                    "seed": int(row["seed"]),
+                    "decoupler": row["decoupler"],
+                    "rms_error_m": row.get("rms_error_m"),
+                    "reduction": row.get("reduction_factor"),
+                    "diverged": bool(row["diverged"]),
+                    "diverged_t_s": row.get("diverged_t_s"),
+                }
+            )
+        for kind in refused:
+            rows.append(
+                {
+                    **head,
+                    "seed": cell.seed,
+                    "decoupler": kind,
+                    "rms_error_m": None,
+                    "reduction": None,
+                    "diverged": False,
+                    "diverged_t_s": None,
+                }
+            )
+        print(f"{cell.name}: {len(table)} runs", flush=True)
+    return rows
+
+
+def _identity(cell: Cell, scenario) -> dict:
+    """The columns of a cell's rows that name the cell."""
+    return {
+        "cell": cell.name,
+        "macro": cell.macro,
+        "interface": cell.interface,
+        "disturbance": cell.disturbance,
+        "frequency_hz": cell.frequency,
+        "posture": "given" if cell.q0 else "searched",
+        "duration_s": scenario.duration,
+        "window_start_s": scenario.metrics_window[0],
+        "window_stop_s": scenario.metrics_window[1],
+    }
+
+
+def share_of_floor(default: float | None, floor: float | None) -> float | None:
+    """The default's share of the floor: log(its reduction) / log(the floor's)."""
+    if not default or not floor or floor <= 1.0 or default <= 0.0:
+        return None
+    return math.log(default) / math.log(floor)
+
+
+def markdown(rows: list[dict]) -> str:
+    """The table: none's RMS, each decoupler's reduction, the default's f."""
+    kinds = [*DECOUPLERS[1:], FLOOR]
+    head = ["cell", "interface", "seed", "none RMS [um]", *kinds, "f (default)"]
+    lines = [
+        "| " + " | ".join(head) + " |",
+        "|" + "---|" * len(head),
+    ]
+    cells = list(dict.fromkeys(r["cell"] for r in rows))
+    shares = []
+    for name in cells:
+        by = {r["decoupler"]: r for r in rows if r["cell"] == name}
+        none = by.get("none")
+        rms = none["rms_error_m"] if none and not none["diverged"] else None
+        entries = [_reduction(by.get(kind)) for kind in kinds]
+        f = share_of_floor(_value(by.get(DEFAULT)), _value(by.get(FLOOR)))
+        if f is not None:
+            shares.append(f)
+        lines.append(
+            "| "
+            + " | ".join(
+                [
+                    name,
+                    by[next(iter(by))]["interface"],
+                    str(by[next(iter(by))]["seed"]),
+                    "diverged" if rms is None else f"{rms * 1e6:.4g}",
+                    *entries,
+                    "n/a" if f is None else f"{f:.2f}",
+                ]
+            )
+            + " |"
+        )
+    if shares:
+        shares.sort()
+        median = (
+            shares[len(shares) // 2]
+            if len(shares) % 2
+            else 0.5 * (shares[len(shares) // 2 - 1] + shares[len(shares) // 2])
+        )
+        lines += [
+            "",
+            f"f of the default over {len(shares)} cells: min {shares[0]:.2f}, "
+            f"median {median:.2f}.",
+        ]
+    lines += [
+        "",
+        "Reduction = RMS(none) / RMS over the scenario's metrics window (x); "
+        "`div` a run that diverged, `n/a` a decoupler the cell cannot build. "
+        "f = log(reduction of prediction_error) / log(reduction of the floor).",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def _value(row: dict | None) -> float | None:
+    if row is None or row["diverged"] or row["reduction"] is None:
+        return None
+    return float(row["reduction"])
+
+
+def _reduction(row: dict | None) -> str:
+    if row is None or (row["reduction"] is None and not row["diverged"]):
+        return "n/a"
+    if row["diverged"]:
+        return f"div ({row['diverged_t_s']:.3g} s)"
+    return f"{row['reduction']:.3g}x"
+
+
+def write_parquet_atomic(table: pa.Table, path: Path) -> None:
+    """Write ``table`` to ``path`` complete or not at all (temporary, renamed)."""
+    temporary = path.with_name(f".{path.name}.{os.getpid()}")
+    pq.write_table(table, temporary)
+    os.replace(temporary, path)
+
+
+def main(argv=None) -> int:
+    """Write the cells, run them, write ``cells.parquet`` and ``cells.md``."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", required=True, help="output directory")
+    parser.add_argument("--workers", type=int, default=2, help="Dask workers")
+    parser.add_argument("--quick", action="store_true", help="3 cells of 2 s")
+    parser.add_argument("--duration", type=float, help="run length [s] (10; quick 2)")
+    args = parser.parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    cells = [c for c in CELLS if c.name in QUICK] if args.quick else list(CELLS)
+    duration = args.duration or (2.0 if args.quick else 10.0)
+    from mmnn.studies.cluster import local_cluster
+
+    start = time.perf_counter()
+    paths = write_cells(cells, out, duration)
+    with local_cluster(args.workers) as cluster:
+        rows = run_cells(paths, cells, out, cluster.scheduler_address)
+    write_parquet_atomic(pa.Table.from_pylist(rows), out / "cells.parquet")
+    text = markdown(rows)
+    write_text_atomic(out / "cells.md", text)
+    print(text)
+    print(f"{len(rows)} rows in {time.perf_counter() - start:.0f} s; {out}/cells.md")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
