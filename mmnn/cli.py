@@ -158,7 +158,8 @@ def cmd_study(args) -> int:
 def cmd_cell(args) -> int:
     """``mmnn cell``: a complete scenario for a mini on your macro, to ``--out``."""
     names = [flag[2:] for flag, _ in _COMMANDS["cell"][2] if flag != "--quiet"]
-    _say(args, workflows.cell(**_given(args, *names)).summary_lines())
+    given = {k: v for k, v in _given(args, *names).items() if v is not None}
+    _say(args, workflows.cell(**given).summary_lines())
     return 0
 
 
@@ -287,10 +288,10 @@ _COMMANDS = {
     "cell": (cmd_cell, "write a complete scenario for a mini on your macro", [
         ("--macro", {"required": True, "help": "example-robot-data name or URDF"}),
         ("--attach", {"required": True, "help": "the macro link carrying the mini"}),
-        ("--mini", {"default": "mini_spatial_3dof.urdf", "help": "the mini's URDF"}),
+        ("--mini", {"help": "the mini's URDF (default: mini_spatial_3dof.urdf)"}),
         ("--interface", {"required": True, "help": "the macro's joint path",
                          "choices": ("fci", "rtde-e", "rtde-cb3", "ideal")}),
-        ("--disturbance", {"choices": ("sine", "random"), "default": "sine"}),
+        ("--disturbance", {"choices": ("sine", "random"), "help": "(default: sine)"}),
         ("--frequency", {"type": _positive, "help": "the sine's, or the noise's "
                          "cut-off [Hz] (default: 1, 5)"}),
         ("--amplitude", {"type": _positive, "help": "on each joint (a sine's, the "
@@ -299,9 +300,9 @@ _COMMANDS = {
                       "two that move the flange most)"}),
         ("--q0", {"type": float, "nargs": "+", "help": "the macro's angles, or all "
                   "[rad] (default: searched away from singularities)"}),
-        ("--seed", {"type": int, "default": 1, "help": "the scenario's seed"}),
-        ("--bandwidth", {"type": _positive, "default": 8.0, "help": "macro PD [Hz]"}),
-        ("--damping", {"type": _positive, "default": 0.7, "help": "its damping ratio"}),
+        ("--seed", {"type": int, "help": "the scenario's seed (default: 1)"}),
+        ("--bandwidth", {"type": _positive, "help": "macro PD [Hz] (default: 8)"}),
+        ("--damping", {"type": _positive, "help": "its damping ratio (default: 0.7)"}),
         ("--out", {"required": True, "help": "the scenario file to write (.toml)"}),
         _OUTPUT[1],
     ]),

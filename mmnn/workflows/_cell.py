@@ -11,10 +11,6 @@ import numpy as np
 from ..errors import InvalidParameter
 from ..outputs import check_output_file, write_text_atomic
 
-#: The shipped mini (:data:`mmnn.experiments.cell.request.DEFAULT_MINI`; that module
-#: is imported on first use, it brings in the engine).
-DEFAULT_MINI = "mini_spatial_3dof.urdf"
-
 
 @dataclass
 class CellOutcome:
@@ -87,16 +83,16 @@ def cell(
     out: str | Path,
     *,
     interface: str,
-    mini: str | Path = DEFAULT_MINI,
-    disturbance: str = "sine",
+    mini: str | Path | None = None,
+    disturbance: str | None = None,
     frequency: float | None = None,
     amplitude: float | None = None,
     joints: Sequence[str] | None = None,
     q0: Sequence[float] | None = None,
-    seed: int = 1,
-    bandwidth: float = 8.0,
-    damping: float = 0.7,
-    duration: float = 10.0,
+    seed: int | None = None,
+    bandwidth: float | None = None,
+    damping: float | None = None,
+    duration: float | None = None,
 ) -> CellOutcome:
     """Write a complete scenario for a mini carried by ``macro`` at ``attach``.
 
@@ -117,8 +113,9 @@ def cell(
         interface: the macro's real-time interface: ``"fci"`` (Franka,
             1 kHz / 1 ms), ``"rtde-e"`` (UR e-Series, 500 Hz / 2 ms),
             ``"rtde-cb3"`` (UR CB3, 125 Hz / 8 ms) or ``"ideal"``.
-        mini: the mini's URDF (a path or a shipped name).
-        disturbance: ``"sine"`` or ``"random"`` (filtered noise).
+        mini: the mini's URDF (a path or a shipped name); by default the
+            shipped ``mini_spatial_3dof.urdf``.
+        disturbance: ``"sine"`` (default) or ``"random"`` (filtered noise).
         frequency: the sine's frequency or the noise's cut-off [Hz] (1 Hz,
             5 Hz by default).
         amplitude: the torque on each shaken joint (a sine's amplitude, the
@@ -127,10 +124,13 @@ def cell(
             flange most per N m.
         q0: the macro's angles, or every joint's (macro then mini) [rad]; by
             default searched.
-        seed: the scenario's seed (noise).
-        bandwidth: the macro's closed-loop bandwidth [Hz].
-        damping: its damping ratio.
-        duration: the run's length [s] (metrics over its second half).
+        seed: the scenario's seed (noise; 1 by default).
+        bandwidth: the macro's closed-loop bandwidth [Hz] (8 by default).
+        damping: its damping ratio (0.7 by default).
+        duration: the run's length [s] (10 by default; metrics over its
+            second half).
+
+    Every default is :class:`~mmnn.experiments.cell.CellRequest`'s.
 
     Returns:
         The file written and the cell's numbers (:class:`CellOutcome`).
@@ -145,20 +145,23 @@ def cell(
     out = check_output_file(out, "--out")
     if out.suffix != ".toml":
         raise InvalidParameter("--out", str(out), "a scenario file ending in .toml")
+    given = {
+        "mini": None if mini is None else str(mini),
+        "disturbance": disturbance,
+        "frequency": frequency,
+        "amplitude": amplitude,
+        "joints": None if joints is None else tuple(str(j) for j in joints),
+        "q0": None if q0 is None else tuple(q0),
+        "seed": seed,
+        "bandwidth": bandwidth,
+        "damping": damping,
+        "duration": duration,
+    }
     request = CellRequest(
         macro=str(macro),
         attach=str(attach),
         interface=interface,
-        mini=str(mini),
-        disturbance=disturbance,
-        frequency=frequency,
-        amplitude=amplitude,
-        joints=None if joints is None else tuple(str(j) for j in joints),
-        q0=None if q0 is None else tuple(q0),
-        seed=seed,
-        bandwidth=bandwidth,
-        damping=damping,
-        duration=duration,
+        **{key: value for key, value in given.items() if value is not None},
     )
     design = design_cell(request, out)
     write_text_atomic(out, design.text)
