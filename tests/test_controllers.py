@@ -144,6 +144,44 @@ def test_macro_pd_gravity_is_pd_plus_zero_gravity(model):
     np.testing.assert_allclose(tau, [[500.0 * 0.1 - 50.0 * 0.4]], rtol=1e-14)
 
 
+@pytest.mark.parametrize(
+    "cls", [MacroPDGravityController, MacroComputedTorqueController]
+)
+def test_macro_feedback_gains_are_the_laws_derivatives(cls):
+    """K, D of feedback_gains against central differences of compute_torque (UR5).
+
+    h = 1e-6 [rad, rad/s]; the gravity term's gradient (by differences of
+    the macro's own gravity) is added back, as feedback_gains leaves it out.
+    """
+    arm = mmnn.assemble("ur5", "mini_spatial_3dof.urdf", "tool0", task="xyz")
+    own = arm.macro_knowledge()
+    q = np.array([0.3, -1.2, 1.6, -1.9, -1.57, 0.4])
+    kp = [4000.0, 6500.0, 2200.0, 600.0, 600.0, 100.0]
+    kd = [100.0, 180.0, 60.0, 20.0, 20.0, 3.0]
+    if cls is MacroComputedTorqueController:
+        kp, kd = [100.0] * 6, [20.0] * 6  # [1/s^2], [1/s]
+    controller = cls(own, kp, kd, ConstantReference(q))
+    stiffness, damping = controller.feedback_gains(q)
+    h, n = 1e-6, 6
+
+    def torque(dq, dv):
+        return controller.compute_torque(0.0, (q + dq)[None], dv[None])[0].copy()
+
+    zero = np.zeros(n)
+    dtau_dq = np.column_stack(
+        [(torque(h * e, zero) - torque(-h * e, zero)) / (2 * h) for e in np.eye(n)]
+    )
+    dtau_dv = np.column_stack(
+        [(torque(zero, h * e) - torque(zero, -h * e)) / (2 * h) for e in np.eye(n)]
+    )
+    dg_dq = np.column_stack(
+        [(own.gravity(q + h * e) - own.gravity(q - h * e)) / (2 * h) for e in np.eye(n)]
+    )
+    scale = np.abs(stiffness).max()
+    np.testing.assert_allclose(-dtau_dq + dg_dq, stiffness, atol=1e-5 * scale)
+    np.testing.assert_allclose(-dtau_dv, damping, atol=1e-5 * np.abs(damping).max())
+
+
 def test_stacked_macro_controller_steps_each_environment_as_alone(model):
     """Three macro controllers stacked: each row is that one's torque, bit for bit."""
     rng = np.random.default_rng(31)
