@@ -10,7 +10,10 @@ the run). The output directory holds:
 
 - ``scenarios/<cell>.toml``: the cells' scenarios, as ``mmnn cell`` wrote
   them (run one with ``mmnn run``);
-- ``studies/<cell>/``: each cell's study (its file, ``results.parquet``);
+- ``scenarios/<cell>_rbf.toml``: the same with the spans the paper's RBF
+  needs (:data:`RBF_TABLE`);
+- ``studies/<cell>/``, ``studies/<cell>_rbf/``: each cell's studies (their
+  files, ``results.parquet``);
 - ``cells.parquet``: one row per (cell, decoupler): the cell's arm,
   interface, shaking, seed, the run's RMS error [m], its reduction
   RMS(none) / RMS, whether and when it diverged;
@@ -20,6 +23,9 @@ the run). The output directory holds:
 
 Every file is written atomically; every seed is in the scenarios and the
 table. The default decoupler (``prediction_error``) is whatever mmnn ships.
+A rerun into the same DIR keeps the scenarios the same request wrote and
+the studies that finished (the study engine resumes): it runs what is
+missing.
 
     python benchmarks/cells.py --out DIR [--workers 2] [--quick]
 
@@ -47,13 +53,24 @@ from mmnn.experiments import (
     load_scenario,
     with_decoupler,
 )
+from mmnn.experiments.cell import CellRequest
 from mmnn.outputs import write_text_atomic
+from mmnn.studies.errors import StudyError
 
 #: The decouplers each cell runs, if it can build them (none first, then the
 #: default, the alternatives, and the sensor-limited floor).
 DECOUPLERS = ("none", "prediction_error", "feedforward", "dob", "tde", "eso", "rbf")
 FLOOR = "floor"
 DEFAULT = "prediction_error"
+#: The paper's RBF needs its inputs' spans declared per arm: the suite gives
+#: it those of the shipped spatial scenarios (``ur5_spatial_sinusoid``),
+#: untuned, in a scenario of its own that extends the cell's (the other
+#: decouplers never see them).
+RBF_TABLE = """
+[decoupler]
+inputs = ["q[macro]", "v[macro]"]
+spans = { "q[macro]" = 0.1, "v[macro]" = 0.5 }
+"""
 
 
 @dataclass(frozen=True)
@@ -166,6 +183,10 @@ def write_cells(cells, out: Path, duration: float) -> dict[str, Path]:
     paths = {}
     for cell in cells:
         path = out / "scenarios" / f"{cell.name}.toml"
+        paths[cell.name] = path
+        if _written_by(path, cell, duration):
+            print(f"{cell.name}: kept {path}", flush=True)
+            continue
         start = time.perf_counter()
         outcome = mmnn.cell(
             cell.macro,
@@ -183,16 +204,54 @@ def write_cells(cells, out: Path, duration: float) -> dict[str, Path]:
             f" ({time.perf_counter() - start:.1f} s)",
             flush=True,
         )
-        paths[cell.name] = path
     return paths
 
 
-def buildable(scenario_path: Path) -> tuple[list[str], dict[str, str]]:
-    """The decouplers (and the floor) the cell can build; why the others cannot."""
+def _request(cell: Cell, duration: float) -> CellRequest:
+    return CellRequest(
+        cell.macro,
+        cell.attach,
+        cell.interface,
+        disturbance=cell.disturbance,
+        frequency=cell.frequency,
+        q0=cell.q0,
+        seed=cell.seed,
+        duration=duration,
+    )
+
+
+def _written_by(path: Path, cell: Cell, duration: float) -> bool:
+    """Whether ``path`` is the scenario the same ``mmnn cell`` request wrote.
+
+    Its ``[notes] generated_by`` and its duration: a rerun keeps it (delete
+    ``DIR/scenarios`` to design the cells again).
+    """
+    if not path.is_file():
+        return False
+    try:
+        scenario = load_scenario(path)
+    except mmnn.MmnnError:
+        return False
+    command = _request(cell, duration).command_line(path)
+    return scenario.notes.get("generated_by") == command and math.isclose(
+        scenario.duration, duration
+    )
+
+
+def rbf_scenario(path: Path) -> Path:
+    """The cell's scenario with :data:`RBF_TABLE`, beside it (``<cell>_rbf.toml``)."""
+    rbf = path.with_name(f"{path.stem}_rbf.toml")
+    text = f'extends = "{path.name}"\nname = "{path.stem}_rbf"\n{RBF_TABLE}'
+    write_text_atomic(rbf, text)
+    return rbf
+
+
+def buildable(scenario_path: Path, kinds) -> tuple[list[str], dict[str, str]]:
+    """The decouplers of ``kinds`` the cell can build; why the others cannot."""
     scenario = load_scenario(scenario_path)
     model = build_model(scenario)
     kept, refused = [], {}
-    for kind in (*DECOUPLERS, FLOOR):
+    for kind in kinds:
         try:
             build_experiment(with_decoupler(scenario, kind), model)
         except mmnn.MmnnError as err:
@@ -213,18 +272,25 @@ def run_cells(paths: dict[str, Path], cells, out: Path, scheduler: str) -> list[
     rows = []
     for cell in cells:
         path = paths[cell.name]
-        kinds, refused = buildable(path)
+        others = [k for k in (*DECOUPLERS, FLOOR) if k != "rbf"]
+        kinds, refused = buildable(path, others)
+        rbf_path = rbf_scenario(path)
+        rbf_kinds, rbf_refused = buildable(rbf_path, ["rbf"])
+        refused.update(rbf_refused)
         for kind, reason in refused.items():
             print(f"{cell.name}: {kind} not run: {reason}", flush=True)
-        directory = out / "studies" / cell.name
-        directory.mkdir(parents=True, exist_ok=True)
-        study_file = directory / "study.toml"
-        write_text_atomic(study_file, study_text(path, kinds))
-        table = mmnn.study(
-            study_file, directory, scheduler=scheduler, restart=True, progress=False
-        )
+        results = _study(path, kinds, out / "studies" / cell.name, scheduler)
+        if rbf_kinds:
+            directory = out / "studies" / rbf_path.stem
+            results += _study(rbf_path, rbf_kinds, directory, scheduler)
         head = _identity(cell, load_scenario(path))
-        for row in table.to_pylist():
+        nones = [r for r in results if r["decoupler"] == "none"]
+        none_rms = (
+            nones[0]["rms_error_m"] if nones and not nones[0]["diverged"] else None
+        )
+        for row in results:
+            if row["decoupler"] == "rbf" and not row["diverged"] and none_rms:
+                row["reduction_factor"] = none_rms / row["rms_error_m"]
             rows.append(
                 {
                     **head,
@@ -248,8 +314,26 @@ def run_cells(paths: dict[str, Path], cells, out: Path, scheduler: str) -> list[
                     "diverged_t_s": None,
                 }
             )
-        print(f"{cell.name}: {len(table)} runs", flush=True)
+        print(f"{cell.name}: {len(results)} runs", flush=True)
     return rows
+
+
+def _study(scenario_path: Path, kinds, directory: Path, scheduler: str) -> list:
+    """The rows of one point of ``scenario_path`` per decoupler (:func:`mmnn.study`).
+
+    A finished study of the same file in ``directory`` is read, not run
+    again (the study engine resumes); a different one there is replaced.
+    """
+    directory.mkdir(parents=True, exist_ok=True)
+    study_file = directory / "study.toml"
+    write_text_atomic(study_file, study_text(scenario_path, kinds))
+    try:
+        table = mmnn.study(study_file, directory, scheduler=scheduler, progress=False)
+    except StudyError:  # another study's results: discarded
+        table = mmnn.study(
+            study_file, directory, scheduler=scheduler, restart=True, progress=False
+        )
+    return table.to_pylist()
 
 
 def _identity(cell: Cell, scenario) -> dict:
@@ -322,7 +406,8 @@ def markdown(rows: list[dict]) -> str:
         "",
         "Reduction = RMS(none) / RMS over the scenario's metrics window (x); "
         "`div` a run that diverged, `n/a` a decoupler the cell cannot build. "
-        "f = log(reduction of prediction_error) / log(reduction of the floor).",
+        "f = log(reduction of prediction_error) / log(reduction of the floor); "
+        "rbf with the spans of ur5_spatial_sinusoid (RBF_TABLE).",
     ]
     return "\n".join(lines) + "\n"
 
