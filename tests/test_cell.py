@@ -175,6 +175,7 @@ def test_the_command_writes_a_scenario(tmp_path, capsys):
         ]
     )  # fmt: skip
     assert code == 0 and out.is_file()
+    assert [p.name for p in tmp_path.iterdir()] == ["cli.toml"]  # no temporary left
     assert "mmnn run" in capsys.readouterr().out
     scenario = load_scenario(out)
     assert scenario.sensor.macro_joints.rate_hz == 125.0
