@@ -98,7 +98,7 @@ class Cell:
     seed: int = 1
 
 
-#: The suite: 8 arms (two with continuous joints: kinova, bravo7), four
+#: The suite: 9 arms (two with continuous joints: kinova, bravo7), four
 #: interfaces, sines and filtered noise, searched and given postures.
 CELLS = (
     Cell("panda_fci_sine2", "panda", "panda_link8", "fci", "sine", 2.0, seed=11),
