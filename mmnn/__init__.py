@@ -28,11 +28,12 @@ __all__ = [
     "study",
     "study_report",
     "sweep_frequency",
+    "tune",
     "view",
 ]
 
 #: The workflows of the ``mmnn`` command (:mod:`mmnn.workflows`), and the study.
-_LAZY = {"cell", "paper", "run", "study_report", "sweep_frequency", "view"}
+_LAZY = {"cell", "paper", "run", "study_report", "sweep_frequency", "tune", "view"}
 
 
 def __getattr__(name: str):

@@ -12,6 +12,8 @@ Sub-commands:
 - ``mmnn compare OLD NEW``: two ``mmnn paper`` directories, case by case;
 - ``mmnn cell --macro NAME --attach FRAME --interface I --out FILE.toml``: a
   complete scenario for a mini on any serial macro;
+- ``mmnn tune SCENARIO [SCENARIO ...] --out DIR``: the league's tuning of
+  every decoupler for any scenarios, a tuned scenario and its table;
 - ``mmnn scenarios``: the shipped scenarios.
 
 A command is its parser entry and one call: a script does the same with
@@ -162,6 +164,18 @@ def cmd_cell(args) -> int:
     return 0
 
 
+def cmd_tune(args) -> int:
+    """``mmnn tune``: each decoupler tuned on the scenarios, the tuned scenario."""
+    outcome = workflows.tune(
+        args.scenarios,
+        args.out,
+        progress=_progress(args),
+        **_given(args, "decouplers", "budget", "workers", "scheduler", "tuning_seed"),
+    )
+    _say(args, outcome.summary_lines())
+    return 0
+
+
 def cmd_compare(args) -> int:
     """``mmnn compare``: two ``mmnn paper`` directories, case by case."""
     from .experiments.compare import compare_paper_dirs
@@ -304,6 +318,23 @@ _COMMANDS = {
         ("--damping", {"type": _positive, "default": 0.7, "help": "its damping ratio"}),
         ("--out", {"required": True, "help": "the scenario file to write (.toml)"}),
         _OUTPUT[1],
+    ]),
+    "tune": (cmd_tune, "tune every decoupler on scenarios (the league's rule)", [
+        ("scenarios", {"nargs": "+", "help": "scenario files or shipped names; "
+                       "several share one setting (geometric mean)"}),
+        ("--out", {"required": True, "help": "output directory (tuned.toml, "
+                   "tuning.json, tuning.md)"}),
+        ("--budget", {"type": int, "default": 30, "help": "runs per decoupler per "
+                      "scenario (grid, refinement, margin checks)"}),
+        ("--decouplers", {"nargs": "+", "help": "the types to tune (default: rbf "
+                          "prediction_error dob tde eso feedforward)"}),
+        ("--workers", {"type": int,
+                       "help": "local worker processes (default: core count)"}),
+        ("--scheduler", {"help": "run on the Dask cluster at this address "
+                         "(tcp://HOST:PORT)"}),
+        ("--tuning-seed", {"type": int, "help": "the tuning runs' seed (default: "
+                           "each scenario's seed + 1, reported on its own)"}),
+        *_OUTPUT,
     ]),
     "scenarios": (cmd_scenarios, "list the shipped scenarios", [
         ("--brief", {"action": "store_true", "help": "names and decouplers only"}),

@@ -170,3 +170,11 @@ class SimulationDiverged(MmnnError):
             f"state{where}: q = {np.array2string(self.q, precision=4)}, "
             f"v = {np.array2string(self.v, precision=4)}"
         )
+
+
+class TuningError(MmnnError):
+    """A tuning request that cannot be carried out (``mmnn tune``).
+
+    An unknown or untunable decoupler, a budget too small for a grid and
+    its margin check, a tuning seed equal to the reporting seed.
+    """

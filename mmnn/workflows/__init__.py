@@ -11,7 +11,9 @@ done:
 - :func:`study_report`: a study file's runs on Dask, its figures and index;
 - :func:`sweep_frequency`: attenuation against the disturbance's frequency;
 - :func:`view`: a result directory as a meshcat animation, or live;
-- :func:`cell`: a complete scenario for a mini on any serial macro.
+- :func:`cell`: a complete scenario for a mini on any serial macro;
+- :func:`tune`: the league's tuning for any scenarios, its tuned scenario
+  and table.
 
 This package is a leaf beside the CLI: the library's core never imports it.
 """
@@ -24,11 +26,13 @@ _MODULES = {
     "RunOutcome": "_run",
     "StudyOutcome": "_study",
     "SweepOutcome": "_sweep",
+    "TuneRunOutcome": "_tune",
     "cell": "_cell",
     "paper": "_paper",
     "run": "_run",
     "study_report": "_study",
     "sweep_frequency": "_sweep",
+    "tune": "_tune",
     "view": "_view",
 }
 
