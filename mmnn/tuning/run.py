@@ -41,7 +41,7 @@ from .select import Score, Selection, score_of
 from .space import TUNABLE, SearchSpace, grid, grid_counts, refinements, search_space
 
 #: Share of a budget kept for margin checks (at least one).
-CHECK_SHARE = 0.1
+CHECK_SHARE = 0.2
 #: Smallest grid (after the checks) that is refined in a second stage.
 REFINE_FROM = 6
 
@@ -245,23 +245,9 @@ def tune(
     """
     from .report import TuneOutcome
 
-    loaded = _scenarios(scenarios)
-    kinds = check_decouplers(decouplers)
-    _check_count(
-        "budget",
-        budget,
-        2,
-        "runs per decoupler per scenario: a grid setting and its margin check",
+    loaded, kinds, seeds = check_request(
+        scenarios, decouplers, budget, workers, tuning_seed
     )
-    if workers is not None:
-        _check_count("workers", workers, 1, "worker processes")
-    seeds = [s.seed + 1 if tuning_seed is None else tuning_seed for s in loaded]
-    for scenario, seed in zip(loaded, seeds, strict=True):
-        if seed == scenario.seed:
-            raise TuningError(
-                f"tuning seed {seed} is {scenario.name}'s own seed, its reporting "
-                "seed; choose another"
-            )
     dt = max(s.dt for s in loaded)  # the slowest loop bounds every cut-off
     tunings = {k: DecouplerTuning(k, plan(search_space(k, dt), budget)) for k in kinds}
     n = len(loaded)
@@ -331,6 +317,40 @@ def _check_margins(tunings: dict, evaluate, scenario: Scenario) -> None:
         ]
         for (_, t), score in zip(pending, evaluate(pairs), strict=True):
             t.selection.record(score)
+
+
+def check_request(
+    scenarios,
+    decouplers: Sequence[str] | None = None,
+    budget: int = 30,
+    workers: int | None = None,
+    tuning_seed: int | None = None,
+) -> tuple[list[Scenario], list[str], list[int]]:
+    """:func:`tune`'s arguments checked: the scenarios, types and tuning seeds.
+
+    Raises:
+        TuningError: an unknown or untunable decoupler, no scenario, a
+            tuning seed equal to a reporting seed.
+        InvalidParameter: ``budget`` < 2 or ``workers`` < 1.
+    """
+    kinds = check_decouplers(decouplers)
+    _check_count(
+        "budget",
+        budget,
+        2,
+        "runs per decoupler per scenario: a grid setting and its margin check",
+    )
+    if workers is not None:
+        _check_count("workers", workers, 1, "worker processes")
+    loaded = _scenarios(scenarios)
+    seeds = [s.seed + 1 if tuning_seed is None else tuning_seed for s in loaded]
+    for scenario, seed in zip(loaded, seeds, strict=True):
+        if seed == scenario.seed:
+            raise TuningError(
+                f"tuning seed {seed} is {scenario.name}'s own seed, its reporting "
+                "seed; choose another"
+            )
+    return loaded, kinds, seeds
 
 
 def _report(run, scenarios: list[Scenario], tunings: dict) -> list[dict]:

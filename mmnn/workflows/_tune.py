@@ -61,8 +61,10 @@ def tune(
     See :func:`mmnn.tuning.tune` for the procedure and its errors.
     """
     from ..tuning import tune as run_tuning
+    from ..tuning.run import check_request
 
     out = check_output_directory(out)
+    scenarios = check_request(scenarios, decouplers, budget, workers, tuning_seed)[0]
     with progress_bar(progress, 0, "run", "tuning") as bar:
         outcome = run_tuning(
             scenarios,
