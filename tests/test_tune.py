@@ -112,9 +112,12 @@ def test_every_axis_is_a_setting_of_its_decoupler():
 @pytest.mark.parametrize("kind", TUNABLE)
 def test_a_plan_fits_its_budget(kind, budget):
     """Grid, refinement and margin checks add up to at most the budget."""
-    p = plan(search_space(kind, 1e-3), budget)
-    assert 1 <= len(p.coarse) and len(p.coarse) + p.refine + p.checks <= budget
-    assert p.checks >= (1 if search_space(kind, 1e-3).gain else 0)
+    space = search_space(kind, 1e-3)
+    start = {axis.name: "start" for axis in space.axes}
+    for p in (plan(space, budget), plan(space, budget, start)):
+        assert 1 <= len(p.coarse) and len(p.coarse) + p.refine + p.checks <= budget
+        assert p.checks >= (1 if space.gain else 0)
+    assert plan(space, budget, start).coarse[0] == start
 
 
 @pytest.mark.parametrize("dt", [1e-3, 2e-3, 8e-3])
@@ -239,6 +242,7 @@ def test_a_shipped_scenario_is_extended_by_name(monkeypatch, tmp_path):
         ({"decouplers": ["rbff"]}, TuningError),
         ({"decouplers": ["floor"]}, TuningError),
         ({"tuning_seed": 1}, TuningError),
+        ({"workers": 2, "scheduler": "tcp://127.0.0.1:1"}, TuningError),
     ],
 )
 def test_bad_requests_are_refused_before_any_run(short, monkeypatch, options, error):

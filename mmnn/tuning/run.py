@@ -4,7 +4,8 @@ For each decoupler, on every scenario with its *tuning* seed (by default
 the scenario's seed + 1; the scenario's own seed is the *reporting* seed):
 
 1. a grid over the decoupler's own parameters (:mod:`.space`), sized to
-   the budget less the margin checks it keeps;
+   the budget less the margin checks it keeps, with the setting the first
+   scenario starts from (its own table or the type's defaults) first;
 2. for a decoupler with a log-scaled parameter and a budget of six runs or
    more, a third of the grid's runs refine around the best of the first
    stage, one parameter at a time;
@@ -68,14 +69,27 @@ class Plan:
     budget: int
 
 
-def plan(space: SearchSpace, budget: int) -> Plan:
-    """Share ``budget`` runs (per scenario) between grid, refinement and checks."""
+def plan(space: SearchSpace, budget: int, start: dict | None = None) -> Plan:
+    """Share ``budget`` runs (per scenario) between grid, refinement and checks.
+
+    Args:
+        space: the decoupler's search space.
+        budget: runs per scenario.
+        start: the setting the scenario starts from (its own table or the
+            type's defaults, on the space's axes): the grid's first
+            setting, so that the tuning never ends on a setting worse than
+            it on the tuning seed unless the margin check refuses it.
+    """
     checks = 0 if space.gain is None else max(1, int(CHECK_SHARE * budget))
     n = budget - checks
     has_log = any(axis.is_log for axis in space.axes)
     refine = n // 3 if has_log and n >= REFINE_FROM else 0
-    counts = grid_counts(space, n - refine)
-    return Plan(space, counts, grid(space, n - refine), refine, checks, budget)
+    size = n - refine - (start is not None)
+    counts = grid_counts(space, max(size, 1))
+    coarse = grid(space, size) if size > 0 else []
+    if start is not None:
+        coarse = [dict(start)] + [s for s in coarse if s != start]
+    return Plan(space, counts, coarse, refine, checks, budget)
 
 
 @dataclass
@@ -111,6 +125,7 @@ class DecouplerTuning:
                 "gain_like": self.plan.space.gain,
                 "axes": [to_table(a) for a in self.plan.space.axes],
                 "grid_levels": self.plan.counts,
+                "start": self.plan.coarse[0] if self.plan.coarse else None,
                 "runs_per_scenario": self.runs_per_scenario,
                 "chosen": self.chosen,
                 "chosen_score": None
@@ -240,16 +255,23 @@ def tune(
 
     Raises:
         TuningError: an unknown or untunable decoupler, no scenario, a
-            tuning seed equal to a reporting seed.
+            tuning seed equal to a reporting seed, ``workers`` with a
+            ``scheduler``.
         InvalidParameter: ``budget`` < 2 or ``workers`` < 1.
+        StudyError: a scheduler that cannot be reached.
     """
     from .report import TuneOutcome
 
     loaded, kinds, seeds = check_request(
-        scenarios, decouplers, budget, workers, tuning_seed
+        scenarios, decouplers, budget, workers, tuning_seed, scheduler
     )
     dt = max(s.dt for s in loaded)  # the slowest loop bounds every cut-off
-    tunings = {k: DecouplerTuning(k, plan(search_space(k, dt), budget)) for k in kinds}
+    tunings = {}
+    for kind in kinds:
+        space = search_space(kind, dt)
+        own = loaded[0].decoupler.settings_of(kind)
+        start = {axis.name: getattr(own, axis.name) for axis in space.axes}
+        tunings[kind] = DecouplerTuning(kind, plan(space, budget, start))
     n = len(loaded)
     total = n + n * budget * len(kinds) + n * (2 + 3 * len(kinds))
     with engine(workers, scheduler, progress, total) as run:
@@ -325,12 +347,14 @@ def check_request(
     budget: int = 30,
     workers: int | None = None,
     tuning_seed: int | None = None,
+    scheduler: str | None = None,
 ) -> tuple[list[Scenario], list[str], list[int]]:
     """:func:`tune`'s arguments checked: the scenarios, types and tuning seeds.
 
     Raises:
         TuningError: an unknown or untunable decoupler, no scenario, a
-            tuning seed equal to a reporting seed.
+            tuning seed equal to a reporting seed, ``workers`` with a
+            ``scheduler``.
         InvalidParameter: ``budget`` < 2 or ``workers`` < 1.
     """
     kinds = check_decouplers(decouplers)
@@ -342,6 +366,11 @@ def check_request(
     )
     if workers is not None:
         _check_count("workers", workers, 1, "worker processes")
+        if scheduler is not None:
+            raise TuningError(
+                f"--workers applies to the local cluster; the cluster at "
+                f"{scheduler} has its own"
+            )
     loaded = _scenarios(scenarios)
     seeds = [s.seed + 1 if tuning_seed is None else tuning_seed for s in loaded]
     for scenario, seed in zip(loaded, seeds, strict=True):

@@ -64,7 +64,9 @@ def tune(
     from ..tuning.run import check_request
 
     out = check_output_directory(out)
-    scenarios = check_request(scenarios, decouplers, budget, workers, tuning_seed)[0]
+    scenarios = check_request(
+        scenarios, decouplers, budget, workers, tuning_seed, scheduler
+    )[0]
     with progress_bar(progress, 0, "run", "tuning") as bar:
         outcome = run_tuning(
             scenarios,
