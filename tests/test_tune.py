@@ -94,6 +94,16 @@ def test_one_setting_shared_by_the_geometric_mean():
     assert choose([lopsided, even], stable, 2).chosen is even
 
 
+def test_a_reused_run_does_not_charge_the_budget():
+    """A doubled setting already run is reused: the check costs no run."""
+    scores = [score({"g": 1}, [1e-5], [1.0]), score({"g": 2}, [1e-4], [1.0])]
+    selection = Selection(scores, checks=1)
+    selection.record(Score({}, True, reason="x"), ran=False)
+    assert selection.checks_left == 1 and selection.pending is scores[1]
+    selection.record(stable(scores[1]))
+    assert selection.chosen is scores[1] and selection.checks_left == 0
+
+
 def test_without_a_gain_the_best_feasible_is_chosen_unchecked():
     """The feedforward is not in a loop: no margin check, no budget for one."""
     selection = Selection([score({"w": 8}, [1e-3], [1.0])], checks=0, margin=False)

@@ -281,6 +281,13 @@ def tune(
                 for s, seed in zip(loaded, seeds, strict=True)
             ]
         )
+        for scenario, seed, r in zip(loaded, seeds, none, strict=True):
+            if r.get("diverged"):
+                raise TuningError(
+                    f"{scenario.name} diverges with no decoupler on the tuning seed "
+                    f"{seed} (t = {r['t']:.3f} s: {r['reason']}): there is no "
+                    "reference to tune against"
+                )
         baselines = [r["rms_error_m"] for r in none]
 
         def evaluate(pairs: list[tuple[str, dict]]) -> list[Score]:
@@ -316,7 +323,8 @@ def _search(tunings: dict, evaluate) -> None:
             around = refinements(
                 t.plan.space, best.setting, t.plan.counts, t.plan.refine
             )
-            pairs += [(kind, s) for s in around]
+            ran = [s.setting for s in t.scores]
+            pairs += [(kind, s) for s in around if s not in ran]
     for (kind, _), score in zip(pairs, evaluate(pairs), strict=True):
         tunings[kind].scores.append(score)
 
@@ -333,11 +341,18 @@ def _check_margins(tunings: dict, evaluate, scenario: Scenario) -> None:
         ]
         if not pending:
             return
-        pairs = [
-            (kind, doubled(t, t.selection.pending.setting, scenario))
-            for kind, t in pending
-        ]
-        for (_, t), score in zip(pending, evaluate(pairs), strict=True):
+        known, pairs, waiting = [], [], []
+        for kind, t in pending:
+            setting = doubled(t, t.selection.pending.setting, scenario)
+            ran = [s for s in t.scores if s.setting == setting]
+            if ran:  # the doubled setting was a grid point: its run is reused
+                known.append((t, ran[0]))
+            else:
+                pairs.append((kind, setting))
+                waiting.append(t)
+        for t, score in known:
+            t.selection.record(score, ran=False)
+        for t, score in zip(waiting, evaluate(pairs), strict=True):
             t.selection.record(score)
 
 

@@ -177,13 +177,19 @@ class Selection:
             return None
         return self.ranked[self._next]
 
-    def record(self, doubled: Score) -> None:
-        """The pending candidate's run with its gain doubled."""
+    def record(self, doubled: Score, ran: bool = True) -> None:
+        """The pending candidate's run with its gain doubled.
+
+        Args:
+            doubled: its score.
+            ran: it was run for this check (False: a setting already run,
+                reused; the budget is not charged).
+        """
         candidate = self.pending
         if candidate is None:
             raise RuntimeError("no candidate is waiting for its margin check")
         stable, reason = margin_verdict(candidate, doubled)
-        self.checks_left -= 1
+        self.checks_left -= int(ran)
         self._next += 1
         self.margins.append(
             {
@@ -191,6 +197,7 @@ class Selection:
                 "doubled": doubled.to_dict(),
                 "stable": stable,
                 "reason": reason,
+                "reused": not ran,
             }
         )
         if stable:
