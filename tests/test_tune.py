@@ -231,7 +231,7 @@ def test_the_tuned_scenario_loads_with_the_chosen_table(short, tmp_path, monkeyp
         table = tuned.decoupler.tables["dob"]
         assert {"cutoff": table.cutoff, "source": table.source} == outcome.chosen["dob"]
         assert tuned.decoupler.kind == load_scenario(source).decoupler.kind
-    assert "| short_a (1) | dob |" in paths["tuning.md"].read_text()
+    assert "| short_a (1) | 1000 | dob |" in paths["tuning.md"].read_text()
 
 
 def test_a_shipped_scenario_is_extended_by_name(monkeypatch, tmp_path):
@@ -284,7 +284,7 @@ def test_the_command_writes_the_files(short, tmp_path, monkeypatch, capsys):
     assert main(["tune", str(short[0]), *flags, str(out), "--no-progress"]) == 0
     for name in ("tuned.toml", "tuning.json", "tuning.md", "manifest.json"):
         assert (out / name).is_file()
-    assert "| short_a (1) | dob |" in capsys.readouterr().out
+    assert "| short_a (1) | 1000 | dob |" in capsys.readouterr().out
 
 
 def test_tune_on_the_simulator(short, tmp_path):

@@ -140,6 +140,7 @@ class TuneOutcome:
                         "scenario": entry["scenario"],
                         "seed": entry["seed"],
                         "decoupler": kind,
+                        "none_rms_m": entry["none_rms_m"],
                         "untuned": runs.get("untuned", {}).get("reduction"),
                         "given": runs.get("given", {}).get("reduction"),
                         "tuned": tuned,
@@ -153,9 +154,9 @@ class TuneOutcome:
     def table_markdown(self) -> str:
         """``tuning.md``'s table (reductions, ``x``; ``-``: not run or diverged)."""
         lines = [
-            "| scenario (seed) | decoupler | untuned | scenario's table | tuned | "
-            "floor | f tuned | tuned setting |",
-            "|---|---|---|---|---|---|---|---|",
+            "| scenario (seed) | none [µm] | decoupler | untuned | scenario's table "
+            "| tuned | floor | f tuned | tuned setting |",
+            "|---|---|---|---|---|---|---|---|---|",
         ]
         for r in self.table_rows():
             setting = (
@@ -163,8 +164,11 @@ class TuneOutcome:
                 if r["setting"]
                 else "(none chosen)"
             )
+            none = r["none_rms_m"]
             lines.append(
-                f"| {r['scenario']} ({r['seed']}) | {r['decoupler']} | "
+                f"| {r['scenario']} ({r['seed']}) | "
+                f"{'-' if none is None else format(none * 1e6, '.4g')} | "
+                f"{r['decoupler']} | "
                 f"{_x(r['untuned'])} | {_x(r['given'])} | {_x(r['tuned'])} | "
                 f"{_x(r['floor'])} | "
                 f"{'-' if r['f'] is None else format(r['f'], '.2f')} | {setting} |"
