@@ -398,9 +398,13 @@ def check_request(
 
 
 def _report(run, scenarios: list[Scenario], tunings: dict) -> list[dict]:
-    """Every scenario on its reporting seed: none, floor and each decoupler."""
-    jobs = []  # (scenario index, kind, column)
-    items = []
+    """Every scenario on its reporting seed: none, floor and each decoupler.
+
+    A column whose run would be another's (the tuned setting is the
+    scenario's own, say) is that run, copied, not run again.
+    """
+    jobs = []  # (scenario index, kind, column, index of its run)
+    items, keys = [], []
     for i, scenario in enumerate(scenarios):
         seed = scenario.seed
         cases = [("none", "none", {}, True), ("floor", "floor", {}, True)]
@@ -411,12 +415,16 @@ def _report(run, scenarios: list[Scenario], tunings: dict) -> list[dict]:
             if t.chosen is not None:
                 cases.append((kind, "tuned", t.chosen, True))
         for kind, column, setting, table in cases:
-            jobs.append((i, kind, column))
-            items.append(variant(scenario, kind, setting, seed, table))
+            item = variant(scenario, kind, setting, seed, table)
+            key = (i, kind, item.decoupler.settings_of(kind))
+            if key not in keys:
+                keys.append(key)
+                items.append(item)
+            jobs.append((i, kind, column, keys.index(key)))
     runs = run(items)
     report = [{"scenario": s.name, "seed": s.seed, "runs": {}} for s in scenarios]
-    for (i, kind, column), metrics in zip(jobs, runs, strict=True):
-        report[i]["runs"].setdefault(kind, {})[column] = json_safe(metrics)
+    for i, kind, column, index in jobs:
+        report[i]["runs"].setdefault(kind, {})[column] = json_safe(dict(runs[index]))
     for entry in report:
         none = entry["runs"]["none"]["none"]
         entry["none_rms_m"] = none.get("rms_error_m")
