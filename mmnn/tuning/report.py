@@ -215,6 +215,10 @@ class TuneOutcome:
 def extends_of(scenario) -> str:
     """What a file extending ``scenario`` names: a shipped name, or its path.
 
+    A scenario changed after it was read (``Scenario.replace``, a sweep's
+    patch) still names the file it was read from: the tuned file extends
+    that file, without the changes.
+
     Raises:
         ScenarioError: the scenario was not read from a file.
     """

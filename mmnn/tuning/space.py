@@ -7,8 +7,9 @@ the margin check doubles. Nothing here is of one arm:
 - cut-offs and bandwidths are set from the scenario's control period
   ``dt``: their grid tops at a third of the Nyquist frequency
   :math:`f_N = 1/(2\,dt)` (167 Hz at 1 kHz, 21 Hz at 125 Hz) and spans six
-  octaves below it (four for the TDE's filter on its estimate); no value, doubled or refined, exceeds
-  :data:`NYQUIST_SHARE` of :math:`f_N` (480 Hz at 1 kHz, as the league had);
+  octaves below it (four for the TDE's filter on its estimate); no value,
+  doubled or refined, exceeds :data:`NYQUIST_SHARE` of :math:`f_N` (480 Hz
+  at 1 kHz, as the league had);
 - the RBF's adaptation gain :math:`\Gamma` [1/s] moves the weights (an
   acceleration [m/s^2]) by :math:`\Gamma\,\phi\,e_v` from an error [m/s]:
   its best value scales with the coupling over the error, so with the arm,
