@@ -15,8 +15,8 @@ from mmnn.cli import main
 from mmnn.errors import InvalidParameter, TuningError
 from mmnn.experiments import load_scenario
 from mmnn.tuning import EFFORT_BOUND, Score, Selection, choose, search_space, tune
-from mmnn.tuning import run as tuning_run
-from mmnn.tuning.run import plan
+from mmnn.tuning import engine as tuning_engine
+from mmnn.tuning.plan import plan
 from mmnn.tuning.space import TUNABLE, check_spaces, grid, refinements
 
 SHORT = (
@@ -186,7 +186,7 @@ def test_tune_keeps_the_budget_the_seeds_the_bound_and_the_margin(short, monkeyp
     break the effort bound.
     """
     calls = []
-    monkeypatch.setattr(tuning_run, "_run", synthetic(calls))
+    monkeypatch.setattr(tuning_engine, "_run", synthetic(calls))
     budget = 15
     outcome = tune(short, ["dob"], budget=budget, workers=1)
     for name in ("short_a", "short_b"):
@@ -216,7 +216,7 @@ def test_tune_keeps_the_budget_the_seeds_the_bound_and_the_margin(short, monkeyp
 
 def test_the_tuned_scenario_loads_with_the_chosen_table(short, tmp_path, monkeypatch):
     """tuned_<name>.toml extends its scenario and carries the chosen dob table."""
-    monkeypatch.setattr(tuning_run, "_run", synthetic([]))
+    monkeypatch.setattr(tuning_engine, "_run", synthetic([]))
     outcome = tune(short, ["dob"], budget=4, workers=1)
     paths = outcome.write(tmp_path)
     assert set(paths) == {
@@ -236,7 +236,7 @@ def test_the_tuned_scenario_loads_with_the_chosen_table(short, tmp_path, monkeyp
 
 def test_a_shipped_scenario_is_extended_by_name(monkeypatch, tmp_path):
     """``extends = "paper_a"`` for a shipped scenario."""
-    monkeypatch.setattr(tuning_run, "_run", synthetic([]))
+    monkeypatch.setattr(tuning_engine, "_run", synthetic([]))
     outcome = tune("paper_a", ["dob"], budget=2, workers=1)
     assert 'extends = "paper_a"\n' in outcome.tuned_toml()
 
@@ -258,7 +258,7 @@ def test_a_shipped_scenario_is_extended_by_name(monkeypatch, tmp_path):
 def test_bad_requests_are_refused_before_any_run(short, monkeypatch, options, error):
     """Budget < 2, workers < 1, an unknown or untunable type, seed = reporting."""
     calls = []
-    monkeypatch.setattr(tuning_run, "_run", synthetic(calls))
+    monkeypatch.setattr(tuning_engine, "_run", synthetic(calls))
     options = {"decouplers": ["dob"], **options}
     with pytest.raises(error):
         tune(short[0], **options)
@@ -278,7 +278,7 @@ def test_the_command_refuses_with_one_error_line(short, tmp_path, capsys, flags)
 
 def test_the_command_writes_the_files(short, tmp_path, monkeypatch, capsys):
     """``mmnn tune A --out DIR``: tuned.toml, tuning.json and tuning.md."""
-    monkeypatch.setattr(tuning_run, "_run", synthetic([]))
+    monkeypatch.setattr(tuning_engine, "_run", synthetic([]))
     out = tmp_path / "out"
     flags = ["--decouplers", "dob", "--budget", "3", "--workers", "1", "--out"]
     assert main(["tune", str(short[0]), *flags, str(out), "--no-progress"]) == 0

@@ -9,7 +9,8 @@ holds every run and writes ``tuned.toml``, ``tuning.json`` and
 """
 
 from .report import TuneOutcome
-from .run import check_decouplers, tune
+from .request import check_decouplers
+from .run import tune
 from .select import EFFORT_BOUND, MARGIN_ERROR_RATIO, Score, Selection, choose
 from .space import TUNABLE, SearchSpace, search_space
 

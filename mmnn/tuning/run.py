@@ -28,68 +28,18 @@ of ``workers`` processes, or the one at ``scheduler``) through
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 
 from ..config import json_safe, to_table
-from ..decouplers import DECOUPLERS
-from ..errors import InvalidParameter, TuningError
+from ..errors import TuningError
 from ..experiments import sweep
-from ..experiments.scenario import Scenario, load_scenario, scenario_from_table
+from ..experiments.scenario import Scenario, scenario_from_table
+from .engine import engine
+from .plan import Plan, plan
+from .request import check_request
 from .select import Score, Selection, score_of
-from .space import TUNABLE, SearchSpace, grid, grid_counts, refinements, search_space
-
-#: Share of a budget kept for margin checks (at least one).
-CHECK_SHARE = 0.2
-#: Smallest grid (after the checks) that is refined in a second stage.
-REFINE_FROM = 6
-
-
-@dataclass
-class Plan:
-    """How one decoupler's budget is spent.
-
-    Attributes:
-        space: its search space.
-        counts: levels per axis of the first grid.
-        coarse: the first grid's settings.
-        refine: runs per scenario kept for the second stage.
-        checks: runs per scenario kept for margin checks (at least; what
-            the refinement leaves goes to them too).
-        budget: every run of its settings per scenario.
-    """
-
-    space: SearchSpace
-    counts: list[int]
-    coarse: list[dict]
-    refine: int
-    checks: int
-    budget: int
-
-
-def plan(space: SearchSpace, budget: int, start: dict | None = None) -> Plan:
-    """Share ``budget`` runs (per scenario) between grid, refinement and checks.
-
-    Args:
-        space: the decoupler's search space.
-        budget: runs per scenario.
-        start: the setting the scenario starts from (its own table or the
-            type's defaults, on the space's axes): the grid's first
-            setting, so that the tuning never ends on a setting worse than
-            it on the tuning seed unless the margin check refuses it.
-    """
-    checks = 0 if space.gain is None else max(1, int(CHECK_SHARE * budget))
-    n = budget - checks
-    has_log = any(axis.is_log for axis in space.axes)
-    refine = n // 3 if has_log and n >= REFINE_FROM else 0
-    size = n - refine - (start is not None)
-    counts = grid_counts(space, max(size, 1))
-    coarse = grid(space, size) if size > 0 else []
-    if start is not None:
-        coarse = [dict(start)] + [s for s in coarse if s != start]
-    return Plan(space, counts, coarse, refine, checks, budget)
+from .space import refinements, search_space
 
 
 @dataclass
@@ -176,53 +126,6 @@ def doubled(tuning: DecouplerTuning, setting: dict, scenario: Scenario) -> dict:
     if space.gain_cap is not None:
         value = min(value, space.gain_cap)
     return {**setting, space.gain: float(f"{value:.4g}")}
-
-
-def _run(scenario: Scenario) -> dict:
-    """One run's metrics (a worker's task; see :func:`.sweep.run_point`)."""
-    return sweep.run_point(scenario)
-
-
-@contextmanager
-def engine(
-    workers: int | None,
-    scheduler: str | None,
-    progress: Callable[[int, int], None] | None,
-    total: int,
-) -> Iterator[Callable[[list], list]]:
-    """``run(scenarios) -> metrics`` on one Dask cluster for every batch.
-
-    Args:
-        workers: local processes (1 without a scheduler: here, in order).
-        scheduler: the address of a running Dask scheduler.
-        progress: ``progress(done, total)`` over every batch.
-        total: the runs planned (an upper bound: the bar's length).
-    """
-    from ..studies.cluster import study_client
-    from ..studies.parallel import map_runs
-
-    done = [0]
-
-    def batch(client) -> Callable[[list], list]:
-        def run(scenarios: list) -> list:
-            base = done[0]
-
-            def step(n: int, _: int) -> None:
-                done[0] = base + n
-                if progress is not None:
-                    progress(done[0], max(total, done[0]))
-
-            return map_runs(
-                _run, scenarios, 1 if client is None else None, step, client=client
-            )
-
-        return run
-
-    if scheduler is None and workers == 1:
-        yield batch(None)
-        return
-    with study_client(workers, scheduler) as client:
-        yield batch(client)
 
 
 def tune(
@@ -356,47 +259,6 @@ def _check_margins(tunings: dict, evaluate, scenario: Scenario) -> None:
             t.selection.record(score)
 
 
-def check_request(
-    scenarios,
-    decouplers: Sequence[str] | None = None,
-    budget: int = 30,
-    workers: int | None = None,
-    tuning_seed: int | None = None,
-    scheduler: str | None = None,
-) -> tuple[list[Scenario], list[str], list[int]]:
-    """:func:`tune`'s arguments checked: the scenarios, types and tuning seeds.
-
-    Raises:
-        TuningError: an unknown or untunable decoupler, no scenario, a
-            tuning seed equal to a reporting seed, ``workers`` with a
-            ``scheduler``.
-        InvalidParameter: ``budget`` < 2 or ``workers`` < 1.
-    """
-    kinds = check_decouplers(decouplers)
-    _check_count(
-        "budget",
-        budget,
-        2,
-        "runs per decoupler per scenario: a grid setting and its margin check",
-    )
-    if workers is not None:
-        _check_count("workers", workers, 1, "worker processes")
-        if scheduler is not None:
-            raise TuningError(
-                f"--workers applies to the local cluster; the cluster at "
-                f"{scheduler} has its own"
-            )
-    loaded = _scenarios(scenarios)
-    seeds = [s.seed + 1 if tuning_seed is None else tuning_seed for s in loaded]
-    for scenario, seed in zip(loaded, seeds, strict=True):
-        if seed == scenario.seed:
-            raise TuningError(
-                f"tuning seed {seed} is {scenario.name}'s own seed, its reporting "
-                "seed; choose another"
-            )
-    return loaded, kinds, seeds
-
-
 def _report(run, scenarios: list[Scenario], tunings: dict) -> list[dict]:
     """Every scenario on its reporting seed: none, floor and each decoupler.
 
@@ -440,45 +302,3 @@ def _reduction(none_rms: float | None, metrics: dict) -> float | None:
         return None
     rms = metrics["rms_error_m"]
     return math.inf if rms == 0.0 else none_rms / rms
-
-
-def _scenarios(scenarios) -> list[Scenario]:
-    """The scenarios, loaded (a name, a path or a :class:`Scenario`, or several)."""
-    if isinstance(scenarios, (str, Path, Scenario)):
-        scenarios = [scenarios]
-    loaded = [s if isinstance(s, Scenario) else load_scenario(s) for s in scenarios]
-    if not loaded:
-        raise TuningError("no scenario to tune on")
-    return loaded
-
-
-def check_decouplers(decouplers: Sequence[str] | None) -> list[str]:
-    """The decoupler types to tune, checked (default: every tunable one).
-
-    Raises:
-        TuningError: a name that is not a tunable decoupler.
-    """
-    if decouplers is None:
-        return list(TUNABLE)
-    if isinstance(decouplers, str):
-        decouplers = [decouplers]
-    kinds = list(dict.fromkeys(decouplers))
-    if not kinds:
-        raise TuningError("no decoupler to tune; tunable: " + ", ".join(TUNABLE))
-    for kind in kinds:
-        if kind not in TUNABLE:
-            what = (
-                "has no parameters to tune"
-                if kind in DECOUPLERS
-                else "is not a decoupler"
-            )
-            raise TuningError(
-                f"decoupler {kind!r} {what}; tunable: {', '.join(TUNABLE)}"
-            )
-    return kinds
-
-
-def _check_count(name: str, value, least: int, what: str) -> None:
-    """An integer >= ``least``, else :class:`InvalidParameter`."""
-    if isinstance(value, bool) or not isinstance(value, int) or value < least:
-        raise InvalidParameter(name, value, f"an integer >= {least} ({what})")

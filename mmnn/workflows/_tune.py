@@ -61,7 +61,7 @@ def tune(
     See :func:`mmnn.tuning.tune` for the procedure and its errors.
     """
     from ..tuning import tune as run_tuning
-    from ..tuning.run import check_request
+    from ..tuning.request import check_request
 
     out = check_output_directory(out)
     scenarios = check_request(
