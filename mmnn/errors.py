@@ -170,3 +170,30 @@ class SimulationDiverged(MmnnError):
             f"state{where}: q = {np.array2string(self.q, precision=4)}, "
             f"v = {np.array2string(self.v, precision=4)}"
         )
+
+
+class RealtimeError(MmnnError):
+    """The real loop (``mmnn serve``, ``mmnn control``) cannot go on."""
+
+
+class RtdeError(RealtimeError):
+    """A macro that RTDE cannot carry, or a packet that breaks the RTDE protocol."""
+
+
+class ProtocolError(RealtimeError):
+    """A datagram that is not a message of mmnn's UDP protocol (or its version)."""
+
+
+class ConnectionTimeout(RealtimeError):
+    """The other side of the real loop did not answer in time.
+
+    Attributes:
+        what: what was awaited.
+        timeout_s: how long it was awaited [s].
+    """
+
+    def __init__(self, what: str, timeout_s: float, hint: str = ""):
+        self.what, self.timeout_s = what, float(timeout_s)
+        super().__init__(
+            f"no {what} within {self.timeout_s:g} s" + (f"; {hint}" if hint else "")
+        )

@@ -49,7 +49,7 @@ import math
 import struct
 from dataclasses import dataclass
 
-from ..errors import MmnnError
+from ..errors import ProtocolError
 from ..signals import PATHS
 
 #: The robot's UDP port.
@@ -75,10 +75,6 @@ _WELCOME = struct.Struct(">dIHHHHHBBq")
 _STATE = struct.Struct(">IqdB")
 _ACK = struct.Struct(">IIIB")
 _END = struct.Struct(">BI")
-
-
-class ProtocolError(MmnnError):
-    """A datagram that is not a message of this protocol (or of its version)."""
 
 
 def scenario_digest(scenario) -> bytes:
