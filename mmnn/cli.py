@@ -12,6 +12,10 @@ Sub-commands:
 - ``mmnn compare OLD NEW``: two ``mmnn paper`` directories, case by case;
 - ``mmnn cell --macro NAME --attach FRAME --interface I --out FILE.toml``: a
   complete scenario for a mini on any serial macro;
+- ``mmnn serve SCENARIO``: the scenario's robot in wall-clock time, over
+  RTDE and UDP (``docs/real-loop.md``);
+- ``mmnn control SCENARIO --robot HOST``: its deployed controller against
+  a served robot, in its own process;
 - ``mmnn scenarios``: the shipped scenarios.
 
 A command is its parser entry and one call: a script does the same with
@@ -162,6 +166,40 @@ def cmd_cell(args) -> int:
     return 0
 
 
+def cmd_serve(args) -> int:
+    """``mmnn serve``: play a scenario's robot until its duration, then write."""
+
+    def ready(robot) -> None:
+        over = "UDP" if robot.macro_over_udp else f"RTDE {robot.host}:30004"
+        print(
+            f"serving {robot.scenario.name} ({robot.steps} steps): macro over "
+            f"{over}, the rest on {robot.host}:{robot.port}/udp; waiting "
+            f"{robot.connect_timeout:g} s for `mmnn control`",
+            flush=True,
+        )
+
+    outcome = workflows.serve(
+        args.scenario,
+        args.out,
+        ready=ready if not args.quiet else None,
+        **_given(args, "host", "duration", "connect_timeout"),
+    )
+    _say(args, outcome.summary_lines())
+    return 130 if outcome.ended == "interrupted" else 0
+
+
+def cmd_control(args) -> int:
+    """``mmnn control``: the deployed controller against a served robot."""
+    outcome = workflows.control(
+        args.scenario,
+        args.robot,
+        args.out,
+        **_given(args, "duration", "connect_timeout"),
+    )
+    _say(args, outcome.summary_lines())
+    return 130 if outcome.ended == "interrupted" else 0
+
+
 def cmd_compare(args) -> int:
     """``mmnn compare``: two ``mmnn paper`` directories, case by case."""
     from .experiments.compare import compare_paper_dirs
@@ -303,6 +341,27 @@ _COMMANDS = {
         ("--bandwidth", {"type": _positive, "default": 8.0, "help": "macro PD [Hz]"}),
         ("--damping", {"type": _positive, "default": 0.7, "help": "its damping ratio"}),
         ("--out", {"required": True, "help": "the scenario file to write (.toml)"}),
+        _OUTPUT[1],
+    ]),
+    "serve": (cmd_serve, "play a scenario's robot in wall-clock time", [
+        ("scenario", {"help": "scenario file, or the name of a shipped one"}),
+        ("--host", {"default": "127.0.0.1", "help": "address to serve on (any "
+                    "loopback address: several robots at once)"}),
+        ("--duration", {"type": _positive, "help": "run time [s] (default: the "
+                        "scenario's)"}),
+        ("--out", {"help": "output directory (default: results/serve/<scenario>)"}),
+        ("--connect-timeout", {"type": _positive, "default": 30.0,
+                               "help": "how long to wait for the controller [s]"}),
+        _OUTPUT[1],
+    ]),
+    "control": (cmd_control, "run a scenario's controller against a served robot", [
+        ("scenario", {"help": "the robot's scenario (file or shipped name)"}),
+        ("--robot", {"required": True, "help": "the robot's address"}),
+        ("--duration", {"type": _positive, "help": "stop after this run time [s] "
+                        "(default: when the robot stops)"}),
+        ("--out", {"help": "output directory (default: results/control/<scenario>)"}),
+        ("--connect-timeout", {"type": _positive, "default": 30.0,
+                               "help": "how long to wait for the robot [s]"}),
         _OUTPUT[1],
     ]),
     "scenarios": (cmd_scenarios, "list the shipped scenarios", [

@@ -30,6 +30,19 @@ def tighten_timer_slack(ns: int = 1) -> bool:
         return False
 
 
+#: How long before a deadline :func:`wait_until` stops sleeping and spins [ns].
+SPIN_NS = 100_000
+
+
+def wait_until(deadline_ns: int) -> None:
+    """Return at :func:`now_ns` >= ``deadline_ns``: sleep, then spin the last 100 us."""
+    remaining = deadline_ns - now_ns()
+    if remaining > SPIN_NS:
+        time.sleep((remaining - SPIN_NS) * 1e-9)
+    while now_ns() < deadline_ns:
+        pass
+
+
 def percentiles(values_us, keys=("p50", "p99", "max")) -> dict:
     """``{p50, p99, p99_9, max}`` (those of ``keys``) of ``values_us``, in us.
 

@@ -78,11 +78,16 @@ _END = struct.Struct(">BI")
 
 
 def scenario_digest(scenario) -> bytes:
-    """32 bytes that both sides must share: sha256 of the scenario's settings."""
+    """32 bytes that both sides must share: sha256 of the scenario's settings.
+
+    Its duration and metrics window are left out: the robot decides how
+    long it plays (``mmnn serve --duration``).
+    """
     from ..config import to_table
 
     table = to_table(scenario)
-    table.pop("source", None)
+    for key in ("source", "duration", "metrics_window"):
+        table.pop(key, None)
     text = json.dumps(table, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).digest()
 

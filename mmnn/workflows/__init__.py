@@ -11,7 +11,9 @@ done:
 - :func:`study_report`: a study file's runs on Dask, its figures and index;
 - :func:`sweep_frequency`: attenuation against the disturbance's frequency;
 - :func:`view`: a result directory as a meshcat animation, or live;
-- :func:`cell`: a complete scenario for a mini on any serial macro.
+- :func:`cell`: a complete scenario for a mini on any serial macro;
+- :func:`serve`, :func:`control`: the two sides of the real loop, in
+  wall-clock time (``docs/real-loop.md``).
 
 This package is a leaf beside the CLI: the library's core never imports it.
 """
@@ -20,13 +22,17 @@ from importlib import import_module
 
 _MODULES = {
     "CellOutcome": "_cell",
+    "ControlOutcome": "_realtime",
+    "ServeOutcome": "_realtime",
     "PaperOutcome": "_paper",
     "RunOutcome": "_run",
     "StudyOutcome": "_study",
     "SweepOutcome": "_sweep",
     "cell": "_cell",
+    "control": "_realtime",
     "paper": "_paper",
     "run": "_run",
+    "serve": "_realtime",
     "study_report": "_study",
     "sweep_frequency": "_sweep",
     "view": "_view",
