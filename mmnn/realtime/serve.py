@@ -268,6 +268,21 @@ class ServedRobot:
                 raise self._timeout("RTDE client streaming")
         return peer
 
+    def _rtde_clients(self) -> list[dict]:
+        """Each RTDE client's handshake: its first requests, its output setup."""
+        if self.rtde is None:
+            return []
+        return [
+            {
+                "requests": "".join(client.requests[:6]),
+                "outputs": 0 if client.recipe is None else len(client.recipe.names),
+                "frequency_hz": None
+                if client.recipe is None
+                else client.recipe.frequency,
+            }
+            for client in self.rtde.clients
+        ]
+
     def _timeout(self, what: str) -> ConnectionTimeout:
         return ConnectionTimeout(
             what,
@@ -375,6 +390,7 @@ class ServedRobot:
             "plant_step_us": percentiles(step_us[:k], ("p50", "p99", "max")),
             "macro_interface": "udp" if self.macro_over_udp else "rtde",
             "host": self.host,
+            "rtde_clients": self._rtde_clients(),
         }
         run_log = diverged.log if diverged is not None else sim.log()
         return ServeResult(experiment, run_log, diverged, ended, k, realtime)
