@@ -1,5 +1,7 @@
-"""The real loop: RTDE and UDP protocols, the watchdog, the actuation delay,
-and a served robot read by ur_rtde with the deployed controller against it.
+"""The real loop: protocols, watchdog, actuation delay, a served robot and ur_rtde.
+
+RTDE and UDP encodings, the drives' watchdog, the actuation delay, and a
+served robot read by ur_rtde with the deployed controller against it.
 
 The socket tests run a served robot in a subprocess (ur_rtde's constructor
 holds the GIL: a server in the same process could not answer it) on a
@@ -72,7 +74,7 @@ def test_rtde_reports_an_e_series_controller():
 def test_rtde_refuses_a_macro_of_seven_joints():
     """VECTOR6D carries six joints: seven are refused, with what to do instead."""
     rtde.check_joints(6)
-    with pytest.raises(RtdeError, match="7 joints.*UDP"):
+    with pytest.raises(RtdeError, match=r"7 joints.*UDP"):
         rtde.check_joints(7)
 
 
@@ -344,7 +346,8 @@ def test_served_robot_read_by_ur_rtde_and_controlled(tmp_path):
         assert set(control[key]) == {"p50", "p99", "p99_9", "max"}
     for key in ("deadline_misses", "longest_miss_run"):
         assert isinstance(control[key], int)
-    assert set(control["reading_age_us"]) == {"macro_joints", "mini_joints", "end_point"}
+    paths = {"macro_joints", "mini_joints", "end_point"}
+    assert set(control["reading_age_us"]) == paths
     for ages in control["reading_age_us"].values():
         assert set(ages) == {"p50", "p99", "max"}
     assert control["ticks"] > 0

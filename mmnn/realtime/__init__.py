@@ -11,3 +11,16 @@
 
 ``docs/real-loop.md`` documents the protocols, the timing and the watchdog.
 """
+
+from .control import ControllerLoop
+from .remote import WATCHDOG_STEPS, DriveWatchdog
+from .rtde_server import RtdeServer
+from .serve import ServedRobot
+
+__all__ = [
+    "WATCHDOG_STEPS",
+    "ControllerLoop",
+    "DriveWatchdog",
+    "RtdeServer",
+    "ServedRobot",
+]
