@@ -41,6 +41,10 @@ WARM_UP_TICKS = 300
 #: announces before ticking with the one it holds [s].
 MACRO_WAIT_S = 300e-6
 
+#: States over which the controller takes the least transit as the offset
+#: of the robot's run clock from its own.
+OFFSET_STATES = 256
+
 #: Without any datagram for this long, the robot is taken as gone [s].
 SILENCE_S = 2.0
 
@@ -240,7 +244,7 @@ class ControllerLoop:
         loop_us = np.full(steps, np.nan)
         ages = {p: np.full(steps, np.nan) for p in PATHS[:3]}
         status = np.full(steps, -1, dtype=np.int64)
-        offset = math.inf  # local clock - the robot's run clock, at its least [ns]
+        offset = recent = math.inf  # local clock - the robot's run clock [ns]
         receiver = self.receiver
         macro_t = -math.inf  # the newest macro sample read [s]
         sock.settimeout(0.1)
@@ -268,7 +272,12 @@ class ControllerLoop:
                     kind = None
                 if kind == udp.STATE:
                     state = message  # a newer state replaces one not answered
-                    offset = min(offset, arrived - message.clock_ns)
+                    # the smallest transit over the last OFFSET_STATES states
+                    # (the robot's clock may slip)
+                    if message.step % OFFSET_STATES == 0:
+                        offset, recent = recent, math.inf
+                    recent = min(recent, arrived - message.clock_ns)
+                    offset = min(offset, recent)
                 elif kind == udp.ACK:
                     if 0 <= message.step < steps:
                         status[message.step] = message.status

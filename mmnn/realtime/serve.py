@@ -17,7 +17,9 @@ Step ``k`` starts at ``start + k dt`` on the wall clock: the robot waits
 for it, takes the newest command (the torque applied over step ``k``: a
 one-step actuation delay), publishes the step's samples and integrates the
 step ahead of the next boundary. How late each step started is its lag
-(``plant_lag_us``). ``docs/real-loop.md`` has the protocol and the timing.
+(``plant_lag_us``); a step that begins more than one period late moves the
+clock on by its lateness (a clock slip, counted) rather than letting the
+steps after it run back to back. ``docs/real-loop.md`` has the protocol and the timing.
 """
 
 from __future__ import annotations
@@ -99,6 +101,7 @@ class ServeResult:
             here), ``"controller: <reason>"``, ``"diverged"``.
         steps: steps played.
         realtime: the loop's figures (``metrics.json``).
+        series: per step played, ``plant_lag_us`` and ``plant_step_us``.
     """
 
     experiment: object
@@ -107,6 +110,7 @@ class ServeResult:
     ended: str
     steps: int
     realtime: dict = field(default_factory=dict)
+    series: dict = field(default_factory=dict)
 
 
 class ServedRobot:
@@ -352,11 +356,17 @@ class ServedRobot:
         lag = np.full(steps, np.nan)
         step_us = np.full(steps, np.nan)
         ended, diverged, k = "duration", None, 0
+        slips, slipped_ns = 0, 0
         while k < steps:
             deadline = start_ns + k * dt_ns
             wait_until(deadline)
             began = now_ns()
-            lag[k] = (began - deadline) * 1e-3
+            late = began - deadline
+            lag[k] = late * 1e-3
+            if late > dt_ns:  # a step behind: the clock slips rather than burst
+                start_ns += late
+                link.start_ns = start_ns
+                slips, slipped_ns = slips + 1, slipped_ns + late
             try:
                 sim.step()
             except SimulationDiverged as err:
@@ -387,10 +397,13 @@ class ServedRobot:
             "commands_superseded": link.superseded,
             "datagrams_rejected": link.rejected,
             "plant_lag_us": percentiles(lag[:k]),
+            "clock_slips": slips,
+            "clock_slipped_ms": slipped_ns * 1e-6,
             "plant_step_us": percentiles(step_us[:k], ("p50", "p99", "max")),
             "macro_interface": "udp" if self.macro_over_udp else "rtde",
             "host": self.host,
             "rtde_clients": self._rtde_clients(),
         }
         run_log = diverged.log if diverged is not None else sim.log()
-        return ServeResult(experiment, run_log, diverged, ended, k, realtime)
+        series = {"plant_lag_us": lag[:k], "plant_step_us": step_us[:k]}
+        return ServeResult(experiment, run_log, diverged, ended, k, realtime, series)

@@ -133,7 +133,9 @@ def serve(
             output.staging / "metrics.json", json.dumps(metrics, indent=2) + "\n"
         )
         if result.log is not None and result.log.steps:
-            extras = {} if coupling is None else {"coupling": coupling}
+            extras = dict(result.series)
+            if coupling is not None:
+                extras["coupling"] = coupling
             result.log.save(output.staging / "timeseries.npz", extras)
     return ServeOutcome(metrics, out)
 
