@@ -190,10 +190,20 @@ def cmd_serve(args) -> int:
 
 def cmd_control(args) -> int:
     """``mmnn control``: the deployed controller against a served robot."""
+
+    def ready(loop) -> None:
+        welcome = loop.welcome
+        print(
+            f"connected to {loop.robot}: {welcome.steps} steps of {welcome.dt:g} s; "
+            "Ctrl-C stops both sides",
+            flush=True,
+        )
+
     outcome = workflows.control(
         args.scenario,
         args.robot,
         args.out,
+        ready=ready if not args.quiet else None,
         **_given(args, "duration", "connect_timeout"),
     )
     _say(args, outcome.summary_lines())

@@ -11,6 +11,7 @@ the metrics' keys, never timing: the machine may be loaded.
 
 import json
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -392,3 +393,47 @@ def test_served_robot_times_out_without_a_controller(tmp_path):
     assert result.returncode == 1
     assert "no controller's hello within 0.5 s" in result.stderr
     assert not (tmp_path / "serve" / "metrics.json").exists()
+
+
+def test_ctrl_c_on_the_controller_stops_both_with_complete_files(tmp_path):
+    """SIGINT to `mmnn control`: it tells the robot; both write their metrics."""
+    pytest.importorskip("rtde_receive")
+    host = _host()
+    robot = _serve(host, tmp_path / "serve", scenario="paper_a_realistic", duration=60)
+    control = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "mmnn",
+            "control",
+            "paper_a_realistic",
+            "--robot",
+            host,
+            "--out",
+            str(tmp_path / "control"),
+            "--connect-timeout",
+            "120",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    try:
+        for line in control.stdout:  # its banner once connected
+            if line.startswith("connected"):
+                break
+        time.sleep(1.0)  # into the run
+        control.send_signal(signal.SIGINT)
+        control_out, _ = control.communicate(timeout=60)
+        robot_out, _ = robot.communicate(timeout=60)
+    finally:
+        for process in (robot, control):
+            if process.poll() is None:
+                process.kill()
+    assert control.returncode == 130, control_out
+    assert robot.returncode == 0, robot_out
+    controlled = json.loads((tmp_path / "control" / "metrics.json").read_text())
+    served = json.loads((tmp_path / "serve" / "metrics.json").read_text())
+    assert controlled["ended"] == "interrupted"
+    assert served["realtime"]["ended"] == "controller: interrupted"
+    assert served["realtime"]["steps_played"] < 60000
