@@ -32,7 +32,13 @@ import numpy as np
 from ..errors import ConnectionTimeout, ProtocolError, RealtimeError
 from ..signals import PATHS
 from . import rtde, udp
-from .timing import longest_run, now_ns, percentiles, tighten_timer_slack
+from .timing import (
+    longest_run,
+    now_ns,
+    percentiles,
+    tighten_timer_slack,
+    yield_processor,
+)
 
 #: Warm-up ticks before connecting.
 WARM_UP_TICKS = 300
@@ -40,10 +46,6 @@ WARM_UP_TICKS = 300
 #: How long the controller waits for the macro's RTDE sample a state
 #: announces before ticking with the one it holds [s].
 MACRO_WAIT_S = 300e-6
-
-#: States over which the controller takes the least transit as the offset
-#: of the robot's run clock from its own.
-OFFSET_STATES = 256
 
 #: Without any datagram for this long, the robot is taken as gone [s].
 SILENCE_S = 2.0
@@ -244,7 +246,6 @@ class ControllerLoop:
         loop_us = np.full(steps, np.nan)
         ages = {p: np.full(steps, np.nan) for p in PATHS[:3]}
         status = np.full(steps, -1, dtype=np.int64)
-        offset = recent = math.inf  # local clock - the robot's run clock [ns]
         receiver = self.receiver
         macro_t = -math.inf  # the newest macro sample read [s]
         sock.settimeout(0.1)
@@ -271,13 +272,7 @@ class ControllerLoop:
                 except ProtocolError:
                     kind = None
                 if kind == udp.STATE:
-                    state = message  # a newer state replaces one not answered
-                    # the smallest transit over the last OFFSET_STATES states
-                    # (the robot's clock may slip)
-                    if message.step % OFFSET_STATES == 0:
-                        offset, recent = recent, math.inf
-                    recent = min(recent, arrived - message.clock_ns)
-                    offset = min(offset, recent)
+                    state, state_arrived = message, arrived  # the newest answers
                 elif kind == udp.ACK:
                     if 0 <= message.step < steps:
                         status[message.step] = message.status
@@ -301,7 +296,9 @@ class ControllerLoop:
                 channel.fresh[0] = True
             if receiver is not None:
                 macro_t = self._read_macro(receiver, state.macro_t, macro_t)
-            now_run = (now_ns() - offset) * 1e-9
+            # the robot's run clock now: its stamp on the state, plus the time
+            # since the state arrived (the two processes' clocks are not compared)
+            now_run = (state.clock_ns + now_ns() - state_arrived) * 1e-9
             for path, table in ages.items():
                 table[k] = (now_run - getattr(readings, path).t[0]) * 1e6
             began = now_ns()
@@ -317,7 +314,7 @@ class ControllerLoop:
                 )
             )
             tick_us[k] = (ticked - began) * 1e-3
-            loop_us[k] = (now_ns() - arrived) * 1e-3
+            loop_us[k] = (now_ns() - state_arrived) * 1e-3
             last = k
             if k + 1 >= stop_at and stop_at < steps:
                 ended = "duration"
@@ -343,7 +340,7 @@ class ControllerLoop:
         if not math.isnan(announced) and announced > held:
             give_up = now_ns() + int(MACRO_WAIT_S * 1e9)
             while receiver.getTimestamp() < announced and now_ns() < give_up:
-                pass
+                yield_processor()  # ur_rtde's thread needs the processor
         stamp = receiver.getTimestamp()
         if stamp > held:
             n = self.n_macro

@@ -6,6 +6,7 @@ import contextlib
 import ctypes
 import ctypes.util
 import gc
+import os
 import time
 from collections.abc import Iterator
 
@@ -35,12 +36,25 @@ SPIN_NS = 100_000
 
 
 def wait_until(deadline_ns: int) -> None:
-    """Return at :func:`now_ns` >= ``deadline_ns``: sleep, then spin the last 100 us."""
+    """Return at :func:`now_ns` >= ``deadline_ns``: sleep, then yield the last 100 us.
+
+    The last stretch yields the processor between looks at the clock
+    (``sched_yield``) rather than spinning: on a loaded machine the threads
+    this loop waits for (a socket's, ur_rtde's) need it.
+    """
     remaining = deadline_ns - now_ns()
     if remaining > SPIN_NS:
         time.sleep((remaining - SPIN_NS) * 1e-9)
     while now_ns() < deadline_ns:
-        pass
+        yield_processor()
+
+
+def yield_processor() -> None:
+    """Let another runnable thread run (``sched_yield``; a no-op where absent)."""
+    _sched_yield()
+
+
+_sched_yield = getattr(os, "sched_yield", lambda: None)
 
 
 def percentiles(values_us, keys=("p50", "p99", "max")) -> dict:
