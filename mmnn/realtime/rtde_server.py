@@ -18,6 +18,8 @@ import struct
 import threading
 from collections.abc import Sequence
 
+import numpy as np
+
 from ..errors import RtdeError
 from .rtde import (
     CONTROLLER_VERSION,
@@ -161,7 +163,7 @@ class RtdeServer:
             if count == 1:
                 state[name] = (value,)
             else:
-                items = tuple(float(v) for v in value)[:count]
+                items = tuple(np.asarray(value, dtype=float).tolist())[:count]
                 state[name] = items + (0.0,) * (count - len(items))
 
     def publish(self) -> int:

@@ -49,6 +49,8 @@ import math
 import struct
 from dataclasses import dataclass
 
+import numpy as np
+
 from ..errors import ProtocolError
 from ..signals import PATHS
 
@@ -194,6 +196,7 @@ class Protocol:
         self._samples = [
             struct.Struct(f">{1 + w}d") if w else None for w in self.widths
         ]
+        self._buffers = [np.empty(1 + w, dtype=">f8") for w in self.widths]
         self._command = struct.Struct(f">I{n_mini + 2 * task_dim + 1}d")
         self._seq = 0
 
@@ -267,7 +270,10 @@ class Protocol:
             if channel is None or not channel.fresh[0]:
                 continue
             mask |= 1 << i
-            parts.append(layout.pack(channel.t[0], *channel.value[0]))
+            buffer = self._buffers[i]  # big-endian doubles: time stamp, values
+            buffer[0] = channel.t[0]
+            buffer[1:] = channel.value[0]
+            parts.append(buffer.tobytes())
         head = self._header(STATE) + _STATE.pack(step, clock_ns, macro_t, mask)
         return head + b"".join(parts)
 
