@@ -395,8 +395,9 @@ def test_served_robot_times_out_without_a_controller(tmp_path):
     assert not (tmp_path / "serve" / "metrics.json").exists()
 
 
-def test_ctrl_c_on_the_controller_stops_both_with_complete_files(tmp_path):
-    """SIGINT to `mmnn control`: it tells the robot; both write their metrics."""
+@pytest.mark.parametrize("side", ["control", "serve"])
+def test_ctrl_c_on_either_side_stops_both_with_complete_files(tmp_path, side):
+    """SIGINT to one side: it tells the other; both stop and write their metrics."""
     pytest.importorskip("rtde_receive")
     host = _host()
     robot = _serve(host, tmp_path / "serve", scenario="paper_a_realistic", duration=60)
@@ -423,17 +424,22 @@ def test_ctrl_c_on_the_controller_stops_both_with_complete_files(tmp_path):
             if line.startswith("connected"):
                 break
         time.sleep(1.0)  # into the run
-        control.send_signal(signal.SIGINT)
+        (control if side == "control" else robot).send_signal(signal.SIGINT)
         control_out, _ = control.communicate(timeout=60)
         robot_out, _ = robot.communicate(timeout=60)
     finally:
         for process in (robot, control):
             if process.poll() is None:
                 process.kill()
-    assert control.returncode == 130, control_out
-    assert robot.returncode == 0, robot_out
+    assert control.returncode == (130 if side == "control" else 0), control_out
+    assert robot.returncode == (130 if side == "serve" else 0), robot_out
     controlled = json.loads((tmp_path / "control" / "metrics.json").read_text())
     served = json.loads((tmp_path / "serve" / "metrics.json").read_text())
-    assert controlled["ended"] == "interrupted"
-    assert served["realtime"]["ended"] == "controller: interrupted"
+    if side == "control":
+        assert controlled["ended"] == "interrupted"
+        assert served["realtime"]["ended"] == "controller: interrupted"
+    else:
+        assert controlled["ended"] == "robot: interrupted"
+        assert served["realtime"]["ended"] == "interrupted"
     assert served["realtime"]["steps_played"] < 60000
+    assert "rms_error_m" in served
