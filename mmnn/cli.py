@@ -182,7 +182,7 @@ def cmd_serve(args) -> int:
         args.scenario,
         args.out,
         ready=ready if not args.quiet else None,
-        **_given(args, "host", "duration", "connect_timeout"),
+        **_given(args, "host", "duration", "connect_timeout", "lockstep"),
     )
     _say(args, outcome.summary_lines())
     return 130 if outcome.ended == "interrupted" else 0
@@ -362,6 +362,9 @@ _COMMANDS = {
         ("--out", {"help": "output directory (default: results/serve/<scenario>)"}),
         ("--connect-timeout", {"type": _positive, "default": 30.0,
                                "help": "how long to wait for the controller [s]"}),
+        ("--lockstep", {"action": "store_true", "help": "no wall clock: each step "
+                        "waits for its command (checks the link against the "
+                        "simulation with actuation_delay_steps = 1)"}),
         _OUTPUT[1],
     ]),
     "control": (cmd_control, "run a scenario's controller against a served robot", [

@@ -283,7 +283,7 @@ def _host() -> str:
     return f"127.0.{os.getpid() % 250 + 2}.{int(time.time() * 1e3) % 250 + 2}"
 
 
-def _serve(host, out, scenario="ur5_rtde", duration=3.0):
+def _serve(host, out, scenario="ur5_rtde", duration=3.0, *options):
     return subprocess.Popen(
         [
             sys.executable,
@@ -299,6 +299,7 @@ def _serve(host, out, scenario="ur5_rtde", duration=3.0):
             str(out),
             "--connect-timeout",
             "120",
+            *options,
         ],
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
@@ -443,3 +444,36 @@ def test_ctrl_c_on_either_side_stops_both_with_complete_files(tmp_path, side):
         assert served["realtime"]["ended"] == "interrupted"
     assert served["realtime"]["steps_played"] < 60000
     assert "rms_error_m" in served
+
+
+def test_lockstep_served_run_is_the_simulation_with_a_one_step_delay(tmp_path):
+    """Served in lock-step, the run is bit for bit the simulated one (delay 1).
+
+    The same plant, sensors and controller, the samples through UDP and
+    ur_rtde, the commands back: nothing on the way changes a number.
+    """
+    pytest.importorskip("rtde_receive")
+    from mmnn import workflows
+    from mmnn.simulation import SimulationLog
+
+    host = _host()
+    robot = _serve(host, tmp_path / "serve", "paper_a_realistic", 1.0, "--lockstep")
+    try:
+        workflows.control("paper_a_realistic", host, tmp_path / "control")
+        output, _ = robot.communicate(timeout=120)
+    finally:
+        if robot.poll() is None:
+            robot.kill()
+    assert robot.returncode == 0, output
+    served = SimulationLog.load(tmp_path / "serve" / "timeseries.npz")
+    scenario = patched(
+        load_scenario("paper_a_realistic").with_duration(1.0),
+        {"mini_controller.actuation_delay_steps": 1},
+    )
+    simulated = build_experiment(scenario).run()
+    assert served.steps == simulated.steps == 1000
+    np.testing.assert_array_equal(served.tau, simulated.tau)
+    np.testing.assert_array_equal(served.q, simulated.q)
+    np.testing.assert_array_equal(served.x, simulated.x)
+    control = json.loads((tmp_path / "control" / "metrics.json").read_text())
+    assert control["deadline_misses"] == 0

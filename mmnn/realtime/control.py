@@ -7,8 +7,10 @@ runs in its own process, as it would on a cell's mini computer:
   ``ur-rtde``, ``pip install 'mmnn[rtde]'``), the other samples in the
   robot's UDP states (:mod:`.udp`);
 - it ticks once per state, at the robot's control rate in wall-clock time,
-  and answers each with a command; a state that arrives while an older one
-  waits replaces it (the older is never answered: a miss);
+  and answers each with a command; states that queued up while it was late
+  are all ticked, in order (its filters see every sample, as in
+  simulation), and only the newest is answered (the older ones are
+  misses);
 - before it connects it warms up (every compiled kernel compiled, every
   buffer allocated: a few hundred ticks on the scenario's start, then
   :meth:`~mmnn.Controller.reset`) and moves what exists to the collector's
@@ -242,6 +244,8 @@ class ControllerLoop:
         controller, readings = self.controller, self.readings
         steps, dt = welcome.steps, welcome.dt
         stop_at = steps if duration is None else min(round(duration / dt), steps)
+        # lock-step: no deadline, the announced macro sample is always awaited
+        wait_s = SILENCE_S if welcome.lockstep else MACRO_WAIT_S
         tick_us = np.full(steps, np.nan)
         loop_us = np.full(steps, np.nan)
         ages = {p: np.full(steps, np.nan) for p in PATHS[:3]}
@@ -250,7 +254,7 @@ class ControllerLoop:
         macro_t = -math.inf  # the newest macro sample read [s]
         sock.settimeout(0.1)
         silent_since = now_ns()
-        ended, last = None, -1
+        ended, last, catch_up = None, -1, 0
         while ended is None:
             if pending:
                 pending.clear()
@@ -264,15 +268,15 @@ class ControllerLoop:
                     ended = "timeout"
                 continue
             arrived = silent_since = now_ns()
-            state = None
+            states = []  # (state, arrival) in order
             sock.setblocking(False)
             while data is not None:
                 try:
                     kind, _, message = protocol.decode(data)
                 except ProtocolError:
                     kind = None
-                if kind == udp.STATE:
-                    state, state_arrived = message, arrived  # the newest answers
+                if kind == udp.STATE and 0 <= message.step < steps:
+                    states.append((message, arrived))
                 elif kind == udp.ACK:
                     if 0 <= message.step < steps:
                         status[message.step] = message.status
@@ -284,44 +288,51 @@ class ControllerLoop:
                 except (BlockingIOError, ConnectionRefusedError):
                     data = None
             sock.settimeout(0.1)
-            if state is None or ended is not None:
+            if ended is not None:
                 continue
-            k = state.step
-            if not 0 <= k < steps:
-                continue
-            for path, (sample_t, values) in state.samples.items():
-                channel = getattr(readings, path)
-                channel.value[0] = values
-                channel.t[0] = sample_t
-                channel.fresh[0] = True
-            if receiver is not None:
-                macro_t = self._read_macro(receiver, state.macro_t, macro_t)
-            # the robot's run clock now: its stamp on the state, plus the time
-            # since the state arrived (the two processes' clocks are not compared)
-            now_run = (state.clock_ns + now_ns() - state_arrived) * 1e-9
-            for path, table in ages.items():
-                table[k] = (now_run - getattr(readings, path).t[0]) * 1e6
-            began = now_ns()
-            torque = controller.tick(k * dt, readings, strict=False)
-            ticked = now_ns()
-            sock.send(
-                protocol.command(
-                    k,
-                    torque,
-                    controller.correction[0],
-                    controller.filtered_error[0],
-                    float(controller.condition[0]),
+            # States that queued up while the controller was late are ticked
+            # in order (its filters and differences see every sample, as in
+            # simulation); only the newest is answered: the older ones are
+            # misses.
+            for i, (state, state_arrived) in enumerate(states):
+                k = state.step
+                newest = i == len(states) - 1
+                for path, (sample_t, values) in state.samples.items():
+                    channel = getattr(readings, path)
+                    channel.value[0] = values
+                    channel.t[0] = sample_t
+                    channel.fresh[0] = True
+                if receiver is not None and newest:  # RTDE holds the newest only
+                    macro_t = self._read_macro(receiver, state.macro_t, macro_t, wait_s)
+                # the robot's run clock now: its stamp on the state, plus the
+                # time since it arrived (the processes' clocks are not compared)
+                now_run = (state.clock_ns + now_ns() - state_arrived) * 1e-9
+                for path, table in ages.items():
+                    table[k] = (now_run - getattr(readings, path).t[0]) * 1e6
+                began = now_ns()
+                torque = controller.tick(k * dt, readings, strict=False)
+                tick_us[k] = (now_ns() - began) * 1e-3
+                if not newest:
+                    catch_up += 1
+                    continue
+                sock.send(
+                    protocol.command(
+                        k,
+                        torque,
+                        controller.correction[0],
+                        controller.filtered_error[0],
+                        float(controller.condition[0]),
+                    )
                 )
-            )
-            tick_us[k] = (ticked - began) * 1e-3
-            loop_us[k] = (now_ns() - state_arrived) * 1e-3
-            last = k
-            if k + 1 >= stop_at and stop_at < steps:
+                loop_us[k] = (now_ns() - state_arrived) * 1e-3
+                last = k
+            if states and last + 1 >= stop_at and stop_at < steps:
                 ended = "duration"
-                self._send_end("duration", k, "the controller's --duration")
+                self._send_end("duration", last, "the controller's --duration")
         series = {"tick_us": tick_us, "loop_us": loop_us, "status": status}
         series.update({f"age_{p}_us": v for p, v in ages.items()})
         metrics = self._metrics(tick_us, loop_us, ages, status, last)
+        metrics["catch_up_ticks"] = catch_up
         metrics["ended"] = ended
         return ControlResult(ended, metrics, series)
 
@@ -331,14 +342,16 @@ class ControllerLoop:
         except ConnectionRefusedError:
             pass  # the robot is gone
 
-    def _read_macro(self, receiver, announced: float, held: float) -> float:
+    def _read_macro(
+        self, receiver, announced: float, held: float, wait_s: float
+    ) -> float:
         """The macro's newest RTDE sample into the readings; its time stamp [s].
 
-        Waits up to :data:`MACRO_WAIT_S` for the sample the state announces
-        (it left the robot with the state, over TCP).
+        Waits up to ``wait_s`` [s] for the sample the state announces (it
+        left the robot with the state, over TCP).
         """
         if not math.isnan(announced) and announced > held:
-            give_up = now_ns() + int(MACRO_WAIT_S * 1e9)
+            give_up = now_ns() + int(wait_s * 1e9)
             while receiver.getTimestamp() < announced and now_ns() < give_up:
                 yield_processor()  # ur_rtde's thread needs the processor
         stamp = receiver.getTimestamp()

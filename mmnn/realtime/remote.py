@@ -23,7 +23,7 @@ import socket
 
 import numpy as np
 
-from ..errors import ProtocolError
+from ..errors import ConnectionTimeout, ProtocolError
 from ..signals import Measurement, Readings
 from .timing import now_ns
 from .udp import COMMAND, END, HELLO, LATE, ON_TIME, SUPERSEDED, Protocol
@@ -117,32 +117,60 @@ class RobotLink:
         self.ended: str | None = None
         self.received = self.late = self.superseded = 0
         self.rejected = 0  # datagrams that were not commands of this run
+        self._early: list = []  # commands received, not yet taken
         sock.setblocking(False)
 
     def commands(self) -> list:
         """``(sequence number, Command)`` received since the last call, in order."""
-        out = []
         while True:
             try:
                 data, address = self.sock.recvfrom(65536)
             except BlockingIOError:
-                return out
+                break
             except ConnectionRefusedError:  # an earlier send found no one
                 continue
-            if address != self.peer:
-                self.rejected += 1
-                continue
-            try:
-                kind, seq, message = self.protocol.decode(data)
-            except ProtocolError:
-                self.rejected += 1
-                continue
-            if kind == COMMAND:
-                out.append((seq, message))
-            elif kind == END:
-                self.ended = message.reason
-            elif kind != HELLO:  # a repeated hello is answered by nothing
-                self.rejected += 1
+            self._take(data, address)
+        out, self._early = self._early, []
+        return out
+
+    def await_command(self, step: int, timeout_s: float) -> None:
+        """Block until the command answering ``step``'s state came (lock-step runs).
+
+        Raises:
+            ConnectionTimeout: none within ``timeout_s`` [s].
+        """
+        self.sock.settimeout(timeout_s)
+        try:
+            while self.ended is None and not any(
+                command.step >= step for _, command in self._early
+            ):
+                try:
+                    data, address = self.sock.recvfrom(65536)
+                except ConnectionRefusedError:
+                    continue
+                self._take(data, address)
+        except TimeoutError as err:
+            raise ConnectionTimeout(
+                f"command for step {step}", timeout_s, "the controller is gone"
+            ) from err
+        finally:
+            self.sock.setblocking(False)
+
+    def _take(self, data: bytes, address) -> None:
+        if address != self.peer:
+            self.rejected += 1
+            return
+        try:
+            kind, seq, message = self.protocol.decode(data)
+        except ProtocolError:
+            self.rejected += 1
+            return
+        if kind == COMMAND:
+            self._early.append((seq, message))
+        elif kind == END:
+            self.ended = message.reason
+        elif kind != HELLO:  # a repeated hello is answered by nothing
+            self.rejected += 1
 
     def acknowledge(self, step: int, commands: list) -> object | None:
         """Acknowledge the commands received at boundary ``step``; the one taken.

@@ -310,13 +310,18 @@ class ServedRobot:
 
     # -- the run ---------------------------------------------------------------
 
-    def run(self, peer, pending: list | None = None) -> ServeResult:
+    def run(
+        self, peer, pending: list | None = None, lockstep: bool = False
+    ) -> ServeResult:
         """Play the run against the controller at ``peer``, in wall-clock time.
 
         Args:
             peer: the controller's address (:meth:`wait_for_controller`).
             pending: signals received (:func:`mmnn.interrupts.deferred`):
                 the run stops cleanly at the next step when one is.
+            lockstep: no wall clock: each step waits for the command that
+                answers the state before it (a check of the link: the run
+                is then the simulation with a one-step actuation delay).
         """
         tighten_timer_slack()
         experiment, sim, steps = self.experiment, self.simulator, self.steps
@@ -348,6 +353,7 @@ class ServedRobot:
                 self.mini.watchdog.hold_steps,
                 self.delay,
                 now_ns() - start_ns,  # negative: the run starts that much later
+                lockstep,
             ),
             peer,
         )
@@ -359,11 +365,17 @@ class ServedRobot:
         slips, slipped_ns = 0, 0
         while k < steps:
             deadline = start_ns + k * dt_ns
-            wait_until(deadline)
+            if lockstep:
+                if k:
+                    link.await_command(k - 1, self.connect_timeout)
+            else:
+                wait_until(deadline)
             began = now_ns()
             late = began - deadline
             lag[k] = late * 1e-3
-            if late > dt_ns:  # a step behind: the clock slips rather than burst
+            if (
+                late > dt_ns and not lockstep
+            ):  # a step behind: the clock slips rather than burst
                 start_ns += late
                 link.start_ns = start_ns
                 slips, slipped_ns = slips + 1, slipped_ns + late
@@ -402,6 +414,7 @@ class ServedRobot:
             "plant_step_us": percentiles(step_us[:k], ("p50", "p99", "max")),
             "macro_interface": "udp" if self.macro_over_udp else "rtde",
             "host": self.host,
+            "lockstep": lockstep,
             "rtde_clients": self._rtde_clients(),
         }
         run_log = diverged.log if diverged is not None else sim.log()

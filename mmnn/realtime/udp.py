@@ -19,7 +19,8 @@ sequence number (each sender counts its datagrams from 0). The payloads
   actuation delay [steps], ``uint16`` n_macro, n_mini, task_dim, ``uint8``
   imu, ``uint8`` macro path (0: RTDE, 1: this protocol), ``int64`` the
   robot's run clock at sending [ns] (negative: the run starts that much
-  later).
+  later), ``uint8`` lock-step (1: the robot waits for each command, no
+  wall clock).
 - ``R`` refused (robot to controller): the reason (UTF-8).
 - ``S`` state (robot to controller, one per control step, sent at the
   step's boundary): ``uint32`` step k, ``int64`` the robot's run clock at
@@ -73,7 +74,7 @@ END_REASONS = ("duration", "interrupted", "diverged", "error", "timeout")
 
 HEADER = struct.Struct(">2sBBI")
 _HELLO = struct.Struct(">HHHB32s")
-_WELCOME = struct.Struct(">dIHHHHHBBq")
+_WELCOME = struct.Struct(">dIHHHHHBBqB")
 _STATE = struct.Struct(">IqdB")
 _ACK = struct.Struct(">IIIB")
 _END = struct.Struct(">BI")
@@ -120,6 +121,7 @@ class Welcome:
     imu: bool
     macro_over_udp: bool
     clock_ns: int
+    lockstep: bool = False
 
 
 @dataclass(frozen=True)
@@ -240,6 +242,7 @@ class Protocol:
         watchdog_steps: int,
         actuation_delay_steps: int,
         clock_ns: int,
+        lockstep: bool = False,
     ) -> bytes:
         """``W`` for this layout."""
         return self._header(WELCOME) + _WELCOME.pack(
@@ -253,6 +256,7 @@ class Protocol:
             self.imu,
             self.macro_over_udp,
             clock_ns,
+            lockstep,
         )
 
     def refused(self, reason: str) -> bytes:
@@ -356,9 +360,7 @@ class Protocol:
             return Hello(n_macro, n_mini, task_dim, bool(imu), digest, name)
         if kind == WELCOME:
             v = _WELCOME.unpack(body)
-            return Welcome(
-                v[0], v[1], v[2], v[3], v[4], v[5], v[6], bool(v[7]), bool(v[8]), v[9]
-            )
+            return Welcome(*v[:7], bool(v[7]), bool(v[8]), v[9], bool(v[10]))
         if kind == REFUSED:
             return bytes(body).decode()
         raise ProtocolError(f"unknown message type {kind}")

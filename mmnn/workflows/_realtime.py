@@ -95,6 +95,7 @@ def serve(
     host: str = "127.0.0.1",
     duration: float | None = None,
     connect_timeout: float = 30.0,
+    lockstep: bool = False,
     ready: Callable | None = None,
 ) -> ServeOutcome:
     """Serve a scenario's robot until its duration, and write what it did.
@@ -110,6 +111,8 @@ def serve(
         host: the address to serve on (any loopback address).
         duration: the run time [s] (default: the scenario's).
         connect_timeout: how long to wait for the controller [s].
+        lockstep: no wall clock: each step waits for its command (a check
+            of the link against the simulation with a one-step delay).
         ready: called with the robot once it listens (to say so).
 
     Raises:
@@ -126,7 +129,7 @@ def serve(
         with interrupts.deferred() as pending:
             peer = robot.wait_for_controller(pending)
             if peer is not None:
-                result = robot.run(peer, pending)
+                result = robot.run(peer, pending, lockstep)
     metrics, coupling = served_metrics(robot, result)
     with OutputDirectory(out, settings=to_table(scenario)) as output:
         write_text_atomic(
