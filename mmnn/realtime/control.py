@@ -7,10 +7,10 @@ runs in its own process, as it would on a cell's mini computer:
   ``ur-rtde``, ``pip install 'mmnn[rtde]'``), the other samples in the
   robot's UDP states (:mod:`.udp`);
 - it ticks once per state, at the robot's control rate in wall-clock time,
-  and answers each with a command; states that queued up while it was late
-  are all ticked, in order (its filters see every sample, as in
-  simulation), and only the newest is answered (the older ones are
-  misses);
+  and answers each with a command; of the states that queued up while it
+  was late, the last :data:`CATCH_UP` are ticked too, in order (its filters
+  see their samples, as in simulation), and only the newest is answered
+  (the older ones are misses);
 - before it connects it warms up (every compiled kernel compiled, every
   buffer allocated: a few hundred ticks on the scenario's start, then
   :meth:`~mmnn.Controller.reset`) and moves what exists to the collector's
@@ -48,6 +48,10 @@ WARM_UP_TICKS = 300
 #: How long the controller waits for the macro's RTDE sample a state
 #: announces before ticking with the one it holds [s].
 MACRO_WAIT_S = 300e-6
+
+#: At most this many queued states before the newest are ticked (not
+#: answered) when the controller was late.
+CATCH_UP = 2
 
 #: Without any datagram for this long, the robot is taken as gone [s].
 SILENCE_S = 2.0
@@ -290,10 +294,12 @@ class ControllerLoop:
             sock.settimeout(0.1)
             if ended is not None:
                 continue
-            # States that queued up while the controller was late are ticked
-            # in order (its filters and differences see every sample, as in
-            # simulation); only the newest is answered: the older ones are
-            # misses.
+            # The last states that queued up while the controller was late
+            # (at most CATCH_UP before the newest) are ticked in order: its
+            # filters and differences see their samples, as in simulation.
+            # Only the newest is answered: the older ones are misses. More
+            # would make a late controller later still.
+            states = states[-(CATCH_UP + 1) :]
             for i, (state, state_arrived) in enumerate(states):
                 k = state.step
                 newest = i == len(states) - 1
