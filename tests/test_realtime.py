@@ -446,28 +446,33 @@ def test_ctrl_c_on_either_side_stops_both_with_complete_files(tmp_path, side):
     assert "rms_error_m" in served
 
 
-def test_lockstep_served_run_is_the_simulation_with_a_one_step_delay(tmp_path):
+@pytest.mark.parametrize("name", ["paper_a_realistic", "panda_spatial_sinusoid"])
+def test_lockstep_served_run_is_the_simulation_with_a_one_step_delay(tmp_path, name):
     """Served in lock-step, the run is bit for bit the simulated one (delay 1).
 
     The same plant, sensors and controller, the samples through UDP and
-    ur_rtde, the commands back: nothing on the way changes a number.
+    ur_rtde (the Panda's seven joints through UDP), the commands back:
+    nothing on the way changes a number.
     """
     pytest.importorskip("rtde_receive")
     from mmnn import workflows
     from mmnn.simulation import SimulationLog
 
     host = _host()
-    robot = _serve(host, tmp_path / "serve", "paper_a_realistic", 1.0, "--lockstep")
+    robot = _serve(host, tmp_path / "serve", name, 1.0, "--lockstep")
     try:
-        workflows.control("paper_a_realistic", host, tmp_path / "control")
+        outcome = workflows.control(name, host, tmp_path / "control")
         output, _ = robot.communicate(timeout=120)
     finally:
         if robot.poll() is None:
             robot.kill()
     assert robot.returncode == 0, output
     served = SimulationLog.load(tmp_path / "serve" / "timeseries.npz")
+    assert outcome.metrics["macro_interface"] == (
+        "udp" if name.startswith("panda") else "rtde"
+    )
     scenario = patched(
-        load_scenario("paper_a_realistic").with_duration(1.0),
+        load_scenario(name).with_duration(1.0),
         {"mini_controller.actuation_delay_steps": 1},
     )
     simulated = build_experiment(scenario).run()

@@ -36,6 +36,7 @@ from ..errors import (
     InvalidParameter,
     ProtocolError,
     RealtimeError,
+    RtdeError,
     SimulationDiverged,
 )
 from ..simulation import Simulator
@@ -204,11 +205,10 @@ class ServedRobot:
             ) from err
         self.sock = sock
         if self.macro_over_udp:
-            log.warning(
-                "a macro of %d joints is not served over RTDE (VECTOR6D carries six): "
-                "its joints go in the UDP states",
-                self.n_macro,
-            )
+            try:
+                rtde.check_joints(self.n_macro)
+            except RtdeError as err:
+                log.warning("%s", err)
             return
         self.rtde = RtdeServer(self.host, self.rtde_port).start()
         q0 = self.experiment.q0[: self.n_macro]
@@ -372,10 +372,9 @@ class ServedRobot:
                 wait_until(deadline)
             began = now_ns()
             late = began - deadline
-            lag[k] = late * 1e-3
-            if (
-                late > dt_ns and not lockstep
-            ):  # a step behind: the clock slips rather than burst
+            if not lockstep:  # without a clock there is no lag
+                lag[k] = late * 1e-3
+            if late > dt_ns and not lockstep:  # the clock slips rather than burst
                 start_ns += late
                 link.start_ns = start_ns
                 slips, slipped_ns = slips + 1, slipped_ns + late
