@@ -6,6 +6,7 @@ import contextlib
 import ctypes
 import ctypes.util
 import gc
+import os
 import time
 from collections.abc import Iterator
 
@@ -28,6 +29,32 @@ def tighten_timer_slack(ns: int = 1) -> bool:
         return libc.prctl(_PR_SET_TIMERSLACK, ctypes.c_ulong(ns), 0, 0, 0) == 0
     except (OSError, AttributeError):
         return False
+
+
+#: How long before a deadline :func:`wait_until` stops sleeping and spins [ns].
+SPIN_NS = 100_000
+
+
+def wait_until(deadline_ns: int) -> None:
+    """Return at :func:`now_ns` >= ``deadline_ns``: sleep, then yield the last 100 us.
+
+    The last stretch yields the processor between looks at the clock
+    (``sched_yield``) rather than spinning: on a loaded machine the threads
+    this loop waits for (a socket's, ur_rtde's) need it.
+    """
+    remaining = deadline_ns - now_ns()
+    if remaining > SPIN_NS:
+        time.sleep((remaining - SPIN_NS) * 1e-9)
+    while now_ns() < deadline_ns:
+        yield_processor()
+
+
+def yield_processor() -> None:
+    """Let another runnable thread run (``sched_yield``; a no-op where absent)."""
+    _sched_yield()
+
+
+_sched_yield = getattr(os, "sched_yield", lambda: None)
 
 
 def percentiles(values_us, keys=("p50", "p99", "max")) -> dict:

@@ -19,7 +19,8 @@ sequence number (each sender counts its datagrams from 0). The payloads
   actuation delay [steps], ``uint16`` n_macro, n_mini, task_dim, ``uint8``
   imu, ``uint8`` macro path (0: RTDE, 1: this protocol), ``int64`` the
   robot's run clock at sending [ns] (negative: the run starts that much
-  later).
+  later), ``uint8`` lock-step (1: the robot waits for each command, no
+  wall clock).
 - ``R`` refused (robot to controller): the reason (UTF-8).
 - ``S`` state (robot to controller, one per control step, sent at the
   step's boundary): ``uint32`` step k, ``int64`` the robot's run clock at
@@ -49,7 +50,9 @@ import math
 import struct
 from dataclasses import dataclass
 
-from ..errors import MmnnError
+import numpy as np
+
+from ..errors import ProtocolError
 from ..signals import PATHS
 
 #: The robot's UDP port.
@@ -71,22 +74,23 @@ END_REASONS = ("duration", "interrupted", "diverged", "error", "timeout")
 
 HEADER = struct.Struct(">2sBBI")
 _HELLO = struct.Struct(">HHHB32s")
-_WELCOME = struct.Struct(">dIHHHHHBBq")
+_WELCOME = struct.Struct(">dIHHHHHBBqB")
 _STATE = struct.Struct(">IqdB")
 _ACK = struct.Struct(">IIIB")
 _END = struct.Struct(">BI")
 
 
-class ProtocolError(MmnnError):
-    """A datagram that is not a message of this protocol (or of its version)."""
-
-
 def scenario_digest(scenario) -> bytes:
-    """32 bytes that both sides must share: sha256 of the scenario's settings."""
+    """32 bytes that both sides must share: sha256 of the scenario's settings.
+
+    Its duration and metrics window are left out: the robot decides how
+    long it plays (``mmnn serve --duration``).
+    """
     from ..config import to_table
 
     table = to_table(scenario)
-    table.pop("source", None)
+    for key in ("source", "duration", "metrics_window"):
+        table.pop(key, None)
     text = json.dumps(table, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).digest()
 
@@ -117,6 +121,7 @@ class Welcome:
     imu: bool
     macro_over_udp: bool
     clock_ns: int
+    lockstep: bool = False
 
 
 @dataclass(frozen=True)
@@ -193,6 +198,7 @@ class Protocol:
         self._samples = [
             struct.Struct(f">{1 + w}d") if w else None for w in self.widths
         ]
+        self._buffers = [np.empty(1 + w, dtype=">f8") for w in self.widths]
         self._command = struct.Struct(f">I{n_mini + 2 * task_dim + 1}d")
         self._seq = 0
 
@@ -236,6 +242,7 @@ class Protocol:
         watchdog_steps: int,
         actuation_delay_steps: int,
         clock_ns: int,
+        lockstep: bool = False,
     ) -> bytes:
         """``W`` for this layout."""
         return self._header(WELCOME) + _WELCOME.pack(
@@ -249,6 +256,7 @@ class Protocol:
             self.imu,
             self.macro_over_udp,
             clock_ns,
+            lockstep,
         )
 
     def refused(self, reason: str) -> bytes:
@@ -266,7 +274,10 @@ class Protocol:
             if channel is None or not channel.fresh[0]:
                 continue
             mask |= 1 << i
-            parts.append(layout.pack(channel.t[0], *channel.value[0]))
+            buffer = self._buffers[i]  # big-endian doubles: time stamp, values
+            buffer[0] = channel.t[0]
+            buffer[1:] = channel.value[0]
+            parts.append(buffer.tobytes())
         head = self._header(STATE) + _STATE.pack(step, clock_ns, macro_t, mask)
         return head + b"".join(parts)
 
@@ -349,9 +360,7 @@ class Protocol:
             return Hello(n_macro, n_mini, task_dim, bool(imu), digest, name)
         if kind == WELCOME:
             v = _WELCOME.unpack(body)
-            return Welcome(
-                v[0], v[1], v[2], v[3], v[4], v[5], v[6], bool(v[7]), bool(v[8]), v[9]
-            )
+            return Welcome(*v[:7], bool(v[7]), bool(v[8]), v[9], bool(v[10]))
         if kind == REFUSED:
             return bytes(body).decode()
         raise ProtocolError(f"unknown message type {kind}")

@@ -14,6 +14,8 @@ done:
 - :func:`cell`: a complete scenario for a mini on any serial macro;
 - :func:`tune`: the league's tuning for any scenarios, its tuned scenario
   and table.
+- :func:`serve`, :func:`control`: the two sides of the real loop, in
+  wall-clock time (``docs/real-loop.md``).
 
 This package is a leaf beside the CLI: the library's core never imports it.
 """
@@ -22,14 +24,18 @@ from importlib import import_module
 
 _MODULES = {
     "CellOutcome": "_cell",
+    "ControlOutcome": "_realtime",
+    "ServeOutcome": "_realtime",
     "PaperOutcome": "_paper",
     "RunOutcome": "_run",
     "StudyOutcome": "_study",
     "SweepOutcome": "_sweep",
     "TuneRunOutcome": "_tune",
     "cell": "_cell",
+    "control": "_realtime",
     "paper": "_paper",
     "run": "_run",
+    "serve": "_realtime",
     "study_report": "_study",
     "sweep_frequency": "_sweep",
     "tune": "_tune",
