@@ -293,6 +293,26 @@ def residual_terms(
             total += mass[j, nm + i] * a_macro[j]
         rhs[i] = total
     low = np.zeros((n, n))  # M22 = L L^T
+    mini_cholesky(mass, nm, low)
+    cholesky_solve(low, rhs)
+    for r in range(m):
+        total = 0.0
+        for i in range(n):
+            total += jac[r, nm + i] * rhs[i]
+        dynamic[r] = total
+        total = 0.0
+        for j in range(nm):
+            total += jac[r, j] * a_macro[j]
+        kinematic[r] = -total - (jdv[r] - jdv_still[r])
+
+
+@kernel
+def mini_cholesky(mass, nm, low):  # pragma: no cover - compiled
+    """Lower Cholesky factor of the mini's block M22 of ``mass`` into ``low``.
+
+    Reads the upper triangle (CRBA's); ``low`` (n, n) zero above its diagonal.
+    """
+    n = low.shape[0]
     for j in range(n):
         d = mass[nm + j, nm + j]
         for k in range(j):
@@ -303,7 +323,13 @@ def residual_terms(
             for k in range(j):
                 s -= low[i, k] * low[j, k]
             low[i, j] = s / low[j, j]
-    for i in range(n):  # forward, then backward substitution
+
+
+@kernel
+def cholesky_solve(low, rhs):  # pragma: no cover - compiled
+    """Solve L L^T x = rhs in place: forward, then backward substitution."""
+    n = low.shape[0]
+    for i in range(n):
         s = rhs[i]
         for k in range(i):
             s -= low[i, k] * rhs[k]
@@ -313,15 +339,6 @@ def residual_terms(
         for k in range(i + 1, n):
             s -= low[k, i] * rhs[k]
         rhs[i] = s / low[i, i]
-    for r in range(m):
-        total = 0.0
-        for i in range(n):
-            total += jac[r, nm + i] * rhs[i]
-        dynamic[r] = total
-        total = 0.0
-        for j in range(nm):
-            total += jac[r, j] * a_macro[j]
-        kinematic[r] = -total - (jdv[r] - jdv_still[r])
 
 
 def sensitivity_rows(
@@ -371,32 +388,14 @@ def batch_residual_sensitivity(
     rhs = np.empty(n)
     for r in range(nle.shape[0]):
         low[:] = 0.0
-        for j in range(n):  # M22 = L L^T
-            d = mass[r, nm + j, nm + j]
-            for k in range(j):
-                d -= low[j, k] * low[j, k]
-            low[j, j] = math.sqrt(d)
-            for i in range(j + 1, n):
-                s = mass[r, nm + j, nm + i]
-                for k in range(j):
-                    s -= low[i, k] * low[j, k]
-                low[i, j] = s / low[j, j]
+        mini_cholesky(mass[r], nm, low)  # M22 = L L^T
         for col in range(nm + 1):  # macro joint col, then Delta C
             for i in range(n):  # M21[:, col] (upper triangle), or Delta C
                 if col < nm:
                     rhs[i] = mass[r, col, nm + i]
                 else:
                     rhs[i] = nle[r, nm + i] - nle_still[r, nm + i]
-            for i in range(n):  # forward, then backward substitution
-                s = rhs[i]
-                for k in range(i):
-                    s -= low[i, k] * rhs[k]
-                rhs[i] = s / low[i, i]
-            for i in range(n - 1, -1, -1):
-                s = rhs[i]
-                for k in range(i + 1, n):
-                    s -= low[k, i] * rhs[k]
-                rhs[i] = s / low[i, i]
+            cholesky_solve(low, rhs)
             for a in range(m):
                 total = 0.0
                 for i in range(n):
