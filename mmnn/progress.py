@@ -7,10 +7,17 @@ steps (``factory(label) -> callback(step, n_steps)``, as
 the sweeps take it). :class:`ProgressBar` gives both, feeding one bar: its
 elapsed time and ETA include everything the command does, the first-use
 compilation of the loop's kernels (during the first steps) included.
+
+Every public ``progress=`` (:func:`mmnn.experiments.run_scenario`,
+:func:`mmnn.experiments.run_paper`, :func:`mmnn.experiments.frequency_sweep`,
+:func:`mmnn.study` and the workflows) takes the same values, read by
+:func:`progress_bar`: True (a bar on stderr), False or None (nothing), a
+tqdm bar of the caller's, or a ``callback(done, total)``.
 """
 
 from __future__ import annotations
 
+import inspect
 import sys
 
 from tqdm import tqdm
@@ -81,3 +88,100 @@ class ProgressBar:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+class _Callback:
+    """A ``callback(done, total)`` seen through :class:`ProgressBar`'s two shapes."""
+
+    def __init__(self, callback):
+        self._callback = callback
+        self._base = 0
+
+    def runs(self, done: int, total: int) -> None:
+        self._callback(done, total)
+
+    def steps(self, label: str):
+        base = self._base
+
+        def report(step: int, n_steps: int) -> None:
+            self._base = base + step
+            self._callback(base + step, base + n_steps)
+
+        return report
+
+    def close(self) -> None:
+        """Nothing to close."""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def progress_bar(progress, total: int, unit: str, description: str):
+    """What reports a workflow's progress, from its ``progress`` argument.
+
+    Args:
+        progress: True (a bar on stderr), False or None (nothing), a
+            :class:`ProgressBar` (left open), a tqdm bar (left open), or a
+            ``callback(done, total)``.
+        total: units of work.
+        unit: what a unit is.
+        description: the bar's label.
+    """
+    if isinstance(progress, ProgressBar | _Callback | _Borrowed):
+        return _Borrowed(progress)
+    if progress is True:
+        return ProgressBar(total, unit, description, True)
+    if not progress:
+        return ProgressBar(total, unit, description, False)
+    if hasattr(progress, "update") and hasattr(progress, "n"):  # a tqdm bar
+        return ProgressBar.wrapping(progress)
+    return _Callback(progress)
+
+
+class _Borrowed:
+    """A caller's reporter, used as it is and left open."""
+
+    def __init__(self, reporter):
+        self._reporter = reporter
+        self.runs = reporter.runs
+        self.steps = reporter.steps
+
+    def close(self) -> None:
+        """The caller closes its own."""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def step_factory(progress):
+    """A run's ``factory(label) -> callback(step, n_steps)`` from ``progress=``.
+
+    Accepts what :func:`progress_bar` does, and a factory itself (a callable
+    of one argument, the older form of :func:`mmnn.experiments.run_scenario`).
+
+    Returns:
+        ``(factory or None, reporter to close)``.
+    """
+    if callable(progress) and not hasattr(progress, "update"):
+        try:
+            params = inspect.signature(progress).parameters.values()
+        except (TypeError, ValueError):
+            params = ()
+        positional = [
+            p
+            for p in params
+            if p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD)
+            and p.default is p.empty
+        ]
+        if len(positional) == 1:
+            return progress, None
+    if not progress:
+        return None, None
+    reporter = progress_bar(progress, 0, "step", "run")
+    return reporter.steps, reporter

@@ -374,3 +374,38 @@ def test_sigterm_during_a_run_is_an_interrupt(tmp_path):
     assert "previous files" in lines[0]
     assert {p.name: sha256_of(p) for p in out.iterdir() if p.is_file()} == before
     assert not [p for p in out.iterdir() if p.name.startswith(".")]
+
+
+def test_paper_stops_its_workers_before_it_discards(tmp_path, monkeypatch):
+    """Ctrl-C in `mmnn paper`: the cluster closes while the staging folder lives.
+
+    So no worker writes into a staging folder after it is removed (a worker
+    finishing a run writes its files there).
+    """
+    import contextlib
+
+    from mmnn.studies import cluster
+    from mmnn.workflows import _paper
+
+    out = tmp_path / "paper"
+    seen = {}
+
+    @contextlib.contextmanager
+    def client(*args, **kwargs):
+        try:
+            yield object()
+        finally:
+            seen["staging at close"] = [
+                p.name for p in out.iterdir() if p.name.startswith(".mmnn-staging")
+            ]
+
+    def interrupted(**kwargs):
+        (kwargs["out_dir"] / "late.txt").write_text("a worker's file")
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cluster, "study_client", client)
+    monkeypatch.setattr(_paper, "run_paper", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        _paper.paper(out, workers=2, scenarios=("paper_a",))
+    assert len(seen["staging at close"]) == 1
+    assert list(out.iterdir()) == []

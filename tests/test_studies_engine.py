@@ -142,6 +142,24 @@ def test_a_rerun_runs_only_the_missing_runs(local_run, tmp_path):
     assert all(now[name] == mtime for name, mtime in kept.items())
 
 
+def test_a_truncated_part_is_run_again(local_run, tmp_path):
+    """A part cut to half its size: detected, rerun, the same rows as before."""
+    path, out, table = local_run
+    copy = tmp_path / "out"
+    copy.mkdir()
+    (copy / "study.json").write_text((out / "study.json").read_text())
+    (copy / "results.parquet").mkdir()
+    parts = sorted((out / "results.parquet").iterdir())
+    for part in parts:
+        (copy / "results.parquet" / part.name).write_bytes(part.read_bytes())
+    broken = copy / "results.parquet" / parts[3].name
+    broken.write_bytes(parts[3].read_bytes()[: parts[3].stat().st_size // 2])
+    again = study(path, copy, workers=1, progress=False)
+    assert same_rows(again, table)
+    assert broken.read_bytes() != parts[3].read_bytes()[: parts[3].stat().st_size // 2]
+    assert pq.read_table(copy / "results.parquet").num_rows == table.num_rows
+
+
 def test_the_same_rows_from_an_explicit_scheduler_and_workers(local_run, tmp_path):
     """`dask scheduler` + 2 `dask worker` processes on 127.0.0.1: identical rows."""
     path, _, table = local_run

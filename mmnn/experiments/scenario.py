@@ -203,6 +203,11 @@ class DisturbanceSettings:
     seed_offset: int = 0
 
 
+#: Largest ``error_bound`` [m]: beyond any arm's reach (and its square, the
+#: simulator's test, stays finite).
+MAX_ERROR_BOUND = 1.0e3
+
+
 @dataclass(frozen=True)
 class Scenario:
     """A complete experiment.
@@ -256,6 +261,12 @@ class Scenario:
             value = getattr(self, key)
             if not (math.isfinite(value) and value > 0.0):
                 raise ScenarioError(f"{key}: {value} is not a positive, finite number")
+        if self.error_bound > MAX_ERROR_BOUND:
+            raise ScenarioError(
+                f"error_bound: {self.error_bound:g} m is past {MAX_ERROR_BOUND:g} m: "
+                "the task error beyond which a run is declared diverged [m], a "
+                "distance no arm spans"
+            )
         steps = self.duration / self.dt
         if abs(steps - round(steps)) > 1e-9 * max(steps, 1.0):
             raise ScenarioError(
@@ -366,13 +377,20 @@ def shipped_scenarios() -> list[Scenario]:
 
 
 def _read_with_bases(path: Path, seen: tuple[Path, ...]) -> dict:
+    path = path.resolve()  # "../s/self.toml" is the file itself
     if path in seen:
-        raise ScenarioError(f"extends: cycle through {' -> '.join(map(str, seen))}")
+        cycle = " -> ".join(map(str, (*seen, path)))
+        raise ScenarioError(f"extends: cycle through {cycle}")
     table = read_toml(path)
     base_name = table.pop("extends", None)
     if base_name is None:
         return table
-    candidate = path.parent / str(base_name)
+    if not isinstance(base_name, str) or not base_name:
+        raise ScenarioError(
+            f"{path}: extends = {base_name!r}: expected the name or path of a "
+            'scenario, e.g. extends = "paper_a"'
+        )
+    candidate = path.parent / base_name
     base_path = candidate if candidate.is_file() else resolve_scenario(base_name)
     return _merge(_read_with_bases(base_path, (*seen, path)), table)
 

@@ -33,6 +33,23 @@ MIGRATED = {
 }
 
 
+#: Fewest encoder counts per revolution (0 aside): a coarser encoder reads
+#: angles 22.5 degrees or more apart, and the mini's Jacobian at its
+#: quantised angles is no longer the arm's.
+MIN_COUNTS_PER_REV = 16
+
+
+def _check_counts(counts, path: str) -> None:
+    """``counts_per_rev``: 0 (no quantisation) or at least 16."""
+    if isinstance(counts, bool) or not isinstance(counts, int):
+        return  # the table reader names a wrong type
+    if counts < 0 or 0 < counts < MIN_COUNTS_PER_REV:
+        raise ScenarioError(
+            f"[sensor.{path}] counts_per_rev = {counts}: must be 0 (no "
+            f"quantisation) or at least {MIN_COUNTS_PER_REV} counts per revolution"
+        )
+
+
 @dataclass(frozen=True)
 class EndPointSettings:
     """``[sensor.end_point]``: the external end-point sensor.
@@ -58,6 +75,16 @@ class EndPointSettings:
     velocity_damping: float = 0.7071067811865476
     seed_offset: int = 1000
 
+    def __post_init__(self):
+        noise = self.noise_m
+        if isinstance(noise, bool) or not isinstance(noise, int | float):
+            return  # the table reader names a wrong type
+        if not (math.isfinite(noise) and noise >= 0.0):
+            raise ScenarioError(
+                f"[sensor.end_point] noise_m = {noise!r}: must be a finite number "
+                ">= 0 [m] (the noise's standard deviation per axis)"
+            )
+
 
 @dataclass(frozen=True)
 class MacroJointSettings:
@@ -80,6 +107,9 @@ class MacroJointSettings:
     velocity: str = "reported"
     velocity_cutoff_hz: float = 200.0
 
+    def __post_init__(self):
+        _check_counts(self.counts_per_rev, "macro_joints")
+
 
 @dataclass(frozen=True)
 class MiniJointSettings:
@@ -99,6 +129,9 @@ class MiniJointSettings:
     counts_per_rev: int = 2**20
     velocity: str = "differenced"
     velocity_cutoff_hz: float = 200.0
+
+    def __post_init__(self):
+        _check_counts(self.counts_per_rev, "mini_joints")
 
 
 @dataclass(frozen=True)

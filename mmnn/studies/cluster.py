@@ -51,6 +51,68 @@ def default_workers() -> int:
         return os.cpu_count() or 1
 
 
+#: The protocols of a Dask scheduler's address.
+SCHEDULER_PROTOCOLS = ("tcp", "tls", "ucx", "ws", "wss", "inproc")
+
+
+def check_addresses(scheduler: str | None = None, dashboard: str | None = None):
+    """Refuse a malformed scheduler address, or a dashboard this machine cannot serve.
+
+    Called before any work: ``--scheduler`` must read ``tcp://HOST:PORT``
+    (or ``HOST:PORT``); ``--dashboard`` must be ``HOST:PORT`` (or ``:PORT``)
+    on an interface of this machine, free to listen on.
+
+    Raises:
+        StudyError: the address and what is wrong with it.
+    """
+    if scheduler is not None:
+        text = str(scheduler)
+        protocol, _, rest = text.rpartition("://")
+        if protocol and protocol not in SCHEDULER_PROTOCOLS:
+            raise StudyError(
+                f"--scheduler {text}: unknown protocol {protocol!r} (expected "
+                f"{', '.join(SCHEDULER_PROTOCOLS)})"
+            )
+        host, port = _host_port(rest)
+        if not host or port is None or not 0 < port < 65536:
+            raise StudyError(
+                f"--scheduler {text}: expected a scheduler's address, tcp://HOST:PORT"
+            )
+    if dashboard is not None:
+        _check_dashboard(str(dashboard))
+
+
+def _host_port(text: str) -> tuple[str, int | None]:
+    host, sep, port = text.rpartition(":")
+    if not sep or not port.isdigit():
+        return text, None
+    return host.strip("[]"), int(port)
+
+
+def _check_dashboard(text: str) -> None:
+    import socket
+
+    host, port = _host_port(text)
+    if port is None or not 0 <= port < 65536:
+        raise StudyError(
+            f"--dashboard {text}: expected HOST:PORT (e.g. 127.0.0.1:8787)"
+        )
+    host = host or LOCAL_HOST
+    try:
+        infos = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)
+    except (OSError, UnicodeError) as err:
+        raise StudyError(f"--dashboard {text}: unknown host {host!r} ({err})") from None
+    family, kind, proto, _, address = infos[0]
+    with socket.socket(family, kind, proto) as probe:
+        try:
+            probe.bind(address)
+        except OSError as err:
+            raise StudyError(
+                f"--dashboard {text}: cannot listen there ({err.strerror or err}); "
+                "give an address of this machine and a free port"
+            ) from None
+
+
 @contextmanager
 def study_client(
     workers: int | None = None,

@@ -11,14 +11,20 @@ rerunning it runs the rest.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
+from collections.abc import Iterator
 from pathlib import Path
 
 import pyarrow as pa
 import pyarrow.compute as pc
 
-from .cluster import study_client
+from .. import interrupts
+from ..locks import LockFile, LockHeld, describe_owner
+from ..outputs import OutputError, check_output_directory
+from .cluster import check_addresses, study_client
 from .errors import StudyError, StudyRunsFailed
+from .limits import check_study_size, check_workers
 from .plan import RunSpec, plan_runs
 from .run import LOG, check_runs, run_batch, run_row
 from .schema import study_schema
@@ -42,7 +48,8 @@ def study(
     scheduler: str | None = None,
     restart: bool = False,
     dashboard: str | None = None,
-    progress: bool = True,
+    progress=True,
+    force: bool = False,
 ) -> pa.Table:
     """Run a study (or what is missing of it) and return its results table.
 
@@ -58,35 +65,95 @@ def study(
         restart: discard results of a different study in ``out``.
         dashboard: the local cluster's dashboard address (default: a free
             port on 127.0.0.1).
-        progress: show one progress bar (runs done / total, ETA).
+        progress: True for one progress bar (runs done / total, ETA), False
+            for none, a tqdm bar, or a callback ``(done, total)``.
+        force: run a study larger than the limits of
+            :mod:`mmnn.studies.limits`.
 
     Returns:
         One row per run (see :mod:`.schema`), sorted by point, sample and
         the study's decoupler order.
 
     Raises:
-        StudyError: a bad study file, a directory holding another study, or
-            a run that cannot be built; nothing has run then.
+        StudyError: a bad study file, a study past the size limits, a bad
+            worker count or address, a directory holding another study or
+            claimed by a running one, or a run that cannot be built;
+            nothing has run then.
         StudyRunsFailed: runs failed on their workers; the others are kept.
     """
     spec = study_file if isinstance(study_file, Study) else load_study(study_file)
-    runs = plan_runs(spec)
-    identity = spec.identity()
-    schema = study_schema(runs, spec.paths, {"mmnn.study": identity})
-    store = ResultStore(out, schema, identity)
-    store.check(restart)
-    done = set() if restart else store.done()
-    todo = [run for run in runs if run.run_id not in done]
-    if todo:
-        with study_client(workers, scheduler, dashboard) as client:
-            keys = _check(client, spec, todo)
-            if spec.timeseries:  # the batched loop keeps the window's rows only
-                keys = dict.fromkeys(keys)
-            store.open(restart)
-            _execute(client, spec, store, todo, keys, len(runs), progress)
+    check_workers(workers, scheduler)
+    check_addresses(scheduler, dashboard)
+    check_study_size(spec, force)
+    with claim_results(out):
+        runs = plan_runs(spec)
+        identity = spec.identity()
+        schema = study_schema(runs, spec.paths, {"mmnn.study": identity})
+        store = ResultStore(out, schema, identity)
+        store.check(restart)
+        done = set() if restart else store.done()
+        todo = [run for run in runs if run.run_id not in done]
+        try:
+            if todo:
+                with study_client(workers, scheduler, dashboard) as client:
+                    keys = _check(client, spec, todo)
+                    if spec.timeseries:  # the batched loop keeps the window's rows
+                        keys = dict.fromkeys(keys)
+                    store.open(restart)
+                    _execute(client, spec, store, todo, keys, len(runs), progress)
+            else:
+                store.open(restart)
+        except KeyboardInterrupt:
+            _note_interrupted(store, len(runs))
+            raise
+        return sorted_rows(store.read(), spec.decouplers)
+
+
+#: The lock file that claims a study's results directory while a study runs.
+LOCK_FILE = ".mmnn-study.lock"
+
+
+@contextlib.contextmanager
+def claim_results(out: str | Path) -> Iterator[Path]:
+    """Claim a study's results directory for this process (re-entrant).
+
+    The directory is checked and created first; the claim is one atomic
+    ``flock`` (:class:`mmnn.locks.LockFile`), held until the block ends.
+
+    Raises:
+        OutputError: ``out`` cannot be a writable directory.
+        StudyError: another study is running into ``out``.
+    """
+    out = check_output_directory(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        lock = LockFile(out / LOCK_FILE)
+        lock.acquire()
+    except LockHeld as err:
+        raise StudyError(
+            f"--out {out}: another study is running into it "
+            f"({describe_owner(err.owner)}); wait for it or choose another --out"
+        ) from None
+    except OSError as err:
+        raise OutputError(
+            f"--out {out}: cannot be written ({err.strerror or err})"
+        ) from err
+    try:
+        yield out
+    finally:
+        lock.release()
+
+
+def _note_interrupted(store: ResultStore, total: int) -> None:
+    """What an interrupted study keeps, for the interrupt's one line."""
+    done = len(store.done())
+    if done:
+        interrupts.note(
+            f"{done} of {total} runs are in {store.dataset}; run the same command "
+            "again to finish"
+        )
     else:
-        store.open(restart)
-    return sorted_rows(store.read(), spec.decouplers)
+        interrupts.note("no run of the study had finished")
 
 
 def _check(client, spec: Study, runs: list[RunSpec]) -> dict[str, str | None]:
@@ -154,7 +221,8 @@ def batches(runs: list[RunSpec], keys: dict, workers: int) -> tuple[list, list]:
 def _execute(client, spec: Study, store: ResultStore, todo, keys, total: int, progress):
     """Submit the missing runs, write each row as it lands."""
     from distributed import as_completed
-    from tqdm import tqdm
+
+    from ..progress import progress_bar
 
     prefix = "mmnn-" + hashlib.sha256(spec.identity().encode()).hexdigest()[:12]
     references = _reference_rows(store)
@@ -194,14 +262,9 @@ def _execute(client, spec: Study, store: ResultStore, todo, keys, total: int, pr
         if run.decoupler == "none":
             references[run.pair] = future
     failures = []
-    bar = tqdm(
-        total=total,
-        initial=total - len(todo),
-        unit="run",
-        desc="study",
-        disable=not progress,
-        dynamic_ncols=True,
-    )
+    done = total - len(todo)
+    bar = progress_bar(progress, total, "run", "study")
+    bar.runs(done, total)
     try:
         completed = as_completed(list(futures))
         for future in completed:
@@ -218,7 +281,8 @@ def _execute(client, spec: Study, store: ResultStore, todo, keys, total: int, pr
                     store.write(row, log)
             else:
                 failures.extend((run.run_id, _message(future)) for run in runs)
-            bar.update(len(runs))
+            done += len(runs)
+            bar.runs(done, total)
             future.release()
     finally:
         bar.close()

@@ -17,6 +17,7 @@ different study is refused unless restarted.
 from __future__ import annotations
 
 import json
+import logging
 import shutil
 from pathlib import Path
 
@@ -26,6 +27,8 @@ import pyarrow.parquet as pq
 from .._version import __version__
 from ..outputs import write_atomic, write_text_atomic
 from .errors import StudyError
+
+logger = logging.getLogger(__name__)
 
 RESULTS = "results.parquet"
 IDENTITY_FILE = "study.json"
@@ -58,6 +61,8 @@ class ResultStore:
             "columns": schema.names,
             "mmnn_version": __version__,
         }
+        self._checked: dict[str, tuple] = {}  # parts found whole: (size, mtime, inode)
+        self._warned: set[str] = set()
 
     def check(self, restart: bool = False) -> None:
         """Refuse a directory that holds another study's results (writes nothing).
@@ -85,11 +90,49 @@ class ResultStore:
         self.dataset.mkdir(parents=True, exist_ok=True)
         for stale in (*self.dataset.glob(".*"), *self.logs.glob(".*")):
             stale.unlink()  # a file an interrupted run left half-written
+        for name in self.broken():
+            (self.dataset / f"{name}{SUFFIX}").unlink(missing_ok=True)
         text = json.dumps(self.record, indent=2) + "\n"
         write_text_atomic(self.out / IDENTITY_FILE, text)
 
     def done(self) -> set[str]:
-        """Run ids that have a complete part."""
+        """Run ids that have a complete part (a readable footer, one row)."""
+        return self._parts() - self.broken()
+
+    def broken(self) -> set[str]:
+        """Run ids whose part is not a complete Parquet file of one row.
+
+        A part is written by temporary name and rename, so only damage from
+        outside (a truncated copy, a full disk under another tool) makes
+        one; such a run is run again (:meth:`open` removes its part).
+        """
+        out = set()
+        for name in self._parts():
+            path = self.dataset / f"{name}{SUFFIX}"
+            try:
+                stat = path.stat()
+                key = (stat.st_size, stat.st_mtime_ns, stat.st_ino)
+                if self._checked.get(name) == key:
+                    continue
+                if pq.read_metadata(path).num_rows != 1:
+                    raise ValueError("not one row")
+            except FileNotFoundError:
+                continue
+            except (OSError, ValueError, pa.ArrowException):
+                out.add(name)
+                continue
+            self._checked[name] = key
+        if out - self._warned:
+            logger.warning(
+                "%d damaged part(s) in %s (%s): they run again",
+                len(out),
+                self.dataset,
+                ", ".join(sorted(out)[:3]),
+            )
+            self._warned |= out
+        return out
+
+    def _parts(self) -> set[str]:
         if not self.dataset.is_dir():
             return set()
         return {

@@ -90,18 +90,26 @@ def paper(
             ``(done, total)`` of the scenarios.
     """
     from ..studies.cluster import default_workers, study_client
+    from ..studies.limits import check_workers
 
+    check_workers(workers)
     out = check_output_directory(out)
     start = time.perf_counter()
     workers = default_workers() if workers is None else workers
+    settings = {"command": "paper", "duration": duration}
     with contextlib.ExitStack() as stack:
+        # entered first, left last: on a failure or Ctrl-C the workers are
+        # stopped before what they staged is discarded, so none writes after
+        staged = stack.enter_context(
+            OutputDirectory(out, settings, last=("summary.json", "index.html"))
+        )
         client = None
         if workers > 1:  # its workers start while this process loads the scenarios
             client = stack.enter_context(
                 study_client(workers, preload=WORKER_MODULES, wait=False)
             )
         summary, figures, report = _write(
-            out,
+            staged.staging,
             duration,
             client,
             timeseries,
@@ -112,41 +120,34 @@ def paper(
     return PaperOutcome(out, summary, figures, report, time.perf_counter() - start)
 
 
-def _write(out: Path, duration, client, timeseries: bool, scenarios, cases, progress):
-    """The runs, files, figures and report into a staged ``out``."""
+def _write(staging: Path, duration, client, timeseries, scenarios, cases, progress):
+    """The runs, files, figures and report into the staging directory."""
     from ..visualization.figures import scenario_drawings
     from ..visualization.report import ANIMATION, animation_part, write_paper_report
 
-    settings = {"command": "paper", "duration": duration}
-    with OutputDirectory(out, settings, last=("summary.json", "index.html")) as staged:
-        # each run's files and each scenario's figures are written into the
-        # staging directory by the worker that ran them, as they are done
-        with progress_bar(progress, len(scenarios), "scenario", "mmnn paper") as bar:
-            results = run_paper(
-                progress=bar.runs,
-                duration=duration,
-                scenarios=scenarios,
-                cases=cases,
-                workers=1 if client is None else None,
-                out_dir=staged.staging,
-                after=(
-                    *scenario_drawings(staged.staging),
-                    partial(animation_part, staged.staging),
-                ),
-                client=client,
-                timeseries=timeseries,
-                keep_logs=False,
-            )
-        drawn = {
-            key: path
-            for parts in results.after.values()
-            for part in parts
-            for key, path in part.items()
-        }
-        recording = drawn.pop(ANIMATION, None)
-        summary = paper_summary(results)
-        write_paper(results, staged.staging, runs=False)
-        report = write_paper_report(
-            results, staged.staging, drawn, summary, animation=recording
+    # each run's files and each scenario's figures are written into the
+    # staging directory by the worker that ran them, as they are done
+    with progress_bar(progress, len(scenarios), "scenario", "mmnn paper") as bar:
+        results = run_paper(
+            progress=bar.runs,
+            duration=duration,
+            scenarios=scenarios,
+            cases=cases,
+            workers=1 if client is None else None,
+            out_dir=staging,
+            after=(*scenario_drawings(staging), partial(animation_part, staging)),
+            client=client,
+            timeseries=timeseries,
+            keep_logs=False,
         )
+    drawn = {
+        key: path
+        for parts in results.after.values()
+        for part in parts
+        for key, path in part.items()
+    }
+    recording = drawn.pop(ANIMATION, None)
+    summary = paper_summary(results)
+    write_paper(results, staging, runs=False)
+    report = write_paper_report(results, staging, drawn, summary, animation=recording)
     return summary, drawn, report

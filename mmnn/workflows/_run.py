@@ -133,9 +133,17 @@ def run(
     )
     if html is not None:
         html = check_output_file(html, "--html")
-        if html.resolve() == out.resolve() or _inside(html, out) in _OWN_FILES:
+        inside = _inside(html, out)
+        if html.resolve() == out.resolve() or inside in _OWN_FILES:
             raise InvalidParameter(
                 "--html", str(html), f"would overwrite the run's own file in {out}"
+            )
+        if inside is not None and (html.suffix != ".html" or inside.parts[0] == "."):
+            # inside the output it joins it: never in place of a figure or data
+            raise InvalidParameter(
+                "--html",
+                str(html),
+                f"inside {out}, the animation must be a .html file of its own",
             )
     model = build_model(scenario)
     twin = baseline and scenario.decoupler.kind != "none"

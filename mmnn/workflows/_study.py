@@ -45,7 +45,8 @@ def study_report(
     scheduler: str | None = None,
     restart: bool = False,
     dashboard: str | None = None,
-    progress: bool = True,
+    progress=True,
+    force: bool = False,
 ) -> StudyOutcome:
     """Run a study (what is missing of it), then write its figures and index.
 
@@ -56,29 +57,45 @@ def study_report(
         scheduler: run on the Dask cluster at this address instead.
         restart: discard the results of a different study in ``out``.
         dashboard: the local cluster's dashboard address.
-        progress: show a progress bar.
+        progress: True for a bar on stderr, False, a tqdm bar, or a
+            callback ``(done, total)`` of the runs.
+        force: run a study past the limits of :mod:`mmnn.studies.limits`.
+
+    Raises:
+        StudyError: see :func:`mmnn.study`; also while another study runs
+            into ``out`` (its figures and index are written under the same
+            claim).
     """
     from ..studies import load_study, study
+    from ..studies.cluster import check_addresses
+    from ..studies.engine import claim_results
     from ..studies.index import study_index_html, write_index
+    from ..studies.limits import check_study_size, check_workers
     from ..studies.summary import percentile_table
     from ..visualization.study_figures import study_figures
     from ._run import default_out
 
     start = time.perf_counter()
     spec = load_study(study_file) if not hasattr(study_file, "identity") else study_file
-    out = Path(out) if out is not None else default_out("study", spec.name)
-    table = study(
-        spec,
-        out,
-        workers=workers,
-        scheduler=scheduler,
-        restart=restart,
-        dashboard=dashboard,
-        progress=progress,
-    )
-    wall = time.perf_counter() - start
-    summaries = percentile_table(table, spec.decouplers)
-    figures = study_figures(table, spec, out)
-    page = study_index_html(spec, summaries, figures, out, table.num_rows, wall)
-    index = write_index(out, page)
+    name = Path(spec.source or str(study_file)).stem
+    out = Path(out) if out is not None else default_out("study", name)
+    check_workers(workers, scheduler)
+    check_addresses(scheduler, dashboard)
+    check_study_size(spec, force)
+    with claim_results(out):
+        table = study(
+            spec,
+            out,
+            workers=workers,
+            scheduler=scheduler,
+            restart=restart,
+            dashboard=dashboard,
+            progress=progress,
+            force=force,
+        )
+        wall = time.perf_counter() - start
+        summaries = percentile_table(table, spec.decouplers)
+        figures = study_figures(table, spec, out)
+        page = study_index_html(spec, summaries, figures, out, table.num_rows, wall)
+        index = write_index(out, page)
     return StudyOutcome(table, summaries, out, index, wall)
