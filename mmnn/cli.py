@@ -312,9 +312,19 @@ _COMMANDS = {
 # fmt: on
 
 
+class _Parser(argparse.ArgumentParser):
+    """A usage error is one line, ``mmnn: error: ...`` (``-h`` shows the usage)."""
+
+    def error(self, message: str):
+        """Print the one line and exit 2."""
+        command = self.prog.removeprefix("mmnn").strip()
+        where = f"{command}: " if command else ""
+        self.exit(2, f"mmnn: error: {where}{message}\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``mmnn``."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="mmnn",
         description="Macro-mini manipulators with an adaptive NN decoupler.",
     )

@@ -57,6 +57,26 @@ class NonFiniteValue(MmnnError, ValueError):
         super().__init__(f"{name} holds non-finite values: {self.value}")
 
 
+class NotWithinConfigurationLimits(MmnnError, ValueError):
+    """A joint position outside the joint's limits (as pink's of the same name).
+
+    Attributes:
+        joint: the joint's name.
+        value: its position [rad or m].
+        lower: its lower limit.
+        upper: its upper limit.
+        where: what gave the position (``[initial] q``).
+    """
+
+    def __init__(self, joint: str, value: float, lower: float, upper: float, where):
+        self.joint, self.value, self.lower, self.upper = joint, value, lower, upper
+        self.where = where
+        super().__init__(
+            f"{where}: joint {joint!r} at {value:g} is outside its limits "
+            f"[{lower:g}, {upper:g}] (the URDF's <limit>)"
+        )
+
+
 class ModelLoadError(MmnnError):
     """A robot description could not be found or parsed.
 

@@ -287,6 +287,39 @@ class OutputDirectory:
         return manifest
 
 
+def verify_output(path: str | Path) -> list[str]:
+    """What in an output directory does not match its manifest.
+
+    Every file ``manifest.json`` lists must be there with its size and
+    sha256 (files it does not list are not mmnn's and are not looked at).
+
+    Returns:
+        One sentence per problem (empty: the directory is whole).
+
+    Raises:
+        OutputError: no readable manifest.
+    """
+    path = Path(path)
+    try:
+        files = json.loads((path / MANIFEST).read_text())["files"]
+        files.items()
+    except (OSError, ValueError, KeyError, TypeError, AttributeError) as err:
+        raise OutputError(
+            f"{path}: no readable {MANIFEST} ({type(err).__name__}); not a "
+            "complete mmnn output"
+        ) from err
+    problems = []
+    for name, entry in sorted(files.items()):
+        file = path / name
+        if not file.is_file():
+            problems.append(f"{name} is missing")
+        elif file.stat().st_size != entry.get("size"):
+            problems.append(f"{name} has changed (size)")
+        elif sha256_of(file) != entry.get("sha256"):
+            problems.append(f"{name} has changed (sha256)")
+    return problems
+
+
 def recover_output(path: str | Path, option: str = "--out") -> list[str]:
     """Clean the staging directories that their processes left in ``path``.
 

@@ -35,15 +35,20 @@ class ProgressBar:
 
     def __init__(self, total: int, unit: str, description: str, enabled: bool = True):
         self._owned = True
-        self._bar = (
-            tqdm(
-                total=total,
-                unit=unit,
-                desc=description,
-                file=sys.stderr,
-                dynamic_ncols=True,
-                smoothing=0.1,
-                leave=True,
+        self._bar = None
+        # drawn at the first report, not here: a command refused while it
+        # builds its runs prints its one error line and no empty bar
+        self._make = (
+            (
+                lambda: tqdm(
+                    total=total,
+                    unit=unit,
+                    desc=description,
+                    file=sys.stderr,
+                    dynamic_ncols=True,
+                    smoothing=0.1,
+                    leave=True,
+                )
             )
             if enabled
             else None
@@ -56,11 +61,18 @@ class ProgressBar:
         out._bar, out._owned = bar, False
         return out
 
+    def _drawn(self):
+        """The tqdm bar, drawn now if it was not yet (None when disabled)."""
+        if self._bar is None and self._make is not None:
+            self._bar = self._make()
+        return self._bar
+
     def runs(self, done: int, total: int) -> None:
         """``callback(done, total)``: that many runs are done."""
-        if self._bar is not None:
-            self._bar.total = total
-            self._bar.update(done - self._bar.n)
+        bar = self._drawn()
+        if bar is not None:
+            bar.total = total
+            bar.update(done - bar.n)
 
     def steps(self, label: str):
         """``factory(label)``: a ``callback(step, n_steps)`` for one run's steps.
@@ -68,9 +80,10 @@ class ProgressBar:
         The runs of a command follow each other on the bar: each callback
         counts from where the previous run ended.
         """
-        if self._bar is None:
+        bar = self._drawn()
+        if bar is None:
             return lambda step, n_steps: None
-        bar, base = self._bar, self._bar.n
+        base = bar.n
         bar.set_description_str(label)
 
         def report(step: int, n_steps: int) -> None:

@@ -26,7 +26,7 @@ from ..disturbances import (
     StepDisturbance,
     SumDisturbance,
 )
-from ..errors import MmnnError, ScenarioError
+from ..errors import MmnnError, NotWithinConfigurationLimits, ScenarioError
 from ..model import MacroMiniModel
 from ..model.compose import Placement, assemble
 from ..networks import InputSpace
@@ -159,6 +159,7 @@ def build_experiment(
     """
     model = model or build_model(scenario)
     q0 = _vector(scenario.initial.q, model.nq, "[initial] q")
+    _within_limits(model, q0, "[initial] q")
     v0 = (
         np.zeros(model.nv)
         if scenario.initial.v is None
@@ -181,6 +182,26 @@ def build_experiment(
         actuation_delay=scenario.mini_controller.actuation_delay_steps,
     )
     return Experiment(scenario, model, plant, simulator, q0, v0)
+
+
+def _within_limits(model: MacroMiniModel, q: np.ndarray, where: str) -> None:
+    """Refuse a position outside a joint's URDF limits (unlimited joints pass)."""
+    lower, upper = model.lower_limits, model.upper_limits
+    if lower.shape != q.shape:
+        return  # a joint of more than one coordinate (continuous): no range
+    for i in range(q.size):
+        bounded = (
+            np.isfinite(lower[i]) and np.isfinite(upper[i]) and lower[i] < upper[i]
+        )
+        tol = 1e-9 * max(1.0, abs(lower[i]), abs(upper[i])) if bounded else 0.0
+        if bounded and not lower[i] - tol <= q[i] <= upper[i] + tol:
+            raise NotWithinConfigurationLimits(
+                model.joint_names[i],
+                float(q[i]),
+                float(lower[i]),
+                float(upper[i]),
+                where,
+            )
 
 
 def build_mini_side(scenario: Scenario, model: MacroMiniModel, q0, v0, x_r):
@@ -323,6 +344,12 @@ def _one_disturbance(
             warmup=settings.warmup,
         )
     if settings.type == "step":
+        if settings.t_start >= scenario.duration:
+            raise ScenarioError(
+                f"[[disturbance]] t_start = {settings.t_start:g} s: the step comes "
+                f"after the run's end ({scenario.duration:g} s), so nothing "
+                "disturbs the run and its reduction means nothing"
+            )
         return StepDisturbance(model, joints, settings.amplitude, settings.t_start)
     raise ScenarioError(
         f"[[disturbance]] type: {settings.type!r} is not sinusoid, filtered_noise "

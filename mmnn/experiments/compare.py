@@ -1,6 +1,10 @@
 """Compare two ``mmnn paper`` output directories, case by case.
 
-Reads ``DIR/summary.json`` of each and compares, for every scenario and
+Each directory is first checked whole against its ``manifest.json`` (every
+file it lists there, with its size and sha256: a deleted scenario folder
+or an edited ``metrics.json`` is refused), and each case's
+``metrics.json`` against ``summary.json``. Then ``DIR/summary.json`` of each
+is compared, for every scenario and
 every decoupler case present in both, ``rms_error_m``, ``max_error_m`` and
 ``reduction_factor`` to a relative tolerance. A regression check between
 two versions of the code: ``mmnn compare OLD NEW --rtol 1e-9``.
@@ -19,7 +23,8 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..errors import MmnnError
+from ..errors import InvalidParameter, MmnnError
+from ..outputs import verify_output
 
 #: The figures compared for every case.
 COMPARED = ("rms_error_m", "max_error_m", "reduction_factor")
@@ -62,6 +67,39 @@ def read_summary(directory: str | Path) -> dict:
         raise MmnnError(
             f"{path} is not the summary.json of `mmnn paper`: {err}"
         ) from err
+    return summary
+
+
+def check_paper_dir(directory: str | Path) -> dict:
+    """A paper directory's summary, once the directory is found whole.
+
+    Raises:
+        MmnnError: files its manifest lists are missing or changed, or a
+            case's ``metrics.json`` disagrees with ``summary.json``.
+    """
+    directory = Path(directory)
+    summary = read_summary(directory)
+    problems = verify_output(directory)
+    for name, block in summary["scenarios"].items():
+        for case, figures in block.get("cases", {}).items():
+            path = directory / name / case / "metrics.json"
+            if not path.is_file():
+                continue  # a run written without its files (--no-runs)
+            try:
+                metrics = json.loads(path.read_text())
+                same = all(metrics.get(k) == figures.get(k) for k in COMPARED[:2])
+            except (OSError, ValueError, AttributeError):
+                same = False
+            if not same:
+                problems.append(
+                    f"{name}/{case}/metrics.json disagrees with summary.json"
+                )
+    if problems:
+        more = f" and {len(problems) - 3} more" if len(problems) > 3 else ""
+        raise MmnnError(
+            f"{directory} is not a complete `mmnn paper` output: "
+            f"{'; '.join(problems[:3])}{more}; run `mmnn paper` again"
+        )
     return summary
 
 
@@ -118,9 +156,11 @@ def compare_paper_dirs(
         rtol: largest relative difference accepted.
         atol: absolute difference accepted on the errors besides [m].
     """
-    differences, missing = compare_summaries(
-        read_summary(old_dir), read_summary(new_dir)
-    )
+    for name, value in (("rtol", rtol), ("atol", atol)):
+        if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
+            raise InvalidParameter(name, value, "must be a finite number >= 0")
+    old, new = (check_paper_dir(d) for d in (old_dir, new_dir))
+    differences, missing = compare_summaries(old, new)
     rms = {(d.scenario, d.case): d for d in differences if d.key == "rms_error_m"}
     worst = max(differences, key=lambda d: d.relative, default=None)
     failing = [
@@ -128,7 +168,7 @@ def compare_paper_dirs(
     ]
     beyond_rtol = [d for d in differences if not d.relative <= rtol]
     lines = [
-        f"compared {len(differences)} figures ({', '.join(COMPARED)}) of "
+        f"compared {len(differences)} numbers ({', '.join(COMPARED)}) of "
         f"{len({(d.scenario, d.case) for d in differences})} cases; rtol {rtol:g}, "
         f"atol {atol:g} m"
     ]

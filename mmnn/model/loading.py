@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -37,9 +38,46 @@ def load_urdf_model(urdf: str | Path) -> tuple[pin.Model, Path]:
         raise ModelLoadError(path, f"root element is <{root.tag}>, expected <robot>")
     # before Pinocchio: urdfdom drops an <inertial> it cannot parse, silently
     check_urdf_inertials(path, root)
+    check_urdf_axes(path, root)
     try:
         model = pin.buildModelFromUrdf(str(path))
     except (RuntimeError, ValueError) as err:
         raise ModelLoadError(path, f"Pinocchio could not parse it ({err})") from err
     check_model_inertias(model, path)
     return model, path
+
+
+#: Joint types that move about or along an axis.
+_AXIAL = ("revolute", "continuous", "prismatic")
+
+
+def check_urdf_axes(path: Path, root: ET.Element) -> None:
+    """Require a non-zero, finite ``<axis xyz>`` on every moving joint.
+
+    A zero axis makes a joint that moves nothing: Pinocchio accepts it and
+    the mini's task Jacobian is singular from the first step.
+
+    Raises:
+        ModelLoadError: names the joint and its axis.
+    """
+    for joint in root.iter("joint"):
+        if joint.get("type") not in _AXIAL:
+            continue
+        axis = joint.find("axis")
+        if axis is None:
+            continue  # URDF's default: 1 0 0
+        text = axis.get("xyz", "1 0 0")
+        try:
+            xyz = [float(v) for v in text.split()]
+        except ValueError:
+            xyz = []
+        if (
+            len(xyz) != 3
+            or not all(math.isfinite(v) for v in xyz)
+            or math.hypot(*xyz) < 1e-12
+        ):
+            raise ModelLoadError(
+                path,
+                f'joint {joint.get("name")!r}: <axis xyz="{text}"/> is not an axis '
+                "(three finite numbers, not all zero)",
+            )

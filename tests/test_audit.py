@@ -1,0 +1,228 @@
+"""The reliability audit's bad inputs (issue 26): one line each, before any work.
+
+Each case is a command as a user types it. It must end with exactly one
+non-empty stderr line, ``mmnn: error: ...`` naming the problem, exit 1 or 2,
+no usage block and no traceback, and write nothing.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import time
+
+import pytest
+
+from mmnn.cli import main
+from mmnn.resources import urdf_dir
+
+
+def _one_line(capsys, argv, code=(1, 2)) -> str:
+    """Run ``mmnn ARGV``; its one stderr line (checked as the module says)."""
+    try:
+        returned = main(argv)
+    except SystemExit as exit_:
+        returned = exit_.code
+    err = capsys.readouterr().err
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert returned in code, err
+    assert len(lines) == 1, err
+    assert lines[0].startswith("mmnn: error: "), err
+    assert "Traceback" not in err and "usage:" not in err
+    return lines[0]
+
+
+def _scenario(tmp_path, text: str, name: str = "s.toml"):
+    path = tmp_path / name
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text)
+    return str(path)
+
+
+CASES = {
+    "extends a number": (
+        'extends = 5\nname = "x"\n',
+        r"extends = 5: expected the name",
+    ),
+    "error_bound 1e300": (
+        'extends = "paper_a"\nerror_bound = 1e300\n',
+        r"error_bound: 1e\+300 m is past",
+    ),
+    "counts_per_rev 2": (
+        'extends = "paper_a_realistic"\n[sensor.mini_joints]\ncounts_per_rev = 2\n',
+        r"\[sensor.mini_joints\] counts_per_rev = 2",
+    ),
+    "counts_per_rev 15": (
+        'extends = "paper_a_realistic"\n[sensor.macro_joints]\ncounts_per_rev = 15\n',
+        r"\[sensor.macro_joints\] counts_per_rev = 15",
+    ),
+    "noise_m negative": (
+        'extends = "paper_a_realistic"\n[sensor.end_point]\nnoise_m = -1.0\n',
+        r"\[sensor.end_point\] noise_m = -1.0",
+    ),
+    "q beyond its limits": (
+        'extends = "paper_a"\n[initial]\nq = [0.0, 6.0, -1.2]\n',
+        r"\[initial\] q: joint 'mini_joint_1' at 6 is outside its limits",
+    ),
+    "a step after the end": (
+        'extends = "paper_a"\n[[disturbance]]\ntype = "step"\n'
+        'joints = ["macro_joint"]\namplitude = 1.0\nt_start = 50.0\n',
+        r"t_start = 50 s: the step comes after the run's end",
+    ),
+    "filter_cutoff past Nyquist": (
+        'extends = "paper_a_realistic"\n[decoupler.prediction_error]\n'
+        "filter_cutoff = 600.0\n",
+        r"filter_cutoff.*Nyquist",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_a_bad_scenario_is_one_line_before_any_run(tmp_path, capsys, case):
+    text, message = CASES[case]
+    out = tmp_path / "out"
+    start = time.perf_counter()
+    line = _one_line(capsys, ["run", _scenario(tmp_path, text), "--out", str(out)])
+    assert time.perf_counter() - start < 10.0
+    assert pytest.importorskip("re").search(message, line), line
+    assert not out.exists() or not any(out.iterdir())
+
+
+def test_an_extends_cycle_through_dot_dot_is_a_cycle(tmp_path, capsys):
+    """``extends = "../s/self.toml"`` is the file itself: a cycle, named so."""
+    path = _scenario(tmp_path, 'extends = "../s/self.toml"\n', "s/self.toml")
+    line = _one_line(capsys, ["run", path, "--out", str(tmp_path / "o")])
+    assert "extends: cycle through" in line and len(line) < 400
+
+
+def test_a_zero_joint_axis_names_the_joint_and_the_axis(tmp_path, capsys):
+    text = (urdf_dir() / "planar_macro_mini.urdf").read_text()
+    head, sep, tail = text.partition('<joint name="mini_joint_1"')
+    tail = tail.replace('<axis xyz="0 0 1"/>', '<axis xyz="0 0 0"/>', 1)
+    (tmp_path / "zero.urdf").write_text(head + sep + tail)
+    scenario = _scenario(tmp_path, 'extends = "paper_a"\n[model]\nurdf = "zero.urdf"\n')
+    line = _one_line(capsys, ["run", scenario, "--out", str(tmp_path / "o")])
+    assert "'mini_joint_1'" in line and "axis" in line
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["compare", "A", "B", "--rtol", "-1"], "--rtol: -1 must be"),
+        (["compare", "A", "B", "--rtol", "nan"], "--rtol: nan must be"),
+        (["run"], "required: scenario"),
+        (["paper", "--workers", "0"], "--workers"),
+        (["run", "paper_a", "--fps", "0"], "--fps"),
+    ],
+)
+def test_a_usage_error_is_one_line_without_the_usage_block(capsys, argv, message):
+    assert message in _one_line(capsys, argv, code=(2,))
+
+
+@pytest.fixture
+def study_file(tmp_path):
+    path = tmp_path / "study.toml"
+    path.write_text(
+        'scenario = "paper_a"\ndecouplers = ["none"]\n[set]\n"duration" = 0.3\n'
+        '"metrics_window" = [0.1, 0.3]\n'
+    )
+    return str(path)
+
+
+@pytest.mark.parametrize(
+    ("options", "message"),
+    [
+        (["--scheduler", "notaurl"], "--scheduler notaurl: expected"),
+        (["--dashboard", "notanaddress"], "--dashboard notanaddress: expected"),
+        (["--dashboard", "192.0.2.1:8787"], "cannot listen there"),
+        (["--workers", "0"], "--workers: expected an integer >= 1"),
+        (["--workers", "100000"], "--scheduler"),
+    ],
+)
+def test_a_bad_study_option_is_one_line_before_the_cluster(
+    tmp_path, capsys, study_file, options, message
+):
+    start = time.perf_counter()
+    line = _one_line(
+        capsys, ["study", study_file, "--out", str(tmp_path / "o"), *options]
+    )
+    assert message in line
+    assert time.perf_counter() - start < 5.0
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_study_past_the_limits_needs_force(tmp_path, capsys):
+    path = tmp_path / "huge.toml"
+    path.write_text(
+        'scenario = "paper_a"\n[random]\nsamples = 1000000000\nseed = 1\n'
+        '[random.draw]\n"seed" = { integers = [0, 1000] }\n'
+    )
+    line = _one_line(capsys, ["study", str(path), "--out", str(tmp_path / "o")])
+    assert "--force" in line and "1,000,000,000 runs" in line
+
+
+def test_a_diverging_twin_is_not_blamed_on_the_run(tmp_path, capsys):
+    """The none twin diverges, the rbf run does not: exit 0, its files, no factor."""
+    scenario = _scenario(
+        tmp_path,
+        'extends = "paper_a"\nerror_bound = 0.0003\n[decoupler]\ntype = "rbf"\n',
+    )
+    out = tmp_path / "out"
+    code = main(
+        ["run", scenario, "--duration", "1", "--out", str(out), "--no-progress"]
+    )
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    said = [line for line in captured.out.splitlines() if "twin diverged" in line]
+    assert len(said) == 1 and "the no-decoupler twin diverged at t = " in said[0]
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["reduction_factor"] is None
+    assert metrics["baseline_diverged"]["t"] > 0
+    assert (out / "timeseries.npz").is_file()
+
+
+# -- compare -------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def paper_dir(tmp_path_factory):
+    """A small `mmnn paper` output: paper_a, none and rbf, 0.3 s."""
+    import mmnn
+
+    out = tmp_path_factory.mktemp("paper") / "P"
+    mmnn.paper(
+        out, duration=0.3, workers=1, scenarios=("paper_a",), cases=("none", "rbf")
+    )
+    return out
+
+
+def test_compare_counts_numbers_and_finds_a_copy_identical(paper_dir, tmp_path, capsys):
+    copy = tmp_path / "copy"
+    shutil.copytree(paper_dir, copy)
+    assert main(["compare", str(paper_dir), str(copy)]) == 0
+    out = capsys.readouterr().out
+    assert "compared 6 numbers" in out and "identical within tolerance" in out
+
+
+@pytest.mark.parametrize(
+    ("damage", "message"),
+    [
+        (
+            lambda d: shutil.rmtree(d / "paper_a" / "rbf"),
+            "paper_a/rbf/metrics.json is missing",
+        ),
+        (
+            lambda d: (d / "paper_a" / "rbf" / "metrics.json").write_text("{}"),
+            "paper_a/rbf/metrics.json has changed",
+        ),
+    ],
+)
+def test_compare_refuses_a_damaged_directory(
+    paper_dir, tmp_path, capsys, damage, message
+):
+    """A deleted case folder or an edited metrics.json is no longer 'identical'."""
+    copy = tmp_path / "copy"
+    shutil.copytree(paper_dir, copy)
+    damage(copy)
+    line = _one_line(capsys, ["compare", str(paper_dir), str(copy)], code=(1,))
+    assert message in line
