@@ -522,3 +522,12 @@ def test_a_study_that_asks_keeps_each_runs_log_equal_to_the_single_run(tmp_path)
         progress=False,
     )
     assert plain.num_rows == 2 and not (tmp_path / "plain" / "timeseries").exists()
+
+
+def test_the_table_and_the_dataset_open_as_dataframes(local_run):
+    """pandas is a dependency: both read as one row per run."""
+    _, out, table = local_run
+    frame = table.to_pandas()
+    assert len(frame) == table.num_rows and "rms_error_m" in frame
+    on_disk = pq.read_table(out / "results.parquet").to_pandas()
+    assert sorted(on_disk["run_id"]) == sorted(frame["run_id"])

@@ -62,6 +62,47 @@ class Metrics:
         """JSON-ready dict (the keys of ``metrics.json``)."""
         return dataclasses.asdict(self)
 
+    def to_pandas(self, task_axes=None, macro_joints=None):
+        """The metrics as a one-row DataFrame.
+
+        Scalar fields are columns of their own; list fields are spread as
+        ``<field>/<axis>``: ``window_s/start``, ``window_s/stop``,
+        ``rms_error_axis_m/x``, ``flange_peak_to_peak_axis_m/z``,
+        ``macro_amplitude_axis_rad/<joint>``.
+
+        Args:
+            task_axes: the task axes' names (default: x, y, z in order, as
+                mmnn's logs name them).
+            macro_joints: the macro joints' names (default: 0, 1, ...).
+
+        Returns:
+            ``pandas.DataFrame`` of one row.
+        """
+        import pandas as pd
+
+        names = {
+            "window_s": ("start", "stop"),
+            "flange_peak_to_peak_axis_m": ("x", "y", "z"),
+            "rms_error_axis_m": task_axes,
+            "mean_error_axis_m": task_axes,
+            "macro_amplitude_axis_rad": macro_joints,
+        }
+        row = {}
+        for key, value in self.to_dict().items():
+            if not isinstance(value, list):
+                row[key] = value
+                continue
+            parts = names.get(key)
+            if parts is None or len(parts) != len(value):
+                parts = (
+                    ("x", "y", "z")[: len(value)]
+                    if key.endswith("error_axis_m") and len(value) <= 3
+                    else [str(i) for i in range(len(value))]
+                )
+            for part, item in zip(parts, value, strict=True):
+                row[f"{key}/{part}"] = item
+        return pd.DataFrame([row])
+
 
 def compute_metrics(
     log: SimulationLog,

@@ -55,6 +55,31 @@ def window_mask(t: np.ndarray, dt: float, start: float, stop: float) -> np.ndarr
     return (t >= start - eps) & (t < stop - eps)
 
 
+class _Column:
+    """A per-step column of :data:`COLUMNS`, read from ``log.arrays``.
+
+    ``log.q`` is ``log.arrays["q"]``; a column the log does not hold raises
+    AttributeError (so ``hasattr(log, "deflection")`` says whether it does).
+    """
+
+    def __set_name__(self, owner, name: str) -> None:
+        self.name = name
+        count, unit, meaning = COLUMNS[name]
+        shape = "(steps,)" if not count else f"(steps, {count})"
+        self.__doc__ = f"{meaning.capitalize()}, {shape} [{unit}]."
+
+    def __get__(self, log, owner=None) -> np.ndarray:
+        if log is None:
+            return self  # the class attribute: its documentation
+        try:
+            return log.__dict__["arrays"][self.name]
+        except KeyError:
+            raise AttributeError(
+                f"this log holds no {self.name!r} column "
+                f"(it holds {', '.join(log.__dict__.get('arrays', {}))})"
+            ) from None
+
+
 @dataclass
 class SimulationLog:
     """Arrays of a run, row k for the step starting at ``t[k]``.
@@ -90,11 +115,28 @@ class SimulationLog:
     weights_t: np.ndarray | None = None
     extra: dict = field(default_factory=dict)
 
-    def __getattr__(self, name: str) -> np.ndarray:
-        arrays = self.__dict__.get("arrays")
-        if arrays is not None and name in arrays:
-            return arrays[name]
-        raise AttributeError(name)
+    # the per-step columns, typed so that editors and checkers see them
+    t = _Column()
+    q = _Column()
+    v = _Column()
+    a = _Column()
+    x = _Column()
+    xd = _Column()
+    x_ref = _Column()
+    q_meas = _Column()
+    v_meas = _Column()
+    x_meas = _Column()
+    xd_meas = _Column()
+    tau = _Column()
+    tau_applied = _Column()
+    tau_dist = _Column()
+    correction = _Column()
+    filtered_error = _Column()
+    weights_norm = _Column()
+    condition = _Column()
+    deflection = _Column()
+    deflection_rate = _Column()
+    deflection_accel = _Column()
 
     @property
     def duration(self) -> float:
@@ -131,6 +173,99 @@ class SimulationLog:
             meas.fresh[:] = True
             yield meas, self.x_ref[k : k + 1]
 
+    # -- as data -----------------------------------------------------------------
+
+    def column_names(self, name: str) -> tuple[str, ...]:
+        """The names of a column's components: joints, task axes or passive joints.
+
+        ``("shoulder_lift_joint", ...)`` for a per-joint column,
+        ``("x", "y")`` for a task-space one, ``()`` for a scalar per step.
+        """
+        count = COLUMNS[name][0]
+        array = self.arrays[name]
+        width = 1 if array.ndim == 1 else array.shape[1]
+        if array.ndim == 1:
+            return ()
+        names = {
+            "nv": tuple(self.joint_names),
+            "m": tuple(self.task_axes),
+            "passive": tuple(self.meta.get("passive_names", ())),
+        }.get(count, ())
+        return names if len(names) == width else tuple(str(i) for i in range(width))
+
+    def to_pandas(self):
+        """The log as a DataFrame: one row per step, one column per component.
+
+        The index is ``t`` [s] (float64, the step's start time). Columns are
+        ``<quantity>/<joint or axis>`` (``q/macro_joint``, ``error/x``), or
+        ``<quantity>`` for a quantity of one value per step (``condition``),
+        for every column of :data:`COLUMNS` the log holds, in that order,
+        then the true task error ``error`` = x_r - x. ``df.attrs["units"]``
+        maps every column name, and ``t``, to its unit.
+
+        Returns:
+            ``pandas.DataFrame``.
+        """
+        import pandas as pd
+
+        data, units = {}, {"t": COLUMNS["t"][1]}
+        for name, array, unit in self._quantities():
+            parts = self.column_names(name) if name in COLUMNS else self.task_axes
+            if array.ndim == 1:
+                data[name] = array
+                units[name] = unit
+                continue
+            for j, part in enumerate(parts):
+                data[f"{name}/{part}"] = array[:, j]
+                units[f"{name}/{part}"] = unit
+        index = pd.Index(np.asarray(self.t, dtype=np.float64), name="t")
+        frame = pd.DataFrame(data, index=index)
+        frame.attrs["units"] = units
+        return frame
+
+    def to_xarray(self):
+        """The log as an ``xarray.Dataset`` with named dimensions and units.
+
+        Dimensions: ``t`` [s], ``joint`` (every joint, state order),
+        ``axis`` (the task axes), ``passive`` (passive joints); each
+        variable's ``attrs`` hold its ``units`` and ``long_name``.
+
+        Raises:
+            MmnnError: xarray is not installed (it is optional).
+        """
+        try:
+            import xarray as xr
+        except ImportError as err:
+            raise MmnnError(
+                "SimulationLog.to_xarray needs xarray, an optional dependency: "
+                "pip install xarray (or use to_pandas)"
+            ) from err
+        dims = {"nv": "joint", "m": "axis", "passive": "passive"}
+        variables = {}
+        for name, array, unit in self._quantities():
+            count = COLUMNS[name][0] if name in COLUMNS else "m"
+            meaning = COLUMNS[name][2] if name in COLUMNS else "true task error x_r - x"
+            shape = ("t",) if array.ndim == 1 else ("t", dims.get(count, f"{name}_i"))
+            variables[name] = xr.Variable(
+                shape, array, {"units": unit, "long_name": meaning}
+            )
+        coords = {
+            "t": ("t", np.asarray(self.t, dtype=np.float64), {"units": "s"}),
+            "joint": list(self.joint_names),
+            "axis": list(self.task_axes),
+        }
+        if "deflection" in self.arrays:
+            coords["passive"] = list(self.column_names("deflection"))
+        return xr.Dataset(variables, coords=coords, attrs={"dt": self.dt})
+
+    def _quantities(self):
+        """``(name, array, unit)`` of each column held (``t`` aside), then error."""
+        for name, (_, unit, _) in COLUMNS.items():
+            if name != "t" and name in self.arrays:
+                yield name, self.arrays[name], unit
+        if "x" in self.arrays and "x_ref" in self.arrays:
+            yield "error", self.error, "m"
+
     # -- persistence -----------------------------------------------------------
 
     def save(
@@ -156,7 +291,7 @@ class SimulationLog:
             "meta": self.meta,
             "units": {name: unit for name, (_, unit, _) in COLUMNS.items()},
         }
-        payload = {name: getattr(self, name) for name in self.arrays}
+        payload = dict(self.arrays)
         if self.q_final is not None:
             payload["q_final"] = self.q_final
             payload["v_final"] = self.v_final

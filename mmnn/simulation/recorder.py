@@ -312,6 +312,9 @@ class Recorder:
             rows,
         )
         log.meta = dict(self.meta[e])
+        passive = tuple(getattr(self.plant, "passive_names", ()))
+        if passive:  # the names of the deflection columns
+            log.meta["passive_names"] = list(passive)
         log.meta["weights_norm_max"] = float(self.weights_max[e])
         if not self.growing:
             log.meta["run_steps"] = int(steps)
