@@ -87,6 +87,8 @@ class ProgressBar:
         bar.set_description_str(label)
 
         def report(step: int, n_steps: int) -> None:
+            if not bar.total or bar.total < base + n_steps:
+                bar.total = base + n_steps  # a bar made before the runs' size
             bar.update(base + step - bar.n)
 
         return report
@@ -147,7 +149,7 @@ def progress_bar(progress, total: int, unit: str, description: str):
         return _Borrowed(progress)
     if progress is True:
         return ProgressBar(total, unit, description, True)
-    if not progress:
+    if progress is None or progress is False:  # not bool(): a tqdm bar of 0 is False
         return ProgressBar(total, unit, description, False)
     if hasattr(progress, "update") and hasattr(progress, "n"):  # a tqdm bar
         return ProgressBar.wrapping(progress)
@@ -194,7 +196,7 @@ def step_factory(progress):
         ]
         if len(positional) == 1:
             return progress, None
-    if not progress:
+    if progress is None or progress is False:
         return None, None
     reporter = progress_bar(progress, 0, "step", "run")
     return reporter.steps, reporter

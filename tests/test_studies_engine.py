@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -525,9 +526,20 @@ def test_a_study_that_asks_keeps_each_runs_log_equal_to_the_single_run(tmp_path)
 
 
 def test_the_table_and_the_dataset_open_as_dataframes(local_run):
-    """pandas is a dependency: both read as one row per run."""
+    """Both read as DataFrames (pandas is a dependency), one row per run."""
     _, out, table = local_run
     frame = table.to_pandas()
     assert len(frame) == table.num_rows and "rms_error_m" in frame
     on_disk = pq.read_table(out / "results.parquet").to_pandas()
     assert sorted(on_disk["run_id"]) == sorted(frame["run_id"])
+
+
+def test_study_progress_takes_a_callback(local_run, tmp_path):
+    """progress=callback(done, total): from the runs kept to all of them."""
+    path, out, _ = local_run
+    copy = tmp_path / "out"
+    shutil.copytree(out, copy)
+    next(iter(sorted((copy / "results.parquet").iterdir()))).unlink()
+    calls = []
+    study(path, copy, workers=1, progress=lambda d, t: calls.append((d, t)))
+    assert calls[0] == (7, 8) and calls[-1] == (8, 8)

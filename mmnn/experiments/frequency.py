@@ -14,7 +14,7 @@ import csv
 import dataclasses
 import json
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -133,7 +133,7 @@ def frequency_sweep(
     disturbance: int = 0,
     duration: float | None = None,
     workers: int | None = None,
-    progress: Callable[[int, int], None] | None = None,
+    progress=None,
 ) -> FrequencySweep:
     """Run the scenario's sinusoid at each frequency, for each case.
 
@@ -148,7 +148,8 @@ def frequency_sweep(
             with it.
         workers: processes (default: the core count; see
             :func:`mmnn.studies.parallel.map_runs`); the results are the same.
-        progress: ``progress(done, total)`` after each run.
+        progress: True (a bar on stderr), False, a tqdm bar, or a callback
+            ``progress(done, total)`` after each run.
 
     Raises:
         ScenarioError: the entry does not exist or is not a sinusoid.

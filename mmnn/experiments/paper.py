@@ -136,7 +136,8 @@ def run_paper(
     scenario is one task.
 
     Args:
-        progress: called as ``progress(done, total)`` after each scenario.
+        progress: True (a bar on stderr), False, a tqdm bar, or a callback
+            ``progress(done, total)`` after each scenario.
         duration: override the scenarios' duration [s] (the metrics window
             is scaled with it); for quick looks, not for the reported numbers.
         scenarios: scenario names or paths.

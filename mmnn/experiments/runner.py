@@ -23,6 +23,7 @@ from ..config import json_safe, to_table
 from ..errors import MmnnError, SimulationDiverged
 from ..networks import AdaptiveDecoupler
 from ..outputs import OutputDirectory, write_text_atomic
+from ..progress import step_factory
 from ..simulation import SimulationLog
 from .batch import run_experiments
 from .build import (
@@ -128,8 +129,10 @@ def run_scenario(
 
     Args:
         scenario: what to run.
-        progress: a factory ``progress(label) -> callback(step, n_steps)``,
-            or None for silence.
+        progress: True (a bar on stderr), False or None (silence), a tqdm
+            bar, or a callback ``progress(done, total)`` of the steps (both
+            runs counted); a factory ``progress(label) -> callback(step,
+            n_steps)`` is still taken.
         baseline: also run the scenario with ``decoupler = none`` (skipped
             when the scenario itself has none).
         out_dir: write ``metrics.json`` and ``timeseries.npz`` here, as an
@@ -145,19 +148,24 @@ def run_scenario(
         SimulationDiverged: a run diverged; its partial log and a
             ``metrics.json`` that says so are written to ``out_dir`` first.
     """
-    if out_dir is None:
-        return compute_run(scenario, progress, baseline, model)
-    with OutputDirectory(out_dir, settings=to_table(scenario)) as out:
-        try:
-            result = compute_run(scenario, progress, baseline, model)
-        except SimulationDiverged as err:
-            write_diverged(err, scenario, out.staging, Path(out_dir))
-            out.commit()
-            raise
-        write_run(result, out.staging)
-        if extra is not None:
-            extra(result, out.staging)
-    return result
+    progress, reporter = step_factory(progress)
+    try:
+        if out_dir is None:
+            return compute_run(scenario, progress, baseline, model)
+        with OutputDirectory(out_dir, settings=to_table(scenario)) as out:
+            try:
+                result = compute_run(scenario, progress, baseline, model)
+            except SimulationDiverged as err:
+                write_diverged(err, scenario, out.staging, Path(out_dir))
+                out.commit()
+                raise
+            write_run(result, out.staging)
+            if extra is not None:
+                extra(result, out.staging)
+        return result
+    finally:
+        if reporter is not None:
+            reporter.close()
 
 
 def compute_run(scenario: Scenario, progress=None, baseline: bool = True, model=None):

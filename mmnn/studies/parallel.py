@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Sequence
 
+from ..progress import progress_bar
 from .cluster import default_workers, study_client
 from .errors import StudyError
 
@@ -31,7 +32,7 @@ def map_runs(
     function: Callable,
     items: Iterable,
     workers: int | None = None,
-    progress: Callable[[int, int], None] | None = None,
+    progress=None,
     order: Sequence[int] | None = None,
     client=None,
 ) -> list:
@@ -41,7 +42,8 @@ def map_runs(
         function: a module-level function (workers import it by name).
         items: its arguments, one per run.
         workers: processes (default: the core count; 1 runs here).
-        progress: called as ``progress(done, total)`` after each run.
+        progress: True, False, a tqdm bar or ``progress(done, total)``
+            after each run (:func:`mmnn.progress.progress_bar`).
         order: the order the items are given to the cluster in (see
             :func:`map_grouped`).
         client: a Dask client to run on (see :func:`map_grouped`).
@@ -66,7 +68,7 @@ def map_grouped(
     groups: Sequence[tuple[object, Sequence[int]]],
     follow: Callable | None,
     workers: int | None = None,
-    progress: Callable[[int, int], None] | None = None,
+    progress=None,
     order: Sequence[int] | None = None,
     client=None,
 ) -> tuple[list, list]:
@@ -84,8 +86,9 @@ def map_grouped(
         follow: a module-level function (or a partial of one), or None
             when ``groups`` is empty.
         workers: processes (default: the core count; 1 runs here).
-        progress: called as ``progress(done, total)`` after each item's run
-            (the groups' stage is not counted).
+        progress: True (a bar on stderr), False, a tqdm bar, or a callback
+            ``progress(done, total)`` after each item's run (the groups'
+            stage is not counted).
         order: the order the items are given to the cluster in, a
             permutation of their indices (default: theirs). Put the longest
             first, so that none is left running alone at the end; the
@@ -120,12 +123,14 @@ def map_grouped(
         raise StudyError(
             f"order: expected a permutation of 0..{total - 1}, got {order}"
         )
-    if client is not None:
-        return _on_cluster(client, function, items, groups, follow, progress, order)
-    if workers == 1 or total <= 1:
-        return _here(function, items, groups, follow, progress)
-    with study_client(min(workers, total)) as client:
-        return _on_cluster(client, function, items, groups, follow, progress, order)
+    with progress_bar(progress, total, "run", "runs") as reporter:
+        report = None if progress is None or progress is False else reporter.runs
+        if client is not None:
+            return _on_cluster(client, function, items, groups, follow, report, order)
+        if workers == 1 or total <= 1:
+            return _here(function, items, groups, follow, report)
+        with study_client(min(workers, total)) as client:
+            return _on_cluster(client, function, items, groups, follow, report, order)
 
 
 def _here(function, items, groups, follow, progress) -> tuple[list, list]:
