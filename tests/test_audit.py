@@ -226,3 +226,71 @@ def test_compare_refuses_a_damaged_directory(
     damage(copy)
     line = _one_line(capsys, ["compare", str(paper_dir), str(copy)], code=(1,))
     assert message in line
+
+
+# -- the "Also" list -----------------------------------------------------------
+
+
+def test_an_impossible_fps_is_refused_before_the_run(tmp_path, capsys):
+    """--fps 1e9 with --html: refused in the time of loading the model."""
+    start = time.perf_counter()
+    argv = ["run", "paper_a", "--duration", "3", "--fps", "1e9"]
+    argv += ["--html", str(tmp_path / "a.html"), "--out", str(tmp_path / "o")]
+    assert "--fps" in _one_line(capsys, argv)
+    assert time.perf_counter() - start < 3.0
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_missing_mesh_is_refused_before_the_run_with_html(tmp_path, capsys):
+    text = (urdf_dir() / "planar_macro_mini.urdf").read_text()
+    text = text.replace(
+        '<geometry><cylinder radius="0.04" length="1.0"/></geometry>',
+        '<geometry><mesh filename="missing_link.stl"/></geometry>',
+        1,
+    )
+    (tmp_path / "mesh.urdf").write_text(text)
+    scenario = _scenario(tmp_path, 'extends = "paper_a"\n[model]\nurdf = "mesh.urdf"\n')
+    start = time.perf_counter()
+    argv = ["run", scenario, "--duration", "3", "--out", str(tmp_path / "o")]
+    line = _one_line(capsys, [*argv, "--html", str(tmp_path / "a.html")])
+    assert "missing_link.stl" in line
+    assert time.perf_counter() - start < 3.0
+
+
+def test_html_inside_out_never_replaces_a_file_of_the_run(tmp_path, capsys):
+    """--html D/error_norm.png or D/metrics.json: refused before the run."""
+    out = tmp_path / "D"
+    for name in ("metrics.json", "error_norm.png", "manifest.json"):
+        argv = ["run", "paper_a", "--duration", "0.3", "--out", str(out)]
+        line = _one_line(capsys, [*argv, "--html", str(out / name)])
+        assert "--html" in line
+    assert not out.exists()
+
+
+def test_nan_in_a_timeseries_is_refused_by_view(tmp_path, capsys):
+    from mmnn.simulation import SimulationLog
+
+    out = tmp_path / "run"
+    main(["run", "paper_a", "--duration", "0.3", "--out", str(out), "--quiet"])
+    log = SimulationLog.load(out / "timeseries.npz")
+    log.arrays["q"][5, 1] = float("nan")
+    log.save(out / "timeseries.npz")
+    capsys.readouterr()
+    line = _one_line(capsys, ["view", str(out), "--html", str(tmp_path / "v.html")])
+    assert "non-finite" in line and "t = 0.005 s" in line
+    assert not (tmp_path / "v.html").exists()
+
+
+def test_study_out_defaults_to_results_study_and_the_file_stem(
+    tmp_path, monkeypatch, study_file
+):
+    from mmnn.studies import engine
+
+    def stop(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(engine, "study_client", stop)
+    code = main(["study", study_file, "--no-progress"])
+    assert code == 130
+    assert (tmp_path / "results" / "study" / "study").is_dir()

@@ -138,6 +138,10 @@ def _shape(obj, parent_joint: str, urdf: Path) -> VisualShape:
         mesh_path = Path(obj.meshPath)
         if not mesh_path.is_absolute():
             mesh_path = (urdf.parent / mesh_path).resolve()
+        if not mesh_path.is_file():
+            raise ModelLoadError(
+                urdf, f"visual {obj.name!r}: its mesh file {mesh_path} does not exist"
+            )
         size = tuple(float(x) for x in obj.meshScale)
         kind = "mesh"
     else:

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InvalidParameter
+from ..errors import InvalidParameter, NonFiniteValue
 from ..model.geometry import VisualGeometry
 from ..simulation import SimulationLog
 from .meshcat_scene import RunFrames, plan_layout
@@ -131,6 +131,21 @@ def prepare_run(
     )
 
 
+def _finite(log, name: str) -> None:
+    """Refuse a log whose positions are not all finite (a damaged file)."""
+    for column in ("q", "x", "x_ref"):
+        values = log.arrays.get(column)
+        if values is None:
+            continue
+        bad = ~np.isfinite(values)
+        if bad.any():
+            row = int(np.flatnonzero(bad.any(axis=-1) if bad.ndim > 1 else bad)[0])
+            raise NonFiniteValue(
+                f"{name} {column} (first at t = {float(log.t[row]):g} s)",
+                values[row],
+            )
+
+
 def _check(model, log, twin, fps, magnify, trail, twin_layout) -> int:
     if not (np.isfinite(fps) and fps > 0):
         raise InvalidParameter("fps", fps, "must be a positive frame rate [1/s]")
@@ -154,6 +169,9 @@ def _check(model, log, twin, fps, magnify, trail, twin_layout) -> int:
         )
     if log.steps < 2:
         raise InvalidParameter("log", log.steps, "needs at least two steps")
+    for name, run in (("log", log), ("twin", twin)):
+        if run is not None:
+            _finite(run, name)
     steps = log.steps
     if twin is not None:
         if tuple(twin.joint_names) != tuple(log.joint_names):

@@ -146,6 +146,16 @@ def run(
                 f"inside {out}, the animation must be a .html file of its own",
             )
     model = build_model(scenario)
+    if html is not None:  # what the animation needs, before the run
+        from ..model.geometry import VisualGeometry
+
+        if fps > 1.0 / scenario.dt + 1e-9:
+            raise InvalidParameter(
+                "--fps",
+                fps,
+                f"exceeds the run's {1.0 / scenario.dt:g} steps per second",
+            )
+        VisualGeometry(model)  # every visual readable, its meshes there
     twin = baseline and scenario.decoupler.kind != "none"
     steps = round(scenario.duration / scenario.dt) * (2 if twin else 1)
     inside = _inside(html, out) if html is not None else None
