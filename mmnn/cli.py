@@ -254,7 +254,7 @@ _COMMANDS = {
         ("--out", {"help": "output directory (default: "
                    "results/sweep-frequency/<scenario>)"}),
         ("--frequencies", {"type": _positive, "nargs": "+", "help": "frequencies "
-                           "[Hz] (default: 12 log-spaced from 0.2 to 10)"}),
+                           "[Hz] (default: 12 log-spaced from 0.3 to 10)"}),
         ("--cases", {"nargs": "+", "default": list(DEFAULT_CASES),
                      "help": "decoupler types (none is always run)"}),
         ("--duration", {"type": _positive, "help": "override the duration [s]"}),

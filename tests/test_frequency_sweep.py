@@ -36,10 +36,10 @@ def sweep() -> FrequencySweep:
     return frequency_sweep(scenario, [LOW, HIGH], cases, duration=2.0, workers=1)
 
 
-def test_default_frequencies_span_0p2_to_10_hz_log_spaced():
-    """12 points, 0.2 to 10 Hz, constant ratio."""
+def test_default_frequencies_span_0p3_to_10_hz_log_spaced():
+    """12 points, 0.3 to 10 Hz, constant ratio."""
     f = DEFAULT_FREQUENCIES
-    assert len(f) == 12 and f[0] == 0.2 and f[-1] == 10.0
+    assert len(f) == 12 and f[0] == 0.3 and f[-1] == 10.0
     ratios = [b / a for a, b in itertools.pairwise(f)]
     assert max(ratios) / min(ratios) == pytest.approx(1.0, abs=2e-3)  # rounding
 

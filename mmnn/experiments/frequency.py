@@ -26,10 +26,13 @@ from ..errors import InvalidParameter, ScenarioError
 from ..outputs import write_atomic, write_text_atomic
 from .scenario import Scenario
 from .sweep import patched, run_point
+from .window import warn_short_window
 
-#: 12 log-spaced frequencies from 0.2 to 10 Hz [Hz].
+#: 12 log-spaced frequencies from 0.3 to 10 Hz [Hz]: the lowest's three
+#: periods fit the shipped scenarios' 10 s metrics window
+#: (:mod:`mmnn.experiments.window`).
 DEFAULT_FREQUENCIES: tuple[float, ...] = tuple(
-    float(f) for f in np.round(np.geomspace(0.2, 10.0, 12), 4)
+    float(f) for f in np.round(np.geomspace(0.3, 10.0, 12), 4)
 )
 #: The league without the non-causal floor.
 DEFAULT_CASES = tuple(case for case in LEAGUE if case != "floor")
@@ -182,6 +185,7 @@ def frequency_sweep(
         raise InvalidParameter(
             "frequencies", list(frequencies), "give one or more positive values [Hz]"
         )
+    warn_short_window(scenario, frequencies)  # before any run
     for case in cases:
         if case not in DECOUPLERS:
             raise InvalidParameter("cases", case, f"must be in {', '.join(DECOUPLERS)}")

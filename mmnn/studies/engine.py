@@ -24,7 +24,7 @@ from ..locks import LockFile, LockHeld, describe_owner
 from ..outputs import OutputError, check_output_directory
 from .cluster import check_addresses, study_client
 from .errors import StudyError, StudyRunsFailed
-from .limits import check_study_size, check_workers
+from .limits import check_study_size, check_workers, warn_short_window
 from .plan import RunSpec, plan_runs
 from .run import LOG, check_runs, run_batch, run_row
 from .schema import study_schema
@@ -85,6 +85,24 @@ def study(
     check_workers(workers, scheduler)
     check_addresses(scheduler, dashboard)
     check_study_size(spec, force)
+    warn_short_window(spec)
+    return checked_study(spec, out, workers, scheduler, restart, dashboard, progress)
+
+
+def checked_study(
+    spec: Study,
+    out,
+    workers=None,
+    scheduler=None,
+    restart=False,
+    dashboard=None,
+    progress=True,
+) -> pa.Table:
+    """:func:`study` once its limits, addresses and window are checked.
+
+    For a caller that checked them itself (``mmnn study``, which claims the
+    directory for its figures too).
+    """
     with claim_results(out):
         runs = plan_runs(spec)
         identity = spec.identity()

@@ -20,12 +20,17 @@ core (more only thrash); a larger one is an existing cluster
 
 from __future__ import annotations
 
+import logging
 import math
+import re
 from dataclasses import dataclass
 
+from ..errors import MmnnError
 from .cluster import default_workers
 from .errors import StudyError
 from .spec import Study
+
+logger = logging.getLogger(__name__)
 
 #: Most runs a study may have without ``--force``.
 MAX_RUNS = 200_000
@@ -130,6 +135,40 @@ def check_workers(
             f"machine ({cores} cores); for a larger cluster start one and pass "
             "--scheduler"
         )
+
+
+def warn_short_window(spec: Study) -> str | None:
+    """Warn (one line) if a run's window holds under 3 periods of its sinusoid.
+
+    The study's shortest metrics window against its lowest sinusoid
+    frequency: the scenario's (with ``[set]``), a grid's values, a draw's
+    lower bound (:mod:`mmnn.experiments.window`).
+    """
+    from ..experiments.sweep import patched
+    from ..experiments.window import short_window, sinusoid_frequencies
+
+    try:
+        scenario = patched(spec.scenario, spec.fixed) if spec.fixed else spec.scenario
+    except MmnnError:
+        return None  # refused later, with its own message
+    frequencies = list(sinusoid_frequencies(scenario))
+    for path, values in spec.grid.items():
+        if _FREQUENCY.fullmatch(path):
+            frequencies += [v for v in values if isinstance(v, int | float)]
+    for draw in spec.draws:
+        if _FREQUENCY.fullmatch(draw.path) and draw.kind in ("uniform", "choice"):
+            frequencies.append(
+                min(draw.args[:2] if draw.kind == "uniform" else draw.args)
+            )
+    windows = [scenario.metrics_window, *spec.grid.get("metrics_window", ())]
+    window = min(windows, key=lambda w: float(w[1]) - float(w[0]))
+    text = short_window(window, frequencies)
+    if text is not None:
+        logger.warning("%s", text)
+    return text
+
+
+_FREQUENCY = re.compile(r"disturbance\.\d+\.frequency")
 
 
 def _values(spec: Study, path: str) -> list:

@@ -10,6 +10,7 @@ from ..errors import InvalidParameter
 from ..experiments import build_model, load_scenario, run_scenario, with_decoupler
 from ..experiments.runner import RunResult
 from ..experiments.scenario import Scenario
+from ..experiments.window import warn_short_window
 from ..outputs import check_output_directory, check_output_file
 from ._progress import progress_bar
 
@@ -128,6 +129,7 @@ def run(
             diverged (its partial log written).
     """
     scenario = scenario_with(scenario, decoupler, seed, duration)
+    warn_short_window(scenario)  # before the output directory and any run
     out = check_output_directory(
         out if out is not None else default_out("run", scenario.name)
     )

@@ -66,11 +66,11 @@ def study_report(
             into ``out`` (its figures and index are written under the same
             claim).
     """
-    from ..studies import load_study, study
+    from ..studies import load_study
     from ..studies.cluster import check_addresses
-    from ..studies.engine import claim_results
+    from ..studies.engine import checked_study, claim_results
     from ..studies.index import study_index_html, write_index
-    from ..studies.limits import check_study_size, check_workers
+    from ..studies.limits import check_study_size, check_workers, warn_short_window
     from ..studies.summary import percentile_table
     from ..visualization.study_figures import study_figures
     from ._run import default_out
@@ -82,16 +82,10 @@ def study_report(
     check_workers(workers, scheduler)
     check_addresses(scheduler, dashboard)
     check_study_size(spec, force)
+    warn_short_window(spec)
     with claim_results(out):
-        table = study(
-            spec,
-            out,
-            workers=workers,
-            scheduler=scheduler,
-            restart=restart,
-            dashboard=dashboard,
-            progress=progress,
-            force=force,
+        table = checked_study(
+            spec, out, workers, scheduler, restart, dashboard, progress
         )
         wall = time.perf_counter() - start
         summaries = percentile_table(table, spec.decouplers)
