@@ -294,3 +294,14 @@ def test_study_out_defaults_to_results_study_and_the_file_stem(
     code = main(["study", study_file, "--no-progress"])
     assert code == 130
     assert (tmp_path / "results" / "study" / "study").is_dir()
+
+
+def test_the_correction_is_called_correction_not_nn(paper_dir):
+    """Every decoupler's correction (DOB, TDE, ESO too) is headed "correction"."""
+    from mmnn.experiments.tables import summary_markdown
+
+    summary = json.loads((paper_dir / "summary.json").read_text())
+    text = summary_markdown(summary)
+    assert "RMS of the correction [m/s^2]" in text
+    assert "NN" not in text
+    assert "NN" not in (paper_dir / "summary.md").read_text()

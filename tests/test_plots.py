@@ -100,7 +100,7 @@ def test_legends_use_the_tables_names(figures):
     texts = svg_texts(out / "error_norm.svg")
     assert CASE_LABELS["rbf"] in texts and CASE_LABELS["none"] in texts
     assert "rbf" not in texts
-    assert "|x_r - x| [µm]" in texts
+    assert "|x - x_r| [µm]" in texts
     assert any("µm" in t for t in svg_texts(out / "x_vs_time.svg"))
 
 
@@ -151,7 +151,7 @@ def test_each_figure_keeps_the_data_it_draws(run, figures):
         assert path.with_suffix(".parquet").is_file(), path
     table = pq.read_table(out / "error_norm.parquet")
     axes = json.loads(table.schema.metadata[b"axes"])
-    assert axes[0]["y"] == "|x_r - x| [µm]"
+    assert axes[0]["y"] == "|x - x_r| [µm]"
     rows = table.to_pydict()
     curves = np.array(rows["curve"])
     assert set(curves) == {CASE_LABELS["none"], CASE_LABELS["rbf"]}

@@ -78,7 +78,7 @@ def _cell(row: dict | None, diverged: dict | None = None) -> str:
     effort = row.get("correction_rms_m_s2")
     text = f"{rms:.3g} ({factor:.1f}x"
     if effort is not None and math.isfinite(effort) and effort > 0:
-        text += f", NN {effort:.2g}"
+        text += f", correction {effort:.2g}"
     return text + ")"
 
 
@@ -99,7 +99,7 @@ def summary_markdown(summary: dict) -> str:
             title = "reproduction" if table == "reproduction" else "hardware"
             lines += [
                 f"**Experiment {experiment}, {title}** — RMS true error [um] "
-                "(RMS(none)/RMS, RMS of the correction NN [m/s^2])",
+                "(RMS(none)/RMS, RMS of the correction [m/s^2])",
                 "",
                 "| decoupler | " + " | ".join(variant_label(c) for c in shown) + " |",
                 "|---|" + "---:|" * len(shown),

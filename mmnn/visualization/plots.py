@@ -213,7 +213,7 @@ def plot_error_norm(
     low = [np.percentile(e[e > 1e-6], 1) for e in errors.values() if np.any(e > 1e-6)]
     if low:
         ax.set_ylim(bottom=0.3 * min(low))
-    return _finish(fig, ax, path, "|x_r - x| [µm]", title, which="both")
+    return _finish(fig, ax, path, "|x - x_r| [µm]", title, which="both")
 
 
 def plot_macro_angle(logs: Mapping[str, SimulationLog], path: Path, title: str) -> Path:
@@ -274,7 +274,7 @@ def plot_network(
             lw=0.7,
             color=f"C{k}",
             zorder=3,
-            label=f"NN_{axis}",
+            label=f"correction_{axis}",
         )
     bottom.set_xlabel("time [s]")
     bottom.set_ylabel("[m/s^2]")

@@ -215,11 +215,11 @@ def hardware_tables(summary: Mapping) -> str:
             (
                 ("rms_error_m", "RMS µm"),
                 ("reduction_factor", "÷"),
-                ("correction_rms_m_s2", "NN m/s²"),
+                ("correction_rms_m_s2", "correction m/s²"),
             ),
             f"hardware-{experiment}",
             f"Experiment {experiment} ({kind}): RMS true error [µm], reduction "
-            "RMS(none)/RMS (÷) and the correction's RMS [m/s²] (NN)",
+            "RMS(none)/RMS (÷) and the correction's RMS [m/s²]",
             experiments=(experiment,),
         )
         for experiment, kind in EXPERIMENTS.items()
