@@ -342,10 +342,16 @@ def _configure_logging(quiet: bool) -> None:
     """Diagnostics (mmnn's warnings among them) on stderr, through logging."""
     handler = logging.StreamHandler(sys.stderr)
     handler.setFormatter(logging.Formatter("mmnn: %(levelname)s: %(message)s"))
-    for name, level in (("mmnn", logging.INFO), ("py.warnings", logging.WARNING)):
+    levels = (
+        ("mmnn", logging.INFO),
+        ("py.warnings", logging.WARNING),
+        # an interrupted Dask client's tasks, reported as garbage at exit
+        ("asyncio", logging.CRITICAL),
+    )
+    for name, level in levels:
         logger = logging.getLogger(name)
         logger.handlers[:] = [handler]
-        logger.setLevel(logging.ERROR if quiet else level)
+        logger.setLevel(max(level, logging.ERROR) if quiet else level)
         logger.propagate = False
     logging.captureWarnings(True)
 

@@ -543,3 +543,39 @@ def test_study_progress_takes_a_callback(local_run, tmp_path):
     calls = []
     study(path, copy, workers=1, progress=lambda d, t: calls.append((d, t)))
     assert calls[0] == (7, 8) and calls[-1] == (8, 8)
+
+
+def test_a_terminal_ctrl_c_is_one_line_and_keeps_the_finished_runs(tmp_path):
+    """SIGINT to the whole process group (a terminal's Ctrl-C), workers included.
+
+    The workers leave it to the client (no traceback of theirs), the client
+    prints one line that counts the runs kept, and exits 130.
+    """
+    path = write(tmp_path, LONG_STUDY.replace("samples = 20", "samples = 200"))
+    out = tmp_path / "out"
+    process = subprocess.Popen(
+        [sys.executable, "-m", "mmnn", "study", str(path), "--out", str(out)]
+        + ["--workers", "2", "--no-progress"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        start_new_session=True,
+    )
+    deadline = time.monotonic() + 240.0
+    while (
+        not list((out / "results.parquet").glob("*.parquet"))
+        if (out / "results.parquet").is_dir()
+        else True
+    ):
+        assert time.monotonic() < deadline and process.poll() is None
+        time.sleep(0.2)
+    os.killpg(process.pid, signal.SIGINT)
+    _, stderr = process.communicate(timeout=120)
+    lines = [
+        line
+        for line in stderr.decode().splitlines()
+        if line.strip() and not line.startswith("mmnn: WARNING: the metrics window")
+    ]
+    assert process.returncode == 130, stderr
+    assert len(lines) == 1 and lines[0].startswith("mmnn: interrupted; "), lines
+    kept = len(list((out / "results.parquet").glob("*.parquet")))
+    assert f"{kept} of 400 runs are in" in lines[0]

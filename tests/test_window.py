@@ -67,3 +67,23 @@ def test_run_warns_before_the_output_directory(tmp_path, capsys, monkeypatch):
     lines = _stderr_lines(capsys)
     assert code == 130 and lines[0].startswith("mmnn: WARNING: the metrics window 1-2")
     assert sum("WARNING" in line for line in lines) == 1
+
+
+def test_a_studys_drawn_frequency_replaces_the_scenarios(tmp_path):
+    """A 1 s window, the sinusoid drawn over 3-5 Hz: no warning (1 Hz is gone)."""
+    text = """\
+scenario = "paper_a"
+[set]
+"duration" = 1.0
+"metrics_window" = [0.0, 1.0]
+[random]
+samples = 2
+seed = 3
+[random.draw]
+"disturbance.0.frequency" = { uniform = [3.0, 5.0] }
+"""
+    path = tmp_path / "study.toml"
+    path.write_text(text)
+    assert warn_short_window(load_study(path)) is None
+    path.write_text(text.replace("[3.0, 5.0]", "[0.5, 5.0]"))
+    assert "0.5 Hz" in warn_short_window(load_study(path))

@@ -185,6 +185,15 @@ def frequency_sweep(
         raise InvalidParameter(
             "frequencies", list(frequencies), "give one or more positive values [Hz]"
         )
+    nyquist = 0.5 / scenario.dt
+    for f in frequencies:  # before any run: a worker's error comes late
+        if not f < nyquist:
+            raise InvalidParameter(
+                "frequencies",
+                f,
+                f"must be below the Nyquist frequency {nyquist:g} Hz"
+                f" of dt = {scenario.dt:g} s",
+            )
     warn_short_window(scenario, frequencies)  # before any run
     for case in cases:
         if case not in DECOUPLERS:

@@ -27,6 +27,8 @@ from .errors import StudyError
 
 #: Where the local cluster listens: this machine only.
 LOCAL_HOST = "127.0.0.1"
+#: Imported first by every local worker: it leaves Ctrl-C to the client.
+WORKER_SIGNALS = "mmnn.studies.worker_signals"
 #: The local dashboard's default address (a free port on this machine).
 LOCAL_DASHBOARD = f"{LOCAL_HOST}:0"
 #: Every local server's housekeeping unless a dashboard is asked for: no
@@ -228,9 +230,11 @@ def local_cluster(
             processes=True,
             host=LOCAL_HOST,
             dashboard_address=dashboard or LOCAL_DASHBOARD,
-            silence_logs=logging.ERROR,  # a run's own error reaches the caller
+            # a task's error reaches the caller as its own, in one line: the
+            # worker's "Compute Failed" report with its traceback would come first
+            silence_logs=logging.CRITICAL,
             config=config,  # each worker process's Dask configuration
-            preload=list(preload),
+            preload=[WORKER_SIGNALS, *preload],
         )
     if not wait:
         cluster.scale(workers)  # returns at once; the workers start in the background

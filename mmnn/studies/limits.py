@@ -145,21 +145,27 @@ def warn_short_window(spec: Study) -> str | None:
     lower bound (:mod:`mmnn.experiments.window`).
     """
     from ..experiments.sweep import patched
-    from ..experiments.window import short_window, sinusoid_frequencies
+    from ..experiments.window import short_window
 
     try:
         scenario = patched(spec.scenario, spec.fixed) if spec.fixed else spec.scenario
     except MmnnError:
         return None  # refused later, with its own message
-    frequencies = list(sinusoid_frequencies(scenario))
+    # per sinusoid entry, the values its runs take: a grid's or a draw's
+    # replace the scenario's own
+    taken = {
+        i: [d.frequency]
+        for i, d in enumerate(scenario.disturbance)
+        if d.type == "sinusoid"
+    }
     for path, values in spec.grid.items():
         if _FREQUENCY.fullmatch(path):
-            frequencies += [v for v in values if isinstance(v, int | float)]
+            taken[_entry(path)] = [v for v in values if isinstance(v, int | float)]
     for draw in spec.draws:
         if _FREQUENCY.fullmatch(draw.path) and draw.kind in ("uniform", "choice"):
-            frequencies.append(
-                min(draw.args[:2] if draw.kind == "uniform" else draw.args)
-            )
+            low = min(draw.args[:2] if draw.kind == "uniform" else draw.args)
+            taken[_entry(draw.path)] = [low]
+    frequencies = [f for values in taken.values() for f in values]
     windows = [scenario.metrics_window, *spec.grid.get("metrics_window", ())]
     window = min(windows, key=lambda w: float(w[1]) - float(w[0]))
     text = short_window(window, frequencies)
@@ -168,7 +174,11 @@ def warn_short_window(spec: Study) -> str | None:
     return text
 
 
-_FREQUENCY = re.compile(r"disturbance\.\d+\.frequency")
+_FREQUENCY = re.compile(r"disturbance\.(\d+)\.frequency")
+
+
+def _entry(path: str) -> int:
+    return int(_FREQUENCY.fullmatch(path).group(1))
 
 
 def _values(spec: Study, path: str) -> list:
