@@ -554,18 +554,25 @@ def test_a_terminal_ctrl_c_is_one_line_and_keeps_the_finished_runs(tmp_path):
     path = write(tmp_path, LONG_STUDY.replace("samples = 20", "samples = 200"))
     out = tmp_path / "out"
     process = subprocess.Popen(
-        [sys.executable, "-m", "mmnn", "study", str(path), "--out", str(out)]
-        + ["--workers", "2", "--no-progress"],
+        [
+            sys.executable,
+            "-m",
+            "mmnn",
+            "study",
+            str(path),
+            "--out",
+            str(out),
+            "--workers",
+            "2",
+            "--no-progress",
+        ],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         start_new_session=True,
     )
     deadline = time.monotonic() + 240.0
-    while (
-        not list((out / "results.parquet").glob("*.parquet"))
-        if (out / "results.parquet").is_dir()
-        else True
-    ):
+    parts = out / "results.parquet"
+    while not (parts.is_dir() and any(parts.glob("*.parquet"))):
         assert time.monotonic() < deadline and process.poll() is None
         time.sleep(0.2)
     os.killpg(process.pid, signal.SIGINT)
