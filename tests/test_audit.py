@@ -124,7 +124,7 @@ def study_file(tmp_path):
     path = tmp_path / "study.toml"
     path.write_text(
         'scenario = "paper_a"\ndecouplers = ["none"]\n[set]\n"duration" = 0.3\n'
-        '"metrics_window" = [0.1, 0.3]\n'
+        '"metrics_window" = [0.1, 0.3]\n"disturbance.0.frequency" = 20.0\n'
     )
     return str(path)
 
@@ -305,3 +305,32 @@ def test_the_correction_is_called_correction_not_nn(paper_dir):
     assert "RMS of the correction [m/s^2]" in text
     assert "NN" not in text
     assert "NN" not in (paper_dir / "summary.md").read_text()
+
+
+@pytest.mark.parametrize("command", [["paper"], ["sweep-frequency", "paper_a"]])
+def test_too_many_workers_are_refused_before_any_work(tmp_path, capsys, command):
+    """--workers 500 on this machine: one line naming --scheduler, nothing run."""
+    start = time.perf_counter()
+    argv = [*command, "--workers", "500", "--out", str(tmp_path / "o")]
+    assert "--scheduler" in _one_line(capsys, argv)
+    assert time.perf_counter() - start < 5.0
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("kind", ["file", "loop"])
+def test_a_bad_study_out_is_one_line_before_the_cluster(
+    tmp_path, capsys, study_file, monkeypatch, kind
+):
+    from mmnn.studies import engine
+
+    def no_cluster(*args, **kwargs):
+        raise AssertionError("a cluster was started")
+
+    monkeypatch.setattr(engine, "study_client", no_cluster)
+    out = tmp_path / "o"
+    if kind == "file":
+        out.write_text("")
+    else:
+        out.symlink_to(tmp_path / "o")
+    line = _one_line(capsys, ["study", study_file, "--out", str(out)])
+    assert "--out" in line

@@ -85,6 +85,7 @@ def study(
     check_workers(workers, scheduler)
     check_addresses(scheduler, dashboard)
     check_study_size(spec, force)
+    check_output_directory(out)
     warn_short_window(spec)
     return checked_study(spec, out, workers, scheduler, restart, dashboard, progress)
 

@@ -129,7 +129,6 @@ def run(
             diverged (its partial log written).
     """
     scenario = scenario_with(scenario, decoupler, seed, duration)
-    warn_short_window(scenario)  # before the output directory and any run
     out = check_output_directory(
         out if out is not None else default_out("run", scenario.name)
     )
@@ -158,6 +157,7 @@ def run(
                 f"exceeds the run's {1.0 / scenario.dt:g} steps per second",
             )
         VisualGeometry(model)  # every visual readable, its meshes there
+    warn_short_window(scenario)  # once the inputs pass, before the output and runs
     twin = baseline and scenario.decoupler.kind != "none"
     steps = round(scenario.duration / scenario.dt) * (2 if twin else 1)
     inside = _inside(html, out) if html is not None else None

@@ -66,6 +66,7 @@ def study_report(
             into ``out`` (its figures and index are written under the same
             claim).
     """
+    from ..outputs import check_output_directory
     from ..studies import load_study
     from ..studies.cluster import check_addresses
     from ..studies.engine import checked_study, claim_results
@@ -82,6 +83,7 @@ def study_report(
     check_workers(workers, scheduler)
     check_addresses(scheduler, dashboard)
     check_study_size(spec, force)
+    check_output_directory(out)
     warn_short_window(spec)
     with claim_results(out):
         table = checked_study(

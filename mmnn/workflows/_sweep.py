@@ -60,6 +60,9 @@ def sweep_frequency(
     """
     from ..visualization import plot_attenuation
 
+    from ..studies.limits import check_workers
+
+    check_workers(workers)
     scenario = scenario_with(scenario)
     out = check_output_directory(
         out if out is not None else default_out("sweep-frequency", scenario.name)
