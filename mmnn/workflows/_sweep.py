@@ -58,9 +58,8 @@ def sweep_frequency(
         workers: processes (default: the core count).
         progress: True for a bar, a tqdm bar, or a callback ``(done, total)``.
     """
-    from ..visualization import plot_attenuation
-
     from ..studies.limits import check_workers
+    from ..visualization import plot_attenuation
 
     check_workers(workers)
     scenario = scenario_with(scenario)
