@@ -178,8 +178,10 @@ class OutputDirectory:
         self.last = tuple(last)
         self.staging: Path | None = None
         self._held: int | None = None  # the staging directory's lock
+        self._created = False  # whether __enter__ made the directory
 
     def __enter__(self) -> OutputDirectory:
+        self._created = not self.path.exists()
         try:
             self.path.mkdir(parents=True, exist_ok=True)
             recover_output(self.path, self.option)
@@ -210,6 +212,9 @@ class OutputDirectory:
             self.staging = None
             had = (self.path / MANIFEST).is_file()
             interrupts.record_output(self.path, "previous" if had else "empty")
+            if self._created:  # made for this output: no empty folder left
+                with contextlib.suppress(OSError):
+                    self.path.rmdir()
         self._release()
 
     def _release(self) -> None:

@@ -408,4 +408,16 @@ def test_paper_stops_its_workers_before_it_discards(tmp_path, monkeypatch):
     with pytest.raises(KeyboardInterrupt):
         _paper.paper(out, workers=2, scenarios=("paper_a",))
     assert len(seen["staging at close"]) == 1
-    assert list(out.iterdir()) == []
+    assert not out.exists()  # it made the folder: none is left
+
+
+def test_a_failed_first_output_leaves_no_empty_directory(tmp_path):
+    """A command that fails before its first commit leaves --out as it found it."""
+    with pytest.raises(KeyboardInterrupt), OutputDirectory(tmp_path / "new") as out:
+        (out.staging / "a.txt").write_text("a")
+        raise KeyboardInterrupt
+    assert not (tmp_path / "new").exists()
+    (tmp_path / "kept").mkdir()
+    with pytest.raises(KeyboardInterrupt), OutputDirectory(tmp_path / "kept") as out:
+        raise KeyboardInterrupt
+    assert (tmp_path / "kept").is_dir()
