@@ -139,3 +139,28 @@ def test_the_frequency_sweep_on_two_workers_equals_one_worker():
     two = frequency_sweep(*args, duration=0.4, workers=2)
     assert one.rms == two.rms
     assert all(np.isfinite(v) for values in one.rms.values() for v in values)
+
+
+def test_a_workers_error_reaches_the_caller_without_dasks_report(tmp_path):
+    """A task that raises: the caller gets the error; no "Compute Failed" first.
+
+    Dask's worker logs each failed task with its traceback at ERROR; the
+    local cluster silences it, so that a command's one error line is alone.
+    """
+    import subprocess
+    import sys
+
+    script = (
+        "import math\n"
+        "from mmnn.studies.parallel import map_runs\n"
+        "try:\n"
+        "    map_runs(math.sqrt, [-1.0, -2.0, -3.0], workers=2)\n"
+        "except ValueError as err:\n"
+        "    print('caller got', err)\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, timeout=240
+    )
+    assert "caller got math domain error" in done.stdout, done.stderr
+    assert "Compute Failed" not in done.stderr
+    assert "Traceback" not in done.stderr
