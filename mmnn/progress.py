@@ -19,12 +19,56 @@ from __future__ import annotations
 
 import inspect
 import sys
+import time
 
 from tqdm import tqdm
 
 
+def _is_terminal(stream) -> bool:
+    try:
+        return bool(stream.isatty())
+    except (AttributeError, ValueError):
+        return False
+
+
+class _LineBar:
+    """The bar where stderr is not a terminal: one line when it ends.
+
+    A log file or a pipe would otherwise collect every carriage-return redraw.
+    """
+
+    def __init__(self, total: int, unit: str, description: str, stream):
+        self.total, self.n = total, 0
+        self._unit, self._description, self._stream = unit, description, stream
+        self._start = time.perf_counter()
+        self._closed = False
+
+    def update(self, n: int = 1) -> None:
+        """Count ``n`` more units."""
+        self.n += n
+
+    def set_description_str(self, text: str) -> None:
+        """The label of the final line."""
+        self._description = text
+
+    def close(self) -> None:
+        """Write the one line: what was done, in how long."""
+        if self._closed:
+            return
+        self._closed = True
+        elapsed = time.perf_counter() - self._start
+        print(
+            f"{self._description}: {self.n}/{self.total} {self._unit}s in "
+            f"{elapsed:.1f} s",
+            file=self._stream,
+        )
+
+
 class ProgressBar:
     """A tqdm bar on stderr, or nothing when disabled.
+
+    Where stderr is not a terminal (a log file, a pipe, CI), the bar is one
+    line written when it ends, without carriage-return updates.
 
     Args:
         total: units of work (steps or runs).
@@ -36,23 +80,23 @@ class ProgressBar:
     def __init__(self, total: int, unit: str, description: str, enabled: bool = True):
         self._owned = True
         self._bar = None
+
         # drawn at the first report, not here: a command refused while it
         # builds its runs prints its one error line and no empty bar
-        self._make = (
-            (
-                lambda: tqdm(
-                    total=total,
-                    unit=unit,
-                    desc=description,
-                    file=sys.stderr,
-                    dynamic_ncols=True,
-                    smoothing=0.1,
-                    leave=True,
-                )
+        def make():
+            if not _is_terminal(sys.stderr):  # a log file: no \r updates
+                return _LineBar(total, unit, description, sys.stderr)
+            return tqdm(
+                total=total,
+                unit=unit,
+                desc=description,
+                file=sys.stderr,
+                dynamic_ncols=True,
+                smoothing=0.1,
+                leave=True,
             )
-            if enabled
-            else None
-        )
+
+        self._make = make if enabled else None
 
     @classmethod
     def wrapping(cls, bar) -> ProgressBar:

@@ -73,3 +73,11 @@ def test_frequency_sweep_takes_a_tqdm_bar(scenario):
     bar = tqdm(total=0, file=io.StringIO())
     frequency_sweep(scenario, [1.0, 2.0], ("none",), workers=1, progress=bar)
     assert bar.n == 2
+
+
+def test_a_bar_on_a_non_terminal_is_one_line_without_carriage_returns(scenario, capsys):
+    """A stderr that is no terminal (CI, `2> log`): one final line, no redraws."""
+    run_scenario(scenario, progress=True)
+    err = capsys.readouterr().err
+    assert "\r" not in err
+    assert err.count("\n") == 1 and "100/100 steps in" in err
