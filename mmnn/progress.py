@@ -51,11 +51,13 @@ class _LineBar:
         """The label of the final line."""
         self._description = text
 
-    def close(self) -> None:
-        """Write the one line: what was done, in how long."""
+    def close(self, quiet: bool = False) -> None:
+        """Write the one line: what was done, in how long (not if ``quiet``)."""
         if self._closed:
             return
         self._closed = True
+        if quiet:
+            return
         elapsed = time.perf_counter() - self._start
         print(
             f"{self._description}: {self.n}/{self.total} {self._unit}s in "
@@ -145,7 +147,9 @@ class ProgressBar:
     def __enter__(self) -> ProgressBar:
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, exc_type, *exc) -> None:
+        if exc_type is not None and isinstance(self._bar, _LineBar):
+            self._bar.close(quiet=True)  # the error's own line says what happened
         self.close()
 
 

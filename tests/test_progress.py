@@ -81,3 +81,13 @@ def test_a_bar_on_a_non_terminal_is_one_line_without_carriage_returns(scenario, 
     err = capsys.readouterr().err
     assert "\r" not in err
     assert err.count("\n") == 1 and "100/100 steps in" in err
+
+
+def test_an_interrupted_bar_on_a_non_terminal_leaves_no_line(scenario, capsys):
+    """The error's own line says what happened; the bar adds none."""
+    from mmnn.progress import progress_bar
+
+    with pytest.raises(KeyboardInterrupt), progress_bar(True, 10, "run", "x") as bar:
+        bar.runs(3, 10)
+        raise KeyboardInterrupt
+    assert capsys.readouterr().err == ""

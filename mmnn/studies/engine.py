@@ -282,31 +282,30 @@ def _execute(client, spec: Study, store: ResultStore, todo, keys, total: int, pr
             references[run.pair] = future
     failures = []
     done = total - len(todo)
-    bar = progress_bar(progress, total, "run", "study")
-    bar.runs(done, total)
-    try:
-        completed = as_completed(list(futures))
-        for future in completed:
-            if future.status in _AGAIN:
-                # its result was lost with a worker after it finished: the
-                # scheduler computes it again; wait for it once more
-                completed.add(future)
-                continue
-            runs = futures.pop(future)
-            if future.status == "finished":
-                result = future.result()
-                for row in result if isinstance(result, list) else [result]:
-                    log = row.pop(LOG, None)  # a log asked for: not a column
-                    store.write(row, log)
-            else:
-                failures.extend((run.run_id, _message(future)) for run in runs)
-            done += len(runs)
-            bar.runs(done, total)
-            future.release()
-    finally:
-        bar.close()
-        for future in futures:
-            future.cancel()
+    with progress_bar(progress, total, "run", "study") as bar:
+        bar.runs(done, total)
+        try:
+            completed = as_completed(list(futures))
+            for future in completed:
+                if future.status in _AGAIN:
+                    # its result was lost with a worker after it finished: the
+                    # scheduler computes it again; wait for it once more
+                    completed.add(future)
+                    continue
+                runs = futures.pop(future)
+                if future.status == "finished":
+                    result = future.result()
+                    for row in result if isinstance(result, list) else [result]:
+                        log = row.pop(LOG, None)  # a log asked for: not a column
+                        store.write(row, log)
+                else:
+                    failures.extend((run.run_id, _message(future)) for run in runs)
+                done += len(runs)
+                bar.runs(done, total)
+                future.release()
+        finally:
+            for future in futures:
+                future.cancel()
     if failures:
         raise StudyRunsFailed(failures)
 
