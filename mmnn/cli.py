@@ -317,7 +317,7 @@ _COMMANDS = {
         ("--out", {"help": "output directory (default: "
                    "results/sweep-frequency/<scenario>)"}),
         ("--frequencies", {"type": _positive, "nargs": "+", "help": "frequencies "
-                           "[Hz] (default: 12 log-spaced from 0.2 to 10)"}),
+                           "[Hz] (default: 12 log-spaced from 0.3 to 10)"}),
         ("--cases", {"nargs": "+", "default": list(DEFAULT_CASES),
                      "help": "decoupler types (none is always run)"}),
         ("--duration", {"type": _positive, "help": "override the duration [s]"}),
@@ -416,9 +416,19 @@ _COMMANDS = {
 # fmt: on
 
 
+class _Parser(argparse.ArgumentParser):
+    """A usage error is one line, ``mmnn: error: ...`` (``-h`` shows the usage)."""
+
+    def error(self, message: str):
+        """Print the one line and exit 2."""
+        command = self.prog.removeprefix("mmnn").strip()
+        where = f"{command}: " if command else ""
+        self.exit(2, f"mmnn: error: {where}{message}\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``mmnn``."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="mmnn",
         description="Macro-mini manipulators with an adaptive NN decoupler.",
     )
@@ -436,10 +446,16 @@ def _configure_logging(quiet: bool) -> None:
     """Diagnostics (mmnn's warnings among them) on stderr, through logging."""
     handler = logging.StreamHandler(sys.stderr)
     handler.setFormatter(logging.Formatter("mmnn: %(levelname)s: %(message)s"))
-    for name, level in (("mmnn", logging.INFO), ("py.warnings", logging.WARNING)):
+    levels = (
+        ("mmnn", logging.INFO),
+        ("py.warnings", logging.WARNING),
+        # an interrupted Dask client's tasks, reported as garbage at exit
+        ("asyncio", logging.CRITICAL),
+    )
+    for name, level in levels:
         logger = logging.getLogger(name)
         logger.handlers[:] = [handler]
-        logger.setLevel(logging.ERROR if quiet else level)
+        logger.setLevel(max(level, logging.ERROR) if quiet else level)
         logger.propagate = False
     logging.captureWarnings(True)
 

@@ -178,8 +178,10 @@ class OutputDirectory:
         self.last = tuple(last)
         self.staging: Path | None = None
         self._held: int | None = None  # the staging directory's lock
+        self._created = False  # whether __enter__ made the directory
 
     def __enter__(self) -> OutputDirectory:
+        self._created = not self.path.exists()
         try:
             self.path.mkdir(parents=True, exist_ok=True)
             recover_output(self.path, self.option)
@@ -210,6 +212,9 @@ class OutputDirectory:
             self.staging = None
             had = (self.path / MANIFEST).is_file()
             interrupts.record_output(self.path, "previous" if had else "empty")
+            if self._created:  # made for this output: no empty folder left
+                with contextlib.suppress(OSError):
+                    self.path.rmdir()
         self._release()
 
     def _release(self) -> None:
@@ -285,6 +290,39 @@ class OutputDirectory:
             self._release()
             interrupts.record_output(self.path, "new")
         return manifest
+
+
+def verify_output(path: str | Path) -> list[str]:
+    """What in an output directory does not match its manifest.
+
+    Every file ``manifest.json`` lists must be there with its size and
+    sha256 (files it does not list are not mmnn's and are not looked at).
+
+    Returns:
+        One sentence per problem (empty: the directory is whole).
+
+    Raises:
+        OutputError: no readable manifest.
+    """
+    path = Path(path)
+    try:
+        files = json.loads((path / MANIFEST).read_text())["files"]
+        files.items()
+    except (OSError, ValueError, KeyError, TypeError, AttributeError) as err:
+        raise OutputError(
+            f"{path}: no readable {MANIFEST} ({type(err).__name__}); not a "
+            "complete mmnn output"
+        ) from err
+    problems = []
+    for name, entry in sorted(files.items()):
+        file = path / name
+        if not file.is_file():
+            problems.append(f"{name} is missing")
+        elif file.stat().st_size != entry.get("size"):
+            problems.append(f"{name} has changed (size)")
+        elif sha256_of(file) != entry.get("sha256"):
+            problems.append(f"{name} has changed (sha256)")
+    return problems
 
 
 def recover_output(path: str | Path, option: str = "--out") -> list[str]:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -140,6 +141,24 @@ def test_a_rerun_runs_only_the_missing_runs(local_run, tmp_path):
     now = {p.name: p.stat().st_mtime_ns for p in (copy / "results.parquet").iterdir()}
     assert set(now) == {p.name for p in parts}  # the stale temporary part is gone
     assert all(now[name] == mtime for name, mtime in kept.items())
+
+
+def test_a_truncated_part_is_run_again(local_run, tmp_path):
+    """A part cut to half its size: detected, rerun, the same rows as before."""
+    path, out, table = local_run
+    copy = tmp_path / "out"
+    copy.mkdir()
+    (copy / "study.json").write_text((out / "study.json").read_text())
+    (copy / "results.parquet").mkdir()
+    parts = sorted((out / "results.parquet").iterdir())
+    for part in parts:
+        (copy / "results.parquet" / part.name).write_bytes(part.read_bytes())
+    broken = copy / "results.parquet" / parts[3].name
+    broken.write_bytes(parts[3].read_bytes()[: parts[3].stat().st_size // 2])
+    again = study(path, copy, workers=1, progress=False)
+    assert same_rows(again, table)
+    assert broken.read_bytes() != parts[3].read_bytes()[: parts[3].stat().st_size // 2]
+    assert pq.read_table(copy / "results.parquet").num_rows == table.num_rows
 
 
 def test_the_same_rows_from_an_explicit_scheduler_and_workers(local_run, tmp_path):
@@ -504,3 +523,66 @@ def test_a_study_that_asks_keeps_each_runs_log_equal_to_the_single_run(tmp_path)
         progress=False,
     )
     assert plain.num_rows == 2 and not (tmp_path / "plain" / "timeseries").exists()
+
+
+def test_the_table_and_the_dataset_open_as_dataframes(local_run):
+    """Both read as DataFrames (pandas is a dependency), one row per run."""
+    _, out, table = local_run
+    frame = table.to_pandas()
+    assert len(frame) == table.num_rows and "rms_error_m" in frame
+    on_disk = pq.read_table(out / "results.parquet").to_pandas()
+    assert sorted(on_disk["run_id"]) == sorted(frame["run_id"])
+
+
+def test_study_progress_takes_a_callback(local_run, tmp_path):
+    """progress=callback(done, total): from the runs kept to all of them."""
+    path, out, _ = local_run
+    copy = tmp_path / "out"
+    shutil.copytree(out, copy)
+    next(iter(sorted((copy / "results.parquet").iterdir()))).unlink()
+    calls = []
+    study(path, copy, workers=1, progress=lambda d, t: calls.append((d, t)))
+    assert calls[0] == (7, 8) and calls[-1] == (8, 8)
+
+
+def test_a_terminal_ctrl_c_is_one_line_and_keeps_the_finished_runs(tmp_path):
+    """SIGINT to the whole process group (a terminal's Ctrl-C), workers included.
+
+    The workers leave it to the client (no traceback of theirs), the client
+    prints one line that counts the runs kept, and exits 130.
+    """
+    path = write(tmp_path, LONG_STUDY.replace("samples = 20", "samples = 200"))
+    out = tmp_path / "out"
+    process = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "mmnn",
+            "study",
+            str(path),
+            "--out",
+            str(out),
+            "--workers",
+            "2",
+            "--no-progress",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        start_new_session=True,
+    )
+    deadline = time.monotonic() + 240.0
+    parts = out / "results.parquet"
+    while not (parts.is_dir() and any(parts.glob("*.parquet"))):
+        assert time.monotonic() < deadline and process.poll() is None
+        time.sleep(0.2)
+    os.killpg(process.pid, signal.SIGINT)
+    _, stderr = process.communicate(timeout=120)
+    lines = [
+        line
+        for line in stderr.decode().splitlines()
+        if line.strip() and not line.startswith("mmnn: WARNING: the metrics window")
+    ]
+    assert process.returncode == 130, stderr
+    assert len(lines) == 1 and lines[0].startswith("mmnn: interrupted; "), lines
+    kept = len(list((out / "results.parquet").glob("*.parquet")))
+    assert f"{kept} of 400 runs are in" in lines[0]

@@ -14,7 +14,7 @@ import csv
 import dataclasses
 import json
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -26,10 +26,13 @@ from ..errors import InvalidParameter, ScenarioError
 from ..outputs import write_atomic, write_text_atomic
 from .scenario import Scenario
 from .sweep import patched, run_point
+from .window import warn_short_window
 
-#: 12 log-spaced frequencies from 0.2 to 10 Hz [Hz].
+#: 12 log-spaced frequencies from 0.3 to 10 Hz [Hz]: the lowest's three
+#: periods fit the shipped scenarios' 10 s metrics window
+#: (:mod:`mmnn.experiments.window`).
 DEFAULT_FREQUENCIES: tuple[float, ...] = tuple(
-    float(f) for f in np.round(np.geomspace(0.2, 10.0, 12), 4)
+    float(f) for f in np.round(np.geomspace(0.3, 10.0, 12), 4)
 )
 #: The league without the non-causal floor.
 DEFAULT_CASES = tuple(case for case in LEAGUE if case != "floor")
@@ -133,7 +136,7 @@ def frequency_sweep(
     disturbance: int = 0,
     duration: float | None = None,
     workers: int | None = None,
-    progress: Callable[[int, int], None] | None = None,
+    progress=None,
 ) -> FrequencySweep:
     """Run the scenario's sinusoid at each frequency, for each case.
 
@@ -148,7 +151,8 @@ def frequency_sweep(
             with it.
         workers: processes (default: the core count; see
             :func:`mmnn.studies.parallel.map_runs`); the results are the same.
-        progress: ``progress(done, total)`` after each run.
+        progress: True (a bar on stderr), False, a tqdm bar, or a callback
+            ``progress(done, total)`` after each run.
 
     Raises:
         ScenarioError: the entry does not exist or is not a sinusoid.
@@ -181,6 +185,16 @@ def frequency_sweep(
         raise InvalidParameter(
             "frequencies", list(frequencies), "give one or more positive values [Hz]"
         )
+    nyquist = 0.5 / scenario.dt
+    for f in frequencies:  # before any run: a worker's error comes late
+        if not f < nyquist:
+            raise InvalidParameter(
+                "frequencies",
+                f,
+                f"must be below the Nyquist frequency {nyquist:g} Hz"
+                f" of dt = {scenario.dt:g} s",
+            )
+    warn_short_window(scenario, frequencies)  # before any run
     for case in cases:
         if case not in DECOUPLERS:
             raise InvalidParameter("cases", case, f"must be in {', '.join(DECOUPLERS)}")

@@ -27,6 +27,8 @@ from .errors import StudyError
 
 #: Where the local cluster listens: this machine only.
 LOCAL_HOST = "127.0.0.1"
+#: Imported first by every local worker: it leaves Ctrl-C to the client.
+WORKER_SIGNALS = "mmnn.studies.worker_signals"
 #: The local dashboard's default address (a free port on this machine).
 LOCAL_DASHBOARD = f"{LOCAL_HOST}:0"
 #: Every local server's housekeeping unless a dashboard is asked for: no
@@ -49,6 +51,68 @@ def default_workers() -> int:
         return len(os.sched_getaffinity(0))
     except AttributeError:  # pragma: no cover - not on Linux
         return os.cpu_count() or 1
+
+
+#: The protocols of a Dask scheduler's address.
+SCHEDULER_PROTOCOLS = ("tcp", "tls", "ucx", "ws", "wss", "inproc")
+
+
+def check_addresses(scheduler: str | None = None, dashboard: str | None = None):
+    """Refuse a malformed scheduler address, or a dashboard this machine cannot serve.
+
+    Called before any work: ``--scheduler`` must read ``tcp://HOST:PORT``
+    (or ``HOST:PORT``); ``--dashboard`` must be ``HOST:PORT`` (or ``:PORT``)
+    on an interface of this machine, free to listen on.
+
+    Raises:
+        StudyError: the address and what is wrong with it.
+    """
+    if scheduler is not None:
+        text = str(scheduler)
+        protocol, _, rest = text.rpartition("://")
+        if protocol and protocol not in SCHEDULER_PROTOCOLS:
+            raise StudyError(
+                f"--scheduler {text}: unknown protocol {protocol!r} (expected "
+                f"{', '.join(SCHEDULER_PROTOCOLS)})"
+            )
+        host, port = _host_port(rest)
+        if not host or port is None or not 0 < port < 65536:
+            raise StudyError(
+                f"--scheduler {text}: expected a scheduler's address, tcp://HOST:PORT"
+            )
+    if dashboard is not None:
+        _check_dashboard(str(dashboard))
+
+
+def _host_port(text: str) -> tuple[str, int | None]:
+    host, sep, port = text.rpartition(":")
+    if not sep or not port.isdigit():
+        return text, None
+    return host.strip("[]"), int(port)
+
+
+def _check_dashboard(text: str) -> None:
+    import socket
+
+    host, port = _host_port(text)
+    if port is None or not 0 <= port < 65536:
+        raise StudyError(
+            f"--dashboard {text}: expected HOST:PORT (e.g. 127.0.0.1:8787)"
+        )
+    host = host or LOCAL_HOST
+    try:
+        infos = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)
+    except (OSError, UnicodeError) as err:
+        raise StudyError(f"--dashboard {text}: unknown host {host!r} ({err})") from None
+    family, kind, proto, _, address = infos[0]
+    with socket.socket(family, kind, proto) as probe:
+        try:
+            probe.bind(address)
+        except OSError as err:
+            raise StudyError(
+                f"--dashboard {text}: cannot listen there ({err.strerror or err}); "
+                "give an address of this machine and a free port"
+            ) from None
 
 
 @contextmanager
@@ -166,9 +230,11 @@ def local_cluster(
             processes=True,
             host=LOCAL_HOST,
             dashboard_address=dashboard or LOCAL_DASHBOARD,
-            silence_logs=logging.ERROR,  # a run's own error reaches the caller
+            # a task's error reaches the caller as its own, in one line: the
+            # worker's "Compute Failed" report with its traceback would come first
+            silence_logs=logging.CRITICAL,
             config=config,  # each worker process's Dask configuration
-            preload=list(preload),
+            preload=[WORKER_SIGNALS, *preload],
         )
     if not wait:
         cluster.scale(workers)  # returns at once; the workers start in the background

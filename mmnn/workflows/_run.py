@@ -10,6 +10,7 @@ from ..errors import InvalidParameter
 from ..experiments import build_model, load_scenario, run_scenario, with_decoupler
 from ..experiments.runner import RunResult
 from ..experiments.scenario import Scenario
+from ..experiments.window import warn_short_window
 from ..networks.supervisor import describe
 from ..outputs import check_output_directory, check_output_file
 from ._progress import progress_bar
@@ -136,11 +137,30 @@ def run(
     )
     if html is not None:
         html = check_output_file(html, "--html")
-        if html.resolve() == out.resolve() or _inside(html, out) in _OWN_FILES:
+        inside = _inside(html, out)
+        if html.resolve() == out.resolve() or inside in _OWN_FILES:
             raise InvalidParameter(
                 "--html", str(html), f"would overwrite the run's own file in {out}"
             )
+        if inside is not None and (html.suffix != ".html" or inside.parts[0] == "."):
+            # inside the output it joins it: never in place of a figure or data
+            raise InvalidParameter(
+                "--html",
+                str(html),
+                f"inside {out}, the animation must be a .html file of its own",
+            )
     model = build_model(scenario)
+    if html is not None:  # what the animation needs, before the run
+        from ..model.geometry import VisualGeometry
+
+        if fps > 1.0 / scenario.dt + 1e-9:
+            raise InvalidParameter(
+                "--fps",
+                fps,
+                f"exceeds the run's {1.0 / scenario.dt:g} steps per second",
+            )
+        VisualGeometry(model)  # every visual readable, its meshes there
+    warn_short_window(scenario)  # once the inputs pass, before the output and runs
     twin = baseline and scenario.decoupler.kind != "none"
     steps = round(scenario.duration / scenario.dt) * (2 if twin else 1)
     inside = _inside(html, out) if html is not None else None

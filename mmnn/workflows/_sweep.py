@@ -58,8 +58,10 @@ def sweep_frequency(
         workers: processes (default: the core count).
         progress: True for a bar, a tqdm bar, or a callback ``(done, total)``.
     """
+    from ..studies.limits import check_workers
     from ..visualization import plot_attenuation
 
+    check_workers(workers)
     scenario = scenario_with(scenario)
     out = check_output_directory(
         out if out is not None else default_out("sweep-frequency", scenario.name)
