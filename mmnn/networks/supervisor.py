@@ -24,6 +24,11 @@ applies one of them:
   ``fast_factor`` times what none would (over the short window): it makes
   the end-point worse than doing nothing; or when it is more than
   ``effort_factor`` times the coupling itself (a correction running away);
+  or when the measured error's RMS over the short window grows past
+  ``error_factor`` times its level over ``error_window``: a loop through a
+  light macro joint (the mini's torque moves it, its acceleration feeds the
+  correction back) breaks the assumption above, and only the measured
+  error sees it;
 - **step back** (to the model's prediction, or to none) when the applied
   candidate has left ``back_ratio`` times the other's (over the longer
   window) for ``hold`` seconds;
@@ -174,12 +179,12 @@ class Supervisor(Stacked):
         self.applied = np.zeros((n, m))
 
     def reset(self) -> None:
-        """Start applying no correction; forget the estimates and actions."""
+        """Start applying the learned correction; forget the estimates and actions."""
         self.reconstruction.reset()
         self._filter.reset()
         self._delayed.reset()
         self._error.reset()
-        self._mode[:] = 2
+        self._mode[:] = 0
         self._powers[:] = 0.0
         self._raw[:] = 0.0
         self._measured[:] = 0.0
