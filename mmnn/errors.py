@@ -257,12 +257,16 @@ class MacroLoopUnstable(ScenarioError):
             f"{self.kp * self.dt**2 / self.inertia:.3g}; a sampled PD needs both "
             "well below 2 and 4). Lower [macro_controller] kp / kd for it, or dt"
         )
+
+
 class TuningError(MmnnError):
     """A tuning request that cannot be carried out (``mmnn tune``).
 
     An unknown or untunable decoupler, a budget too small for a grid and
     its margin check, a tuning seed equal to the reporting seed.
     """
+
+
 class RealtimeError(MmnnError):
     """The real loop (``mmnn serve``, ``mmnn control``) cannot go on."""
 

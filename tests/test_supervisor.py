@@ -32,7 +32,9 @@ def _runs(cases: list[dict], duration: float = 3.0):
 
 
 def test_a_runaway_correction_is_backed_off_and_never_worse_than_none():
-    """Realistic A, 3 s: unsupervised the runaway learning diverges; supervised
+    """A runaway correction is backed off: never worse than none.
+
+    Realistic A, 3 s: unsupervised the runaway learning diverges; supervised
     the correction is backed off before the divergence (measured at 0.93 s,
     the learning starts at 0.5 s) and the error over 1.5-3 s is within 2 % of
     no decoupler's (measured: 0.03 % above it).
@@ -58,9 +60,12 @@ def test_a_runaway_correction_is_backed_off_and_never_worse_than_none():
 
 
 def test_a_helpful_correction_is_left_alone():
-    """Realistic A, 3 s, the default as shipped: the supervisor never acts,
-    and the run equals the unsupervised one bit for bit (it only chooses)."""
-    experiments, (supervised, unsupervised) = _runs(
+    """A helpful correction is left alone.
+
+    Realistic A, 3 s, the default as shipped: the supervisor never acts,
+    and the run equals the unsupervised one bit for bit (it only chooses).
+    """
+    _, (supervised, unsupervised) = _runs(
         [
             {"decoupler.type": "prediction_error"},
             {
@@ -77,8 +82,11 @@ def test_a_helpful_correction_is_left_alone():
 
 
 def test_the_record_reaches_metrics_json():
-    """metrics.json's dict holds the record:
-    {"actions": [{"t", "action", "reason"}], "backed_off_s": s}."""
+    """metrics.json's dict holds the record.
+
+    {"actions": [{"t", "action", "reason"}], "backed_off_s": s}, and the
+    run's summary lines say when and why it acted.
+    """
     from mmnn.experiments.runner import result_summary, run_scenario
 
     scenario = patched(
