@@ -571,15 +571,15 @@ def test_controller_reset_returns_it_to_its_initial_state(model):
 
     The controller of the realistic experiment A (differenced mini joint
     velocities, the end-point's low-pass differentiator, the adaptive
-    prediction-error decoupler: state in each) is ticked through 300 steps
-    of a moving arm; a second pass without reset differs (the state is
+    default decoupler: state in each) is ticked through 700 steps of a
+    moving arm (its least squares learns from 0.5 s); a second pass without reset differs (the state is
     there), a pass after reset() and one of a new controller repeat the
     first exactly.
     """
     scenario = "paper_a_realistic"
     controller = Controller.from_scenario(scenario)
     q0 = np.array([0.0, 0.6, -1.2])
-    steps = np.arange(300) * DT
+    steps = np.arange(700) * DT
     amplitude, omega = np.array([0.02, 0.01, -0.01]), 2 * np.pi * np.array([1, 2, 3])
     path = [
         (

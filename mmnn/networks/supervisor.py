@@ -24,11 +24,6 @@ applies one of them:
   ``fast_factor`` times what none would (over the short window): it makes
   the end-point worse than doing nothing; or when it is more than
   ``effort_factor`` times the coupling itself (a correction running away);
-  or when the measured error's RMS over the short window grows past
-  ``error_factor`` times its level over ``error_window``: a loop through a
-  light macro joint (the mini's torque moves it, its acceleration feeds the
-  correction back) breaks the assumption above, and only the measured
-  error sees it;
 - **step back** (to the model's prediction, or to none) when the applied
   candidate has left ``back_ratio`` times the other's (over the longer
   window) for ``hold`` seconds;
@@ -85,11 +80,6 @@ class Supervisor(Stacked):
         safety_warm_up: no back-off before [s].
         effort_factor: a correction larger than this many times the
             coupling's RMS (over the safety window) is backed off at once.
-        error_window: the window of the measured error's reference level [s].
-        error_factor: a correction under which the measured error's RMS
-            over the safety window grows past this many times its
-            reference level is backed off at once (a loop through the
-            macro, which no counterfactual sees).
     """
 
     shared = ("task_dim", "dt")
@@ -97,7 +87,6 @@ class Supervisor(Stacked):
         "_mode",
         "_powers",
         "_raw",
-        "_measured",
         "_better",
         "_wait",
         "_time",
@@ -123,8 +112,6 @@ class Supervisor(Stacked):
         warm_up: float = 0.5,
         safety_warm_up: float = 0.05,
         effort_factor: float = 10.0,
-        error_window: float = 2.0,
-        error_factor: float = 4.0,
     ):
         self.reconstruction = Reconstruction(kp, kd, lam, dt, cutoff)
         m = self.reconstruction.task_dim
@@ -154,15 +141,12 @@ class Supervisor(Stacked):
                 positive(forward_ratio, "forward_ratio"),
                 positive(safety_warm_up, "safety_warm_up"),
                 positive(effort_factor, "effort_factor"),
-                math.exp(-dt / positive(error_window, "error_window")),
-                positive(error_factor, "error_factor"),
             ]
         )
         self.n_env = 1
         self._mode = np.zeros(1, dtype=np.int64)
         self._powers = np.zeros((1, 2, 3))
         self._raw = np.zeros((1, 2))
-        self._measured = np.zeros((1, 2))
         self._better = np.zeros((1, 3))
         self._wait = np.zeros((1, 3))
         self._time = np.zeros((1, 3))
@@ -187,7 +171,6 @@ class Supervisor(Stacked):
         self._mode[:] = 0
         self._powers[:] = 0.0
         self._raw[:] = 0.0
-        self._measured[:] = 0.0
         self._better[:] = 0.0
         self._wait[:] = self._settings[5]
         self._time[:] = 0.0
@@ -233,8 +216,6 @@ class Supervisor(Stacked):
             left,
             coupling,
             self._raw,
-            task.error,
-            self._measured,
             self._powers,
             self._mode,
             self._better,
@@ -260,7 +241,6 @@ class Supervisor(Stacked):
             new = int(self._mode[e])
             old = int(self._events[e] - 1)
             rms = np.sqrt(self._powers[e])  # (windows, candidates) [m/s^2]
-            measured = np.sqrt(self._measured[e])  # now, before [m]
             window = 0 if self._events[e] > 3 else 1
             old = old % 3
             self.actions[e].append(
@@ -271,9 +251,7 @@ class Supervisor(Stacked):
                         f"residual coupling {rms[window, old]:.3g} m/s^2 with "
                         f"{CANDIDATES[old]}, {rms[window, new]:.3g} with "
                         f"{CANDIDATES[new]}, {rms[window, 2]:.3g} with none "
-                        f"({'safety' if window == 0 else 'selection'} window); "
-                        f"measured error {measured[0] * 1e6:.3g} um RMS against "
-                        f"{measured[1] * 1e6:.3g} before"
+                        f"({'safety' if window == 0 else 'selection'} window)"
                     ),
                 }
             )
@@ -297,8 +275,6 @@ def supervise(
     left,
     coupling,
     raw,
-    error,
-    measured,
     powers,
     mode,
     better,
@@ -319,9 +295,6 @@ def supervise(
             error dynamics (:meth:`Supervisor.choose`).
         coupling: (N, m) the coupling c itself, for the effort bound.
         raw: (N, 2) its mean squares over the two windows (updated).
-        error: (N, m) the measured task error this tick [m].
-        measured: (N, 2) its mean squares over the safety window and the
-            reference window (updated).
         powers: (N, 2, 3) mean squares of what each candidate leaves, over
             the safety and the selection windows (updated).
         mode: (N,) the applied candidate (updated).
@@ -340,19 +313,10 @@ def supervise(
     fast_factor, back_ratio, hold = settings[2], settings[3], settings[4]
     recover_max, warm_up, forward_ratio = settings[6], settings[7], settings[8]
     safety_warm_up, effort_factor = settings[9], settings[10]
-    error_decay, error_factor = settings[11], settings[12]
     m = left.shape[2]
     for e in range(left.shape[0]):
         events[e] = 0
         current = mode[e]
-        square = 0.0
-        for k in range(m):
-            square += error[e, k] * error[e, k]
-        if measured[e, 1] == 0.0:
-            measured[e, 0] = square
-            measured[e, 1] = square
-        measured[e, 0] = fast_decay * measured[e, 0] + (1.0 - fast_decay) * square
-        measured[e, 1] = error_decay * measured[e, 1] + (1.0 - error_decay) * square
         if ready:
             square = 0.0
             for k in range(m):
@@ -374,11 +338,9 @@ def supervise(
         if current < 2:
             for k in range(m):
                 effort += candidates[e, current, k] * candidates[e, current, k]
-        growth = error_factor * error_factor * measured[e, 1] + 1e-18
         harmful = current < 2 and (
             powers[e, 0, current] > fast_factor * (powers[e, 0, 2] + floor)
             or effort > limit + floor
-            or measured[e, 0] > growth
         )
         if not (ready and t >= safety_warm_up):
             pass
