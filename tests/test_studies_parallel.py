@@ -164,3 +164,19 @@ def test_a_workers_error_reaches_the_caller_without_dasks_report(tmp_path):
     assert "caller got math domain error" in done.stdout, done.stderr
     assert "Compute Failed" not in done.stderr
     assert "Traceback" not in done.stderr
+
+
+def test_importing_the_worker_preload_leaves_ctrl_c_alone():
+    """Only a worker's start (Dask's dask_setup hook) ignores SIGINT.
+
+    Importing the module (a test walking the package does) must not: the
+    importing process's later children would inherit the ignore, and Ctrl-C
+    would stop none of them.
+    """
+    import importlib
+    import signal
+
+    before = signal.getsignal(signal.SIGINT)
+    module = importlib.import_module("mmnn.studies.worker_signals")
+    assert signal.getsignal(signal.SIGINT) is before
+    assert callable(module.dask_setup)

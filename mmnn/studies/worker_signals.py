@@ -5,8 +5,8 @@ local cluster's workers among them. Each would print its own
 KeyboardInterrupt traceback (some sixty lines for ``mmnn paper``) while the
 client, which owns the interrupt, stops them anyway: the client cancels
 their tasks and closes the cluster (:mod:`mmnn.interrupts`). So a worker
-ignores SIGINT; SIGTERM and SIGKILL still stop it, and it exits with its
-nanny.
+ignores SIGINT (:func:`dask_setup`, Dask's preload hook); SIGTERM and
+SIGKILL still stop it, and it exits with its nanny.
 """
 
 from __future__ import annotations
@@ -14,5 +14,12 @@ from __future__ import annotations
 import signal
 import threading
 
-if threading.current_thread() is threading.main_thread():
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+def dask_setup(worker) -> None:
+    """Dask's preload hook, run as the worker starts: ignore SIGINT there.
+
+    Only then: importing this module anywhere else (a test that walks the
+    package) leaves the importing process's Ctrl-C alone.
+    """
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
