@@ -121,8 +121,12 @@ def test_a_second_run_without_baseline_drops_the_first_ones_twin(tmp_path):
     assert set(files) == {"metrics.json", "timeseries.npz"}
 
 
-def test_sigint_during_a_run_leaves_the_previous_output(tmp_path):
-    """Ctrl-C in the middle of `mmnn run`: the previous run's files, unchanged."""
+def _signal_mid_run(tmp_path, signum):
+    """A 0.5 s `mmnn run` into ``run/``, then a 20 s one sent ``signum`` mid-run.
+
+    Returns the output directory, the first run's files' digests, the
+    stopped process and its stderr.
+    """
     out = tmp_path / "run"
     command = [sys.executable, "-m", "mmnn", "run", "paper_a", "--out", str(out)]
     subprocess.run(
@@ -141,8 +145,14 @@ def test_sigint_during_a_run_leaves_the_previous_output(tmp_path):
         assert time.monotonic() < deadline, "the run never started"
         time.sleep(0.05)
     time.sleep(0.5)  # inside the 20 s run
-    process.send_signal(signal.SIGINT)
+    process.send_signal(signum)
     _, stderr = process.communicate(timeout=60)
+    return out, before, process, stderr
+
+
+def test_sigint_during_a_run_leaves_the_previous_output(tmp_path):
+    """Ctrl-C in the middle of `mmnn run`: the previous run's files, unchanged."""
+    out, before, process, stderr = _signal_mid_run(tmp_path, signal.SIGINT)
     assert process.returncode == 130
     assert b"Traceback" not in stderr and b"interrupted" in stderr
     after = {p.name: sha256_of(p) for p in out.iterdir() if p.is_file()}
@@ -348,26 +358,7 @@ def test_stale_staging_folders_go_unless_their_process_lives(tmp_path):
 
 def test_sigterm_during_a_run_is_an_interrupt(tmp_path):
     """SIGTERM (`timeout`, a batch system): exit 143, one line, no staging folder."""
-    out = tmp_path / "run"
-    command = [sys.executable, "-m", "mmnn", "run", "paper_a", "--out", str(out)]
-    subprocess.run(
-        [*command, "--duration", "0.5", "--no-progress"],
-        check=True,
-        capture_output=True,
-    )
-    before = {p.name: sha256_of(p) for p in out.iterdir() if p.is_file()}
-    process = subprocess.Popen(
-        [*command, "--duration", "20", "--no-progress"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-    )
-    deadline = time.monotonic() + 60.0
-    while not any(p.name.startswith(".mmnn-staging") for p in out.iterdir()):
-        assert time.monotonic() < deadline, "the run never started"
-        time.sleep(0.05)
-    time.sleep(0.5)
-    process.send_signal(signal.SIGTERM)
-    _, stderr = process.communicate(timeout=60)
+    out, before, process, stderr = _signal_mid_run(tmp_path, signal.SIGTERM)
     lines = [line for line in stderr.decode().splitlines() if line.strip()]
     assert process.returncode == 143, stderr
     assert len(lines) == 1 and lines[0].startswith("mmnn: terminated"), lines
