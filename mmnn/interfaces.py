@@ -16,9 +16,12 @@ environments at once (its arrays have a leading environment axis):
 - :class:`Decoupler`: the term NN of eq. (17), from the controller's
   :class:`~mmnn.signals.Measurement` and the task errors its law computed
   (:class:`TaskErrors`).
+- :class:`PlantTruth`: what a privileged observer may ask of the true
+  plant (its dynamics, passive joints, applied torques); a plant offers it
+  as ``truth``, or none.
 - :class:`PlantObserver`: the one hook through which a privileged reference
-  (the oracle, the floor) is given the true plant at every step. Nothing
-  else sees the plant.
+  (the oracle, the floor) is given the plant's truth at every step. Nothing
+  else sees it but the IMU (the true motion) and the log.
 - :class:`Integrator`: advances the plant's ODE over one step.
 
 :class:`DecouplerContext` is what a decoupler is built from: the mini's
@@ -37,6 +40,7 @@ import numpy as np
 from .signals import PATHS, Measurement, Readings
 
 if TYPE_CHECKING:  # pragma: no cover - annotations only
+    from .model.macro_mini import MacroMiniModel
     from .model.mini import MiniModel
     from .networks.inputs import InputSpace, NetworkInputs
 
@@ -54,9 +58,9 @@ __all__ = [
     "MiniSide",
     "PathKnowledge",
     "Plant",
-    "PlantDynamics",
     "PlantObserver",
     "PlantSnapshot",
+    "PlantTruth",
     "Readings",
     "Sensor",
     "TaskErrors",
@@ -172,24 +176,6 @@ class PlantSnapshot(NamedTuple):
     rows: slice = slice(None)
 
 
-class PlantDynamics(NamedTuple):
-    r"""The true plant's terms at one state (for privileged references).
-
-    Attributes:
-        mass: joint-space inertia M, (nv, nv) [kg m^2].
-        bias: every torque but the actuators' and the disturbance's
-            (Coriolis, centrifugal, gravity, and the plant's own effects),
-            :math:`h` in :math:`M\dot v + h = \tau`, (nv,) [N m].
-        jacobian: world-aligned task Jacobian, (m, nv) [m/rad].
-        jacobian_dot_times_v: :math:`\dot J v`, (m,) [m/s^2].
-    """
-
-    mass: np.ndarray
-    bias: np.ndarray
-    jacobian: np.ndarray
-    jacobian_dot_times_v: np.ndarray
-
-
 class Integrator(Protocol):
     r"""One fixed step of :math:`\dot q = v,\ \dot v = a(q, v, \tau)`, every row."""
 
@@ -209,6 +195,13 @@ class Integrator(Protocol):
 class Plant(Protocol):
     """The true dynamics of the arm, and its state, for N environments.
 
+    What every plant must provide: its state, a step, and the task frame.
+    What only a privileged observer may ask of the true arm (its dynamics,
+    passive joints, the torque its drives applied) is its :class:`PlantTruth`,
+    which a plant may offer as ``truth``; without one, the privileged
+    references and the sensors that sense the true motion refuse to run on
+    it, and the log records the command as the applied torque.
+
     Attributes:
         n_env: number of environments.
         nv: number of actuated joints (macro first, then mini).
@@ -217,13 +210,6 @@ class Plant(Protocol):
         joint_names: the actuated joints' names, in state order.
         q: actuated joint positions of the current state, (N, nv) [rad].
         v: actuated joint velocities, (N, nv) [rad/s].
-        tau_applied: what the actuators applied over the last step (its
-            mean), (N, nv) [N m].
-        deflection: the passive joints' positions (a flexible macro),
-            (N, k) [rad]; k = 0 for a rigid arm.
-        passive_state: their positions and velocities now, (N, 2 k).
-        passive_accel: their accelerations at the start of the last step,
-            (N, k) [rad/s^2].
     """
 
     n_env: int
@@ -233,10 +219,6 @@ class Plant(Protocol):
     joint_names: tuple[str, ...]
     q: np.ndarray
     v: np.ndarray
-    tau_applied: np.ndarray
-    deflection: np.ndarray
-    passive_state: np.ndarray
-    passive_accel: np.ndarray
 
     def reset(self, q0: np.ndarray, v0: np.ndarray) -> None:
         """Set the state to (q0, v0), (nv,) or (N, nv)."""
@@ -256,12 +238,73 @@ class Plant(Protocol):
 
         Returns:
             The actuated joints' accelerations at the start of the step,
-            (N, nv) [rad/s^2]. The torque the actuators applied is
-            ``tau_applied`` afterwards.
+            (N, nv) [rad/s^2].
         """
 
     def keep(self, rows: np.ndarray) -> None:
         """Keep the environments ``rows`` (a run that ended leaves)."""
+
+
+class PlantTruth(Protocol):
+    r"""What a privileged observer may ask of the true plant (N environments).
+
+    The observer side of the knowledge boundary: the simulator hands it to
+    the privileged references (:class:`PlantObserver`), to the sensors that
+    sense the true motion (an IMU) and to the log. "Full" arrays are in the
+    true model's coordinates: the actuated joints and any passive one.
+
+    Attributes:
+        model: the true arm's :class:`mmnn.MacroMiniModel` (passive joints
+            included), for the analysis of a log.
+        passive_names: the passive joints' names (a flexible macro).
+        actuated_indices: the actuated joints' indices in the full state.
+        mini_indices: the mini joints' indices in the full state.
+        tau_applied: what the actuators applied over the last step (its
+            mean), (N, nv) [N m].
+        passive_state: the passive joints' positions [rad] and velocities
+            [rad/s] now, (N, 2 k); k = 0 for a rigid arm.
+        passive_accel: their accelerations at the start of the last step,
+            (N, k) [rad/s^2].
+    """
+
+    model: MacroMiniModel
+    passive_names: tuple[str, ...]
+    actuated_indices: np.ndarray
+    mini_indices: np.ndarray
+    tau_applied: np.ndarray
+    passive_state: np.ndarray
+    passive_accel: np.ndarray
+
+    def full_states(
+        self, q: np.ndarray, v: np.ndarray, rows: slice = slice(None)
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Actuated (q, v) (n, nv) of the environments ``rows``, with passive state."""
+
+    def dynamics_rows(self, q_full, v_full, rows: slice, out: tuple) -> None:
+        r"""True M, h, task J and :math:`\dot J v` of the environments ``rows``.
+
+        ``out`` is ``(mass, bias, jacobian, jdv)`` (n, ...) arrays, written;
+        the bias is every torque but the actuators' and the disturbance's.
+        """
+
+    def forward_dynamics_rows(self, q_full, v_full, tau_full, rows: slice, out):
+        """True joint accelerations of the environments ``rows`` for full torques."""
+
+    def coupling_residual(
+        self,
+        q: np.ndarray,
+        v: np.ndarray,
+        a_macro: np.ndarray,
+        out: np.ndarray,
+        rows: slice = slice(None),
+    ) -> None:
+        """The true coupling (eqs. 5, 20) at actuated (q, v), into ``out`` (n, m)."""
+
+    def base_motion(self, frame: str):
+        """Acceleration (world), angular velocity (frame axes), rotation of a frame.
+
+        The motion now of every environment; (N, 3), (N, 3), (N, 3, 3).
+        """
 
 
 class Sensor(Protocol):
@@ -288,12 +331,13 @@ class Sensor(Protocol):
         x: np.ndarray,
         xd: np.ndarray,
         out: Readings,
-        plant: Plant | None = None,
+        truth: PlantTruth | None = None,
     ) -> None:
         """Sample the true state (N rows) at control ``step``; deliver into ``out``.
 
-        ``plant`` is the true plant, for hardware that senses its motion
-        directly (an IMU): the sensors are part of the simulated world.
+        ``truth`` is the true plant's :class:`PlantTruth`, for hardware that
+        senses its motion directly (an IMU): the sensors are part of the
+        simulated world.
         """
 
     def describe(self, e: int = 0) -> dict:
@@ -378,8 +422,8 @@ class MiniSide(Protocol):
 class PlantObserver(Protocol):
     """A privileged reference: handed the true plant before each mini step."""
 
-    def observe_plant(self, plant: Plant, snapshot: PlantSnapshot) -> None:
-        """The true plant and its state at the start of this control step."""
+    def observe_plant(self, truth: PlantTruth, snapshot: PlantSnapshot) -> None:
+        """The true plant's :class:`PlantTruth` and its state at this step's start."""
 
 
 @dataclass(frozen=True)

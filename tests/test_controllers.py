@@ -627,7 +627,7 @@ def _observed(reference, model):
     snapshot = PlantSnapshot(
         0.0, plant.q, plant.v, x, xd, np.zeros((1, model.nv)), slice(0, 1)
     )
-    oracle.observe_plant(plant, snapshot)
+    oracle.observe_plant(plant.truth, snapshot)
     return oracle
 
 

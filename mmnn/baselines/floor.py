@@ -36,7 +36,7 @@ from ..controllers._kernels import (
     law_correction,
 )
 from ..errors import ConfigurationError
-from ..interfaces import Plant, PlantSnapshot
+from ..interfaces import PlantSnapshot, PlantTruth
 from ..signals import Readings
 from .reference import PrivilegedReference
 
@@ -76,9 +76,9 @@ class SensorLimitedFloor(PrivilegedReference):
         super().reset()
         self._truth = None
 
-    def observe_plant(self, plant: Plant, snapshot: PlantSnapshot) -> None:
-        """The true plant and its state at the start of this step."""
-        self._plant = plant
+    def observe_plant(self, truth: PlantTruth, snapshot: PlantSnapshot) -> None:
+        """The true plant's truth and its state at the start of this step."""
+        self._plant = truth
         self._truth = snapshot
 
     def _exact_torque(self, q, v, tau_other, a_des, out) -> None:

@@ -20,7 +20,7 @@ import numpy as np
 
 from ..controllers import Controller
 from ..errors import ConfigurationError
-from ..interfaces import Plant, PlantSnapshot
+from ..interfaces import PlantSnapshot, PlantTruth
 from ..signals import Readings
 from .reference import PrivilegedReference
 
@@ -74,6 +74,6 @@ class OracleDecoupler(PrivilegedReference):
         )
         return self._torque(self.correction, strict)
 
-    def observe_plant(self, plant: Plant, snapshot: PlantSnapshot) -> None:
-        """Take the true plant (its state is not used: the oracle is causal)."""
-        self._plant, self._rows = plant, snapshot.rows
+    def observe_plant(self, truth: PlantTruth, snapshot: PlantSnapshot) -> None:
+        """Take the true plant's truth (its state is not used: the oracle is causal)."""
+        self._plant, self._rows = truth, snapshot.rows

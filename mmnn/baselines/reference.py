@@ -12,7 +12,7 @@ import numpy as np
 
 from .._validation import positive
 from ..controllers import Controller
-from ..interfaces import Plant
+from ..interfaces import PlantTruth
 from ..stacking import Stacked
 
 
@@ -36,7 +36,7 @@ class PrivilegedReference(Stacked):
         self.controller = controller
         self.dt = positive(dt, "dt")
         self.n_env = controller.n_env
-        self._plant: Plant | None = None
+        self._plant: PlantTruth | None = None  # the true plant's truth
         self._rows = slice(None)
         self._allocate()
 

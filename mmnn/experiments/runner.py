@@ -267,8 +267,8 @@ def write_diverged(
 def analyse(experiment: Experiment, log: SimulationLog) -> RunResult:
     """A completed run's result: its metrics, true coupling, Lyapunov check."""
     scenario = experiment.scenario
-    plant = experiment.plant  # the truth, effects included
-    coupling, flange = coupling_and_flange_series(plant.model, log, plant.passive_names)
+    truth = experiment.plant.truth  # the true arm, effects included
+    coupling, flange = coupling_and_flange_series(truth.model, log, truth.passive_names)
     metrics = compute_metrics(log, scenario.metrics_window, coupling, flange)
     result = RunResult(
         scenario,

@@ -37,7 +37,7 @@ from .sampling import SampledChannel
 
 #: ``motion(frame) -> (acceleration (N, 3) world [m/s^2], angular velocity
 #: (N, 3) sensor axes [rad/s], rotation (N, 3, 3) sensor to world)``, one
-#: row per environment: the plant's ``base_motion``.
+#: row per environment: the plant truth's ``base_motion``.
 BaseMotion = Callable[[str], tuple[np.ndarray, np.ndarray, np.ndarray]]
 
 #: Standard gravity [m/s^2], for densities given in g.
@@ -164,7 +164,7 @@ class BaseImu(Stacked):
     def measure(self, step: int, out: Channel, motion: BaseMotion) -> None:
         """Sample at control step ``step``; deliver into ``out`` (accel, gyro).
 
-        ``motion`` is the true motion of the frames (the plant's
+        ``motion`` is the true motion of the frames (the plant truth's
         ``base_motion``: the sensor is part of the simulated world).
         """
         # the anti-alias filter runs at the control rate; the IMU samples it

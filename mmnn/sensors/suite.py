@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._validation import positive
+from ..errors import ConfigurationError
 from ..signals import Readings
 from ..stacking import Stacked
 from ._kernels import deliver_exact
@@ -94,7 +95,7 @@ class SensorSuite(Stacked):
         x: np.ndarray,
         xd: np.ndarray,
         out: Readings,
-        plant=None,
+        truth=None,
     ) -> None:
         """Sample the true state at control ``step``; deliver what arrives into ``out``.
 
@@ -105,7 +106,8 @@ class SensorSuite(Stacked):
             x: true end-point position, (N, m) [m].
             xd: true end-point velocity, (N, m) [m/s].
             out: the readings to write.
-            plant: the plant, for the IMU's true base motion.
+            truth: the true plant's :class:`~mmnn.interfaces.PlantTruth`,
+                for the IMU's true base motion.
         """
         nm = self.n_macro
         if self.exact:  # the true state, every step
@@ -131,7 +133,12 @@ class SensorSuite(Stacked):
         self.mini_joints.measure(step, q[:, nm:], v[:, nm:], out.mini_joints)
         self.end_point.measure(step, x, xd, out.end_point)
         if self.imu is not None:
-            self.imu.measure(step, out.imu, plant.base_motion)
+            if truth is None:
+                raise ConfigurationError(
+                    "the base IMU senses the true motion: the plant offers no truth "
+                    "to sense it from"
+                )
+            self.imu.measure(step, out.imu, truth.base_motion)
 
     def describe(self, e: int = 0) -> dict:
         """Environment ``e``'s hardware, for the results (see ``metrics.json``)."""

@@ -24,7 +24,7 @@ import numpy as np
 from .._jit import kernel
 from .._validation import as_vector
 from ..errors import InvalidParameter
-from ..interfaces import Integrator, PlantDynamics
+from ..interfaces import Integrator
 from ..model import MacroMiniModel
 from ..stacking import Stacked
 from .integrators import RK4Integrator
@@ -281,16 +281,13 @@ class ArmPlant(Stacked):
         """
         q = np.zeros(self.model.nq)
         q[self._act] = q0
-        pas, k = self._pas, self._stiffness[e, self._pas]
-        for _ in range(50):
-            g = self.model.gravity_torque(q)[pas]
-            residual = k * q[pas] + g
-            if np.max(np.abs(residual)) <= 1e-12 * max(1.0, np.max(np.abs(g))):
-                return q[pas].copy()
-            jac = self.model.gravity_torque_derivative(q)[np.ix_(pas, pas)]
-            q[pas] -= np.linalg.solve(np.diag(k) + jac, residual)
-        raise InvalidParameter(
-            "flexible joint", list(self.passive_names), "found no static equilibrium"
+        return static_deflection(
+            self.model.gravity_torque,
+            self.model.gravity_torque_derivative,
+            q,
+            self._pas,
+            self._stiffness[e, self._pas],
+            self.passive_names,
         )
 
     def _split(self) -> None:
@@ -304,21 +301,6 @@ class ArmPlant(Stacked):
     def deflection(self) -> np.ndarray:
         """The passive joints' positions, (N, n_passive) [rad]."""
         return self.q_full[:, self._pas]
-
-    @property
-    def passive_state(self) -> np.ndarray:
-        """Passive joints' positions [rad] and velocities [rad/s] now, (N, 2 k)."""
-        pas = self._pas
-        if not len(pas):
-            return self._no_passive
-        return np.concatenate((self.q_full[:, pas], self.v_full[:, pas]), axis=1)
-
-    @property
-    def passive_accel(self) -> np.ndarray:
-        """Passive joints' accelerations at the start of the last step, (N, k)."""
-        if not len(self._pas):
-            return self._no_passive
-        return self.a_prev[:, self._pas]
 
     def task_state(self) -> tuple[np.ndarray, np.ndarray]:
         """True end-point position (N, m) [m] and velocity (N, m) [m/s].
@@ -414,197 +396,38 @@ class ArmPlant(Stacked):
         )
         self._aba(q, v, self._effective, out)
 
-    # -- privileged evaluations (for the references) ---------------------------
-
-    def bias(self, q_full: np.ndarray, v_full: np.ndarray, e: int = 0) -> np.ndarray:
-        """Every torque but the actuators' and the disturbance's (nv_full,) [N m].
-
-        Coriolis, centrifugal and gravity, friction, and the passive joints'
-        springs and dampers, at one state of environment ``e``.
-        """
-        zero = np.zeros(self.model.nv)
-        effects = np.empty(self.model.nv)
-        effect_torque(
-            q_full,
-            v_full,
-            zero,
-            self._viscous[e],
-            self._coulomb[e],
-            self._smoothing[e],
-            self._stiffness[e],
-            self._damping[e],
-            effects,
-        )
-        return self.model.nonlinear_effects(q_full, v_full) - effects
-
-    def dynamics(
-        self, q_full: np.ndarray, v_full: np.ndarray, e: int = 0
-    ) -> PlantDynamics:
-        """True M, h, task J and J̇v at one full state of environment ``e``."""
-        model = self.model
-        return PlantDynamics(
-            model.mass_matrix(q_full),
-            self.bias(q_full, v_full, e),
-            model.task_jacobian(q_full),
-            model.task_jacobian_dot_times_v(q_full, v_full),
-        )
-
-    def forward_dynamics(
-        self, q_full: np.ndarray, v_full: np.ndarray, tau_full: np.ndarray, e: int = 0
-    ) -> np.ndarray:
-        """True joint accelerations of environment ``e``, full torques (privileged)."""
-        tau = as_vector(tau_full, self.model.nv, "tau")
-        q = as_vector(q_full, self.model.nq, "q")
-        v = as_vector(v_full, self.model.nv, "v")
-        effective = np.empty(self.model.nv)
-        effect_torque(
-            q,
-            v,
-            tau,
-            self._viscous[e],
-            self._coulomb[e],
-            self._smoothing[e],
-            self._stiffness[e],
-            self._damping[e],
-            effective,
-        )
-        return self.model.forward_dynamics_unchecked(q, v, effective)
-
-    def full_states(
-        self, q: np.ndarray, v: np.ndarray, rows: slice = slice(None)
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Actuated (q, v) (n, nv) of the environments ``rows``, with passive state."""
-        if not len(self._pas):
-            return q, v
-        q_full, v_full = self.q_full[rows].copy(), self.v_full[rows].copy()
-        q_full[:, self._act], v_full[:, self._act] = q, v
-        return q_full, v_full
-
-    def dynamics_rows(self, q_full, v_full, rows: slice, out: tuple) -> None:
-        """True M, h, task J and J̇v of the environments ``rows`` (privileged).
-
-        Args:
-            q_full: their full states' positions, (n, nq) [rad].
-            v_full: velocities, (n, nv_full) [rad/s].
-            rows: which environments of the plant they are.
-            out: ``(mass, bias, jacobian, jdv)`` (n, ...) arrays, written; the
-                bias is every torque but the actuators' and the disturbance's
-                (the nonlinear effects, friction, passive springs and dampers).
-        """
-        self.model.dynamics_rows(q_full, v_full, out)
-        bias = out[1]
-        effects = np.empty(bias.shape)
-        batch_effect_torque(
-            q_full,
-            v_full,
-            np.zeros(bias.shape),
-            self._viscous[rows],
-            self._coulomb[rows],
-            self._smoothing[rows],
-            self._stiffness[rows],
-            self._damping[rows],
-            effects,
-        )
-        np.subtract(bias, effects, out=bias)
-
-    def forward_dynamics_rows(self, q_full, v_full, tau_full, rows: slice, out) -> None:
-        """True joint accelerations of the environments ``rows`` for full torques."""
-        effective = np.empty(tau_full.shape)
-        batch_effect_torque(
-            q_full,
-            v_full,
-            tau_full,
-            self._viscous[rows],
-            self._coulomb[rows],
-            self._smoothing[rows],
-            self._stiffness[rows],
-            self._damping[rows],
-            effective,
-        )
-        self.model.forward_dynamics_rows(q_full, v_full, effective, out)
-
     @property
-    def mini_indices(self) -> np.ndarray:
-        """The mini joints' indices in the full state."""
-        return self._mini
+    def truth(self):
+        """What a privileged observer may ask of this plant (:class:`ArmTruth`)."""
+        from .truth import ArmTruth  # it evaluates this module's effects
 
-    @property
-    def actuated_indices(self) -> np.ndarray:
-        """The actuated joints' indices in the full state."""
-        return self._act
+        return ArmTruth(self)
 
-    def full_state(
-        self, q: np.ndarray, v: np.ndarray, e: int = 0
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Actuated (q, v) of environment ``e`` completed with its passive state."""
-        if not len(self._pas):
-            return q, v
-        q_full, v_full = self.q_full[e].copy(), self.v_full[e].copy()
-        q_full[self._act], v_full[self._act] = q, v
-        return q_full, v_full
 
-    def coupling_residual(
-        self,
-        q: np.ndarray,
-        v: np.ndarray,
-        a_macro: np.ndarray,
-        out: np.ndarray,
-        rows: slice = slice(None),
-    ) -> None:
-        """The true coupling at actuated (q, v) and macro accelerations (privileged).
+def static_deflection(gravity, derivative, q, passive, stiffness, names) -> np.ndarray:
+    r"""Passive deflections at rest: :math:`k q_p + g_p(q) = 0`, by Newton.
 
-        Into ``out`` (n, m) [m/s^2], for the environments ``rows`` of the
-        plant; passive joints take their current state and last acceleration.
-        """
-        if not len(self._pas):
-            self.model.coupling_residual_rows(q, v, a_macro, out)
-            return
-        n = self.model.n_macro
-        for e, plant_e in enumerate(range(self.n_env)[rows]):
-            q_full, v_full = self.full_state(q[e], v[e], plant_e)
-            a_full = self.a_prev[plant_e].copy()
-            a_full[self._act[: self.n_macro]] = a_macro[e]
-            out[e] = self.model.coupling_residual_unchecked(
-                q_full, v_full, a_full[:n]
-            ).total
+    Args:
+        gravity: ``g(q)``, the generalised gravity torque (n,) [N m].
+        derivative: ``dg/dq(q)`` (n, n) [N m/rad].
+        q: the full positions, the actuated ones set (n,) [rad]; the passive
+            ones are the first guess, and are overwritten.
+        passive: the passive joints' indices in ``q``.
+        stiffness: their stiffness k [N m/rad].
+        names: their names (for the error).
 
-    def base_motion(self, frame: str):
-        """Acceleration (world), angular velocity (frame axes), rotation of a frame.
-
-        The motion now of every environment, under the torque held over the
-        last step (zero acceleration before the first step: the arm was at
-        rest); (N, 3), (N, 3), (N, 3, 3).
-        """
-        n = self.n_env
-        acc, omega, rot = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3, 3))
-        for e in range(n):
-            if np.any(self._tau_last[e]):
-                a = self.model.forward_dynamics_unchecked(
-                    self.q_full[e], self.v_full[e], self._effective_last(e)
-                )
-            else:
-                a = np.zeros(self.model.nv)
-            acc[e], omega[e], rot[e] = self.model.frame_motion(
-                self.q_full[e], self.v_full[e], a, frame
-            )
-        return acc, omega, rot
-
-    def _effective_last(self, e: int) -> np.ndarray:
-        if not self._effects:
-            return self._tau_last[e]
-        out = np.empty(self.model.nv)
-        effect_torque(
-            self.q_full[e],
-            self.v_full[e],
-            self._tau_last[e],
-            self._viscous[e],
-            self._coulomb[e],
-            self._smoothing[e],
-            self._stiffness[e],
-            self._damping[e],
-            out,
-        )
-        return out
+    Raises:
+        InvalidParameter: no equilibrium within 50 iterations.
+    """
+    pas, k = passive, stiffness
+    for _ in range(50):
+        g = gravity(q)[pas]
+        residual = k * q[pas] + g
+        if np.max(np.abs(residual)) <= 1e-12 * max(1.0, np.max(np.abs(g))):
+            return q[pas].copy()
+        jac = derivative(q)[np.ix_(pas, pas)]
+        q[pas] -= np.linalg.solve(np.diag(k) + jac, residual)
+    raise InvalidParameter("flexible joint", list(names), "found no static equilibrium")
 
 
 def _rows(value, n_env: int, size: int, name: str) -> np.ndarray:

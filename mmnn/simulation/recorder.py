@@ -13,7 +13,7 @@ import numpy as np
 
 from .._jit import kernel
 from ..errors import InvalidParameter, ShapeMismatch
-from ..interfaces import Plant
+from ..interfaces import Plant, PlantTruth
 from .log import COLUMNS, SimulationLog
 
 #: Per-step columns written together, in this order, by one compiled call.
@@ -37,13 +37,15 @@ _PACKED = (
 _PACKED_MEAS = ("q_meas", "v_meas", "x_meas", "xd_meas")
 
 
-def _layout(plant: Plant) -> tuple[dict[str, slice], dict[str, int]]:
+def _layout(
+    plant: Plant, truth: PlantTruth | None
+) -> tuple[dict[str, slice], dict[str, int]]:
     """Where each packed column sits in its table, and the tables' widths."""
     sizes = {
         "": 1,
         "nv": plant.nv,
         "m": plant.task_dim,
-        "passive": plant.deflection.shape[1],
+        "passive": 0 if truth is None else len(truth.passive_names),
     }
     slices: dict[str, slice] = {}
     widths: dict[str, int] = {}
@@ -68,7 +70,10 @@ def weight_stride(weights_shape: tuple | None) -> int:
 
 
 def log_bytes_per_step(
-    plant: Plant, weights_shape: tuple | None, exact_sensor: bool
+    plant: Plant,
+    weights_shape: tuple | None,
+    exact_sensor: bool,
+    truth: PlantTruth | None = None,
 ) -> float:
     """Memory one environment's log takes per control step [bytes].
 
@@ -76,8 +81,9 @@ def log_bytes_per_step(
         plant: the plant (its sizes).
         weights_shape: one environment's weights' shape, or None.
         exact_sensor: the readings are the true state (not stored).
+        truth: its truth (the passive joints), or None.
     """
-    _, widths = _layout(plant)
+    _, widths = _layout(plant, truth)
     width = widths["state"] + (0 if exact_sensor else widths["meas"])
     if weights_shape is not None:
         width += np.prod(weights_shape) / weight_stride(weights_shape)
@@ -89,6 +95,7 @@ class Recorder:
 
     Args:
         plant: the plant (for the sizes and joint names).
+        truth: its truth (the passive joints' names), or None.
         capacity: steps allocated at first (grows as needed), or the run's
             length when only a window is kept.
         dt: control period [s].
@@ -101,6 +108,7 @@ class Recorder:
     def __init__(
         self,
         plant: Plant,
+        truth: PlantTruth | None,
         capacity: int,
         dt: float,
         weights_shape: list,
@@ -108,7 +116,7 @@ class Recorder:
         exact_sensor: bool,
         window: tuple[int, int] | None = None,
     ):
-        self.plant = plant
+        self.plant, self.truth = plant, truth
         self.n_env = plant.n_env
         self.exact_sensor = exact_sensor
         self.dt = dt
@@ -117,7 +125,7 @@ class Recorder:
         self.meta = [dict(m or {}) for m in meta]
         self.joint_names = plant.joint_names
         self.n_macro, self.task_dim = plant.n_macro, plant.task_dim
-        self._slices, self._widths = _layout(plant)
+        self._slices, self._widths = _layout(plant, truth)
         self.first = 0 if window is None else int(window[0])
         rows = (
             max(int(capacity), 1) if window is None else max(window[1] - window[0], 0)
@@ -153,7 +161,7 @@ class Recorder:
     def bytes_per_step(self) -> float:
         """Memory the logs take per control step [bytes], all environments."""
         return sum(
-            log_bytes_per_step(self.plant, shape, self.exact_sensor)
+            log_bytes_per_step(self.plant, shape, self.exact_sensor, self.truth)
             for shape in self.shapes
         )
 
@@ -312,7 +320,7 @@ class Recorder:
             rows,
         )
         log.meta = dict(self.meta[e])
-        passive = tuple(getattr(self.plant, "passive_names", ()))
+        passive = () if self.truth is None else tuple(self.truth.passive_names)
         if passive:  # the names of the deflection columns
             log.meta["passive_names"] = list(passive)
         log.meta["weights_norm_max"] = float(self.weights_max[e])

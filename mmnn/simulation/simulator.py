@@ -71,18 +71,7 @@ _NOT_DIVERGENCE = (ShapeMismatch, ConfigurationError, InvalidParameter)
 
 #: What each piece must provide, for a clear error when it does not.
 _REQUIRED = {
-    "plant": (
-        "reset",
-        "step",
-        "task_state",
-        "nv",
-        "n_macro",
-        "task_dim",
-        "tau_applied",
-        "deflection",
-        "passive_state",
-        "passive_accel",
-    ),
+    "plant": ("reset", "step", "task_state", "keep", "nv", "n_macro", "task_dim"),
     "macro_controller": ("reset", "compute_torque"),
     "mini": ("reset", "tick", "reference", "singular", "measurement", "correction"),
     "sensor": ("reset", "measure", "exact", "describe", "readings"),
@@ -146,6 +135,9 @@ class Simulator:
             raise ConfigurationError("the simulator needs the sensor hardware")
         _require(sensor, "sensor")
         self.plant = plant
+        #: what the privileged observers, the IMU and the log may ask of
+        #: the true plant; None for a plant that offers none
+        self.truth = getattr(plant, "truth", None)
         self.macro_controller = macro_controller
         self.dt = positive(dt, "dt")
         n = getattr(plant, "n_env", 1)
@@ -157,6 +149,14 @@ class Simulator:
             raise ConfigurationError(
                 f"the mini's side steps {start} environments, the plant {n}"
             )
+        if self.truth is None:
+            for part in self.parts:
+                if part.observes:
+                    raise ConfigurationError(
+                        f"{type(part.side).__name__} is a privileged reference: it "
+                        f"needs the true plant's truth, which "
+                        f"{type(plant).__name__} does not offer"
+                    )
         if disturbance is None:
             disturbance = NoDisturbance(plant.nv)
         disturbances = (
@@ -248,6 +248,7 @@ class Simulator:
         self._distance = np.empty(n)
         self._blown = np.zeros(n, dtype=bool)
         self._x_r = np.zeros((n, plant.task_dim))
+        self._no_passive = np.zeros((n, 0))
         self._k = 0
         self._wall = 0.0
         self._outcomes: dict[int, SimulationDiverged] = {}
@@ -263,6 +264,7 @@ class Simulator:
             )
         self._recorder = Recorder(
             plant,
+            self.truth,
             capacity,
             self.dt,
             self._weight_shapes(),
@@ -311,7 +313,7 @@ class Simulator:
                 ``n_steps`` steps need more than the memory available now.
         """
         per_step = sum(
-            log_bytes_per_step(self.plant, shape, self.sensor.exact)
+            log_bytes_per_step(self.plant, shape, self.sensor.exact, self.truth)
             for shape in self._weight_shapes()
         )
         per_step += 8.0 * (self.plant.nv + 1) * self.n_env  # disturbance tables
@@ -403,7 +405,7 @@ class Simulator:
                     None,
                 )
         q, v = plant.q, plant.v
-        self.sensor.measure(k, q, v, x, xd, self.readings, plant)
+        self.sensor.measure(k, q, v, x, xd, self.readings, self.truth)
         tau = self._tau
         try:
             tau[:, :nm] = self.macro_controller.compute_torque(t, q[:, :nm], v[:, :nm])
@@ -427,7 +429,7 @@ class Simulator:
                         tau[rows] + tau_dist[rows],
                         rows,
                     )
-                    side.observe_plant(plant, snapshot)
+                    side.observe_plant(self.truth, snapshot)
                 tau[part.rows, nm:] = side.tick(t, part.readings, strict=False)
             except _NOT_DIVERGENCE:
                 raise  # a wiring or input mistake, not the arm's behaviour
@@ -449,7 +451,8 @@ class Simulator:
             ended = np.array(sorted(failed), dtype=np.int64)
             self._end(ended, [failed[e] for e in ended], q, v, t, t, k)
             tau[ended] = 0.0  # integrated once more, then dropped
-        passive = plant.passive_state
+        truth = self.truth
+        passive = self._no_passive if truth is None else truth.passive_state
         a = plant.step(tau, tau_dist, self.dt)
         self._record(k, q, v, a, x, xd, x_r, tau, tau_dist, passive, ended)
         self._k = k + 1
@@ -478,8 +481,11 @@ class Simulator:
 
     def _record(self, k, q, v, a, x, xd, x_r, tau, tau_dist, passive, ended) -> None:
         """Log step ``k`` of every environment that goes on."""
-        recorder, plant = self._recorder, self.plant
-        tau_applied, passive_accel = plant.tau_applied, plant.passive_accel
+        recorder, truth = self._recorder, self.truth
+        if truth is None:  # the command, as ideal drives apply it
+            tau_applied, passive_accel = tau, self._no_passive
+        else:
+            tau_applied, passive_accel = truth.tau_applied, truth.passive_accel
         if ended is None and len(self.parts) == 1:
             recorder.record(
                 k,
@@ -688,6 +694,7 @@ class Simulator:
         self._tau = self._tau[keep]
         self._in_flight = self._in_flight[:, keep]
         self._x_r = self._x_r[keep]
+        self._no_passive = self._no_passive[keep]
         self._readings()
 
 

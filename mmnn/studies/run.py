@@ -177,9 +177,9 @@ def window_metrics(experiment: Experiment, log: SimulationLog) -> Metrics:
             list(window),
             f"holds no step of the run (0 to {log.duration:g} s)",
         )
-    plant = experiment.plant
-    model = plant.model
-    q, v, a = full_states(model, log, plant.passive_names)
+    truth = experiment.plant.truth
+    model = truth.model
+    q, v, a = full_states(model, log, truth.passive_names)
     nm = model.n_macro
     coupling = np.full((log.steps, model.task_dim), np.nan)
     flange = np.full((log.steps, 3), np.nan)

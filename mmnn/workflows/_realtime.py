@@ -157,9 +157,9 @@ def served_metrics(robot, result) -> tuple[dict, np.ndarray | None]:
     out: dict = {}
     coupling = None
     if log is not None and log.steps:
-        plant = experiment.plant
+        truth = experiment.plant.truth
         coupling, flange = coupling_and_flange_series(
-            plant.model, log, plant.passive_names
+            truth.model, log, truth.passive_names
         )
         start, stop = robot.scenario.metrics_window
         if stop > log.duration:  # stopped early: the window up to where it got
