@@ -87,6 +87,7 @@ def cmd_run(args) -> int:
         baseline=not args.no_baseline,
         progress=_progress(args),
         **_given(args, "decoupler", "seed", "duration", "html", "fps", "magnify"),
+        engine=args.engine,
     )
     _say(args, outcome.summary_lines())
     if args.live:
@@ -292,6 +293,8 @@ _COMMANDS = {
                         "metrics window scales with it"}),
         ("--no-baseline", {"action": "store_true",
                            "help": "skip the no-decoupler twin run"}),
+        ("--engine", {"choices": ("pinocchio", "mujoco"), "help": "what integrates "
+                      "the true arm (default: the scenario's [plant] engine)"}),
         *_OUTPUT, *_ANIMATION,
     ]),
     "paper": (cmd_paper, "reproduce the paper's experiments A and B", [

@@ -572,9 +572,9 @@ def test_controller_reset_returns_it_to_its_initial_state(model):
     The controller of the realistic experiment A (differenced mini joint
     velocities, the end-point's low-pass differentiator, the adaptive
     default decoupler: state in each) is ticked through 700 steps of a
-    moving arm (its least squares learns from 0.5 s); a second pass without reset differs (the state is
-    there), a pass after reset() and one of a new controller repeat the
-    first exactly.
+    moving arm (its least squares learns from 0.5 s); a second pass without
+    reset differs (the state is there), a pass after reset() and one of a
+    new controller repeat the first exactly.
     """
     scenario = "paper_a_realistic"
     controller = Controller.from_scenario(scenario)

@@ -110,6 +110,9 @@ class PlantSettings:
     """``[plant]``: the effects the nominal model leaves out (all off by default).
 
     Attributes:
+        engine: what integrates the true arm: ``"pinocchio"`` (mmnn's plant,
+            Pinocchio's ABA) or ``"mujoco"`` (the URDF loaded by MuJoCo,
+            :mod:`mmnn.simulation.mujoco_plant`; the ``mujoco`` extra).
         friction: joint friction, macro and mini.
         actuators: the mini's drives (saturation, bandwidth).
         model_error: the mini's true link inertias.
@@ -117,6 +120,7 @@ class PlantSettings:
         flexible: a passive elastic joint in the macro.
     """
 
+    engine: str = "pinocchio"
     friction: FrictionSettings | None = None
     actuators: ActuatorSettings | None = None
     model_error: ModelErrorSettings | None = None

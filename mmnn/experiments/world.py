@@ -19,7 +19,7 @@ from ..controllers import (
 )
 from ..errors import InvalidParameter, ScenarioError
 from ..filters import butterworth_delay
-from ..interfaces import PathKnowledge
+from ..interfaces import PathKnowledge, Plant
 from ..model import MacroMiniModel
 from ..model.plant_model import (
     passive_joint_stiffness,
@@ -42,11 +42,16 @@ from .scenario import Scenario
 #: Suffix of a flexible joint's name: ``<joint>_flex``.
 FLEX_SUFFIX = "_flex"
 
+#: What can integrate the true arm (``[plant] engine``).
+ENGINES = ("pinocchio", "mujoco")
 
-def build_plant(
-    scenario: Scenario, nominal: MacroMiniModel, q0: np.ndarray
-) -> ArmPlant:
+
+def build_plant(scenario: Scenario, nominal: MacroMiniModel, q0: np.ndarray) -> Plant:
     """The true arm of ``scenario``: the nominal model and ``[plant]``'s effects.
+
+    Integrated by ``[plant] engine``: an :class:`~mmnn.simulation.ArmPlant`
+    (Pinocchio), or a :class:`~mmnn.simulation.mujoco_plant.MujocoPlant`
+    built from the same description.
 
     Args:
         scenario: the settings.
@@ -64,6 +69,10 @@ def build_plant(
             f"{', '.join(INTEGRATORS)}"
         )
     settings = scenario.plant
+    if settings.engine not in ENGINES:
+        raise ScenarioError(
+            f"[plant] engine: {settings.engine!r} is not one of {', '.join(ENGINES)}"
+        )
     model = nominal.pinocchio_model
     if settings.model_error is not None:
         error = settings.model_error
@@ -129,6 +138,19 @@ def build_plant(
                 a.bandwidth_hz,
                 f"must be below Nyquist ({0.5 / scenario.dt:g} Hz)",
             )
+    if settings.engine == "mujoco":
+        from ..simulation.mujoco_plant import MujocoPlant
+
+        return MujocoPlant(
+            true,
+            INTEGRATORS[scenario.integrator](),
+            passive=passive,
+            stiffness=stiffness,
+            damping=damping,
+            friction=friction,
+            drives=drives,
+            inertia_from_model=_edited_joints(settings, true, passive),
+        )
     return ArmPlant(
         true,
         INTEGRATORS[scenario.integrator](),
@@ -138,6 +160,26 @@ def build_plant(
         friction=friction,
         drives=drives,
     )
+
+
+def _edited_joints(settings, true: MacroMiniModel, passive) -> tuple[str, ...]:
+    """The joints whose inertia the model error, the payload or a split changed."""
+    model = true.pinocchio_model
+    joints = set(passive)
+    links = set()
+    if settings.model_error is not None:
+        error = settings.model_error
+        links |= set(error.mass_factor) | set(error.inertia_factor)
+        links |= set(error.com_offset)
+    for link in links:
+        frame = model.frames[model.getFrameId(link)]
+        joints.add(model.names[frame.parentJoint])
+    if settings.payload is not None:
+        frame = model.frames[model.getFrameId(true.end_effector)]
+        joints.add(model.names[frame.parentJoint])
+    for name in passive:
+        joints.add(model.names[model.parents[model.getJointId(name)]])
+    return tuple(sorted(joints))
 
 
 def _flexible_gains(scenario, true: MacroMiniModel, name: str, q0: np.ndarray):

@@ -12,22 +12,27 @@ from __future__ import annotations
 
 import numpy as np
 
-from .plant import ArmPlant, batch_effect_torque, effect_torque
+from .plant import batch_effect_torque, effect_torque
 
 
-class ArmTruth:
-    """The privileged view of an :class:`ArmPlant` (reads it, changes nothing).
+class FullStateTruth:
+    """What every plant that keeps a full state shares in its privileged view.
+
+    The plant's state in the true model's coordinates (``q_full``,
+    ``v_full``, the accelerations ``a_prev`` of the last step's start), its
+    actuated and passive joints, and the coupling residual (eqs. 5, 20) on
+    its true model at that state. Reads the plant, changes nothing.
 
     Args:
-        plant: the plant.
+        plant: the plant (an :class:`ArmPlant` or a plant with its fields).
     """
 
-    def __init__(self, plant: ArmPlant):
+    def __init__(self, plant):
         self.plant = plant
 
     @property
     def model(self):
-        """The true model (passive joints included)."""
+        """The true model (passive joints included), Pinocchio's."""
         return self.plant.model
 
     @property
@@ -78,6 +83,42 @@ class ArmTruth:
         q_full[:, plant._act], v_full[:, plant._act] = q, v
         return q_full, v_full
 
+    def coupling_residual(
+        self,
+        q: np.ndarray,
+        v: np.ndarray,
+        a_macro: np.ndarray,
+        out: np.ndarray,
+        rows: slice = slice(None),
+    ) -> None:
+        """The true coupling at actuated (q, v) and macro accelerations.
+
+        Into ``out`` (n, m) [m/s^2], for the environments ``rows`` of the
+        plant; passive joints take their current state and last acceleration.
+        """
+        plant = self.plant
+        model = plant.model
+        if not len(plant._pas):
+            model.coupling_residual_rows(q, v, a_macro, out)
+            return
+        for e, plant_e in enumerate(range(plant.n_env)[rows]):
+            q_full, v_full = self.full_states(
+                q[e : e + 1], v[e : e + 1], slice(plant_e, plant_e + 1)
+            )
+            a_full = plant.a_prev[plant_e].copy()
+            a_full[plant._act[: plant.n_macro]] = a_macro[e]
+            out[e] = model.coupling_residual_unchecked(
+                q_full[0], v_full[0], a_full[: model.n_macro]
+            ).total
+
+
+class ArmTruth(FullStateTruth):
+    """The privileged view of an :class:`ArmPlant`: its terms from Pinocchio.
+
+    Args:
+        plant: the plant.
+    """
+
     def _effects(self, q_full, v_full, tau_full, rows, out) -> None:
         """``tau_full`` less friction and the passive springs, rows ``rows``."""
         plant = self.plant
@@ -115,34 +156,6 @@ class ArmTruth:
         effective = np.empty(tau_full.shape)
         self._effects(q_full, v_full, tau_full, rows, effective)
         self.plant.model.forward_dynamics_rows(q_full, v_full, effective, out)
-
-    def coupling_residual(
-        self,
-        q: np.ndarray,
-        v: np.ndarray,
-        a_macro: np.ndarray,
-        out: np.ndarray,
-        rows: slice = slice(None),
-    ) -> None:
-        """The true coupling at actuated (q, v) and macro accelerations.
-
-        Into ``out`` (n, m) [m/s^2], for the environments ``rows`` of the
-        plant; passive joints take their current state and last acceleration.
-        """
-        plant = self.plant
-        model = plant.model
-        if not len(plant._pas):
-            model.coupling_residual_rows(q, v, a_macro, out)
-            return
-        for e, plant_e in enumerate(range(plant.n_env)[rows]):
-            q_full, v_full = self.full_states(
-                q[e : e + 1], v[e : e + 1], slice(plant_e, plant_e + 1)
-            )
-            a_full = plant.a_prev[plant_e].copy()
-            a_full[plant._act[: plant.n_macro]] = a_macro[e]
-            out[e] = model.coupling_residual_unchecked(
-                q_full[0], v_full[0], a_full[: model.n_macro]
-            ).total
 
     def base_motion(self, frame: str):
         """Acceleration (world), angular velocity (frame axes), rotation of a frame.

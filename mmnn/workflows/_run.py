@@ -77,6 +77,7 @@ def scenario_with(
     decoupler: str | None = None,
     seed: int | None = None,
     duration: float | None = None,
+    engine: str | None = None,
 ) -> Scenario:
     """A scenario (a name, a file or one loaded) with the usual overrides."""
     if not isinstance(scenario, Scenario):
@@ -87,6 +88,10 @@ def scenario_with(
         scenario = scenario.replace(seed=seed)
     if duration is not None:
         scenario = scenario.with_duration(duration)
+    if engine is not None:
+        scenario = scenario.replace(
+            plant=dataclasses.replace(scenario.plant, engine=engine)
+        )
     return scenario
 
 
@@ -107,6 +112,7 @@ def run(
     fps: float = 30.0,
     magnify: float | None = None,
     progress=False,
+    engine: str | None = None,
 ) -> RunOutcome:
     """Run a scenario (and its no-decoupler twin) and write its results.
 
@@ -126,12 +132,14 @@ def run(
         magnify: its error magnification (default: automatic).
         progress: True for a bar on stderr, a tqdm bar, or a callback
             ``(done, total)`` of the steps.
+        engine: what integrates the true arm (``"pinocchio"``, ``"mujoco"``),
+            instead of the scenario's ``[plant] engine``.
 
     Raises:
         MmnnError: bad settings or outputs (before any run); a run that
             diverged (its partial log written).
     """
-    scenario = scenario_with(scenario, decoupler, seed, duration)
+    scenario = scenario_with(scenario, decoupler, seed, duration, engine)
     out = check_output_directory(
         out if out is not None else default_out("run", scenario.name)
     )
