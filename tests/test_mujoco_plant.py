@@ -237,3 +237,17 @@ def test_the_engine_override_reaches_the_scenario():
     scenario = scenario_with("paper_a", engine="mujoco")
     assert scenario.plant.engine == "mujoco"
     assert isinstance(build_experiment(scenario).plant, MujocoPlant)
+
+
+def test_stacked_runs_equal_single_runs():
+    """Three seeds of paper_b_realistic in one batch: each as it runs alone."""
+    from mmnn.experiments.batch import run_experiments
+
+    base = _engine(load_scenario("paper_b_realistic"), "mujoco").with_duration(0.2)
+    experiments = [build_experiment(base.replace(seed=s)) for s in (1, 2, 3)]
+    together = run_experiments(experiments)
+    for seed, log in zip((1, 2, 3), together, strict=True):
+        alone = build_experiment(base.replace(seed=seed)).run()
+        np.testing.assert_array_equal(log.x, alone.x)
+        np.testing.assert_array_equal(log.q, alone.q)
+    assert not np.array_equal(together[0].x, together[1].x)

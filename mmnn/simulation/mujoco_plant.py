@@ -131,7 +131,7 @@ def _insert_passive(root, model: MacroMiniModel, name: str) -> None:
     placement = pm.jointPlacements[jid]
     moved = f"{link}_flex"
     ET.SubElement(root, "link", name=moved)
-    hinge = ET.SubElement(root, "joint", name=name, type="revolute")
+    hinge = ET.SubElement(root, "joint", name=name, type="continuous")
     ET.SubElement(hinge, "parent", link=link)
     ET.SubElement(hinge, "child", link=moved)
     ET.SubElement(
@@ -141,7 +141,6 @@ def _insert_passive(root, model: MacroMiniModel, name: str) -> None:
         rpy=" ".join(repr(float(c)) for c in pin.rpy.matrixToRpy(placement.rotation)),
     )
     ET.SubElement(hinge, "axis", xyz=_AXES[pm.joints[jid].shortname()])
-    ET.SubElement(hinge, "limit", lower="-3.2", upper="3.2", effort="0", velocity="0")
     child = children[0]
     child.find("parent").set("link", moved)
     origin = child.find("origin")
