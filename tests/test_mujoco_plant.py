@@ -23,6 +23,7 @@ from mmnn.experiments import (
 )
 from mmnn.experiments.plant_settings import (
     ActuatorSettings,
+    FlexibleSettings,
     FrictionSettings,
 )
 from mmnn.experiments.world import build_plant
@@ -210,6 +211,15 @@ def test_the_truth_terms_are_pinocchios(name):
                 s.plant, friction=FrictionSettings({}, {"mini": 0.1}, 0.05)
             ),
             r"\[plant.friction\] smoothing_velocity",
+        ),
+        (
+            lambda s: dataclasses.replace(
+                s.plant,
+                flexible=FlexibleSettings(
+                    "macro_joint", 3.0, position=0.0, armature=0.05
+                ),
+            ),
+            r"\[plant.flexible\] position",
         ),
         (
             lambda s: dataclasses.replace(s.plant, engine="bullet"),

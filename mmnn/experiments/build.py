@@ -27,11 +27,12 @@ from ..disturbances import (
     SumDisturbance,
 )
 from ..errors import MmnnError, NotWithinConfigurationLimits, ScenarioError
+from ..interfaces import Plant
 from ..model import MacroMiniModel
 from ..model.compose import Placement, assemble
 from ..networks import InputSpace
 from ..resources import resolve_urdf
-from ..simulation import ArmPlant, SimulationLog, Simulator
+from ..simulation import SimulationLog, Simulator
 from .macro_check import check_macro_loop
 from .scenario import DisturbanceSettings, Scenario
 from .world import build_plant, build_processing, build_sensor, path_knowledge
@@ -45,7 +46,8 @@ class Experiment:
         scenario: the settings it was built from.
         model: the nominal model (what the controllers' knowledge is cut
             from).
-        plant: the true arm the simulator integrates.
+        plant: the true arm the simulator integrates (an ``ArmPlant``, or a
+            ``MujocoPlant`` under ``[plant] engine = "mujoco"``).
         simulator: ready to run.
         q0: initial actuated joint positions [rad].
         v0: initial actuated joint velocities [rad/s].
@@ -53,7 +55,7 @@ class Experiment:
 
     scenario: Scenario
     model: MacroMiniModel
-    plant: ArmPlant
+    plant: Plant
     simulator: Simulator
     q0: np.ndarray
     v0: np.ndarray

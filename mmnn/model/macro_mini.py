@@ -281,6 +281,29 @@ class MacroMiniModel:
             raise JointNotFound(name, self.joint_names, "the model")
         return self.joint_names.index(name)
 
+    def joint_inertia(self, name: str) -> tuple[float, np.ndarray, np.ndarray]:
+        """The inertia joint ``name`` carries, in the joint's frame.
+
+        Returns:
+            Its mass [kg], centre of mass (3,) [m] and rotational inertia
+            about the centre of mass (3, 3) [kg m^2].
+
+        Raises:
+            JointNotFound: no joint of that name.
+        """
+        self.joint_index(name)
+        inertia = self._model.inertias[self._model.getJointId(name)]
+        return (
+            float(inertia.mass),
+            np.array(inertia.lever, dtype=float),
+            np.array(inertia.inertia, dtype=float),
+        )
+
+    @property
+    def armature(self) -> np.ndarray:
+        """Motor-side inertia added to each joint's diagonal, (nv,) [kg m^2]."""
+        return np.array(self._model.armature, dtype=float)
+
     @property
     def pinocchio_model(self) -> pin.Model:
         """The underlying Pinocchio model (shared, not a copy: do not modify)."""

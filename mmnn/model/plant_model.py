@@ -18,6 +18,7 @@ inequality).
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -255,6 +256,63 @@ def with_passive_joint(
     )
     _copy_frames(model, out, new_id, split_id, passive_id, position * tip, name)
     return out
+
+
+class PassiveOrigin(NamedTuple):
+    """Where a passive joint of :func:`with_passive_joint` sits, in URDF terms.
+
+    Attributes:
+        after: the joint it follows (its parent joint).
+        xyz: its origin in ``after``'s frame [m].
+        rpy: its orientation there (roll, pitch, yaw) [rad].
+        axis: its axis in its own frame (a unit coordinate axis).
+    """
+
+    after: str
+    xyz: tuple[float, float, float]
+    rpy: tuple[float, float, float]
+    axis: tuple[float, float, float]
+
+
+def passive_origin(model: pin.Model, name: str) -> PassiveOrigin:
+    """The URDF origin and axis of the passive joint ``name`` of ``model``.
+
+    Raises:
+        JointNotFound: no joint of that name.
+    """
+    names = list(model.names)
+    if name not in names[1:]:
+        raise JointNotFound(name, names[1:], "the model")
+    jid = model.getJointId(name)
+    placement = model.jointPlacements[jid]
+    axis = [0.0, 0.0, 0.0]
+    axis[_AXES[model.joints[jid].shortname()]] = 1.0
+    return PassiveOrigin(
+        names[model.parents[jid]],
+        tuple(float(c) for c in placement.translation),
+        tuple(float(c) for c in pin.rpy.matrixToRpy(placement.rotation)),
+        tuple(axis),
+    )
+
+
+def beyond_passive(origin: PassiveOrigin, xyz, rpy) -> tuple[tuple, tuple]:
+    """A child joint's URDF origin (in the split link's frame) in the passive joint's.
+
+    Args:
+        origin: the passive joint's (:func:`passive_origin`).
+        xyz: the child joint's origin in the link's frame [m].
+        rpy: its orientation there [rad].
+
+    Returns:
+        ``(xyz, rpy)`` of the same origin in the passive joint's frame.
+    """
+    passive = pin.SE3(pin.rpy.rpyToMatrix(*origin.rpy), np.array(origin.xyz))
+    child = pin.SE3(pin.rpy.rpyToMatrix(*rpy), np.asarray(xyz, dtype=float))
+    there = passive.actInv(child)
+    return (
+        tuple(float(c) for c in there.translation),
+        tuple(float(c) for c in pin.rpy.matrixToRpy(there.rotation)),
+    )
 
 
 def _copy_joint_arrays(model, out, new_id, split_id, armature) -> None:

@@ -50,6 +50,7 @@ import numpy as np
 from ..errors import ConfigurationError, ModelLoadError, ScenarioError
 from ..interfaces import Integrator
 from ..model import MacroMiniModel
+from ..model.plant_model import beyond_passive, passive_origin
 from ..stacking import Stacked
 from .integrators import RK4Integrator
 from .plant import JointFriction, MiniDrives, _rows, static_deflection
@@ -60,9 +61,6 @@ _DEFAULT_SMOOTHING = JointFriction.__dataclass_fields__["smoothing_velocity"].de
 
 #: Name of the site marking a frame the cell reads.
 SITE_SUFFIX = "_site"
-
-#: MuJoCo's actuated axis of a Pinocchio revolute joint model.
-_AXES = {"JointModelRX": "1 0 0", "JointModelRY": "0 1 0", "JointModelRZ": "0 0 1"}
 
 
 def _mujoco():
@@ -115,44 +113,39 @@ def urdf_for_mujoco(urdf: Path, model: MacroMiniModel, passive: tuple[str, ...])
 
 def _insert_passive(root, model: MacroMiniModel, name: str) -> None:
     """Insert the passive hinge ``name`` where the true model has it."""
-    import pinocchio as pin
-
-    pm = model.pinocchio_model
-    jid = pm.getJointId(name)
-    after = pm.names[pm.parents[jid]]
+    origin = passive_origin(model.pinocchio_model, name)
     joints = {j.get("name"): j for j in root.iter("joint")}
-    link = joints[after].find("child").get("link")
+    link = joints[origin.after].find("child").get("link")
     children = [j for j in root.iter("joint") if j.find("parent").get("link") == link]
     if len(children) != 1:
         raise ScenarioError(
-            f"[plant.flexible] joint: {after}'s link {link} carries "
+            f"[plant.flexible] joint: {origin.after}'s link {link} carries "
             f"{len(children)} joints; the MuJoCo plant splits a link with one"
         )
-    placement = pm.jointPlacements[jid]
     moved = f"{link}_flex"
     ET.SubElement(root, "link", name=moved)
     hinge = ET.SubElement(root, "joint", name=name, type="continuous")
     ET.SubElement(hinge, "parent", link=link)
     ET.SubElement(hinge, "child", link=moved)
-    ET.SubElement(
-        hinge,
-        "origin",
-        xyz=" ".join(repr(float(c)) for c in placement.translation),
-        rpy=" ".join(repr(float(c)) for c in pin.rpy.matrixToRpy(placement.rotation)),
-    )
-    ET.SubElement(hinge, "axis", xyz=_AXES[pm.joints[jid].shortname()])
+    ET.SubElement(hinge, "origin", xyz=_text(origin.xyz), rpy=_text(origin.rpy))
+    ET.SubElement(hinge, "axis", xyz=_text(origin.axis))
     child = children[0]
     child.find("parent").set("link", moved)
-    origin = child.find("origin")
-    if origin is None:
-        origin = ET.SubElement(child, "origin")
-    xyz = np.array([float(c) for c in origin.get("xyz", "0 0 0").split()])
-    rpy = np.array([float(c) for c in origin.get("rpy", "0 0 0").split()])
-    there = placement.actInv(pin.SE3(pin.rpy.rpyToMatrix(*rpy), xyz))
-    origin.set("xyz", " ".join(repr(float(c)) for c in there.translation))
-    origin.set(
-        "rpy", " ".join(repr(float(c)) for c in pin.rpy.matrixToRpy(there.rotation))
+    element = child.find("origin")
+    if element is None:
+        element = ET.SubElement(child, "origin")
+    xyz, rpy = beyond_passive(
+        origin,
+        [float(c) for c in element.get("xyz", "0 0 0").split()],
+        [float(c) for c in element.get("rpy", "0 0 0").split()],
     )
+    element.set("xyz", _text(xyz))
+    element.set("rpy", _text(rpy))
+
+
+def _text(values) -> str:
+    """Numbers as a URDF attribute, to full precision."""
+    return " ".join(repr(float(c)) for c in values)
 
 
 class MujocoPlant(Stacked):
@@ -236,10 +229,7 @@ class MujocoPlant(Stacked):
         self._add_sites(spec, model)
         self._add_actuators(spec, drives)
         spec.option.gravity = model.gravity
-        try:
-            self._mj = spec.compile()
-        except ValueError as err:
-            raise ModelLoadError(model.urdf_path, f"MuJoCo refused it ({err})") from err
+        self._mj = _compile(spec, model.urdf_path)
         self.xml = spec.to_xml()
         self.model_digest = hashlib.sha256(self.xml.encode()).hexdigest()
         m = self._mj
@@ -288,7 +278,7 @@ class MujocoPlant(Stacked):
         passive_d = np.zeros(model.nv)
         passive_k[self._pas] = np.asarray(stiffness, dtype=float)
         passive_d[self._pas] = np.asarray(damping, dtype=float)
-        armature = np.asarray(model.pinocchio_model.armature, dtype=float)
+        armature = model.armature
         for joint in spec.joints:
             i = model.joint_index(joint.name)
             joint.limited = mujoco.mjtLimited.mjLIMITED_FALSE
@@ -301,15 +291,20 @@ class MujocoPlant(Stacked):
 
     def _set_inertias(self, spec, model, joints: tuple[str, ...]) -> None:
         """The bodies of ``joints`` carry the true model's inertia (fused)."""
-        pm = model.pinocchio_model
         bodies = {b.name: b for b in spec.bodies}
         for name in joints:
             body = _joint_body(spec, name)
-            inertia = pm.inertias[pm.getJointId(name)]
-            rotational = np.asarray(inertia.inertia)
+            mass, center, rotational = model.joint_inertia(name)
+            if not mass > 0.0:
+                raise ScenarioError(
+                    "[plant.flexible] position: 0 (series elasticity) leaves "
+                    f"{name}'s motor side its armature only, and MuJoCo refuses a "
+                    "moving body without mass; use a position > 0 or engine = "
+                    "'pinocchio'"
+                )
             body.explicitinertial = True
-            body.mass = float(inertia.mass)
-            body.ipos = np.asarray(inertia.lever, dtype=float)
+            body.mass = mass
+            body.ipos = center
             body.iquat = [1.0, 0.0, 0.0, 0.0]
             body.fullinertia = [
                 rotational[0, 0],
@@ -342,7 +337,7 @@ class MujocoPlant(Stacked):
         # the frame mmnn adds: on the flange, where the mini's first joint sits,
         # as compiled (the URDF's rpy may be an alternative orientation there)
         mini_body = _joint_body(spec, model.mini_joints[0])
-        placed = spec.compile().body(mini_body.name)
+        placed = _compile(spec, model.urdf_path).body(mini_body.name)
         base = mini_body.parent.add_site()
         base.name = base_name
         base.pos = np.array(placed.pos)
@@ -606,6 +601,18 @@ class MujocoTruth(FullStateTruth):
             omega[e] = six[:3]
             rot[e] = d.site_xmat[site].reshape(3, 3)
         return acc, omega, rot
+
+
+def _compile(spec, urdf: Path):
+    """MuJoCo's model of ``spec``.
+
+    Raises:
+        ModelLoadError: MuJoCo refuses it (its message names the element).
+    """
+    try:
+        return spec.compile()
+    except ValueError as err:
+        raise ModelLoadError(urdf, f"MuJoCo refused it ({err})") from err
 
 
 def _joint_body(spec, joint: str):
