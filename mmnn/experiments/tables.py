@@ -68,9 +68,25 @@ def table_layout() -> dict:
     }
 
 
-def _cell(row: dict | None, diverged: dict | None = None) -> str:
+def diverged_text(record: dict) -> str:
+    """What a table shows for a run that diverged: ``"diverged at 0.206 s"``.
+
+    Args:
+        record: the run's entry in ``summary.json``'s ``diverged``
+            (``t`` [s], ``reason``).
+    """
+    return f"diverged at {record['t']:.3g} s"
+
+
+def diverged_note(scenario: str, case: str, record: dict) -> str:
+    """Why a run diverged, for a table's footnote (and a cell's tooltip)."""
+    label = CASE_LABELS.get(case, case)
+    return f"{label} on {scenario}: {record.get('reason', 'no reason recorded')}"
+
+
+def _cell(row: dict | None, diverged: dict | None = None, note: int = 0) -> str:
     if diverged is not None:
-        return f"diverged at {diverged['t']:.3g} s"
+        return diverged_text(diverged) + (f" [{note}]" if note else "")
     if row is None:
         return ""
     rms = row["rms_error_m"] * 1e6
@@ -112,14 +128,16 @@ def summary_markdown(summary: dict) -> str:
                     for c in blocks[names[v]].get(key, {})
                 )
             )
+            notes = []
             for case in cases:
-                cells = [
-                    _cell(
-                        blocks[names[v]]["cases"].get(case),
-                        blocks[names[v]].get("diverged", {}).get(case),
+                cells = []
+                for v in shown:
+                    record = blocks[names[v]].get("diverged", {}).get(case)
+                    if record is not None:
+                        notes.append(diverged_note(names[v], case, record))
+                    cells.append(
+                        _cell(blocks[names[v]]["cases"].get(case), record, len(notes))
                     )
-                    for v in shown
-                ]
                 lines.append(
                     f"| {CASE_LABELS.get(case, case)} | " + " | ".join(cells) + " |"
                 )
@@ -134,6 +152,8 @@ def summary_markdown(summary: dict) -> str:
                     + " |"
                 )
             lines.append("")
+            if notes:
+                lines += [f"[{n}] {note}" for n, note in enumerate(notes, 1)] + [""]
     seeds = ", ".join(f"{n}: {b['seed']}" for n, b in blocks.items())
     windows = sorted(
         {f"{b['window_s'][0]:g}-{b['window_s'][1]:g} s" for b in blocks.values()}

@@ -2,17 +2,21 @@
 
 A static page (no script of its own), in the order a reader wants it:
 
-1. at a glance, on the first screen: the compact table (experiments A and B
-   under ideal, realistic and stress sensors: RMS error and reduction per
-   decoupler) beside the meshcat animation of experiment A with and without
-   the network;
+1. a contents list, then at a glance, on the first screen: the compact
+   table (experiments A and B under ideal, realistic and stress sensors:
+   RMS error and reduction per decoupler) beside the meshcat animation of
+   experiment A with and without the network;
 2. the hardware table (the realistic default and what changes it, with the
    correction's effort);
-3. the figures (relative links, so the directory can be moved or served as
-   is; each PNG links its SVG);
-4. every scenario in detail.
+3. the paper's Figs. 4-7 (and the frequency sweep, when run), folded;
+4. every scenario, folded: its table and its figures (relative links, so
+   the directory can be moved or served as is; each PNG links its SVG and
+   PDF).
 
-What was not computed is left out.
+A run that diverged shows, in every table, the text ``summary.md`` shows
+(:func:`mmnn.experiments.tables.diverged_text`) with its reason as a
+footnote and a tooltip; a folded scenario says so in its heading. What was
+not computed is left out.
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .._version import __version__
+from ..experiments.tables import diverged_note, diverged_text, scenario_variant
 from ..outputs import write_text_atomic
 from .figures import scenario_title
 from .meshcat_recorder import Recording, record_html
@@ -164,14 +169,16 @@ def write_index(
     out = Path(out_dir)
     version = summary.get("mmnn_version", __version__)
     hardware = hardware_tables(summary)
+    by_scenario = _figures_by_scenario(figures, summary)
+    paper_figures = _paper_figures_html(out, by_scenario.pop(None, []))
     parts = [
         _HEAD.format(title=html.escape(f"mmnn: {PAPER_TITLE}")),
         f"<h1>Reproduction of <i>{html.escape(PAPER_TITLE)}</i></h1>",
         f"<p class='meta'>mmnn {html.escape(str(version))}"
         " &middot; true end-point error over each experiment's metrics window"
         " &middot; <a href='summary.md'>summary.md</a>"
-        " &middot; <a href='summary.json'>summary.json</a>"
-        " &middot; <a href='#detail'>every scenario in detail</a></p>",
+        " &middot; <a href='summary.json'>summary.json</a></p>",
+        _contents_html(summary, bool(hardware), bool(paper_figures)),
         "<section id='glance'>",
         compact_table(summary),
         *_animation_html(out, animation),
@@ -182,11 +189,68 @@ def write_index(
             if hardware
             else ""
         ),
-        _figures_html(out, figures, summary),
-        _detail_html(summary),
+        paper_figures,
+        _detail_html(out, summary, by_scenario),
         "</body>\n</html>\n",
     ]
     return write_text_atomic(out / "index.html", "\n".join(p for p in parts if p))
+
+
+def _short_title(name: str) -> str:
+    """A scenario in a few words: ``A ideal``, ``B robust``, or its name."""
+    experiment, variant = scenario_variant(name)
+    if experiment is None:
+        return name
+    return f"{experiment} {variant.replace('_', ' ')}"
+
+
+def _diverged_count(block: Mapping) -> int:
+    return len(block.get("diverged") or {})
+
+
+def _contents_html(summary: dict, hardware: bool, paper_figures: bool) -> str:
+    """The contents list: the page's sections and every scenario."""
+    entries = ["<a href='#glance'>At a glance</a>"]
+    if hardware:
+        entries.append("<a href='#hardware-section'>What changes the default</a>")
+    if paper_figures:
+        entries.append("<a href='#figures'>The paper's figures</a>")
+    scenarios = []
+    for name, block in summary.get("scenarios", {}).items():
+        flag = ""
+        if _diverged_count(block):
+            flag = " <span class='diverged'>(diverged)</span>"
+        scenarios.append(
+            f"<a href='#scenario-{html.escape(name)}' "
+            f"title='{html.escape(scenario_title(name)[1])}'>"
+            f"{html.escape(_short_title(name))}</a>{flag}"
+        )
+    if scenarios:
+        entries.append(
+            "<a href='#detail'>Every scenario</a>: " + " &middot; ".join(scenarios)
+        )
+    items = "".join(f"<li>{e}</li>" for e in entries)
+    return (
+        f"<nav id='contents'><b>Contents:</b> <ul>{items}</ul></nav>"
+        f"{_diverged_html(summary)}"
+    )
+
+
+def _diverged_html(summary: dict) -> str:
+    """The runs that diverged, named on the first screen, or nothing."""
+    runs = [
+        f"<a href='#scenario-{html.escape(name)}'>"
+        f"{html.escape(diverged_note(name, case, record))}</a> "
+        f"({html.escape(diverged_text(record))})"
+        for name, block in summary.get("scenarios", {}).items()
+        for case, record in (block.get("diverged") or {}).items()
+    ]
+    if not runs:
+        return ""
+    return (
+        f"<p id='diverged'><span class='diverged'>{len(runs)} "
+        f"run{'s' * (len(runs) != 1)} diverged:</span> " + "; ".join(runs) + "</p>"
+    )
 
 
 _HEAD = """<!DOCTYPE html>
@@ -218,8 +282,24 @@ th.q {{ font-weight: normal; color: #555; text-align: right; }}
 th.case, th.head {{ text-align: left; font-weight: normal; white-space: nowrap; }}
 td.num {{ text-align: right; font-variant-numeric: tabular-nums;
   white-space: nowrap; }}
-table.grid td[data-quantity='rms_error_m'] {{ border-left: 1px solid #ccc; }}
-figure {{ margin: 1em 0 2em; }}
+table.grid td[data-quantity='rms_error_m'], table.grid td.diverged {{
+  border-left: 1px solid #ccc; }}
+#contents {{ font-size: 13px; margin: 0 0 0.4em; }}
+#diverged {{ font-size: 13px; margin: 0 0 0.6em; }}
+#contents ul {{ display: inline; margin: 0; padding: 0; }}
+#contents li {{ display: inline; }}
+#contents li + li::before {{ content: " | "; color: #999; }}
+td.diverged {{ color: #b00020; font-weight: 600; text-align: center;
+  white-space: nowrap; }}
+span.diverged {{ color: #b00020; font-weight: 600; }}
+td.note {{ font-size: 11px; color: #555; border-bottom: none; }}
+details {{ margin: 0.4em 0; border: 1px solid #e4e4e4; border-radius: 4px;
+  padding: 0.2em 0.6em; }}
+details > summary {{ cursor: pointer; font-weight: 600; padding: 0.2em 0; }}
+details > summary .meta {{ font-weight: normal; }}
+.figures {{ display: grid; gap: 10px 16px;
+  grid-template-columns: repeat(auto-fill, minmax(560px, 1fr)); }}
+figure {{ margin: 0.5em 0 1em; }}
 figure img {{ max-width: 100%; border: 1px solid #eee; }}
 figcaption {{ color: #555; font-size: 0.92em; }}
 </style>
@@ -272,37 +352,47 @@ def _caption(key: str, path: Path) -> str:
     return _WHAT.get(kind, key)
 
 
-def _figures_html(out: Path, figures: Mapping[str, Path], summary: dict) -> str:
-    ordered = sorted(figures.items(), key=lambda kv: _order(kv[0], summary))
+def _figures_by_scenario(
+    figures: Mapping[str, Path], summary: dict
+) -> dict[str | None, list[tuple[str, Path]]]:
+    """The figures by scenario (None: the paper's Figs. 4-7), in page order."""
+    grouped: dict[str | None, list[tuple[str, Path]]] = {}
+    for key, path in sorted(figures.items(), key=lambda kv: _order(kv[0], summary)):
+        scenario = None if re.fullmatch(r"fig\d+", key) else key.partition("_")[2]
+        grouped.setdefault(scenario or None, []).append((key, path))
+    return grouped
+
+
+def _figure_grid(out: Path, figures: list[tuple[str, Path]]) -> str:
+    return (
+        "<div class='figures'>"
+        + "".join(_figure(out, path, _caption(key, path)) for key, path in figures)
+        + "</div>"
+    )
+
+
+def _paper_figures_html(out: Path, figures: list[tuple[str, Path]]) -> str:
+    """The paper's Figs. 4-7, and the frequency sweep when present, folded."""
     parts = []
-    heading = None
-    for key, path in ordered:
-        group = _group(key)
-        if group != heading:
-            heading = group
-            parts.append(f"<h3>{html.escape(group)}</h3>")
-        parts.append(_figure(out, path, _caption(key, path)))
+    if figures:
+        parts.append(
+            "<details id='paper-figures'><summary>The paper's Figs. 4-7 "
+            f"<span class='meta'>({len(figures)} figures)</span></summary>"
+            f"{_figure_grid(out, figures)}</details>"
+        )
     attenuation = out / "frequency" / "attenuation.png"
     if attenuation.is_file():
-        parts.append("<h3>Disturbance rejection vs frequency</h3>")
+        caption = (
+            "Attenuation RMS(none)/RMS(case) of the sinusoidal disturbance "
+            "against its frequency."
+        )
         parts.append(
-            _figure(
-                out,
-                attenuation,
-                "Attenuation RMS(none)/RMS(case) of the sinusoidal disturbance "
-                "against its frequency.",
-            )
+            "<details id='frequency'><summary>Disturbance rejection vs frequency"
+            f"</summary>{_figure(out, attenuation, caption)}</details>"
         )
     if not parts:
         return ""
     return "<section id='figures'><h2>Figures</h2>\n" + "\n".join(parts) + "</section>"
-
-
-def _group(key: str) -> str:
-    if re.fullmatch(r"fig\d+", key):
-        return "The paper's Figs. 4-7"
-    scenario = key.partition("_")[2]
-    return scenario_title(scenario)[1] if scenario else "other"
 
 
 def _order(key: str, summary: dict) -> tuple:
@@ -318,40 +408,66 @@ def _order(key: str, summary: dict) -> tuple:
 
 def _figure(out: Path, path: Path, caption: str) -> str:
     src = html.escape(_relative(path, out))
-    svg = Path(path).with_suffix(".svg")
-    vector = (
-        f" <a href='{html.escape(_relative(svg, out))}'>SVG</a>"
-        if svg.is_file()
-        else ""
+    vectors = "".join(
+        f" <a href='{html.escape(_relative(other, out))}'>{kind}</a>"
+        for kind, other in (
+            ("SVG", Path(path).with_suffix(".svg")),
+            ("PDF", Path(path).with_suffix(".pdf")),
+        )
+        if other.is_file()
     )
     return (
         f"<figure><img src='{src}' alt='{html.escape(caption)}' loading='lazy'>"
-        f"<figcaption>{html.escape(caption)}{vector}</figcaption></figure>"
+        f"<figcaption>{html.escape(caption)}{vectors}</figcaption></figure>"
     )
 
 
-def _detail_html(summary: dict) -> str:
+def _detail_html(
+    out: Path, summary: dict, figures: Mapping[str | None, list[tuple[str, Path]]]
+) -> str:
+    """Every scenario, folded: what it is, its table, its figures."""
     blocks = summary.get("scenarios", {})
-    if not blocks:
+    names = list(blocks) + [n for n in figures if n is not None and n not in blocks]
+    if not names:
         return ""
-    out = ["<section id='detail'><h2>Every scenario in detail</h2>"]
-    for name, block in blocks.items():
-        _, title = scenario_title(name)
-        window = block.get("window_s") or []
-        facts = [f"seed {block.get('seed')}", f"{block.get('duration_s')} s"]
-        if len(window) == 2:
-            facts.append(f"metrics over {window[0]}&ndash;{window[1]} s")
-        coupling = as_float(
-            block.get("cases", {}).get("none", {}).get("coupling_rms_m_s2")
+    parts = ["<section id='detail'><h2>Every scenario in detail</h2>"]
+    for name in names:
+        block = blocks.get(name, {})
+        drawn = figures.get(name, [])
+        notes = [f"{len(drawn)} figure{'s' * (len(drawn) != 1)}"] if drawn else []
+        diverged = _diverged_count(block)
+        flag = (
+            f" <span class='diverged'>{diverged} run{'s' * (diverged != 1)} "
+            "diverged</span>"
+            if diverged
+            else ""
         )
-        if coupling is not None:
-            facts.append(f"true coupling RMS {format_significant(coupling, 2)} m/s²")
-        out.append(
-            f"<h3 id='scenario-{html.escape(name)}'>{html.escape(name)}: "
-            f"{html.escape(title)}</h3>"
-            f"<p>{html.escape(block.get('description', ''))}<br>"
-            f"<span class='meta'>{', '.join(facts)}</span></p>"
+        meta = f" <span class='meta'>{', '.join(notes)}</span>" if notes else ""
+        parts.append(
+            f"<details id='scenario-{html.escape(name)}'><summary>"
+            f"{html.escape(scenario_title(name)[1])} <code>{html.escape(name)}</code>"
+            f"{flag}{meta}</summary>"
         )
-        out.append(scenario_table(name, block))
-    out.append("</section>")
-    return "\n".join(out)
+        if block:
+            parts.append(_scenario_facts(name, block))
+            parts.append(scenario_table(name, block))
+        if drawn:
+            parts.append(_figure_grid(out, drawn))
+        parts.append("</details>")
+    parts.append("</section>")
+    return "\n".join(parts)
+
+
+def _scenario_facts(name: str, block: Mapping) -> str:
+    """A scenario's description, seed, duration, window and true coupling."""
+    window = block.get("window_s") or []
+    facts = [f"seed {block.get('seed')}", f"{block.get('duration_s')} s"]
+    if len(window) == 2:
+        facts.append(f"metrics over {window[0]}&ndash;{window[1]} s")
+    coupling = as_float(block.get("cases", {}).get("none", {}).get("coupling_rms_m_s2"))
+    if coupling is not None:
+        facts.append(f"true coupling RMS {format_significant(coupling, 2)} m/s²")
+    return (
+        f"<p>{html.escape(block.get('description', ''))}<br>"
+        f"<span class='meta'>{', '.join(facts)}</span></p>"
+    )

@@ -25,6 +25,8 @@ from collections.abc import Mapping
 from ..experiments.tables import (
     CASE_LABELS,
     TABLES,
+    diverged_note,
+    diverged_text,
     scenario_variant,
     variant_label,
 )
@@ -94,6 +96,52 @@ def _cell(scenario: str, case: str, row: Mapping | None, quantity: str) -> str:
     )
 
 
+class _Notes:
+    """A table's footnotes: why each run it shows as diverged stopped."""
+
+    def __init__(self, table_id: str):
+        self.table_id = table_id
+        self.notes: list[str] = []
+
+    def cell(self, scenario: str, case: str, record: Mapping, span: int) -> str:
+        """The cell of a diverged run, over ``span`` columns, with its note.
+
+        Its text is :func:`~mmnn.experiments.tables.diverged_text` (as in
+        ``summary.md``), its tooltip and footnote the reason.
+        """
+        note = diverged_note(scenario, case, record)
+        self.notes.append(note)
+        anchor = f"{self.table_id}-note-{len(self.notes)}"
+        return (
+            f"<td class='diverged' colspan='{span}' "
+            f"data-scenario='{html.escape(scenario)}' "
+            f"data-case='{html.escape(case)}' data-quantity='diverged' "
+            f"title='{html.escape(note)}'>{html.escape(diverged_text(record))}"
+            f"<sup><a href='#{anchor}'>{len(self.notes)}</a></sup></td>"
+        )
+
+    def footer(self, columns: int) -> str:
+        """``<tfoot>`` with the notes, or nothing."""
+        if not self.notes:
+            return ""
+        items = "<br>".join(
+            f"<span id='{self.table_id}-note-{n}'><sup>{n}</sup> "
+            f"{html.escape(note)}</span>"
+            for n, note in enumerate(self.notes, 1)
+        )
+        return (
+            f"<tfoot><tr><td colspan='{columns}' class='note'>{items}</td></tr></tfoot>"
+        )
+
+
+def _row_cells(name: str, block: Mapping, case: str, quantities, notes: _Notes) -> str:
+    """A scenario's cells on a case's row: its numbers, or its divergence."""
+    record = block.get("diverged", {}).get(case)
+    if record is not None:
+        return notes.cell(name, case, record, len(quantities))
+    return "".join(_cell(name, case, block["cases"].get(case), q) for q in quantities)
+
+
 def placement(summary: Mapping) -> dict[tuple[str, str], str]:
     """``(experiment, variant)`` -> scenario name, for the scenarios run."""
     out = {}
@@ -112,9 +160,16 @@ def _columns(summary: Mapping, table: str) -> list[str]:
 
 
 def _cases(summary: Mapping, names) -> list[str]:
-    """The cases of these scenarios, in the order they were run."""
+    """The cases of these scenarios (run or diverged), in the order they ran."""
     blocks = summary.get("scenarios", {})
-    return list(dict.fromkeys(c for n in names for c in blocks[n]["cases"]))
+    return list(
+        dict.fromkeys(
+            c
+            for n in names
+            for key in ("cases", "diverged")
+            for c in blocks[n].get(key, {})
+        )
+    )
 
 
 def _grouped_table(
@@ -153,11 +208,11 @@ def _grouped_table(
         f"<th class='q'>{label}</th>" for _ in groups for _, label in quantities
     )
     rows = []
+    notes = _Notes(table_id)
+    keys = [quantity for quantity, _ in quantities]
     for case in _cases(summary, [name for *_, name in groups]):
         cells = "".join(
-            _cell(name, case, blocks[name]["cases"].get(case), quantity)
-            for *_, name in groups
-            for quantity, _ in quantities
+            _row_cells(name, blocks[name], case, keys, notes) for *_, name in groups
         )
         label = html.escape(CASE_LABELS.get(case, case))
         rows.append(f"<tr><th class='case'>{label}</th>{cells}</tr>")
@@ -166,7 +221,8 @@ def _grouped_table(
         f"<span class='meta'>{_variant_notes(summary, table)}</span></caption>"
         f"<thead><tr><th rowspan='3' class='head'>decoupler</th>{head_experiments}"
         f"</tr><tr>{head_variants}</tr><tr>{head_quantities}</tr></thead>"
-        f"<tbody>{''.join(rows)}</tbody></table>"
+        f"<tbody>{''.join(rows)}</tbody>{notes.footer(1 + width * len(groups))}"
+        "</table>"
     )
 
 
@@ -254,14 +310,19 @@ def scenario_table(name: str, block: Mapping) -> str:
     heads = "".join(f"<th>{head}</th>" for _, head in DETAIL)
     rows = []
     show_lyapunov = any(r.get("lyapunov_inside") for r in block["cases"].values())
-    for case, row in block["cases"].items():
-        cells = "".join(_cell(name, case, row, key) for key, _ in DETAIL)
+    keys = [key for key, _ in DETAIL]
+    notes = _Notes(f"detail-{name}")
+    for case in _cases({"scenarios": {name: block}}, [name]):
+        row = block["cases"].get(case)
+        cells = _row_cells(name, block, case, keys, notes)
         if show_lyapunov:
-            cells += f"<td>{_lyapunov(row)}</td>"
+            cells += f"<td>{_lyapunov(row or {})}</td>"
         label = html.escape(CASE_LABELS.get(case, case))
         rows.append(f"<tr><th class='case'>{label}</th>{cells}</tr>")
     lyapunov = "<th>Lyapunov bounds (38/40/41)</th>" if show_lyapunov else ""
     return (
-        f"<table class='detail'><thead><tr><th class='head'>decoupler</th>{heads}"
-        f"{lyapunov}</tr></thead><tbody>{''.join(rows)}</tbody></table>"
+        f"<table id='detail-{html.escape(name)}' class='detail'><thead><tr>"
+        f"<th class='head'>decoupler</th>{heads}{lyapunov}</tr></thead>"
+        f"<tbody>{''.join(rows)}</tbody>"
+        f"{notes.footer(1 + len(keys) + show_lyapunov)}</table>"
     )
