@@ -1,4 +1,4 @@
-"""Figures written whole or not at all (PNG + SVG + the data drawn).
+"""Figures written whole or not at all (PNG + SVG + PDF + the data drawn).
 
 Each file is written to a temporary name in its own directory and moved
 onto its final name (:func:`mmnn.outputs.write_atomic`), so an interrupted
@@ -24,10 +24,11 @@ FIGURE_DPI = 200
 
 
 def save_figure(fig: Figure, path: str | Path, dpi: int = FIGURE_DPI) -> Path:
-    """Save ``fig`` as ``path`` (PNG, ``dpi``), SVG and its data (Parquet).
+    """Save ``fig`` as ``path`` (PNG, ``dpi``), SVG, PDF and its data (Parquet).
 
-    The SVG and the table are the files of the same stem. The SVG keeps its
-    text as text (editable, searchable); the table
+    The SVG, the PDF and the table are the files of the same stem. The SVG
+    keeps its text as text (editable, searchable), the PDF is for a paper's
+    LaTeX (its fonts embedded as TrueType, not bitmaps); the table
     (:func:`figure_data`) lets a figure be redrawn or read without the
     runs' full time series. Each file is written atomically.
 
@@ -40,8 +41,13 @@ def save_figure(fig: Figure, path: str | Path, dpi: int = FIGURE_DPI) -> Path:
         with matplotlib.rc_context({"svg.fonttype": "none"}):
             fig.savefig(tmp, format="svg")
 
+    def pdf(tmp: Path) -> None:
+        with matplotlib.rc_context({"pdf.fonttype": 42}):
+            fig.savefig(tmp, format="pdf")
+
     table = figure_data(fig)
     write_atomic(path.with_suffix(".svg"), svg)
+    write_atomic(path.with_suffix(".pdf"), pdf)
     write_atomic(path, lambda tmp: fig.savefig(tmp, format="png", dpi=dpi))
     write_atomic(
         path.with_suffix(".parquet"),

@@ -196,24 +196,66 @@ def plot_axis_vs_time(
     return save_figure(deviation_figure(logs, axis, title), path)
 
 
+#: Most curves on one axes: beyond it a figure gets small multiples.
+CURVES_PER_AXES = 4
+
+
+def panels_of(cases: Sequence[str], per_axes: int = CURVES_PER_AXES) -> list[list]:
+    """Cases split into panels of at most ``per_axes`` curves, in their order.
+
+    ``none``, the reference every reduction is measured against, is in every
+    panel (and counts toward its curves); the others fill the panels in turn.
+
+    Raises:
+        ValueError: ``per_axes`` leaves no room beside ``none``.
+    """
+    cases = list(cases)
+    if len(cases) <= per_axes:
+        return [cases]
+    shared = ["none"] if "none" in cases else []
+    room = per_axes - len(shared)
+    if room < 1:
+        raise ValueError(f"per_axes = {per_axes}: no room for a case beside none")
+    rest = [c for c in cases if c not in shared]
+    return [shared + rest[i : i + room] for i in range(0, len(rest), room)]
+
+
 def plot_error_norm(
     logs: Mapping[str, SimulationLog], path: Path, title: str, window=None
 ) -> Path:
-    """True end-point error norm [um] on a log scale for several cases."""
-    fig = Figure(figsize=(7.5, 4.2), layout="constrained")
-    ax = fig.add_subplot()
+    """True end-point error norm [um] on a log scale for several cases.
+
+    At most :data:`CURVES_PER_AXES` curves share an axes: more cases are
+    drawn as small multiples (:func:`panels_of`) on a shared, log y axis.
+    """
     errors = {c: np.maximum(log.error_norm, 1e-12) * _UM for c, log in logs.items()}
     order = _order(errors)
-    ax.set_yscale("log")
-    for i, (case, err) in enumerate(errors.items()):
-        _curve(ax, logs[case].t, err, case, i, len(errors), lw=0.8, zorder=order[case])
-    if window is not None:
-        ax.axvspan(*window, color="0.92", zorder=0, label="metrics window")
+    panels = panels_of(list(errors))
+    height = 4.2 if len(panels) == 1 else 1.0 + 2.1 * len(panels)
+    fig = Figure(figsize=(7.5, height), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(len(panels), 1, sharex=True, sharey=True))
     # the start (error exactly 0) would stretch the axis down to the clip value
     low = [np.percentile(e[e > 1e-6], 1) for e in errors.values() if np.any(e > 1e-6)]
-    if low:
-        ax.set_ylim(bottom=0.3 * min(low))
-    return _finish(fig, ax, path, "|x - x_r| [µm]", title, which="both")
+    for ax, cases in zip(axes, panels, strict=True):
+        ax.set_yscale("log")
+        for i, case in enumerate(cases):
+            err = errors[case]
+            _curve(
+                ax, logs[case].t, err, case, i, len(cases), lw=0.8, zorder=order[case]
+            )
+        if window is not None:
+            ax.axvspan(*window, color="0.92", zorder=0, label="metrics window")
+        if low:
+            ax.set_ylim(bottom=0.3 * min(low))
+        ax.grid(alpha=0.3, which="both")
+        ax.set_ylabel("|x - x_r| [µm]")
+        if len(panels) > 1:
+            ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8)
+    if len(panels) == 1:
+        return _finish(fig, axes[0], path, "|x - x_r| [µm]", title, which="both")
+    axes[0].set_title(title, fontsize=_TITLE_SIZE)
+    axes[-1].set_xlabel("time [s]")
+    return save_figure(fig, path)
 
 
 def plot_macro_angle(logs: Mapping[str, SimulationLog], path: Path, title: str) -> Path:
