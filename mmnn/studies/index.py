@@ -7,6 +7,7 @@ import math
 from pathlib import Path
 
 from ..outputs import write_text_atomic
+from .labels import parameter_label
 from .spec import Study
 from .summary import DecouplerSummary
 
@@ -36,11 +37,13 @@ def study_index_html(
     """
     e = html.escape
     varied = [
-        f"<li><code>{e(p)}</code> = {e(str(list(v)))}</li>"
+        f"<li>{e(parameter_label(p).axis)}: <code>{e(p)}</code> = "
+        f"{e(str(list(v)))}</li>"
         for p, v in study.grid.items()
     ]
     varied += [
-        f"<li><code>{e(d.path)}</code> ~ {e(d.kind)} {e(str(list(d.args)))}</li>"
+        f"<li>{e(parameter_label(d.path).axis)}: <code>{e(d.path)}</code> ~ "
+        f"{e(d.kind)} {e(str(list(d.args)))}</li>"
         for d in study.draws
     ]
     fixed = [

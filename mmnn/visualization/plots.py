@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.ticker import Formatter
 
 from ..experiments.tables import CASE_LABELS
 from ..simulation import SimulationLog
@@ -122,7 +123,7 @@ def _order(curves: Mapping[str, np.ndarray]) -> dict[str, int]:
     return {case: 2 + rank for rank, case in enumerate(ranked)}
 
 
-def _legend_below(fig: Figure, ax, columns: int = 3) -> None:
+def legend_below(fig: Figure, ax, columns: int = 3) -> None:
     """One legend under the axes (constrained layout makes room for it)."""
     handles, labels = ax.get_legend_handles_labels()
     fig.legend(
@@ -135,13 +136,54 @@ def _legend_below(fig: Figure, ax, columns: int = 3) -> None:
     )
 
 
+def plain_number(value: float) -> str:
+    """A tick's number as written by hand: ``0.5``, ``2``, ``1000``, ``1e+06``."""
+    if value == 0 or not 1e-4 <= abs(value) < 1e5:
+        return f"{value:g}"
+    return np.format_float_positional(value, precision=6, trim="-")
+
+
+class PlainLogFormatter(Formatter):
+    """Log-axis ticks as plain numbers (``0.5``, ``2``; not ``5×10⁻¹``).
+
+    Decades are always labelled; on an axis spanning less than two decades
+    the minor ticks at 2 and 5 times a decade are labelled too, so that a
+    0.5-2 Hz axis reads 0.5, 1, 2.
+
+    Args:
+        minor: True for the minor ticks' formatter.
+    """
+
+    def __init__(self, minor: bool = False):
+        self.minor = minor
+
+    def __call__(self, x, pos=None) -> str:
+        """The label of the tick at ``x`` ("" for an unlabelled minor tick)."""
+        if not (np.isfinite(x) and x > 0):
+            return ""
+        if self.minor:
+            low, high = sorted(self.axis.get_view_interval())
+            if not (low > 0 and np.log10(high / low) < 2.0):
+                return ""
+            mantissa = x / 10.0 ** np.floor(np.log10(x) + 1e-9)
+            if not any(abs(mantissa - m) < 1e-6 for m in (2.0, 5.0)):
+                return ""
+        return plain_number(x)
+
+
+def plain_log_axis(axis) -> None:
+    """Give a log-scaled axis (``ax.xaxis``) :class:`PlainLogFormatter` ticks."""
+    axis.set_major_formatter(PlainLogFormatter())
+    axis.set_minor_formatter(PlainLogFormatter(minor=True))
+
+
 def _finish(fig: Figure, ax, path: Path, ylabel: str, title: str, which="major"):
     """Label a time plot, add its legend and grid, and save it."""
     ax.set_xlabel("time [s]")
     ax.set_ylabel(ylabel)
     ax.set_title(title, fontsize=_TITLE_SIZE)
     ax.grid(alpha=0.3, which=which)
-    _legend_below(fig, ax)
+    legend_below(fig, ax)
     return save_figure(fig, path)
 
 
@@ -185,7 +227,7 @@ def deviation_figure(
     if zoom:
         axes[1].set_title("with decoupler, at its own scale", fontsize=9)
     axes[-1].set_xlabel("time [s]")
-    _legend_below(fig, axes[0])
+    legend_below(fig, axes[0])
     return fig
 
 
@@ -376,10 +418,12 @@ def plot_attenuation(
         style = _style(case, i, len(attenuation), len(values))
         style.update(markevery=None, markersize=4)  # every point is a measurement
         ax.loglog(frequencies, values, **style)
+    plain_log_axis(ax.xaxis)
+    plain_log_axis(ax.yaxis)
     ax.axhline(1.0, color="k", lw=0.6)
     ax.set_xlabel("disturbance frequency [Hz]")
     ax.set_ylabel("RMS(none) / RMS(case)")
     ax.set_title(title, fontsize=_TITLE_SIZE)
     ax.grid(alpha=0.3, which="both")
-    _legend_below(fig, ax)
+    legend_below(fig, ax)
     return save_figure(fig, path)

@@ -14,48 +14,78 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.ticker import NullFormatter
 
-from ..outputs import write_atomic
+from ..studies.labels import parameter_label
 from ..studies.summary import Spread
-from .plots import case_color
+from .figures import scenario_title
+from .files import FIGURE_DPI, save_figure
+from .plots import (
+    STYLES,
+    case_color,
+    case_label,
+    legend_below,
+    plain_log_axis,
+    plain_number,
+)
 
 _UM = 1e6  # [m] -> [um]
+_TITLE_SIZE = 10  # [pt], as the paper's figures
 
 
-def _save(fig: Figure, path: Path, dpi: int) -> Path:
-    """``fig`` as a PNG at ``path``, written atomically."""
-    return write_atomic(path, lambda tmp: fig.savefig(tmp, format="png", dpi=dpi))
+def _numeric(values: Sequence) -> bool:
+    return bool(values) and all(
+        isinstance(v, (int, float)) and not isinstance(v, bool) for v in values
+    )
 
 
 def plot_reduction_along_axes(
     axes: Mapping[str, tuple[Sequence, Mapping[str, Sequence[Spread]]]],
     path: Path,
     title: str,
-    dpi: int = 90,
+    dpi: int = FIGURE_DPI,
 ) -> Path:
     """Median reduction and its 5-95 % band vs each grid axis, per decoupler.
 
+    Each axis is labelled by its display name and unit
+    (:func:`~mmnn.studies.labels.parameter_label`), its values shown in that
+    unit; numeric values are placed by value (on a log scale when they are
+    positive and span a factor of 4 or more), ticked at the grid's values
+    as plain numbers; other values side by side.
+
     Args:
-        axes: ``axes[path] = (values, {decoupler: [Spread per value]})``;
-            numeric values are placed by value, others side by side.
-        path: output PNG.
+        axes: ``axes[path] = (values, {decoupler: [Spread per value]})``.
+        path: output PNG (its SVG, PDF and data beside it).
         title: figure title.
-        dpi: resolution.
+        dpi: the PNG's resolution [dots per inch].
     """
     n = len(axes)
-    fig = Figure(figsize=(max(6.5, 5.0 * n), 3.8), layout="constrained")
-    panels = np.atleast_1d(fig.subplots(1, n, squeeze=False)).ravel()
+    fig = Figure(figsize=(max(6.5, 4.2 * n), 4.0), layout="constrained")
+    panels = np.atleast_1d(fig.subplots(1, n, squeeze=False, sharey=True)).ravel()
     for ax, (axis, (values, spreads)) in zip(panels, axes.items(), strict=True):
-        numeric = all(
-            isinstance(v, (int, float)) and not isinstance(v, bool) for v in values
-        )
-        x = np.array(values, dtype=float) if numeric else np.arange(len(values))
-        for decoupler, series in spreads.items():
+        label = parameter_label(axis)
+        numeric = _numeric(values)
+        if numeric:
+            x = np.array(values, dtype=float) * label.scale
+        else:
+            x = np.arange(len(values), dtype=float)
+        for i, (decoupler, series) in enumerate(spreads.items()):
             median = np.array([s.p50 for s in series])
             if np.all(np.isnan(median)):
                 continue
             color = case_color(decoupler)
-            ax.plot(x, median, "-o", ms=3, lw=1.0, color=color, label=decoupler)
+            linestyle, marker = STYLES.get(decoupler, ("-", "o"))
+            ax.plot(
+                x,
+                median,
+                linestyle=linestyle,
+                marker=marker,
+                ms=4,
+                lw=1.0,
+                color=color,
+                label=case_label(decoupler),
+                zorder=3 + i,
+            )
             ax.fill_between(
                 x,
                 [s.p5 for s in series],
@@ -63,39 +93,47 @@ def plot_reduction_along_axes(
                 color=color,
                 alpha=0.15,
                 lw=0,
+                zorder=2,
             )
-        if not numeric:
+        if numeric:
+            if np.all(x > 0) and x.max() >= 4 * x.min():
+                ax.set_xscale("log")
+            ticks = np.unique(x)  # the grid's values, and only those
+            ax.set_xticks(ticks, [plain_number(v) for v in ticks])
+            ax.xaxis.set_minor_formatter(NullFormatter())
+        else:
             ax.set_xticks(x, [str(v) for v in values], rotation=20, fontsize=7)
         ax.set_yscale("log")
-        ax.set_xlabel(axis)
-        ax.set_ylabel("RMS(none) / RMS(run)")
+        plain_log_axis(ax.yaxis)
+        ax.set_xlabel(label.axis)
         ax.grid(alpha=0.3, which="both")
-        ax.legend(fontsize=7)
-    fig.suptitle(title, fontsize=10)
-    return _save(fig, path, dpi)
+    panels[0].set_ylabel("RMS(none) / RMS(run)")
+    fig.suptitle(title, fontsize=_TITLE_SIZE)
+    legend_below(fig, panels[0])
+    return save_figure(fig, path, dpi)
 
 
 def plot_distributions(
     samples: Mapping[str, Mapping[str, Sequence[float]]],
     path: Path,
     title: str,
-    dpi: int = 90,
+    dpi: int = FIGURE_DPI,
 ) -> Path:
     """RMS error and reduction per decoupler: boxes at 5/25/50/75/95 %, every run.
 
     Args:
         samples: ``samples[decoupler]`` with ``rms_error_m`` [m] and
             ``reduction_factor`` values (diverged runs left out).
-        path: output PNG.
+        path: output PNG (its SVG, PDF and data beside it).
         title: figure title.
-        dpi: resolution.
+        dpi: the PNG's resolution [dots per inch].
     """
     names = list(samples)
-    fig = Figure(figsize=(max(6.0, 1.2 * len(names) + 2.0), 6.4), layout="constrained")
+    fig = Figure(figsize=(max(6.5, 1.1 * len(names) + 2.5), 6.4), layout="constrained")
     top, bottom = fig.subplots(2, 1, sharex=True)
     rng = np.random.default_rng(0)  # jitter of the dots only
     for ax, key, scale, label in (
-        (top, "rms_error_m", _UM, "RMS |e| [um]"),
+        (top, "rms_error_m", _UM, "RMS |x - x_r| [µm]"),
         (bottom, "reduction_factor", 1.0, "RMS(none) / RMS(run)"),
     ):
         data = [
@@ -112,22 +150,32 @@ def plot_distributions(
                 whis=(5, 95),
                 showfliers=False,
                 widths=0.5,
+                medianprops={"color": "k"},
             )
         for i, d in enumerate(data):
             ax.plot(
                 i + 1 + rng.uniform(-0.15, 0.15, d.size),
                 d,
-                ".",
+                linestyle="none",
+                marker=STYLES.get(names[i], ("-", "."))[1],
                 ms=2.5,
                 alpha=0.5,
                 color=case_color(names[i]),
+                label=case_label(names[i]) if key == "rms_error_m" else "_",
             )
         ax.set_yscale("log")
+        plain_log_axis(ax.yaxis)
         ax.set_ylabel(label)
         ax.grid(alpha=0.3, which="both", axis="y")
-    bottom.set_xticks(range(1, len(names) + 1), names, rotation=20, fontsize=8)
-    fig.suptitle(title, fontsize=10)
-    return _save(fig, path, dpi)
+    bottom.set_xticks(
+        range(1, len(names) + 1),
+        [case_label(n) for n in names],
+        rotation=20,
+        ha="right",
+        fontsize=8,
+    )
+    fig.suptitle(title, fontsize=_TITLE_SIZE)
+    return save_figure(fig, path, dpi)
 
 
 def study_figures(table, study, out_dir: Path) -> dict[str, Path]:
@@ -156,7 +204,8 @@ def study_figures(table, study, out_dir: Path) -> dict[str, Path]:
         out["axes"] = plot_reduction_along_axes(
             axes,
             figures_dir / "reduction_along_axes.png",
-            f"{name}: reduction, median and 5-95 % ({study.samples} sample(s))",
+            f"{scenario_title(name)[1]}: reduction, median and 5-95 % "
+            f"({study.samples} sample{'s' * (study.samples != 1)} a point)",
         )
     rows = table.select(
         ["decoupler", "rms_error_m", "reduction_factor", "diverged"]
@@ -171,6 +220,6 @@ def study_figures(table, study, out_dir: Path) -> dict[str, Path]:
     out["distributions"] = plot_distributions(
         samples,
         figures_dir / "distributions.png",
-        f"{name}: {table.num_rows} runs",
+        f"{scenario_title(name)[1]}: {table.num_rows} runs",
     )
     return out
