@@ -1,7 +1,9 @@
 """Figures ready for a paper (:mod:`mmnn.visualization.plots`, ``figures``).
 
 On a 0.3 s run of experiment A and its no-decoupler twin: every PNG has its
-SVG, at 200 dpi or more; the end-point figures show the deviation from the
+SVG and PDF, at 200 dpi or more; the league's error figure keeps at most 4
+curves on an axes; log frequency axes read plain numbers; the end-point
+figures show the deviation from the
 reference in micrometres (not the ~1.4 m coordinate); legends use the
 tables' names; titles follow the scenario names; a figure interrupted while
 being written leaves the previous file whole.
@@ -13,17 +15,25 @@ import itertools
 import xml.etree.ElementTree as ET
 
 import numpy as np
+import pyarrow.parquet as pq
 import pytest
 from matplotlib.figure import Figure
 from PIL import Image
 
+from mmnn.decouplers import LEAGUE
 from mmnn.experiments import load_scenario, run_scenario
 from mmnn.experiments.sweep import patched
 from mmnn.experiments.tables import CASE_LABELS
 from mmnn.visualization import plot_attenuation, plot_run
 from mmnn.visualization.figures import scenario_title
 from mmnn.visualization.files import FIGURE_DPI, save_figure
-from mmnn.visualization.plots import deviation_figure, envelope
+from mmnn.visualization.plots import (
+    CURVES_PER_AXES,
+    deviation_figure,
+    envelope,
+    panels_of,
+    plot_error_norm,
+)
 
 # A PNG stores its resolution as whole pixels per metre: 200 dpi is written
 # as 7874 px/m and read back as 199.9996 dpi.
@@ -61,18 +71,19 @@ def svg_texts(path) -> list[str]:
     return ["".join(e.itertext()) for e in root.iter() if e.tag.endswith("}text")]
 
 
-def test_every_png_has_its_svg_at_200_dpi(figures):
-    """Each figure exists as PNG (>= 200 dpi, by its pHYs chunk) and SVG."""
+def test_every_png_has_its_svg_and_pdf_at_200_dpi(figures):
+    """Each figure exists as PNG (>= 200 dpi, by its pHYs chunk), SVG and PDF."""
     out, paths = figures
     assert len(paths) >= 5
     assert sorted(out.glob("*.png")) == sorted(paths)
     for path in paths:
-        svg = path.with_suffix(".svg")
+        svg, pdf = path.with_suffix(".svg"), path.with_suffix(".pdf")
         assert svg.is_file() and ET.parse(svg).getroot().tag.endswith("svg"), svg
+        assert pdf.read_bytes()[:5] == b"%PDF-", pdf
         with Image.open(path) as image:
             dpi_x, dpi_y = image.info["dpi"]
         assert min(dpi_x, dpi_y) >= FIGURE_DPI - DPI_QUANTUM, (path, image.info)
-        for written in (path, svg):  # readable by all, like any written file
+        for written in (path, svg, pdf):  # readable by all, like any written file
             assert written.stat().st_mode & 0o777 == 0o644, written
     assert not list(out.glob(".*"))  # no temporary file left behind
 
@@ -135,6 +146,7 @@ def test_an_interrupted_save_leaves_the_previous_figure(tmp_path, monkeypatch):
     assert (path.read_bytes(), path.with_suffix(".svg").read_bytes()) == before
     assert sorted(p.name for p in tmp_path.iterdir()) == [
         "f.parquet",
+        "f.pdf",
         "f.png",
         "f.svg",
     ]
@@ -172,6 +184,46 @@ def test_attenuation_figure_names_the_cases_and_has_its_svg(tmp_path):
     )
     texts = svg_texts(path.with_suffix(".svg"))
     assert CASE_LABELS["rbf"] in texts and CASE_LABELS["prediction_error"] in texts
+
+
+def test_log_frequency_axis_reads_plain_numbers(tmp_path):
+    """A 0.5-2 Hz log axis is ticked 0.5, 1, 2; no ``5×10⁻¹`` anywhere."""
+    path = plot_attenuation(
+        [0.5, 1.0, 2.0],
+        {"rbf": [3.0, 2.0, 1.5]},
+        tmp_path / "attenuation.png",
+        "attenuation",
+    )
+    texts = [t.strip() for t in svg_texts(path.with_suffix(".svg"))]
+    assert {"0.5", "1", "2"} <= set(texts), texts
+    assert not any("×" in t or "10^" in t or "−1" in t for t in texts), texts
+
+
+def test_the_league_error_figure_keeps_four_curves_an_axes(run, tmp_path):
+    """Nine cases: small multiples of <= 4 curves, none in each, each case once.
+
+    The panels share their log y axis (so the cases compare across them)
+    and their time axis.
+    """
+    assert len(LEAGUE) == 9 and CURVES_PER_AXES == 4
+    logs = {case: run.log for case in LEAGUE}  # the same series under 9 names
+    path = plot_error_norm(logs, tmp_path / "league.png", "league")
+    table = pq.read_table(path.with_suffix(".parquet")).to_pydict()
+    panels: dict[int, set[str]] = {}
+    for panel, curve in zip(table["panel"], table["curve"], strict=True):
+        panels.setdefault(panel, set()).add(curve)
+    assert len(panels) == 3
+    for curves in panels.values():
+        assert len(curves) <= CURVES_PER_AXES
+        assert CASE_LABELS["none"] in curves
+    others = [c for curves in panels.values() for c in curves if c != "none"]
+    assert sorted(others) == sorted(CASE_LABELS[c] for c in LEAGUE if c != "none")
+    # two cases or four: one axes, as before
+    assert panels_of(["none", "rbf"]) == [["none", "rbf"]]
+    assert len(panels_of(list(LEAGUE)[:4])) == 1
+    assert panels_of(["a", "b", "c", "d", "e"], 2) == [["a", "b"], ["c", "d"], ["e"]]
+    with pytest.raises(ValueError, match="no room"):
+        panels_of(["none", "a", "b"], 1)
 
 
 def test_a_long_series_is_drawn_by_each_time_bins_extremes():

@@ -3,10 +3,13 @@
 What ``mmnn paper`` writes, here for three scenarios (experiment A ideal, B
 realistic, A robust) with and without the network, 0.5 s runs, for speed:
 ``index.html`` whose every table cell, read back with an HTML parser,
-shows the value of ``summary.json`` it names; whose order is the compact
-table and the animation, the hardware table, the figures, the detail;
-which shows nothing that was not computed; and whose every image and link
-resolves inside the output directory.
+shows the value of ``summary.json`` it names; whose order is the contents,
+the compact table and the animation, the hardware table, the figures, the
+detail; whose contents list reaches every section and every scenario, each
+scenario folded with its own figures; which shows nothing that was not
+computed; and whose every image and link resolves inside the output
+directory. A run that diverged reads, in each of its tables, the text of
+``summary.md``, with its reason.
 """
 
 from __future__ import annotations
@@ -35,26 +38,48 @@ class Page(HTMLParser):
         super().__init__()
         self.images, self.links, self.frames = [], [], []
         self.cells: dict[tuple, str] = {}  # (table, scenario, case, key) -> text
+        self.titles: dict[tuple, str] = {}  # the same key -> the cell's tooltip
         self.row_heads: dict[str, list[str]] = {}  # table -> its rows' labels
-        self.order: list[str] = []  # ids of tables, sections and the iframe
+        self.order: list[str] = []  # ids of nav, sections, page tables, iframe
+        self.ids: set[str] = set()  # every id on the page
+        self.contents: list[str] = []  # the contents list's links
+        self.details: dict[str, dict] = {}  # id -> attributes of a <details>
+        self.folded: dict[str, list[str]] = {}  # details id -> images inside
         self._table = None
         self._cell = None
         self._row_head = None
+        self._nav = False
+        self._details = None
 
     def handle_starttag(self, tag, attrs):
         """Record links, ids, and open a number cell or a row head."""
         attrs = dict(attrs)
+        if "id" in attrs:
+            assert attrs["id"] not in self.ids, attrs["id"]
+            self.ids.add(attrs["id"])
         if tag == "img":
             self.images.append(attrs["src"])
+            if self._details is not None:
+                self.folded[self._details].append(attrs["src"])
         elif tag == "a":
             self.links.append(attrs["href"])
+            if self._nav:
+                self.contents.append(attrs["href"])
         elif tag == "iframe":
             self.frames.append(attrs["src"])
             self.order.append("iframe")
-        if tag in ("table", "section") and "id" in attrs:
+        elif tag == "nav":
+            self._nav = True
+            self.order.append(attrs["id"])
+        elif tag == "details":
+            self._details = attrs["id"]
+            self.details[attrs["id"]] = attrs
+            self.folded[attrs["id"]] = []
+        in_detail = attrs.get("id", "").startswith("detail-")
+        if tag in ("table", "section") and "id" in attrs and not in_detail:
             self.order.append(attrs["id"])
         if tag == "table":
-            self._table = attrs.get("id", "detail")
+            self._table = "detail" if in_detail else attrs.get("id", "detail")
         elif tag == "td" and "data-quantity" in attrs:
             key = (
                 self._table,
@@ -64,6 +89,7 @@ class Page(HTMLParser):
             )
             assert key not in self.cells, key
             self._cell, self.cells[key] = key, ""
+            self.titles[key] = attrs.get("title", "")
         elif tag == "th" and attrs.get("class") == "case":
             self._row_head = ""
 
@@ -71,6 +97,10 @@ class Page(HTMLParser):
         """Close a cell or a row head."""
         if tag == "td":
             self._cell = None
+        elif tag == "nav":
+            self._nav = False
+        elif tag == "details":
+            self._details = None
         elif tag == "th" and self._row_head is not None:
             self.row_heads.setdefault(self._table, []).append(self._row_head)
             self._row_head = None
@@ -125,6 +155,7 @@ def test_every_table_cell_is_the_summary_value_it_names(paper_dir, page):
     summary = json.loads((paper_dir / "summary.json").read_text())
     assert len(page.cells) > 20
     for (_, scenario, case, key), text in page.cells.items():
+        assert key != "diverged"  # no run diverged here
         value = float(summary["scenarios"][scenario]["cases"][case][key])
         scale, _ = QUANTITIES[key]
         shown, rounding = shown_value(text)
@@ -152,8 +183,9 @@ def test_every_table_cell_is_the_summary_value_it_names(paper_dir, page):
 
 
 def test_the_page_reads_glance_then_hardware_figures_detail(page):
-    """Compact table and animation first, then hardware, figures, detail."""
+    """Contents, compact table and animation, then hardware, figures, detail."""
     assert page.order == [
+        "contents",
         "glance",
         "compact",
         "iframe",
@@ -163,6 +195,36 @@ def test_the_page_reads_glance_then_hardware_figures_detail(page):
         "figures",
         "detail",
     ]
+
+
+def test_the_contents_reach_every_section_and_every_scenario_folded(paper_dir, page):
+    """Contents anchors all exist; each scenario folded with its own figures.
+
+    The figures are not one scroll: the paper's Figs. 4-7 and each
+    scenario's own sit in a closed ``<details>``, every figure of a scenario
+    (``<kind>_<scenario>.png``) in that scenario's.
+    """
+    summary = json.loads((paper_dir / "summary.json").read_text())
+    anchors = [link for link in page.contents if link.startswith("#")]
+    assert anchors == page.contents  # the contents stay on the page
+    for anchor in anchors:
+        assert anchor[1:] in page.ids, anchor
+    for section in ("#glance", "#hardware-section", "#figures", "#detail"):
+        assert section in anchors
+    for scenario in summary["scenarios"]:
+        assert f"#scenario-{scenario}" in anchors
+        assert "open" not in page.details[f"scenario-{scenario}"]  # folded
+        own = sorted(
+            p.relative_to(paper_dir).as_posix()
+            for p in paper_dir.glob(f"figures/*_{scenario}.png")
+        )
+        assert own and sorted(page.folded[f"scenario-{scenario}"]) == own
+    assert "open" not in page.details["paper-figures"]
+    assert len(page.folded["paper-figures"]) == 2  # Figs. 4-5: A ideal only here
+    # every image is in some fold
+    assert sorted(i for shown in page.folded.values() for i in shown) == sorted(
+        page.images
+    )
 
 
 def test_nothing_that_was_not_computed_is_shown(paper_dir, page):
@@ -175,13 +237,16 @@ def test_nothing_that_was_not_computed_is_shown(paper_dir, page):
 
 
 def test_every_figure_is_shown_and_every_link_resolves(paper_dir, page):
-    """Every PNG shown (with its SVG linked), relative links that exist."""
+    """Every PNG shown (its SVG and PDF beside it, linked), links that exist."""
     figures = sorted(
         p.relative_to(paper_dir).as_posix() for p in paper_dir.glob("figures/*.png")
     )
     assert {"figures/fig4", "figures/fig5"} <= {f[:12] for f in figures}  # A only
     assert sorted(page.images) == figures
     assert {f[:-4] + ".svg" for f in figures} <= set(page.links)
+    assert {f[:-4] + ".pdf" for f in figures} <= set(page.links)
+    for figure in figures:
+        assert (paper_dir / figure).with_suffix(".pdf").read_bytes()[:5] == b"%PDF-"
     for target in page.images + page.links + page.frames:
         target = target.partition("#")[0]
         if not target:
@@ -270,3 +335,64 @@ def test_runs_and_figures_written_as_they_finish_are_the_files_written_after(
             for record in (one, two):
                 record.pop("wall_time_s")  # the one field that is timed
             assert one == two, name
+
+
+@pytest.fixture(scope="module")
+def diverged_dir(tmp_path_factory) -> Path:
+    """Experiment A with a 0.2 mm error bound, 2 s: none diverges, oracle not."""
+    from mmnn.resources import scenario_dir
+
+    folder = tmp_path_factory.mktemp("diverged")
+    path = folder / "paper_a.toml"
+    text = (scenario_dir() / "paper_a.toml").read_text()
+    path.write_text(
+        text.replace("duration = 20.0 ", "duration = 2.0 ")
+        .replace("metrics_window = [10.0, 20.0]", "metrics_window = [1.0, 2.0]")
+        .replace('name = "paper_a"', 'name = "paper_a"\nerror_bound = 2e-4')
+    )
+    results = run_paper(scenarios=[path], cases=("none", "oracle"), workers=1)
+    assert set(results.diverged["paper_a"]) == {"none"}
+    out = folder / "out"
+    write_paper(results, out)
+    write_paper_report(results, out, paper_figures(results, out), animation=False)
+    return out
+
+
+def test_a_diverged_run_reads_diverged_at_in_every_table(diverged_dir):
+    """Its cells say what summary.md says, its reason as tooltip and footnote.
+
+    The compact table and the scenario's own table each show the run as
+    one cell reading ``diverged at <t> s`` (the same text as summary.md),
+    whose tooltip and footnote give the reason; the first screen names it.
+    """
+    from mmnn.experiments.tables import diverged_text
+
+    summary = json.loads((diverged_dir / "summary.json").read_text())
+    record = summary["scenarios"]["paper_a"]["diverged"]["none"]
+    text = diverged_text(record)
+    assert re.fullmatch(r"diverged at [0-9.]+ s", text)
+    assert text in (diverged_dir / "summary.md").read_text()
+    assert record["reason"] in (diverged_dir / "summary.md").read_text()
+    source = (diverged_dir / "index.html").read_text()
+    page = Page()
+    page.feed(source)
+    for table in ("compact", "detail"):
+        key = (table, "paper_a", "none", "diverged")
+        assert page.cells[key].startswith(text), page.cells[key]
+        assert record["reason"] in page.titles[key]
+        assert not any(k[:3] == key[:3] and k != key for k in page.cells)
+    # the footnotes: one per table that shows it, with the reason
+    assert source.count(html_escape(record["reason"])) >= 4  # 2 titles, 2 notes
+    # named on the first screen, before the tables
+    assert "id='diverged'" in source
+    assert source.index("id='diverged'") < source.index("id='glance'")
+    # the oracle, which ran to the end, keeps its numbers
+    assert ("compact", "paper_a", "oracle", "rms_error_m") in page.cells
+    assert "(diverged)" in source.split("id='glance'")[0]  # in the contents
+
+
+def html_escape(text: str) -> str:
+    """As the page escapes it."""
+    import html
+
+    return html.escape(text)
