@@ -22,6 +22,7 @@ import html
 import math
 from collections.abc import Mapping
 
+from ..decouplers import LEAGUE
 from ..experiments.tables import (
     CASE_LABELS,
     TABLES,
@@ -160,16 +161,20 @@ def _columns(summary: Mapping, table: str) -> list[str]:
 
 
 def _cases(summary: Mapping, names) -> list[str]:
-    """The cases of these scenarios (run or diverged), in the order they ran."""
+    """The cases of these scenarios, run or diverged, in the league's order.
+
+    Cases outside :data:`~mmnn.decouplers.LEAGUE` follow, in the order they
+    ran.
+    """
     blocks = summary.get("scenarios", {})
-    return list(
-        dict.fromkeys(
-            c
-            for n in names
-            for key in ("cases", "diverged")
-            for c in blocks[n].get(key, {})
-        )
+    cases = dict.fromkeys(
+        c
+        for n in names
+        for key in ("cases", "diverged")
+        for c in blocks[n].get(key, {})
     )
+    rank = {case: i for i, case in enumerate(LEAGUE)}
+    return sorted(cases, key=lambda c: rank.get(c, len(rank)))
 
 
 def _grouped_table(
