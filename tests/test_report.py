@@ -3,13 +3,13 @@
 What ``mmnn paper`` writes, here for three scenarios (experiment A ideal, B
 realistic, A robust) with and without the network, 0.5 s runs, for speed:
 ``index.html`` whose every table cell, read back with an HTML parser,
-shows the value of ``summary.json`` it names; whose order is the contents,
-the compact table and the animation, the hardware table, the figures, the
-detail; whose contents list reaches every section and every scenario, each
-scenario folded with its own figures; which shows nothing that was not
-computed; and whose every image and link resolves inside the output
-directory. A run that diverged reads, in each of its tables, the text of
-``summary.md``, with its reason.
+shows the value of ``summary.json`` it names; whose order is the compact
+table with the contents beside it and the animation, the hardware table,
+the figures, the detail; whose contents list reaches every section and
+every scenario, each scenario folded with its own figures; which shows
+nothing that was not computed; and whose every image and link resolves
+inside the output directory. A run that diverged reads, in each of its
+tables, the text of ``summary.md``, with its reason.
 """
 
 from __future__ import annotations
@@ -183,11 +183,11 @@ def test_every_table_cell_is_the_summary_value_it_names(paper_dir, page):
 
 
 def test_the_page_reads_glance_then_hardware_figures_detail(page):
-    """Contents, compact table and animation, then hardware, figures, detail."""
+    """Compact table, contents beside it, animation, hardware, figures, detail."""
     assert page.order == [
-        "contents",
         "glance",
         "compact",
+        "contents",
         "iframe",
         "hardware-section",
         "hardware-A",
@@ -383,12 +383,14 @@ def test_a_diverged_run_reads_diverged_at_in_every_table(diverged_dir):
         assert not any(k[:3] == key[:3] and k != key for k in page.cells)
     # the footnotes: one per table that shows it, with the reason
     assert source.count(html_escape(record["reason"])) >= 4  # 2 titles, 2 notes
-    # named on the first screen, before the tables
+    # named on the first screen, beside the compact table, before the animation
     assert "id='diverged'" in source
-    assert source.index("id='diverged'") < source.index("id='glance'")
+    assert source.index("id='compact'") < source.index("id='diverged'")
+    assert source.index("id='diverged'") < source.index("id='detail'")
     # the oracle, which ran to the end, keeps its numbers
     assert ("compact", "paper_a", "oracle", "rms_error_m") in page.cells
-    assert "(diverged)" in source.split("id='glance'")[0]  # in the contents
+    contents = source.split("<nav id='contents'>")[1].split("</nav>")[0]
+    assert "(diverged)" in contents
 
 
 def html_escape(text: str) -> str:

@@ -2,10 +2,11 @@
 
 A static page (no script of its own), in the order a reader wants it:
 
-1. a contents list, then at a glance, on the first screen: the compact
-   table (experiments A and B under ideal, realistic and stress sensors:
-   RMS error and reduction per decoupler) beside the meshcat animation of
-   experiment A with and without the network;
+1. at a glance, on the first screen: the compact table (experiments A and
+   B under ideal, realistic and stress sensors: RMS error and reduction per
+   decoupler), beside it the contents list and the runs that diverged,
+   under both the meshcat animation of experiment A with and without the
+   network;
 2. the hardware table (the realistic default and what changes it, with the
    correction's effort);
 3. the paper's Figs. 4-7 (and the frequency sweep, when run), folded;
@@ -178,9 +179,10 @@ def write_index(
         " &middot; true end-point error over each experiment's metrics window"
         " &middot; <a href='summary.md'>summary.md</a>"
         " &middot; <a href='summary.json'>summary.json</a></p>",
-        _contents_html(summary, bool(hardware), bool(paper_figures)),
         "<section id='glance'>",
         compact_table(summary),
+        "<div id='aside'>",
+        _contents_html(summary, bool(hardware), bool(paper_figures)),
         *_animation_html(out, animation),
         "</section>",
         (
@@ -196,14 +198,6 @@ def write_index(
     return write_text_atomic(out / "index.html", "\n".join(p for p in parts if p))
 
 
-def _short_title(name: str) -> str:
-    """A scenario in a few words: ``A ideal``, ``B robust``, or its name."""
-    experiment, variant = scenario_variant(name)
-    if experiment is None:
-        return name
-    return f"{experiment} {variant.replace('_', ' ')}"
-
-
 def _diverged_count(block: Mapping) -> int:
     return len(block.get("diverged") or {})
 
@@ -215,20 +209,25 @@ def _contents_html(summary: dict, hardware: bool, paper_figures: bool) -> str:
         entries.append("<a href='#hardware-section'>What changes the default</a>")
     if paper_figures:
         entries.append("<a href='#figures'>The paper's figures</a>")
-    scenarios = []
+    groups: dict[str | None, list[str]] = {}
     for name, block in summary.get("scenarios", {}).items():
+        experiment, variant = scenario_variant(name)
         flag = ""
         if _diverged_count(block):
             flag = " <span class='diverged'>(diverged)</span>"
-        scenarios.append(
+        shown = name if experiment is None else variant.replace("_", " ")
+        groups.setdefault(experiment, []).append(
             f"<a href='#scenario-{html.escape(name)}' "
             f"title='{html.escape(scenario_title(name)[1])}'>"
-            f"{html.escape(_short_title(name))}</a>{flag}"
+            f"{html.escape(shown)}</a>{flag}"
         )
-    if scenarios:
-        entries.append(
-            "<a href='#detail'>Every scenario</a>: " + " &middot; ".join(scenarios)
-        )
+    if groups:
+        lines = [
+            (f"<b>{html.escape(experiment)}</b> " if experiment else "")
+            + " &middot; ".join(links)
+            for experiment, links in groups.items()
+        ]
+        entries.append("<a href='#detail'>Every scenario</a>: " + "; ".join(lines))
     items = "".join(f"<li>{e}</li>" for e in entries)
     return (
         f"<nav id='contents'><b>Contents:</b> <ul>{items}</ul></nav>"
@@ -267,6 +266,8 @@ h2 {{ margin-top: 1.8em; border-bottom: 1px solid #ddd; }}
 .meta {{ color: #666; margin: 0 0 0.6em; }}
 #glance {{ display: grid; grid-template-columns: max-content 1fr;
   column-gap: 16px; align-items: end; }}
+#aside {{ display: flex; flex-direction: column; align-self: stretch;
+  justify-content: space-between; }}
 #glance > iframe {{ grid-column: 1 / -1; width: 100%; height: 370px;
   border: 1px solid #ccc; }}
 #animation-caption {{ color: #555; font-size: 0.9em; margin: 0 0 1em; }}
@@ -308,9 +309,9 @@ figcaption {{ color: #555; font-size: 0.92em; }}
 
 
 def _animation_html(out: Path, animation: Recording | None) -> list[str]:
-    """The animation's caption (beside the table) and its frame (under both)."""
+    """The animation's caption (closing the aside) and its frame (under both)."""
     if animation is None:
-        return []
+        return ["</div>"]
     href = html.escape(_relative(animation.path, out))
     return [
         "<p id='animation-caption'><b>Below:</b> experiment A, the paper's "
@@ -318,7 +319,7 @@ def _animation_html(out: Path, animation: Recording | None) -> list[str]:
         f"end-point's error magnified {animation.magnify:g} times. "
         f"<a href='{href}'>{html.escape(Path(href).name)}</a> "
         f"({animation.size_mb:.1f} MB, self-contained, plays offline; add "
-        "<code>?t=SECONDS</code> to jump to a time).</p>",
+        "<code>?t=SECONDS</code> to jump to a time).</p></div>",
         f"<iframe id='animation' src='{href}' title='meshcat animation'></iframe>",
     ]
 
