@@ -19,11 +19,11 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
-from matplotlib.ticker import Formatter
 
 from ..experiments.tables import CASE_LABELS
 from ..simulation import SimulationLog
 from .files import save_figure
+from .ticks import plain_log_axis
 
 #: Line colours per decoupler, fixed so every figure reads the same way.
 COLORS = {
@@ -134,47 +134,6 @@ def legend_below(fig: Figure, ax, columns: int = 3) -> None:
         fontsize=8,
         frameon=False,
     )
-
-
-def plain_number(value: float) -> str:
-    """A tick's number as written by hand: ``0.5``, ``2``, ``1000``, ``1e+06``."""
-    if value == 0 or not 1e-4 <= abs(value) < 1e5:
-        return f"{value:g}"
-    return np.format_float_positional(value, precision=6, trim="-")
-
-
-class PlainLogFormatter(Formatter):
-    """Log-axis ticks as plain numbers (``0.5``, ``2``; not ``5×10⁻¹``).
-
-    Decades are always labelled; on an axis spanning less than two decades
-    the minor ticks at 2 and 5 times a decade are labelled too, so that a
-    0.5-2 Hz axis reads 0.5, 1, 2.
-
-    Args:
-        minor: True for the minor ticks' formatter.
-    """
-
-    def __init__(self, minor: bool = False):
-        self.minor = minor
-
-    def __call__(self, x, pos=None) -> str:
-        """The label of the tick at ``x`` ("" for an unlabelled minor tick)."""
-        if not (np.isfinite(x) and x > 0):
-            return ""
-        if self.minor:
-            low, high = sorted(self.axis.get_view_interval())
-            if not (low > 0 and np.log10(high / low) < 2.0):
-                return ""
-            mantissa = x / 10.0 ** np.floor(np.log10(x) + 1e-9)
-            if not any(abs(mantissa - m) < 1e-6 for m in (2.0, 5.0)):
-                return ""
-        return plain_number(x)
-
-
-def plain_log_axis(axis) -> None:
-    """Give a log-scaled axis (``ax.xaxis``) :class:`PlainLogFormatter` ticks."""
-    axis.set_major_formatter(PlainLogFormatter())
-    axis.set_minor_formatter(PlainLogFormatter(minor=True))
 
 
 def _finish(fig: Figure, ax, path: Path, ylabel: str, title: str, which="major"):

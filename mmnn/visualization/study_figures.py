@@ -20,14 +20,8 @@ from ..studies.labels import parameter_label
 from ..studies.summary import Spread
 from .figures import scenario_title
 from .files import FIGURE_DPI, save_figure
-from .plots import (
-    STYLES,
-    case_color,
-    case_label,
-    legend_below,
-    plain_log_axis,
-    plain_number,
-)
+from .plots import STYLES, case_color, case_label, legend_below
+from .ticks import plain_log_axis, plain_number
 
 _UM = 1e6  # [m] -> [um]
 _TITLE_SIZE = 10  # [pt], as the paper's figures
