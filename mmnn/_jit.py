@@ -6,12 +6,17 @@ operation, tens of operations per step), so the loop's arithmetic is written
 as a few explicit-loop kernels compiled by numba, each replacing a chain of
 numpy calls. Pinocchio's calls stay as they are: they are already compiled.
 
-Kernels are compiled on first use (a few seconds, once per install) and
-cached on disk beside their module. A cached kernel is stale when its own
-source or the source of any kernel it calls, in whatever module, has
-changed: :class:`KernelLocator` stamps each kernel's cache with the hashes
-of all of them (numba alone would check the kernel's own file only), so a
-kernel may call the kernels of other modules (a filter's step, a solve).
+Kernels are compiled on first use (tens of seconds for all of them, once
+per install) and cached on disk beside their module, in numba's user-wide
+cache folder where the package's folder is read-only, or under
+``$NUMBA_CACHE_DIR`` when it is set (numba's own rule). Before a first run
+compiles them, :func:`announce_compilation` says so, once per process, in
+one line through :mod:`logging` (logger ``mmnn._jit``). A cached kernel
+is stale when its own source or the source of any kernel it calls, in
+whatever module, has changed: mmnn's locators stamp each kernel's cache
+with the hashes of all of them (numba alone would check the kernel's own
+file only), so a kernel may call the kernels of other modules (a filter's
+step, a solve).
 They keep IEEE semantics (no ``fastmath``), so each computes the same
 expression, in the same order, as its documented equation, and they check
 array bounds (an index past the end raises ``IndexError`` instead of
@@ -25,6 +30,7 @@ from __future__ import annotations
 
 import hashlib
 import inspect
+import logging
 import sys
 
 import numba
@@ -62,6 +68,30 @@ def source_stamp(py_func) -> str:
     return digest.hexdigest()
 
 
+logger = logging.getLogger(__name__)
+
+#: Every kernel made by :func:`kernel`, in the order their modules loaded.
+KERNELS: list[CPUDispatcher] = []
+
+#: The time [s] to compile every kernel of ``mmnn paper``, measured on a
+#: 2-core machine with other work running: ``mmnn paper --workers 1
+#: --duration 0.2`` under a new ``NUMBA_CACHE_DIR``, minus the same command
+#: once cached (``docs/results.md``, "The first run").
+COMPILE_TIME_S = 60.0
+
+
+class UserProvidedKernelLocator(caching.UserProvidedCacheLocator):
+    """The cache under ``$NUMBA_CACHE_DIR`` (when set), stamped the same way."""
+
+    def __init__(self, py_func, py_file):
+        super().__init__(py_func, py_file)
+        self._func = py_func
+
+    def get_source_stamp(self):
+        """The kernel's and its callees' sources, as they are now."""
+        return source_stamp(self._func)
+
+
 class KernelLocator(caching.InTreeCacheLocator):
     """numba's in-tree cache, stamped by :func:`source_stamp` (module docstring)."""
 
@@ -89,15 +119,90 @@ class UserWideKernelLocator(caching.UserWideCacheLocator):
 def kernel(func):
     """Compile ``func`` as a cached, bounds-checked numba kernel (on first call).
 
-    Its cache is beside its module (:class:`KernelLocator`), or in the
-    user's cache folder where the package's folder is not writable
-    (:class:`UserWideKernelLocator`).
+    Its cache is under ``$NUMBA_CACHE_DIR`` when that is set
+    (:class:`UserProvidedKernelLocator`), else beside its module
+    (:class:`KernelLocator`), or in the user's cache folder where the
+    package's folder is not writable (:class:`UserWideKernelLocator`).
     """
     chosen = config.CACHE_LOCATOR_CLASSES
-    config.CACHE_LOCATOR_CLASSES = (
-        f"{__name__}.KernelLocator,{__name__}.UserWideKernelLocator"
+    config.CACHE_LOCATOR_CLASSES = ",".join(
+        f"{__name__}.{locator}"
+        for locator in (
+            "UserProvidedKernelLocator",
+            "KernelLocator",
+            "UserWideKernelLocator",
+        )
     )
     try:
-        return numba.njit(cache=True, nogil=True, boundscheck=True)(func)
+        dispatcher = numba.njit(cache=True, nogil=True, boundscheck=True)(func)
     finally:
         config.CACHE_LOCATOR_CLASSES = chosen
+    KERNELS.append(dispatcher)
+    return dispatcher
+
+
+def cached(dispatcher: CPUDispatcher) -> bool | None:
+    """Whether a kernel has machine code on disk for its sources as they are.
+
+    True when its cache index holds at least one compiled signature stamped
+    with the current sources (:func:`source_stamp`); None when numba's cache
+    cannot be read this way (another numba version).
+    """
+    try:
+        return bool(dispatcher._cache._cache_file._load_index())
+    except (AttributeError, OSError, EOFError, ValueError, TypeError):
+        return None
+
+
+def uncached_kernels() -> list[CPUDispatcher]:
+    """The kernels loaded so far whose cache is missing or stale."""
+    if config.DISABLE_JIT:
+        return []
+    return [d for d in KERNELS if cached(d) is False]
+
+
+#: Whether this process has said that it compiles (or need not say it).
+_announced = False
+
+
+def compile_estimate(uncached: int, total: int) -> float:
+    """The time [s] to compile ``uncached`` of ``total`` kernels, rounded to 5 s.
+
+    :data:`COMPILE_TIME_S` shared equally among the kernels: a rough figure
+    (they differ in size), for a user to know a first run's wait.
+    """
+    share = COMPILE_TIME_S * uncached / max(total, 1)
+    return max(5.0, 5.0 * round(share / 5.0))
+
+
+def announce_compilation() -> str | None:
+    """Log, once per process, that the kernels are about to be compiled.
+
+    Said (a warning of logger ``mmnn._jit``, so that a script without any
+    logging set up sees it too) when most of the kernels loaded have no
+    cache for their current sources: a first run after an install or an
+    upgrade. A kernel or two left to compile (a signature not seen yet, an
+    option no run used before) takes a second or two and is not announced.
+
+    Returns:
+        The line logged, or None.
+    """
+    global _announced
+    if _announced:
+        return None
+    _announced = True
+    uncached = len(uncached_kernels())
+    if not KERNELS or 2 * uncached <= len(KERNELS):
+        return None
+    text = (
+        f"compiling kernels (about {compile_estimate(uncached, len(KERNELS)):.0f} "
+        "s, once per install)"
+    )
+    logger.warning("%s", text, extra={"mmnn_notice": True})
+    return text
+
+
+def announced_elsewhere() -> None:
+    """This process compiles for a client that announced it (a local worker)."""
+    global _announced
+    _announced = True

@@ -27,13 +27,12 @@ A command is its parser entry and one call: a script does the same with
 from __future__ import annotations
 
 import argparse
-import logging
 import math
 import os
 import sys
 import textwrap
 
-from . import interrupts, workflows
+from . import interrupts, terminal, workflows
 from ._version import __version__
 from .decouplers import DECOUPLERS
 from .errors import MmnnError
@@ -105,7 +104,7 @@ def cmd_paper(args) -> int:
         progress=_progress(args),
         **_given(args, "duration", "workers", "timeseries"),
     )
-    _say(args, outcome.summary_lines())
+    _say(args, outcome.summary_lines(tables=args.tables))
     return 0
 
 
@@ -295,9 +294,11 @@ _COMMANDS = {
         *_OUTPUT, *_ANIMATION,
     ]),
     "paper": (cmd_paper, "reproduce the paper's experiments A and B", [
-        ("--out", {"default": "results/paper", "help": "output directory"}),
+        ("--out", {"help": "output directory (default: results/paper)"}),
         ("--duration", {"type": _positive, "help": "shorter runs for a quick look "
                         "(not the reported numbers) [s]"}),
+        ("--tables", {"action": "store_true", "help": "print every table of "
+                      "summary.md (default: the realistic headline)"}),
         ("--workers", {"type": _count,
                        "help": "processes (default: core count; 1: here)"}),
         ("--timeseries", {"action": "store_true", "help": "also write every run's "
@@ -442,31 +443,16 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _configure_logging(quiet: bool) -> None:
-    """Diagnostics (mmnn's warnings among them) on stderr, through logging."""
-    handler = logging.StreamHandler(sys.stderr)
-    handler.setFormatter(logging.Formatter("mmnn: %(levelname)s: %(message)s"))
-    levels = (
-        ("mmnn", logging.INFO),
-        ("py.warnings", logging.WARNING),
-        # an interrupted Dask client's tasks, reported as garbage at exit
-        ("asyncio", logging.CRITICAL),
-    )
-    for name, level in levels:
-        logger = logging.getLogger(name)
-        logger.handlers[:] = [handler]
-        logger.setLevel(max(level, logging.ERROR) if quiet else level)
-        logger.propagate = False
-    logging.captureWarnings(True)
-
-
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``mmnn`` command."""
     args = build_parser().parse_args(argv)
-    _configure_logging(quiet=getattr(args, "quiet", False))
     interrupts.reset()
     try:
-        with interrupts.terminate_as_interrupt():  # SIGTERM unwinds as Ctrl-C
+        # diagnostics on stderr, one line per kind; SIGTERM unwinds as Ctrl-C
+        with (
+            terminal.command_output(quiet=getattr(args, "quiet", False)),
+            interrupts.terminate_as_interrupt(),
+        ):
             return args.func(args)
     except MmnnError as err:
         print(f"mmnn: error: {err}", file=sys.stderr)

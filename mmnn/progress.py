@@ -148,8 +148,12 @@ class ProgressBar:
         return self
 
     def __exit__(self, exc_type, *exc) -> None:
-        if exc_type is not None and isinstance(self._bar, _LineBar):
-            self._bar.close(quiet=True)  # the error's own line says what happened
+        if exc_type is not None and self._owned:
+            # the error's own line says what happened: no bar left above it
+            if isinstance(self._bar, _LineBar):
+                self._bar.close(quiet=True)
+            elif self._bar is not None:
+                self._bar.leave = False
         self.close()
 
 

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._jit import announce_compilation
 from ..controllers import (
     ConstantReference,
     Controller,
@@ -160,6 +161,7 @@ def build_experiment(
             (:func:`~mmnn.experiments.macro_check.check_macro_loop`).
         MmnnError: any inconsistency, with a message naming it.
     """
+    announce_compilation()  # a first run compiles the kernels: said once
     model = model or build_model(scenario)
     q0 = _vector(scenario.initial.q, model.nq, "[initial] q")
     _within_limits(model, q0, "[initial] q")

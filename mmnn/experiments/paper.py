@@ -27,6 +27,7 @@ from .build import build_model, with_decoupler
 from .runner import DivergedRun, RunResult, run_cases, write_diverged, write_run
 from .scenario import Scenario, load_scenario
 from .tables import (
+    notes_markdown,
     scenario_variant,
     summary_csv,
     summary_markdown,
@@ -302,9 +303,22 @@ def _decoupler_brief(scenario: Scenario) -> dict:
     return scenario.decoupler.to_table()
 
 
-def paper_summary_markdown(summary: dict) -> str:
-    """The summary's tables as Markdown (see :mod:`.tables`)."""
-    return summary_markdown(summary)
+def paper_summary_markdown(summary: dict, notes: list[str] | tuple = ()) -> str:
+    """The summary's tables as Markdown, then ``notes`` (see :mod:`.tables`)."""
+    return summary_markdown(summary, notes)
+
+
+def supervised_runs(results: PaperResults) -> dict[tuple[str, str], dict]:
+    """``{(scenario, case): record}`` of the runs whose supervisor acted.
+
+    The record is the supervisor's (``metrics.json["supervisor"]``).
+    """
+    return {
+        (name, case): run.supervisor
+        for name, runs in results.runs.items()
+        for case, run in runs.items()
+        if run.supervisor is not None and run.supervisor.get("actions")
+    }
 
 
 def write_paper(
@@ -312,6 +326,7 @@ def write_paper(
     out_dir: str | Path,
     runs: bool = True,
     timeseries: bool = False,
+    warnings: list[str] | tuple = (),
 ) -> dict[str, Path]:
     """Write every run's files and ``summary.json`` / ``summary.md``.
 
@@ -321,6 +336,8 @@ def write_paper(
         runs: write each run's files (False: the summaries only, the runs
             having been written by ``run_paper(out_dir=...)``).
         timeseries: with ``runs``, also each run's log (``timeseries.npz``).
+        warnings: the command's warnings, for the notes of ``summary.md``
+            (:meth:`mmnn.terminal.WarningDigest.details`).
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -335,7 +352,8 @@ def write_paper(
         "summary_md": out / "summary.md",
         "summary_csv": out / "summary.csv",
     }
-    write_text_atomic(paths["summary_md"], paper_summary_markdown(summary))
+    notes = notes_markdown(summary, supervised_runs(results), warnings)
+    write_text_atomic(paths["summary_md"], paper_summary_markdown(summary, notes))
     write_text_atomic(paths["summary_csv"], summary_csv(summary))
     # the summary last: its presence says the rest is there
     write_text_atomic(

@@ -1,6 +1,7 @@
 """The tables of ``mmnn paper``: which scenario goes where, and how they read.
 
-Written as Markdown and CSV.
+Written as Markdown and CSV; :func:`headline_lines` is what ``mmnn paper``
+prints of them (``--tables``: all of :func:`summary_markdown`).
 
 Scenario names say what they are: ``paper_<experiment><variant>``, with the
 variant a suffix (``_realistic``, ``_robust``, ...; none for the paper's ideal
@@ -15,7 +16,7 @@ import csv
 import io
 import math
 
-from ..decouplers import DECOUPLERS
+from ..decouplers import DECOUPLERS, DEFAULT_DECOUPLER
 
 #: Variant suffix -> (column key, column label).
 VARIANTS: dict[str, tuple[str, str]] = {
@@ -82,8 +83,14 @@ def _cell(row: dict | None, diverged: dict | None = None) -> str:
     return text + ")"
 
 
-def summary_markdown(summary: dict) -> str:
-    """Every table of the summary as Markdown, one per experiment."""
+def summary_markdown(summary: dict, notes: list[str] | tuple = ()) -> str:
+    """Every table of the summary as Markdown, one per experiment.
+
+    Args:
+        summary: the content of ``summary.json``.
+        notes: Markdown lines of a last section, "Notes" (what the
+            terminal says in one line: :func:`notes_markdown`).
+    """
     blocks = summary["scenarios"]
     lines = []
     for table, columns in TABLES.items():
@@ -143,7 +150,160 @@ def summary_markdown(summary: dict) -> str:
         f"seeds: {seeds}. Default decoupler: {summary.get('default_decoupler')}. "
         f"mmnn {summary['mmnn_version']}."
     )
+    if notes:
+        lines += ["", "**Notes**", "", *notes]
     return "\n".join(lines) + "\n"
+
+
+def _runs(summary: dict) -> int:
+    blocks = summary["scenarios"].values()
+    return sum(len(b["cases"]) + len(b.get("diverged", {})) for b in blocks)
+
+
+def notes_line(
+    summary: dict, supervised: dict, warnings_repeated: int = 0
+) -> str | None:
+    """What the runs' notes come to, in one line (None: nothing to note).
+
+    Args:
+        summary: the content of ``summary.json`` (its divergences).
+        supervised: ``{(scenario, case): record}``, the runs whose
+            supervisor acted (:func:`~mmnn.experiments.paper.supervised_runs`).
+        warnings_repeated: warnings kept and not printed.
+    """
+    parts = []
+    if supervised:
+        runs = sum(
+            1
+            for b in summary["scenarios"].values()
+            for case in (*b["cases"], *b.get("diverged", {}))
+            if case == DEFAULT_DECOUPLER
+        )
+        parts.append(
+            f"the default's supervisor acted in {len(supervised)} of {runs} runs"
+        )
+    diverged = [
+        (name, case)
+        for name, b in summary["scenarios"].items()
+        for case in b.get("diverged", {})
+    ]
+    if diverged:
+        named = ", ".join(f"{case} on {name}" for name, case in diverged[:2])
+        more = f" and {len(diverged) - 2} more" if len(diverged) > 2 else ""
+        parts.append(
+            f"{len(diverged)} of {_runs(summary)} runs diverged ({named}{more})"
+        )
+    if warnings_repeated:
+        parts.append(f"{warnings_repeated} repeated warnings")
+    if not parts:
+        return None
+    return "; ".join(parts) + ": see summary.md"
+
+
+def notes_markdown(
+    summary: dict, supervised: dict, warnings: list[str] | tuple = ()
+) -> list[str]:
+    """The notes of ``summary.md``: the supervisor's actions, divergences, warnings.
+
+    Args:
+        summary: the content of ``summary.json``.
+        supervised: as :func:`notes_line` takes it.
+        warnings: Markdown list items of the command's warnings
+            (:meth:`mmnn.terminal.WarningDigest.details`).
+    """
+    from ..networks.supervisor import describe
+
+    lines = []
+    if supervised:
+        lines.append(
+            f"- The default decoupler's supervisor acted in {len(supervised)} runs:"
+        )
+        for (name, case), record in supervised.items():
+            first, *rest = describe(record)
+            lines.append(f"  - {name} ({case}): {first.removeprefix('supervisor: ')}")
+            lines += [f"    - {line.strip()}" for line in rest]
+    for name, block in summary["scenarios"].items():
+        for case, record in block.get("diverged", {}).items():
+            lines.append(
+                f"- {name} ({case}) diverged at {record['t']:.4g} s: {record['reason']}"
+            )
+    if warnings:
+        lines += ["- Warnings, one line of each kind on the terminal:", *warnings]
+    return lines
+
+
+#: The variant :func:`headline_lines` shows, and the ones it falls back on.
+HEADLINE_VARIANTS = ("realistic", "ideal", "stress")
+#: The cases that are neither alternatives nor references in the headline.
+_NOT_ALTERNATIVES = {"none", DEFAULT_DECOUPLER}
+
+
+def _headline_cell(block: dict, case: str | None) -> str:
+    """``2.93 (178.9x)``, ``tde 4.4 (119.2x)`` or ``diverged at 0.206 s``."""
+    if case is None:
+        return "-"
+    diverged = block.get("diverged", {}).get(case)
+    if diverged is not None:
+        return f"diverged at {diverged['t']:.3g} s"
+    row = block["cases"].get(case)
+    if row is None:
+        return "-"
+    return f"{row['rms_error_m'] * 1e6:.3g} ({float(row['reduction_factor']):.1f}x)"
+
+
+def best_alternative(block: dict) -> str | None:
+    """The case of least RMS error that is not none, the default or a reference."""
+    rows = {
+        case: row["rms_error_m"]
+        for case, row in block["cases"].items()
+        if case not in _NOT_ALTERNATIVES
+        and not (case in DECOUPLERS and DECOUPLERS[case].privileged)
+        and math.isfinite(row["rms_error_m"])
+    }
+    return min(rows, key=rows.get) if rows else None
+
+
+def headline_lines(summary: dict) -> list[str]:
+    """Experiments A and B under realistic sensors, at a glance (4 lines).
+
+    Per experiment: no decoupler's RMS true error [um], then mmnn's default,
+    the best of the alternatives and the sensor-limited floor, each with its
+    reduction RMS(none)/RMS, as :func:`summary_markdown` writes them. An
+    experiment run without realistic sensors shows its ideal (or stress)
+    scenario; none of the paper's scenarios: no lines.
+    """
+    blocks = summary["scenarios"]
+    where = {scenario_variant(name): name for name in blocks}
+    rows = []
+    for experiment in ("A", "B"):
+        variant = next((v for v in HEADLINE_VARIANTS if (experiment, v) in where), None)
+        if variant is None:
+            continue
+        block = blocks[where[(experiment, variant)]]
+        alternative = best_alternative(block)
+        cells = [
+            f"{experiment} {variant}",
+            _headline_cell(block, "none").split(" (")[0],
+            _headline_cell(block, DEFAULT_DECOUPLER),
+            f"{alternative} {_headline_cell(block, alternative)}"
+            if alternative is not None
+            else "-",
+            _headline_cell(block, "floor" if "floor" in block["cases"] else None),
+        ]
+        rows.append(cells)
+    if not rows:
+        return []
+    head = ["", "none", f"default ({DEFAULT_DECOUPLER})", "best alternative", "floor"]
+    widths = [max(len(r[i]) for r in [head, *rows]) for i in range(len(head))]
+
+    def line(cells):
+        return "  ".join(c.ljust(w) for c, w in zip(cells, widths, strict=True))
+
+    return [
+        "RMS true error [um] (reduction RMS(none)/RMS) over the metrics window",
+        line(head).rstrip(),
+        *(line(r).rstrip() for r in rows),
+    ]
 
 
 #: Columns of ``summary.csv``.

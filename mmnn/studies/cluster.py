@@ -23,6 +23,7 @@ import os
 from collections.abc import Iterator
 from contextlib import contextmanager
 
+from .._jit import announce_compilation
 from .errors import StudyError
 
 #: Where the local cluster listens: this machine only.
@@ -221,6 +222,9 @@ def local_cluster(
     workers = default_workers() if workers is None else workers
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise StudyError(f"workers: expected an integer >= 1, got {workers!r}")
+    # its workers compile the kernels on a first run: said once, here (each
+    # worker is told not to say it again, by its preload)
+    announce_compilation()
     # the scheduler, the nannies if waited for, and every worker's configuration
     with quiet_servers(dashboard):
         config = dask.config.merge(dask.config.config)  # a copy, as set here

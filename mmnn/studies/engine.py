@@ -22,6 +22,7 @@ import pyarrow.compute as pc
 from .. import interrupts
 from ..locks import LockFile, LockHeld, describe_owner
 from ..outputs import OutputError, check_output_directory
+from ..progress import progress_bar
 from .cluster import check_addresses, study_client
 from .errors import StudyError, StudyRunsFailed
 from .limits import check_study_size, check_workers, warn_short_window
@@ -114,12 +115,18 @@ def checked_study(
         todo = [run for run in runs if run.run_id not in done]
         try:
             if todo:
-                with study_client(workers, scheduler, dashboard) as client:
+                # the bar, with its total, from the start: the cluster's start
+                # and the runs' check take seconds before the first result
+                with (
+                    progress_bar(progress, len(runs), "run", "study") as bar,
+                    study_client(workers, scheduler, dashboard) as client,
+                ):
+                    bar.runs(len(runs) - len(todo), len(runs))
                     keys = _check(client, spec, todo)
                     if spec.timeseries:  # the batched loop keeps the window's rows
                         keys = dict.fromkeys(keys)
                     store.open(restart)
-                    _execute(client, spec, store, todo, keys, len(runs), progress)
+                    _execute(client, spec, store, todo, keys, len(runs), bar)
             else:
                 store.open(restart)
         except KeyboardInterrupt:
@@ -240,8 +247,6 @@ def batches(runs: list[RunSpec], keys: dict, workers: int) -> tuple[list, list]:
 def _execute(client, spec: Study, store: ResultStore, todo, keys, total: int, progress):
     """Submit the missing runs, write each row as it lands."""
     from distributed import as_completed
-
-    from ..progress import progress_bar
 
     prefix = "mmnn-" + hashlib.sha256(spec.identity().encode()).hexdigest()[:12]
     references = _reference_rows(store)

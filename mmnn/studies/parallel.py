@@ -141,6 +141,8 @@ def _here(function, items, groups, follow, progress) -> tuple[list, list]:
         last.setdefault(max(indices), []).append(g)
     results: list = []
     followed: list = [None] * len(groups)
+    if progress is not None:  # the bar, with its total, before the first run
+        progress(0, total)
     for i, item in enumerate(items):
         results.append(function(item))
         if progress is not None:
@@ -186,6 +188,8 @@ def _on_cluster(
         slot[stage.key] = ("group", g)
         stages.append(stage)
     done = 0
+    if progress is not None:  # the bar, with its total, before the first result
+        progress(0, total)
     for future in as_completed(started + stages):
         kind, index = slot[future.key]
         if kind == "run":

@@ -1,5 +1,8 @@
 """Preloaded by every local worker: Ctrl-C is the client's to handle.
 
+So is the one-line notice that the kernels compile on a first run: the
+client that started the cluster gave it (:func:`mmnn._jit.announce_compilation`).
+
 A terminal's Ctrl-C reaches every process of its foreground group, the
 local cluster's workers among them. Each would print its own
 KeyboardInterrupt traceback (some sixty lines for ``mmnn paper``) while the
@@ -21,5 +24,8 @@ def dask_setup(worker) -> None:
     Only then: importing this module anywhere else (a test that walks the
     package) leaves the importing process's Ctrl-C alone.
     """
+    from .._jit import announced_elsewhere
+
+    announced_elsewhere()
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGINT, signal.SIG_IGN)

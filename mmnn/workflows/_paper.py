@@ -15,11 +15,16 @@ from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
 
+from .. import terminal
 from ..experiments import paper as experiments
 from ..experiments import paper_summary, run_paper, write_paper
-from ..experiments.paper import paper_summary_markdown
+from ..experiments.paper import paper_summary_markdown, supervised_runs
+from ..experiments.tables import headline_lines, notes_line
 from ..outputs import OutputDirectory, check_output_directory
 from ._progress import progress_bar
+
+#: Where :func:`paper` writes when no output directory is given.
+DEFAULT_OUT = Path("results/paper")
 
 #: What ``mmnn paper``'s workers import as they start: the modules of their
 #: tasks (the runs, and the figures).
@@ -36,6 +41,9 @@ class PaperOutcome:
         figures: the figures by key.
         report: the report (:class:`~mmnn.visualization.report.PaperReport`).
         wall_time_s: the whole command's time [s].
+        notes: the supervisor's actions, the divergences and the warnings
+            not printed, in one line (their list is in ``summary.md``), or
+            None.
     """
 
     out: Path
@@ -43,29 +51,41 @@ class PaperOutcome:
     figures: dict
     report: object
     wall_time_s: float
+    notes: str | None = None
 
-    def summary_lines(self) -> list[str]:
-        """What the command prints: the tables, the files, the time."""
-        lines = [
-            paper_summary_markdown(self.summary),
-            f"{len(self.figures)} figures in {self.out / 'figures'}/; summary in "
-            f"{self.out}/summary.md",
-        ]
+    def summary_lines(self, tables: bool = False) -> list[str]:
+        """What the command prints: the headline, the files, the time.
+
+        Args:
+            tables: every table of ``summary.md`` instead of the headline
+                (experiments A and B under realistic sensors:
+                :func:`~mmnn.experiments.tables.headline_lines`).
+        """
+        if tables:
+            lines = [paper_summary_markdown(self.summary).rstrip("\n")]
+        else:
+            lines = headline_lines(self.summary)
+        if self.notes is not None:
+            lines.append(self.notes)
+        lines.append(
+            f"every table: {self.out / 'summary.md'}"
+            + ("" if tables else " (or --tables)")
+        )
+        lines.append(f"report: {self.out / self.report.index.name}")
         animation = self.report.animation
         if animation is not None:
             lines.append(
-                f"animation: {self.out / animation.path.name} "
-                f"({animation.size_mb:.2f} MB, {animation.frames} frames)"
+                f"{len(self.figures)} figures in {self.out.name}/figures/; animation "
+                f"{animation.path.name} ({animation.size_mb:.2f} MB)"
             )
-        lines += [
-            f"report: {self.out / self.report.index.name}",
-            f"total {self.wall_time_s:.1f} s",
-        ]
+        else:
+            lines.append(f"{len(self.figures)} figures in {self.out / 'figures'}/")
+        lines.append(f"total {self.wall_time_s:.1f} s")
         return lines
 
 
 def paper(
-    out: str | Path = "results/paper",
+    out: str | Path | None = None,
     *,
     duration: float | None = None,
     workers: int | None = None,
@@ -77,7 +97,7 @@ def paper(
     """Reproduce the paper's experiments A and B with every decoupler.
 
     Args:
-        out: the output directory.
+        out: the output directory (default: :data:`DEFAULT_OUT`).
         duration: shorter runs for a quick look [s] (not the reported
             numbers).
         workers: processes (default: the core count; 1: here).
@@ -93,7 +113,7 @@ def paper(
     from ..studies.limits import check_workers
 
     check_workers(workers)
-    out = check_output_directory(out)
+    out = check_output_directory(DEFAULT_OUT if out is None else out)
     start = time.perf_counter()
     workers = default_workers() if workers is None else workers
     settings = {"command": "paper", "duration": duration}
@@ -108,7 +128,7 @@ def paper(
             client = stack.enter_context(
                 study_client(workers, preload=WORKER_MODULES, wait=False)
             )
-        summary, figures, report = _write(
+        summary, figures, report, notes = _write(
             staged.staging,
             duration,
             client,
@@ -117,7 +137,8 @@ def paper(
             tuple(experiments.PAPER_CASES if cases is None else cases),
             progress,
         )
-    return PaperOutcome(out, summary, figures, report, time.perf_counter() - start)
+    wall = time.perf_counter() - start
+    return PaperOutcome(out, summary, figures, report, wall, notes)
 
 
 def _write(staging: Path, duration, client, timeseries, scenarios, cases, progress):
@@ -148,6 +169,10 @@ def _write(staging: Path, duration, client, timeseries, scenarios, cases, progre
     }
     recording = drawn.pop(ANIMATION, None)
     summary = paper_summary(results)
-    write_paper(results, staging, runs=False)
+    digest = terminal.active_digest()
+    warnings = digest.details() if digest is not None else ()
+    write_paper(results, staging, runs=False, warnings=warnings)
     report = write_paper_report(results, staging, drawn, summary, animation=recording)
-    return summary, drawn, report
+    repeated = digest.repeated() if digest is not None else 0
+    notes = notes_line(summary, supervised_runs(results), repeated)
+    return summary, drawn, report, notes
