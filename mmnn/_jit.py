@@ -73,11 +73,11 @@ logger = logging.getLogger(__name__)
 #: Every kernel made by :func:`kernel`, in the order their modules loaded.
 KERNELS: list[CPUDispatcher] = []
 
-#: The time [s] to compile every kernel of ``mmnn paper``, measured on a
+#: The time [s] to compile every kernel ``mmnn paper`` uses, measured on a
 #: 2-core machine with other work running: ``mmnn paper --workers 1
-#: --duration 0.2`` under a new ``NUMBA_CACHE_DIR``, minus the same command
-#: once cached (``docs/results.md``, "The first run").
-COMPILE_TIME_S = 60.0
+#: --duration 0.2`` under a new ``NUMBA_CACHE_DIR`` took 95.2 s, the same
+#: command once cached 45.2 s (``docs/results.md``, "The first run").
+COMPILE_TIME_S = 50.0
 
 
 class UserProvidedKernelLocator(caching.UserProvidedCacheLocator):

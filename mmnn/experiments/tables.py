@@ -179,25 +179,18 @@ def notes_line(
             for case in (*b["cases"], *b.get("diverged", {}))
             if case == DEFAULT_DECOUPLER
         )
-        parts.append(
-            f"the default's supervisor acted in {len(supervised)} of {runs} runs"
-        )
+        parts.append(f"supervisor acted in {len(supervised)} of {runs} default runs")
     diverged = [
-        (name, case)
-        for name, b in summary["scenarios"].items()
-        for case in b.get("diverged", {})
+        case for b in summary["scenarios"].values() for case in b.get("diverged", {})
     ]
     if diverged:
-        named = ", ".join(f"{case} on {name}" for name, case in diverged[:2])
-        more = f" and {len(diverged) - 2} more" if len(diverged) > 2 else ""
-        parts.append(
-            f"{len(diverged)} of {_runs(summary)} runs diverged ({named}{more})"
-        )
+        cases = ", ".join(dict.fromkeys(diverged))
+        parts.append(f"{len(diverged)} of {_runs(summary)} runs diverged ({cases})")
     if warnings_repeated:
-        parts.append(f"{warnings_repeated} repeated warnings")
+        parts.append(f"{warnings_repeated} warnings not shown")
     if not parts:
         return None
-    return "; ".join(parts) + ": see summary.md"
+    return "notes in summary.md: " + "; ".join(parts)
 
 
 def notes_markdown(
@@ -215,8 +208,10 @@ def notes_markdown(
 
     lines = []
     if supervised:
+        count = len(supervised)
         lines.append(
-            f"- The default decoupler's supervisor acted in {len(supervised)} runs:"
+            f"- The default decoupler's supervisor acted in {count} "
+            f"run{'s' if count > 1 else ''}:"
         )
         for (name, case), record in supervised.items():
             first, *rest = describe(record)

@@ -117,16 +117,14 @@ def checked_study(
             if todo:
                 # the bar, with its total, from the start: the cluster's start
                 # and the runs' check take seconds before the first result
-                with (
-                    progress_bar(progress, len(runs), "run", "study") as bar,
-                    study_client(workers, scheduler, dashboard) as client,
-                ):
+                with progress_bar(progress, len(runs), "run", "study") as bar:
                     bar.runs(len(runs) - len(todo), len(runs))
-                    keys = _check(client, spec, todo)
-                    if spec.timeseries:  # the batched loop keeps the window's rows
-                        keys = dict.fromkeys(keys)
-                    store.open(restart)
-                    _execute(client, spec, store, todo, keys, len(runs), bar)
+                    with study_client(workers, scheduler, dashboard) as client:
+                        keys = _check(client, spec, todo)
+                        if spec.timeseries:  # the batched loop keeps the rows
+                            keys = dict.fromkeys(keys)
+                        store.open(restart)
+                        _execute(client, spec, store, todo, keys, len(runs), bar)
             else:
                 store.open(restart)
         except KeyboardInterrupt:
@@ -288,7 +286,6 @@ def _execute(client, spec: Study, store: ResultStore, todo, keys, total: int, pr
     failures = []
     done = total - len(todo)
     with progress_bar(progress, total, "run", "study") as bar:
-        bar.runs(done, total)
         try:
             completed = as_completed(list(futures))
             for future in completed:
