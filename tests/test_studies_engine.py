@@ -580,7 +580,9 @@ def test_a_terminal_ctrl_c_is_one_line_and_keeps_the_finished_runs(tmp_path):
     lines = [
         line
         for line in stderr.decode().splitlines()
-        if line.strip() and not line.startswith("mmnn: WARNING: the metrics window")
+        if line.strip()
+        and not line.startswith("mmnn: WARNING: the metrics window")
+        and not line.startswith("mmnn: compiling kernels")  # a new cache's notice
     ]
     assert process.returncode == 130, stderr
     assert len(lines) == 1 and lines[0].startswith("mmnn: interrupted; "), lines
