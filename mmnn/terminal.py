@@ -108,7 +108,7 @@ def _write(line: str) -> None:
     tqdm.write(line, file=sys.stderr)
 
 
-def _show_warning(message, category, filename, lineno, file=None, line=None):
+def show_warning(message, category, filename, lineno, file=None, line=None):
     """A Python warning as one record of logger ``py.warnings``."""
     logging.getLogger("py.warnings").warning(
         "%s: %s (%s:%d)",
@@ -150,7 +150,7 @@ def command_output(quiet: bool = False) -> Iterator[WarningDigest]:
         logger.setLevel(max(level, logging.ERROR) if quiet else level)
         logger.propagate = False
     shown = warnings.showwarning
-    warnings.showwarning = _show_warning
+    warnings.showwarning = show_warning
     _ACTIVE.append(digest)
     try:
         yield digest

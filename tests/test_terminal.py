@@ -265,3 +265,15 @@ def test_the_compile_notice_is_one_line_on_a_first_paper_and_none_after(tmp_path
     second = _python(_PAPER, cache, str(tmp_path / "two"))
     assert second.returncode == 0, second.stderr
     assert "compiling" not in second.stderr
+
+
+def test_a_local_workers_warning_is_one_line(capfd):
+    """A run's warning on a worker: ``UserWarning: ... (where)``, no source line."""
+    from mmnn.studies.parallel import map_runs
+
+    map_runs(warnings.warn, ["careful now", "careful now"], workers=2)
+    said = [line for line in capfd.readouterr().err.splitlines() if line.strip()]
+    careful = [line for line in said if "careful now" in line]
+    assert 1 <= len(careful) <= 2, said  # once per worker that ran one
+    assert all(line.startswith("UserWarning: careful now (") for line in careful), said
+    assert not [line for line in said if "warnings.warn" in line or "warn(" in line]

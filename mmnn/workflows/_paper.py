@@ -75,7 +75,7 @@ class PaperOutcome:
         animation = self.report.animation
         if animation is not None:
             lines.append(
-                f"{len(self.figures)} figures in {self.out.name}/figures/; animation "
+                f"beside it: {len(self.figures)} figures in figures/, "
                 f"{animation.path.name} ({animation.size_mb:.2f} MB)"
             )
         else:
