@@ -27,9 +27,11 @@ from dataclasses import dataclass, field
 LOGGERS = (
     ("mmnn", logging.INFO),
     ("py.warnings", logging.WARNING),
-    # an interrupted Dask client's tasks, reported as garbage at exit
-    ("asyncio", logging.CRITICAL),
 )
+#: Silenced from a command's start to the process's end: an interrupted
+#: Dask client's tasks, which asyncio reports as garbage at exit, after the
+#: command has returned.
+SILENCED = ("asyncio",)
 
 
 @dataclass
@@ -138,9 +140,12 @@ def command_output(quiet: bool = False) -> Iterator[WarningDigest]:
 
     Yields:
         The digest, whose :meth:`~WarningDigest.details` a command may write
-        to its files. The loggers and :func:`warnings.showwarning` are as
-        they were afterwards.
+        to its files. The loggers of :data:`LOGGERS` and
+        :func:`warnings.showwarning` are as they were afterwards; those of
+        :data:`SILENCED` stay silent.
     """
+    for name in SILENCED:
+        logging.getLogger(name).setLevel(logging.CRITICAL)
     digest = WarningDigest()
     saved = []
     for name, level in LOGGERS:
