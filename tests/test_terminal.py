@@ -277,3 +277,16 @@ def test_a_local_workers_warning_is_one_line(capfd):
     assert 1 <= len(careful) <= 2, said  # once per worker that ran one
     assert all(line.startswith("UserWarning: careful now (") for line in careful), said
     assert not [line for line in said if "warnings.warn" in line or "warn(" in line]
+
+
+def test_the_headline_says_when_the_default_diverged(headline):
+    import copy
+
+    from mmnn.experiments.tables import headline_lines
+
+    summary = copy.deepcopy(headline[2])
+    block = summary["scenarios"]["paper_b_realistic"]
+    del block["cases"][DEFAULT_DECOUPLER]
+    block["diverged"][DEFAULT_DECOUPLER] = {"t": 0.25, "reason": "x", "state_t": 0.25}
+    row = next(line for line in headline_lines(summary) if line.startswith("B "))
+    assert "diverged at 0.25 s" in row

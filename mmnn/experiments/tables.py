@@ -69,7 +69,10 @@ def table_layout() -> dict:
     }
 
 
-def _cell(row: dict | None, diverged: dict | None = None) -> str:
+def _cell(
+    row: dict | None, diverged: dict | None = None, correction: bool = True
+) -> str:
+    """``2.93 (178.9x, correction 0.49)``; ``diverged at 0.206 s``; empty."""
     if diverged is not None:
         return f"diverged at {diverged['t']:.3g} s"
     if row is None:
@@ -77,8 +80,8 @@ def _cell(row: dict | None, diverged: dict | None = None) -> str:
     rms = row["rms_error_m"] * 1e6
     factor = row["reduction_factor"]
     effort = row.get("correction_rms_m_s2")
-    text = f"{rms:.3g} ({factor:.1f}x"
-    if effort is not None and math.isfinite(effort) and effort > 0:
+    text = f"{rms:.3g} ({float(factor):.1f}x"
+    if correction and effort is not None and math.isfinite(effort) and effort > 0:
         text += f", correction {effort:.2g}"
     return text + ")"
 
@@ -234,16 +237,11 @@ _NOT_ALTERNATIVES = {"none", DEFAULT_DECOUPLER}
 
 
 def _headline_cell(block: dict, case: str | None) -> str:
-    """``2.93 (178.9x)``, ``tde 4.4 (119.2x)`` or ``diverged at 0.206 s``."""
+    """A case's cell of :func:`summary_markdown` without the correction, or -."""
     if case is None:
         return "-"
-    diverged = block.get("diverged", {}).get(case)
-    if diverged is not None:
-        return f"diverged at {diverged['t']:.3g} s"
-    row = block["cases"].get(case)
-    if row is None:
-        return "-"
-    return f"{row['rms_error_m'] * 1e6:.3g} ({float(row['reduction_factor']):.1f}x)"
+    row, diverged = block["cases"].get(case), block.get("diverged", {}).get(case)
+    return _cell(row, diverged, correction=False) or "-"
 
 
 def best_alternative(block: dict) -> str | None:
@@ -278,7 +276,9 @@ def headline_lines(summary: dict) -> list[str]:
         alternative = best_alternative(block)
         cells = [
             f"{experiment} {variant}",
-            _headline_cell(block, "none").split(" (")[0],
+            f"{block['cases']['none']['rms_error_m'] * 1e6:.3g}"
+            if "none" in block["cases"]
+            else "-",
             _headline_cell(block, DEFAULT_DECOUPLER),
             f"{alternative} {_headline_cell(block, alternative)}"
             if alternative is not None
