@@ -1,6 +1,7 @@
 """The tables of ``mmnn paper``: which scenario goes where, and how they read.
 
-Written as Markdown and CSV.
+Written as Markdown and CSV; :func:`headline_lines` is what ``mmnn paper``
+prints of them (``--tables``: all of :func:`summary_markdown`).
 
 Scenario names say what they are: ``paper_<experiment><variant>``, with the
 variant a suffix (``_realistic``, ``_robust``, ...; none for the paper's ideal
@@ -15,7 +16,7 @@ import csv
 import io
 import math
 
-from ..decouplers import DECOUPLERS
+from ..decouplers import DECOUPLERS, DEFAULT_DECOUPLER
 
 #: Variant suffix -> (column key, column label).
 VARIANTS: dict[str, tuple[str, str]] = {
@@ -84,7 +85,13 @@ def diverged_note(scenario: str, case: str, record: dict) -> str:
     return f"{label} on {scenario}: {record.get('reason', 'no reason recorded')}"
 
 
-def _cell(row: dict | None, diverged: dict | None = None, note: int = 0) -> str:
+def _cell(
+    row: dict | None,
+    diverged: dict | None = None,
+    note: int = 0,
+    correction: bool = True,
+) -> str:
+    """``2.93 (178.9x, correction 0.49)``; ``diverged at 0.206 s [1]``; empty."""
     if diverged is not None:
         return diverged_text(diverged) + (f" [{note}]" if note else "")
     if row is None:
@@ -92,14 +99,20 @@ def _cell(row: dict | None, diverged: dict | None = None, note: int = 0) -> str:
     rms = row["rms_error_m"] * 1e6
     factor = row["reduction_factor"]
     effort = row.get("correction_rms_m_s2")
-    text = f"{rms:.3g} ({factor:.1f}x"
-    if effort is not None and math.isfinite(effort) and effort > 0:
+    text = f"{rms:.3g} ({float(factor):.1f}x"
+    if correction and effort is not None and math.isfinite(effort) and effort > 0:
         text += f", correction {effort:.2g}"
     return text + ")"
 
 
-def summary_markdown(summary: dict) -> str:
-    """Every table of the summary as Markdown, one per experiment."""
+def summary_markdown(summary: dict, notes: list[str] | tuple = ()) -> str:
+    """Every table of the summary as Markdown, one per experiment.
+
+    Args:
+        summary: the content of ``summary.json``.
+        notes: Markdown lines of a last section, "Notes" (what the
+            terminal says in one line: :func:`notes_markdown`).
+    """
     blocks = summary["scenarios"]
     lines = []
     for table, columns in TABLES.items():
@@ -128,15 +141,17 @@ def summary_markdown(summary: dict) -> str:
                     for c in blocks[names[v]].get(key, {})
                 )
             )
-            notes = []
+            footnotes = []
             for case in cases:
                 cells = []
                 for v in shown:
                     record = blocks[names[v]].get("diverged", {}).get(case)
                     if record is not None:
-                        notes.append(diverged_note(names[v], case, record))
+                        footnotes.append(diverged_note(names[v], case, record))
                     cells.append(
-                        _cell(blocks[names[v]]["cases"].get(case), record, len(notes))
+                        _cell(
+                            blocks[names[v]]["cases"].get(case), record, len(footnotes)
+                        )
                     )
                 lines.append(
                     f"| {CASE_LABELS.get(case, case)} | " + " | ".join(cells) + " |"
@@ -152,8 +167,9 @@ def summary_markdown(summary: dict) -> str:
                     + " |"
                 )
             lines.append("")
-            if notes:
-                lines += [f"[{n}] {note}" for n, note in enumerate(notes, 1)] + [""]
+            if footnotes:
+                lines += [f"[{n}] {note}" for n, note in enumerate(footnotes, 1)]
+                lines.append("")
     seeds = ", ".join(f"{n}: {b['seed']}" for n, b in blocks.items())
     windows = sorted(
         {f"{b['window_s'][0]:g}-{b['window_s'][1]:g} s" for b in blocks.values()}
@@ -163,7 +179,152 @@ def summary_markdown(summary: dict) -> str:
         f"seeds: {seeds}. Default decoupler: {summary.get('default_decoupler')}. "
         f"mmnn {summary['mmnn_version']}."
     )
+    if notes:
+        lines += ["", "**Notes**", "", *notes]
     return "\n".join(lines) + "\n"
+
+
+def _runs(summary: dict) -> int:
+    blocks = summary["scenarios"].values()
+    return sum(len(b["cases"]) + len(b.get("diverged", {})) for b in blocks)
+
+
+def notes_line(
+    summary: dict, supervised: dict, warnings_repeated: int = 0
+) -> str | None:
+    """What the runs' notes come to, in one line (None: nothing to note).
+
+    Args:
+        summary: the content of ``summary.json`` (its divergences).
+        supervised: ``{(scenario, case): record}``, the runs whose
+            supervisor acted (:func:`~mmnn.experiments.paper.supervised_runs`).
+        warnings_repeated: warnings kept and not printed.
+    """
+    parts = []
+    if supervised:
+        runs = sum(
+            1
+            for b in summary["scenarios"].values()
+            for case in (*b["cases"], *b.get("diverged", {}))
+            if case == DEFAULT_DECOUPLER
+        )
+        parts.append(f"supervisor acted in {len(supervised)} of {runs} default runs")
+    diverged = [
+        case for b in summary["scenarios"].values() for case in b.get("diverged", {})
+    ]
+    if diverged:
+        cases = ", ".join(dict.fromkeys(diverged))
+        parts.append(f"{len(diverged)} of {_runs(summary)} runs diverged ({cases})")
+    if warnings_repeated:
+        parts.append(f"{warnings_repeated} warnings not shown")
+    if not parts:
+        return None
+    return "notes in summary.md: " + "; ".join(parts)
+
+
+def notes_markdown(
+    summary: dict, supervised: dict, warnings: list[str] | tuple = ()
+) -> list[str]:
+    """The notes of ``summary.md``: the supervisor's actions, divergences, warnings.
+
+    Args:
+        summary: the content of ``summary.json``.
+        supervised: as :func:`notes_line` takes it.
+        warnings: Markdown list items of the command's warnings
+            (:meth:`mmnn.terminal.WarningDigest.details`).
+    """
+    from ..networks.supervisor import describe
+
+    lines = []
+    if supervised:
+        count = len(supervised)
+        lines.append(
+            f"- The default decoupler's supervisor acted in {count} "
+            f"run{'s' if count > 1 else ''}:"
+        )
+        for (name, case), record in supervised.items():
+            first, *rest = describe(record)
+            lines.append(f"  - {name} ({case}): {first.removeprefix('supervisor: ')}")
+            lines += [f"    - {line.strip()}" for line in rest]
+    for name, block in summary["scenarios"].items():
+        for case, record in block.get("diverged", {}).items():
+            lines.append(
+                f"- {name} ({case}) diverged at {record['t']:.4g} s: {record['reason']}"
+            )
+    if warnings:
+        lines += ["- Warnings, one line of each kind on the terminal:", *warnings]
+    return lines
+
+
+#: The variant :func:`headline_lines` shows, and the ones it falls back on.
+HEADLINE_VARIANTS = ("realistic", "ideal", "stress")
+#: The cases that are neither alternatives nor references in the headline.
+_NOT_ALTERNATIVES = {"none", DEFAULT_DECOUPLER}
+
+
+def _headline_cell(block: dict, case: str | None) -> str:
+    """A case's cell of :func:`summary_markdown` without the correction, or -."""
+    if case is None:
+        return "-"
+    row, diverged = block["cases"].get(case), block.get("diverged", {}).get(case)
+    return _cell(row, diverged, correction=False) or "-"
+
+
+def best_alternative(block: dict) -> str | None:
+    """The case of least RMS error that is not none, the default or a reference."""
+    rows = {
+        case: row["rms_error_m"]
+        for case, row in block["cases"].items()
+        if case not in _NOT_ALTERNATIVES
+        and not (case in DECOUPLERS and DECOUPLERS[case].privileged)
+        and math.isfinite(row["rms_error_m"])
+    }
+    return min(rows, key=rows.get) if rows else None
+
+
+def headline_lines(summary: dict) -> list[str]:
+    """Experiments A and B under realistic sensors, at a glance (4 lines).
+
+    Per experiment: no decoupler's RMS true error [um], then mmnn's default,
+    the best of the alternatives and the sensor-limited floor, each with its
+    reduction RMS(none)/RMS, as :func:`summary_markdown` writes them. An
+    experiment run without realistic sensors shows its ideal (or stress)
+    scenario; none of the paper's scenarios: no lines.
+    """
+    blocks = summary["scenarios"]
+    where = {scenario_variant(name): name for name in blocks}
+    rows = []
+    for experiment in ("A", "B"):
+        variant = next((v for v in HEADLINE_VARIANTS if (experiment, v) in where), None)
+        if variant is None:
+            continue
+        block = blocks[where[(experiment, variant)]]
+        alternative = best_alternative(block)
+        cells = [
+            f"{experiment} {variant}",
+            f"{block['cases']['none']['rms_error_m'] * 1e6:.3g}"
+            if "none" in block["cases"]
+            else "-",
+            _headline_cell(block, DEFAULT_DECOUPLER),
+            f"{alternative} {_headline_cell(block, alternative)}"
+            if alternative is not None
+            else "-",
+            _headline_cell(block, "floor" if "floor" in block["cases"] else None),
+        ]
+        rows.append(cells)
+    if not rows:
+        return []
+    head = ["", "none", f"default ({DEFAULT_DECOUPLER})", "best alternative", "floor"]
+    widths = [max(len(r[i]) for r in [head, *rows]) for i in range(len(head))]
+
+    def line(cells):
+        return "  ".join(c.ljust(w) for c, w in zip(cells, widths, strict=True))
+
+    return [
+        "RMS true error [um] (reduction RMS(none)/RMS) over the metrics window",
+        line(head).rstrip(),
+        *(line(r).rstrip() for r in rows),
+    ]
 
 
 #: Columns of ``summary.csv``.
