@@ -80,40 +80,28 @@ KERNELS: list[CPUDispatcher] = []
 COMPILE_TIME_S = 50.0
 
 
-class UserProvidedKernelLocator(caching.UserProvidedCacheLocator):
+class _SourceStamped:
+    """A locator whose stamp is :func:`source_stamp` (module docstring)."""
+
+    def __init__(self, py_func, py_file):
+        super().__init__(py_func, py_file)
+        self._func = py_func
+
+    def get_source_stamp(self):
+        """The kernel's and its callees' sources, as they are now."""
+        return source_stamp(self._func)
+
+
+class UserProvidedKernelLocator(_SourceStamped, caching.UserProvidedCacheLocator):
     """The cache under ``$NUMBA_CACHE_DIR`` (when set), stamped the same way."""
 
-    def __init__(self, py_func, py_file):
-        super().__init__(py_func, py_file)
-        self._func = py_func
 
-    def get_source_stamp(self):
-        """The kernel's and its callees' sources, as they are now."""
-        return source_stamp(self._func)
-
-
-class KernelLocator(caching.InTreeCacheLocator):
+class KernelLocator(_SourceStamped, caching.InTreeCacheLocator):
     """numba's in-tree cache, stamped by :func:`source_stamp` (module docstring)."""
 
-    def __init__(self, py_func, py_file):
-        super().__init__(py_func, py_file)
-        self._func = py_func
 
-    def get_source_stamp(self):
-        """The kernel's and its callees' sources, as they are now."""
-        return source_stamp(self._func)
-
-
-class UserWideKernelLocator(caching.UserWideCacheLocator):
+class UserWideKernelLocator(_SourceStamped, caching.UserWideCacheLocator):
     """The user-wide cache (a read-only install), stamped the same way."""
-
-    def __init__(self, py_func, py_file):
-        super().__init__(py_func, py_file)
-        self._func = py_func
-
-    def get_source_stamp(self):
-        """The kernel's and its callees' sources, as they are now."""
-        return source_stamp(self._func)
 
 
 def kernel(func):

@@ -138,28 +138,20 @@ def build_plant(scenario: Scenario, nominal: MacroMiniModel, q0: np.ndarray) -> 
                 a.bandwidth_hz,
                 f"must be below Nyquist ({0.5 / scenario.dt:g} Hz)",
             )
-    if settings.engine == "mujoco":
-        from ..simulation.mujoco_plant import MujocoPlant
-
-        return MujocoPlant(
-            true,
-            INTEGRATORS[scenario.integrator](),
-            passive=passive,
-            stiffness=stiffness,
-            damping=damping,
-            friction=friction,
-            drives=drives,
-            inertia_from_model=_edited_joints(settings, true, passive),
-        )
-    return ArmPlant(
-        true,
-        INTEGRATORS[scenario.integrator](),
+    effects = dict(
         passive=passive,
         stiffness=stiffness,
         damping=damping,
         friction=friction,
         drives=drives,
     )
+    integrator = INTEGRATORS[scenario.integrator]()
+    if settings.engine == "mujoco":
+        from ..simulation.mujoco_plant import MujocoPlant
+
+        edited = _edited_joints(settings, true, passive)
+        return MujocoPlant(true, integrator, inertia_from_model=edited, **effects)
+    return ArmPlant(true, integrator, **effects)
 
 
 def _edited_joints(settings, true: MacroMiniModel, passive) -> tuple[str, ...]:
