@@ -9,9 +9,11 @@ numpy calls. Pinocchio's calls stay as they are: they are already compiled.
 Kernels are compiled on first use (tens of seconds for all of them, once
 per install) and cached on disk beside their module, in numba's user-wide
 cache folder where the package's folder is read-only, or under
-``$NUMBA_CACHE_DIR`` when it is set (numba's own rule). Before a first run
-compiles them, :func:`announce_compilation` says so, once per process, in
-one line through :mod:`logging` (logger ``mmnn._jit``). A cached kernel
+``$NUMBA_CACHE_DIR`` when it is set (numba's own rule). When a first run
+starts compiling them (numba's ``"numba:compile"`` event for one of them:
+a run refused before any kernel is called says nothing more),
+:func:`announce_compilation` says so, once per process, in one line
+through :mod:`logging` (logger ``mmnn._jit``). A cached kernel
 is stale when its own source or the source of any kernel it calls, in
 whatever module, has changed: mmnn's locators stamp each kernel's cache
 with the hashes of all of them (numba alone would check the kernel's own
@@ -34,7 +36,7 @@ import logging
 import sys
 
 import numba
-from numba.core import caching, config
+from numba.core import caching, config, event
 from numba.core.registry import CPUDispatcher
 
 
@@ -188,6 +190,21 @@ def announce_compilation() -> str | None:
     )
     logger.warning("%s", text, extra={"mmnn_notice": True})
     return text
+
+
+class _FirstCompile(event.Listener):
+    """Announces the compilation when numba starts compiling one of the kernels."""
+
+    def on_start(self, started):
+        """A dispatcher starts compiling (not loading from its cache)."""
+        if not _announced and started.data["dispatcher"] in KERNELS:
+            announce_compilation()
+
+    def on_end(self, ended):
+        """Nothing to do when it ends."""
+
+
+event.register("numba:compile", _FirstCompile())
 
 
 def announced_elsewhere() -> None:

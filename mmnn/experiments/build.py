@@ -9,7 +9,6 @@ from pathlib import Path
 
 import numpy as np
 
-from .._jit import announce_compilation
 from ..controllers import (
     ConstantReference,
     Controller,
@@ -163,7 +162,6 @@ def build_experiment(
             (:func:`~mmnn.experiments.macro_check.check_macro_loop`).
         MmnnError: any inconsistency, with a message naming it.
     """
-    announce_compilation()  # a first run compiles the kernels: said once
     model = model or build_model(scenario)
     q0 = _vector(scenario.initial.q, model.nq, "[initial] q")
     _within_limits(model, q0, "[initial] q")
@@ -172,6 +170,7 @@ def build_experiment(
         if scenario.initial.v is None
         else _vector(scenario.initial.v, model.nv, "[initial] v")
     )
+    disturbance = build_disturbance(scenario, model)  # checked before any kernel
     macro = _macro_controller(scenario, model, q0)
     check_macro_loop(
         macro, model, q0, v0, scenario.dt, scenario.duration, scenario.integrator
@@ -186,7 +185,7 @@ def build_experiment(
         macro,
         mini,
         scenario.dt,
-        disturbance=build_disturbance(scenario, model),
+        disturbance=disturbance,
         sensor=sensor,
         error_bound=scenario.error_bound,
         actuation_delay=scenario.mini_controller.actuation_delay_steps,
