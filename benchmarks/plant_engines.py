@@ -14,11 +14,16 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import statistics
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
 from mmnn.experiments import build_experiment, load_scenario
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from step_time import scenario_steps  # the one closed-loop timing
 
 ENGINES = ("pinocchio", "mujoco")
 
@@ -33,14 +38,6 @@ def plant_steps(experiment, steps: int) -> float:
     for _ in range(steps):
         plant.step(command, zero, dt)
     plant.task_state()
-    return time.perf_counter() - start
-
-
-def scenario_steps(experiment, steps: int) -> float:
-    """Seconds for ``steps`` closed-loop steps of the scenario."""
-    sim = experiment.simulator
-    start = time.perf_counter()
-    sim.run(experiment.q0, experiment.v0, steps * sim.dt)
     return time.perf_counter() - start
 
 

@@ -53,7 +53,13 @@ from ..model import MacroMiniModel
 from ..model.plant_model import beyond_passive, passive_origin
 from ..stacking import Stacked
 from .integrators import RK4Integrator
-from .plant import JointFriction, MiniDrives, _rows, static_deflection
+from .plant import (
+    JointFriction,
+    MiniDrives,
+    _rows,
+    set_joint_layout,
+    static_deflection,
+)
 from .truth import FullStateTruth
 
 #: The Pinocchio plant's default smoothing velocity: the only one accepted.
@@ -213,13 +219,7 @@ class MujocoPlant(Stacked):
         self.integrator = integrator or RK4Integrator()
         self.integrator_name = self.integrator.name
         self.task_dim = model.task_dim
-        self.passive_names = tuple(passive)
-        self.joint_names = tuple(n for n in model.joint_names if n not in passive)
-        self._act = np.array([model.joint_index(n) for n in self.joint_names])
-        self._pas = np.array([model.joint_index(n) for n in passive], dtype=int)
-        self.nv = len(self.joint_names)
-        self.n_macro = model.n_macro - len(self.passive_names)
-        self._mini = self._act[self.n_macro :]
+        set_joint_layout(self, model, passive)
         spec = mujoco.MjSpec.from_string(
             urdf_for_mujoco(model.urdf_path, model, self.passive_names)
         )

@@ -171,17 +171,7 @@ class ArmPlant(Stacked):
         self.integrator = integrator or RK4Integrator()
         self.integrator_name = self.integrator.name
         self.task_dim = model.task_dim
-        self.passive_names = tuple(passive)
-        for name in self.passive_names:
-            model.joint_index(name)  # JointNotFound if it is not a joint
-            if name in model.mini_joints:
-                raise InvalidParameter("passive joint", name, "must be a macro joint")
-        self.joint_names = tuple(n for n in model.joint_names if n not in passive)
-        self._act = np.array([model.joint_index(n) for n in self.joint_names])
-        self._pas = np.array([model.joint_index(n) for n in passive], dtype=int)
-        self.nv = len(self.joint_names)
-        self.n_macro = model.n_macro - len(self.passive_names)
-        self._mini = self._act[self.n_macro :]
+        set_joint_layout(self, model, passive)
         n_full = model.nv
         self._stiffness = np.zeros((1, n_full))
         self._damping = np.zeros((1, n_full))
@@ -402,6 +392,30 @@ class ArmPlant(Stacked):
         from .truth import ArmTruth  # it evaluates this module's effects
 
         return ArmTruth(self)
+
+
+def set_joint_layout(plant, model: MacroMiniModel, passive) -> None:
+    """A plant's actuated and passive joints, in the true model's order.
+
+    Sets ``passive_names``, ``joint_names`` (the actuated ones), ``nv``,
+    ``n_macro`` and the index arrays ``_act``, ``_pas``, ``_mini`` of the
+    full model's velocity vector.
+
+    Raises:
+        JointNotFound: a passive name that is not a joint.
+        InvalidParameter: a passive joint of the mini.
+    """
+    plant.passive_names = tuple(passive)
+    for name in plant.passive_names:
+        model.joint_index(name)  # JointNotFound if it is not a joint
+        if name in model.mini_joints:
+            raise InvalidParameter("passive joint", name, "must be a macro joint")
+    plant.joint_names = tuple(n for n in model.joint_names if n not in passive)
+    plant._act = np.array([model.joint_index(n) for n in plant.joint_names])
+    plant._pas = np.array([model.joint_index(n) for n in passive], dtype=int)
+    plant.nv = len(plant.joint_names)
+    plant.n_macro = model.n_macro - len(plant.passive_names)
+    plant._mini = plant._act[plant.n_macro :]
 
 
 def static_deflection(gravity, derivative, q, passive, stiffness, names) -> np.ndarray:
