@@ -55,7 +55,8 @@ def test_a_runaway_correction_is_backed_off_and_never_worse_than_none():
     first = record["actions"][0]
     assert first["action"].startswith("learned -> ")
     assert first["t"] < 1.2
-    assert "residual coupling" in first["reason"]
+    # what the runaway leaves, or the coupling it makes grow (measured: grew)
+    assert first["reason"].startswith(("residual coupling", "the coupling grew"))
     assert record["backed_off_s"] + record["model_only_s"] > 1.0
 
 
@@ -101,15 +102,66 @@ def test_the_record_reaches_metrics_json():
     assert record["actions"], "the runaway correction must be acted on"
     lines = describe(record)
     assert lines[0].startswith(f"supervisor: acted {len(record['actions'])} time(s)")
-    assert "learned -> " in lines[1] and "residual coupling" in lines[1]
+    assert "learned -> " in lines[1]
+    assert record["actions"][0]["reason"] in lines[1]
     assert describe({"actions": [], "backed_off_s": 0.0}) == []
 
 
 @pytest.mark.parametrize(
-    "bad", [{"window": 0.0}, {"fast_factor": -1.0}, {"recover": float("nan")}]
+    "bad",
+    [
+        {"window": 0.0},
+        {"fast_factor": -1.0},
+        {"recover": float("nan")},
+        {"growth_factor": 0.0},
+        {"growth_window": -1.0},
+    ],
 )
 def test_bad_settings_are_refused(bad):
     from mmnn.errors import MmnnError
 
     with pytest.raises(MmnnError):
         Supervisor(400.0, 40.0, 20.0, 1e-3, **bad)
+
+
+def test_a_correction_that_drives_a_light_macro_is_backed_off_for_good(tmp_path):
+    """The growth test: a correction that drives the macro is backed off.
+
+    A Blue Robotics Bravo 7 cell (the suite's ``bravo7_rtde_sine1``, its
+    amplitude and posture given), 7 s: the mini model's prediction, once
+    applied (5.15 s), drives the macro's light wrist joints and the coupling
+    grows under it, which the residual tests cannot see (they assume the
+    coupling independent of the correction). Measured: unsupervised the run
+    diverges at 3.7 s; without the growth test (``growth_factor`` huge) the
+    error over 3.5-7 s is 18x no decoupler's; with it the prediction is
+    backed off 0.18 s after it was applied, for ``recover_max``, and the
+    error is 0.98x no decoupler's.
+    """
+    import mmnn
+
+    out = tmp_path / "bravo7.toml"
+    q0 = (1.0346, 2.0611, 1.4155, 1.6824, 1.1279, 0.6192)
+    mmnn.cell(
+        "bravo7_no_ee", "end_effector_ball", out, interface="rtde-e",
+        disturbance="sine", frequency=1.0, amplitude=1.14, q0=q0, seed=20,
+    )  # fmt: skip
+    scenario = load_scenario(out).with_duration(7.0)
+    scenario = scenario.replace(metrics_window=(3.5, 7.0))
+    cases = [
+        {"decoupler.type": "none"},
+        {"decoupler.prediction_error.supervisor": False},
+        {},
+    ]
+    experiments = [build_experiment(patched(scenario, case)) for case in cases]
+    none, unsupervised, supervised = run_experiments(experiments, window=True)
+    assert isinstance(unsupervised, SimulationDiverged)
+    assert not isinstance(supervised, SimulationDiverged)
+    rms_none = window_metrics(experiments[0], none).rms_error_m
+    assert window_metrics(experiments[2], supervised).rms_error_m <= 1.02 * rms_none
+    grew = [
+        a
+        for a in supervised.meta["supervisor"]["actions"]
+        if a["reason"].startswith("the coupling grew under")
+    ]
+    assert grew and grew[0]["action"].endswith("-> none")
+    assert supervised.meta["supervisor"]["actions"][-1] == grew[-1]

@@ -80,6 +80,15 @@ class Supervisor(Stacked):
         safety_warm_up: no back-off before [s].
         effort_factor: a correction larger than this many times the
             coupling's RMS (over the safety window) is backed off at once.
+        growth_factor: a correction under which the coupling's mean square
+            over the safety window grows past this many times its mean with
+            no correction (over ``growth_window``, since the last back-off;
+            since the start before any) is backed off at once to none:
+            the correction drives the macro (a loop through a light macro
+            joint), the case the other tests cannot see.
+        growth_window: the reference's window [s].
+        growth_settle: how long after a back-off to none the reference
+            waits before it starts (the macro settles) [s].
     """
 
     shared = ("task_dim", "dt")
@@ -112,6 +121,9 @@ class Supervisor(Stacked):
         warm_up: float = 0.5,
         safety_warm_up: float = 0.05,
         effort_factor: float = 10.0,
+        growth_factor: float = 8.0,
+        growth_window: float = 1.0,
+        growth_settle: float = 0.2,
     ):
         self.reconstruction = Reconstruction(kp, kd, lam, dt, cutoff)
         m = self.reconstruction.task_dim
@@ -141,12 +153,15 @@ class Supervisor(Stacked):
                 positive(forward_ratio, "forward_ratio"),
                 positive(safety_warm_up, "safety_warm_up"),
                 positive(effort_factor, "effort_factor"),
+                positive(growth_factor, "growth_factor"),
+                math.exp(-dt / positive(growth_window, "growth_window")),
+                round(positive(growth_settle, "growth_settle") / dt),
             ]
         )
         self.n_env = 1
         self._mode = np.zeros(1, dtype=np.int64)
         self._powers = np.zeros((1, 2, 3))
-        self._raw = np.zeros((1, 2))
+        self._raw = np.zeros((1, 6))
         self._better = np.zeros((1, 3))
         self._wait = np.zeros((1, 3))
         self._time = np.zeros((1, 3))
@@ -238,23 +253,48 @@ class Supervisor(Stacked):
 
     def _record(self, t: float) -> None:
         for e in np.flatnonzero(self._events):
-            new = int(self._mode[e])
-            old = int(self._events[e] - 1)
-            rms = np.sqrt(self._powers[e])  # (windows, candidates) [m/s^2]
-            window = 0 if self._events[e] > 3 else 1
-            old = old % 3
+            event = int(self._events[e])
+            new, old = int(self._mode[e]), (event - 1) % 3
+            if event > 6:  # backed off: the coupling grew under the correction
+                fast, slow = self._growth(e)
+                reason = (
+                    f"the coupling grew under {CANDIDATES[old]}: its mean square "
+                    f"over the safety window {fast:.3g} (m/s^2)^2, "
+                    f"{fast / max(slow, 1e-300):.3g} times its mean with no "
+                    "correction (the correction drives the macro)"
+                )
+            else:
+                rms = np.sqrt(self._powers[e])  # (windows, candidates) [m/s^2]
+                window = 0 if event > 3 else 1
+                reason = (
+                    f"residual coupling {rms[window, old]:.3g} m/s^2 with "
+                    f"{CANDIDATES[old]}, {rms[window, new]:.3g} with "
+                    f"{CANDIDATES[new]}, {rms[window, 2]:.3g} with none "
+                    f"({'safety' if window == 0 else 'selection'} window)"
+                )
             self.actions[e].append(
                 {
                     "t": round(float(t), 6),
                     "action": f"{CANDIDATES[old]} -> {CANDIDATES[new]}",
-                    "reason": (
-                        f"residual coupling {rms[window, old]:.3g} m/s^2 with "
-                        f"{CANDIDATES[old]}, {rms[window, new]:.3g} with "
-                        f"{CANDIDATES[new]}, {rms[window, 2]:.3g} with none "
-                        f"({'safety' if window == 0 else 'selection'} window)"
-                    ),
+                    "reason": reason,
                 }
             )
+            if new == 2:  # the reference starts again once the macro settles
+                self._raw[e, [2, 4]] = 0.0
+
+    def _growth(self, e: int) -> tuple[float, float]:
+        """The growth test's mean squares of the coupling [(m/s^2)^2].
+
+        Over the safety window, and its reference: over the growth window
+        with no correction since the last switch to none (once settled), or
+        since the start before that.
+        """
+        raw, (fast_decay, decay, settle) = self._raw[e], self._settings[[0, 12, 13]]
+        fast = raw[0] / max(1.0 - fast_decay ** raw[3], 1e-300)
+        reference = raw[5]
+        if raw[4] > settle:
+            reference = raw[2] / (1.0 - decay ** (raw[4] - settle))
+        return float(fast), float(reference)
 
     def report(self, e: int = 0) -> dict:
         """Environment ``e``'s record: its actions and the time without correction.
@@ -294,7 +334,10 @@ def supervise(
         left: (N, 3, m) what each candidate would leave, through the mini's
             error dynamics (:meth:`Supervisor.choose`).
         coupling: (N, m) the coupling c itself, for the effort bound.
-        raw: (N, 2) its mean squares over the two windows (updated).
+        raw: (N, 6) its mean squares over the two windows and over the
+            growth window with no correction (after the settling), the ticks
+            seen, the ticks with no correction since the last switch to none,
+            and its mean square since the start (updated).
         powers: (N, 2, 3) mean squares of what each candidate leaves, over
             the safety and the selection windows (updated).
         mode: (N,) the applied candidate (updated).
@@ -307,12 +350,15 @@ def supervise(
         ready: whether the delayed candidates are filled.
         candidates: (N, 3, m) this tick's learned, model and (unused) none.
         applied: (N, m) the correction to apply, written.
-        events: (N,) 0, or 1 + the old candidate (+3 for a back-off), written.
+        events: (N,) 0, or 1 + the old candidate (+3 for a back-off, +6 for
+            one because the coupling grew), written.
     """
     fast_decay, decay = settings[0], settings[1]
     fast_factor, back_ratio, hold = settings[2], settings[3], settings[4]
     recover_max, warm_up, forward_ratio = settings[6], settings[7], settings[8]
     safety_warm_up, effort_factor = settings[9], settings[10]
+    growth_factor, growth_decay = settings[11], settings[12]
+    growth_settle = settings[13]
     m = left.shape[2]
     for e in range(left.shape[0]):
         events[e] = 0
@@ -323,6 +369,13 @@ def supervise(
                 square += coupling[e, k] * coupling[e, k]
             raw[e, 0] = fast_decay * raw[e, 0] + (1.0 - fast_decay) * square
             raw[e, 1] = decay * raw[e, 1] + (1.0 - decay) * square
+            raw[e, 3] += 1.0
+            raw[e, 5] += (square - raw[e, 5]) / raw[e, 3]
+            if current == 2:  # the coupling left alone: the growth's reference
+                raw[e, 4] += 1.0
+                if raw[e, 4] > growth_settle:
+                    raw[e, 2] *= growth_decay
+                    raw[e, 2] += (1.0 - growth_decay) * square
             for x in range(3):
                 square = 0.0
                 for k in range(m):
@@ -338,22 +391,34 @@ def supervise(
         if current < 2:
             for k in range(m):
                 effort += candidates[e, current, k] * candidates[e, current, k]
+        # the coupling growing under the correction, each window's mean
+        # taken over the ticks it has seen (no start-up bias)
+        fast_mean = raw[e, 0] / max(1.0 - fast_decay ** raw[e, 3], 1e-300)
+        reference = raw[e, 5]
+        if raw[e, 4] > growth_settle:
+            reference = raw[e, 2] / (1.0 - growth_decay ** (raw[e, 4] - growth_settle))
+        growing = fast_mean > growth_factor * reference + floor
+        # worse than none is worse from the start; the effort and the growth
+        # are judged once the windows hold some of the coupling
         harmful = current < 2 and (
             powers[e, 0, current] > fast_factor * (powers[e, 0, 2] + floor)
-            or effort > limit + floor
+            or (t >= safety_warm_up and (effort > limit + floor or growing))
         )
-        if not (ready and t >= safety_warm_up):
+        if not ready:
             pass
         elif harmful:
             best = 2
-            if current == 0 and powers[e, 0, 1] < powers[e, 0, 2]:
+            if current == 0 and not growing and powers[e, 0, 1] < powers[e, 0, 2]:
                 model_effort = 0.0
                 for k in range(m):
                     model_effort += candidates[e, 1, k] * candidates[e, 1, k]
                 if model_effort <= limit + floor:
                     best = 1
-            wait[e, current] = min(2.0 * wait[e, current], recover_max)
-            events[e] = 1 + current + 3
+            # a correction that drives the macro will again: it waits longest
+            wait[e, current] = (
+                recover_max if growing else min(2.0 * wait[e, current], recover_max)
+            )
+            events[e] = 1 + current + (6 if growing else 3)
             mode[e] = best
             for x in range(3):
                 better[e, x] = 0.0
