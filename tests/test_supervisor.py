@@ -134,8 +134,8 @@ def test_a_correction_that_drives_a_light_macro_is_backed_off_for_good(tmp_path)
     coupling independent of the correction). Measured: unsupervised the run
     diverges at 3.7 s; without the growth test (``growth_factor`` huge) the
     error over 3.5-7 s is 18x no decoupler's; with it the prediction is
-    backed off 0.18 s after it was applied, for ``recover_max``, and the
-    error is 0.98x no decoupler's.
+    backed off 0.21 s after it was applied, for ``recover_max``, and the
+    error is 0.995x no decoupler's.
     """
     import mmnn
 

@@ -121,7 +121,7 @@ class Supervisor(Stacked):
         warm_up: float = 0.5,
         safety_warm_up: float = 0.05,
         effort_factor: float = 10.0,
-        growth_factor: float = 8.0,
+        growth_factor: float = 16.0,
         growth_window: float = 1.0,
         growth_settle: float = 0.2,
     ):
@@ -398,13 +398,12 @@ def supervise(
         if raw[e, 4] > growth_settle:
             reference = raw[e, 2] / (1.0 - growth_decay ** (raw[e, 4] - growth_settle))
         growing = fast_mean > growth_factor * reference + floor
-        # worse than none is worse from the start; the effort and the growth
-        # are judged once the windows hold some of the coupling
         harmful = current < 2 and (
             powers[e, 0, current] > fast_factor * (powers[e, 0, 2] + floor)
-            or (t >= safety_warm_up and (effort > limit + floor or growing))
+            or effort > limit + floor
+            or growing
         )
-        if not ready:
+        if not (ready and t >= safety_warm_up):
             pass
         elif harmful:
             best = 2
