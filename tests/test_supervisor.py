@@ -63,23 +63,27 @@ def test_a_runaway_correction_is_backed_off_and_never_worse_than_none():
 def test_a_helpful_correction_is_left_alone():
     """A helpful correction is left alone.
 
-    Realistic A, 3 s, the default as shipped: the supervisor never acts,
-    and the run equals the unsupervised one bit for bit (it only chooses).
+    Realistic A, 3 s, the default as shipped: the supervisor applies none
+    until its safety tests can judge (``safety_warm_up``, 50 ms), then never
+    acts; the error over 1.5-3 s is the unsupervised run's within 1 %
+    (measured: 0.1 %; what differs is the first 50 ms, whose transient
+    decays).
     """
-    _, (supervised, unsupervised) = _runs(
-        [
-            {"decoupler.type": "prediction_error"},
-            {
-                "decoupler.type": "prediction_error",
-                "decoupler.prediction_error.supervisor": False,
-            },
-        ]
-    )
+    scenario = load_scenario("paper_a_realistic").with_duration(3.0)
+    scenario = scenario.replace(metrics_window=(1.5, 3.0))
+    cases = [{}, {"decoupler.prediction_error.supervisor": False}]
+    experiments = [build_experiment(patched(scenario, case)) for case in cases]
+    supervised, unsupervised = run_experiments(experiments)
     assert supervised.meta["supervisor"]["actions"] == []
     assert supervised.meta["supervisor"]["backed_off_s"] == 0.0
-    np.testing.assert_array_equal(
-        supervised.arrays["correction"], unsupervised.arrays["correction"]
-    )
+    early = supervised.t < 0.05
+    assert not supervised.arrays["correction"][early].any()
+    assert np.abs(unsupervised.arrays["correction"][early]).max() > 0.1  # [m/s^2]
+    rms = [
+        window_metrics(e, o).rms_error_m
+        for e, o in zip(experiments, (supervised, unsupervised), strict=True)
+    ]
+    assert rms[0] == pytest.approx(rms[1], rel=0.01)
 
 
 def test_the_record_reaches_metrics_json():
@@ -128,14 +132,14 @@ def test_a_correction_that_drives_a_light_macro_is_backed_off_for_good(tmp_path)
     """The growth test: a correction that drives the macro is backed off.
 
     A Blue Robotics Bravo 7 cell (the suite's ``bravo7_rtde_sine1``, its
-    amplitude and posture given), 7 s: the mini model's prediction, once
-    applied (5.15 s), drives the macro's light wrist joints and the coupling
-    grows under it, which the residual tests cannot see (they assume the
-    coupling independent of the correction). Measured: unsupervised the run
-    diverges at 3.7 s; without the growth test (``growth_factor`` huge) the
-    error over 3.5-7 s is 18x no decoupler's; with it the prediction is
-    backed off 0.21 s after it was applied, for ``recover_max``, and the
-    error is 0.995x no decoupler's.
+    amplitude and posture given), 7 s: the learned correction (from 2.92 s)
+    and the mini model's prediction (from 6.55 s) drive the macro's light
+    wrist joints and the coupling grows under them, which the residual tests
+    cannot see (they assume the coupling independent of the correction).
+    Measured: unsupervised the run diverges at 3.7 s, and so it does
+    supervised without the growth test (``growth_factor`` huge, 3.76 s);
+    with it each is backed off 0.12 s and 0.18 s after it was
+    applied, for ``recover_max``, and the error is 0.96x no decoupler's.
     """
     import mmnn
 

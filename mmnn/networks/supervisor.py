@@ -20,10 +20,17 @@ measured one. The supervisor keeps running mean squares of those, over a
 short window (safety) and a longer one (selection), and
 applies one of them:
 
+- **none first**: nothing is applied until ``safety_warm_up``, when the
+  tests below can first judge (a loop through a light macro joint can
+  diverge sooner);
 - **back off at once** when the applied candidate leaves more than
   ``fast_factor`` times what none would (over the short window): it makes
   the end-point worse than doing nothing; or when it is more than
-  ``effort_factor`` times the coupling itself (a correction running away);
+  ``effort_factor`` times the coupling itself (a correction running away:
+  both corrections then wait ``recover_max``); or when the coupling's mean
+  square grows past ``growth_factor`` times its mean with no correction
+  applied (the correction drives the macro, which the counterfactual above
+  cannot see: it then waits ``recover_max``);
 - **step back** (to the model's prediction, or to none) when the applied
   candidate has left ``back_ratio`` times the other's (over the longer
   window) for ``hold`` seconds;
@@ -77,7 +84,7 @@ class Supervisor(Stacked):
         recover: the same for a step forward [s].
         recover_max: the longest wait after repeated back-offs [s].
         warm_up: no selection before [s] (the estimates settle).
-        safety_warm_up: no back-off before [s].
+        safety_warm_up: no back-off before, and none applied until then [s].
         effort_factor: a correction larger than this many times the
             coupling's RMS (over the safety window) is backed off at once.
         growth_factor: a correction under which the coupling's mean square
@@ -398,10 +405,12 @@ def supervise(
         if raw[e, 4] > growth_settle:
             reference = raw[e, 2] / (1.0 - growth_decay ** (raw[e, 4] - growth_settle))
         growing = fast_mean > growth_factor * reference + floor
+        # a correction far larger than the coupling (the model's prediction
+        # too, early on), or under which the coupling grows, drives the macro
+        oversized = effort > limit + floor
+        driving = oversized or growing
         harmful = current < 2 and (
-            powers[e, 0, current] > fast_factor * (powers[e, 0, 2] + floor)
-            or effort > limit + floor
-            or growing
+            powers[e, 0, current] > fast_factor * (powers[e, 0, 2] + floor) or driving
         )
         if not (ready and t >= safety_warm_up):
             pass
@@ -413,10 +422,15 @@ def supervise(
                     model_effort += candidates[e, 1, k] * candidates[e, 1, k]
                 if model_effort <= limit + floor:
                     best = 1
-            # a correction that drives the macro will again: it waits longest
-            wait[e, current] = (
-                recover_max if growing else min(2.0 * wait[e, current], recover_max)
-            )
+            # a correction that drives the macro will again: it waits longest;
+            # an oversized one, whichever it was, says the model's prediction
+            # (the learning's start) is oversized too: both wait longest
+            if oversized:
+                wait[e, 0] = wait[e, 1] = recover_max
+            elif growing:
+                wait[e, current] = recover_max
+            else:
+                wait[e, current] = min(2.0 * wait[e, current], recover_max)
             events[e] = 1 + current + (6 if growing else 3)
             mode[e] = best
             for x in range(3):
@@ -450,7 +464,10 @@ def supervise(
                 for x in range(3):
                     better[e, x] = 0.0
         chosen = mode[e]
-        time[e, chosen] += dt
+        if t < safety_warm_up:  # none until the safety tests can judge
+            chosen = 2
+        else:
+            time[e, chosen] += dt
         for k in range(m):
             applied[e, k] = candidates[e, chosen, k] if chosen < 2 else 0.0
 
