@@ -299,3 +299,38 @@ def test_tune_on_the_simulator(short, tmp_path):
     if dob.chosen is not None:
         assert tuned.decoupler.tables["dob"].cutoff == dob.chosen["cutoff"]
         assert row["tuned"] is not None
+
+
+@pytest.mark.parametrize(
+    ("table", "expected"), [("", 2000.0), ('regressor = "rbf"\n', 20.0)]
+)
+def test_an_unset_gain_is_doubled_from_the_value_in_force(tmp_path, table, expected):
+    """The default's p0 is unset (it depends on the regressor): doubled from it.
+
+    A scenario with no ``initial_covariance`` (as ``mmnn cell`` writes them)
+    doubles the regressor's default p0 (1000 with the model regressor, 10
+    with the RBF), rather than failing on None.
+    """
+    from mmnn.networks.settings import PredictionErrorSettings
+    from mmnn.tuning.run import doubled
+
+    path = tmp_path / "cell.toml"
+    path.write_text(
+        'extends = "paper_a_realistic"\nname = "cell"\n'
+        f'[decoupler]\ntype = "prediction_error"\n[decoupler.prediction_error]\n{table}'
+    )
+    scenario = load_scenario(path)
+    settings = scenario.decoupler.settings_of("prediction_error")
+    assert isinstance(settings, PredictionErrorSettings)
+    assert settings.initial_covariance is None
+
+    class Plan:
+        space = search_space("prediction_error", scenario.dt)
+
+    class Tuning:
+        kind, plan = "prediction_error", Plan
+
+    assert doubled(Tuning, {}, scenario)["initial_covariance"] == expected
+    assert doubled(Tuning, {"initial_covariance": 3.0}, scenario) == {
+        "initial_covariance": 6.0
+    }

@@ -31,7 +31,7 @@ from ..networks import (
 from ..networks.adaptive_feedforward import AdaptiveFeedforward
 from ..networks.model_regressor import ModelRegressor
 from ..networks.prediction_error import PredictedSignals
-from ..networks.settings import MODEL_INITIAL_COVARIANCE, RBFLayerSettings
+from ..networks.settings import RBFLayerSettings
 from ..networks.supervisor import Supervisor
 from ..signals import PATHS
 from ..simulation.log import SimulationLog
@@ -155,11 +155,7 @@ def _model_prediction_error(
         context.dt,
         filter_cutoff=settings.filter_cutoff,
         memory=settings.memory,
-        initial_covariance=(
-            MODEL_INITIAL_COVARIANCE
-            if settings.initial_covariance is None
-            else settings.initial_covariance
-        ),
+        initial_covariance=settings.initial_covariance_in_force,
         friction_velocity=settings.friction_velocity or None,
         torque_scale=context.mini_model.weight_torque(),
         n_mini=len(context.space.mini_joints),

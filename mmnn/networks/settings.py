@@ -175,6 +175,15 @@ class PredictionErrorSettings(RBFLayerSettings):
     window: int = 16
     order: int = 3
 
+    @property
+    def initial_covariance_in_force(self) -> float:
+        """The initial covariance in force: the set one, or the regressor's default."""
+        if self.initial_covariance is not None:
+            return self.initial_covariance
+        if self.regressor == "model":
+            return MODEL_INITIAL_COVARIANCE
+        return RBF_INITIAL_COVARIANCE
+
 
 #: The default p0 of each regressor (``initial_covariance = None``).
 RBF_INITIAL_COVARIANCE = 10.0
@@ -301,11 +310,7 @@ def build_prediction_error_decoupler(
         dt,
         filter_cutoff=settings.filter_cutoff,
         memory=settings.memory,
-        initial_covariance=(
-            RBF_INITIAL_COVARIANCE
-            if settings.initial_covariance is None
-            else settings.initial_covariance
-        ),
+        initial_covariance=settings.initial_covariance_in_force,
         prior=prior,
         friction_velocity=settings.friction_velocity or None,
         n_mini=n_mini,

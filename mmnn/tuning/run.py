@@ -122,7 +122,10 @@ def doubled(tuning: DecouplerTuning, setting: dict, scenario: Scenario) -> dict:
     """
     space = tuning.plan.space
     base = scenario.decoupler.settings_of(tuning.kind)
-    value = 2.0 * setting.get(space.gain, getattr(base, space.gain))
+    value = setting.get(space.gain, getattr(base, space.gain))
+    if value is None:  # unset: the value in force (a default that depends)
+        value = getattr(base, f"{space.gain}_in_force")
+    value = 2.0 * value
     if space.gain_cap is not None:
         value = min(value, space.gain_cap)
     return {**setting, space.gain: float(f"{value:.4g}")}
