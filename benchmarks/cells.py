@@ -27,17 +27,20 @@ A rerun into the same DIR keeps the scenarios the same request wrote and
 the studies that finished (the study engine resumes): it runs what is
 missing.
 
-    python benchmarks/cells.py --out DIR [--workers 2] [--quick]
+    python benchmarks/cells.py --out DIR [--workers 2] [--quick] [--tune]
 
 ``--quick`` runs three cells for 2 s (a smoke test); the suite is 13 cells
-of 10 s.
+of 10 s. ``--tune`` adds the default tuned on each cell by ``mmnn tune``
+(``tuned/<cell>/``, a column and its f; about 25 more runs per cell).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
+import statistics
 import sys
 import time
 from dataclasses import dataclass
@@ -62,6 +65,9 @@ from mmnn.studies.errors import StudyError
 DECOUPLERS = ("none", "prediction_error", "feedforward", "dob", "tde", "eso", "rbf")
 FLOOR = "floor"
 DEFAULT = "prediction_error"
+#: The default tuned by ``mmnn tune`` on the cell (its own budget, a tuning
+#: seed other than the reporting one), with ``--tune``.
+TUNED = "prediction_error tuned"
 #: The paper's RBF needs its inputs' spans declared per arm: the suite gives
 #: it those of the shipped spatial scenarios (``ur5_spatial_sinusoid``),
 #: untuned, in a scenario of its own that extends the cell's (the other
@@ -267,8 +273,13 @@ def study_text(scenario_path: Path, decouplers: list[str]) -> str:
     return f'scenario = "{scenario_path.resolve()}"\ndecouplers = [{listed}]\n'
 
 
-def run_cells(paths: dict[str, Path], cells, out: Path, scheduler: str) -> list[dict]:
-    """Each cell's study on the cluster at ``scheduler``; the table's rows."""
+def run_cells(
+    paths: dict[str, Path], cells, out: Path, scheduler: str, tuned: bool = False
+) -> list[dict]:
+    """Each cell's study on the cluster at ``scheduler``; the table's rows.
+
+    With ``tuned``, also the default tuned on each cell (:func:`tuned_row`).
+    """
     rows = []
     for cell in cells:
         path = paths[cell.name]
@@ -314,8 +325,38 @@ def run_cells(paths: dict[str, Path], cells, out: Path, scheduler: str) -> list[
                     "diverged_t_s": None,
                 }
             )
+        if tuned:
+            rows.append(
+                {**head, **tuned_row(path, out / "tuned" / cell.name, scheduler)}
+            )
         print(f"{cell.name}: {len(results)} runs", flush=True)
     return rows
+
+
+def tuned_row(scenario_path: Path, directory: Path, scheduler: str) -> dict:
+    """The default tuned on one cell by ``mmnn tune`` (:func:`mmnn.tune`).
+
+    Its own budget (30 runs), tuned on the cell's seed + 1 and reported on
+    the cell's seed, as the league. A finished tuning of the same file in
+    ``directory`` is read, not run again.
+    """
+    record = directory / "tuning.json"
+    done = record.exists() and json.loads(record.read_text())["scenarios"][0][
+        "source"
+    ] == str(scenario_path)
+    if not done:
+        mmnn.tune(scenario_path, directory, decouplers=[DEFAULT], scheduler=scheduler)
+    report = json.loads(record.read_text())["report"][0]
+    run = report["runs"][DEFAULT]["tuned"]
+    diverged = bool(run.get("diverged"))
+    return {
+        "seed": int(report["seed"]),
+        "decoupler": TUNED,
+        "rms_error_m": None if diverged else run.get("rms_error_m"),
+        "reduction": run.get("reduction"),
+        "diverged": diverged,
+        "diverged_t_s": run.get("diverged_t_s") if diverged else None,
+    }
 
 
 def _study(scenario_path: Path, kinds, directory: Path, scheduler: str) -> list:
@@ -360,14 +401,16 @@ def share_of_floor(default: float | None, floor: float | None) -> float | None:
 
 def markdown(rows: list[dict]) -> str:
     """The table: none's RMS, each decoupler's reduction, the default's f."""
-    kinds = [*DECOUPLERS[1:], FLOOR]
+    tuned = any(r["decoupler"] == TUNED for r in rows)
+    kinds = [DEFAULT, *([TUNED] if tuned else []), *DECOUPLERS[2:], FLOOR]
     head = ["cell", "interface", "seed", "none RMS [um]", *kinds, "f (default)"]
+    head += ["f (tuned)"] if tuned else []
     lines = [
         "| " + " | ".join(head) + " |",
         "|" + "---|" * len(head),
     ]
     cells = list(dict.fromkeys(r["cell"] for r in rows))
-    shares = []
+    shares, tuned_shares = [], []
     for name in cells:
         by = {r["decoupler"]: r for r in rows if r["cell"] == name}
         none = by.get("none")
@@ -376,6 +419,10 @@ def markdown(rows: list[dict]) -> str:
         f = share_of_floor(_value(by.get(DEFAULT)), _value(by.get(FLOOR)))
         if f is not None:
             shares.append(f)
+        f_tuned = share_of_floor(_value(by.get(TUNED)), _value(by.get(FLOOR)))
+        if f_tuned is not None:
+            tuned_shares.append(f_tuned)
+        extra = ["n/a" if f_tuned is None else f"{f_tuned:.2f}"] if tuned else []
         lines.append(
             "| "
             + " | ".join(
@@ -386,28 +433,29 @@ def markdown(rows: list[dict]) -> str:
                     "diverged" if rms is None else f"{rms * 1e6:.4g}",
                     *entries,
                     "n/a" if f is None else f"{f:.2f}",
+                    *extra,
                 ]
             )
             + " |"
         )
-    if shares:
-        shares.sort()
-        median = (
-            shares[len(shares) // 2]
-            if len(shares) % 2
-            else 0.5 * (shares[len(shares) // 2 - 1] + shares[len(shares) // 2])
-        )
-        lines += [
-            "",
-            f"f of the default over {len(shares)} cells: min {shares[0]:.2f}, "
-            f"median {median:.2f}.",
-        ]
+    for label, values in (("the default", shares), ("the tuned default", tuned_shares)):
+        if values:
+            lines += [
+                "",
+                f"f of {label} over {len(values)} cells: min {min(values):.2f}, "
+                f"median {statistics.median(values):.2f}.",
+            ]
     lines += [
         "",
         "Reduction = RMS(none) / RMS over the scenario's metrics window (x); "
         "`div` a run that diverged, `n/a` a decoupler the cell cannot build. "
         "f = log(reduction of prediction_error) / log(reduction of the floor); "
-        "rbf with the spans of ur5_spatial_sinusoid (RBF_TABLE).",
+        "rbf with the spans of ur5_spatial_sinusoid (RBF_TABLE)"
+        + (
+            "; tuned: `mmnn tune` on the cell (30 runs, tuned on seed + 1)."
+            if tuned
+            else "."
+        ),
     ]
     return "\n".join(lines) + "\n"
 
@@ -422,7 +470,8 @@ def _reduction(row: dict | None) -> str:
     if row is None or (row["reduction"] is None and not row["diverged"]):
         return "n/a"
     if row["diverged"]:
-        return f"div ({row['diverged_t_s']:.3g} s)"
+        t = row.get("diverged_t_s")
+        return "div" if t is None else f"div ({t:.3g} s)"
     return f"{row['reduction']:.3g}x"
 
 
@@ -440,6 +489,9 @@ def main(argv=None) -> int:
     parser.add_argument("--workers", type=int, default=2, help="Dask workers")
     parser.add_argument("--quick", action="store_true", help="3 cells of 2 s")
     parser.add_argument("--duration", type=float, help="run length [s] (10; quick 2)")
+    parser.add_argument(
+        "--tune", action="store_true", help="also the default tuned on each cell"
+    )
     args = parser.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -450,7 +502,7 @@ def main(argv=None) -> int:
     start = time.perf_counter()
     paths = write_cells(cells, out, duration)
     with local_cluster(args.workers) as cluster:
-        rows = run_cells(paths, cells, out, cluster.scheduler_address)
+        rows = run_cells(paths, cells, out, cluster.scheduler_address, args.tune)
     write_parquet_atomic(pa.Table.from_pylist(rows), out / "cells.parquet")
     text = markdown(rows)
     write_text_atomic(out / "cells.md", text)

@@ -786,3 +786,26 @@ def test_true_error_is_reported_not_the_measured_one(model):
     measured_rms = rms(log.x_ref[mask] - log.x_meas[mask])
     assert metrics.rms_error_m == pytest.approx(true_rms, rel=1e-12)
     assert abs(measured_rms - true_rms) > 0.2 * true_rms
+
+
+def test_a_lost_joint_sample_does_not_double_the_differenced_velocity():
+    """A sample lost on the way: the difference spans two intervals, not one.
+
+    A 1 rad/s ramp delivered every 2 ms (500 Hz) with one sample lost after
+    0.2 s: the estimate stays at 1 rad/s within the filter's settling
+    (dividing by the nominal interval gave 2 rad/s for a period, and the
+    200 Hz low-pass passed most of it).
+    """
+    dt, period, speed = 1e-3, 2, 1.0
+    estimator = JointVelocityEstimator(1, dt, period, 200.0)
+    out = np.zeros((1, 1))
+    q, t_sample, estimates = np.zeros((1, 1)), np.zeros(1), []
+    for k in range(400):
+        fresh = k % period == 0 and k != 200
+        if fresh:
+            t_sample[0] = k * dt
+            q[0, 0] = speed * t_sample[0]
+        estimator.update(q, np.array([fresh]), t_sample, out)
+        estimates.append(out[0, 0])
+    after = np.array(estimates[150:])  # the filter settled on the ramp by then
+    assert np.abs(after - speed).max() < 0.05 * speed

@@ -407,17 +407,23 @@ def hold_readings(
 
 
 @kernel
-def difference_new(q, q_prev, fresh, interval, raw):  # pragma: no cover - compiled
+def difference_new(q, q_prev, fresh, t, t_prev, interval, raw):  # pragma: no cover
     """Backward difference between deliveries, where a new sample arrived.
 
-    ``raw[e] = (q[e] - q_prev[e]) / interval`` and ``q_prev[e] = q[e]`` for
-    the environments e that received one; the others keep theirs.
+    ``raw[e] = (q[e] - q_prev[e]) / (k interval)`` and ``q_prev[e] = q[e]``
+    for the environments e that received one, k >= 1 the whole number of
+    the path's intervals between the two samples' times ``t`` and
+    ``t_prev`` (a sample lost on the way spans two; the stamps' jitter
+    does not count); the others keep theirs.
     """
     for e in range(q.shape[0]):
         if fresh[e]:
+            spans = max(1.0, round((t[e] - t_prev[e]) / interval))
+            elapsed = spans * interval
             for j in range(q.shape[1]):
-                raw[e, j] = (q[e, j] - q_prev[e, j]) / interval
+                raw[e, j] = (q[e, j] - q_prev[e, j]) / elapsed
                 q_prev[e, j] = q[e, j]
+            t_prev[e] = t[e]
 
 
 @kernel

@@ -53,8 +53,10 @@ SENT = ("exact", "reported")
 class JointVelocityEstimator(Stacked):
     """Joint velocities from positions delivered every ``period`` steps.
 
-    The backward difference between deliveries (held in between), through a
-    2nd-order Butterworth low-pass at the control rate.
+    The backward difference between deliveries (held in between), over the
+    whole number of intervals between the samples' times (a lost sample
+    does not double the estimate), through a 2nd-order Butterworth low-pass
+    at the control rate.
 
     Args:
         n: number of joints.
@@ -64,7 +66,7 @@ class JointVelocityEstimator(Stacked):
     """
 
     shared = ("n", "dt", "interval")
-    env_fields = ("cutoff", "_q_prev", "_raw")
+    env_fields = ("cutoff", "_q_prev", "_t_prev", "_raw")
     parts = ("_filter",)
 
     def __init__(self, n: int, dt: float, period: int, cutoff: float):
@@ -90,15 +92,29 @@ class JointVelocityEstimator(Stacked):
     def reset(self) -> None:
         """Forget the positions and the filter (the estimate restarts at rest)."""
         self._q_prev = None
+        self._t_prev = None
 
-    def update(self, q: np.ndarray, fresh: np.ndarray, out: np.ndarray) -> None:
-        """One control step with the held positions ``q`` (N, n) [rad]; into ``out``."""
+    def update(
+        self, q: np.ndarray, fresh: np.ndarray, t: np.ndarray, out: np.ndarray
+    ) -> None:
+        """One control step; into ``out`` (N, n) [rad/s].
+
+        Args:
+            q: the held positions (N, n) [rad].
+            fresh: whether each environment received a sample this tick (N,).
+            t: when each held sample was taken (N,) [s]: a difference spans
+                the whole number of the path's intervals between samples.
+            out: the velocity estimates, written.
+        """
         if self._q_prev is None:
             self._raw[:] = 0.0
             self._filter.reset()
             self._q_prev = np.array(q, dtype=float)
+            self._t_prev = np.array(t, dtype=float)
         else:
-            difference_new(q, self._q_prev, fresh, self.interval, self._raw)
+            difference_new(
+                q, self._q_prev, fresh, t, self._t_prev, self.interval, self._raw
+            )
         out[:] = self._filter.step(self._raw)
 
 
@@ -303,9 +319,13 @@ class ReadingProcessing(Stacked):
             out.latency,
         )
         if self.macro_estimator is not None:
-            self.macro_estimator.update(out.q_macro, out.fresh[:, 0], out.v_macro)
+            self.macro_estimator.update(
+                out.q_macro, out.fresh[:, 0], out.sample_t[:, 0], out.v_macro
+            )
         if self.mini_estimator is not None:
-            self.mini_estimator.update(out.q_mini, out.fresh[:, 1], out.v_mini)
+            self.mini_estimator.update(
+                out.q_mini, out.fresh[:, 1], out.sample_t[:, 1], out.v_mini
+            )
         if self.end_point_velocity is not None:
             self.end_point_velocity.update(out.x, out.xd)
         out.t[:] = t
