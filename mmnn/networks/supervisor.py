@@ -308,7 +308,8 @@ class Supervisor(Stacked):
 
         ``{"actions": [{"t", "action", "reason"}], "backed_off_s": s,
         "model_only_s": s}``: the time spent applying none, and the mini
-        model's prediction alone.
+        model's prediction alone, after ``safety_warm_up`` (none is applied
+        before it by rule, not counted).
         """
         return {
             "actions": list(self.actions[e]),
