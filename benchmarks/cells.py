@@ -341,12 +341,11 @@ def tuned_row(scenario_path: Path, directory: Path, scheduler: str) -> dict:
     ``directory`` is read, not run again.
     """
     record = directory / "tuning.json"
-    done = record.exists() and json.loads(record.read_text())["scenarios"][0][
-        "source"
-    ] == str(scenario_path)
-    if not done:
+    tuning = json.loads(record.read_text()) if record.exists() else None
+    if tuning is None or tuning["scenarios"][0]["source"] != str(scenario_path):
         mmnn.tune(scenario_path, directory, decouplers=[DEFAULT], scheduler=scheduler)
-    report = json.loads(record.read_text())["report"][0]
+        tuning = json.loads(record.read_text())
+    report = tuning["report"][0]
     run = report["runs"][DEFAULT]["tuned"]
     diverged = bool(run.get("diverged"))
     return {

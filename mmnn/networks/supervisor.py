@@ -296,11 +296,7 @@ class Supervisor(Stacked):
         with no correction since the last switch to none (once settled), or
         since the start before that.
         """
-        raw, (fast_decay, decay, settle) = self._raw[e], self._settings[[0, 12, 13]]
-        fast = raw[0] / max(1.0 - fast_decay ** raw[3], 1e-300)
-        reference = raw[5]
-        if raw[4] > settle:
-            reference = raw[2] / (1.0 - decay ** (raw[4] - settle))
+        fast, reference = growth_means(self._raw[e], self._settings)
         return float(fast), float(reference)
 
     def report(self, e: int = 0) -> dict:
@@ -316,6 +312,27 @@ class Supervisor(Stacked):
             "backed_off_s": float(self._time[e, 2]),
             "model_only_s": float(self._time[e, 1]),
         }
+
+
+@kernel
+def growth_means(raw, settings):  # pragma: no cover - compiled
+    """The growth test's two mean squares of the coupling, from one row of ``raw``.
+
+    Its mean square over the safety window, and its reference: over the
+    growth window with no correction (once settled after the last switch to
+    none), else since the start. Each exponential mean is divided by the
+    weight of the ticks it has seen (no start-up bias).
+
+    Args:
+        raw: (6,) one environment's row of :func:`supervise`'s ``raw``.
+        settings: the :class:`Supervisor`'s settings.
+    """
+    fast_decay, growth_decay, settle = settings[0], settings[12], settings[13]
+    fast = raw[0] / max(1.0 - fast_decay ** raw[3], 1e-300)
+    reference = raw[5]
+    if raw[4] > settle:
+        reference = raw[2] / (1.0 - growth_decay ** (raw[4] - settle))
+    return fast, reference
 
 
 @kernel
@@ -399,12 +416,7 @@ def supervise(
         if current < 2:
             for k in range(m):
                 effort += candidates[e, current, k] * candidates[e, current, k]
-        # the coupling growing under the correction, each window's mean
-        # taken over the ticks it has seen (no start-up bias)
-        fast_mean = raw[e, 0] / max(1.0 - fast_decay ** raw[e, 3], 1e-300)
-        reference = raw[e, 5]
-        if raw[e, 4] > growth_settle:
-            reference = raw[e, 2] / (1.0 - growth_decay ** (raw[e, 4] - growth_settle))
+        fast_mean, reference = growth_means(raw[e], settings)
         growing = fast_mean > growth_factor * reference + floor
         # a correction far larger than the coupling (the model's prediction
         # too, early on), or under which the coupling grows, drives the macro
