@@ -273,6 +273,24 @@ class Measurement:
         """
         return int(self.latency[0, PATH_INDEX[path]])
 
+    def take(self, rows: np.ndarray) -> Measurement:
+        """A copy of the rows ``rows`` (indices, in order): what they hold now."""
+        out = Measurement.__new__(Measurement)
+        out.n_macro = self.n_macro
+        out._own(
+            self.t[rows],
+            self.q[rows],
+            self.v[rows],
+            self.x[rows],
+            self.xd[rows],
+            None if self.imu is None else self.imu[rows],
+            self.fresh[rows],
+            self.sample_t[rows],
+            self.arrival_t[rows],
+            self.latency[rows],
+        )
+        return out
+
     def rows(self, start: int, stop: int) -> Measurement:
         """The rows ``start:stop`` (views, not copies)."""
         view = Measurement.__new__(Measurement)

@@ -117,6 +117,33 @@ def test_runs_that_end_leave_the_others_unchanged():
         _assert_same_outcome(batched, run_experiments([build_experiment(scenario)])[0])
 
 
+def test_a_run_that_ends_leaves_the_others_their_held_samples():
+    """Slow, late paths: a survivor keeps the samples it holds between deliveries.
+
+    paper_a_stress's joints arrive every few steps; when a run of the batch
+    ends (an error bound, here at about 0.02 s) the others go on holding
+    their last samples, as each would alone (the controller's measurement
+    is state, not a buffer: dropping a row must keep the other rows').
+    """
+    base = load_scenario("paper_a_stress").with_duration(0.2)
+    scenarios = [
+        with_decoupler(base, "prediction_error"),
+        patched(with_decoupler(base, "none"), {"error_bound": 2e-6}),
+        with_decoupler(base, "dob"),
+        with_decoupler(base, "none"),
+    ]
+    together = run_experiments([build_experiment(s) for s in scenarios])
+    assert [isinstance(o, SimulationDiverged) for o in together] == [
+        False,
+        True,
+        False,
+        False,
+    ]
+    assert together[1].t < 0.1
+    for scenario, batched in zip(scenarios, together, strict=True):
+        _assert_same_outcome(batched, run_experiments([build_experiment(scenario)])[0])
+
+
 def test_only_runs_of_one_arm_period_and_length_share_a_batch():
     """Different arms, control periods or lengths make different batches."""
     a = load_scenario("paper_a").with_duration(0.2)

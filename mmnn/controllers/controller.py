@@ -116,6 +116,16 @@ class Controller(Stacked):
             scenario, **changes
         )
 
+    def keep(self, rows) -> None:
+        """Keep the environments ``rows`` (in order), with what they hold.
+
+        The measurement holds each path's last sample between deliveries:
+        the kept rows keep theirs.
+        """
+        held = self.measurement.take(np.asarray(rows, dtype=np.int64))
+        super().keep(rows)
+        self.measurement = held
+
     def _allocate(self) -> None:
         self.measurement: Measurement = self.processing.measurement()
         self.correction = np.zeros((self.n_env, self.law.task_dim))
