@@ -19,7 +19,7 @@ import pytest
 
 from mmnn.controllers import ReadingProcessing
 from mmnn.decouplers import DECOUPLERS, build_decoupler
-from mmnn.errors import InvalidParameter, ScenarioError
+from mmnn.errors import ConfigurationError, InvalidParameter, ScenarioError
 from mmnn.estimators import (
     AccelerationPredictor,
     DisturbanceObserver,
@@ -463,3 +463,43 @@ def test_privileged_references_are_not_built_as_decouplers(kind, model, q0):
     """The oracle and the floor need the true plant: build_decoupler refuses them."""
     with pytest.raises(ScenarioError, match="privileged"):
         build_kind(kind, model, q0)
+
+
+def test_a_predictor_switched_to_its_smoother_fit_stays_exact_and_is_quieter():
+    """The supervisor's safe setting: one environment switched to the longer fit.
+
+    Two environments of a cubic velocity, one switched to the 24-sample fit
+    after 30 samples: both estimates stay exact on the cubic (1e-9, the fit
+    is exact), the switched one's weights span 24 samples and its white-noise
+    gain is lower (a longer window averages more), and a reset brings the
+    usual fit back.
+    """
+    dt, delay = 1e-3, 3e-3
+    velocity = np.polynomial.Polynomial([0.3, 2.0, -5.0, 40.0])
+    slope = velocity.deriv()
+    single = AccelerationPredictor(1, dt, delay, 16, 3, smooth_window=24)
+    quiet = single.noise_gain()
+    predictor = stack_pieces(
+        [single, AccelerationPredictor(1, dt, delay, 16, 3, smooth_window=24)]
+    )
+    zero = np.zeros(3)
+    for k in range(60):
+        t = k * dt
+        if k == 30:
+            predictor.smooth(np.array([1]))
+        meas = Measurement.from_arrays(t, zero, zero, zero[:2], zero[:2], 1)
+        a = predictor.update(np.full((2, 1), velocity(t)), meas)[:, 0]
+    lead = float(predictor.lead(meas.latency_steps("macro_joints"))[0])
+    np.testing.assert_allclose(a, slope(t + lead), atol=1e-9)
+    table = predictor.weights(meas.latency_steps("macro_joints"))
+    assert np.count_nonzero(table[0, 0]) == 16
+    assert np.count_nonzero(table[1, 0]) == 24
+    gains = np.sqrt(np.sum(table[:, 0] ** 2, axis=1))
+    assert gains[1] < gains[0] == pytest.approx(quiet)
+    predictor.reset()
+    assert np.count_nonzero(predictor.weights(0)[1, 0]) == 16
+
+
+def test_a_predictor_without_a_smoother_fit_refuses_the_switch():
+    with pytest.raises(ConfigurationError, match="no smoother fit"):
+        AccelerationPredictor(1, 1e-3, 0.0, 16, 3).smooth(np.array([0]))

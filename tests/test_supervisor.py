@@ -128,18 +128,25 @@ def test_bad_settings_are_refused(bad):
         Supervisor(400.0, 40.0, 20.0, 1e-3, **bad)
 
 
-def test_a_correction_that_drives_a_light_macro_is_backed_off_for_good(tmp_path):
-    """The growth test: a correction that drives the macro is backed off.
+def test_a_correction_that_drives_a_light_macro_is_backed_off_then_made_safe(
+    tmp_path,
+):
+    """The growth test and the safe setting, on a light macro.
 
     A Blue Robotics Bravo 7 cell (the suite's ``bravo7_rtde_sine1``, its
-    amplitude and posture given), 7 s: the learned correction (from 2.92 s)
-    and the mini model's prediction (from 6.55 s) drive the macro's light
-    wrist joints and the coupling grows under them, which the residual tests
-    cannot see (they assume the coupling independent of the correction).
-    Measured: unsupervised the run diverges at 3.7 s, and so it does
-    supervised without the growth test (``growth_factor`` huge, 3.76 s);
-    with it each is backed off 0.12 s and 0.18 s after it was
-    applied, for ``recover_max``, and the error is 0.96x no decoupler's.
+    amplitude and posture given), 7 s. The learned correction (from 2.92 s)
+    drives the macro's light wrist joints and the coupling grows under it,
+    which the residual tests cannot see (they assume the coupling
+    independent of the correction). Measured: unsupervised the run diverges
+    at 3.7 s, and so it does supervised without the growth test
+    (``growth_factor`` huge, 3.76 s). With the growth test and no safe
+    setting (``safe_window = 0``) the correction is backed off 0.12 s after
+    it was applied, for ``recover_max``, and the error over 3.5-7 s is 0.96x
+    no decoupler's. With the safe setting (the default) the same back-off
+    switches the acceleration's fit to 24 readings and restarts the
+    learning; the learned correction is applied again 1 s later and the
+    error is 0.42x no decoupler's (the learning starts again at 3.53 s, in
+    the window; over 5-10 s of a 10 s run the cell reaches 55x).
     """
     import mmnn
 
@@ -154,18 +161,32 @@ def test_a_correction_that_drives_a_light_macro_is_backed_off_for_good(tmp_path)
     cases = [
         {"decoupler.type": "none"},
         {"decoupler.prediction_error.supervisor": False},
+        {"decoupler.prediction_error.safe_window": 0},
         {},
     ]
     experiments = [build_experiment(patched(scenario, case)) for case in cases]
-    none, unsupervised, supervised = run_experiments(experiments, window=True)
+    none, unsupervised, unsafe, safe = run_experiments(experiments, window=True)
     assert isinstance(unsupervised, SimulationDiverged)
-    assert not isinstance(supervised, SimulationDiverged)
     rms_none = window_metrics(experiments[0], none).rms_error_m
-    assert window_metrics(experiments[2], supervised).rms_error_m <= 1.02 * rms_none
-    grew = [
-        a
-        for a in supervised.meta["supervisor"]["actions"]
-        if a["reason"].startswith("the coupling grew under")
-    ]
-    assert grew and grew[0]["action"].endswith("-> none")
-    assert supervised.meta["supervisor"]["actions"][-1] == grew[-1]
+    for outcome in (unsafe, safe):
+        assert not isinstance(outcome, SimulationDiverged)
+        grew = [
+            a
+            for a in outcome.meta["supervisor"]["actions"]
+            if a["reason"].startswith("the coupling grew under")
+        ]
+        assert grew and grew[0]["action"].endswith("-> none")
+    assert window_metrics(experiments[2], unsafe).rms_error_m <= 1.02 * rms_none
+    assert unsafe.meta["supervisor"]["actions"][-1]["reason"].startswith(
+        "the coupling grew under"
+    )
+    actions = safe.meta["supervisor"]["actions"]
+    first = next(
+        k for k, a in enumerate(actions) if a["reason"].startswith("the coupling")
+    )
+    switch = actions[first + 1]
+    assert switch["action"].startswith("safe setting: ")
+    assert "24 readings" in switch["action"]
+    assert switch["t"] == actions[first]["t"]
+    assert actions[first + 2]["action"] == "none -> learned"
+    assert window_metrics(experiments[3], safe).rms_error_m <= 0.5 * rms_none

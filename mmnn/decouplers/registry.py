@@ -145,8 +145,15 @@ def _model_prediction_error(
         settings.lead,
         settings.lead_cutoff,
         settings.lead_window,
+        settings.safe_window or None,
     )
     kp, kd, lam = context.gains
+    safe = (
+        f"the macro's acceleration fitted over {settings.safe_window} readings "
+        f"instead of {settings.window}"
+        if settings.safe_window
+        else None
+    )
     return AdaptiveFeedforward(
         regressor,
         kp,
@@ -160,7 +167,9 @@ def _model_prediction_error(
         torque_scale=context.mini_model.weight_torque(),
         n_mini=len(context.space.mini_joints),
         command_features=settings.command_features,
-        supervisor=Supervisor(kp, kd, lam, context.dt) if settings.supervisor else None,
+        supervisor=Supervisor(kp, kd, lam, context.dt, safe_setting=safe)
+        if settings.supervisor
+        else None,
     )
 
 

@@ -29,7 +29,7 @@ import math
 import numpy as np
 
 from .._validation import non_negative, positive
-from ..errors import InvalidParameter
+from ..errors import ConfigurationError, InvalidParameter
 from ..signals import PATH_INDEX, Measurement
 from ..stacking import Stacked
 
@@ -102,10 +102,21 @@ class AccelerationPredictor(Stacked):
         period: control steps between the path's samples.
         path: the data path the samples come through (one of
             :data:`mmnn.signals.PATHS`).
+        smooth_window: samples in the fit of the smoother estimate an
+            environment can be switched to (:meth:`smooth`); None for none.
     """
 
-    shared = ("size", "dt", "window", "order", "derivative", "period", "path")
-    env_fields = ("delay", "_history")
+    shared = (
+        "size",
+        "dt",
+        "window",
+        "order",
+        "derivative",
+        "period",
+        "path",
+        "smooth_window",
+    )
+    env_fields = ("delay", "_history", "_smooth")
 
     def __init__(
         self,
@@ -117,6 +128,7 @@ class AccelerationPredictor(Stacked):
         derivative: int = 1,
         period: int = 1,
         path: str = "macro_joints",
+        smooth_window: int | None = None,
     ):
         self.size = int(size)
         self.dt = positive(dt, "dt")
@@ -128,6 +140,12 @@ class AccelerationPredictor(Stacked):
         self.period = int(period)
         self.path = path
         predictor_weights(self.window, self.order, 0.0, self.dt, self.derivative)
+        self.smooth_window = None if smooth_window is None else int(smooth_window)
+        if self.smooth_window is not None:
+            predictor_weights(self.smooth_window, self.order, 0.0, dt, derivative)
+        #: samples kept: the longer of the two fits
+        self.depth = max(self.window, self.smooth_window or 0)
+        self._smooth = np.zeros(1, dtype=bool)
         self.n_env = 1
         self._allocate()
         self.reset()
@@ -152,23 +170,33 @@ class AccelerationPredictor(Stacked):
         """
         table = self._tables.get(latency)
         if table is None:
-            table = np.array(
-                [
-                    [
-                        predictor_weights(
-                            self.window,
-                            self.order,
-                            max(first + j * self.dt, 0.0),
-                            self.period * self.dt,
-                            self.derivative,
-                        )
-                        for j in range(self.period)
-                    ]
-                    for first in self.lead(latency) - 0.5 * (self.period - 1) * self.dt
-                ]
-            )
+            table = np.zeros((self.n_env, self.period, self.depth))
+            firsts = self.lead(latency) - 0.5 * (self.period - 1) * self.dt
+            for e, first in enumerate(firsts):
+                window = self.smooth_window if self._smooth[e] else self.window
+                for j in range(self.period):
+                    table[e, j, :window] = predictor_weights(
+                        window,
+                        self.order,
+                        max(first + j * self.dt, 0.0),
+                        self.period * self.dt,
+                        self.derivative,
+                    )
             self._tables[latency] = table
         return table
+
+    def smooth(self, rows: np.ndarray) -> None:
+        """Switch environments ``rows`` to the smoother fit (``smooth_window``).
+
+        Its samples are already kept: the estimate changes from the next tick.
+
+        Raises:
+            ConfigurationError: the predictor has no smoother fit.
+        """
+        if self.smooth_window is None:
+            raise ConfigurationError("this predictor has no smoother fit to switch to")
+        self._smooth[rows] = True
+        self._tables.clear()
 
     def noise_gain(self, latency: int = 0) -> float:
         r"""RMS of the estimate per unit RMS of white sample noise, :math:`\|g\|`.
@@ -179,9 +207,12 @@ class AccelerationPredictor(Stacked):
         return float(math.sqrt(np.mean(np.sum(weights**2, axis=1))))
 
     def reset(self) -> None:
-        """Forget the samples (the window refills from the next reading)."""
+        """Forget the samples (the window refills from the next reading), usual fit."""
         self._history = None
         self._since = 0
+        if self._smooth.any():
+            self._smooth[:] = False
+            self._tables.clear()
 
     def update(self, v: np.ndarray, measurement: Measurement) -> np.ndarray:
         """Take this tick's held samples (N, size); the predicted derivative (or value).
@@ -194,7 +225,7 @@ class AccelerationPredictor(Stacked):
             predictor's, refreshed every tick.
         """
         if self._history is None:  # at rest before the first reading
-            self._history = np.repeat(np.asarray(v, float)[:, None, :], self.window, 1)
+            self._history = np.repeat(np.asarray(v, float)[:, None, :], self.depth, 1)
             self._since = 0
         elif measurement.fresh[0, PATH_INDEX[self.path]]:
             self._history[:, 1:] = self._history[:, :-1]  # in place, newest first

@@ -203,6 +203,23 @@ class AdaptiveFeedforward(Stacked):
         if self.supervisor is not None:
             self.supervisor.reset()
 
+    def restart_smoother(self, rows: np.ndarray) -> None:
+        """Environments ``rows``: the smoother acceleration estimate, learning anew.
+
+        The supervisor's safe setting (:class:`~.supervisor.Supervisor`):
+        the weights go back to the model's prediction and the covariance to
+        p0 I; the least squares waits ``LEARN_AFTER`` again, while the
+        filters and delay lines fill with the new estimate's terms.
+        """
+        self.regressor.smooth(rows)
+        self.theta[rows] = 0.0
+        self.theta[rows, :, : self.regressor.model_terms, 0] = 1.0
+        eye = np.eye(self.size)
+        self.covariance[rows] = eye * self.initial_covariance[rows, None, None, None]
+        self._trace[rows] = (self.initial_covariance[rows] * self.size)[:, None, None]
+        self._scale2[rows] = 0.0
+        self._samples[rows] = 0
+
     def compute_correction(
         self, measurement: Measurement, task: TaskErrors
     ) -> np.ndarray:
@@ -257,6 +274,8 @@ class AdaptiveFeedforward(Stacked):
             applied = self.supervisor.choose(
                 float(task.t), task, latency, self._learned, self._model
             )
+            if self.supervisor.switched.size:
+                self.restart_smoother(self.supervisor.switched)
         self._psi_delayed.push(self._psi_filter.step(psi.reshape(self.n_env, -1)))
         self._nn_delayed.push(self._nn_filter.step(applied))
         return applied

@@ -62,6 +62,10 @@ class ModelRegressor(Stacked):
         order: polynomial order of that fit.
         period: control steps between the macro's joint samples.
         lead: also carry the lead features (the acceleration's rate).
+        lead_cutoff: the lead features' low-pass cut-off [Hz].
+        lead_window: velocity samples in the rate's fit; by default ``window``.
+        smooth_window: velocity samples in the smoother acceleration fit an
+            environment can be switched to (:meth:`smooth`); None for none.
     """
 
     shared = ("task_dim", "n_macro", "lead")
@@ -78,13 +82,14 @@ class ModelRegressor(Stacked):
         lead: bool = True,
         lead_cutoff: float = 50.0,
         lead_window: int | None = None,
+        smooth_window: int | None = None,
     ):
         self.models = MiniModels([model])
         self.task_dim, self.n_macro = model.task_dim, model.n_macro
         self.lead = bool(lead)
         path = "macro_joints"
         self.predictor = AccelerationPredictor(
-            self.n_macro, dt, delay, window, order, 1, period, path
+            self.n_macro, dt, delay, window, order, 1, period, path, smooth_window
         )
         self.rate = (
             AccelerationPredictor(
@@ -126,6 +131,10 @@ class ModelRegressor(Stacked):
         if self.rate is not None:
             self.rate.reset()
             self._rate_filter.reset()
+
+    def smooth(self, rows: np.ndarray) -> None:
+        """Switch environments ``rows`` to the smoother acceleration fit."""
+        self.predictor.smooth(rows)
 
     def into(self, measurement: Measurement, psi: np.ndarray) -> None:
         """This tick's terms into ``psi[:, k, :terms_per_axis]`` for each axis k."""

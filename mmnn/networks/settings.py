@@ -149,6 +149,10 @@ class PredictionErrorSettings(RBFLayerSettings):
             last ``window`` readings; ``"none"`` uses it as it arrives.
         window: readings in that fit.
         order: its polynomial order.
+        safe_window: readings in the smoother fit of the macro's acceleration
+            that the supervisor switches to, learning anew, the first time
+            the correction drives the macro (a loop through a light macro
+            joint; :mod:`mmnn.networks.supervisor`); 0 for no such switch.
 
     The defaults are those of a scenario without a
     ``[decoupler.prediction_error]`` table; the shipped paper scenarios
@@ -174,6 +178,18 @@ class PredictionErrorSettings(RBFLayerSettings):
     prediction: str = "ahead"
     window: int = 16
     order: int = 3
+    safe_window: int = 24
+
+    def __post_init__(self):
+        super().__post_init__()
+        if self.safe_window != 0 and not (
+            int(self.safe_window) == self.safe_window and self.order < self.safe_window
+        ):
+            raise InvalidParameter(
+                "safe_window",
+                self.safe_window,
+                f"must be 0 (no safe setting) or a whole number > order ({self.order})",
+            )
 
     @property
     def initial_covariance_in_force(self) -> float:

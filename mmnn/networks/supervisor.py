@@ -31,6 +31,12 @@ applies one of them:
   square grows past ``growth_factor`` times its mean with no correction
   applied (the correction drives the macro, which the counterfactual above
   cannot see: it then waits ``recover_max``);
+- **a safer setting first**: the first time a correction drives the macro
+  (oversized, or the coupling growing), a decoupler that has a safer
+  setting (``safe_setting``: the default's smoother acceleration estimate)
+  switches to it and restarts its learning, and both corrections are
+  retried after ``recover`` instead of ``recover_max``; a correction that
+  drives the macro again waits as above;
 - **step back** (to the model's prediction, or to none) when the applied
   candidate has left ``back_ratio`` times the other's (over the longer
   window) for ``hold`` seconds;
@@ -96,6 +102,13 @@ class Supervisor(Stacked):
         growth_window: the reference's window [s].
         growth_settle: how long after a back-off to none the reference
             waits before it starts (the macro settles) [s].
+        safe_setting: what the decoupler switches to the first time a
+            correction drives the macro (a description, for the record), or
+            None when it has no safer setting.
+
+    Attributes:
+        switched: the environments that switched to the safe setting this
+            tick (indices; the decoupler applies the switch).
     """
 
     shared = ("task_dim", "dt")
@@ -106,6 +119,7 @@ class Supervisor(Stacked):
         "_better",
         "_wait",
         "_time",
+        "_safe",
         "actions",
     )
     parts = ("reconstruction", "_filter", "_delayed", "_error")
@@ -131,6 +145,7 @@ class Supervisor(Stacked):
         growth_factor: float = 16.0,
         growth_window: float = 1.0,
         growth_settle: float = 0.2,
+        safe_setting: str | None = None,
     ):
         self.reconstruction = Reconstruction(kp, kd, lam, dt, cutoff)
         m = self.reconstruction.task_dim
@@ -172,6 +187,10 @@ class Supervisor(Stacked):
         self._better = np.zeros((1, 3))
         self._wait = np.zeros((1, 3))
         self._time = np.zeros((1, 3))
+        self.safe_setting = safe_setting
+        # 0: the safe setting is still to come, 2: switch now, 3: switched, the
+        # macro settling, 1: in use (or none to switch to)
+        self._safe = np.zeros(1, dtype=np.int64)
         self.actions: list[list[dict]] = [[]]
         self._allocate()
         self.reset()
@@ -183,6 +202,7 @@ class Supervisor(Stacked):
         self._coupling = np.zeros((n, m))
         self._events = np.zeros(n, dtype=np.int64)
         self.applied = np.zeros((n, m))
+        self.switched = np.zeros(0, dtype=np.int64)
 
     def reset(self) -> None:
         """Start applying the learned correction; forget the estimates and actions."""
@@ -196,6 +216,7 @@ class Supervisor(Stacked):
         self._better[:] = 0.0
         self._wait[:] = self._settings[5]
         self._time[:] = 0.0
+        self._safe[:] = 0 if self.safe_setting is not None else 1
         self.actions = [[] for _ in range(self.n_env)]
 
     @property
@@ -250,7 +271,10 @@ class Supervisor(Stacked):
             candidates,
             self.applied,
             self._events,
+            self._safe,
         )
+        if self.switched.size:
+            self.switched = self.switched[:0]
         if self._events.any():
             self._record(t)
         candidates[:, 2] = self.applied  # filtered and delayed with the others
@@ -288,6 +312,20 @@ class Supervisor(Stacked):
             )
             if new == 2:  # the reference starts again once the macro settles
                 self._raw[e, [2, 4]] = 0.0
+            if self._safe[e] == 2:
+                self._safe[e] = 3
+                self.switched = np.append(self.switched, e)
+                self.actions[e].append(
+                    {
+                        "t": round(float(t), 6),
+                        "action": f"safe setting: {self.safe_setting}",
+                        "reason": (
+                            "the correction drove the macro for the first time; "
+                            "the learning restarts, both corrections are "
+                            "retried after the usual wait"
+                        ),
+                    }
+                )
 
     def _growth(self, e: int) -> tuple[float, float]:
         """The growth test's mean squares of the coupling [(m/s^2)^2].
@@ -352,6 +390,7 @@ def supervise(
     candidates,
     applied,
     events,
+    safe,
 ):  # pragma: no cover - compiled
     r"""One tick of the supervisor of the module docstring, per environment.
 
@@ -377,6 +416,11 @@ def supervise(
         applied: (N, m) the correction to apply, written.
         events: (N,) 0, or 1 + the old candidate (+3 for a back-off, +6 for
             one because the coupling grew), written.
+        safe: (N,) 0 while the safe setting is still to come; set to 2 when
+            a correction drives the macro for the first time, 3 once switched
+            (:meth:`Supervisor.choose`), then 1 when the macro has settled
+            with no correction: the corrections' mean squares restart from
+            none's (what they left before was of the old setting) (updated).
     """
     fast_decay, decay = settings[0], settings[1]
     fast_factor, back_ratio, hold = settings[2], settings[3], settings[4]
@@ -401,6 +445,10 @@ def supervise(
                 if raw[e, 4] > growth_settle:
                     raw[e, 2] *= growth_decay
                     raw[e, 2] += (1.0 - growth_decay) * square
+                    if safe[e] == 3:  # settled: the new corrections' past is none's
+                        safe[e] = 1
+                        for w in range(2):
+                            powers[e, w, 0] = powers[e, w, 1] = powers[e, w, 2]
             for x in range(3):
                 square = 0.0
                 for k in range(m):
@@ -438,7 +486,10 @@ def supervise(
             # a correction that drives the macro will again: it waits longest;
             # an oversized one, whichever it was, says the model's prediction
             # (the learning's start) is oversized too: both wait longest
-            if oversized:
+            if driving and safe[e] == 0:  # the safe setting, then both again
+                safe[e] = 2
+                wait[e, 0] = wait[e, 1] = settings[5]
+            elif oversized:
                 wait[e, 0] = wait[e, 1] = recover_max
             elif growing:
                 wait[e, current] = recover_max
