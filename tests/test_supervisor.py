@@ -146,7 +146,9 @@ def test_a_correction_that_drives_a_light_macro_is_backed_off_then_made_safe(
     switches the acceleration's fit to 24 readings and restarts the
     learning; the learned correction is applied again 1 s later and the
     error is 0.42x no decoupler's (the learning starts again at 3.53 s, in
-    the window; over 5-10 s of a 10 s run the cell reaches 55x).
+    the window; over 5-10 s of a 10 s run the cell reaches 55x). Each run alone
+    gives the same numbers as in its batch, where one of them switched (the
+    switched run's estimate uses 24 readings, the others' 16).
     """
     import mmnn
 
@@ -190,3 +192,16 @@ def test_a_correction_that_drives_a_light_macro_is_backed_off_then_made_safe(
     assert switch["t"] == actions[first]["t"]
     assert actions[first + 2]["action"] == "none -> learned"
     assert window_metrics(experiments[3], safe).rms_error_m <= 0.5 * rms_none
+    # alone, each gives the same numbers as beside one that switched: the
+    # unsupervised run learns and applies on after the switch (3.03 s) until
+    # it diverges (3.7 s)
+    for case, batched in zip(cases[1:], (unsupervised, unsafe, safe), strict=True):
+        alone = run_experiments(
+            [build_experiment(patched(scenario, case))], window=True
+        )
+        alone, batched = (
+            getattr(alone[0], "log", alone[0]),
+            getattr(batched, "log", batched),
+        )
+        for name, array in alone.arrays.items():
+            np.testing.assert_array_equal(batched.arrays[name], array, err_msg=name)

@@ -28,6 +28,7 @@ import math
 
 import numpy as np
 
+from .._jit import kernel
 from .._validation import non_negative, positive
 from ..errors import ConfigurationError, InvalidParameter
 from ..signals import PATH_INDEX, Measurement
@@ -164,18 +165,23 @@ class AccelerationPredictor(Stacked):
         return (age + self.delay) + 0.5 * self.dt
 
     def weights(self, latency: int) -> np.ndarray:
-        """The fit's weights for each step of a hold, (N, period, window).
+        """The fit's weights for each step of a hold, (N, period, depth).
 
-        Row j is for a newest sample j steps old beyond the latency.
+        Row j is for a newest sample j steps old beyond the latency; an
+        environment on the shorter fit has zeros beyond its window.
         """
+        return self._table(latency)[:, :, 0].transpose(1, 0, 2)
+
+    def _table(self, latency: int) -> np.ndarray:
+        """:meth:`weights` as the tick reads it: (period, N, 1, depth)."""
         table = self._tables.get(latency)
         if table is None:
-            table = np.zeros((self.n_env, self.period, self.depth))
+            table = np.zeros((self.period, self.n_env, 1, self.depth))
             firsts = self.lead(latency) - 0.5 * (self.period - 1) * self.dt
             for e, first in enumerate(firsts):
                 window = self.smooth_window if self._smooth[e] else self.window
                 for j in range(self.period):
-                    table[e, j, :window] = predictor_weights(
+                    table[j, e, 0, :window] = predictor_weights(
                         window,
                         self.order,
                         max(first + j * self.dt, 0.0),
@@ -228,11 +234,31 @@ class AccelerationPredictor(Stacked):
             self._history = np.repeat(np.asarray(v, float)[:, None, :], self.depth, 1)
             self._since = 0
         elif measurement.fresh[0, PATH_INDEX[self.path]]:
-            self._history[:, 1:] = self._history[:, :-1]  # in place, newest first
-            self._history[:, 0] = v
+            push_newest(self._history, v)
             self._since = 0
         else:
             self._since = min(self._since + 1, self.period - 1)
-        table = self.weights(measurement.latency_steps(self.path))
-        np.matmul(table[:, self._since][:, None, :], self._history, out=self._out)
+        table = self._table(measurement.latency_steps(self.path))[self._since]
+        history, w = self._history, self.window
+        if not self._smooth.any():  # each fit over its own samples only
+            np.matmul(table[:, :, :w], history[:, :w], out=self._out)
+        else:  # (a product padded with zeros can round differently)
+            for rows, used in ((~self._smooth, w), (self._smooth, self.depth)):
+                self._out[rows] = table[rows, :, :used] @ history[rows, :used]
         return self._out[:, 0]
+
+
+@kernel
+def push_newest(history, v):  # pragma: no cover - compiled
+    """Shift each window one sample older and put ``v`` first, in place.
+
+    Args:
+        history: (N, window, size) samples, newest first.
+        v: (N, size) the new samples.
+    """
+    for e in range(history.shape[0]):
+        for i in range(history.shape[1] - 1, 0, -1):
+            for j in range(history.shape[2]):
+                history[e, i, j] = history[e, i - 1, j]
+        for j in range(history.shape[2]):
+            history[e, 0, j] = v[e, j]

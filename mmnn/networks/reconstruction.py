@@ -32,6 +32,7 @@ import math
 import numpy as np
 import scipy  # scipy.signal loads on first use (tests/test_public_api.py)
 
+from .._jit import kernel
 from .._validation import below_nyquist, positive, positive_vector
 from ..estimators._signals import History
 from ..filters import StreamingFilter
@@ -88,6 +89,13 @@ class Reconstruction(Stacked):
         self._kp, self._kd, self._lam = kp[None], kd[None], lam[None]
         self._origin = None
         self.n_env = 1
+        self._allocate()
+
+    def _allocate(self) -> None:
+        n, m = self.n_env, self.task_dim
+        self._measured = np.empty((n, m))
+        self._reference = np.empty((n, m))
+        self._missed = np.empty((n, m))
 
     @property
     def gains(self) -> tuple[np.ndarray, np.ndarray]:
@@ -110,13 +118,43 @@ class Reconstruction(Stacked):
         """
         if self._origin is None:
             self._origin = np.array(task.x_r)
-        x_r = task.x_r - self._origin
-        # the measured end-point's xd + lam x, from the law's own e_v
-        measured = task.xd_r + self._lam * x_r - task.filtered_error
-        reference = task.xdd_r + self._kd * task.xd_r + self._kp * x_r
+        measured, reference = self._measured, self._reference
+        missed_parts(
+            task.x_r,
+            self._origin,
+            task.xd_r,
+            task.xdd_r,
+            task.filtered_error,
+            self._kp,
+            self._kd,
+            self._lam,
+            measured,
+            reference,
+        )
         # the reference as it was when the measurement was taken (L steps ago)
         references = self._references
         references.ensure(latency + 1)
         references.push(self._reference_filter.step(reference))
         delayed = references.ago(min(references.count, latency + 1))
-        return delayed - self._error_filters.step(measured)
+        return np.subtract(
+            delayed, self._error_filters.step(measured), out=self._missed
+        )
+
+
+@kernel
+def missed_parts(
+    x_r, origin, xd_r, xdd_r, filtered_error, kp, kd, lam, measured, reference
+):  # pragma: no cover - compiled
+    r"""The two inputs of :math:`\varepsilon`'s filters, per environment and axis.
+
+    With :math:`x = x_r - x_{r,0}` (positions from the first reference):
+    the measured end-point's :math:`\dot x + \lambda x`, from the law's own
+    :math:`e_v` (``xd_r + lam x - e_v``), and the reference's
+    :math:`\ddot x_r + K_d \dot x_r + K_p x`, all (N, m), written into
+    ``measured`` and ``reference``.
+    """
+    for e in range(x_r.shape[0]):
+        for k in range(x_r.shape[1]):
+            x = x_r[e, k] - origin[e, k]
+            measured[e, k] = xd_r[e, k] + lam[e, k] * x - filtered_error[e, k]
+            reference[e, k] = xdd_r[e, k] + kd[e, k] * xd_r[e, k] + kp[e, k] * x

@@ -61,7 +61,7 @@ import scipy  # scipy.signal loads on first use (tests/test_public_api.py)
 from .._jit import kernel
 from .._validation import positive
 from ..estimators._signals import History
-from ..filters import StreamingFilter
+from ..filters import StreamingFilter, batch_biquad_step
 from ..interfaces import TaskErrors
 from ..stacking import Stacked
 from .reconstruction import Reconstruction, low_pass
@@ -242,22 +242,20 @@ class Supervisor(Stacked):
             model: the mini model's prediction alone, (N, m).
         """
         missed = self.reconstruction.missed(task, latency)
-        m = self.task_dim
         delayed = self._delayed
         delayed.ensure(latency + 1)
-        past = delayed.ago(min(delayed.count, latency + 1))
-        candidates = self._candidates
-        candidates[:, 0] = learned
-        candidates[:, 1] = model
-        left, coupling = self._left, self._coupling
-        if delayed.count > latency:  # the coupling, then what each would leave
-            np.add(missed, past[:, 2 * m :], out=coupling)
-            np.subtract(coupling[:, None, :], past.reshape(-1, 3, m), out=left)
-            left[:, 2] = coupling
-            left[:] = self._error.step(left.reshape(self.n_env, -1)).reshape(left.shape)
+        error = self._error
         supervise(
-            left,
-            coupling,
+            missed,
+            delayed.ago(min(delayed.count, latency + 1)),
+            learned,
+            model,
+            error._coefficients,
+            error._s1,
+            error._s2,
+            error.out,
+            self._left,
+            self._coupling,
             self._raw,
             self._powers,
             self._mode,
@@ -268,7 +266,7 @@ class Supervisor(Stacked):
             t,
             self.dt,
             delayed.count > latency,
-            candidates,
+            self._candidates,
             self.applied,
             self._events,
             self._safe,
@@ -277,9 +275,8 @@ class Supervisor(Stacked):
             self.switched = self.switched[:0]
         if self._events.any():
             self._record(t)
-        candidates[:, 2] = self.applied  # filtered and delayed with the others
-        delayed.push(self._filter.step(candidates.reshape(self.n_env, -1)))
-        candidates[:, 2] = 0.0
+        # the three (the applied one third) filtered and delayed together
+        delayed.push(self._filter.step(self._candidates.reshape(self.n_env, -1)))
         return self.applied
 
     def _record(self, t: float) -> None:
@@ -375,6 +372,14 @@ def growth_means(raw, settings):  # pragma: no cover - compiled
 
 @kernel
 def supervise(
+    missed,
+    past,
+    learned,
+    model,
+    error_coefficients,
+    error_s1,
+    error_s2,
+    error_out,
     left,
     coupling,
     raw,
@@ -395,9 +400,21 @@ def supervise(
     r"""One tick of the supervisor of the module docstring, per environment.
 
     Args:
+        missed: (N, m) what the applied correction missed, through the fast
+            reconstruction.
+        past: (N, 3 m) the candidates as filtered ``latency`` ticks ago
+            (learned, model, applied).
+        learned: (N, m) this tick's learned correction.
+        model: (N, m) this tick's prediction of the mini's model alone.
+        error_coefficients: the mini's error dynamics as a filter of 3 m
+            channels (:class:`~mmnn.filters.StreamingFilter`'s coefficients).
+        error_s1: its first state, updated.
+        error_s2: its second state, updated.
+        error_out: its output buffer.
         left: (N, 3, m) what each candidate would leave, through the mini's
-            error dynamics (:meth:`Supervisor.choose`).
-        coupling: (N, m) the coupling c itself, for the effort bound.
+            error dynamics: c minus the candidate's past, written.
+        coupling: (N, m) the coupling c itself, for the effort bound,
+            written.
         raw: (N, 6) its mean squares over the two windows and over the
             growth window with no correction (after the settling), the ticks
             seen, the ticks with no correction since the last switch to none,
@@ -412,7 +429,8 @@ def supervise(
         t: this tick's time [s].
         dt: the tick [s].
         ready: whether the delayed candidates are filled.
-        candidates: (N, 3, m) this tick's learned, model and (unused) none.
+        candidates: (N, 3, m) this tick's learned, model and the applied
+            one, written.
         applied: (N, m) the correction to apply, written.
         events: (N,) 0, or 1 + the old candidate (+3 for a back-off, +6 for
             one because the coupling grew), written.
@@ -428,8 +446,23 @@ def supervise(
     safety_warm_up, effort_factor = settings[9], settings[10]
     growth_factor, growth_decay = settings[11], settings[12]
     growth_settle = settings[13]
-    m = left.shape[2]
-    for e in range(left.shape[0]):
+    n, m = left.shape[0], left.shape[2]
+    for e in range(n):
+        for k in range(m):
+            candidates[e, 0, k] = learned[e, k]
+            candidates[e, 1, k] = model[e, k]
+    if ready:  # the coupling, then what each would leave
+        for e in range(n):
+            for k in range(m):
+                c = missed[e, k] + past[e, 2 * m + k]
+                coupling[e, k] = c
+                left[e, 0, k] = c - past[e, k]
+                left[e, 1, k] = c - past[e, m + k]
+                left[e, 2, k] = c
+        flat = left.reshape((n, 3 * m))
+        batch_biquad_step(error_coefficients, error_s1, error_s2, flat, error_out)
+        flat[:] = error_out
+    for e in range(n):
         events[e] = 0
         current = mode[e]
         if ready:
@@ -534,6 +567,8 @@ def supervise(
             time[e, chosen] += dt
         for k in range(m):
             applied[e, k] = candidates[e, chosen, k] if chosen < 2 else 0.0
+        for k in range(m):
+            candidates[e, 2, k] = applied[e, k]
 
 
 def describe(record: dict, limit: int = 5) -> list[str]:
