@@ -275,37 +275,26 @@ class Measurement:
 
     def take(self, rows: np.ndarray) -> Measurement:
         """A copy of the rows ``rows`` (indices, in order): what they hold now."""
-        out = Measurement.__new__(Measurement)
-        out.n_macro = self.n_macro
-        out._own(
-            self.t[rows],
-            self.q[rows],
-            self.v[rows],
-            self.x[rows],
-            self.xd[rows],
-            None if self.imu is None else self.imu[rows],
-            self.fresh[rows],
-            self.sample_t[rows],
-            self.arrival_t[rows],
-            self.latency[rows],
-        )
-        return out
+        return self._select(np.asarray(rows, dtype=np.int64))
 
     def rows(self, start: int, stop: int) -> Measurement:
         """The rows ``start:stop`` (views, not copies)."""
-        view = Measurement.__new__(Measurement)
-        view.n_macro = self.n_macro
-        part = slice(start, stop)
-        view._own(
-            self.t[part],
-            self.q[part],
-            self.v[part],
-            self.x[part],
-            self.xd[part],
-            None if self.imu is None else self.imu[part],
-            self.fresh[part],
-            self.sample_t[part],
-            self.arrival_t[part],
-            self.latency[part],
+        return self._select(slice(start, stop))
+
+    def _select(self, index) -> Measurement:
+        """These rows by ``index``: views for a slice, copies for indices."""
+        out = Measurement.__new__(Measurement)
+        out.n_macro = self.n_macro
+        out._own(
+            self.t[index],
+            self.q[index],
+            self.v[index],
+            self.x[index],
+            self.xd[index],
+            None if self.imu is None else self.imu[index],
+            self.fresh[index],
+            self.sample_t[index],
+            self.arrival_t[index],
+            self.latency[index],
         )
-        return view
+        return out
