@@ -55,8 +55,10 @@ def test_a_runaway_correction_is_backed_off_and_never_worse_than_none():
     first = record["actions"][0]
     assert first["action"].startswith("learned -> ")
     assert first["t"] < 1.2
-    # what the runaway leaves, or the coupling it makes grow (measured: grew)
-    assert first["reason"].startswith(("residual coupling", "the coupling grew"))
+    # what the runaway leaves, its size, or the coupling it makes grow
+    assert first["reason"].startswith(
+        ("residual coupling", "learned was", "the coupling grew")
+    )
     assert record["backed_off_s"] + record["model_only_s"] > 1.0
 
 
@@ -205,3 +207,30 @@ def test_a_correction_that_drives_a_light_macro_is_backed_off_then_made_safe(
         )
         for name, array in alone.arrays.items():
             np.testing.assert_array_equal(batched.arrays[name], array, err_msg=name)
+
+
+def test_an_oversized_correction_is_named_and_made_safe(tmp_path):
+    """so101 (a hobby arm's light wrist), 0.5 s: the effort test and the safe setting.
+
+    The suite's ``so101_rtde_sine1``. Measured: at 0.14 s the learned
+    correction is 93.9 m/s^2, more than 10 times the coupling's RMS (4.86
+    m/s^2): it is backed off to none, the record says so in those terms,
+    and the safe setting is taken at the same tick.
+    """
+    import mmnn
+
+    out = tmp_path / "so101.toml"
+    mmnn.cell(
+        "so101", "gripper_frame_link", out, interface="rtde-e",
+        disturbance="sine", frequency=1.0, seed=21,
+    )  # fmt: skip
+    scenario = load_scenario(out).with_duration(0.5)
+    scenario = scenario.replace(metrics_window=(0.25, 0.5))
+    outcome = run_experiments([build_experiment(scenario)], window=True)[0]
+    assert not isinstance(outcome, SimulationDiverged)
+    first, second = outcome.meta["supervisor"]["actions"][:2]
+    assert first["action"] == "learned -> none"
+    assert first["reason"].startswith("learned was ")
+    assert "more than 10 times the coupling's RMS" in first["reason"]
+    assert second["action"].startswith("safe setting: ")
+    assert second["t"] == first["t"] < 0.3

@@ -283,7 +283,15 @@ class Supervisor(Stacked):
         for e in np.flatnonzero(self._events):
             event = int(self._events[e])
             new, old = int(self._mode[e]), (event - 1) % 3
-            if event > 6:  # backed off: the coupling grew under the correction
+            if event > 9:  # backed off: a correction far larger than the coupling
+                effort = np.sqrt(np.sum(self._candidates[e, old] ** 2))
+                rms = np.sqrt(max(self._raw[e, 0], self._raw[e, 1]))
+                reason = (
+                    f"{CANDIDATES[old]} was {effort:.3g} m/s^2, more than "
+                    f"{self._settings[10]:g} times the coupling's RMS {rms:.3g} "
+                    "m/s^2 (the correction drives the macro)"
+                )
+            elif event > 6:  # backed off: the coupling grew under the correction
                 fast, slow = self._growth(e)
                 reason = (
                     f"the coupling grew under {CANDIDATES[old]}: its mean square "
@@ -433,7 +441,8 @@ def supervise(
             one, written.
         applied: (N, m) the correction to apply, written.
         events: (N,) 0, or 1 + the old candidate (+3 for a back-off, +6 for
-            one because the coupling grew), written.
+            one because the coupling grew, +9 for an oversized correction),
+            written.
         safe: (N,) 0 while the safe setting is still to come; set to 2 when
             a correction drives the macro for the first time, 3 once switched
             (:meth:`Supervisor.choose`), then 1 when the macro has settled
@@ -528,7 +537,7 @@ def supervise(
                 wait[e, current] = recover_max
             else:
                 wait[e, current] = min(2.0 * wait[e, current], recover_max)
-            events[e] = 1 + current + (6 if growing else 3)
+            events[e] = 1 + current + (6 if growing else 9 if oversized else 3)
             mode[e] = best
             for x in range(3):
                 better[e, x] = 0.0

@@ -55,9 +55,8 @@ class RunOutcome:
                 f"  the no-decoupler twin diverged at t = {twin.t:.4g} s "
                 "(no reduction factor)"
             )
-        if result.supervisor is not None:  # one line; when and why: metrics.json
-            told = describe(result.supervisor, limit=0)[:1]
-            lines += [f"  {line} (each action in metrics.json)" for line in told]
+        if result.supervisor is not None:  # totals, the first action's when and why
+            lines += [f"  {line}" for line in describe(result.supervisor, limit=1)]
         for check in result.lyapunov:
             lines.append(
                 f"  Lyapunov ({check.axis}): |e_v| max {check.max_filtered_error:.3g} "
