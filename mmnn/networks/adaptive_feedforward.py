@@ -184,13 +184,7 @@ class AdaptiveFeedforward(Stacked):
 
     def reset(self) -> None:
         """Weights at the model's prediction, covariance at p0 I; filters at rest."""
-        self.theta[:] = 0.0
-        self.theta[:, :, : self.regressor.model_terms, 0] = 1.0
-        eye = np.eye(self.size)
-        self.covariance[:] = eye * self.initial_covariance[:, None, None, None]
-        self._trace[:] = (self.initial_covariance * self.size)[:, None, None]
-        self._scale2[:] = 0.0
-        self._samples[:] = 0
+        self._start_learning(slice(None))
         self.regressor.reset()
         self._reconstruction.reset()
         for part in (
@@ -212,11 +206,19 @@ class AdaptiveFeedforward(Stacked):
         filters and delay lines fill with the new estimate's terms.
         """
         self.regressor.smooth(rows)
+        self._start_learning(rows)
+
+    def _start_learning(self, rows) -> None:
+        """Environments ``rows`` (indices or a slice): the least squares anew.
+
+        Weights at the model's prediction, covariance at p0 I, the
+        regressor's scale unmeasured.
+        """
         self.theta[rows] = 0.0
         self.theta[rows, :, : self.regressor.model_terms, 0] = 1.0
-        eye = np.eye(self.size)
-        self.covariance[rows] = eye * self.initial_covariance[rows, None, None, None]
-        self._trace[rows] = (self.initial_covariance[rows] * self.size)[:, None, None]
+        p0 = self.initial_covariance[rows]
+        self.covariance[rows] = np.eye(self.size) * p0[:, None, None, None]
+        self._trace[rows] = (p0 * self.size)[:, None, None]
         self._scale2[rows] = 0.0
         self._samples[rows] = 0
 
