@@ -89,8 +89,17 @@ class StreamingFilter(Stacked):
 
     def step(self, x: np.ndarray) -> np.ndarray:
         """Filter one sample per channel, (N, channels); into :attr:`out`."""
-        batch_biquad_step(self._coefficients, self._s1, self._s2, x, self.out)
+        batch_biquad_step(*self.step_arrays, x, self.out)
         return self.out
+
+    @property
+    def step_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(coefficients, s1, s2)``: :func:`batch_biquad_step`'s first arguments.
+
+        For a kernel that runs this filter's step inside its own loop (the
+        states are updated in place, as by :meth:`step`).
+        """
+        return self._coefficients, self._s1, self._s2
 
 
 class StreamingSOS(Stacked):

@@ -250,9 +250,7 @@ class Supervisor(Stacked):
             delayed.ago(min(delayed.count, latency + 1)),
             learned,
             model,
-            error._coefficients,
-            error._s1,
-            error._s2,
+            *error.step_arrays,
             error.out,
             self._left,
             self._coupling,
@@ -525,9 +523,11 @@ def supervise(
                     model_effort += candidates[e, 1, k] * candidates[e, 1, k]
                 if model_effort <= limit + floor:
                     best = 1
-            # a correction that drives the macro will again: it waits longest;
-            # an oversized one, whichever it was, says the model's prediction
-            # (the learning's start) is oversized too: both wait longest
+            # the first time a correction drives the macro: the safe setting,
+            # then both are retried. After that, one that drives the macro
+            # will again: it waits longest; an oversized one, whichever it
+            # was, says the model's prediction (the learning's start) is
+            # oversized too: both wait longest
             if driving and safe[e] == 0:  # the safe setting, then both again
                 safe[e] = 2
                 wait[e, 0] = wait[e, 1] = settings[5]
