@@ -59,6 +59,7 @@ _positive = _argument(
 )
 _count = _argument(int, lambda n: n >= 1, "an integer >= 1")
 _tolerance = _argument(float, lambda x: math.isfinite(x) and x >= 0, "a number >= 0")
+_priority = _argument(int, lambda n: 0 <= n <= 99, "an integer 0-99")
 
 
 def _say(args, lines) -> None:
@@ -197,7 +198,7 @@ def cmd_serve(args) -> int:
         args.scenario,
         args.out,
         ready=ready if not args.quiet else None,
-        **_given(args, "host", "duration", "connect_timeout", "lockstep"),
+        **_given(args, "host", "duration", "connect_timeout", "lockstep", "priority"),
     )
     _say(args, outcome.summary_lines())
     return 130 if outcome.ended == "interrupted" else 0
@@ -219,7 +220,7 @@ def cmd_control(args) -> int:
         args.robot,
         args.out,
         ready=ready if not args.quiet else None,
-        **_given(args, "duration", "connect_timeout"),
+        **_given(args, "duration", "connect_timeout", "priority"),
     )
     _say(args, outcome.summary_lines())
     return 130 if outcome.ended == "interrupted" else 0
@@ -271,6 +272,9 @@ _OUTPUT = [
     ("--quiet", {"action": "store_true", "help": "print nothing but errors (no bar, "
                  "no tables; files are written)"}),
 ]
+_PRIORITY = ("--priority", {"type": _priority, "help": "the loop's real-time "
+              "(SCHED_FIFO) priority, 1-99; 0: the normal scheduler (default 50; "
+              "where refused, the run goes on without and says so)"})
 _ANIMATION = [
     ("--html", {"help": "write a self-contained meshcat animation to this .html file"}),
     ("--live", {"action": "store_true",
@@ -401,6 +405,7 @@ _COMMANDS = {
         ("--lockstep", {"action": "store_true", "help": "no wall clock: each step "
                         "waits for its command (checks the link against the "
                         "simulation with actuation_delay_steps = 1)"}),
+        _PRIORITY,
         _OUTPUT[1],
     ]),
     "control": (cmd_control, "run a scenario's controller against a served robot", [
@@ -411,6 +416,7 @@ _COMMANDS = {
         ("--out", {"help": "output directory (default: results/control/<scenario>)"}),
         ("--connect-timeout", {"type": _positive, "default": 30.0,
                                "help": "how long to wait for the robot [s]"}),
+        _PRIORITY,
         _OUTPUT[1],
     ]),
     "scenarios": (cmd_scenarios, "list the shipped scenarios", [

@@ -231,6 +231,62 @@ def _open_loop_log(delay: int, shift: int):
     return sim.run(experiment.q0, experiment.v0, 0.05)
 
 
+def _policy_of_a_new_thread() -> int:
+    """The scheduling policy a thread started now runs under."""
+    import threading
+
+    seen = []
+    thread = threading.Thread(target=lambda: seen.append(os.sched_getscheduler(0)))
+    thread.start()
+    thread.join()
+    return seen[0]
+
+
+@pytest.mark.skipif(not hasattr(os, "sched_setscheduler"), reason="Linux only")
+def test_realtime_priority_is_inherited_by_new_threads_and_restored():
+    """Granted: this thread and the threads it starts run SCHED_FIFO, then not."""
+    from mmnn.realtime.timing import realtime_priority
+
+    before = os.sched_getscheduler(0)
+    with realtime_priority(7) as record:
+        inside, started = os.sched_getscheduler(0), _policy_of_a_new_thread()
+        priority = os.sched_getparam(0).sched_priority
+    assert os.sched_getscheduler(0) == before
+    if record["policy"] == "normal":  # an unprivileged machine: said, not raised
+        assert "CAP_SYS_NICE" in record["refused"]
+        assert inside == started == before
+    else:
+        assert record == {"policy": "fifo", "priority": 7}
+        assert inside == started == os.SCHED_FIFO
+        assert priority == 7
+
+
+def test_realtime_priority_refused_runs_on_and_says_why(monkeypatch):
+    """No permission: the normal scheduler, and the record names the refusal."""
+    from mmnn.realtime import timing
+
+    def refuse(*args):
+        raise PermissionError(1, "Operation not permitted")
+
+    monkeypatch.setattr(os, "sched_setscheduler", refuse, raising=False)
+    with timing.realtime_priority(50) as record:
+        pass
+    assert record["policy"] == "normal" and record["asked"] == 50
+    assert record["refused"].startswith("Operation not permitted")
+    with timing.realtime_priority(0) as record:
+        pass
+    assert record == {"policy": "normal", "asked": 0}
+
+
+@pytest.mark.parametrize("bad", [-1, 100, 2.5, True, "50"])
+def test_realtime_priority_bad_values_raise(bad):
+    from mmnn import workflows
+    from mmnn.errors import InvalidParameter
+
+    with pytest.raises(InvalidParameter, match="priority"):
+        workflows.control("ur5_rtde", "127.0.0.1", priority=bad)
+
+
 def test_actuation_delay_of_one_applies_the_torque_a_step_later():
     """Delay 1 is bit for bit delay 0 with every command shifted by one step."""
     delayed = _open_loop_log(delay=1, shift=0)
@@ -369,6 +425,11 @@ def test_served_robot_read_by_ur_rtde_and_controlled(tmp_path):
     assert all(c["outputs"] >= 50 for c in realtime["rtde_clients"])
     assert (tmp_path / "serve" / "timeseries.npz").is_file()
     assert (tmp_path / "control" / "timing.npz").is_file()
+    for scheduling in (control["scheduling"], realtime["scheduling"]):
+        # the default asks for SCHED_FIFO 50: granted, or refused with a reason
+        assert scheduling in ({"policy": "fifo", "priority": 50},) or (
+            scheduling["policy"] == "normal" and scheduling["refused"]
+        )
 
 
 def test_served_robot_times_out_without_a_controller(tmp_path):

@@ -12,6 +12,8 @@ from collections.abc import Iterator
 
 import numpy as np
 
+from ..errors import InvalidParameter
+
 #: The clock of both sides [ns]: monotonic, the same on every process of a
 #: machine (Linux's CLOCK_MONOTONIC).
 now_ns = time.perf_counter_ns
@@ -103,3 +105,65 @@ def no_collection() -> Iterator[None]:
         if enabled:
             gc.enable()
         gc.unfreeze()
+
+
+#: The real-time priority both sides ask for by default (Linux SCHED_FIFO,
+#: 1-99): above every normally scheduled process, as a cell's control
+#: computer runs its loop (Franka and UR both ask for a real-time kernel and
+#: priority). 50 is the measured setting of docs/real-loop.md.
+REALTIME_PRIORITY = 50
+
+
+def check_priority(priority) -> int:
+    """``priority`` as an int in 0-99 (0: the normal scheduler).
+
+    Raises:
+        InvalidParameter: not an integer in 0-99.
+    """
+    if isinstance(priority, bool) or not isinstance(priority, (int, np.integer)):
+        raise InvalidParameter("priority", priority, "an integer 0-99")
+    if not 0 <= priority <= 99:
+        raise InvalidParameter("priority", priority, "0-99 (0: the normal scheduler)")
+    return int(priority)
+
+
+@contextlib.contextmanager
+def realtime_priority(priority: int = REALTIME_PRIORITY) -> Iterator[dict]:
+    """Run the calling thread, and the threads it starts, under SCHED_FIFO.
+
+    Threads started inside (a socket server's, ur_rtde's receiver) inherit
+    the policy. Where the system refuses it (no ``CAP_SYS_NICE`` or
+    ``RLIMIT_RTPRIO``, or not Linux), the loop runs under the normal
+    scheduler and the record says why. The thread's own policy is restored
+    on exit.
+
+    Args:
+        priority: the SCHED_FIFO priority, 1-99; 0 keeps the normal scheduler.
+
+    Yields:
+        The record of what the loop ran under: ``{"policy": "fifo",
+        "priority": p}``, or ``{"policy": "normal", "asked": p, "refused":
+        reason}`` (``refused`` absent when ``priority`` is 0).
+    """
+    priority = check_priority(priority)
+    record: dict = {"policy": "normal", "asked": priority}
+    setter = getattr(os, "sched_setscheduler", None)
+    if not priority:
+        yield record
+        return
+    if setter is None:
+        record["refused"] = "no SCHED_FIFO on this system"
+        yield record
+        return
+    before = (os.sched_getscheduler(0), os.sched_getparam(0))
+    try:
+        setter(0, os.SCHED_FIFO, os.sched_param(priority))
+    except OSError as err:
+        record["refused"] = f"{err.strerror} (SCHED_FIFO needs CAP_SYS_NICE)"
+        yield record
+        return
+    try:
+        yield {"policy": "fifo", "priority": priority}
+    finally:
+        with contextlib.suppress(OSError):
+            setter(0, *before)

@@ -23,6 +23,7 @@ import numpy as np
 from .. import interrupts
 from ..config import json_safe, to_table
 from ..outputs import OutputDirectory, check_output_directory, write_text_atomic
+from ..realtime.timing import REALTIME_PRIORITY, check_priority, realtime_priority
 from ._run import default_out, scenario_with
 
 
@@ -55,7 +56,7 @@ class ServeOutcome:
             f"  watchdog: {m['watchdog_holds']} holds, {m['watchdog_zeros']} zeros; "
             f"{rt['commands_late']} late commands; results in {self.out}/",
         ]
-        return lines
+        return lines + _scheduling_lines(rt.get("scheduling"))
 
 
 @dataclass
@@ -81,7 +82,18 @@ class ControlOutcome:
             f"{_us(loop['p50'])}, p99.9 {_us(loop['p99_9'])}",
             f"  deadline misses {m['deadline_misses']} of {m['deadline_ticks']} "
             f"(longest run {m['longest_miss_run']}); results in {self.out}/",
+            *_scheduling_lines(m.get("scheduling")),
         ]
+
+
+def _scheduling_lines(scheduling: dict | None) -> list[str]:
+    """A warning line when the real-time priority asked for was refused."""
+    if not scheduling or "refused" not in scheduling:
+        return []
+    return [
+        f"  warning: ran under the normal scheduler ({scheduling['refused']}); "
+        "deadline misses come with the machine's load (--priority 0 to ask for none)"
+    ]
 
 
 def _us(value) -> str:
@@ -96,6 +108,7 @@ def serve(
     duration: float | None = None,
     connect_timeout: float = 30.0,
     lockstep: bool = False,
+    priority: int | None = None,
     ready: Callable | None = None,
 ) -> ServeOutcome:
     """Serve a scenario's robot until its duration, and write what it did.
@@ -113,6 +126,10 @@ def serve(
         connect_timeout: how long to wait for the controller [s].
         lockstep: no wall clock: each step waits for its command (a check
             of the link against the simulation with a one-step delay).
+        priority: the robot's SCHED_FIFO priority, 1-99, or 0 for the normal
+            scheduler (default: ``timing.REALTIME_PRIORITY``), as
+            :func:`mmnn.realtime.timing.realtime_priority` gets it;
+            ``realtime.scheduling`` records what the run ran under.
         ready: called with the robot once it listens (to say so).
 
     Raises:
@@ -121,15 +138,20 @@ def serve(
     """
     from ..realtime.serve import ServedRobot
 
+    priority = REALTIME_PRIORITY if priority is None else check_priority(priority)
     scenario = scenario_with(scenario, duration=duration)
     out = check_output_directory(out or default_out("serve", scenario.name))
-    with ServedRobot(scenario, host, connect_timeout=connect_timeout) as robot:
+    with (
+        realtime_priority(priority) as scheduling,
+        ServedRobot(scenario, host, connect_timeout=connect_timeout) as robot,
+    ):
         if ready is not None:
             ready(robot)
         with interrupts.deferred() as pending:
             peer = robot.wait_for_controller(pending)
             if peer is not None:
                 result = robot.run(peer, pending, lockstep)
+    result.realtime["scheduling"] = scheduling
     metrics, coupling = served_metrics(robot, result)
     with OutputDirectory(out, settings=to_table(scenario)) as output:
         write_text_atomic(
@@ -188,6 +210,7 @@ def control(
     *,
     duration: float | None = None,
     connect_timeout: float = 30.0,
+    priority: int | None = None,
     ready: Callable | None = None,
 ) -> ControlOutcome:
     """Run a scenario's deployed controller against a served robot; write its timing.
@@ -202,6 +225,10 @@ def control(
         out: the output directory (default ``results/control/<name>``).
         duration: stop after this run time [s] (default: the robot's).
         connect_timeout: how long to wait for the robot [s].
+        priority: the loop's SCHED_FIFO priority, 1-99, or 0 for the normal
+            scheduler (default: ``timing.REALTIME_PRIORITY``), as
+            :func:`mmnn.realtime.timing.realtime_priority` gets it;
+            ``scheduling`` records what the loop ran under.
         ready: called with the loop once it is connected.
 
     Raises:
@@ -211,20 +238,26 @@ def control(
     from ..realtime.control import ControllerLoop
     from ..realtime.timing import no_collection
 
+    priority = REALTIME_PRIORITY if priority is None else check_priority(priority)
     scenario = scenario_with(scenario)
     out = check_output_directory(out or default_out("control", scenario.name))
     loop = ControllerLoop(scenario, robot, connect_timeout=connect_timeout)
     loop.warm_up()
     gc.collect()
     try:
-        with interrupts.deferred() as pending, no_collection():
-            welcome = loop.connect(pending)
+        with (
+            realtime_priority(priority) as scheduling,
+            interrupts.deferred() as pending,
+            no_collection(),
+        ):
+            welcome = loop.connect(pending)  # ur_rtde's receiver inherits it
             if welcome is not None:
                 if ready is not None:
                     ready(loop)
                 result = loop.run(pending, duration)
     finally:
         loop.close()
+    result.metrics["scheduling"] = scheduling
     with OutputDirectory(out, settings=to_table(scenario)) as output:
         write_text_atomic(
             output.staging / "metrics.json",
