@@ -23,7 +23,12 @@ import numpy as np
 from .. import interrupts
 from ..config import json_safe, to_table
 from ..outputs import OutputDirectory, check_output_directory, write_text_atomic
-from ..realtime.timing import REALTIME_PRIORITY, check_priority, realtime_priority
+from ..realtime.timing import (
+    REALTIME_PRIORITY,
+    check_priority,
+    no_collection,
+    realtime_priority,
+)
 from ._run import default_out, scenario_with
 
 
@@ -147,7 +152,7 @@ def serve(
     ):
         if ready is not None:
             ready(robot)
-        with interrupts.deferred() as pending:
+        with interrupts.deferred() as pending, no_collection():  # no 50 ms pauses
             peer = robot.wait_for_controller(pending)
             if peer is not None:
                 result = robot.run(peer, pending, lockstep)
@@ -236,7 +241,6 @@ def control(
         ConnectionTimeout: no robot answered.
     """
     from ..realtime.control import ControllerLoop
-    from ..realtime.timing import no_collection
 
     priority = REALTIME_PRIORITY if priority is None else check_priority(priority)
     scenario = scenario_with(scenario)
