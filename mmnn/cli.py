@@ -198,7 +198,9 @@ def cmd_serve(args) -> int:
         args.scenario,
         args.out,
         ready=ready if not args.quiet else None,
-        **_given(args, "host", "duration", "connect_timeout", "lockstep", "priority"),
+        **_given(
+            args, "host", "duration", "connect_timeout", "lockstep", "priority", "cpu"
+        ),
     )
     _say(args, outcome.summary_lines())
     return 130 if outcome.ended == "interrupted" else 0
@@ -220,7 +222,7 @@ def cmd_control(args) -> int:
         args.robot,
         args.out,
         ready=ready if not args.quiet else None,
-        **_given(args, "duration", "connect_timeout", "priority"),
+        **_given(args, "duration", "connect_timeout", "priority", "cpu"),
     )
     _say(args, outcome.summary_lines())
     return 130 if outcome.ended == "interrupted" else 0
@@ -272,9 +274,13 @@ _OUTPUT = [
     ("--quiet", {"action": "store_true", "help": "print nothing but errors (no bar, "
                  "no tables; files are written)"}),
 ]
-_PRIORITY = ("--priority", {"type": _priority, "help": "the loop's real-time "
-              "(SCHED_FIFO) priority, 1-99; 0: the normal scheduler (default 50; "
-              "where refused, the run goes on without and says so)"})
+_SCHEDULING = [
+    ("--priority", {"type": _priority, "help": "the loop's real-time (SCHED_FIFO) "
+                    "priority, 1-99; 0: the normal scheduler (default 50; where "
+                    "refused, the run goes on without and says so)"}),
+    ("--cpu", {"type": int, "help": "pin the loop to this processor (default: "
+               "none; e.g. the robot on 0, the controller on 1)"}),
+]
 _ANIMATION = [
     ("--html", {"help": "write a self-contained meshcat animation to this .html file"}),
     ("--live", {"action": "store_true",
@@ -405,7 +411,7 @@ _COMMANDS = {
         ("--lockstep", {"action": "store_true", "help": "no wall clock: each step "
                         "waits for its command (checks the link against the "
                         "simulation with actuation_delay_steps = 1)"}),
-        _PRIORITY,
+        *_SCHEDULING,
         _OUTPUT[1],
     ]),
     "control": (cmd_control, "run a scenario's controller against a served robot", [
@@ -416,7 +422,7 @@ _COMMANDS = {
         ("--out", {"help": "output directory (default: results/control/<scenario>)"}),
         ("--connect-timeout", {"type": _positive, "default": 30.0,
                                "help": "how long to wait for the robot [s]"}),
-        _PRIORITY,
+        *_SCHEDULING,
         _OUTPUT[1],
     ]),
     "scenarios": (cmd_scenarios, "list the shipped scenarios", [

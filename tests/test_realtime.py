@@ -243,12 +243,12 @@ def _policy_of_a_new_thread() -> int:
 
 
 @pytest.mark.skipif(not hasattr(os, "sched_setscheduler"), reason="Linux only")
-def test_realtime_priority_is_inherited_by_new_threads_and_restored():
+def test_realtime_scheduling_is_inherited_by_new_threads_and_restored():
     """Granted: this thread and the threads it starts run SCHED_FIFO, then not."""
-    from mmnn.realtime.timing import realtime_priority
+    from mmnn.realtime.timing import realtime_scheduling
 
     before = os.sched_getscheduler(0)
-    with realtime_priority(7) as record:
+    with realtime_scheduling(7) as record:
         inside, started = os.sched_getscheduler(0), _policy_of_a_new_thread()
         priority = os.sched_getparam(0).sched_priority
     assert os.sched_getscheduler(0) == before
@@ -261,7 +261,7 @@ def test_realtime_priority_is_inherited_by_new_threads_and_restored():
         assert priority == 7
 
 
-def test_realtime_priority_refused_runs_on_and_says_why(monkeypatch):
+def test_realtime_scheduling_refused_runs_on_and_says_why(monkeypatch):
     """No permission: the normal scheduler, and the record names the refusal."""
     from mmnn.realtime import timing
 
@@ -269,13 +269,41 @@ def test_realtime_priority_refused_runs_on_and_says_why(monkeypatch):
         raise PermissionError(1, "Operation not permitted")
 
     monkeypatch.setattr(os, "sched_setscheduler", refuse, raising=False)
-    with timing.realtime_priority(50) as record:
+    with timing.realtime_scheduling(50) as record:
         pass
     assert record["policy"] == "normal" and record["asked"] == 50
     assert record["refused"].startswith("Operation not permitted")
-    with timing.realtime_priority(0) as record:
+    with timing.realtime_scheduling(0) as record:
         pass
     assert record == {"policy": "normal", "asked": 0}
+
+
+@pytest.mark.skipif(not hasattr(os, "sched_setaffinity"), reason="Linux only")
+def test_realtime_scheduling_pins_the_loop_and_its_threads_then_unpins():
+    import threading
+
+    from mmnn.realtime.timing import realtime_scheduling
+
+    before = os.sched_getaffinity(0)
+    cpu = max(before)
+    seen = []
+    with realtime_scheduling(0, cpu) as record:
+        inside = os.sched_getaffinity(0)
+        thread = threading.Thread(target=lambda: seen.append(os.sched_getaffinity(0)))
+        thread.start()
+        thread.join()
+    assert record == {"policy": "normal", "asked": 0, "cpu": cpu}
+    assert inside == seen[0] == {cpu}
+    assert os.sched_getaffinity(0) == before
+
+
+@pytest.mark.parametrize("bad", [-1, 4096, 1.0, True])
+def test_realtime_scheduling_refuses_a_processor_it_may_not_use(bad):
+    from mmnn import workflows
+    from mmnn.errors import InvalidParameter
+
+    with pytest.raises(InvalidParameter, match=r"cpu = .* processors this process"):
+        workflows.serve("ur5_rtde", "/nonexistent/never", cpu=bad)
 
 
 @pytest.mark.parametrize("bad", [-1, 100, 2.5, True, "50"])

@@ -127,25 +127,69 @@ def check_priority(priority) -> int:
     return int(priority)
 
 
+def check_cpu(cpu) -> int | None:
+    """``cpu`` as a processor this process may run on, or None (no pinning).
+
+    Raises:
+        InvalidParameter: not one of the processors the process may use.
+    """
+    if cpu is None:
+        return None
+    allowed = (
+        sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
+    )
+    if (
+        isinstance(cpu, bool)
+        or not isinstance(cpu, (int, np.integer))
+        or cpu not in allowed
+    ):
+        raise InvalidParameter(
+            "cpu", cpu, f"one of the processors this process may use: {allowed}"
+        )
+    return int(cpu)
+
+
 @contextlib.contextmanager
-def realtime_priority(priority: int = REALTIME_PRIORITY) -> Iterator[dict]:
+def realtime_scheduling(
+    priority: int = REALTIME_PRIORITY, cpu: int | None = None
+) -> Iterator[dict]:
     """Run the calling thread, and the threads it starts, under SCHED_FIFO.
 
     Threads started inside (a socket server's, ur_rtde's receiver) inherit
-    the policy. Where the system refuses it (no ``CAP_SYS_NICE`` or
-    ``RLIMIT_RTPRIO``, or not Linux), the loop runs under the normal
-    scheduler and the record says why. The thread's own policy is restored
-    on exit.
+    the policy and the pinning. Where the system refuses the policy (no
+    ``CAP_SYS_NICE`` or ``RLIMIT_RTPRIO``, or not Linux), the loop runs
+    under the normal scheduler and the record says why. The thread's own
+    policy and processors are restored on exit.
 
     Args:
         priority: the SCHED_FIFO priority, 1-99; 0 keeps the normal scheduler.
+        cpu: pin the loop to this processor (``os.sched_setaffinity``);
+            None leaves it to the scheduler.
 
     Yields:
         The record of what the loop ran under: ``{"policy": "fifo",
         "priority": p}``, or ``{"policy": "normal", "asked": p, "refused":
-        reason}`` (``refused`` absent when ``priority`` is 0).
+        reason}`` (``refused`` absent when ``priority`` is 0); with
+        ``"cpu": n`` when pinned.
+
+    Raises:
+        InvalidParameter: a priority out of 0-99, or a processor the
+            process may not use.
     """
-    priority = check_priority(priority)
+    priority, cpu = check_priority(priority), check_cpu(cpu)
+    with contextlib.ExitStack() as stack:
+        record = stack.enter_context(_fifo(priority))
+        if cpu is not None:
+            before = os.sched_getaffinity(0)
+            os.sched_setaffinity(0, {cpu})
+            stack.callback(os.sched_setaffinity, 0, before)
+            record["cpu"] = cpu
+        yield record
+
+
+@contextlib.contextmanager
+def _fifo(priority: int) -> Iterator[dict]:
+    """SCHED_FIFO at ``priority`` for this thread (:func:`realtime_scheduling`)."""
     record: dict = {"policy": "normal", "asked": priority}
     setter = getattr(os, "sched_setscheduler", None)
     if not priority:

@@ -25,9 +25,10 @@ from ..config import json_safe, to_table
 from ..outputs import OutputDirectory, check_output_directory, write_text_atomic
 from ..realtime.timing import (
     REALTIME_PRIORITY,
+    check_cpu,
     check_priority,
     no_collection,
-    realtime_priority,
+    realtime_scheduling,
 )
 from ._run import default_out, scenario_with
 
@@ -114,6 +115,7 @@ def serve(
     connect_timeout: float = 30.0,
     lockstep: bool = False,
     priority: int | None = None,
+    cpu: int | None = None,
     ready: Callable | None = None,
 ) -> ServeOutcome:
     """Serve a scenario's robot until its duration, and write what it did.
@@ -133,8 +135,9 @@ def serve(
             of the link against the simulation with a one-step delay).
         priority: the robot's SCHED_FIFO priority, 1-99, or 0 for the normal
             scheduler (default: ``timing.REALTIME_PRIORITY``), as
-            :func:`mmnn.realtime.timing.realtime_priority` gets it;
+            :func:`mmnn.realtime.timing.realtime_scheduling` gets it;
             ``realtime.scheduling`` records what the run ran under.
+        cpu: pin the loop to this processor (default: no pinning).
         ready: called with the robot once it listens (to say so).
 
     Raises:
@@ -144,10 +147,11 @@ def serve(
     from ..realtime.serve import ServedRobot
 
     priority = REALTIME_PRIORITY if priority is None else check_priority(priority)
+    cpu = check_cpu(cpu)
     scenario = scenario_with(scenario, duration=duration)
     out = check_output_directory(out or default_out("serve", scenario.name))
     with (
-        realtime_priority(priority) as scheduling,
+        realtime_scheduling(priority, cpu) as scheduling,
         ServedRobot(scenario, host, connect_timeout=connect_timeout) as robot,
     ):
         if ready is not None:
@@ -216,6 +220,7 @@ def control(
     duration: float | None = None,
     connect_timeout: float = 30.0,
     priority: int | None = None,
+    cpu: int | None = None,
     ready: Callable | None = None,
 ) -> ControlOutcome:
     """Run a scenario's deployed controller against a served robot; write its timing.
@@ -232,8 +237,9 @@ def control(
         connect_timeout: how long to wait for the robot [s].
         priority: the loop's SCHED_FIFO priority, 1-99, or 0 for the normal
             scheduler (default: ``timing.REALTIME_PRIORITY``), as
-            :func:`mmnn.realtime.timing.realtime_priority` gets it;
+            :func:`mmnn.realtime.timing.realtime_scheduling` gets it;
             ``scheduling`` records what the loop ran under.
+        cpu: pin the loop to this processor (default: no pinning).
         ready: called with the loop once it is connected.
 
     Raises:
@@ -243,6 +249,7 @@ def control(
     from ..realtime.control import ControllerLoop
 
     priority = REALTIME_PRIORITY if priority is None else check_priority(priority)
+    cpu = check_cpu(cpu)
     scenario = scenario_with(scenario)
     out = check_output_directory(out or default_out("control", scenario.name))
     loop = ControllerLoop(scenario, robot, connect_timeout=connect_timeout)
@@ -250,7 +257,7 @@ def control(
     gc.collect()
     try:
         with (
-            realtime_priority(priority) as scheduling,
+            realtime_scheduling(priority, cpu) as scheduling,
             interrupts.deferred() as pending,
             no_collection(),
         ):
