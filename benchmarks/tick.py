@@ -11,11 +11,17 @@ timed). The controller runs open loop here, its torques go nowhere: the
 cost of a tick does not depend on what it commands.
 
 The percentiles are of all ticks after a warm-up (the first
-``--warmup`` ticks, numba's loading among them). This machine is shared:
-compare the percentiles of one run with each other, and p50 across runs.
+``--warmup`` ticks, numba's loading among them). The replay runs with the
+cyclic collector off, as ``mmnn control`` runs its loop, optionally pinned
+to ``--cpu`` and under SCHED_FIFO at ``--priority`` (default 0: the normal
+scheduler). The replay never sleeps, so under SCHED_FIFO the kernel's
+real-time throttling (5 % of each second left to normal processes) stalls
+it for about 50 ms once a second: that shows in ``max``, not in p99.9 of a
+run of more than 20 s. This machine is shared: compare the percentiles of
+one run with each other, and p50 across runs.
 
     python benchmarks/tick.py [--scenarios paper_a_realistic ur5_rtde]
-        [--ticks 100000] [--json FILE]
+        [--ticks 100000] [--priority 0] [--cpu N] [--json FILE]
 """
 
 from __future__ import annotations
@@ -31,6 +37,7 @@ from mmnn import Controller
 from mmnn.decouplers import DECOUPLERS
 from mmnn.experiments import build_experiment, load_scenario
 from mmnn.outputs import write_text_atomic
+from mmnn.realtime.timing import no_collection, realtime_scheduling
 
 
 def record_readings(scenario, ticks: int) -> list[tuple]:
@@ -89,10 +96,12 @@ def main(argv=None) -> None:
     )
     parser.add_argument("--ticks", type=int, default=100_000)
     parser.add_argument("--warmup", type=int, default=2_000)
+    parser.add_argument("--priority", type=int, default=0, help="SCHED_FIFO, 1-99")
+    parser.add_argument("--cpu", type=int, help="pin the replay to this processor")
     parser.add_argument("--json", type=Path, help="also write the table here")
     args = parser.parse_args(argv)
     kinds = [kind for kind, entry in DECOUPLERS.items() if not entry.privileged]
-    table: dict[str, dict[str, dict[str, float]]] = {}
+    table: dict = {}
     for name in args.scenarios:
         scenario = load_scenario(name)
         recorded = record_readings(scenario, args.warmup + args.ticks)
@@ -106,12 +115,19 @@ def main(argv=None) -> None:
         table[scenario.name] = {}
         for kind in kinds:
             controller = Controller.from_scenario(scenario, decoupler__type=kind)
-            times = time_ticks(controller, recorded, scenario.dt)[args.warmup :]
+            with (
+                realtime_scheduling(args.priority, args.cpu) as scheduling,
+                no_collection(),
+            ):
+                times = time_ticks(controller, recorded, scenario.dt)
+            times = times[args.warmup :]
             row = table[scenario.name][kind] = percentiles(times)
             print(
                 f"  {kind:18s} {row['p50']:8.1f} {row['p99']:8.1f} "
                 f"{row['p99_9']:8.1f} {row['max']:9.1f}"
             )
+    print(f"ran under {scheduling}, the cyclic collector off")
+    table["scheduling"] = scheduling
     if args.json is not None:
         write_text_atomic(args.json, json.dumps(table, indent=2) + "\n")
         print(f"written to {args.json}")
