@@ -234,3 +234,47 @@ def test_an_oversized_correction_is_named_and_made_safe(tmp_path):
     assert "more than 10 times the coupling's RMS" in first["reason"]
     assert second["action"].startswith("safe setting: ")
     assert second["t"] == first["t"] < 0.3
+
+
+#: A robustness study's cell (``mmnn/studies/robustness.toml``, sample 28 of
+#: seed 2026, rounded): experiment A off its model, with payload and
+#: friction. At the start of the shaking the coupling and what the model's
+#: correction leaves are both the sensors' noise.
+ROBUST_SAMPLE = {
+    "seed": 66547,
+    "sensor.end_point.noise_m": 17.5e-6,
+    "sensor.end_point.latency_s": 0.004,
+    "sensor.macro_joints.latency_s": 0.002,
+    "plant.model_error.mass_factor.mini_link_1": 0.83,
+    "plant.model_error.mass_factor.mini_link_2": 1.18,
+    "plant.model_error.inertia_factor.mini_link_1": 0.94,
+    "plant.model_error.inertia_factor.mini_link_2": 1.02,
+    "plant.payload.mass": 0.27,
+    "plant.friction.viscous.mini": 0.053,
+    "plant.friction.coulomb.mini": 0.18,
+    "disturbance.0.frequency": 1.6,
+}
+
+
+def test_noise_at_the_start_is_not_a_reason_to_back_off():
+    """Before ``warm_up`` the supervisor does not judge "worse than none".
+
+    On the robustness study's sample 28 the supervisor backed the learned
+    correction off at 0.056 s, on residuals of 0.017 against 0.009 m/s^2
+    (sensor noise: the shaking had just begun). The learning then ran for
+    3.5 s without being applied and, applied, drove the macro: 0.69 times
+    no decoupler's error over 5-10 s, where the unsupervised default reached
+    50.6 times. Measured with the warm-up: no action, 51 times.
+    """
+    scenario = patched(load_scenario("paper_a_robust"), ROBUST_SAMPLE)
+    scenario = scenario.with_duration(10.0).replace(metrics_window=(5.0, 10.0))
+    cases = [{"decoupler.type": "none"}, {}]
+    experiments = [build_experiment(patched(scenario, case)) for case in cases]
+    none, supervised = run_experiments(experiments, window=True)
+    rms_none, rms = (
+        window_metrics(e, o).rms_error_m
+        for e, o in zip(experiments, (none, supervised), strict=True)
+    )
+    actions = supervised.meta["supervisor"]["actions"]
+    assert all(a["t"] >= 0.5 for a in actions), actions
+    assert rms_none / rms > 10.0

@@ -24,8 +24,9 @@ applies one of them:
   tests below can first judge (a loop through a light macro joint can
   diverge sooner);
 - **back off at once** when the applied candidate leaves more than
-  ``fast_factor`` times what none would (over the short window): it makes
-  the end-point worse than doing nothing; or when it is more than
+  ``fast_factor`` times what none would (over the short window, from
+  ``warm_up`` on: before, both are the sensors' noise at the start of the
+  shaking): it makes the end-point worse than doing nothing; or when it is more than
   ``effort_factor`` times the coupling itself (a correction running away:
   both corrections then wait ``recover_max``); or when the coupling's mean
   square grows past ``growth_factor`` times its mean with no correction
@@ -89,8 +90,10 @@ class Supervisor(Stacked):
         hold: how long it must have left less for a step back [s].
         recover: the same for a step forward [s].
         recover_max: the longest wait after repeated back-offs [s].
-        warm_up: no selection before [s] (the estimates settle).
-        safety_warm_up: no back-off before, and none applied until then [s].
+        warm_up: no selection, and no back-off for leaving more than none,
+            before [s] (the estimates settle).
+        safety_warm_up: no back-off for driving the macro before, and none
+            applied until then [s].
         effort_factor: a correction larger than this many times the
             coupling's RMS (over the safety window) is backed off at once.
         growth_factor: a correction under which the coupling's mean square
@@ -510,9 +513,10 @@ def supervise(
         # too, early on), or under which the coupling grows, drives the macro
         oversized = effort > limit + floor
         driving = oversized or growing
-        harmful = current < 2 and (
-            powers[e, 0, current] > fast_factor * (powers[e, 0, 2] + floor) or driving
-        )
+        # worse than none over the safety window: judged from warm_up on (the
+        # first tenths of a second compare sensor noise with sensor noise)
+        worse = powers[e, 0, current] > fast_factor * (powers[e, 0, 2] + floor)
+        harmful = current < 2 and ((worse and t >= warm_up) or driving)
         if not (ready and t >= safety_warm_up):
             pass
         elif harmful:
