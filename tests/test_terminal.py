@@ -26,9 +26,14 @@ from mmnn.cli import main
 from mmnn.decouplers import DEFAULT_DECOUPLER
 from mmnn.experiments.tables import best_alternative
 
-#: A small ``mmnn paper``: both realistic scenarios, and one whose TDE
-#: diverges and whose default's supervisor acts.
-SCENARIOS = ("paper_a_realistic", "paper_b_realistic", "paper_a_flexible")
+#: A small ``mmnn paper``: both realistic scenarios, one whose TDE diverges
+#: (at 0.21 s) and one whose default's supervisor acts (at 0.9 s).
+SCENARIOS = (
+    "paper_a_realistic",
+    "paper_b_realistic",
+    "paper_a_flexible",
+    "paper_b_stress",
+)
 CASES = ("none", "prediction_error", "dob", "tde", "floor")
 
 
@@ -41,7 +46,7 @@ def _paper(out, *flags: str) -> tuple[int, str, str]:
         patch.setattr(paper, "PAPER_SCENARIOS", SCENARIOS)
         patch.setattr(paper, "PAPER_CASES", CASES)
         with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
-            argv = ["paper", "--duration", "0.4", "--workers", "1", "--out", str(out)]
+            argv = ["paper", "--duration", "1", "--workers", "1", "--out", str(out)]
             code = main([*argv, *flags])
     return code, stdout.getvalue(), stderr.getvalue()
 
@@ -87,11 +92,11 @@ def test_the_supervisor_and_the_divergences_are_one_line_listed_in_summary_md(
     stdout, _, _, out = headline
     notes = [line for line in stdout.splitlines() if line.startswith("notes")]
     assert len(notes) == 1
-    assert "1 of 15 runs diverged (tde)" in notes[0]
+    assert "1 of 20 runs diverged (tde)" in notes[0]
     assert "supervisor acted in" in notes[0]
     text = (out / "summary.md").read_text()
     assert "paper_a_flexible (tde) diverged at" in text
-    assert "paper_a_flexible (prediction_error): acted" in text
+    assert "paper_b_stress (prediction_error): acted" in text
 
 
 def test_tables_prints_every_table_of_summary_md(tmp_path):
