@@ -26,8 +26,8 @@ applies one of them:
 - **back off at once** when the applied candidate leaves more than
   ``fast_factor`` times what none would (over the short window, from
   ``warm_up`` on: before, both are the sensors' noise at the start of the
-  shaking): it makes the end-point worse than doing nothing; or when it is more than
-  ``effort_factor`` times the coupling itself (a correction running away:
+  shaking): it makes the end-point worse than doing nothing; or when it is
+  more than ``effort_factor`` times the coupling itself (a correction running away:
   both corrections then wait ``recover_max``); or when the coupling's mean
   square grows past ``growth_factor`` times its mean with no correction
   applied (the correction drives the macro, which the counterfactual above
