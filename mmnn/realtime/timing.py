@@ -109,8 +109,8 @@ def no_collection() -> Iterator[None]:
 
 #: The real-time priority both sides ask for by default (Linux SCHED_FIFO,
 #: 1-99): above every normally scheduled process, as a cell's control
-#: computer runs its loop (Franka and UR both ask for a real-time kernel and
-#: priority). 50 is the measured setting of docs/real-loop.md.
+#: computer runs its loop (libfranka enforces a real-time priority by
+#: default). 50 is the measured setting of docs/real-loop.md.
 REALTIME_PRIORITY = 50
 
 
