@@ -79,14 +79,24 @@ def positive_vector(value, size: int, name: str) -> np.ndarray:
     return array
 
 
+def integer(value, name: str, requirement: str) -> int:
+    """Return ``value`` as an int: a Python or numpy integer, not a bool.
+
+    Raises:
+        InvalidParameter: anything else, with ``requirement`` as the reason.
+    """
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise InvalidParameter(name, value, requirement)
+    return int(value)
+
+
 def seed(value, name: str) -> int:
     """Return ``value`` as a seed for :func:`numpy.random.default_rng`.
 
     A seed is an integer in ``0 .. 2**63 - 1`` (numpy refuses negative
     ones deep inside its seed sequence; this names the setting).
     """
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise InvalidParameter(name, value, "a seed must be an integer")
+    integer(value, name, "a seed must be an integer")
     if not 0 <= int(value) < 2**63:
         raise InvalidParameter(name, value, "a seed must be in 0 .. 2**63 - 1")
     return int(value)

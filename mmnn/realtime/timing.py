@@ -12,6 +12,7 @@ from collections.abc import Iterator
 
 import numpy as np
 
+from .._validation import integer
 from ..errors import InvalidParameter
 
 #: The clock of both sides [ns]: monotonic, the same on every process of a
@@ -120,11 +121,10 @@ def check_priority(priority) -> int:
     Raises:
         InvalidParameter: not an integer in 0-99.
     """
-    if isinstance(priority, bool) or not isinstance(priority, (int, np.integer)):
-        raise InvalidParameter("priority", priority, "an integer 0-99")
+    priority = integer(priority, "priority", "an integer 0-99")
     if not 0 <= priority <= 99:
         raise InvalidParameter("priority", priority, "0-99 (0: the normal scheduler)")
-    return int(priority)
+    return priority
 
 
 def check_cpu(cpu) -> int | None:
@@ -138,14 +138,9 @@ def check_cpu(cpu) -> int | None:
     allowed = (
         sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
     )
-    if (
-        isinstance(cpu, bool)
-        or not isinstance(cpu, (int, np.integer))
-        or cpu not in allowed
-    ):
-        raise InvalidParameter(
-            "cpu", cpu, f"one of the processors this process may use: {allowed}"
-        )
+    requirement = f"one of the processors this process may use: {allowed}"
+    if integer(cpu, "cpu", requirement) not in allowed:
+        raise InvalidParameter("cpu", cpu, requirement)
     return int(cpu)
 
 
