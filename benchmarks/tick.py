@@ -40,31 +40,57 @@ from mmnn.outputs import write_text_atomic
 from mmnn.realtime.timing import no_collection, realtime_scheduling
 
 
-def record_readings(scenario, ticks: int) -> list[tuple]:
+def record_readings(scenario, ticks: int) -> tuple[list[list[tuple]], np.ndarray]:
     """What the hardware delivered at each of ``ticks`` ticks of one closed-loop run.
 
-    Per tick, per channel: ``(value, t, fresh)`` copies of environment 0.
+    Taken as the controller is handed them, after the sensors have measured
+    and before the tick reads (and clears) them.
+
+    Returns:
+        Per tick, per channel, ``(value, t, fresh)`` copies of environment
+        0; and the mini torques the run's controller computed from them,
+        (ticks, n_mini) [N m].
     """
     experiment = build_experiment(scenario.with_duration(ticks * scenario.dt))
     sim = experiment.simulator
     sim.start(experiment.q0, experiment.v0, ticks * scenario.dt)
-    readings = sim.readings
-    recorded = []
-    for _ in range(ticks):
-        snapshot = [
-            (c.value[0].copy(), float(c.t[0]), bool(c.fresh[0]))
-            for c in readings.channels()
-        ]
-        sim.step()
-        recorded.append(snapshot)
-    return recorded
+    side = sim.parts[0].side
+    recorded, torques = [], []
+    tick = side.tick
+
+    def recording_tick(t, readings, strict=True):
+        recorded.append(
+            [
+                (c.value[0].copy(), float(c.t[0]), bool(c.fresh[0]))
+                for c in readings.channels()
+            ]
+        )
+        torque = tick(t, readings, strict=strict)
+        torques.append(np.array(torque, dtype=float).reshape(-1))
+        return torque
+
+    side.tick = recording_tick
+    try:
+        for _ in range(ticks):
+            sim.step()
+    finally:
+        del side.tick
+    return recorded, np.array(torques)
 
 
-def time_ticks(controller: Controller, recorded: list, dt: float) -> np.ndarray:
-    """Each tick's time [us] with the recorded readings fed in order."""
+def time_ticks(
+    controller: Controller, recorded: list, dt: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Each tick's time [us] with the recorded readings fed in order.
+
+    Returns:
+        The times (ticks,) [us] and the torques computed (ticks, n_mini)
+        [N m].
+    """
     readings = controller.readings()
     channels = readings.channels()
     times = np.empty(len(recorded))
+    torques = np.empty((len(recorded), controller.torque.shape[-1]))
     clock = time.perf_counter_ns
     for k, snapshot in enumerate(recorded):
         for channel, (value, t, fresh) in zip(channels, snapshot, strict=True):
@@ -72,9 +98,27 @@ def time_ticks(controller: Controller, recorded: list, dt: float) -> np.ndarray:
             channel.t[0] = t
             channel.fresh[0] = fresh
         start = clock()
-        controller.tick(k * dt, readings, strict=False)
+        torque = controller.tick(k * dt, readings, strict=False)
         times[k] = clock() - start
-    return times / 1e3
+        torques[k] = torque
+    return times / 1e3, torques
+
+
+def check_replay(kind: str, torques: np.ndarray, logged: np.ndarray) -> None:
+    """Stop unless the replay computed the closed-loop run's torques, bit for bit.
+
+    Raises:
+        SystemExit: a torque differs (the replay does not feed the
+            controller what the run did) or is not finite.
+    """
+    if not np.all(np.isfinite(torques)):
+        raise SystemExit(f"{kind}: the replay's torques are not finite")
+    if not np.array_equal(torques, logged):
+        worst = float(np.max(np.abs(torques - logged)))
+        raise SystemExit(
+            f"{kind}: the replay's torques differ from the run's (by {worst:.3g} N m)"
+        )
+    print(f"  {kind}: the replay's torques equal the run's, bit for bit")
 
 
 def percentiles(times: np.ndarray) -> dict[str, float]:
@@ -104,7 +148,7 @@ def main(argv=None) -> None:
     table: dict = {}
     for name in args.scenarios:
         scenario = load_scenario(name)
-        recorded = record_readings(scenario, args.warmup + args.ticks)
+        recorded, logged = record_readings(scenario, args.warmup + args.ticks)
         print(
             f"{scenario.name}: {args.ticks} ticks (after {args.warmup} warm-up) "
             f"at {1.0 / scenario.dt:g} Hz, readings of a closed-loop run with "
@@ -114,12 +158,19 @@ def main(argv=None) -> None:
         print(f"  {'decoupler':18s}", *(f"{h:>8s}" for h in header), f"{'max':>9s} us")
         table[scenario.name] = {}
         for kind in kinds:
-            controller = Controller.from_scenario(scenario, decoupler__type=kind)
+            own = kind == scenario.decoupler.kind
+            controller = (
+                Controller.from_scenario(scenario)
+                if own
+                else Controller.from_scenario(scenario, decoupler__type=kind)
+            )
             with (
                 realtime_scheduling(args.priority, args.cpu) as scheduling,
                 no_collection(),
             ):
-                times = time_ticks(controller, recorded, scenario.dt)
+                times, torques = time_ticks(controller, recorded, scenario.dt)
+            if own:
+                check_replay(kind, torques, logged)
             times = times[args.warmup :]
             row = table[scenario.name][kind] = percentiles(times)
             print(
