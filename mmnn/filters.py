@@ -218,3 +218,17 @@ def batch_biquad_step(coefficients, s1, s2, x, y):  # pragma: no cover - compile
             s1[e, i] = b1 * xi - a1 * out + s2[e, i]
             s2[e, i] = b2 * xi - a2 * out
             y[e, i] = out
+
+
+@kernel
+def batch_biquad_into(coefficients, s1, s2, x, y, ring, slot):  # pragma: no cover
+    """:func:`batch_biquad_step`, its output also written to ``ring[:, slot]``.
+
+    For a filtered signal that goes straight into a delay line
+    (:meth:`mmnn.estimators._signals.History.push_filtered`): ``ring``
+    (N, depth, c).
+    """
+    batch_biquad_step(coefficients, s1, s2, x, y)
+    for e in range(y.shape[0]):
+        for i in range(y.shape[1]):
+            ring[e, slot, i] = y[e, i]

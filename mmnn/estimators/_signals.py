@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._validation import one_of
+from ..filters import StreamingFilter, batch_biquad_into
 from ..interfaces import DecouplerContext
 from ..model import MiniModels
 from ..signals import Measurement
@@ -104,7 +105,7 @@ class History(Stacked):
 
     def ensure(self, depth: int) -> None:
         """Keep at least ``depth`` values from now on (the past kept, in order)."""
-        if depth <= self.depth:
+        if depth <= self._ring.shape[1]:
             return
         ordered = np.concatenate(
             (self._ring[:, self._head + 1 :], self._ring[:, : self._head + 1]), axis=1
@@ -113,12 +114,38 @@ class History(Stacked):
         ring[:, depth - ordered.shape[1] :] = ordered
         self._ring, self._head = ring, depth - 1
 
+    def advance(self) -> int:
+        """Make room for this tick's value: the slot it goes in.
+
+        For a kernel that writes the value itself (``ring[:, slot]``, with
+        :attr:`ring` read after any :meth:`ensure`); :meth:`push` is
+        ``ring[:, advance()] = value``.
+        """
+        self._head = (self._head + 1) % self._ring.shape[1]
+        self.count += 1
+        return self._head
+
     def push(self, value: np.ndarray) -> None:
         """Record this tick's value, (N, width)."""
-        self._head = (self._head + 1) % self.depth
-        self._ring[:, self._head] = value
-        self.count += 1
+        self._ring[:, self.advance()] = value
+
+    def push_filtered(self, signal: StreamingFilter, x: np.ndarray) -> None:
+        """Record this tick's value of ``x`` (N, width) through ``signal``.
+
+        ``push(signal.step(x))`` in one compiled call.
+        """
+        slot = self.advance()
+        batch_biquad_into(*signal.step_arrays, x, signal.out, self._ring, slot)
+
+    def slot(self, steps: int) -> int:
+        """Where the value of ``steps`` pushes ago is in :attr:`ring` (1: the last)."""
+        return (self._head - steps + 1) % self._ring.shape[1]
+
+    @property
+    def ring(self) -> np.ndarray:
+        """The values kept, (N, depth, width), by slot (:meth:`slot`)."""
+        return self._ring
 
     def ago(self, steps: int) -> np.ndarray:
         """The value of ``steps`` pushes ago (1: the last one), (N, width)."""
-        return self._ring[:, (self._head - steps + 1) % self.depth]
+        return self._ring[:, self.slot(steps)]

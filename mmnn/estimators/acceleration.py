@@ -147,13 +147,16 @@ class AccelerationPredictor(Stacked):
         #: samples kept: the longer of the two fits
         self.depth = max(self.window, self.smooth_window or 0)
         self._smooth = np.zeros(1, dtype=bool)
+        self._path = PATH_INDEX[path]
         self.n_env = 1
         self._allocate()
         self.reset()
 
     def _allocate(self) -> None:
         self._out = np.empty((self.n_env, 1, self.size))
+        self._result = self._out[:, 0]
         self._tables: dict[int, np.ndarray] = {}
+        self._smoothing = bool(self._smooth.any())
 
     def lead(self, latency: int) -> np.ndarray:
         """How far ahead of the newest sample the estimate is wanted [s], (N,).
@@ -202,6 +205,7 @@ class AccelerationPredictor(Stacked):
         if self.smooth_window is None:
             raise ConfigurationError("this predictor has no smoother fit to switch to")
         self._smooth[rows] = True
+        self._smoothing = True
         self._tables.clear()
 
     def noise_gain(self, latency: int = 0) -> float:
@@ -216,8 +220,9 @@ class AccelerationPredictor(Stacked):
         """Forget the samples (the window refills from the next reading), usual fit."""
         self._history = None
         self._since = 0
-        if self._smooth.any():
+        if self._smoothing:
             self._smooth[:] = False
+            self._smoothing = False
             self._tables.clear()
 
     def update(self, v: np.ndarray, measurement: Measurement) -> np.ndarray:
@@ -233,19 +238,24 @@ class AccelerationPredictor(Stacked):
         if self._history is None:  # at rest before the first reading
             self._history = np.repeat(np.asarray(v, float)[:, None, :], self.depth, 1)
             self._since = 0
-        elif measurement.fresh[0, PATH_INDEX[self.path]]:
+        elif measurement.fresh[0, self._path]:
             push_newest(self._history, v)
             self._since = 0
         else:
             self._since = min(self._since + 1, self.period - 1)
-        table = self._table(measurement.latency_steps(self.path))[self._since]
+        # the path's delivery latency (Measurement.latency_steps, inlined)
+        latency = int(measurement.latency[0, self._path])
+        table = self._tables.get(latency)
+        if table is None:
+            table = self._table(latency)
+        table = table[self._since]
         history, w = self._history, self.window
-        if not self._smooth.any():  # each fit over its own samples only
+        if not self._smoothing:  # each fit over its own samples only
             np.matmul(table[:, :, :w], history[:, :w], out=self._out)
         else:  # (a product padded with zeros can round differently)
             for rows, used in ((~self._smooth, w), (self._smooth, self.depth)):
                 self._out[rows] = table[rows, :, :used] @ history[rows, :used]
-        return self._out[:, 0]
+        return self._result
 
 
 @kernel

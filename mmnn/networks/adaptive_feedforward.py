@@ -51,7 +51,7 @@ from ..controllers._kernels import lu_solve
 from ..estimators._signals import History
 from ..filters import StreamingFilter
 from ..interfaces import TaskErrors
-from ..signals import Measurement
+from ..signals import PATH_INDEX, Measurement
 from ..stacking import Stacked
 from .model_regressor import ModelRegressor
 from .reconstruction import Reconstruction, low_pass
@@ -61,6 +61,8 @@ from .supervisor import Supervisor
 #: Added to the regressor's mean square before it divides the least squares'
 #: data [(m/s^2)^2]: below 1 um/s^2 RMS (the macro at rest) nothing is magnified.
 SCALE_FLOOR = 1e-12
+
+END_POINT = PATH_INDEX["end_point"]
 
 #: The least squares learns from this time on [s]; before, only the
 #: regressor's scale is measured (the weights stay at the model's prediction).
@@ -229,27 +231,24 @@ class AdaptiveFeedforward(Stacked):
         psi = self.activations
         self.regressor.into(measurement, psi)
         if self.friction:
-            terms = task.model_terms
             np.divide(measurement.v_mini, self.friction_velocity, out=self._tanh)
             np.tanh(self._tanh, out=self._tanh)
-            friction_terms(
-                terms.mass_matrix,
-                terms.jacobian,
-                measurement.v_mini,
-                self._tanh,
-                self.torque_scale,
-                psi,
-                self.size - 2 * self.n_mini,
-            )
-        if self.command_features:
-            start = self.terms
-            psi[:, :, start : start + self.task_dim] = task.desired_acceleration[
-                :, None, :
-            ]
-        latency = measurement.latency_steps("end_point")
+        terms = task.model_terms
+        mini_terms(
+            terms.mass_matrix,
+            terms.jacobian,
+            measurement.v_mini,
+            self._tanh,
+            self.torque_scale,
+            task.desired_acceleration,
+            psi,
+            self.terms if self.command_features else -1,
+            self.size - 2 * self.n_mini if self.friction else -1,
+        )
+        latency = int(measurement.latency[0, END_POINT])
         missed = self._reconstruction.missed(task, latency)
-        for line in (self._psi_delayed, self._nn_delayed):
-            line.ensure(latency + 1)
+        self._psi_delayed.ensure(latency + 1)
+        self._nn_delayed.ensure(latency + 1)
         learn = self._psi_delayed.count >= latency + 1
         output(
             psi,
@@ -278,8 +277,8 @@ class AdaptiveFeedforward(Stacked):
             )
             if self.supervisor.switched.size:
                 self.restart_smoother(self.supervisor.switched)
-        self._psi_delayed.push(self._psi_filter.step(psi.reshape(self.n_env, -1)))
-        self._nn_delayed.push(self._nn_filter.step(applied))
+        self._psi_delayed.push_filtered(self._psi_filter, psi.reshape(self.n_env, -1))
+        self._nn_delayed.push_filtered(self._nn_filter, applied)
         return applied
 
     @property
@@ -293,12 +292,15 @@ class AdaptiveFeedforward(Stacked):
 
 
 @kernel
-def friction_terms(
-    mass, jac, v, tanh_v, scale, psi, start
+def mini_terms(
+    mass, jac, v, tanh_v, scale, desired, psi, command_start, friction_start
 ):  # pragma: no cover - compiled
-    r"""The mini's friction through its model into ``psi[:, k, start:]``.
+    r"""The regressor's terms of the mini's own into ``psi[:, k]``, per axis k.
 
-    :math:`\tau_s (J M^{-1})_{ki}\tanh(\dot\theta_i/v_0)` then
+    From ``command_start`` (unless negative), the law's desired task
+    acceleration :math:`a_{des}` (``desired`` (N, m)); from
+    ``friction_start`` (unless negative), the mini's friction through its
+    model: :math:`\tau_s (J M^{-1})_{ki}\tanh(\dot\theta_i/v_0)` then
     :math:`\tau_s (J M^{-1})_{ki}\dot\theta_i`, i over the mini's joints,
     with :math:`J M^{-1}` from the mini model's inertia ``mass`` (N, n, n)
     and task Jacobian ``jac`` (N, m, n) (M symmetric: row k of
@@ -307,12 +309,17 @@ def friction_terms(
     n, m = mass.shape[1], jac.shape[1]
     row = np.empty(n)
     for e in range(mass.shape[0]):
-        s = scale[e]
-        for k in range(m):
-            lu_solve(mass[e], jac[e, k], row)
-            for i in range(n):
-                psi[e, k, start + i] = s * row[i] * tanh_v[e, i]
-                psi[e, k, start + n + i] = s * row[i] * v[e, i]
+        if command_start >= 0:
+            for k in range(m):
+                for j in range(m):
+                    psi[e, k, command_start + j] = desired[e, j]
+        if friction_start >= 0:
+            s = scale[e]
+            for k in range(m):
+                lu_solve(mass[e], jac[e, k], row)
+                for i in range(n):
+                    psi[e, k, friction_start + i] = s * row[i] * tanh_v[e, i]
+                    psi[e, k, friction_start + n + i] = s * row[i] * v[e, i]
 
 
 @kernel

@@ -391,8 +391,8 @@ class PredictionErrorDecoupler(Stacked):
             self.rls.update(self._psi_delayed.ago(latency + 1), self._target)
         np.matmul(psi[:, None, :], self.rls.weights, out=self._learned)
         learned = self._learned[:, 0]
-        self._psi_delayed.push(self._psi_filter.step(psi))
-        self._nn_delayed.push(self._nn_filter.step(learned))
+        self._psi_delayed.push_filtered(self._psi_filter, psi)
+        self._nn_delayed.push_filtered(self._nn_filter, learned)
         if self.prior is None:
             return learned
         np.add(

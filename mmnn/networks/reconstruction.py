@@ -35,7 +35,7 @@ import scipy  # scipy.signal loads on first use (tests/test_public_api.py)
 from .._jit import kernel
 from .._validation import below_nyquist, positive, positive_vector
 from ..estimators._signals import History
-from ..filters import StreamingFilter
+from ..filters import StreamingFilter, batch_biquad_step
 from ..interfaces import TaskErrors
 from ..stacking import Stacked
 
@@ -110,7 +110,7 @@ class Reconstruction(Stacked):
         self._origin = None
 
     def missed(self, task: TaskErrors, latency: int) -> np.ndarray:
-        r""":math:`\varepsilon` this tick, (N, m) [m/s^2] (a filter's buffer).
+        r""":math:`\varepsilon` this tick, (N, m) [m/s^2] (its own buffer).
 
         Args:
             task: the law's task errors this tick.
@@ -118,8 +118,11 @@ class Reconstruction(Stacked):
         """
         if self._origin is None:
             self._origin = np.array(task.x_r)
-        measured, reference = self._measured, self._reference
-        missed_parts(
+        # the reference as it was when the measurement was taken (L steps ago)
+        references = self._references
+        references.ensure(latency + 1)
+        slot = references.advance()
+        reconstruct(
             task.x_r,
             self._origin,
             task.xd_r,
@@ -128,17 +131,67 @@ class Reconstruction(Stacked):
             self._kp,
             self._kd,
             self._lam,
-            measured,
-            reference,
+            self._measured,
+            self._reference,
+            *self._reference_filter.step_arrays,
+            self._reference_filter.out,
+            *self._error_filters.step_arrays,
+            self._error_filters.out,
+            references.ring,
+            slot,
+            references.slot(min(references.count, latency + 1)),
+            self._missed,
         )
-        # the reference as it was when the measurement was taken (L steps ago)
-        references = self._references
-        references.ensure(latency + 1)
-        references.push(self._reference_filter.step(reference))
-        delayed = references.ago(min(references.count, latency + 1))
-        return np.subtract(
-            delayed, self._error_filters.step(measured), out=self._missed
-        )
+        return self._missed
+
+
+@kernel
+def reconstruct(
+    x_r,
+    origin,
+    xd_r,
+    xdd_r,
+    filtered_error,
+    kp,
+    kd,
+    lam,
+    measured,
+    reference,
+    reference_coefficients,
+    reference_s1,
+    reference_s2,
+    reference_out,
+    error_coefficients,
+    error_s1,
+    error_s2,
+    error_out,
+    ring,
+    slot,
+    delayed_slot,
+    missed,
+):  # pragma: no cover - compiled
+    r""":meth:`Reconstruction.missed`'s arithmetic, in one call, into ``missed``.
+
+    The filters' inputs (:func:`missed_parts`); the reference's through F
+    into ``ring[:, slot]`` (the references' delay line) and the
+    measured part's through :math:`F(s^2 + K_d s + K_p)/(s + \lambda)`,
+    each a step of :func:`~mmnn.filters.batch_biquad_step` on the filter's
+    arrays; then :math:`\varepsilon` = the reference of ``delayed_slot``
+    minus the filtered measured part, (N, m).
+    """
+    missed_parts(
+        x_r, origin, xd_r, xdd_r, filtered_error, kp, kd, lam, measured, reference
+    )
+    batch_biquad_step(
+        reference_coefficients, reference_s1, reference_s2, reference, reference_out
+    )
+    for e in range(reference_out.shape[0]):
+        for k in range(reference_out.shape[1]):
+            ring[e, slot, k] = reference_out[e, k]
+    batch_biquad_step(error_coefficients, error_s1, error_s2, measured, error_out)
+    for e in range(missed.shape[0]):
+        for k in range(missed.shape[1]):
+            missed[e, k] = ring[e, delayed_slot, k] - error_out[e, k]
 
 
 @kernel

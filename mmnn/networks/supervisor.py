@@ -248,7 +248,7 @@ class Supervisor(Stacked):
         delayed = self._delayed
         delayed.ensure(latency + 1)
         error = self._error
-        supervise(
+        switches = supervise(
             missed,
             delayed.ago(min(delayed.count, latency + 1)),
             learned,
@@ -274,10 +274,10 @@ class Supervisor(Stacked):
         )
         if self.switched.size:
             self.switched = self.switched[:0]
-        if self._events.any():
+        if switches:
             self._record(t)
         # the three (the applied one third) filtered and delayed together
-        delayed.push(self._filter.step(self._candidates.reshape(self.n_env, -1)))
+        delayed.push_filtered(self._filter, self._candidates.reshape(self.n_env, -1))
         return self.applied
 
     def _record(self, t: float) -> None:
@@ -449,6 +449,9 @@ def supervise(
             (:meth:`Supervisor.choose`), then 1 when the macro has settled
             with no correction: the corrections' mean squares restart from
             none's (what they left before was of the old setting) (updated).
+
+    Returns:
+        How many environments switched this tick (a nonzero ``events``).
     """
     fast_decay, decay = settings[0], settings[1]
     fast_factor, back_ratio, hold = settings[2], settings[3], settings[4]
@@ -582,6 +585,11 @@ def supervise(
             applied[e, k] = candidates[e, chosen, k] if chosen < 2 else 0.0
         for k in range(m):
             candidates[e, 2, k] = applied[e, k]
+    switches = 0
+    for e in range(n):
+        if events[e] != 0:
+            switches += 1
+    return switches
 
 
 def describe(record: dict, limit: int = 5) -> list[str]:
