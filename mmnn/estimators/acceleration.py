@@ -153,10 +153,16 @@ class AccelerationPredictor(Stacked):
         self.reset()
 
     def _allocate(self) -> None:
-        self._out = np.empty((self.n_env, 1, self.size))
-        self._result = self._out[:, 0]
+        self._out = np.empty((self.n_env, self.size))
         self._tables: dict[int, np.ndarray] = {}
-        self._smoothing = bool(self._smooth.any())
+        self._windows()
+
+    def _windows(self) -> None:
+        """Each environment's fit length, as the tick's kernel reads it."""
+        if self.smooth_window is None:
+            self._used = np.full(self.n_env, self.window, dtype=np.int64)
+        else:
+            self._used = np.where(self._smooth, self.smooth_window, self.window)
 
     def lead(self, latency: int) -> np.ndarray:
         """How far ahead of the newest sample the estimate is wanted [s], (N,).
@@ -205,7 +211,7 @@ class AccelerationPredictor(Stacked):
         if self.smooth_window is None:
             raise ConfigurationError("this predictor has no smoother fit to switch to")
         self._smooth[rows] = True
-        self._smoothing = True
+        self._windows()
         self._tables.clear()
 
     def noise_gain(self, latency: int = 0) -> float:
@@ -220,9 +226,9 @@ class AccelerationPredictor(Stacked):
         """Forget the samples (the window refills from the next reading), usual fit."""
         self._history = None
         self._since = 0
-        if self._smoothing:
+        if self._smooth.any():
             self._smooth[:] = False
-            self._smoothing = False
+            self._windows()
             self._tables.clear()
 
     def update(self, v: np.ndarray, measurement: Measurement) -> np.ndarray:
@@ -235,11 +241,11 @@ class AccelerationPredictor(Stacked):
             (N, size) [rad/s^2 for velocity readings]; a buffer of the
             predictor's, refreshed every tick.
         """
+        fresh = bool(measurement.fresh[0, self._path])
         if self._history is None:  # at rest before the first reading
             self._history = np.repeat(np.asarray(v, float)[:, None, :], self.depth, 1)
-            self._since = 0
-        elif measurement.fresh[0, self._path]:
-            push_newest(self._history, v)
+            self._since, fresh = 0, False
+        elif fresh:
             self._since = 0
         else:
             self._since = min(self._since + 1, self.period - 1)
@@ -248,14 +254,34 @@ class AccelerationPredictor(Stacked):
         table = self._tables.get(latency)
         if table is None:
             table = self._table(latency)
-        table = table[self._since]
-        history, w = self._history, self.window
-        if not self._smoothing:  # each fit over its own samples only
-            np.matmul(table[:, :, :w], history[:, :w], out=self._out)
-        else:  # (a product padded with zeros can round differently)
-            for rows, used in ((~self._smooth, w), (self._smooth, self.depth)):
-                self._out[rows] = table[rows, :, :used] @ history[rows, :used]
-        return self._result
+        fit_ahead(self._history, v, fresh, table[self._since], self._used, self._out)
+        return self._out
+
+
+@kernel
+def fit_ahead(history, v, fresh, weights, used, out):  # pragma: no cover - compiled
+    r"""A new sample first (when ``fresh``), then the fit's estimate, in place.
+
+    :math:`\hat a = \sum_i g_i v_{k-i}` per environment and channel, summed
+    newest first over the environment's own fit (``used`` samples): the
+    same sum, in the same order, on every processor.
+
+    Args:
+        history: (N, depth, size) samples, newest first.
+        v: (N, size) this tick's held samples.
+        fresh: whether ``v`` is a new sample (pushed first).
+        weights: (N, 1, depth) the fit's weights g for this step of the hold.
+        used: (N,) samples in each environment's fit.
+        out: (N, size) the estimates, written.
+    """
+    if fresh:
+        push_newest(history, v)
+    for e in range(history.shape[0]):
+        for j in range(history.shape[2]):
+            total = 0.0
+            for i in range(used[e]):
+                total += weights[e, 0, i] * history[e, i, j]
+            out[e, j] = total
 
 
 @kernel

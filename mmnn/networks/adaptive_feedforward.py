@@ -49,12 +49,12 @@ from .._jit import kernel
 from .._validation import positive
 from ..controllers._kernels import lu_solve
 from ..estimators._signals import History
-from ..filters import StreamingFilter
+from ..filters import StreamingFilter, batch_biquad_into
 from ..interfaces import TaskErrors
 from ..signals import PATH_INDEX, Measurement
 from ..stacking import Stacked
 from .model_regressor import ModelRegressor
-from .reconstruction import Reconstruction, low_pass
+from .reconstruction import Reconstruction, low_pass, reconstruct
 from .rls import _rls_step
 from .supervisor import Supervisor
 
@@ -182,7 +182,22 @@ class AdaptiveFeedforward(Stacked):
         self._model = np.zeros((n, m))
         self._target = np.zeros((n, m))
         self._psi_scaled = np.zeros(self.size)
-        self._tanh = np.zeros((n, max(self.n_mini, 1)))
+        # what output() reads and writes besides this tick's inputs
+        self._arrays = (
+            self.covariance,
+            self._trace,
+            self.forgetting,
+            self.trace_max,
+            self._scale2,
+            self._samples,
+            self._learn_after,
+            self._psi_scaled,
+            self._target,
+            self._learned,
+            self._model,
+            *self._psi_filter.step_arrays,
+            self._psi_filter.out,
+        )
 
     def reset(self) -> None:
         """Weights at the model's prediction, covariance at p0 I; filters at rest."""
@@ -230,15 +245,12 @@ class AdaptiveFeedforward(Stacked):
         """NN for this tick, (N, m) [m/s^2]; learns from what the sensor reports now."""
         psi = self.activations
         self.regressor.into(measurement, psi)
-        if self.friction:
-            np.divide(measurement.v_mini, self.friction_velocity, out=self._tanh)
-            np.tanh(self._tanh, out=self._tanh)
         terms = task.model_terms
         mini_terms(
             terms.mass_matrix,
             terms.jacobian,
             measurement.v_mini,
-            self._tanh,
+            self.friction_velocity,
             self.torque_scale,
             task.desired_acceleration,
             psi,
@@ -246,29 +258,22 @@ class AdaptiveFeedforward(Stacked):
             self.size - 2 * self.n_mini if self.friction else -1,
         )
         latency = int(measurement.latency[0, END_POINT])
-        missed = self._reconstruction.missed(task, latency)
-        self._psi_delayed.ensure(latency + 1)
-        self._nn_delayed.ensure(latency + 1)
-        learn = self._psi_delayed.count >= latency + 1
+        psi_delayed, nn_delayed = self._psi_delayed, self._nn_delayed
+        psi_delayed.ensure(latency + 1)
+        nn_delayed.ensure(latency + 1)
+        learn = psi_delayed.count >= latency + 1
+        past = psi_delayed.slot(latency + 1)
         output(
+            self._reconstruction.arguments(task, latency),
             psi,
             self.theta,
             self.regressor.model_terms,
-            missed,
-            self._nn_delayed.ago(latency + 1),
-            self._psi_delayed.ago(latency + 1),
+            nn_delayed.ago(latency + 1),
+            psi_delayed.ring,
+            past,
             learn,
-            self.covariance,
-            self._trace,
-            self.forgetting,
-            self.trace_max,
-            self._scale2,
-            self._samples,
-            self._learn_after,
-            self._psi_scaled,
-            self._target,
-            self._learned,
-            self._model,
+            *self._arrays,
+            psi_delayed.advance(),
         )
         applied = self._learned
         if self.supervisor is not None:
@@ -277,8 +282,7 @@ class AdaptiveFeedforward(Stacked):
             )
             if self.supervisor.switched.size:
                 self.restart_smoother(self.supervisor.switched)
-        self._psi_delayed.push_filtered(self._psi_filter, psi.reshape(self.n_env, -1))
-        self._nn_delayed.push_filtered(self._nn_filter, applied)
+        nn_delayed.push_filtered(self._nn_filter, applied)
         return applied
 
     @property
@@ -293,7 +297,7 @@ class AdaptiveFeedforward(Stacked):
 
 @kernel
 def mini_terms(
-    mass, jac, v, tanh_v, scale, desired, psi, command_start, friction_start
+    mass, jac, v, v0, scale, desired, psi, command_start, friction_start
 ):  # pragma: no cover - compiled
     r"""The regressor's terms of the mini's own into ``psi[:, k]``, per axis k.
 
@@ -304,7 +308,9 @@ def mini_terms(
     :math:`\tau_s (J M^{-1})_{ki}\dot\theta_i`, i over the mini's joints,
     with :math:`J M^{-1}` from the mini model's inertia ``mass`` (N, n, n)
     and task Jacobian ``jac`` (N, m, n) (M symmetric: row k of
-    :math:`J M^{-1}` solves :math:`M x = J_k^T`).
+    :math:`J M^{-1}` solves :math:`M x = J_k^T`); ``v0`` (N, 1) [rad/s],
+    ``scale`` (N,) [N m]. (The tanh is the C library's, the same on every
+    processor, not numpy's vectorised one.)
     """
     n, m = mass.shape[1], jac.shape[1]
     row = np.empty(n)
@@ -318,18 +324,20 @@ def mini_terms(
             for k in range(m):
                 lu_solve(mass[e], jac[e, k], row)
                 for i in range(n):
-                    psi[e, k, friction_start + i] = s * row[i] * tanh_v[e, i]
+                    slip = math.tanh(v[e, i] / v0[e, 0])
+                    psi[e, k, friction_start + i] = s * row[i] * slip
                     psi[e, k, friction_start + n + i] = s * row[i] * v[e, i]
 
 
 @kernel
 def output(
+    reconstruction,
     psi,
     weights,
     model_terms,
-    missed,
     nn_past,
-    psi_past,
+    ring,
+    past_slot,
     learn,
     covariance,
     trace,
@@ -342,20 +350,33 @@ def output(
     target,
     learned,
     model,
+    filter_coefficients,
+    filter_s1,
+    filter_s2,
+    filter_out,
+    slot,
 ):  # pragma: no cover - compiled
     r"""Learn from the delayed regressor, then this tick's outputs, per axis.
+
+    First :math:`\varepsilon`, the coupling the applied correction missed
+    (``reconstruct(*reconstruction)``,
+    :meth:`~.reconstruction.Reconstruction.arguments`); last, this tick's
+    regressor through F into its delay line (``ring[:, slot]``, the
+    filter's arrays given), once every read of the past is done.
 
     With ``learn``: the running mean square :math:`s_k^2` of
     :math:`\lVert F[\psi_k](t-L)\rVert` (``scale2``, forgetting as the
     least squares, unbiased by the ``samples`` count) is updated; after
     ``learn_after`` samples, one forgetting RLS step of axis k on
     :math:`F[\psi_k](t-L)/s_k` with target
-    :math:`(\varepsilon_k + F[NN_k](t-L))/s_k` (``psi_past`` (N, m size),
-    ``nn_past`` (N, m)). Then ``learned`` :math:`= \sum_i
+    :math:`(\varepsilon_k + F[NN_k](t-L))/s_k` (``ring[:, past_slot]``
+    (N, m size), ``nn_past`` (N, m)). Then ``learned`` :math:`= \sum_i
     \theta_{ki}\psi_{ki}` and ``model`` :math:`= \sum_{i < t}\psi_{ki}`
     (the first ``model_terms`` columns: the model's prediction).
     """
     n_env, m, size = psi.shape[0], psi.shape[1], psi.shape[2]
+    missed = reconstruct(*reconstruction)
+    psi_past = ring[:, past_slot]
     for e in range(n_env):
         for k in range(m):
             if learn:
@@ -390,3 +411,12 @@ def output(
                     prior += psi[e, k, i]
             learned[e, k] = total
             model[e, k] = prior
+    batch_biquad_into(
+        filter_coefficients,
+        filter_s1,
+        filter_s2,
+        psi.reshape((n_env, m * size)),
+        filter_out,
+        ring,
+        slot,
+    )

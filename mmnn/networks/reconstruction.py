@@ -96,6 +96,18 @@ class Reconstruction(Stacked):
         self._measured = np.empty((n, m))
         self._reference = np.empty((n, m))
         self._missed = np.empty((n, m))
+        # what reconstruct() reads and writes besides this tick's task errors
+        self._arrays = (
+            self._kp,
+            self._kd,
+            self._lam,
+            self._measured,
+            self._reference,
+            *self._reference_filter.step_arrays,
+            self._reference_filter.out,
+            *self._error_filters.step_arrays,
+            self._error_filters.out,
+        )
 
     @property
     def gains(self) -> tuple[np.ndarray, np.ndarray]:
@@ -116,33 +128,33 @@ class Reconstruction(Stacked):
             task: the law's task errors this tick.
             latency: the end-point sensor's latency [control steps].
         """
+        return reconstruct(*self.arguments(task, latency))
+
+    def arguments(self, task: TaskErrors, latency: int) -> tuple:
+        """:func:`reconstruct`'s arguments for this tick, the delay line advanced.
+
+        For a kernel that runs the reconstruction inside its own
+        (``reconstruct(*arguments)``): :meth:`missed` without the call; the
+        result is in the last array, which it returns.
+        """
         if self._origin is None:
             self._origin = np.array(task.x_r)
         # the reference as it was when the measurement was taken (L steps ago)
         references = self._references
         references.ensure(latency + 1)
         slot = references.advance()
-        reconstruct(
+        return (
             task.x_r,
             self._origin,
             task.xd_r,
             task.xdd_r,
             task.filtered_error,
-            self._kp,
-            self._kd,
-            self._lam,
-            self._measured,
-            self._reference,
-            *self._reference_filter.step_arrays,
-            self._reference_filter.out,
-            *self._error_filters.step_arrays,
-            self._error_filters.out,
+            *self._arrays,
             references.ring,
             slot,
             references.slot(min(references.count, latency + 1)),
             self._missed,
         )
-        return self._missed
 
 
 @kernel
@@ -177,7 +189,7 @@ def reconstruct(
     measured part's through :math:`F(s^2 + K_d s + K_p)/(s + \lambda)`,
     each a step of :func:`~mmnn.filters.batch_biquad_step` on the filter's
     arrays; then :math:`\varepsilon` = the reference of ``delayed_slot``
-    minus the filtered measured part, (N, m).
+    minus the filtered measured part, (N, m), returned.
     """
     missed_parts(
         x_r, origin, xd_r, xdd_r, filtered_error, kp, kd, lam, measured, reference
@@ -192,6 +204,7 @@ def reconstruct(
     for e in range(missed.shape[0]):
         for k in range(missed.shape[1]):
             missed[e, k] = ring[e, delayed_slot, k] - error_out[e, k]
+    return missed
 
 
 @kernel

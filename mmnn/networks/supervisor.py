@@ -62,10 +62,10 @@ import scipy  # scipy.signal loads on first use (tests/test_public_api.py)
 from .._jit import kernel
 from .._validation import positive
 from ..estimators._signals import History
-from ..filters import StreamingFilter, batch_biquad_step
+from ..filters import StreamingFilter, batch_biquad_into, batch_biquad_step
 from ..interfaces import TaskErrors
 from ..stacking import Stacked
-from .reconstruction import Reconstruction, low_pass
+from .reconstruction import Reconstruction, low_pass, reconstruct
 
 #: The candidates, by index: what each applies.
 CANDIDATES = ("learned", "model", "none")
@@ -206,6 +206,26 @@ class Supervisor(Stacked):
         self._events = np.zeros(n, dtype=np.int64)
         self.applied = np.zeros((n, m))
         self.switched = np.zeros(0, dtype=np.int64)
+        # what supervise() reads and writes besides this tick's inputs
+        self._arrays = (
+            *self._error.step_arrays,
+            self._error.out,
+            self._left,
+            self._coupling,
+            self._raw,
+            self._powers,
+            self._mode,
+            self._better,
+            self._wait,
+            self._time,
+            self._settings,
+            self._candidates,
+            self.applied,
+            self._events,
+            self._safe,
+            *self._filter.step_arrays,
+            self._filter.out,
+        )
 
     def reset(self) -> None:
         """Start applying the learned correction; forget the estimates and actions."""
@@ -244,40 +264,28 @@ class Supervisor(Stacked):
             learned: the learned correction, (N, m).
             model: the mini model's prediction alone, (N, m).
         """
-        missed = self.reconstruction.missed(task, latency)
         delayed = self._delayed
         delayed.ensure(latency + 1)
-        error = self._error
+        past = delayed.slot(min(delayed.count, latency + 1))
+        ready = delayed.count > latency
+        # the three (the applied one third) filtered and delayed together
+        slot = delayed.advance()
         switches = supervise(
-            missed,
-            delayed.ago(min(delayed.count, latency + 1)),
+            self.reconstruction.arguments(task, latency),
+            delayed.ring,
+            past,
             learned,
             model,
-            *error.step_arrays,
-            error.out,
-            self._left,
-            self._coupling,
-            self._raw,
-            self._powers,
-            self._mode,
-            self._better,
-            self._wait,
-            self._time,
-            self._settings,
+            *self._arrays,
             t,
             self.dt,
-            delayed.count > latency,
-            self._candidates,
-            self.applied,
-            self._events,
-            self._safe,
+            ready,
+            slot,
         )
         if self.switched.size:
             self.switched = self.switched[:0]
         if switches:
             self._record(t)
-        # the three (the applied one third) filtered and delayed together
-        delayed.push_filtered(self._filter, self._candidates.reshape(self.n_env, -1))
         return self.applied
 
     def _record(self, t: float) -> None:
@@ -381,8 +389,9 @@ def growth_means(raw, settings):  # pragma: no cover - compiled
 
 @kernel
 def supervise(
-    missed,
-    past,
+    reconstruction,
+    ring,
+    past_slot,
     learned,
     model,
     error_coefficients,
@@ -398,21 +407,32 @@ def supervise(
     wait,
     time,
     settings,
-    t,
-    dt,
-    ready,
     candidates,
     applied,
     events,
     safe,
+    delay_coefficients,
+    delay_s1,
+    delay_s2,
+    delay_out,
+    t,
+    dt,
+    ready,
+    slot,
 ):  # pragma: no cover - compiled
     r"""One tick of the supervisor of the module docstring, per environment.
 
+    First the fast reconstruction (``reconstruct(*reconstruction)``: what
+    the applied correction missed); last, this tick's candidates filtered
+    into the delay line (``ring[:, slot]``), once every read of the past is
+    done.
+
     Args:
-        missed: (N, m) what the applied correction missed, through the fast
-            reconstruction.
-        past: (N, 3 m) the candidates as filtered ``latency`` ticks ago
+        reconstruction: :func:`~.reconstruction.reconstruct`'s arguments
+            (:meth:`~.reconstruction.Reconstruction.arguments`).
+        ring: (N, depth, 3 m) the delay line of the filtered candidates
             (learned, model, applied).
+        past_slot: where in it the candidates of ``latency`` ticks ago are.
         learned: (N, m) this tick's learned correction.
         model: (N, m) this tick's prediction of the mini's model alone.
         error_coefficients: the mini's error dynamics as a filter of 3 m
@@ -435,9 +455,6 @@ def supervise(
         wait: (N, 3) how long a step forward must wait [s].
         time: (N, 3) time spent applying each [s].
         settings: the decays, thresholds and times of :class:`Supervisor`.
-        t: this tick's time [s].
-        dt: the tick [s].
-        ready: whether the delayed candidates are filled.
         candidates: (N, 3, m) this tick's learned, model and the applied
             one, written.
         applied: (N, m) the correction to apply, written.
@@ -449,6 +466,15 @@ def supervise(
             (:meth:`Supervisor.choose`), then 1 when the macro has settled
             with no correction: the corrections' mean squares restart from
             none's (what they left before was of the old setting) (updated).
+        t: this tick's time [s].
+        dt: the tick [s].
+        ready: whether the delayed candidates are filled.
+        delay_coefficients: F_s as a filter of 3 m channels (the delay
+            line's filter).
+        delay_s1: its first state, updated.
+        delay_s2: its second state, updated.
+        delay_out: its output buffer.
+        slot: where this tick's filtered candidates go in ``ring``.
 
     Returns:
         How many environments switched this tick (a nonzero ``events``).
@@ -460,6 +486,8 @@ def supervise(
     growth_factor, growth_decay = settings[11], settings[12]
     growth_settle = settings[13]
     n, m = left.shape[0], left.shape[2]
+    missed = reconstruct(*reconstruction)
+    past = ring[:, past_slot]
     for e in range(n):
         for k in range(m):
             candidates[e, 0, k] = learned[e, k]
@@ -585,6 +613,15 @@ def supervise(
             applied[e, k] = candidates[e, chosen, k] if chosen < 2 else 0.0
         for k in range(m):
             candidates[e, 2, k] = applied[e, k]
+    batch_biquad_into(
+        delay_coefficients,
+        delay_s1,
+        delay_s2,
+        candidates.reshape((n, 3 * m)),
+        delay_out,
+        ring,
+        slot,
+    )
     switches = 0
     for e in range(n):
         if events[e] != 0:
