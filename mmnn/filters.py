@@ -154,6 +154,15 @@ class StreamingSOS(Stacked):
         batch_sos_step(self._coefficients, self._states, x, self.out)
         return self.out
 
+    @property
+    def step_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(coefficients, states)``: :func:`batch_sos_step`'s first arguments.
+
+        For a kernel that runs this filter's step inside its own (the
+        states are updated in place, as by :meth:`step`).
+        """
+        return self._coefficients, self._states
+
 
 @kernel
 def _sos_step(coefficients, states, x, y):  # pragma: no cover - compiled

@@ -241,6 +241,14 @@ class AccelerationPredictor(Stacked):
             (N, size) [rad/s^2 for velocity readings]; a buffer of the
             predictor's, refreshed every tick.
         """
+        return fit_ahead(*self.arguments(v, measurement))
+
+    def arguments(self, v: np.ndarray, measurement: Measurement) -> tuple:
+        """:func:`fit_ahead`'s arguments for this tick: :meth:`update` without the call.
+
+        For a kernel that runs the fit inside its own (``fit_ahead(*arguments)``
+        returns the estimate).
+        """
         fresh = bool(measurement.fresh[0, self._path])
         if self._history is None:  # at rest before the first reading
             self._history = np.repeat(np.asarray(v, float)[:, None, :], self.depth, 1)
@@ -254,8 +262,7 @@ class AccelerationPredictor(Stacked):
         table = self._tables.get(latency)
         if table is None:
             table = self._table(latency)
-        fit_ahead(self._history, v, fresh, table[self._since], self._used, self._out)
-        return self._out
+        return self._history, v, fresh, table[self._since], self._used, self._out
 
 
 @kernel
@@ -272,7 +279,7 @@ def fit_ahead(history, v, fresh, weights, used, out):  # pragma: no cover - comp
         fresh: whether ``v`` is a new sample (pushed first).
         weights: (N, 1, depth) the fit's weights g for this step of the hold.
         used: (N,) samples in each environment's fit.
-        out: (N, size) the estimates, written.
+        out: (N, size) the estimates, written and returned.
     """
     if fresh:
         push_newest(history, v)
@@ -282,6 +289,7 @@ def fit_ahead(history, v, fresh, weights, used, out):  # pragma: no cover - comp
             for i in range(used[e]):
                 total += weights[e, 0, i] * history[e, i, j]
             out[e, j] = total
+    return out
 
 
 @kernel

@@ -155,7 +155,9 @@ class AdaptiveFeedforward(Stacked):
             + (m if self.command_features else 0)
             + (2 * self.n_mini if self.friction else 0)
         )
-        self._reconstruction = Reconstruction(kp, kd, lam, dt, filter_cutoff)
+        # F for the learning, and the supervisor's fast F_s, from one reading
+        cutoffs = [filter_cutoff] + ([] if supervisor is None else [supervisor.cutoff])
+        self._reconstruction = Reconstruction(kp, kd, lam, dt, cutoffs)
         b, a = low_pass(filter_cutoff, dt)
         self._psi_filter = StreamingFilter(b, a, m * self.size)
         self._nn_filter = StreamingFilter(b, a, m)
@@ -182,6 +184,8 @@ class AdaptiveFeedforward(Stacked):
         self._model = np.zeros((n, m))
         self._target = np.zeros((n, m))
         self._psi_scaled = np.zeros(self.size)
+        # what the supervisor's fast F_s missed (the second block)
+        self._fast_missed = self._reconstruction.result[:, m : 2 * m]
         # what output() reads and writes besides this tick's inputs
         self._arrays = (
             self.covariance,
@@ -278,7 +282,7 @@ class AdaptiveFeedforward(Stacked):
         applied = self._learned
         if self.supervisor is not None:
             applied = self.supervisor.choose(
-                float(task.t), task, latency, self._learned, self._model
+                float(task.t), latency, self._learned, self._model, self._fast_missed
             )
             if self.supervisor.switched.size:
                 self.restart_smoother(self.supervisor.switched)

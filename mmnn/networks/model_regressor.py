@@ -39,8 +39,8 @@ from __future__ import annotations
 import numpy as np
 
 from .._jit import kernel
-from ..estimators.acceleration import AccelerationPredictor
-from ..filters import StreamingSOS, butterworth_sections
+from ..estimators.acceleration import AccelerationPredictor, fit_ahead
+from ..filters import StreamingSOS, batch_sos_step, butterworth_sections
 from ..model import MiniModel, MiniModels
 from ..signals import Measurement
 from ..stacking import Stacked
@@ -123,7 +123,12 @@ class ModelRegressor(Stacked):
         self.sensitivity = np.zeros((n, m, nm))
         self.bias = np.zeros((n, m))
         self.carried = np.zeros((n, m))
-        self._no_rate = np.zeros((n, nm))
+        # the rate's low-pass as model_terms() reads it (zeros without lead)
+        self._rate_arrays = (
+            (*self._rate_filter.step_arrays, self._rate_filter.out)
+            if self.lead
+            else (np.zeros((n, 1, 5)), np.zeros((n, 1, 2, nm)), np.zeros((n, nm)))
+        )
 
     def reset(self) -> None:
         """Forget the acceleration fits' windows."""
@@ -139,16 +144,45 @@ class ModelRegressor(Stacked):
     def into(self, measurement: Measurement, psi: np.ndarray) -> None:
         """This tick's terms into ``psi[:, k, :terms_per_axis]`` for each axis k."""
         meas = measurement
-        accel = self.predictor.update(meas.v_macro, meas)
-        rate = self._no_rate
-        if self.rate is not None:
-            rate = self._rate_filter.step(self.rate.update(meas.v_macro, meas))
         self.models.coupling_sensitivity(
             meas.q, meas.v, self.sensitivity, self.bias, self.carried
         )
-        model_features(
-            self.sensitivity, self.bias, accel, rate, LEAD_SCALE, self.lead, psi
+        fit = self.predictor.arguments(meas.v_macro, meas)
+        model_terms(
+            fit,
+            self.rate.arguments(meas.v_macro, meas) if self.lead else fit,
+            self._rate_arrays,
+            self.sensitivity,
+            self.bias,
+            LEAD_SCALE,
+            self.lead,
+            psi,
         )
+
+
+@kernel
+def model_terms(
+    fit, rate_fit, rate_filter, sensitivity, bias, scale, lead, psi
+):  # pragma: no cover - compiled
+    r"""The acceleration's fits, then :func:`model_features`, in one call.
+
+    Args:
+        fit: :func:`~mmnn.estimators.acceleration.fit_ahead`'s arguments for
+            :math:`\hat a` (the predictor's ``arguments``).
+        rate_fit: the same for :math:`\hat{\dot a}` (not used without ``lead``).
+        rate_filter: ``(coefficients, states, out)`` of the rate's low-pass
+            (:class:`~mmnn.filters.StreamingSOS`), its output buffer last.
+        sensitivity: (N, m, n_macro) :math:`A` [m/rad].
+        bias: (N, m) :math:`b` [m/s^2].
+        scale: :math:`\tau_\ell` [s].
+        lead: whether the rate's terms are carried.
+        psi: (N, m, >= terms) output [m/s^2].
+    """
+    accel = fit_ahead(*fit)
+    rate = rate_filter[2]
+    if lead:
+        batch_sos_step(rate_filter[0], rate_filter[1], fit_ahead(*rate_fit), rate)
+    model_features(sensitivity, bias, accel, rate, scale, lead, psi)
 
 
 @kernel

@@ -49,19 +49,23 @@ def low_pass(cutoff: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
 class Reconstruction(Stacked):
     r""":math:`\varepsilon`, the coupling the applied correction missed (see above).
 
+    With several cut-offs, :math:`\varepsilon` through each F, side by
+    side (block i of m channels through the i-th): one set of inputs, read
+    once, for a slow F that learns and a fast one that supervises.
+
     Args:
         kp: the mini's task stiffness per axis [1/s^2].
         kd: its damping per axis [1/s].
         lam: its filtered-error bandwidth per axis [1/s].
         dt: control period [s].
-        cutoff: F's cut-off [Hz], below Nyquist.
+        cutoff: F's cut-off [Hz], below Nyquist; or several.
     """
 
     shared = ("task_dim", "dt")
     env_fields = ("cutoff", "_kp", "_kd", "_lam", "_origin")
     parts = ("_error_filters", "_reference_filter", "_references")
 
-    def __init__(self, kp, kd, lam, dt: float, cutoff: float):
+    def __init__(self, kp, kd, lam, dt: float, cutoff):
         m = np.size(kp)
         kp, kd, lam = (
             positive_vector(g, m, name)
@@ -69,33 +73,45 @@ class Reconstruction(Stacked):
         )
         self.task_dim = m
         self.dt = positive(dt, "dt")
-        cutoff = below_nyquist(positive(cutoff, "filter_cutoff"), dt, "filter_cutoff")
-        self.cutoff = np.array([cutoff])
-        tau = 1.0 / (2.0 * math.pi * cutoff)
-        # eps's measured part: F (s^2 + kd s + kp) / (s + lam), one biquad per axis
-        sections = [
-            scipy.signal.bilinear(
-                [1.0, kd[k], kp[k]],
-                np.polymul([tau, 1.0], [1.0, lam[k]]),
-                fs=1.0 / dt,
-            )
-            for k in range(m)
+        cutoffs = [
+            below_nyquist(positive(c, "filter_cutoff"), dt, "filter_cutoff")
+            for c in np.atleast_1d(np.asarray(cutoff, dtype=float))
         ]
+        #: how many filters F, each a block of m channels of the output
+        self.blocks = len(cutoffs)
+        self.cutoff = np.array([cutoffs])
+        # eps's measured part: F (s^2 + kd s + kp) / (s + lam), one biquad per
+        # axis and F; the reference's: F
+        sections, references = [], []
+        for c in cutoffs:
+            tau = 1.0 / (2.0 * math.pi * c)
+            sections += [
+                scipy.signal.bilinear(
+                    [1.0, kd[k], kp[k]],
+                    np.polymul([tau, 1.0], [1.0, lam[k]]),
+                    fs=1.0 / dt,
+                )
+                for k in range(m)
+            ]
+            references += [low_pass(c, dt)] * m
+        channels = m * self.blocks
         self._error_filters = StreamingFilter(
-            [b for b, _ in sections], [a for _, a in sections], m
+            [b for b, _ in sections], [a for _, a in sections], channels
         )
-        self._reference_filter = StreamingFilter(*low_pass(cutoff, dt), m)
-        self._references = History(m)
+        self._reference_filter = StreamingFilter(
+            [b for b, _ in references], [a for _, a in references], channels
+        )
+        self._references = History(channels)
         self._kp, self._kd, self._lam = kp[None], kd[None], lam[None]
         self._origin = None
         self.n_env = 1
         self._allocate()
 
     def _allocate(self) -> None:
-        n, m = self.n_env, self.task_dim
-        self._measured = np.empty((n, m))
-        self._reference = np.empty((n, m))
-        self._missed = np.empty((n, m))
+        n, c = self.n_env, self.task_dim * self.blocks
+        self._measured = np.empty((n, c))
+        self._reference = np.empty((n, c))
+        self._missed = np.empty((n, c))
         # what reconstruct() reads and writes besides this tick's task errors
         self._arrays = (
             self._kp,
@@ -110,6 +126,11 @@ class Reconstruction(Stacked):
         )
 
     @property
+    def result(self) -> np.ndarray:
+        """The buffer :meth:`missed` writes epsilon into, (N, blocks m) [m/s^2]."""
+        return self._missed
+
+    @property
     def gains(self) -> tuple[np.ndarray, np.ndarray]:
         """The mini's task stiffness and damping per axis, (m,) each."""
         return self._kp[0], self._kd[0]
@@ -122,7 +143,7 @@ class Reconstruction(Stacked):
         self._origin = None
 
     def missed(self, task: TaskErrors, latency: int) -> np.ndarray:
-        r""":math:`\varepsilon` this tick, (N, m) [m/s^2] (its own buffer).
+        r""":math:`\varepsilon` this tick, (N, blocks m) [m/s^2] (its own buffer).
 
         Args:
             task: the law's task errors this tick.
@@ -184,16 +205,22 @@ def reconstruct(
 ):  # pragma: no cover - compiled
     r""":meth:`Reconstruction.missed`'s arithmetic, in one call, into ``missed``.
 
-    The filters' inputs (:func:`missed_parts`); the reference's through F
+    The filters' inputs (:func:`missed_parts`, into the first m columns,
+    copied to each further block); the reference's through F
     into ``ring[:, slot]`` (the references' delay line) and the
     measured part's through :math:`F(s^2 + K_d s + K_p)/(s + \lambda)`,
     each a step of :func:`~mmnn.filters.batch_biquad_step` on the filter's
     arrays; then :math:`\varepsilon` = the reference of ``delayed_slot``
-    minus the filtered measured part, (N, m), returned.
+    minus the filtered measured part, (N, blocks m), returned.
     """
     missed_parts(
         x_r, origin, xd_r, xdd_r, filtered_error, kp, kd, lam, measured, reference
     )
+    m = x_r.shape[1]
+    for e in range(x_r.shape[0]):  # the same inputs for every F
+        for j in range(m, measured.shape[1]):
+            measured[e, j] = measured[e, j - m]
+            reference[e, j] = reference[e, j - m]
     batch_biquad_step(
         reference_coefficients, reference_s1, reference_s2, reference, reference_out
     )

@@ -60,12 +60,11 @@ import numpy as np
 import scipy  # scipy.signal loads on first use (tests/test_public_api.py)
 
 from .._jit import kernel
-from .._validation import positive
+from .._validation import below_nyquist, positive, positive_vector
 from ..estimators._signals import History
 from ..filters import StreamingFilter, batch_biquad_into, batch_biquad_step
-from ..interfaces import TaskErrors
 from ..stacking import Stacked
-from .reconstruction import Reconstruction, low_pass, reconstruct
+from .reconstruction import low_pass
 
 #: The candidates, by index: what each applies.
 CANDIDATES = ("learned", "model", "none")
@@ -125,7 +124,7 @@ class Supervisor(Stacked):
         "_safe",
         "actions",
     )
-    parts = ("reconstruction", "_filter", "_delayed", "_error")
+    parts = ("_filter", "_delayed", "_error")
 
     def __init__(
         self,
@@ -150,14 +149,17 @@ class Supervisor(Stacked):
         growth_settle: float = 0.2,
         safe_setting: str | None = None,
     ):
-        self.reconstruction = Reconstruction(kp, kd, lam, dt, cutoff)
-        m = self.reconstruction.task_dim
+        m = np.size(kp)
+        kp_, kd_ = positive_vector(kp, m, "kp"), positive_vector(kd, m, "kd")
+        positive_vector(lam, m, "lam")
         self.task_dim, self.dt = m, positive(dt, "dt")
+        #: the fast reconstruction's cut-off [Hz] (the decoupler's
+        #: :class:`~.reconstruction.Reconstruction` carries it)
+        self.cutoff = below_nyquist(positive(cutoff, "cutoff"), dt, "cutoff")
         self._filter = StreamingFilter(*low_pass(cutoff, dt), 3 * m)
         self._delayed = History(3 * m)
         # what a residual coupling does to the end-point: the mini's error
         # dynamics kp / (s^2 + kd s + kp) per axis (unit gain at rest)
-        kp_, kd_ = self.reconstruction.gains
         sections = [
             scipy.signal.bilinear([kp_[k]], [1.0, kd_[k], kp_[k]], fs=1.0 / dt)
             for k in range(m)
@@ -229,7 +231,6 @@ class Supervisor(Stacked):
 
     def reset(self) -> None:
         """Start applying the learned correction; forget the estimates and actions."""
-        self.reconstruction.reset()
         self._filter.reset()
         self._delayed.reset()
         self._error.reset()
@@ -250,19 +251,21 @@ class Supervisor(Stacked):
     def choose(
         self,
         t: float,
-        task: TaskErrors,
         latency: int,
         learned: np.ndarray,
         model: np.ndarray,
+        missed: np.ndarray,
     ) -> np.ndarray:
         """The correction to apply this tick, (N, m) [m/s^2]; records any switch.
 
         Args:
             t: the controller's clock [s].
-            task: the law's task errors this tick.
             latency: the end-point sensor's latency [control steps].
             learned: the learned correction, (N, m).
             model: the mini model's prediction alone, (N, m).
+            missed: what the applied correction missed, read back through
+                the fast filter at :attr:`cutoff`, (N, m) [m/s^2]
+                (:class:`~.reconstruction.Reconstruction`).
         """
         delayed = self._delayed
         delayed.ensure(latency + 1)
@@ -271,7 +274,7 @@ class Supervisor(Stacked):
         # the three (the applied one third) filtered and delayed together
         slot = delayed.advance()
         switches = supervise(
-            self.reconstruction.arguments(task, latency),
+            missed,
             delayed.ring,
             past,
             learned,
@@ -389,7 +392,7 @@ def growth_means(raw, settings):  # pragma: no cover - compiled
 
 @kernel
 def supervise(
-    reconstruction,
+    missed,
     ring,
     past_slot,
     learned,
@@ -422,14 +425,12 @@ def supervise(
 ):  # pragma: no cover - compiled
     r"""One tick of the supervisor of the module docstring, per environment.
 
-    First the fast reconstruction (``reconstruct(*reconstruction)``: what
-    the applied correction missed); last, this tick's candidates filtered
-    into the delay line (``ring[:, slot]``), once every read of the past is
-    done.
+    Last, this tick's candidates are filtered into the delay line
+    (``ring[:, slot]``), once every read of the past is done.
 
     Args:
-        reconstruction: :func:`~.reconstruction.reconstruct`'s arguments
-            (:meth:`~.reconstruction.Reconstruction.arguments`).
+        missed: (N, m) what the applied correction missed, through the fast
+            reconstruction.
         ring: (N, depth, 3 m) the delay line of the filtered candidates
             (learned, model, applied).
         past_slot: where in it the candidates of ``latency`` ticks ago are.
@@ -486,7 +487,6 @@ def supervise(
     growth_factor, growth_decay = settings[11], settings[12]
     growth_settle = settings[13]
     n, m = left.shape[0], left.shape[2]
-    missed = reconstruct(*reconstruction)
     past = ring[:, past_slot]
     for e in range(n):
         for k in range(m):
