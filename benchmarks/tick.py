@@ -8,7 +8,11 @@ that decoupler) is then fed those readings tick after tick, as a real cell
 would feed it, and every ``tick`` is timed on its own
 (``time.perf_counter_ns`` around the call; copying the readings in is not
 timed). The controller runs open loop here, its torques go nowhere: the
-cost of a tick does not depend on what it commands.
+cost of a tick does not depend on what it commands. The readings are taken
+as the run's controller was handed them (before its tick cleared their
+``fresh`` flags), and the replay of the scenario's own decoupler must
+compute the run's torques bit for bit, or the benchmark stops: a replay
+that feeds the controller something else times something else.
 
 The percentiles are of all ticks after a warm-up (the first
 ``--warmup`` ticks, numba's loading among them). The replay runs with the

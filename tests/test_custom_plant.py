@@ -7,7 +7,6 @@ reference or a base IMU refuses a plant that offers no truth.
 
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
 
 import pytest
@@ -20,11 +19,8 @@ EXAMPLE = Path(__file__).resolve().parent.parent / "examples" / "custom_plant.py
 
 
 @pytest.fixture(scope="module")
-def example():
-    spec = importlib.util.spec_from_file_location("custom_plant", EXAMPLE)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+def example(load_script):
+    return load_script(EXAMPLE, "custom_plant")
 
 
 def test_the_custom_plant_example_runs_and_agrees_with_the_shipped_plant(example):
