@@ -62,6 +62,7 @@ from .supervisor import Supervisor
 #: data [(m/s^2)^2]: below 1 um/s^2 RMS (the macro at rest) nothing is magnified.
 SCALE_FLOOR = 1e-12
 
+#: The end-point path's column of :attr:`Measurement.latency`.
 END_POINT = PATH_INDEX["end_point"]
 
 #: The least squares learns from this time on [s]; before, only the
