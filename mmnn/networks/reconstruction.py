@@ -21,8 +21,9 @@ the jump is not mistaken for coupling. Positions are taken from the first
 reference, so that the filters start at rest.
 
 The default decoupler learns from it with F slow (about 1 Hz: the noise
-averages); its supervisor watches it with F fast (about 10 Hz: a harmful
-correction shows within a fraction of a second).
+averages); its supervisor watches it with F fast (30 Hz: a harmful
+correction shows within a fraction of a second). One :class:`Reconstruction`
+runs both, side by side, on one reading of the task errors.
 """
 
 from __future__ import annotations
