@@ -96,10 +96,10 @@ def seed(value, name: str) -> int:
     A seed is an integer in ``0 .. 2**63 - 1`` (numpy refuses negative
     ones deep inside its seed sequence; this names the setting).
     """
-    integer(value, name, "a seed must be an integer")
-    if not 0 <= int(value) < 2**63:
+    number = integer(value, name, "a seed must be an integer")
+    if not 0 <= number < 2**63:
         raise InvalidParameter(name, value, "a seed must be in 0 .. 2**63 - 1")
-    return int(value)
+    return number
 
 
 def below_nyquist(frequency: float, dt: float, name: str) -> float:

@@ -127,7 +127,7 @@ def test_bad_settings_are_refused(bad):
     from mmnn.errors import MmnnError
 
     with pytest.raises(MmnnError):
-        Supervisor(400.0, 40.0, 20.0, 1e-3, **bad)
+        Supervisor(400.0, 40.0, 1e-3, **bad)
 
 
 def test_a_correction_that_drives_a_light_macro_is_backed_off_then_made_safe(

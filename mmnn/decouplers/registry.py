@@ -167,7 +167,7 @@ def _model_prediction_error(
         torque_scale=context.mini_model.weight_torque(),
         n_mini=len(context.space.mini_joints),
         command_features=settings.command_features,
-        supervisor=Supervisor(kp, kd, lam, context.dt, safe_setting=safe)
+        supervisor=Supervisor(kp, kd, context.dt, safe_setting=safe)
         if settings.supervisor
         else None,
     )

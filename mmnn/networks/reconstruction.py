@@ -131,11 +131,6 @@ class Reconstruction(Stacked):
         """The buffer :meth:`missed` writes epsilon into, (N, blocks m) [m/s^2]."""
         return self._missed
 
-    @property
-    def gains(self) -> tuple[np.ndarray, np.ndarray]:
-        """The mini's task stiffness and damping per axis, (m,) each."""
-        return self._kp[0], self._kd[0]
-
     def reset(self) -> None:
         """Zero the filters; forget the references and their origin."""
         self._error_filters.reset()

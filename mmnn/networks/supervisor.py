@@ -76,7 +76,6 @@ class Supervisor(Stacked):
     Args:
         kp: the mini's task stiffness per axis [1/s^2].
         kd: its damping per axis [1/s].
-        lam: its filtered-error bandwidth per axis [1/s].
         dt: control period [s].
         cutoff: the fast reconstruction's cut-off [Hz].
         fast_window: the safety window [s].
@@ -130,7 +129,6 @@ class Supervisor(Stacked):
         self,
         kp,
         kd,
-        lam,
         dt: float,
         cutoff: float = 30.0,
         fast_window: float = 0.05,
@@ -151,7 +149,6 @@ class Supervisor(Stacked):
     ):
         m = np.size(kp)
         kp_, kd_ = positive_vector(kp, m, "kp"), positive_vector(kd, m, "kd")
-        positive_vector(lam, m, "lam")
         self.task_dim, self.dt = m, positive(dt, "dt")
         #: the fast reconstruction's cut-off [Hz] (the decoupler's
         #: :class:`~.reconstruction.Reconstruction` carries it)

@@ -139,9 +139,10 @@ def check_cpu(cpu) -> int | None:
         sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
     )
     requirement = f"one of the processors this process may use: {allowed}"
-    if integer(cpu, "cpu", requirement) not in allowed:
+    value = integer(cpu, "cpu", requirement)
+    if value not in allowed:
         raise InvalidParameter("cpu", cpu, requirement)
-    return int(cpu)
+    return value
 
 
 @contextlib.contextmanager
